@@ -1,0 +1,409 @@
+"""Time integrators for the semi-discrete system (*) of :mod:`parscale.grid`, batched over particles.
+
+Every integrator advances all particles over one step with the boundary data (alpha, T_f, Q)
+frozen over the step, and returns the new state and the step's integral of the dimensionless
+surface flux g = Bi_R (T_f - T_s) + Q/(4 pi R lambda_p) with the integrator's own quadrature,
+so that the heat balance closes to round-off for the conservative schemes.
+
+Per-particle inputs (arrays of length P): ``kappa`` = a/R^2 [1/s], ``biot_radius`` = alpha R /
+lambda_p, ``source`` = Bi_R T_f + Q/(4 pi R lambda_p) [K], so that g = source - Bi_R T_s.
+
+=====================  =====  ===========================================================
+name                   order  notes
+=====================  =====  ===========================================================
+``backward_euler``     1      L-stable; one tridiagonal solve
+``crank_nicolson``     2      A-stable, rings for large grid Fourier numbers
+``bdf2``               2      L-stable multistep (started with one backward Euler step)
+``exponential``        exact  exact in time for piecewise-constant boundary data
+``explicit_euler``     1      conditionally stable: dt <= 2 / |lambda_min| (checked)
+``cvode_per_particle`` var.   SUNDIALS CVODE BDF, one small system per particle (ParScale)
+``cvode_banded``       var.   SUNDIALS CVODE BDF, all particles as one banded system
+=====================  =====  ===========================================================
+
+Fast path: when all particles share a/R^2 (same radius and material) the implicit operator is
+inverted once per time step size and reused: the per-particle surface condition changes only
+the last diagonal entry, which a Sherman-Morrison (rank-one) correction applies, so a step costs
+one small dense product plus a rank-one update. Otherwise a batched Thomas solve is used.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+from parscale.errors import InputError, StabilityError
+from parscale.grid import Discretisation
+
+INTEGRATORS = ("bdf2", "backward_euler", "crank_nicolson", "exponential", "explicit_euler",
+               "cvode_per_particle", "cvode_banded")
+DEFAULT_INTEGRATOR = "bdf2"
+
+
+def _uniform(values: np.ndarray) -> bool:
+    return values.size == 1 or float(np.ptp(values)) <= 1e-13 * float(np.max(np.abs(values)))
+
+
+class Integrator:
+    """Base: holds the discretisation and its derived matrices."""
+
+    name = "base"
+    order = 0
+
+    def __init__(self, grid: Discretisation):
+        self.grid = grid
+        self.mass = np.ascontiguousarray(grid.mass)
+        self.stiffness = np.ascontiguousarray(grid.stiffness)
+        self.size = grid.state_size
+        self.last = np.zeros(self.size)
+        self.last[-1] = 1.0
+        mass_inverse = np.linalg.inv(self.mass)
+        self.operator = mass_inverse @ self.stiffness  # M^-1 K
+        self.boundary_vector = mass_inverse[:, -1] * grid.boundary_coefficient  # M^-1 c_b e
+
+    def reset(self) -> None:
+        """Forget any step history (a multistep method restarts)."""
+
+    def step(self, state, time_step, kappa, biot_radius, source):
+        raise NotImplementedError
+
+    def eigenvalue_min(self, biot_radius_max: float) -> float:
+        """Most negative eigenvalue of M^-1 (K - c_b Bi_R e e^T) (dimensionless, times a/R^2)."""
+        matrix = self.operator - biot_radius_max * np.outer(self.boundary_vector, self.last)
+        return float(np.min(np.linalg.eigvals(matrix).real))
+
+
+class _Implicit(Integrator):
+    """(c0 M - theta dt kappa K_Bi) y_new = rhs, with K_Bi = K - c_b Bi_R e e^T."""
+
+    theta = 1.0
+    leading = 1.0  # c0
+
+    def __init__(self, grid: Discretisation):
+        super().__init__(grid)
+        self._dense_key = None
+        self._bands = _bands(self.mass), _bands(self.stiffness)
+
+    def _rhs_matrix(self, dt_kappa):
+        """The matrix applied to y^k in the right-hand side (for the dense path)."""
+        raise NotImplementedError
+
+    def _dense(self, dt_kappa: float):
+        key = float(dt_kappa)
+        if self._dense_key != key:
+            system = self.leading * self.mass - self.theta * dt_kappa * self.stiffness
+            inverse = np.linalg.inv(system)
+            self._inverse = inverse
+            self._update = np.ascontiguousarray(inverse @ self._rhs_matrix(dt_kappa))
+            self._w = np.ascontiguousarray(inverse[:, -1])
+            self._dense_key = key
+        return self._update, self._w
+
+    def _solve_general(self, rhs, dt_kappa, delta):
+        """Batched Thomas solve of (c0 M - theta dt kappa K + delta e e^T) y = rhs."""
+        (m_sub, m_diag, m_sup, m_extra), (k_sub, k_diag, k_sup, _) = self._bands
+        lead, theta = self.leading, self.theta
+        sub = lead * m_sub[:, None] - theta * k_sub[:, None] * dt_kappa
+        diag = lead * m_diag[:, None] - theta * k_diag[:, None] * dt_kappa
+        sup = lead * m_sup[:, None] - theta * k_sup[:, None] * dt_kappa
+        diag[-1] += delta
+        return _thomas(sub, diag, sup, lead * m_extra, rhs)
+
+
+class _ThetaMethod(_Implicit):
+    def _rhs_matrix(self, dt_kappa):
+        return self.mass + (1.0 - self.theta) * dt_kappa * self.stiffness
+
+    def step(self, state, time_step, kappa, biot_radius, source):
+        c_b = self.grid.boundary_coefficient
+        theta = self.theta
+        surface_old = state[-1]
+        dt_kappa = time_step * kappa
+        delta = theta * dt_kappa * c_b * biot_radius
+        shift = dt_kappa * c_b * (source - (1.0 - theta) * biot_radius * surface_old)
+        if _uniform(kappa):
+            update, w = self._dense(dt_kappa.flat[0])
+            new = update @ state
+            new_surface = new[-1] + w[-1] * shift
+            correction = shift - delta * new_surface / (1.0 + delta * w[-1])
+            new += w[:, None] * correction
+        else:
+            rhs = self.mass @ state + (1.0 - theta) * dt_kappa * (self.stiffness @ state)
+            rhs[-1] += shift
+            new = self._solve_general(rhs, dt_kappa, delta)
+        flux_old = source - biot_radius * surface_old
+        flux_new = source - biot_radius * new[-1]
+        return new, time_step * ((1.0 - theta) * flux_old + theta * flux_new)
+
+
+class BackwardEuler(_ThetaMethod):
+    name, order, theta = "backward_euler", 1, 1.0
+
+
+class CrankNicolson(_ThetaMethod):
+    name, order, theta = "crank_nicolson", 2, 0.5
+
+
+class BDF2(_Implicit):
+    """1.5 y^{k+1} - 2 y^k + 0.5 y^{k-1} = dt f(y^{k+1}); restarts with backward Euler whenever
+    the step size changes. Its heat balance telescopes with the quadrature
+    dQ_k = 2/3 dt g^{k+1} + 1/3 dQ_{k-1}, which it returns."""
+
+    name, order, theta, leading = "bdf2", 2, 1.0, 1.5
+
+    def __init__(self, grid):
+        super().__init__(grid)
+        self._starter = BackwardEuler(grid)
+        self.reset()
+
+    def reset(self):
+        self._previous = None
+        self._previous_step = None
+        self._previous_flux_integral = None
+
+    def _rhs_matrix(self, dt_kappa):
+        return 2.0 * self.mass
+
+    def step(self, state, time_step, kappa, biot_radius, source):
+        if self._previous is None or self._previous_step != time_step \
+                or self._previous.shape != state.shape:
+            new, flux_integral = self._starter.step(state, time_step, kappa, biot_radius, source)
+        else:
+            c_b = self.grid.boundary_coefficient
+            dt_kappa = time_step * kappa
+            delta = dt_kappa * c_b * biot_radius
+            shift = dt_kappa * c_b * source
+            if _uniform(kappa):
+                update, w = self._dense(dt_kappa.flat[0])
+                new = update @ state
+                new += self._half_mass @ self._previous
+                new_surface = new[-1] + w[-1] * shift
+                new += w[:, None] * (shift - delta * new_surface / (1.0 + delta * w[-1]))
+            else:
+                rhs = self.mass @ (2.0 * state - 0.5 * self._previous)
+                rhs[-1] += shift
+                new = self._solve_general(rhs, dt_kappa, delta)
+            flux_new = source - biot_radius * new[-1]
+            flux_integral = (2.0 / 3.0) * time_step * flux_new \
+                + (1.0 / 3.0) * self._previous_flux_integral
+        self._previous = state
+        self._previous_step = time_step
+        self._previous_flux_integral = flux_integral
+        return new, flux_integral
+
+    def _dense(self, dt_kappa):
+        key = float(dt_kappa)
+        if self._dense_key != key:
+            super()._dense(dt_kappa)
+            self._half_mass = self._inverse @ (-0.5 * self.mass)
+        return self._update, self._w
+
+
+class ExplicitEuler(Integrator):
+    """Forward Euler, kept to show where it fails: stable for dt <= 2 / (kappa |lambda_min|),
+    lambda_min the most negative eigenvalue of M^-1 (K - c_b Bi_R e e^T). The limit is checked
+    before every step (StabilityError names it); ``check_stability=False`` lets it blow up, which
+    the solver's divergence guard then stops."""
+
+    name, order = "explicit_euler", 1
+
+    def __init__(self, grid, check_stability: bool = True):
+        super().__init__(grid)
+        self.check_stability = check_stability
+        self._limit_cache = {}
+
+    def stable_time_step(self, kappa_max: float, biot_radius_max: float) -> float:
+        key = round(float(biot_radius_max), 14)
+        if key not in self._limit_cache:
+            self._limit_cache[key] = 2.0 / abs(self.eigenvalue_min(biot_radius_max))
+        return self._limit_cache[key] / kappa_max
+
+    def step(self, state, time_step, kappa, biot_radius, source):
+        if self.check_stability:
+            limit = self.stable_time_step(float(np.max(kappa)), float(np.max(biot_radius)))
+            if time_step > limit * (1.0 + 1e-12):
+                raise StabilityError(
+                    f"explicit_euler: time step {time_step:.6g} s exceeds its stability limit "
+                    f"{limit:.6g} s = 2/(|lambda_min| a/R^2) for this grid and Biot number; "
+                    f"use a smaller step or an implicit integrator (bdf2)")
+        flux = source - biot_radius * state[-1]
+        new = state + time_step * kappa * (self.operator @ state
+                                           + self.boundary_vector[:, None] * flux)
+        return new, time_step * flux
+
+
+class Exponential(Integrator):
+    """Exact in time for boundary data constant over the step: y(t+dt) from the matrix
+    exponential of the augmented system [y, s, int T_s dt]. One exponential per distinct
+    (dt a/R^2, Bi_R) pair, cached; meant for batches with few distinct pairs."""
+
+    name, order = "exponential", np.inf
+    max_groups = 256
+
+    def __init__(self, grid):
+        super().__init__(grid)
+        self._cache = {}
+
+    def _propagator(self, dt_kappa: float, biot_radius: float) -> np.ndarray:
+        key = (dt_kappa, biot_radius)
+        if key not in self._cache:
+            m = self.size
+            augmented = np.zeros((m + 2, m + 2))
+            augmented[:m, :m] = self.operator - biot_radius * np.outer(self.boundary_vector,
+                                                                       self.last)
+            augmented[:m, m] = self.boundary_vector
+            augmented[:m, :m + 1] *= dt_kappa
+            augmented[m + 1, m - 1] = dt_kappa  # d/d(kappa t) of the integral of T_s
+            if len(self._cache) > 4 * self.max_groups:
+                self._cache.clear()
+            self._cache[key] = expm(augmented)
+        return self._cache[key]
+
+    def step(self, state, time_step, kappa, biot_radius, source):
+        dt_kappa = time_step * kappa
+        pairs = np.stack([np.broadcast_to(dt_kappa, biot_radius.shape), biot_radius])
+        unique, inverse = np.unique(pairs, axis=1, return_inverse=True)
+        if unique.shape[1] > self.max_groups:
+            raise InputError("integrator", f"exponential needs at most {self.max_groups} distinct "
+                                           f"(dt a/R^2, Bi) pairs per step, got {unique.shape[1]};"
+                                           f" use bdf2 for such batches")
+        m = self.size
+        new = np.empty_like(state)
+        flux_integral = np.empty(state.shape[1])
+        for group in range(unique.shape[1]):
+            columns = slice(None) if unique.shape[1] == 1 else np.flatnonzero(inverse == group)
+            propagator = self._propagator(float(unique[0, group]), float(unique[1, group]))
+            block = state[:, columns]
+            advanced = propagator[:m, :m] @ block + propagator[:m, m][:, None] * source[columns]
+            surface_integral = (propagator[m + 1, :m] @ block
+                                + propagator[m + 1, m] * source[columns]) / kappa[columns]
+            new[:, columns] = advanced
+            flux_integral[columns] = time_step * source[columns] \
+                - biot_radius[columns] * surface_integral
+        return new, flux_integral
+
+
+class _Cvode(Integrator):
+    """SUNDIALS CVODE (BDF, variable order and step) through scikit-sundae."""
+
+    def __init__(self, grid, rtol: float = 1e-8, atol: float = 1e-8, max_order: int = 5):
+        super().__init__(grid)
+        self.rtol, self.atol, self.max_order = rtol, atol, max_order
+        self.statistics = {"steps": 0, "rhs_evaluations": 0}
+
+    def _flux_integral(self, state, new, time_step, kappa):
+        # CVODE gives no flux quadrature: the boundary heat is taken from the stored heat
+        change = self.grid.heat_weights @ (new - state)
+        return change / (kappa * self.grid.surface_factor)
+
+
+class CvodePerParticle(_Cvode):
+    """One CVODE system of N unknowns per particle, re-initialised every step: the way
+    ParScale integrates (the performance baseline)."""
+
+    name, order = "cvode_per_particle", 5
+
+    def step(self, state, time_step, kappa, biot_radius, source):
+        from sksundae.cvode import CVODE
+
+        operator, boundary = self.operator, self.boundary_vector
+        parameters = np.zeros(3)
+
+        def rhs(_t, y, yp, data):
+            yp[:] = data[0] * (operator @ y + boundary * (data[2] - data[1] * y[-1]))
+
+        def jacobian(_t, _y, _yp, jj, data):
+            jj[:, :] = data[0] * operator
+            jj[:, -1] -= data[0] * data[1] * boundary
+
+        solver = CVODE(rhs, userdata=parameters, method="BDF", rtol=self.rtol, atol=self.atol,
+                       linsolver="dense", jacfn=jacobian, max_order=self.max_order,
+                       max_num_steps=100000)
+        new = np.empty_like(state)
+        for particle in range(state.shape[1]):
+            parameters[:] = kappa[particle], biot_radius[particle], source[particle]
+            solver.init_step(0.0, state[:, particle])
+            result = solver.step(time_step)
+            if not result.success:
+                raise RuntimeError(f"cvode_per_particle: CVODE failed on particle {particle}: "
+                                   f"{result.message}")
+            new[:, particle] = result.y
+        return new, self._flux_integral(state, new, time_step, kappa)
+
+
+class CvodeBanded(_Cvode):
+    """All particles as one CVODE system (particle-major unknowns), banded Jacobian."""
+
+    name, order = "cvode_banded", 5
+
+    def step(self, state, time_step, kappa, biot_radius, source):
+        from sksundae.cvode import CVODE
+
+        m, count = state.shape
+        operator_t = np.ascontiguousarray(self.operator.T)
+        boundary = self.boundary_vector
+        band = 1 if self.grid.scheme in ("cds", "fv", "lumped") else m - 1
+        kappa_column = kappa[:, None]
+
+        def rhs(_t, y, yp):
+            blocks = y.reshape(count, m)
+            flux = source - biot_radius * blocks[:, -1]
+            yp[:] = (kappa_column * (blocks @ operator_t + flux[:, None] * boundary)).ravel()
+
+        solver = CVODE(rhs, method="BDF", rtol=self.rtol, atol=self.atol, linsolver="band",
+                       lband=band, uband=band, max_order=self.max_order, max_num_steps=100000)
+        result = solver.solve(np.array([0.0, time_step]), state.T.ravel())
+        if not result.success:
+            raise RuntimeError(f"cvode_banded: CVODE failed: {result.message}")
+        new = np.ascontiguousarray(result.y[-1].reshape(count, m).T)
+        return new, self._flux_integral(state, new, time_step, kappa)
+
+
+_CLASSES = {cls.name: cls for cls in (BackwardEuler, CrankNicolson, BDF2, Exponential,
+                                      ExplicitEuler, CvodePerParticle, CvodeBanded)}
+
+
+def make_integrator(name: str, grid: Discretisation, **options) -> Integrator:
+    if name not in _CLASSES:
+        raise InputError("integrator", f"unknown integrator {name!r}; allowed: "
+                                       f"{', '.join(INTEGRATORS)}")
+    return _CLASSES[name](grid, **options)
+
+
+def _bands(matrix: np.ndarray):
+    """(sub, diag, sup, extra) of a tridiagonal matrix whose last row may also hold an entry
+    two left of the diagonal (compact4's mass matrix)."""
+    size = matrix.shape[0]
+    sub = np.zeros(size)
+    sup = np.zeros(size)
+    sub[1:] = np.diagonal(matrix, -1)
+    sup[:-1] = np.diagonal(matrix, 1)
+    extra = matrix[-1, -3] if size >= 3 else 0.0
+    check = np.diag(np.diagonal(matrix)) + np.diag(sub[1:], -1) + np.diag(sup[:-1], 1)
+    if size >= 3:
+        check[-1, -3] = extra
+    if not np.allclose(check, matrix, rtol=0, atol=1e-300):
+        raise AssertionError("matrix is not tridiagonal plus a last-row entry")
+    return sub, np.diagonal(matrix).copy(), sup, extra
+
+
+def _thomas(sub, diag, sup, extra, rhs):
+    """Solve tridiagonal systems column by column (vectorised over columns); the last row may
+    hold ``extra`` two left of the diagonal, eliminated with the row above it."""
+    size = rhs.shape[0]
+    c_prime = np.empty_like(diag)
+    d_prime = np.empty_like(rhs)
+    c_prime[0] = sup[0] / diag[0]
+    d_prime[0] = rhs[0] / diag[0]
+    for i in range(1, size):
+        lower = sub[i]
+        right = rhs[i]
+        if i == size - 1 and size >= 3 and extra != 0.0:
+            lower = lower - extra * c_prime[i - 2]
+            right = right - extra * d_prime[i - 2]
+        denominator = diag[i] - lower * c_prime[i - 1]
+        c_prime[i] = sup[i] / denominator
+        d_prime[i] = (right - lower * d_prime[i - 1]) / denominator
+    solution = np.empty_like(rhs)
+    solution[-1] = d_prime[-1]
+    for i in range(size - 2, -1, -1):
+        solution[i] = d_prime[i] - c_prime[i] * solution[i + 1]
+    return solution

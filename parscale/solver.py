@@ -1,0 +1,147 @@
+"""The batched intra-particle heat solver: Eq. 7-8 in every particle, Robin surface condition
+with per-particle heat transfer coefficient, fluid temperature and extra heat rate."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from parscale.errors import DivergenceError, InputError
+from parscale.grid import DEFAULT_SCHEME, discretisation
+from parscale.integrators import DEFAULT_INTEGRATOR, make_integrator
+from parscale.particles import Particles, per_particle
+
+
+class ParticleHeatSolver:
+    """Radial temperature profiles of many particles, advanced together.
+
+    The state is one array, nodes x particles (particles contiguous). Each :meth:`step` takes
+    the surface data of the coming step, per particle or shared:
+
+    * ``heat_transfer_coefficient`` alpha [W/m^2/K] >= 0,
+    * ``fluid_temperature`` T_f [K],
+    * ``heat_rate`` Q [W], extra heat into the particle through its surface (contact conduction
+      from the DEM arrives this way), any sign,
+
+    so that the surface flux density into the particle is q = alpha (T_f - T_s) + Q/(4 pi R^2).
+
+    >>> particles = Particles.create(1, radius=5e-3, conductivity=1.0, density=1000.0,
+    ...                              heat_capacity=300.0)
+    >>> solver = ParticleHeatSolver(particles, nodes=25, initial_temperature=800.0)
+    >>> solver.advance(2.0, 0.01, heat_transfer_coefficient=100.0, fluid_temperature=300.0)
+    >>> round(float(solver.surface_temperature[0]), 3)  # Crank series: 614.053 K
+    614.054
+    """
+
+    def __init__(self, particles: Particles, nodes: int = 10, scheme: str = DEFAULT_SCHEME,
+                 integrator: str = DEFAULT_INTEGRATOR, initial_temperature=293.15,
+                 **integrator_options):
+        self.particles = particles
+        self.grid = discretisation(scheme, nodes)
+        self.integrator = make_integrator(integrator, self.grid, **integrator_options)
+        count = particles.count
+        initial = np.asarray(initial_temperature, dtype=float)
+        if initial.ndim <= 1:
+            initial = np.broadcast_to(per_particle("initial_temperature", initial, count),
+                                      (self.grid.nodes, count))
+        elif initial.shape != (self.grid.nodes, count):
+            raise InputError("initial_temperature", f"needs a scalar, {count} values or a "
+                                                    f"{self.grid.nodes} x {count} array, got "
+                                                    f"shape {initial.shape}")
+        if not np.all(np.isfinite(initial)) or np.any(initial <= 0):
+            raise InputError("initial_temperature", "must be finite and > 0 K")
+        self.state = np.ascontiguousarray(self.grid.from_temperature(np.asarray(initial)))
+        self.time = 0.0
+        self.steps = 0
+        #: cumulative heat into each particle through its surface [J], the integrator's quadrature
+        self.boundary_heat = np.zeros(count)
+        #: cumulative part of it exchanged with the fluid, 4 pi R^2 int alpha (T_f - T_s) dt [J]
+        self.fluid_heat = np.zeros(count)
+        self.surface_heat_rate = np.zeros(count)  # fluid exchange rate of the last step [W]
+        self._kappa = particles.diffusivity / particles.radius**2
+        self._flux_scale = 4.0 * np.pi * particles.radius * particles.conductivity  # W per (K)
+        self._bound = 10.0 * float(np.max(np.abs(initial)))
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, time_step: float, heat_transfer_coefficient=0.0, fluid_temperature=293.15,
+             heat_rate=0.0) -> None:
+        """Advance all particles by ``time_step`` [s] with the given surface data."""
+        if not (isinstance(time_step, (int, float, np.floating)) and math.isfinite(time_step)
+                and time_step > 0):
+            raise InputError("time_step", f"must be a finite number > 0 s, got {time_step!r}")
+        count = self.particles.count
+        alpha = per_particle("heat_transfer_coefficient", heat_transfer_coefficient, count,
+                             allow_zero=True)
+        fluid = per_particle("fluid_temperature", fluid_temperature, count, positive=False)
+        heat = per_particle("heat_rate", heat_rate, count, positive=False)
+        radius, conductivity = self.particles.radius, self.particles.conductivity
+        biot_radius = alpha * radius / conductivity
+        source = biot_radius * fluid + heat / self._flux_scale
+        new, flux_integral = self.integrator.step(self.state, float(time_step), self._kappa,
+                                                  biot_radius, source)
+        self._guard(new, fluid, heat)
+        self.state = new
+        self.time += float(time_step)
+        self.steps += 1
+        self.boundary_heat += self._flux_scale * flux_integral
+        fluid_part = self._flux_scale * flux_integral - heat * time_step
+        self.fluid_heat += fluid_part
+        self.surface_heat_rate = 4.0 * np.pi * radius**2 * alpha * (fluid - self.state[-1])
+
+    def advance(self, duration: float, time_step: float, **surface) -> None:
+        """Advance by ``duration`` in equal steps no longer than ``time_step`` (surface data
+        held constant)."""
+        if not (math.isfinite(duration) and duration >= 0):
+            raise InputError("duration", f"must be a finite number >= 0 s, got {duration!r}")
+        if duration == 0:
+            return
+        steps = max(1, math.ceil(duration / time_step - 1e-9))
+        for _ in range(steps):
+            self.step(duration / steps, **surface)
+
+    def _guard(self, new: np.ndarray, fluid: np.ndarray, heat: np.ndarray) -> None:
+        """Stop instead of carrying NaN or runaway values (e.g. an unstable explicit step)."""
+        if not np.all(np.isfinite(new)):
+            raise DivergenceError(f"{self.integrator.name}: non-finite temperature after step "
+                                  f"{self.steps + 1} (t = {self.time:.6g} s); the integrator is "
+                                  f"unstable for this time step")
+        bound = max(self._bound, 10.0 * float(np.max(np.abs(fluid))))
+        if not np.any(heat):
+            peak = float(np.max(np.abs(new)))
+            scale = 1.0 if self.grid.scheme != "compact4" else 1.0  # u = r* T <= T
+            if peak > bound * scale:
+                raise DivergenceError(f"{self.integrator.name}: temperature {peak:.4g} K beyond "
+                                      f"ten times any initial or fluid temperature after step "
+                                      f"{self.steps + 1} (t = {self.time:.6g} s); the time step "
+                                      f"is past the integrator's stability limit")
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def temperature(self) -> np.ndarray:
+        """Node temperatures, nodes x particles [K] (r = 0 first)."""
+        return self.grid.to_temperature(self.state)
+
+    @property
+    def node_radius(self) -> np.ndarray:
+        """Node radii r/R (nodes,)."""
+        return self.grid.node_radius
+
+    @property
+    def surface_temperature(self) -> np.ndarray:
+        return self.state[-1].copy()
+
+    @property
+    def centre_temperature(self) -> np.ndarray:
+        return self.temperature[0].copy()
+
+    @property
+    def mean_temperature(self) -> np.ndarray:
+        """Volume-averaged temperature [K], consistent with :attr:`stored_heat`."""
+        return self.grid.mean_temperature(self.state)
+
+    @property
+    def stored_heat(self) -> np.ndarray:
+        """Heat content relative to 0 K, 4 pi rho c_p R^3 (w @ y) [J] (the conserved quantity)."""
+        p = self.particles
+        return 4.0 * np.pi * p.density * p.heat_capacity * p.radius**3 \
+            * (self.grid.heat_weights @ self.state)
