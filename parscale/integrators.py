@@ -305,7 +305,7 @@ class CvodePerParticle(_Cvode):
         from sksundae.cvode import CVODE
 
         operator, boundary = self.operator, self.boundary_vector
-        parameters = np.zeros(3)
+        parameters = [0.0, 0.0, 0.0]  # kappa, Bi_R, source of the particle being integrated
 
         def rhs(_t, y, yp, data):
             yp[:] = data[0] * (operator @ y + boundary * (data[2] - data[1] * y[-1]))
@@ -319,7 +319,8 @@ class CvodePerParticle(_Cvode):
                        max_num_steps=100000)
         new = np.empty_like(state)
         for particle in range(state.shape[1]):
-            parameters[:] = kappa[particle], biot_radius[particle], source[particle]
+            parameters[:] = (float(kappa[particle]), float(biot_radius[particle]),
+                             float(source[particle]))
             solver.init_step(0.0, state[:, particle])
             result = solver.step(time_step)
             if not result.success:
