@@ -1,0 +1,342 @@
+"""The sheared-bed case: one validated object holding the paper's dimensionless groups.
+
+Forgber et al. (2017), Sect. 3.1 and 4, Table 4: a bed of monodisperse spheres of height
+H >= 15 d_p is sheared at the dimensionless rate gamma_dot (Eq. 16); a hot layer A (top) and a
+cold layer C (bottom) are held at T_top and T_bot, the centre region B evolves freely and is
+cooled by a fluid at T_f = (T_top + T_bot)/2 with the heat transfer coefficient set by the Biot
+number (Eq. 21); the Peclet number (Eq. 20) sets the heat capacity.
+
+Everything below is SI. The inputs are the dimensionless groups (volume_fraction,
+shear_rate_dimensionless, peclet, biot, restitution, friction) plus a length scale
+(particle_diameter), a material scale (particle_density, thermal_conductivity) and a time scale
+(shear_rate). Every dimensional DEM parameter is derived here, nowhere else.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+#: Table 5 of the paper: gamma_dot -> (Y_eff [Pa], time step [s]) for d_p = rho_p = gamma = 1.
+TABLE5 = {1e-1: (1.32e3, 2.50e-3), 1e-2: (4.18e5, 2.50e-4),
+          1e-3: (1.32e8, 2.50e-5), 1e-4: (4.18e10, 2.50e-6)}
+
+
+def _check_range(name: str, value: Any, low: float, high: float, *, low_open: bool = False,
+                 high_open: bool = False, unit: str = "") -> None:
+    """Raise ValueError naming ``name`` and the allowed range unless low <= value <= high."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    ok = math.isfinite(number)
+    ok = ok and (number > low if low_open else number >= low)
+    ok = ok and (number < high if high_open else number <= high)
+    if not ok:
+        left = "(" if low_open else "["
+        right = ")" if high_open else "]"
+        suffix = f" {unit}" if unit else ""
+        raise ValueError(f"{name} = {value!r} is outside the allowed range "
+                         f"{left}{low:g}, {high:g}{right}{suffix}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ShearedBedCase:
+    """One sheared-bed run (paper Sect. 4, Fig. 7, Table 4), validated on construction.
+
+    Dimensionless inputs (allowed ranges are Table 4's where the paper gives one):
+      volume_fraction           phi_p, [0.30, 0.64]
+      shear_rate_dimensionless  gamma_dot = gamma d_p^(3/2) / sqrt(k_n/rho_p) (Eq. 16), [1e-4, 1e-1]
+      peclet                    Pe = (d_p/2)^2 gamma rho_p c_p / lambda_p (Eq. 20), [1e-2, 1e2]
+      biot                      Bi = alpha d_p / lambda_p (Eq. 21), [0, 25]
+      restitution               e, (0, 1]   (paper: 0.9)
+      friction                  mu, [0, 1]  (paper: 0.1)
+      height_ratio              H/d_p >= 15 (paper: 15), at most 60
+      length_ratio, width_ratio L_x/d_p and L_z/d_p (periodic), [3, 60]
+      thermal_layer_ratio       thickness of regions A and C in d_p, [0.5, 3]
+    Scales (SI): particle_diameter [m], particle_density [kg m-3], thermal_conductivity
+    [W m-1 K-1], shear_rate gamma [s-1], temperature_top > temperature_bottom > 0 [K].
+    """
+
+    volume_fraction: float = 0.64
+    shear_rate_dimensionless: float = 1e-1
+    peclet: float = 0.01
+    biot: float = 1e-4
+    restitution: float = 0.9
+    friction: float = 0.1
+    height_ratio: float = 15.0
+    length_ratio: int = 10
+    width_ratio: int = 10
+    thermal_layer_ratio: float = 1.0
+    particle_diameter: float = 1.0
+    particle_density: float = 1.0
+    thermal_conductivity: float = 1.0
+    shear_rate: float = 1.0
+    poisson_ratio: float = 0.45
+    temperature_top: float = 400.0
+    temperature_bottom: float = 300.0
+    #: starting temperature field: "linear", "fin" (Eq. 36 with initial_morphology) or "uniform"
+    initial_profile: str = "linear"
+    #: g* used for the "fin" starting profile (Eq. 36, paper exponent convention)
+    initial_morphology: float = 0.5
+    seed: int = 1
+    #: Table 5's time steps are exactly gamma_dot / (40 gamma), i.e. t_co / 64.3 at e = 0.9
+    strain_per_step_over_rate: float = 1.0 / 40.0
+
+    def __post_init__(self) -> None:
+        _check_range("volume_fraction", self.volume_fraction, 0.30, 0.64)
+        _check_range("shear_rate_dimensionless", self.shear_rate_dimensionless, 1e-4, 1e-1)
+        _check_range("peclet", self.peclet, 1e-2, 1e2)
+        _check_range("biot", self.biot, 0.0, 25.0)
+        _check_range("restitution", self.restitution, 0.0, 1.0, low_open=True)
+        _check_range("friction", self.friction, 0.0, 1.0)
+        _check_range("height_ratio", self.height_ratio, 15.0, 60.0)
+        for name in ("length_ratio", "width_ratio"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ValueError(f"{name} must be an integer number of diameters in [3, 60], "
+                                 f"got {value!r}")
+            _check_range(name, value, 3, 60)
+        _check_range("thermal_layer_ratio", self.thermal_layer_ratio, 0.5, 3.0)
+        for name, unit in (("particle_diameter", "m"), ("particle_density", "kg m-3"),
+                           ("thermal_conductivity", "W m-1 K-1"), ("shear_rate", "s-1")):
+            _check_range(name, getattr(self, name), 0.0, math.inf, low_open=True,
+                         high_open=True, unit=unit)
+        _check_range("poisson_ratio", self.poisson_ratio, 0.0, 0.5, high_open=True)
+        _check_range("temperature_bottom", self.temperature_bottom, 0.0, math.inf,
+                     low_open=True, high_open=True, unit="K")
+        _check_range("temperature_top", self.temperature_top, float(self.temperature_bottom),
+                     math.inf, low_open=True, high_open=True, unit="K (above temperature_bottom)")
+        if self.initial_profile not in ("linear", "fin", "uniform"):
+            raise ValueError(f"initial_profile = {self.initial_profile!r} is not one of "
+                             "'linear', 'fin', 'uniform'")
+        _check_range("initial_morphology", self.initial_morphology, 0.0, 1e6, low_open=True)
+        _check_range("strain_per_step_over_rate", self.strain_per_step_over_rate, 1e-3, 0.1)
+        if not isinstance(self.seed, int) or self.seed < 1:
+            raise ValueError(f"seed must be a positive integer, got {self.seed!r}")
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_mapping(cls, data: dict[str, Any]) -> "ShearedBedCase":
+        """Build from a dict; unknown keys raise ValueError listing the known ones."""
+        known = {field.name for field in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown case field(s) {', '.join(unknown)}; "
+                             f"known: {', '.join(sorted(known))}")
+        return cls(**data)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "ShearedBedCase":
+        """Read a case file: TOML (``.toml``, optional ``[case]`` table) or JSON (``.json``)."""
+        path = Path(path)
+        text = path.read_text()
+        try:
+            data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+        except (json.JSONDecodeError, tomllib.TOMLDecodeError) as error:
+            raise ValueError(f"case file {path}: cannot be parsed: {error}") from None
+        data = data.get("case", data)
+        try:
+            return cls.from_mapping(data)
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"case file {path}: {error}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> "ShearedBedCase":
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ particle scale
+    @property
+    def particle_radius(self) -> float:
+        return 0.5 * self.particle_diameter
+
+    @property
+    def particle_volume(self) -> float:
+        return math.pi * self.particle_diameter ** 3 / 6.0
+
+    @property
+    def particle_mass(self) -> float:
+        return self.particle_density * self.particle_volume
+
+    @property
+    def particle_surface(self) -> float:
+        return math.pi * self.particle_diameter ** 2
+
+    @property
+    def effective_mass(self) -> float:
+        """m_eff = m_i m_j / (m_i + m_j) = m/2 for equal spheres [kg]."""
+        return 0.5 * self.particle_mass
+
+    @property
+    def effective_radius(self) -> float:
+        """r_eff = r_i r_j / (r_i + r_j) = d_p/4 for equal spheres [m]."""
+        return 0.25 * self.particle_diameter
+
+    @property
+    def characteristic_velocity(self) -> float:
+        """v_char = gamma d_p [m s-1]; it cancels out of k (Appendix 1), but not out of Y_eff."""
+        return self.shear_rate * self.particle_diameter
+
+    # ------------------------------------------------------------------ contact model
+    @property
+    def spring_stiffness(self) -> float:
+        """k_n = rho_p d_p^3 (gamma / gamma_dot)^2 [N m-1], Eq. 16 solved for k_n."""
+        return (self.particle_density * self.particle_diameter ** 3
+                * (self.shear_rate / self.shear_rate_dimensionless) ** 2)
+
+    @property
+    def effective_youngs_modulus(self) -> float:
+        """Y_eff from Eq. 40 (equivalently Eq. 39 solved for Y_eff) [Pa]."""
+        k = self.spring_stiffness
+        denominator = ((16.0 / 15.0) ** 0.8 * self.effective_radius ** 0.4
+                       * self.effective_mass ** 0.2 * self.characteristic_velocity ** 0.4)
+        return (k / denominator) ** 1.25
+
+    @property
+    def youngs_modulus(self) -> float:
+        """The particle Young's modulus LIGGGHTS reads: Y = 2 (1 - nu^2) Y_eff [Pa].
+
+        LIGGGHTS forms Y_eff = 1 / ((1-nu_i^2)/Y_i + (1-nu_j^2)/Y_j). With nu = 0.45 and
+        v_char = gamma d_p this Y is the column of Table 5 (1.32e3 ... 4.18e10 at d_p = rho_p =
+        gamma = 1) to three digits; Eq. 40's Y_eff itself is smaller by 2 (1 - nu^2) = 1.595.
+        """
+        return 2.0 * (1.0 - self.poisson_ratio ** 2) * self.effective_youngs_modulus
+
+    def spring_stiffness_from_modulus(self) -> float:
+        """k_n from Eq. 39 with Y_eff; equals :attr:`spring_stiffness` (consistency check)."""
+        root_r = math.sqrt(self.effective_radius)
+        y_eff = self.effective_youngs_modulus
+        return (16.0 / 15.0 * root_r * y_eff * (15.0 * self.effective_mass
+                * self.characteristic_velocity ** 2 / (16.0 * root_r * y_eff)) ** 0.2)
+
+    @property
+    def damping_coefficient(self) -> float:
+        """eta = sqrt(4 m_eff k / (1 + (pi/ln e)^2)) [N s m-1], Eq. 41 (with the square, as in
+        LIGGGHTS' hooke model; Eq. 41 as printed drops it). Infinite-free: e = 1 gives 0."""
+        if self.restitution >= 1.0:
+            return 0.0
+        return math.sqrt(4.0 * self.effective_mass * self.spring_stiffness
+                         / (1.0 + (math.pi / math.log(self.restitution)) ** 2))
+
+    @property
+    def contact_time(self) -> float:
+        """t_co = pi / omega with omega^2 = k/m_eff - eta^2/(4 m_eff^2) [s], Eqs. 4-5."""
+        m, k, eta = self.effective_mass, self.spring_stiffness, self.damping_coefficient
+        return math.pi / math.sqrt(k / m - eta ** 2 / (4.0 * m * m))
+
+    @property
+    def time_step(self) -> float:
+        """Delta t = (gamma_dot / 40) / gamma [s]: Table 5 exactly (t_co / 64.3 at e = 0.9)."""
+        return self.strain_per_step_over_rate * self.shear_rate_dimensionless / self.shear_rate
+
+    @property
+    def steps_per_strain(self) -> float:
+        return 1.0 / (self.shear_rate * self.time_step)
+
+    # ------------------------------------------------------------------ thermal
+    @property
+    def heat_capacity(self) -> float:
+        """c_p = Pe lambda_p / (rho_p (d_p/2)^2 gamma) [J kg-1 K-1], Eq. 20 solved for c_p."""
+        return (self.peclet * self.thermal_conductivity
+                / (self.particle_density * self.particle_radius ** 2 * self.shear_rate))
+
+    @property
+    def heat_transfer_coefficient(self) -> float:
+        """alpha = Bi lambda_p / d_p [W m-2 K-1], Eq. 21."""
+        return self.biot * self.thermal_conductivity / self.particle_diameter
+
+    @property
+    def pi_number(self) -> float:
+        """Pi = Pe / Bi = rho_p c_p d_p gamma / alpha, Eq. 22 (inf when Bi = 0)."""
+        return math.inf if self.biot == 0 else self.peclet / self.biot
+
+    @property
+    def fluid_temperature(self) -> float:
+        """T_f = (T_top + T_bot) / 2 (Sect. 4) [K]."""
+        return 0.5 * (self.temperature_top + self.temperature_bottom)
+
+    @property
+    def thermal_diffusivity(self) -> float:
+        """a = lambda_p / (rho_p c_p) [m2 s-1], Eq. 7."""
+        return self.thermal_conductivity / (self.particle_density * self.heat_capacity)
+
+    # ------------------------------------------------------------------ geometry (Fig. 7)
+    @property
+    def bed_height(self) -> float:
+        """H [m]: the gap between the contact surfaces of the two rough wall layers."""
+        return self.height_ratio * self.particle_diameter
+
+    @property
+    def box_length(self) -> float:
+        return self.length_ratio * self.particle_diameter
+
+    @property
+    def box_width(self) -> float:
+        return self.width_ratio * self.particle_diameter
+
+    @property
+    def bottom_wall_centre(self) -> float:
+        """y of the bottom wall layer's centres (the box spans 0 .. box_height) [m]."""
+        return self.particle_diameter
+
+    @property
+    def top_wall_centre(self) -> float:
+        return self.bottom_wall_centre + self.bed_height + self.particle_diameter
+
+    @property
+    def box_height(self) -> float:
+        return self.top_wall_centre + self.particle_diameter
+
+    @property
+    def region_b_bounds(self) -> tuple[float, float]:
+        """(y_low, y_high) of region B: the bed less a layer of thermal_layer_ratio d_p at the
+        top (region A, T_top) and at the bottom (region C, T_bot), wall layers included in A/C."""
+        layer = self.thermal_layer_ratio * self.particle_diameter
+        low = self.bottom_wall_centre + 0.5 * self.particle_diameter + layer
+        high = self.top_wall_centre - 0.5 * self.particle_diameter - layer
+        return low, high
+
+    @property
+    def region_b_height(self) -> float:
+        low, high = self.region_b_bounds
+        return high - low
+
+    @property
+    def bed_particle_count(self) -> int:
+        """Bed spheres for volume_fraction in H x L_x x L_z (wall layers not counted)."""
+        volume = self.bed_height * self.box_length * self.box_width
+        return int(round(self.volume_fraction * volume / self.particle_volume))
+
+    @property
+    def wall_particle_count(self) -> int:
+        """Two square layers of touching spheres, one per diameter in x and z."""
+        return 2 * self.length_ratio * self.width_ratio
+
+    @property
+    def wall_speed(self) -> float:
+        """Speed of each wall layer, +-gamma (y_top_wall - y_bottom_wall)/2 [m s-1]."""
+        return 0.5 * self.shear_rate * (self.top_wall_centre - self.bottom_wall_centre)
+
+    @property
+    def reference_gradient(self) -> float:
+        """dT/dy imposed between the inner edges of A and C [K m-1] (for q_s, Eq. 15)."""
+        return (self.temperature_top - self.temperature_bottom) / self.region_b_height
+
+    @property
+    def reference_flux(self) -> float:
+        """q_s = -lambda_p dT/dy [W m-2], Eq. 15 (negative: heat flows down, -y)."""
+        return -self.thermal_conductivity * self.reference_gradient
+
+    def summary(self) -> dict[str, float]:
+        """The derived parameters, for logs and results files."""
+        names = ("spring_stiffness", "effective_youngs_modulus", "youngs_modulus",
+                 "damping_coefficient", "contact_time", "time_step", "steps_per_strain",
+                 "heat_capacity", "heat_transfer_coefficient", "pi_number", "fluid_temperature",
+                 "bed_particle_count", "wall_particle_count", "wall_speed", "region_b_height",
+                 "reference_flux")
+        return {name: getattr(self, name) for name in names}

@@ -1,0 +1,156 @@
+"""Input decks for the sheared bed, rendered from a :class:`~liggghts.case.ShearedBedCase`.
+
+The deck text comes from ``templates/sheared_bed.in`` (``string.Template``); the particle
+positions from :func:`initial_packing`: two rough wall layers (square lattices of touching
+spheres, types 2 and 3) and between them a stack of shifted square-lattice planes of bed spheres
+(type 1) with random vacancies so that exactly ``bed_particle_count`` remain. The bed starts
+with the linear shear velocity profile and the expected steady temperature profile
+(cost_estimates.md: starting from it leaves only the fast local transients to wait for).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from importlib import resources
+from pathlib import Path
+from string import Template
+
+import numpy as np
+
+from liggghts.case import ShearedBedCase
+from pyutils.bed_analytical import fin_profile
+from pyutils.io import write_text_atomic
+
+TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP = 1, 2, 3
+
+
+@dataclasses.dataclass
+class Packing:
+    """Initial state, rows ordered by atom id (id = row + 1)."""
+
+    positions: np.ndarray  # (n, 3) [m]
+    velocities: np.ndarray  # (n, 3) [m s-1]
+    types: np.ndarray  # (n,) 1 bed, 2 bottom wall, 3 top wall
+    temperatures: np.ndarray  # (n,) [K]
+
+    @property
+    def count(self) -> int:
+        return len(self.types)
+
+
+def _wall_layer(case: ShearedBedCase, y: float) -> np.ndarray:
+    d = case.particle_diameter
+    ix, iz = np.meshgrid(np.arange(case.length_ratio), np.arange(case.width_ratio),
+                         indexing="ij")
+    return np.column_stack([(ix.ravel() + 0.5) * d, np.full(ix.size, y), (iz.ravel() + 0.5) * d])
+
+
+def initial_temperature(case: ShearedBedCase, y: np.ndarray) -> np.ndarray:
+    """T(y) to start from: A/C at T_top/T_bot, B linear, fin (Eq. 36) or uniform at T_f."""
+    low, high = case.region_b_bounds
+    y = np.asarray(y, dtype=float)
+    if case.initial_profile == "uniform":
+        inside = np.full(y.shape, case.fluid_temperature)
+    elif case.initial_profile == "linear":
+        inside = case.temperature_bottom + (case.temperature_top - case.temperature_bottom) * (
+            (y - low) / (high - low))
+    else:
+        y_star = (np.clip(y, low, high) - low) / case.particle_diameter
+        theta = fin_profile(y_star, case.biot, case.initial_morphology,
+                            case.region_b_height / case.particle_diameter,
+                            case.temperature_bottom - case.fluid_temperature,
+                            case.temperature_top - case.fluid_temperature)
+        inside = case.fluid_temperature + theta
+    return np.where(y >= high, case.temperature_top,
+                    np.where(y <= low, case.temperature_bottom, inside))
+
+
+def initial_packing(case: ShearedBedCase) -> Packing:
+    """Wall layers plus a lattice bed with random vacancies (seeded by ``case.seed``)."""
+    d = case.particle_diameter
+    nx, nz = case.length_ratio, case.width_ratio
+    spacing_x, spacing_z = case.box_length / nx, case.box_width / nz  # = d
+    # neighbouring planes are shifted by half a cell: distance^2 = (sx/2)^2+(sz/2)^2+sy^2 >= d^2
+    min_plane_gap = math.sqrt(max(d * d - 0.25 * (spacing_x ** 2 + spacing_z ** 2),
+                                  0.25 * d * d)) * 1.001
+    first = case.bottom_wall_centre + d * 1.001
+    last = case.top_wall_centre - d * 1.001
+    planes = int(math.floor((last - first) / min_plane_gap)) + 1
+    gap = (last - first) / (planes - 1)
+    sites = []
+    for plane in range(planes):
+        shift = 0.5 if plane % 2 else 0.0
+        ix, iz = np.meshgrid(np.arange(nx), np.arange(nz), indexing="ij")
+        sites.append(np.column_stack([(ix.ravel() + 0.25 + shift) * spacing_x,
+                                      np.full(ix.size, first + plane * gap),
+                                      (iz.ravel() + 0.25 + shift) * spacing_z]))
+    sites = np.concatenate(sites)
+    wanted = case.bed_particle_count
+    if len(sites) < wanted:
+        raise ValueError(f"volume_fraction = {case.volume_fraction} needs {wanted} spheres but "
+                         f"the start lattice holds {len(sites)}; allowed range [0.30, 0.64]")
+    rng = np.random.default_rng(case.seed)
+    keep = np.sort(rng.choice(len(sites), size=wanted, replace=False))
+    bed = sites[keep]
+    bottom = _wall_layer(case, case.bottom_wall_centre)
+    top = _wall_layer(case, case.top_wall_centre)
+    positions = np.concatenate([bed, bottom, top])
+    types = np.concatenate([np.full(len(bed), TYPE_BED), np.full(len(bottom), TYPE_WALL_BOTTOM),
+                            np.full(len(top), TYPE_WALL_TOP)])
+    y_mid = 0.5 * (case.bottom_wall_centre + case.top_wall_centre)
+    velocities = np.zeros_like(positions)
+    velocities[:, 0] = case.shear_rate * (positions[:, 1] - y_mid)
+    velocities[types == TYPE_WALL_BOTTOM, 0] = -case.wall_speed
+    velocities[types == TYPE_WALL_TOP, 0] = case.wall_speed
+    # small random velocities break the lattice symmetry
+    velocities[types == TYPE_BED] += 0.05 * case.shear_rate * d * rng.standard_normal(
+        (len(bed), 3))
+    return Packing(positions, velocities, types, initial_temperature(case, positions[:, 1]))
+
+
+def data_file_text(case: ShearedBedCase, packing: Packing) -> str:
+    """LIGGGHTS ``read_data`` file (atom_style granular: id type diameter density x y z)."""
+    d, rho = case.particle_diameter, case.particle_density
+    lines = ["LIGGGHTS data file: sheared bed generated by liggghts.deck", "",
+             f"{packing.count} atoms", "3 atom types", "",
+             f"0 {case.box_length!r} xlo xhi", f"0 {case.box_height!r} ylo yhi",
+             f"0 {case.box_width!r} zlo zhi", "", "Atoms", ""]
+    for index, (position, kind) in enumerate(zip(packing.positions.tolist(),
+                                                 packing.types.tolist()), start=1):
+        lines.append(f"{index} {kind} {d!r} {rho!r} {position[0]!r} {position[1]!r} "
+                     f"{position[2]!r}")
+    lines += ["", "Velocities", ""]
+    for index, velocity in enumerate(packing.velocities.tolist(), start=1):
+        lines.append(f"{index} {velocity[0]!r} {velocity[1]!r} {velocity[2]!r} 0 0 0")
+    return "\n".join(lines) + "\n"
+
+
+def deck_text(case: ShearedBedCase, data_file: str = "atoms.data", *, heat: bool = True,
+              thermo_every: int = 1000) -> str:
+    """The LIGGGHTS input for ``case`` (no ``run``: the driver runs it)."""
+    template = Template(resources.files("liggghts").joinpath("templates/sheared_bed.in")
+                        .read_text())
+    heat_fix = (f"fix heat all heat/gran/conduction initial_temperature "
+                f"{case.fluid_temperature!r}" if heat else "# heat transfer switched off")
+    summary = ", ".join(f"{key}={value}" for key, value in case.to_dict().items())
+    return template.substitute(
+        case_summary=summary, data_file=data_file, skin=repr(0.2 * case.particle_diameter),
+        youngs=repr(case.youngs_modulus), poisson=repr(case.poisson_ratio),
+        restitution9=" ".join([repr(case.restitution)] * 9),
+        friction9=" ".join([repr(case.friction)] * 9),
+        char_velocity=repr(case.characteristic_velocity), time_step=repr(case.time_step),
+        conductivity=repr(case.thermal_conductivity), capacity=repr(case.heat_capacity),
+        heat_fix=heat_fix, wall_speed=repr(case.wall_speed), thermo_every=int(thermo_every))
+
+
+def render_deck(case: ShearedBedCase, directory: str | Path, *, heat: bool = True,
+                thermo_every: int = 1000) -> tuple[Path, Packing]:
+    """Write ``in.sheared_bed`` and ``atoms.data`` into ``directory``; return the deck path
+    and the initial packing (whose temperatures the driver writes after ``run 0``)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    packing = initial_packing(case)
+    write_text_atomic(directory / "atoms.data", data_file_text(case, packing))
+    deck = write_text_atomic(directory / "in.sheared_bed",
+                             deck_text(case, "atoms.data", heat=heat, thermo_every=thermo_every))
+    return deck, packing
