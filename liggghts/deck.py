@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from importlib import resources
 from pathlib import Path
 from string import Template
 
@@ -22,6 +21,7 @@ from pyutils.bed_analytical import fin_profile
 from pyutils.io import write_text_atomic
 
 TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP = 1, 2, 3
+TEMPLATES = Path(__file__).resolve().parent / "templates"
 
 
 @dataclasses.dataclass
@@ -128,8 +128,7 @@ def data_file_text(case: ShearedBedCase, packing: Packing) -> str:
 def deck_text(case: ShearedBedCase, data_file: str = "atoms.data", *, heat: bool = True,
               thermo_every: int = 1000) -> str:
     """The LIGGGHTS input for ``case`` (no ``run``: the driver runs it)."""
-    template = Template(resources.files("liggghts").joinpath("templates/sheared_bed.in")
-                        .read_text())
+    template = Template((TEMPLATES / "sheared_bed.in").read_text())
     heat_fix = (f"fix heat all heat/gran/conduction initial_temperature "
                 f"{case.fluid_temperature!r}" if heat else "# heat transfer switched off")
     summary = ", ".join(f"{key}={value}" for key, value in case.to_dict().items())
