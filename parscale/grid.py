@@ -69,9 +69,9 @@ class Discretisation:
         return 1.0 / (self.nodes - 1)
 
     def to_temperature(self, state: np.ndarray) -> np.ndarray:
-        """Node temperatures (N x P) from the state (m x P)."""
+        """Node temperatures (N x P) from the state (m x P), a new array."""
         if self.scheme != "compact4":
-            return state
+            return state.copy()
         radius = self.node_radius[1:, None]
         inner = state / radius
         if self.nodes >= 4:  # T even in r: fit T0 + c2 r^2 + c4 r^4 through nodes 1..3

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import expm
+from scipy.linalg.blas import dgemm
 
 from parscale.errors import InputError, StabilityError
 from parscale.grid import Discretisation
@@ -40,6 +41,24 @@ DEFAULT_INTEGRATOR = "bdf2"
 
 def _uniform(values: np.ndarray) -> bool:
     return values.size == 1 or float(np.ptp(values)) <= 1e-13 * float(np.max(np.abs(values)))
+
+
+class _Workspace:
+    """Reused n x P buffers: fresh multi-megabyte arrays every step cost page faults, so the
+    hot path writes into a small ring of preallocated arrays (a result stays valid for two
+    further steps, which BDF2's history needs)."""
+
+    def __init__(self, ring: int = 3):
+        self.ring = ring
+        self._buffers: list[np.ndarray] = []
+        self._next = 0
+
+    def result(self, shape) -> np.ndarray:
+        if not self._buffers or self._buffers[0].shape != shape:
+            self._buffers = [np.empty(shape) for _ in range(self.ring)]
+        buffer = self._buffers[self._next]
+        self._next = (self._next + 1) % self.ring
+        return buffer
 
 
 class Integrator:
@@ -81,6 +100,33 @@ class _Implicit(Integrator):
         super().__init__(grid)
         self._dense_key = None
         self._bands = _bands(self.mass), _bands(self.stiffness)
+        self._workspace = _Workspace()
+        self._uniform_for = (None, False)
+
+    def _is_uniform(self, kappa: np.ndarray) -> bool:
+        """Whether all particles share a/R^2; cached for the solver's (fixed) kappa array."""
+        if self._uniform_for[0] is not kappa:
+            self._uniform_for = (kappa, _uniform(kappa))
+        return self._uniform_for[1]
+
+    def _dense_step(self, pairs, w, shift, delta, shape):
+        """sum_k G_k y_k + w (shift - delta z_n / (1 + delta w_n)), z = sum_k G_k y_k + w shift:
+        the implicit step with the per-particle surface row applied by Sherman-Morrison.
+
+        Fused BLAS calls (scipy's dgemm on the transposed, Fortran-ordered views of the C-ordered
+        nodes x particles arrays): the surface row first, then the rank-one term written into
+        the result and the products accumulated onto it, about three passes over the state."""
+        surface = w[-1] * shift
+        for matrix, state in pairs:
+            surface += dgemm(1.0, state.T, matrix[-1][:, None])[:, 0]
+        correction = shift - delta * surface / (1.0 + delta * w[-1])
+        new = self._workspace.result(shape)
+        np.multiply.outer(w, correction, out=new)
+        for matrix, state in pairs:
+            result = dgemm(1.0, state.T, matrix.T, beta=1.0, c=new.T, overwrite_c=1)
+            if not np.shares_memory(result, new):  # non-contiguous input: BLAS made a copy
+                new[...] = result.T
+        return new
 
     def _rhs_matrix(self, dt_kappa):
         """The matrix applied to y^k in the right-hand side (for the dense path)."""
@@ -119,12 +165,9 @@ class _ThetaMethod(_Implicit):
         dt_kappa = time_step * kappa
         delta = theta * dt_kappa * c_b * biot_radius
         shift = dt_kappa * c_b * (source - (1.0 - theta) * biot_radius * surface_old)
-        if _uniform(kappa):
+        if self._is_uniform(kappa):
             update, w = self._dense(dt_kappa.flat[0])
-            new = update @ state
-            new_surface = new[-1] + w[-1] * shift
-            correction = shift - delta * new_surface / (1.0 + delta * w[-1])
-            new += w[:, None] * correction
+            new = self._dense_step([(update, state)], w, shift, delta, state.shape)
         else:
             rhs = self.mass @ state + (1.0 - theta) * dt_kappa * (self.stiffness @ state)
             rhs[-1] += shift
@@ -152,6 +195,7 @@ class BDF2(_Implicit):
     def __init__(self, grid):
         super().__init__(grid)
         self._starter = BackwardEuler(grid)
+        self._starter._workspace = self._workspace
         self.reset()
 
     def reset(self):
@@ -171,12 +215,10 @@ class BDF2(_Implicit):
             dt_kappa = time_step * kappa
             delta = dt_kappa * c_b * biot_radius
             shift = dt_kappa * c_b * source
-            if _uniform(kappa):
+            if self._is_uniform(kappa):
                 update, w = self._dense(dt_kappa.flat[0])
-                new = update @ state
-                new += self._half_mass @ self._previous
-                new_surface = new[-1] + w[-1] * shift
-                new += w[:, None] * (shift - delta * new_surface / (1.0 + delta * w[-1]))
+                new = self._dense_step([(update, state), (self._half_mass, self._previous)],
+                                       w, shift, delta, state.shape)
             else:
                 rhs = self.mass @ (2.0 * state - 0.5 * self._previous)
                 rhs[-1] += shift
@@ -193,7 +235,7 @@ class BDF2(_Implicit):
         key = float(dt_kappa)
         if self._dense_key != key:
             super()._dense(dt_kappa)
-            self._half_mass = self._inverse @ (-0.5 * self.mass)
+            self._half_mass = np.ascontiguousarray(self._inverse @ (-0.5 * self.mass))
         return self._update, self._w
 
 

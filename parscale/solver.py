@@ -15,7 +15,9 @@ from parscale.particles import Particles, per_particle
 class ParticleHeatSolver:
     """Radial temperature profiles of many particles, advanced together.
 
-    The state is one array, nodes x particles (particles contiguous). Each :meth:`step` takes
+    The state is one array, nodes x particles (particles contiguous); :attr:`state` is the
+    solver's live buffer (reused by later steps: copy it to keep it), the output properties
+    return new arrays. Each :meth:`step` takes
     the surface data of the coming step, per particle or shared:
 
     * ``heat_transfer_coefficient`` alpha [W/m^2/K] >= 0,
@@ -100,16 +102,17 @@ class ParticleHeatSolver:
             self.step(duration / steps, **surface)
 
     def _guard(self, new: np.ndarray, fluid: np.ndarray, heat: np.ndarray) -> None:
-        """Stop instead of carrying NaN or runaway values (e.g. an unstable explicit step)."""
-        if not np.all(np.isfinite(new)):
+        """Stop instead of carrying NaN or runaway values (e.g. an unstable explicit step).
+        One pass: a NaN or inf anywhere makes the sum non-finite; an unstable mode shows at the
+        surface and centre rows, which the bound checks."""
+        if not math.isfinite(float(new.sum())):
             raise DivergenceError(f"{self.integrator.name}: non-finite temperature after step "
                                   f"{self.steps + 1} (t = {self.time:.6g} s); the integrator is "
                                   f"unstable for this time step")
         bound = max(self._bound, 10.0 * float(np.max(np.abs(fluid))))
         if not np.any(heat):
-            peak = float(np.max(np.abs(new)))
-            scale = 1.0 if self.grid.scheme != "compact4" else 1.0  # u = r* T <= T
-            if peak > bound * scale:
+            peak = max(float(np.max(np.abs(new[-1]))), float(np.max(np.abs(new[0]))))
+            if peak > bound:
                 raise DivergenceError(f"{self.integrator.name}: temperature {peak:.4g} K beyond "
                                       f"ten times any initial or fluid temperature after step "
                                       f"{self.steps + 1} (t = {self.time:.6g} s); the time step "
@@ -132,7 +135,9 @@ class ParticleHeatSolver:
 
     @property
     def centre_temperature(self) -> np.ndarray:
-        return self.temperature[0].copy()
+        if self.grid.scheme == "compact4":
+            return self.grid.to_temperature(self.state[:3])[0]
+        return self.state[0].copy()
 
     @property
     def mean_temperature(self) -> np.ndarray:
