@@ -1,0 +1,98 @@
+"""The case object: Table 5, Appendix 1 relations, Eqs. 20-22, validation of bad input."""
+import math
+
+import pytest
+
+from liggghts.case import TABLE5, ShearedBedCase
+from liggghts.deck import deck_text, initial_packing
+
+
+@pytest.mark.parametrize("shear_rate_dimensionless", sorted(TABLE5))
+def test_table5_youngs_modulus_and_time_step(shear_rate_dimensionless):
+    """Table 5 at d_p = rho_p = gamma = 1, nu = 0.45, v_char = gamma d_p (3 digits)."""
+    case = ShearedBedCase(shear_rate_dimensionless=shear_rate_dimensionless)
+    modulus, time_step = TABLE5[shear_rate_dimensionless]
+    assert case.youngs_modulus == pytest.approx(modulus, rel=2e-3)
+    assert case.time_step == pytest.approx(time_step, rel=1e-9)
+    # the deck carries the same numbers to LIGGGHTS
+    text = deck_text(case)
+    assert f"youngsModulus peratomtype {case.youngs_modulus!r}" in text
+    assert f"timestep {case.time_step!r}" in text
+
+
+def test_table5_exact_values_pin_the_convention():
+    case = ShearedBedCase(shear_rate_dimensionless=1e-1)
+    assert case.youngs_modulus == pytest.approx(1322.1167, rel=1e-6)
+    assert case.effective_youngs_modulus == pytest.approx(828.9133, rel=1e-6)
+    # Table 5's step is t_co / 64.3 (e = 0.9)
+    assert case.contact_time / case.time_step == pytest.approx(64.334, rel=1e-4)
+
+
+def test_appendix1_stiffness_is_eq16_and_damping_gives_restitution():
+    case = ShearedBedCase(shear_rate_dimensionless=1e-2, particle_diameter=2e-3,
+                          particle_density=2500.0, shear_rate=30.0)
+    assert case.spring_stiffness_from_modulus() == pytest.approx(case.spring_stiffness, rel=1e-12)
+    gamma_dot = case.shear_rate * case.particle_diameter ** 1.5 / math.sqrt(
+        case.spring_stiffness / case.particle_density)
+    assert gamma_dot == pytest.approx(1e-2, rel=1e-12)  # Eq. 16
+    m, k, eta = case.effective_mass, case.spring_stiffness, case.damping_coefficient
+    omega = math.sqrt(k / m - eta ** 2 / (4 * m * m))
+    assert math.exp(-math.pi * eta / (2 * m * omega)) == pytest.approx(0.9, rel=1e-12)  # Eq. 6
+
+
+def test_peclet_and_biot_set_heat_capacity_and_transfer_coefficient():
+    case = ShearedBedCase(peclet=100.0, biot=2.0, thermal_conductivity=0.5,
+                          particle_diameter=4e-3, particle_density=800.0, shear_rate=5.0)
+    a = case.thermal_conductivity / (case.particle_density * case.heat_capacity)
+    assert (case.particle_diameter / 2) ** 2 * case.shear_rate / a == pytest.approx(100.0)
+    assert case.heat_transfer_coefficient * case.particle_diameter / 0.5 == pytest.approx(2.0)
+    assert case.pi_number == pytest.approx(50.0)
+    assert case.fluid_temperature == pytest.approx(350.0)
+
+
+def test_packing_has_the_requested_volume_fraction_and_no_overlaps():
+    case = ShearedBedCase(length_ratio=4, width_ratio=4, volume_fraction=0.64)
+    packing = initial_packing(case)
+    bed = packing.types == 1
+    assert bed.sum() == 293 == case.bed_particle_count
+    assert packing.count == 293 + 32
+    from scipy.spatial import cKDTree
+    x = packing.positions.copy()
+    tree = cKDTree(x, boxsize=[case.box_length, 10 * case.box_height, case.box_width])
+    assert len(tree.query_pairs(0.999 * case.particle_diameter)) == 0
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("volume_fraction", 0.7, "[0.3, 0.64]"),
+    ("shear_rate_dimensionless", 1.0, "[0.0001, 0.1]"),
+    ("peclet", 1e3, "[0.01, 100]"),
+    ("biot", -1.0, "[0, 25]"),
+    ("restitution", 0.0, "(0, 1]"),
+    ("height_ratio", 10, "[15, 60]"),
+    ("length_ratio", 4.5, "integer"),
+    ("particle_diameter", 0.0, "(0, inf)"),
+    ("temperature_top", 250.0, "above temperature_bottom"),
+    ("initial_profile", "parabolic", "'linear'"),
+])
+def test_bad_values_name_the_field_and_the_range(field, value, words):
+    with pytest.raises(ValueError) as caught:
+        ShearedBedCase(**{field: value})
+    assert field in str(caught.value) and words in str(caught.value)
+
+
+def test_bad_case_file_gives_a_clear_error(tmp_path):
+    good = tmp_path / "good.toml"
+    good.write_text("[case]\nvolume_fraction = 0.6\npeclet = 100.0\nbiot = 2.0\n")
+    assert ShearedBedCase.from_file(good).biot == 2.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[case]\nvolume_fraction = 0.9\n")
+    with pytest.raises(ValueError, match=r"bad.toml: volume_fraction = 0.9 is outside .*0.64"):
+        ShearedBedCase.from_file(bad)
+    typo = tmp_path / "typo.toml"
+    typo.write_text("[case]\nbiott = 2.0\n")
+    with pytest.raises(ValueError, match="unknown case field.*biott"):
+        ShearedBedCase.from_file(typo)
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[case\n")
+    with pytest.raises(ValueError, match="cannot be parsed"):
+        ShearedBedCase.from_file(broken)
