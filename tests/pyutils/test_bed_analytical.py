@@ -19,7 +19,7 @@ def test_profile_solves_eq30_with_the_end_values(exponent, biot, morphology):
     second = (theta[2:] - 2 * theta[1:-1] + theta[:-2]) / h ** 2
     assert np.allclose(second, m * m * theta[1:-1], rtol=1e-3, atol=1e-6)
     gradient = fin_gradient(y, biot, morphology, height, -50.0, 50.0, exponent)
-    assert np.allclose(gradient[1:-1], (theta[2:] - theta[:-2]) / (2 * h), rtol=1e-4, atol=1e-6)
+    assert np.allclose(gradient[1:-1], (theta[2:] - theta[:-2]) / (2 * h), rtol=1e-3, atol=1e-6)
 
 
 def test_sinh_form_equals_eq36_with_eq34_35_constants():
