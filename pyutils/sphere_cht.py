@@ -1,0 +1,616 @@
+"""Single-sphere conjugate heat transfer with OpenFOAM: generate, run, post-process.
+
+The scene of the paper's Sect. 3.2 (Figs. 2-3, Table 3): a sphere of diameter d_p, initially at
+theta = 1, cools in a uniform stream at theta = 0 entering with Reynolds number Re. The case is
+an axisymmetric wedge (see openfoam_cases/sphere_cht/README.md for why that suffices), generated
+from :class:`SphereChtParameters` by copying the templates of ``openfoam_cases/sphere_cht`` and
+rewriting their dictionaries with PyFoam; ``./Allrun`` in the generated folder runs it.
+
+Units: SI, scaled so that d_p = 1 m, U_inf = 1 m/s and rho_f = 1 kg/m^3. Then the dynamic
+viscosity is mu = 1/Re, the fluid conductivity lambda_f = mu Cp_f / Pr and the particle's
+lambda_p = (lambda_p/lambda_f) lambda_f; temperatures are T = 300 K + 100 K theta (positive
+kelvin, as the thermophysical models need). The particle's thermal diffusivity (paper Eq. 7) is
+a_p = lambda_p / (rho_p Cp_p), and the Fourier number Fo = a_p t / R^2 with R = d_p/2, the
+convention of :func:`pyutils.analytical.sphere_cooling_mean_theta`.
+
+Derived quantities follow the paper: Bi = alpha d_p / lambda_p (Eq. 21) and
+Nu = alpha d_p / lambda_f, so Bi = Nu lambda_f / lambda_p.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+#: The case templates under version control.
+TEMPLATE = Path(__file__).resolve().parent.parent / "openfoam_cases" / "sphere_cht"
+#: The shell helpers every case sources (replace the missing RunFunctions).
+CASE_TOOLS = TEMPLATE.parent / "tools"
+
+#: Scales of the generated case (SI): d_p = 1 m, U_inf = 1 m/s, rho_f = 1 kg/m^3.
+DIAMETER = 1.0
+VELOCITY = 1.0
+FLUID_DENSITY = 1.0
+#: Fluid heat capacity [J/(kg K)]: large, so that the kinetic-energy terms of chtMultiRegionFoam's
+#: energy equation are negligible (Eckert number U^2/(Cp dT) = 1e-5).
+FLUID_HEAT_CAPACITY = 1000.0
+#: theta = (T - REFERENCE_TEMPERATURE) / TEMPERATURE_SCALE.
+REFERENCE_TEMPERATURE = 300.0
+TEMPERATURE_SCALE = 100.0
+
+
+def _default_domain(reynolds: float) -> tuple[float, float, float]:
+    """(lateral radius, upstream length, downstream length) in diameters: Stokes-like flow at
+    low Re disturbs the stream (and the thermal field diffuses) much further out."""
+    if reynolds <= 2:
+        return 16.0, 16.0, 32.0
+    if reynolds <= 20:
+        return 8.0, 8.0, 16.0
+    return 5.0, 5.0, 12.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SphereChtParameters:
+    """Everything that defines one single-sphere conjugate heat-transfer case.
+
+    Attributes
+    ----------
+    reynolds : Re = U_inf d_p / nu_f [-], 0.1 .. 300 (steady axisymmetric wake up to Re ~ 210)
+    prandtl : Pr = nu_f / a_f [-], 0.1 .. 100
+    conductivity_ratio : lambda_p / lambda_f [-], 0.01 .. 1e4
+    heat_capacity_ratio : rho_p Cp_p / (rho_f Cp_f) [-], 1 .. 1e6. The 1-D model with a
+        constant heat transfer coefficient assumes the fluid adapts quasi-steadily, i.e. fluid
+        diffusion faster than solid diffusion: heat_capacity_ratio >> conductivity_ratio; gas-solid
+        systems have ~1e3.
+    fourier_end : end of the run in Fo = a_p t / R^2 [-], 1e-3 .. 20
+    fourier_step : time step in Fo [-], 1e-5 .. 0.05
+    write_fourier : interval between field writes in Fo [-] (pictures, VTK)
+    mesh_level : 1, 2, 3, ... each level refines every direction by sqrt(2)
+    domain_radius, upstream_length, downstream_length : domain in diameters (lateral slip wall
+        radius, inlet to sphere centre, sphere centre to outlet); None picks a default for Re
+    wedge_angle : opening angle of the axisymmetric wedge [degree], 1 .. 10
+    outer_correctors : chtMultiRegionFoam's region-coupling iterations per step, 1 .. 50; each
+        cuts the fluid/solid interface-flux mismatch by about 4 (8 leave ~1e-5)
+    """
+
+    reynolds: float = 10.0
+    prandtl: float = 0.7
+    conductivity_ratio: float = 7.0
+    heat_capacity_ratio: float = 1000.0
+    fourier_end: float = 1.0
+    fourier_step: float = 0.0025
+    write_fourier: float = 0.25
+    mesh_level: int = 1
+    domain_radius: float | None = None
+    upstream_length: float | None = None
+    downstream_length: float | None = None
+    wedge_angle: float = 5.0
+    outer_correctors: int = 8
+
+    #: field -> (lowest, highest) allowed value, checked by validate()
+    RANGES = {
+        "reynolds": (0.1, 300.0),
+        "prandtl": (0.1, 100.0),
+        "conductivity_ratio": (0.01, 1e4),
+        "heat_capacity_ratio": (1.0, 1e6),
+        "fourier_end": (1e-3, 20.0),
+        "fourier_step": (1e-5, 0.05),
+        "write_fourier": (1e-4, 20.0),
+        "mesh_level": (1, 6),
+        "domain_radius": (2.0, 200.0),
+        "upstream_length": (2.0, 200.0),
+        "downstream_length": (2.0, 400.0),
+        "wedge_angle": (1.0, 10.0),
+        "outer_correctors": (1, 50),
+    }
+
+    def __post_init__(self):
+        self.validate()
+        lateral, upstream, downstream = _default_domain(self.reynolds)
+        for name, default in (("domain_radius", lateral), ("upstream_length", upstream),
+                              ("downstream_length", downstream)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first field outside its allowed range."""
+        for name, (low, high) in self.RANGES.items():
+            value = getattr(self, name)
+            if value is None and name in ("domain_radius", "upstream_length", "downstream_length"):
+                continue
+            if name in ("mesh_level", "outer_correctors") and (isinstance(value, bool) or not isinstance(value, (int, np.integer))):
+                raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}") from None
+            if not (math.isfinite(number) and low <= number <= high):
+                raise ValueError(f"{name} must be in [{low}, {high}], got {value!r}")
+        if self.fourier_step > self.fourier_end:
+            raise ValueError(f"fourier_step must be <= fourier_end ({self.fourier_end}), "
+                             f"got {self.fourier_step}")
+
+    # ----- derived physical properties (SI) -------------------------------------------------
+    @property
+    def fluid_viscosity(self) -> float:
+        """mu_f = rho_f U_inf d_p / Re [Pa s]."""
+        return FLUID_DENSITY * VELOCITY * DIAMETER / self.reynolds
+
+    @property
+    def fluid_conductivity(self) -> float:
+        """lambda_f = mu_f Cp_f / Pr [W/(m K)]."""
+        return self.fluid_viscosity * FLUID_HEAT_CAPACITY / self.prandtl
+
+    @property
+    def particle_conductivity(self) -> float:
+        """lambda_p [W/(m K)]."""
+        return self.conductivity_ratio * self.fluid_conductivity
+
+    @property
+    def particle_density(self) -> float:
+        """rho_p [kg/m^3] with Cp_p = Cp_f: rho_p Cp_p = heat_capacity_ratio rho_f Cp_f."""
+        return self.heat_capacity_ratio * FLUID_DENSITY
+
+    @property
+    def particle_diffusivity(self) -> float:
+        """a_p = lambda_p / (rho_p Cp_p) [m^2/s], paper Eq. 7."""
+        return self.particle_conductivity / (self.particle_density * FLUID_HEAT_CAPACITY)
+
+    def time_from_fourier(self, fourier):
+        """t = Fo R^2 / a_p [s]."""
+        return np.asarray(fourier) * (DIAMETER / 2) ** 2 / self.particle_diffusivity
+
+    def fourier_from_time(self, time):
+        """Fo = a_p t / R^2 [-]."""
+        return np.asarray(time) * self.particle_diffusivity / (DIAMETER / 2) ** 2
+
+    def biot_from_nusselt(self, nusselt):
+        """Bi = alpha d_p / lambda_p = Nu lambda_f / lambda_p (paper Eq. 21)."""
+        return np.asarray(nusselt) / self.conductivity_ratio
+
+    def label(self) -> str:
+        """A short folder name, e.g. ``re10_pr0.7_k7_l1``."""
+        text = (f"re{self.reynolds:g}_pr{self.prandtl:g}_k{self.conductivity_ratio:g}"
+                f"_l{self.mesh_level}")
+        defaults = _default_domain(self.reynolds)
+        if (self.domain_radius, self.upstream_length, self.downstream_length) != defaults:
+            text += f"_dom{self.domain_radius:g}-{self.upstream_length:g}-{self.downstream_length:g}"
+        return text
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+# ----- mesh ---------------------------------------------------------------------------------
+def _graded_count(length: float, first: float, growth: float) -> tuple[int, float]:
+    """Cells and blockMesh expansion ratio (last/first) for a geometric series of cells that
+    starts at size ``first`` and grows by at most ``growth`` per cell over ``length``."""
+    if length <= first:
+        return 1, 1.0
+    count = math.ceil(math.log(1.0 + length * (growth - 1.0) / first) / math.log(growth))
+    # the ratio r that makes `count` cells starting at `first` fill `length` exactly
+    low, high = 1.0 + 1e-12, growth
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        if first * (middle**count - 1.0) / (middle - 1.0) > length:
+            high = middle
+        else:
+            low = middle
+    return count, float(low ** (count - 1))
+
+
+def mesh_counts(parameters: SphereChtParameters) -> dict:
+    """Cell counts and gradings of the O-grid, from the mesh level (refinement sqrt(2) per level)."""
+    factor = math.sqrt(2.0) ** (parameters.mesh_level - 1)
+    along_top = 2 * round(8 * factor)  # 90 degrees of the sphere (and the inner square's side)
+    along_side = along_top // 2  # each 45 degrees at the front and the rear
+    solid_radial = max(4, round(6 * factor))
+    fluid_radial = round(18 * factor)
+    # first fluid cell at the sphere: thin enough for the thermal boundary layer at Pe = Re Pr
+    peclet = parameters.reynolds * parameters.prandtl
+    wall_cell = min(0.01, 0.05 / math.sqrt(max(peclet, 1.0))) / factor
+    ring = 0.5  # radial extent of the O-grid ring at the front/rear (box half width 1 - R 0.5)
+    # expansion from the wall cell over `fluid_radial` cells spanning `ring`
+    low, high = 1.0, 2.0
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        if wall_cell * (middle**fluid_radial - 1.0) / (middle - 1.0) > ring:
+            high = middle
+        else:
+            low = middle
+    fluid_grading = low ** (fluid_radial - 1)
+    box_cell = 2.0 / along_top  # cell size along the box's edges
+    growth = 1.0 + 0.12 / factor
+    upstream = _graded_count(parameters.upstream_length - 1.0, box_cell, growth)
+    downstream = _graded_count(parameters.downstream_length - 1.0, box_cell, growth)
+    lateral = _graded_count(parameters.domain_radius - 1.0, box_cell, growth)
+    return {
+        "along_top": along_top, "along_side": along_side,
+        "solid_radial": solid_radial, "solid_grading": 3.0,
+        "fluid_radial": fluid_radial, "fluid_grading": fluid_grading, "wall_cell": wall_cell,
+        "upstream": upstream, "downstream": downstream, "lateral": lateral,
+    }
+
+
+def blockmesh_entries(parameters: SphereChtParameters) -> dict:
+    """vertices, blocks, edges and boundary of the wedge O-grid (in PyFoam's list form).
+
+    Meridional plane (x along the flow, r >= 0); the sphere (radius 0.5) is a half disc meshed as
+    an inner half square (half width 0.25) and three blocks to the arc; the fluid ring reaches a
+    box of half width 1; five blocks extend it to the inlet, outlet and lateral wall. A point
+    (x, r) becomes (x, r cos(phi/2), -+ r sin(phi/2)) on the back/front wedge planes; points on the
+    axis are shared, giving collapsed (prism) cells there.
+    """
+    radius, core, box = 0.5, 0.25, 1.0
+    upstream, downstream, lateral = (parameters.upstream_length, parameters.downstream_length,
+                                     parameters.domain_radius)
+    half = math.radians(parameters.wedge_angle) / 2.0
+    cos_half, sin_half = math.cos(half), math.sin(half)
+    diagonal = radius / math.sqrt(2.0)
+    axis_points = {"A0": -upstream, "A1": -box, "A2": -radius, "A3": -core, "A4": core,
+                   "A5": radius, "A6": box, "A7": downstream}
+    plane_points = {
+        "S1": (-core, core), "S2": (core, core), "P1": (-diagonal, diagonal), "P2": (diagonal, diagonal),
+        "Q1": (-box, box), "Q2": (box, box), "T0": (-upstream, box), "T3": (downstream, box),
+        "U0": (-upstream, lateral), "U1": (-box, lateral), "U2": (box, lateral), "U3": (downstream, lateral),
+    }
+    vertices, index = [], {}
+    for name, x in axis_points.items():
+        index[name, "b"] = index[name, "f"] = len(vertices)
+        vertices.append([x, 0.0, 0.0])
+    for side, sign in (("b", -1.0), ("f", 1.0)):
+        for name, (x, r) in plane_points.items():
+            index[name, side] = len(vertices)
+            vertices.append([x, r * cos_half, sign * r * sin_half])
+
+    def hexahedron(quad):
+        return [index[name, "b"] for name in quad] + [index[name, "f"] for name in quad]
+
+    counts = mesh_counts(parameters)
+    top, side = counts["along_top"], counts["along_side"]
+    solid_n, solid_g = counts["solid_radial"], counts["solid_grading"]
+    fluid_n, fluid_g = counts["fluid_radial"], counts["fluid_grading"]
+    (up_n, up_g), (down_n, down_g), (lat_n, lat_g) = (counts["upstream"], counts["downstream"],
+                                                      counts["lateral"])
+    # (quad counter-clockwise in the (x, r) plane, zone, cells, grading)
+    block_list = [
+        (("A3", "A4", "S2", "S1"), "solid", (top, side), (1, 1)),
+        (("A2", "A3", "S1", "P1"), "solid", (solid_n, side), (solid_g, 1)),
+        (("S1", "S2", "P2", "P1"), "solid", (top, solid_n), (1, 1 / solid_g)),
+        (("A4", "A5", "P2", "S2"), "solid", (solid_n, side), (1 / solid_g, 1)),
+        (("A1", "A2", "P1", "Q1"), "fluid", (fluid_n, side), (1 / fluid_g, 1)),
+        (("P1", "P2", "Q2", "Q1"), "fluid", (top, fluid_n), (1, fluid_g)),
+        (("A5", "A6", "Q2", "P2"), "fluid", (fluid_n, side), (fluid_g, 1)),
+        (("A0", "A1", "Q1", "T0"), "fluid", (up_n, side), (1 / up_g, 1)),
+        (("A6", "A7", "T3", "Q2"), "fluid", (down_n, side), (down_g, 1)),
+        (("Q1", "Q2", "U2", "U1"), "fluid", (top, lat_n), (1, lat_g)),
+        (("T0", "Q1", "U1", "U0"), "fluid", (up_n, lat_n), (1 / up_g, lat_g)),
+        (("Q2", "T3", "U3", "U2"), "fluid", (down_n, lat_n), (down_g, lat_g)),
+    ]
+    blocks = [f"hex {_tokens(hexahedron(quad))} {zone} {_tokens([n1, n2, 1])} "
+              f"simpleGrading {_tokens([g1, g2, 1])}"
+              for quad, zone, (n1, n2), (g1, g2) in block_list]
+
+    edges = []
+    for start, end, angle in (("A2", "P1", 157.5), ("P1", "P2", 90.0), ("P2", "A5", 22.5)):
+        x, r = radius * math.cos(math.radians(angle)), radius * math.sin(math.radians(angle))
+        for side_name, sign in (("b", -1.0), ("f", 1.0)):
+            edges.append(f"arc {index[start, side_name]} {index[end, side_name]} "
+                         f"{_tokens([x, r * cos_half, sign * r * sin_half])}")
+
+    def face(first, second):
+        """The quad face of the segment first-second (meridional edge) spanning the wedge."""
+        return _tokens([index[first, "b"], index[second, "b"], index[second, "f"], index[first, "f"]])
+
+    def plane(quad, side_name):
+        faces = [index[name, side_name] for name in quad]
+        return _tokens(faces if side_name == "f" else faces[::-1])
+
+    wedge_faces = {side_name: [plane(quad, side_name) for quad, *_ in block_list]
+                   for side_name in ("b", "f")}
+    boundary = [
+        "inlet", {"type": "patch", "faces": [face("A0", "T0"), face("T0", "U0")]},
+        "outlet", {"type": "patch", "faces": [face("A7", "T3"), face("T3", "U3")]},
+        "lateral", {"type": "patch", "faces": [face("U0", "U1"), face("U1", "U2"), face("U2", "U3")]},
+        "front", {"type": "wedge", "faces": wedge_faces["f"]},
+        "back", {"type": "wedge", "faces": wedge_faces["b"]},
+        "axis", {"type": "empty", "faces": [face(a, b) for a, b in (
+            ("A0", "A1"), ("A1", "A2"), ("A2", "A3"), ("A3", "A4"), ("A4", "A5"), ("A5", "A6"),
+            ("A6", "A7"))]},
+    ]
+    return {"vertices": [_tokens(point) for point in vertices], "blocks": blocks, "edges": edges,
+            "boundary": boundary}
+
+
+def _tokens(values) -> str:
+    """An OpenFOAM list ``(a b c)`` with full precision (PyFoam would round to 6 digits and
+    prefix long heterogeneous lists with a count that blockMesh misreads)."""
+    return "(" + " ".join(f"{value:.12g}" if isinstance(value, float) else str(value)
+                          for value in values) + ")"
+
+
+# ----- case generation ----------------------------------------------------------------------
+#: Files and folders a run makes; never copied from the template folder.
+_RUN_OUTPUTS = ("0", "processor*", "postProcessing", "VTK", "log.*", "polyMesh", "cellToRegion*",
+                "[1-9]*", "0.[0-9]*", "parameters.json", ".tools", "results.json")
+
+
+def _set(path: Path, entries: dict) -> None:
+    """Rewrite entries of one OpenFOAM dictionary with PyFoam; keys are '/'-separated paths."""
+    from PyFoam.RunDictionary.ParsedParameterFile import ParsedParameterFile
+
+    dictionary = ParsedParameterFile(str(path))
+    for key, value in entries.items():
+        *parents, last = key.split("/")
+        node = dictionary
+        for parent in parents:
+            node = node[parent]
+        node[last] = value
+    dictionary.writeFile()
+
+
+def generate_case(parameters: SphereChtParameters, directory: str | os.PathLike,
+                  template: str | os.PathLike = TEMPLATE) -> Path:
+    """Write a runnable case for ``parameters`` into ``directory`` (replaced if it exists).
+
+    The template's dictionaries are copied and the parameter-dependent entries rewritten with
+    PyFoam's ParsedParameterFile; ``parameters.json`` records what made the case. Run it with
+    :func:`run_case` (or ``./Allrun [-np N]`` inside it).
+    """
+    parameters.validate()
+    directory = Path(directory)
+    if directory.exists():
+        shutil.rmtree(directory)
+    shutil.copytree(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS))
+    (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
+
+    blockmesh = blockmesh_entries(parameters)
+    _set(directory / "system" / "blockMeshDict", blockmesh)
+    _set(directory / "constant" / "fluid" / "thermophysicalProperties", {
+        "mixture/equationOfState/rho": FLUID_DENSITY,
+        "mixture/thermodynamics/Cp": FLUID_HEAT_CAPACITY,
+        "mixture/transport/mu": parameters.fluid_viscosity,
+        "mixture/transport/Pr": parameters.prandtl,
+    })
+    _set(directory / "constant" / "solid" / "thermophysicalProperties", {
+        "mixture/equationOfState/rho": parameters.particle_density,
+        "mixture/thermodynamics/Cp": FLUID_HEAT_CAPACITY,
+        "mixture/transport/kappa": parameters.particle_conductivity,
+    })
+    _set(directory / "flow" / "constant" / "transportProperties",
+         {"nu": parameters.fluid_viscosity / FLUID_DENSITY})
+    inlet = f"uniform ({VELOCITY:.12g} 0 0)"
+    for path in (directory / "flow" / "0.orig" / "U", directory / "0.orig" / "fluid" / "U"):
+        _set(path, {"boundaryField/inlet/value": inlet, "internalField": inlet})
+    fluid_temperature = f"uniform {REFERENCE_TEMPERATURE:.12g}"
+    solid_temperature = f"uniform {REFERENCE_TEMPERATURE + TEMPERATURE_SCALE:.12g}"
+    _set(directory / "0.orig" / "fluid" / "T", {
+        "internalField": fluid_temperature, "boundaryField/inlet/value": fluid_temperature,
+        "boundaryField/fluid_to_solid/value": fluid_temperature})
+    _set(directory / "0.orig" / "solid" / "T", {
+        "internalField": solid_temperature,
+        "boundaryField/solid_to_fluid/value": solid_temperature})
+    time_step = float(parameters.time_from_fourier(parameters.fourier_step))
+    steps = round(parameters.fourier_end / parameters.fourier_step)
+    write_every = max(1, round(parameters.write_fourier / parameters.fourier_step))
+    _set(directory / "system" / "controlDict", {
+        "deltaT": time_step,
+        "endTime": steps * time_step,
+        "writeControl": "timeStep",
+        "writeInterval": write_every,
+    })
+    _set(directory / "system" / "fvSolution",
+         {"PIMPLE/nOuterCorrectors": parameters.outer_correctors})
+    counts = mesh_counts(parameters)
+    from pyutils.io import write_json_atomic
+
+    write_json_atomic(directory / "parameters.json", {
+        "parameters": parameters.as_dict(),
+        "derived": {
+            "fluid_viscosity": parameters.fluid_viscosity,
+            "fluid_conductivity": parameters.fluid_conductivity,
+            "particle_conductivity": parameters.particle_conductivity,
+            "particle_density": parameters.particle_density,
+            "heat_capacity": FLUID_HEAT_CAPACITY,
+            "particle_diffusivity": parameters.particle_diffusivity,
+            "time_step": time_step, "steps": steps, "end_time": steps * time_step,
+            "diameter": DIAMETER, "velocity": VELOCITY, "fluid_density": FLUID_DENSITY,
+            "reference_temperature": REFERENCE_TEMPERATURE,
+            "temperature_scale": TEMPERATURE_SCALE,
+        },
+        "mesh": counts,
+    })
+    return directory
+
+
+# ----- running ------------------------------------------------------------------------------
+def read_function_object(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
+    """Columns and rows of an OpenFOAM function-object ``.dat`` file (header from the last
+    ``#`` line); a restarted run's repeated times keep their last value."""
+    path = Path(path)
+    names, rows = [], []
+    for line in path.read_text().splitlines():
+        if line.startswith("#"):
+            names = line.lstrip("#").split("\t") if "\t" in line else line.lstrip("#").split()
+            names = [name.strip() for name in names if name.strip()]
+            continue
+        if line.strip():
+            rows.append([float(value) for value in line.split()])
+    data = np.array(rows, dtype=float)
+    if data.size == 0:
+        raise ValueError(f"{path} holds no data")
+    _, last = np.unique(data[::-1, 0], return_index=True)
+    data = data[::-1][last]
+    return names, data[np.argsort(data[:, 0])]
+
+
+def _series(case: Path, name: str, kind: str, region: str = "solid") -> np.ndarray:
+    folder = case / "postProcessing" / region / name / "0"
+    _, data = read_function_object(folder / kind)
+    return data
+
+
+def time_series(case: str | os.PathLike, parameters: SphereChtParameters) -> dict:
+    """The heat stage's per-step output as dimensionless series (full sphere, not the wedge).
+
+    Keys: time [s], fourier, theta_mean (volume-averaged solid theta), theta_surface (surface
+    average), theta_surface_min/max, non_uniformity ((max - min)/mean of the surface theta),
+    heat_rate [W] leaving the sphere (solid side of the interface), fluid_heat_rate [W] entering
+    the fluid there, heat_flux [W/m^2] surface average, nusselt(t) =
+    q d_p / (lambda_f (T_s - T_inf)) with T_s the mean surface temperature, and the solid
+    volume and surface [m^3, m^2] of the faceted mesh.
+    """
+    case = Path(case)
+    full = 360.0 / parameters.wedge_angle
+    mean = _series(case, "solidAverage", "volFieldValue.dat")
+    average = _series(case, "surfaceAverage", "surfaceFieldValue.dat")
+    minimum = _series(case, "surfaceMinimum", "surfaceFieldValue.dat")
+    maximum = _series(case, "surfaceMaximum", "surfaceFieldValue.dat")
+    rate = _series(case, "surfaceHeatRate", "surfaceFieldValue.dat")
+    fluid_rate = _series(case, "fluidHeatRate", "surfaceFieldValue.dat", region="fluid")
+    steps = min(len(mean), len(average), len(minimum), len(maximum), len(rate), len(fluid_rate))
+    time = mean[:steps, 0]
+    for other in (average, minimum, maximum, rate, fluid_rate):
+        if not np.allclose(other[:steps, 0], time, rtol=1e-9, atol=1e-12):
+            raise ValueError(f"function-object outputs of {case} are not on the same time steps")
+
+    def theta(temperature):
+        return (temperature - REFERENCE_TEMPERATURE) / TEMPERATURE_SCALE
+
+    header = (case / "postProcessing" / "solid" / "solidAverage" / "0" / "volFieldValue.dat")
+    volume = float(re.search(r"# Volume\s*:\s*(\S+)", header.read_text()).group(1)) * full
+    surface_header = (case / "postProcessing" / "solid" / "surfaceAverage" / "0"
+                      / "surfaceFieldValue.dat").read_text()
+    area = float(re.search(r"# Area\s*:\s*(\S+)", surface_header).group(1)) * full
+    theta_surface = theta(average[:steps, 1])
+    heat_flux = -average[:steps, 2]  # wallHeatFlux is positive into the solid
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nusselt = heat_flux * DIAMETER / (parameters.fluid_conductivity * TEMPERATURE_SCALE
+                                          * theta_surface)
+        non_uniformity = (theta(maximum[:steps, 1]) - theta(minimum[:steps, 1])) / theta_surface
+    return {
+        "time": time, "fourier": parameters.fourier_from_time(time),
+        "theta_mean": theta(mean[:steps, 1]), "theta_surface": theta_surface,
+        "theta_surface_min": theta(minimum[:steps, 1]),
+        "theta_surface_max": theta(maximum[:steps, 1]),
+        "non_uniformity": non_uniformity, "heat_rate": -rate[:steps, 1] * full,
+        "fluid_heat_rate": fluid_rate[:steps, 1] * full,
+        "heat_flux": heat_flux, "nusselt": nusselt, "volume": volume, "area": area,
+    }
+
+
+def energy_balance(series: dict, parameters: SphereChtParameters) -> dict:
+    """Solid heat loss rho_p Cp_p V (T0 - T_avg(t)) against the time integral of the interface
+    heat rate (backward Euler: each step's end-of-step rate times its step) as the fluid
+    receives it; relative error at every step and its maximum over the run. ``solid_side_error``
+    is the same with the solid's own surface flux (checks the post-processing: round-off only)."""
+    time = np.concatenate([[0.0], series["time"]])
+    capacity = parameters.particle_density * FLUID_HEAT_CAPACITY * series["volume"]
+    loss = capacity * TEMPERATURE_SCALE * (1.0 - series["theta_mean"])
+    transferred = np.cumsum(series["fluid_heat_rate"] * np.diff(time))
+    solid_side = np.cumsum(series["heat_rate"] * np.diff(time))
+    relative = (transferred - loss) / loss
+    return {"solid_heat_loss": loss, "surface_heat_transferred": transferred,
+            "relative_error": relative, "max_relative_error": float(np.max(np.abs(relative))),
+            "final_relative_error": float(relative[-1]),
+            "solid_side_error": float(np.max(np.abs((solid_side - loss) / loss)))}
+
+
+def steady_nusselt(series: dict, window: tuple[float, float] | None = None) -> dict:
+    """The late-time (quasi-steady) Nu of the cooling: mean of Nu(t) over the Fo window (default
+    the last half of the run); drift = relative change over the window (how steady it is)."""
+    fourier, nusselt = series["fourier"], series["nusselt"]
+    if window is None:
+        window = (0.5 * fourier[-1], fourier[-1])
+    chosen = (fourier >= window[0]) & (fourier <= window[1])
+    if chosen.sum() < 2:
+        raise ValueError(f"fewer than two time steps in the Fo window {window}")
+    values = nusselt[chosen]
+    return {"nusselt": float(np.mean(values)), "final": float(values[-1]),
+            "drift": float((values[-1] - values[0]) / np.mean(values)), "window": list(window)}
+
+
+def one_d_mean_theta(fourier, biot: float) -> np.ndarray:
+    """The 1-D model's volume-averaged theta at Fo for a constant Bi (exact Robin series,
+    :func:`pyutils.analytical.sphere_cooling_mean_theta`)."""
+    from pyutils.analytical import sphere_cooling_mean_theta
+
+    return sphere_cooling_mean_theta(np.asarray(fourier, float), float(biot))
+
+
+def max_deviation(series: dict, biot: float, fourier_max: float = 1.0) -> dict:
+    """Largest |theta_1D - theta_CFD| (in units of the initial difference theta0 = 1) for
+    Fo <= fourier_max, the relative one |theta_1D - theta_CFD| / theta_CFD, and the Fo of each."""
+    chosen = series["fourier"] <= fourier_max * (1 + 1e-9)
+    fourier = series["fourier"][chosen]
+    cfd = series["theta_mean"][chosen]
+    model = one_d_mean_theta(fourier, biot)
+    absolute = np.abs(model - cfd)
+    relative = absolute / cfd
+    return {"absolute": float(absolute.max()), "fourier_absolute": float(fourier[absolute.argmax()]),
+            "relative": float(relative.max()), "fourier_relative": float(fourier[relative.argmax()]),
+            "biot": float(biot)}
+
+
+def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, nprocs: int = 1,
+             timeout: float | None = 3600) -> dict:
+    """Generate, run and check one case; return (and write as results.json) its results.
+
+    Raises :class:`pyutils.openfoam.OpenFOAMError` naming the solver and time step when a step
+    fails, diverges or does not converge; then no results.json exists in ``directory``.
+    """
+    import time as clock
+
+    from pyutils import openfoam
+    from pyutils.io import write_json_atomic
+
+    directory = generate_case(parameters, directory)
+    started = clock.perf_counter()
+    openfoam.run_allrun(directory, nprocs=nprocs, timeout=timeout)
+    wall_time = clock.perf_counter() - started
+    flow = openfoam.check_solver_log(directory / "flow" / "log.simpleFoam", "simpleFoam",
+                                     steady=True, converged_fields={"Ux": 1e-6, "Uy": 1e-6})
+    heat = openfoam.check_solver_log(directory / "log.chtMultiRegionFoam", "chtMultiRegionFoam")
+    end_time = float(parameters.time_from_fourier(
+        round(parameters.fourier_end / parameters.fourier_step) * parameters.fourier_step))
+    if not math.isclose(float(heat["last_time"]), end_time, rel_tol=1e-6):
+        raise openfoam.OpenFOAMError("chtMultiRegionFoam", f"stopped at t = {heat['last_time']} s "
+                                     f"before endTime {end_time} s", heat["last_time"],
+                                     directory / "log.chtMultiRegionFoam")
+    series = time_series(directory, parameters)
+    if not np.all(np.isfinite(series["theta_mean"])) or np.any(series["theta_mean"] > 1 + 1e-6) \
+            or np.any(series["theta_mean"] < -1e-6):
+        raise openfoam.OpenFOAMError("chtMultiRegionFoam", "solid temperature left [0, 1] in theta "
+                                     "(unphysical result)", heat["last_time"],
+                                     directory / "log.chtMultiRegionFoam")
+    balance = energy_balance(series, parameters)
+    steady = steady_nusselt(series)
+    biot = float(parameters.biot_from_nusselt(steady["nusselt"]))
+    deviation = max_deviation(series, biot, min(1.0, parameters.fourier_end))
+    results = {
+        "parameters": parameters.as_dict(), "label": parameters.label(),
+        "cells": _cell_counts(directory), "wall_time": wall_time, "nprocs": nprocs,
+        "flow_iterations": flow["iterations"], "heat_steps": heat["iterations"],
+        "steady_nusselt": steady, "biot": biot, "deviation_cfd_nusselt": deviation,
+        "energy_balance": {key: balance[key] for key in ("max_relative_error",
+                                                         "final_relative_error",
+                                                         "solid_side_error")},
+        "series": {key: value for key, value in series.items()},
+    }
+    write_json_atomic(directory / "results.json", results)
+    return results
+
+
+def _cell_counts(case: Path) -> dict:
+    counts = {}
+    for region in ("fluid", "solid"):
+        owner = case / "constant" / region / "polyMesh" / "owner"
+        match = re.search(r"nCells:\s*(\d+)", owner.read_text(errors="replace")[:2000])
+        counts[region] = int(match.group(1)) if match else None
+    return counts
