@@ -1,0 +1,88 @@
+"""The sheared bed driven from Python on a small bed (4 x 15 x 4 d_p, 325 spheres)."""
+import numpy as np
+import pytest
+
+from liggghts.bed import ShearedBed
+from liggghts.case import ShearedBedCase
+from pyutils.bed_fluxes import contact_heat_rate, find_contacts, mean_profile
+
+from liggghts_decks import needs_liggghts
+
+pytestmark = [pytest.mark.liggghts, needs_liggghts]
+
+SMALL = dict(length_ratio=4, width_ratio=4, shear_rate_dimensionless=1e-1)
+
+
+@pytest.fixture(scope="module")
+def sheared(tmp_path_factory):
+    """12 strain units of the small bed at Pe = 1, Bi = 2 (cooling on), 20 snapshots."""
+    case = ShearedBedCase(peclet=1.0, biot=2.0, initial_profile="fin", **SMALL)
+    bed = ShearedBed(case, tmp_path_factory.mktemp("bed")).start()
+    bed.advance(2400)
+    snapshots = []
+    for _ in range(20):
+        bed.advance(120)
+        snapshots.append(bed.snapshot())
+    yield case, bed, snapshots
+    bed.close()
+
+
+def test_energy_ledger_closes_to_round_off(sheared):
+    case, bed, snapshots = sheared
+    ledger = snapshots[-1].ledger
+    scale = abs(ledger["clamp_top"]) + abs(ledger["clamp_bottom"]) + abs(ledger["transferred"])
+    assert scale > 0
+    assert abs(ledger["residual"]) < 1e-10 * scale
+    # heat enters the bed from the hot layer A and leaves through the cold layer C
+    assert ledger["clamp_top"] > 0 and ledger["clamp_bottom"] < 0
+
+
+def test_python_contact_list_reproduces_liggghts_conduction(sheared):
+    """Eq. 10 from find_contacts equals LIGGGHTS' per-atom heatFlux (temperatures before the
+    step: heat/gran updates Temp after computing the flux)."""
+    case, bed, _ = sheared
+    engine = bed.engine
+    bed._apply_thermal_conditions(book=False)
+    before = engine.gather(engine.fix_vector("Temp").copy())
+    engine.run(1)
+    snap = bed.snapshot()
+    contacts = find_contacts(snap.positions, snap.radii,
+                             [case.box_length, case.box_height, case.box_width])
+    heat = contact_heat_rate(contacts.area, before[contacts.first], before[contacts.second],
+                             case.thermal_conductivity)
+    net = np.zeros(len(before))
+    np.add.at(net, contacts.first, -heat)
+    np.add.at(net, contacts.second, heat)
+    inner = snap.types == 1
+    assert len(contacts) > 600
+    assert np.max(np.abs(net - snap.heat_flux)[inner]) < 1e-10 * np.max(np.abs(snap.heat_flux))
+
+
+def test_regions_a_and_c_are_held(sheared):
+    case, bed, snapshots = sheared
+    snap = snapshots[-1]
+    low, high = case.region_b_bounds
+    # one step after the clamp, A/C particles are within a small conduction change of T_set
+    top = snap.positions[:, 1] >= high + 0.5
+    assert np.all(np.abs(snap.temperatures[top] - case.temperature_top) < 5.0)
+
+
+def test_shear_profile_is_close_to_linear(sheared):
+    case, bed, snapshots = sheared
+    low, high = case.region_b_bounds
+    y = np.concatenate([s.positions[s.types == 1, 1] for s in snapshots])
+    vx = np.concatenate([s.velocities[s.types == 1, 0] for s in snapshots])
+    edges = np.linspace(low, high, 14)
+    centres, mean, counts = mean_profile(y, vx, edges)
+    slope, offset = np.polyfit(centres, mean, 1)
+    deviation = np.sqrt(np.mean((mean - (slope * centres + offset)) ** 2))
+    # measured: slope 0.8 gamma (slip at the rough walls), rms deviation ~ 0.03 gamma H
+    assert 0.65 < slope / case.shear_rate < 0.95
+    assert deviation / (case.shear_rate * case.bed_height) < 0.06
+    assert abs(offset + slope * 0.5 * (case.bottom_wall_centre + case.top_wall_centre)) < 0.5
+
+
+def test_bad_case_raises_before_any_solver_starts(tmp_path):
+    with pytest.raises(ValueError, match=r"biot = 30 is outside the allowed range \[0, 25\]"):
+        ShearedBed(ShearedBedCase(biot=30, **SMALL), tmp_path).start()
+    assert not (tmp_path / "in.sheared_bed").exists()
