@@ -1,0 +1,73 @@
+"""Sphere and bed Nusselt correlations (pyutils.correlations) against hand-computed values."""
+import math
+
+import pytest
+
+from pyutils.correlations import (CORRELATIONS, Nu_packed_bed_Gunn, Nu_sphere_Ranz_Marshall,
+                                  Nu_sphere_Whitaker, biot_from_nusselt)
+
+
+def test_gunn_against_hand_computed_value():
+    # Gunn (1978) at Re = 100, Pr = 0.7, voidage 0.4, by hand:
+    #   7 - 10(0.4) + 5(0.16)        = 3.8
+    #   1.33 - 2.4(0.4) + 1.2(0.16)  = 0.562
+    #   Re^0.2 = 10^0.4 = 2.511886,  Re^0.7 = 10^1.4 = 25.118864,  Pr^(1/3) = 0.887904
+    #   3.8 (1 + 0.7 * 2.511886 * 0.887904) = 3.8 * 2.561220 = 9.732635
+    #   0.562 * 25.118864 * 0.887904          = 0.562 * 22.303140 = 12.534365
+    #   Nu = 9.732635 + 12.534365 = 22.267000
+    assert Nu_packed_bed_Gunn(100.0, 0.7, 0.4) == pytest.approx(22.267000, abs=2e-6)
+
+
+def test_gunn_limits():
+    # a lone sphere in still fluid: Nu = 7 - 10 + 5 = 2
+    assert Nu_packed_bed_Gunn(0.0, 0.7, 1.0) == pytest.approx(2.0, abs=1e-14)
+    # voidage 1, Re = 10, Pr = 0.7: 2 (1 + 0.7 * 10^0.2 * 0.887904) + 0.13 * 10^0.7 * 0.887904
+    #   = 2 (1 + 0.7 * 1.584893 * 0.887904) + 0.13 * 5.011872 * 0.887904 = 3.970126 + 0.578508
+    assert Nu_packed_bed_Gunn(10.0, 0.7, 1.0) == pytest.approx(4.548634, abs=2e-6)
+    # heat transfer rises as the bed gets denser at fixed Re (more interstitial velocity)
+    values = [Nu_packed_bed_Gunn(50.0, 0.7, voidage) for voidage in (1.0, 0.8, 0.6, 0.4)]
+    assert values == sorted(values)
+
+
+def test_single_sphere_correlations():
+    # Ranz-Marshall, Re = 100, Pr = 0.7: 2 + 0.6 * 10 * 0.887904 = 7.327424
+    assert Nu_sphere_Ranz_Marshall(100.0, 0.7) == pytest.approx(7.327424, abs=2e-6)
+    # Whitaker, Re = 100, Pr = 1: 2 + 0.4 * 10 + 0.06 * 100^(2/3) = 6 + 0.06 * 21.544347 = 7.292661
+    assert Nu_sphere_Whitaker(100.0, 1.0) == pytest.approx(7.292661, abs=2e-6)
+    # viscosity correction (mu/mu_s)^0.25 multiplies the convective part only: ratio 2
+    corrected = Nu_sphere_Whitaker(100.0, 1.0, mu=2.0e-5, muw=1.0e-5)
+    assert corrected == pytest.approx(2.0 + 5.292661 * 2**0.25, abs=2e-6)
+    # all three tend to the conduction limit 2 as Re -> 0 (Gunn slowest, through Re^0.2)
+    for name, correlation in CORRELATIONS.items():
+        assert correlation(1e-30, 0.7) == pytest.approx(2.0, abs=1e-5), name
+
+
+def test_biot_from_nusselt_is_eq_21():
+    # Bi = alpha d_p / lambda_p = Nu lambda_f / lambda_p
+    assert biot_from_nusselt(3.5, 7.0) == pytest.approx(0.5, rel=1e-14)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: Nu_packed_bed_Gunn(-1.0, 0.7, 0.4), r"Re must be in \[0, inf\]"),
+    (lambda: Nu_packed_bed_Gunn(10.0, 0.0, 0.4), r"Pr must be in \(0, inf\]"),
+    (lambda: Nu_packed_bed_Gunn(10.0, 0.7, 1.2), r"voidage must be in \(0, 1\]"),
+    (lambda: Nu_packed_bed_Gunn(10.0, 0.7, 0.2), r"voidage = 0.2 is outside .* \[0.35, 1\]"),
+    (lambda: Nu_packed_bed_Gunn(2e5, 0.7, 0.5), r"Re = 200000 is outside .* \[0, 100000\]"),
+    (lambda: Nu_sphere_Ranz_Marshall(500.0, 0.7), r"Re = 500 is outside .* \[0, 200\]"),
+    (lambda: Nu_sphere_Ranz_Marshall(float("nan"), 0.7), r"Re must be finite"),
+    (lambda: Nu_sphere_Whitaker(1.0, 0.7), r"Re = 1 is outside .* \[3.5, 76000\]"),
+    (lambda: Nu_sphere_Whitaker(10.0, 0.71, mu=1.0), r"mu and muw must be given together"),
+    (lambda: Nu_sphere_Whitaker(10.0, 0.71, mu=1.0, muw=0.1), r"mu/muw = 10 is outside"),
+    (lambda: Nu_sphere_Whitaker("ten", 0.71), r"Re must be a real number"),
+    (lambda: biot_from_nusselt(3.0, 0.0), r"conductivity_ratio must be in \(0, inf\]"),
+])
+def test_invalid_input_names_the_argument_and_range(call, message):
+    with pytest.raises(ValueError, match=message):
+        call()
+
+
+def test_extrapolation_is_explicit():
+    # outside the fitted range only with extrapolate=True; then the formula itself
+    value = Nu_sphere_Whitaker(1.0, 0.7, extrapolate=True)
+    assert value == pytest.approx(2.0 + 0.46 * 0.7**0.4, rel=1e-12)
+    assert math.isfinite(Nu_packed_bed_Gunn(10.0, 0.7, 0.3, extrapolate=True))
