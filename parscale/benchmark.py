@@ -1,0 +1,166 @@
+"""Speed of the batched implicit integrator against CVODE, per particle (ParScale's approach)
+and as one banded system, at matched accuracy (issue 2, Sect. 6).
+
+The scene is the Table 6 sphere (cooling from 800 K in 300 K fluid, alpha = 100) stepped with
+a coupling step of 0.1 s, as a DEM coupling would: every step restarts the integrator with new
+surface data. Accuracy is matched first: BDF2's error against Crank's series at t = 2, 5, 8,
+10 s is measured, then CVODE's tolerance is loosened from 1e-10 by decades while its error stays
+at or below BDF2's. Timings are the fastest of repeated steps (other processes share the machine); compare
+ratios measured in one run.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from parscale.particles import Particles
+from parscale.solver import ParticleHeatSolver
+from pyutils.analytical import sphere_cooling_theta
+
+RADIUS, CONDUCTIVITY, DENSITY, HEAT_CAPACITY = 5e-3, 1.0, 1000.0, 300.0
+ALPHA, T0, TF, COUPLING_STEP = 100.0, 800.0, 300.0, 0.1
+
+
+def _solver(count, nodes, integrator, **options):
+    particles = Particles.create(count, RADIUS, CONDUCTIVITY, DENSITY, HEAT_CAPACITY)
+    return ParticleHeatSolver(particles, nodes=nodes, integrator=integrator,
+                              initial_temperature=T0, **options)
+
+
+def table6_error(nodes, integrator, time_step=COUPLING_STEP, count=1, **options):
+    solver = _solver(count, nodes, integrator, **options)
+    errors = []
+    for end in (2.0, 5.0, 8.0, 10.0):
+        solver.advance(end - solver.time, time_step, heat_transfer_coefficient=ALPHA,
+                       fluid_temperature=TF)
+        fourier = solver.particles.fourier(end)[0]
+        exact = TF + (T0 - TF) * sphere_cooling_theta(solver.node_radius, fourier, 2 * ALPHA
+                                                      * RADIUS / CONDUCTIVITY)
+        errors.append(np.abs(solver.temperature[:, 0] - exact) / exact)
+    return float(np.mean(errors))
+
+
+def matched_tolerance(nodes, integrator="cvode_banded"):
+    """Loosest CVODE tolerance whose Table 6 error is within that of BDF2 (plus 5 %)."""
+    target = table6_error(nodes, "bdf2")
+    chosen = 1e-10
+    for tolerance in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
+        error = table6_error(nodes, integrator, count=2, rtol=tolerance, atol=tolerance * T0)
+        if error <= 1.05 * target:
+            chosen = tolerance
+            break
+    return chosen, target, error
+
+
+def time_per_step(count, nodes, integrator, repeats=7, warmup=2, **options):
+    solver = _solver(count, nodes, integrator, **options)
+    alpha = np.full(count, ALPHA)
+    fluid = np.full(count, TF)
+    for _ in range(warmup):
+        solver.step(COUPLING_STEP, alpha, fluid)
+    samples = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        solver.step(COUPLING_STEP, alpha, fluid)
+        samples.append(time.perf_counter() - started)
+    return min(samples)  # the least disturbed repeat: other processes share this machine
+
+
+def integrator_only_time(count, nodes, integrator="bdf2", repeats=20):
+    """Median time of the integrator's step alone (no input validation or outputs)."""
+    solver = _solver(count, nodes, integrator)
+    kappa = solver._kappa
+    biot_radius = np.full(count, ALPHA * RADIUS / CONDUCTIVITY)
+    source = biot_radius * TF
+    state = solver.state
+    for _ in range(3):
+        state, _ = solver.integrator.step(state, COUPLING_STEP, kappa, biot_radius, source)
+    samples = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        state, _ = solver.integrator.step(state, COUPLING_STEP, kappa, biot_radius, source)
+        samples.append(time.perf_counter() - started)
+    return min(samples), state
+
+
+def copy_pass_time(state, repeats=50):
+    target = np.empty_like(state)
+    np.copyto(target, state)
+    samples = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        np.copyto(target, state)
+        samples.append(time.perf_counter() - started)
+    return min(samples)
+
+
+def run(counts=(1_000, 10_000, 100_000, 1_000_000), node_counts=(10, 25),
+        per_particle_limit=10_000, banded_limit=100_000, progress=print):
+    """Rows of timings; CVODE per particle above ``per_particle_limit`` particles and one-system
+    CVODE above ``banded_limit`` are not run (marked None): their cost grows linearly."""
+    rows = []
+    for nodes in node_counts:
+        tolerance, bdf2_error, cvode_error = matched_tolerance(nodes)
+        progress(f"{nodes} nodes: BDF2 error {bdf2_error:.2e}; CVODE rtol {tolerance:g} gives "
+                 f"{cvode_error:.2e}")
+        for count in counts:
+            implicit = time_per_step(count, nodes, "bdf2")
+            per_particle = None
+            if count <= per_particle_limit:
+                per_particle = time_per_step(count, nodes, "cvode_per_particle", repeats=1,
+                                             warmup=0, rtol=tolerance, atol=tolerance * T0)
+            banded = None
+            if count * nodes <= banded_limit * 10:
+                banded = time_per_step(count, nodes, "cvode_banded", repeats=2, warmup=1,
+                                       rtol=tolerance, atol=tolerance * T0)
+            integrator_alone, state = integrator_only_time(count, nodes)
+            copy = copy_pass_time(state)
+            row = dict(particles=count, nodes=nodes, cvode_tolerance=tolerance,
+                       bdf2_error=bdf2_error, cvode_error=cvode_error,
+                       bdf2_step_s=implicit, bdf2_integrator_s=integrator_alone,
+                       cvode_per_particle_step_s=per_particle, cvode_banded_step_s=banded,
+                       copy_pass_s=copy,
+                       bdf2_ns_per_particle_step=1e9 * implicit / count,
+                       speedup_vs_per_particle=None if per_particle is None
+                       else per_particle / implicit,
+                       speedup_vs_banded=None if banded is None else banded / implicit,
+                       integrator_over_copy=integrator_alone / copy)
+            rows.append(row)
+            progress(format_row(row))
+    return rows
+
+
+def format_row(row) -> str:
+    def ms(value):
+        return "—" if value is None else f"{1e3 * value:.3g}"
+
+    def ratio(value):
+        return "—" if value is None else f"{value:.0f}x"
+
+    return (f"{row['particles']:>9,d} x {row['nodes']:>2d}: BDF2 {ms(row['bdf2_step_s'])} ms "
+            f"({row['bdf2_ns_per_particle_step']:.0f} ns/particle-step), integrator alone "
+            f"{row['integrator_over_copy']:.1f} copy passes; CVODE per particle "
+            f"{ms(row['cvode_per_particle_step_s'])} ms ({ratio(row['speedup_vs_per_particle'])}"
+            f"), CVODE one system {ms(row['cvode_banded_step_s'])} ms "
+            f"({ratio(row['speedup_vs_banded'])})")
+
+
+def markdown_table(rows) -> str:
+    def ms(value):
+        return "—" if value is None else f"{1e3 * value:.3g}"
+
+    def ratio(value):
+        return "—" if value is None else f"{value:.0f}×"
+
+    lines = ["| particles | nodes | BDF2 step [ms] | ns / particle-step | integrator / copy pass "
+             "| CVODE per particle [ms] | speed-up | CVODE one system [ms] | speed-up |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for row in rows:
+        lines.append(f"| {row['particles']:,} | {row['nodes']} | {ms(row['bdf2_step_s'])} | "
+                     f"{row['bdf2_ns_per_particle_step']:.0f} | "
+                     f"{row['integrator_over_copy']:.1f} | "
+                     f"{ms(row['cvode_per_particle_step_s'])} | "
+                     f"{ratio(row['speedup_vs_per_particle'])} | "
+                     f"{ms(row['cvode_banded_step_s'])} | {ratio(row['speedup_vs_banded'])} |")
+    return "\n".join(lines)
