@@ -1,0 +1,195 @@
+"""Measure one sheared-bed point: fluxes (Eqs. 9-15), profiles and the fitted g* (Eq. 36).
+
+:func:`measure_point` runs a :class:`~liggghts.bed.ShearedBed` for ``settle_strain`` strain
+units, then samples ``average_strain`` more, and reduces the snapshots with
+:mod:`pyutils.bed_fluxes` and :mod:`pyutils.bed_analytical`. Averages use the samples after the
+steady-state start found by the MSER rule on the total flux, errors are batch means.
+
+Energy balance of region B (stated tolerance: |residual| < 3 standard errors, or < 2 % of the
+heat entering through A): at a statistical steady state the power the clamps inject into A and
+C, which A and C pass on to B, equals the heat B gives to the fluid,
+    <P_A> + <P_C> = <Q_trans,B> + d<E_B>/dt.
+P_A, P_C come from the driver's exact ledger, Q_trans,B from Eq. 11 on the snapshots.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from liggghts.bed import ShearedBed
+from liggghts.case import ShearedBedCase
+from pyutils import bed_fluxes as bf
+from pyutils.bed_analytical import fin_profile, fit_morphology
+
+
+def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
+                  average_strain: float, samples_per_strain: float = 2.0, bins: int = 13,
+                  comm=None, progress: Callable[[str], None] | None = None) -> dict | None:
+    """Run and reduce one point; returns a JSON-ready dict on rank 0 (None elsewhere)."""
+    started = time.perf_counter()
+    steps_per_strain = case.steps_per_strain
+    every = max(int(round(steps_per_strain / samples_per_strain)), 1)
+    samples = max(int(round(average_strain * samples_per_strain)), 4)
+    with ShearedBed(case, directory, comm=comm) as bed:
+        bed.advance(int(round(settle_strain * steps_per_strain)))
+        snapshots = []
+        for index in range(samples):
+            bed.advance(every)
+            snapshot = bed.snapshot()
+            if snapshot is not None:
+                snapshots.append(snapshot)
+            if progress and index % max(samples // 4, 1) == 0:
+                progress(f"  sample {index}/{samples}")
+    if comm is not None and comm.Get_rank() != 0:
+        return None
+    wall = time.perf_counter() - started
+    return reduce_snapshots(case, snapshots, bins=bins, wall_time=wall,
+                            settle_strain=settle_strain, steps=bed.step_count)
+
+
+def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_time=math.nan,
+                     settle_strain=math.nan, steps=0) -> dict:
+    low, high = case.region_b_bounds
+    region = (low, high)
+    cross_section = case.box_length * case.box_width
+    volume = (high - low) * cross_section
+    box = [case.box_length, case.box_height, case.box_width]
+    q_s = case.reference_flux
+    conduction, convection, drift, counts, transfer, energy_b = [], [], [], [], [], []
+    times, clamp_top, clamp_bottom = [], [], []
+    profiles, velocity_profiles = [], []
+    edges = np.linspace(low, high, bins + 1)
+    wall_edges = np.linspace(case.bottom_wall_centre + 0.5 * case.particle_diameter,
+                             case.top_wall_centre - 0.5 * case.particle_diameter, 16)
+    for snap in snapshots:
+        bed = snap.types == 1
+        contacts = bf.find_contacts(snap.positions, snap.radii, box)
+        conduction.append(bf.conductive_flux(contacts, snap.positions, snap.temperatures,
+                                             case.thermal_conductivity, region, volume)[1])
+        conv = bf.convective_flux(snap.masses, case.heat_capacity, snap.temperatures,
+                                  snap.velocities, snap.positions, region, volume)
+        convection.append(conv.flux[1])
+        drift.append(conv.drift[1])
+        counts.append(conv.count)
+        transfer.append(bf.transferred_heat_rate(snap.temperatures, case.fluid_temperature,
+                                                 case.heat_transfer_coefficient,
+                                                 case.particle_surface, snap.positions, region))
+        inside = bf.region_mask(snap.positions[:, 1], region)
+        # referenced to T_f: particles crossing B's edges then carry m c_p (T - T_f), small
+        energy_b.append(case.heat_capacity * float(np.dot(
+            snap.masses[inside], snap.temperatures[inside] - case.fluid_temperature)))
+        times.append(snap.time)
+        clamp_top.append(snap.ledger["clamp_top"])
+        clamp_bottom.append(snap.ledger["clamp_bottom"])
+        profiles.append(bf.mean_profile(snap.positions[bed, 1], snap.temperatures[bed],
+                                        edges)[1])
+        velocity_profiles.append(bf.mean_profile(snap.positions[bed, 1], snap.velocities[bed, 0],
+                                                 wall_edges)[1])
+    conduction, convection = np.array(conduction), np.array(convection)
+    counts, transfer = np.array(counts, float), np.array(transfer)
+    times = np.array(times)
+    total = conduction + convection
+    start = bf.steady_state_start(total / q_s)
+    if len(total) - start < 8:
+        start = max(len(total) - 8, 0)
+    steady = slice(start, None)
+
+    def average(series, weights=None):
+        result = bf.batch_means(np.asarray(series)[steady], batches=8,
+                                weights=None if weights is None else np.asarray(weights)[steady])
+        return {"mean": result.mean, "standard_error": result.standard_error}
+
+    # powers from the exact ledger between consecutive samples
+    dt = np.diff(times)
+    power_top = np.diff(clamp_top) / dt
+    power_bottom = np.diff(clamp_bottom) / dt
+    transfer_mid = 0.5 * (transfer[1:] + transfer[:-1])
+    d_energy = np.diff(energy_b) / dt
+    residual = power_top + power_bottom - transfer_mid - d_energy
+    pair = slice(max(start, 0), None)
+    duration = times[-1] - times[start]
+    balance = {
+        "power_top": float((clamp_top[-1] - clamp_top[start]) / duration),
+        "power_bottom": float((clamp_bottom[-1] - clamp_bottom[start]) / duration),
+        "transferred": float(transfer_mid[pair].mean()),
+        "storage": float((energy_b[-1] - energy_b[start]) / duration),
+        "transferred_ledger": float((snapshots[-1].ledger["transferred"]
+                                     - snapshots[start].ledger["transferred"]) / duration),
+    }
+    balance["residual"] = (balance["power_top"] + balance["power_bottom"]
+                           - balance["transferred"] - balance["storage"])
+    residual_error = bf.batch_means(residual[pair], batches=8).standard_error
+    # the residual is (dE_A + dE_C)/dt: bounded fluctuations, so it averages out over the window
+    balance["residual_standard_error"] = residual_error
+    balance["relative_residual"] = balance["residual"] / abs(balance["power_top"])
+    balance["closed"] = bool(abs(balance["residual"]) < max(3 * residual_error,
+                                                             0.02 * abs(balance["power_top"])))
+    # flux closure: uniform flux (low Bi) => volume average = mean of boundary fluxes
+    boundary_flux = -0.5 * (balance["power_top"] - balance["power_bottom"]) / cross_section
+
+    # temperature profile and g*
+    profile_samples = np.array(profiles)[steady]
+    profile_mean = np.nanmean(profile_samples, axis=0)
+    profile_error = np.array([bf.batch_means(column[~np.isnan(column)], batches=8)
+                              .standard_error for column in profile_samples.T])
+    profile_error = np.maximum(np.nan_to_num(profile_error, nan=1.0), 1e-3)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    y_star = (centres - low) / case.particle_diameter
+    height_star = (high - low) / case.particle_diameter
+    theta = profile_mean - case.fluid_temperature
+    theta_bottom = case.temperature_bottom - case.fluid_temperature
+    theta_top = case.temperature_top - case.fluid_temperature
+    fits = {}
+    for exponent in ("paper", "exact"):
+        fit = fit_morphology(y_star, theta, case.biot, height_star, theta_bottom, theta_top,
+                             sigma=profile_error, exponent=exponent) if case.biot > 0 else None
+        fits[exponent] = None if fit is None else {
+            "morphology": fit.morphology, "low": fit.low, "high": fit.high,
+            "rms_residual": fit.rms_residual, "rms_residual_linear": fit.rms_residual_linear,
+            "at_bound": fit.at_bound}
+    velocity_mean = np.nanmean(np.array(velocity_profiles)[steady], axis=0)
+    velocity_centres = 0.5 * (wall_edges[1:] + wall_edges[:-1])
+    in_b = (velocity_centres > low) & (velocity_centres < high)
+    slope, offset = np.polyfit(velocity_centres[in_b], velocity_mean[in_b], 1)
+    deviation = velocity_mean - (slope * velocity_centres + offset)
+
+    return {
+        "case": case.to_dict(), "derived": case.summary(),
+        "wall_time_s": wall_time, "steps": steps, "settle_strain": settle_strain,
+        "particles": int(len(snapshots[0].ids)),
+        "samples": len(snapshots), "steady_start_sample": int(start),
+        "strain": (times * case.shear_rate).tolist(),
+        "reference_flux": q_s,
+        "series": {"conductive": (conduction / q_s).tolist(),
+                   "convective": (convection / q_s).tolist(),
+                   "drift": (np.array(drift) / q_s).tolist(), "count": counts.tolist(),
+                   "transferred": transfer.tolist()},
+        "conductive_flux": average(conduction / q_s),
+        "convective_flux": average(convection / q_s, counts),  # Eq. 14 weighting
+        "total_flux": average(total / q_s),
+        "boundary_flux": boundary_flux / q_s,
+        "transferred_heat_rate": average(transfer),
+        "energy_balance_b": balance,
+        "profile": {"y_star": y_star.tolist(), "theta": theta.tolist(),
+                    "standard_error": profile_error.tolist(), "height_star": height_star,
+                    "theta_bottom": theta_bottom, "theta_top": theta_top},
+        "fit": fits,
+        "velocity": {"y": velocity_centres.tolist(), "mean": velocity_mean.tolist(),
+                     "slope_over_shear_rate": slope / case.shear_rate,
+                     "rms_deviation_over_wall_speed":
+                         float(np.sqrt(np.mean(deviation[in_b] ** 2))) / case.wall_speed,
+                     "max_deviation_over_wall_speed":
+                         float(np.max(np.abs(deviation[in_b]))) / case.wall_speed},
+    }
+
+
+def analytic_curve(result: dict, morphology: float, exponent: str = "paper", points: int = 200):
+    """(y*, theta) of Eq. 36 over region B for a result's boundary values."""
+    profile = result["profile"]
+    y = np.linspace(0.0, profile["height_star"], points)
+    return y, fin_profile(y, result["case"]["biot"], morphology, profile["height_star"],
+                          profile["theta_bottom"], profile["theta_top"], exponent)
