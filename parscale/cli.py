@@ -1,0 +1,209 @@
+"""``python -m parscale``: run a case, and the sub-commands that other modules add.
+
+    python -m parscale run CASE [--output DIR] [--integrator NAME] [--scheme NAME] [--quiet]
+    python -m parscale recommend ...      (parscale.recommend, where installed)
+
+CASE is a native case file (``.toml`` / ``.json``, see :mod:`parscale.case`) or a ParScale-PUBLIC
+case folder (recognised by its ``in.file``, see :mod:`parscale.parscale_public`).
+
+Native output (default folder ``./<case name>_output``):
+
+* ``result.json``: the validated case echoed in the file schema, the source, the profiles at the
+  output times, the series of the volume-averaged, surface and centre temperatures, the heat
+  balance and the run's cost;
+* ``profiles.csv``: ``time_s, particle, node, radius_m, temperature_K``;
+* ``series.csv``: ``time_s, particle, mean_temperature_K, surface_temperature_K,
+  centre_temperature_K``.
+
+ParScale output (default: into the case folder, as ParScale does): one folder per output time
+holding ``heat.json`` in the input's shape (see :func:`parscale.parscale_public.write_results`).
+
+Exit codes: 0 done; 2 bad input (``error: <field>: <message>`` on stderr, nothing written);
+3 the run stopped (an integrator past its stability limit, divergence; nothing written).
+Progress goes to stdout every 10 % of the end time.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from parscale.errors import DivergenceError, InputError, StabilityError
+from parscale.grid import SCHEMES
+from parscale.integrators import INTEGRATORS
+from pyutils.io import write_json_atomic, write_text_atomic
+
+EXIT_INPUT = 2
+EXIT_RUN = 3
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m parscale",
+                                     description="Intra-particle heat conduction for many "
+                                                 "particles (ParScale's job, in Python).")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    run = commands.add_parser("run", help="run a native case file or a ParScale case folder")
+    run.add_argument("case", metavar="CASE", help="case file (.toml/.json) or ParScale folder "
+                                                  "(with in.file)")
+    run.add_argument("--output", "-o", metavar="DIR",
+                     help="output folder (native: ./<case>_output; ParScale: the case folder)")
+    run.add_argument("--integrator", choices=INTEGRATORS,
+                     help="override the case's integrator")
+    run.add_argument("--scheme", choices=SCHEMES, help="override the case's radial scheme")
+    run.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+    run.set_defaults(handler=_run)
+    # listed for --help only: main() hands 'recommend ...' to parscale.recommend unparsed
+    commands.add_parser("recommend", add_help=False,
+                        help="cheapest model and node count for an error target "
+                             "(parscale.recommend)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "recommend":
+        return _recommend(argv[1:])
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:  # argparse: bad usage (2) or --help (0)
+        return int(exit_.code or 0)
+    try:
+        return args.handler(args)
+    except InputError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_INPUT
+    except (StabilityError, DivergenceError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_RUN
+
+
+# ---------------------------------------------------------------------- run
+def _progress(quiet: bool):
+    if quiet:
+        return None
+
+    def report(time: float, end_time: float, wall: float) -> None:
+        print(f"progress: {100 * time / end_time:3.0f} %  t = {time:.6g} of {end_time:.6g} s  "
+              f"({wall:.2f} s wall)", flush=True)
+
+    return report
+
+
+def _run(args: argparse.Namespace) -> int:
+    from parscale import parscale_public
+    from parscale.case import Case, simulate
+
+    path = Path(args.case)
+    overrides = {key: value for key, value in (("integrator", args.integrator),
+                                               ("scheme", args.scheme)) if value is not None}
+    if parscale_public.is_parscale_case(path):
+        parscale_case = parscale_public.load(path, **overrides)
+        case = parscale_case.case
+        _announce(case, f"ParScale case {parscale_case.folder}", args.quiet)
+        result = simulate(case, progress=_progress(args.quiet))
+        output = Path(args.output) if args.output else parscale_case.folder
+        written = parscale_public.write_results(parscale_case, result, output)
+    else:
+        if path.is_dir():
+            raise InputError("case", f"{path} is a folder without {parscale_public.IN_FILE}: "
+                                     f"not a ParScale case; allowed: a .toml/.json case file or a "
+                                     f"ParScale folder")
+        case = Case.load(path)
+        if overrides:
+            case = case.replace(**overrides)
+        _announce(case, str(path), args.quiet)
+        result = simulate(case, progress=_progress(args.quiet))
+        output = Path(args.output) if args.output else Path(f"{path.stem}_output")
+        written = write_native(result, output, source=path)
+    if not args.quiet:
+        print(f"done: {result.steps} steps in {result.wall_time:.3f} s; wrote {len(written)} "
+              f"files under {output}")
+    return 0
+
+
+def _announce(case, source: str, quiet: bool) -> None:
+    if not quiet:
+        print(f"parscale run: {source}: {case.count} particle(s), {case.nodes} nodes "
+              f"({case.scheme}), {case.integrator} dt = {case.time_step:g} s, "
+              f"end {case.end_time:g} s", flush=True)
+
+
+def write_native(result, output: str | Path, source: str | Path | None = None) -> list[Path]:
+    """Write a native run's CSV and JSON files under ``output``; returns the paths.
+
+    Values are written at full precision (``repr``), about 1 us per value: a run of 1e5
+    particles x 10 nodes with two output times writes some 5e6 values in each format.
+    """
+    output = Path(output)
+    case = result.case
+    nodes, count = result.node_radius.size, case.count
+    times = len(result.output_times)
+    radius_m = (result.node_radius[:, None] * case.radius[None, :]).ravel()  # node-major
+    profiles = _csv(["time_s", "particle", "node", "radius_m", "temperature_K"], [
+        np.repeat(result.output_times, nodes * count),
+        np.tile(np.arange(count), nodes * times),
+        np.tile(np.repeat(np.arange(nodes), count), times),
+        np.tile(radius_m, times),
+        result.profiles.ravel()])
+    samples = len(result.series_time)
+    series = _csv(["time_s", "particle", "mean_temperature_K", "surface_temperature_K",
+                   "centre_temperature_K"], [
+        np.repeat(result.series_time, count), np.tile(np.arange(count), samples),
+        result.mean_temperature.ravel(), result.surface_temperature.ravel(),
+        result.centre_temperature.ravel()])
+    document = {
+        "source": None if source is None else str(source),
+        "case": case.to_dict(),
+        "units": {"time": "s", "temperature": "K", "radius": "m", "heat": "J",
+                  "heat_rate": "W"},
+        "node_radius_fraction": result.node_radius,
+        "profiles": {"times": result.output_times, "layout": "times x nodes x particles",
+                     "temperature": result.profiles},
+        "series": {"times": result.series_time, "layout": "times x particles",
+                   "mean_temperature": result.mean_temperature,
+                   "surface_temperature": result.surface_temperature,
+                   "centre_temperature": result.centre_temperature},
+        "surface_heat_rate": {"times": result.output_times, "layout": "times x particles",
+                              "values": result.surface_heat_rate},
+        "heat_balance": {"stored_heat_change": result.stored_heat_change,
+                         "boundary_heat": result.boundary_heat,
+                         "max_abs_difference": float(np.max(np.abs(
+                             result.stored_heat_change - result.boundary_heat)))},
+        "run": {"steps": result.steps, "wall_time_s": result.wall_time},
+    }
+    indent = 1 if result.profiles.size + result.mean_temperature.size <= 10_000 else None
+    return [write_text_atomic(output / "profiles.csv", profiles),
+            write_text_atomic(output / "series.csv", series),
+            write_json_atomic(output / "result.json", document, indent=indent)]
+
+
+def _csv(header: list[str], columns: list[np.ndarray]) -> str:
+    """CSV text: integer columns as integers, float columns at full precision (repr)."""
+    lists = [column.tolist() for column in columns]
+    lines = [",".join(header)]
+    lines.extend(",".join(map(str, row)) for row in zip(*lists))
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------- recommend
+def _recommend(arguments: list[str]) -> int:
+    """Hand over to ``parscale.recommend.main(arguments)`` where that module exists."""
+    if importlib.util.find_spec("parscale.recommend") is None:
+        print("recommend: not available (parscale.recommend is not installed)", file=sys.stderr)
+        return 1
+    module = importlib.import_module("parscale.recommend")
+    entry = getattr(module, "main", None)
+    if not callable(entry):
+        print("recommend: not available (parscale.recommend has no main)", file=sys.stderr)
+        return 1
+    try:
+        code = entry(arguments)
+    except SystemExit as exit_:  # its own argparse: bad usage or --help
+        code = exit_.code
+    return code if isinstance(code, int) else 0

@@ -1,0 +1,620 @@
+"""ParScale-PUBLIC case folders (https://github.com/CFDEMproject/ParScale-PUBLIC) for the
+``1DSpherical heat`` equation: read into a :class:`~parscale.case.Case`, write results in
+ParScale's layout.
+
+Input, as ParScale reads it::
+
+    CASE/in.file                      commands, one per line, '#' starts a comment
+    CASE/settings/model_<property>.json   {"properties": {"model": "const", "const_value": x}}
+    CASE/0/radius.json                {"name": "radius", "data": {"<id>": [R]}}
+    CASE/0/heat.json                  {"name": "heat", "data": {"<id>": [T_0 ... T_{N-1}, BC]}}
+    CASE/0/gasPhaseFraction.json      optional, per node (N values, or N + 1 like heat.json)
+    CASE/0/liquidPhaseFraction.json   optional, same shape
+
+``in.file`` commands understood (anything else is an error naming the line):
+
+* ``particle_mesh nGridPoints N [xmax X]`` - N nodes r = 0 ... R (dx = R/(N-1)); xmax unused
+  (the radius comes from ``0/radius.json``).
+* ``particle_data number_particles P [verbose v]``.
+* ``coupling none [name]`` - the only coupling a stand-alone run can have.
+* ``model propertiesThermo <name>`` - declares ``settings/model_<name>.json``. The heat equation
+  ``heat`` needs ``heatThermalConductivity_solid``, ``heatCapacity_solid``,
+  ``heatDensity_solid``, with BC1 2 also ``heatTransferCoeff``, and where a gas (liquid) phase
+  fraction file has a non-zero value also the ``_gas`` (``_liquid``) variants. Declared models
+  the heat equation does not use (species properties, ``heatglobal_properties``) are ignored.
+* ``modelEqn 1DSpherical heat BC0 b0 BC1 b1 [options]`` - exactly one active heat equation.
+  BC codes: 0 Neumann (fixed heat rate), 1 Dirichlet (fixed value), 2 convective. As in
+  ParScale (``model_eqn_1D_spherical.cpp`` and ``doc/14_ModelEquation_1_1DSpherical.md``), BC0
+  is the centre and BC1 the surface; BC0 is overwritten by the symmetry condition, so any valid
+  code is accepted there and ignored. BC1 1 (Dirichlet) is rejected: the solver's surface
+  condition is a Robin condition and cannot hold a fixed surface temperature. Options
+  ``writeVolAvgProp``, ``writeDebugContainers``, ``verbose``, ``phaseFractionMinimum x``,
+  ``phaseFractionMinimumConvection x``, ``convectionBoundMinStefanFactor x`` are accepted (the
+  first makes us write ``heat.vol_avg``; the others do not change a heat-only run); options that
+  change the physics (``solveConvectiveFlux``, ``updatePhaseFraction`` ...) are rejected.
+  Equations marked ``inactive`` are ignored whatever they are; an active equation other than
+  the heat equation (species, other model types) is rejected.
+* ``control outputTimeStep dt_out``, ``control timeStep dt``, ``control run t_end [init yes|no]``
+  (one run). Output times are dt_out, 2 dt_out, ... <= t_end.
+* ``modelchemistry ...`` / phase-change models are rejected (they add heat sources).
+
+The last value of each ``heat.json`` array is the boundary value: the fluid temperature T_f for
+BC1 2, the heat rate into the particle in W for BC1 0 (positive heats; ParScale divides it by
+the surface 4 pi R^2 in its Neumann ghost node, so it is a rate in W, not a flux density).
+
+Phase fractions. ParScale weights each property by the phase volume fractions,
+lambda = lambda_s phi_s + lambda_g phi_g + lambda_l phi_l and the same for rho and c_p, each on
+its own (so rho c_p is the product of the two weighted values), with phi_s = 1 - phi_g - phi_l.
+ParScale does this per node; the solver here has one set of properties per particle, so the
+fractions are first volume-averaged over the particle with ParScale's own shell volumes
+(``computeParticleAverages``: shells [i - 1/2, i + 1/2] dx clipped to [0, R]). For fractions that
+are uniform within a particle (the usual case) this is exactly ParScale's model; for fractions
+that vary by node it is a constant-property approximation. Where ParScale weights the liquid
+density with the liquid *heat capacity* (a slip in ``updateProperties``), the liquid density is
+used here.
+
+Output, in ParScale's layout: one folder per output time named with the time (``%.12g``:
+``2``, ``0.5``, ``1e-05``), holding ``heat.json`` in the input's shape (N node temperatures then
+the boundary value, unchanged, per particle id), plus ``heatAv.json`` (volume-averaged
+temperature) and ``heatFlux.json`` (heat rate into the particle through its surface, W), each
+``{"name": ..., "data": {"<id>": [value]}}`` as in ParScale's 0/ folder; ``heat.vol_avg`` (time,
+mean over particles of the volume-averaged temperature) where ``writeVolAvgProp`` is set; and
+``parscale_case.json``, the native case the folder was mapped onto.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from parscale.case import Case, Result, simulate
+from parscale.errors import InputError
+from parscale.integrators import DEFAULT_INTEGRATOR
+from pyutils.io import write_json_atomic, write_text_atomic
+
+IN_FILE = "in.file"
+BC_CODES = {0: "Neumann (fixed heat rate)", 1: "Dirichlet (fixed value)", 2: "convective"}
+PHASES = ("solid", "gas", "liquid")
+_COMMANDS = ("particle_mesh", "particle_data", "coupling", "model", "modelEqn", "control")
+_HARMLESS_FLAGS = ("writeVolAvgProp", "writeDebugContainers", "verbose")
+_HARMLESS_VALUED = ("phaseFractionMinimum", "phaseFractionMinimumConvection",
+                    "convectionBoundMinStefanFactor")
+_PHYSICS_OPTIONS = ("solveConvectiveFlux", "updatePhaseFraction", "averagePhaseFraction",
+                    "normalizeDuringGrowth", "isoThermal", "IsoThermal")
+#: the exponential integrator handles at most this many distinct (radius, material, alpha) groups
+EXPONENTIAL_GROUPS = 256
+
+
+def is_parscale_case(path: str | Path) -> bool:
+    """True for a folder holding ``in.file`` (or the ``in.file`` itself)."""
+    path = Path(path)
+    return (path.is_dir() and (path / IN_FILE).is_file()) or \
+        (path.is_file() and path.name == IN_FILE)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ParScaleCase:
+    """A ParScale folder mapped onto a :class:`Case`, with what is needed to write it back."""
+
+    folder: Path
+    case: Case
+    equation: str  # the heat equation's name, e.g. "heat" (also the data file's stem)
+    particle_ids: tuple[str, ...]  # the ids of 0/heat.json, in particle order
+    boundary_values: np.ndarray  # the last heat.json value of each particle (T_f or Q)
+    boundary_code: int  # BC1
+    write_volume_average: bool
+    output_step: float
+    #: solid/gas/liquid volume fractions (volume-averaged per particle) and the properties of
+    #: each phase; the effective values are case.conductivity, case.density, case.heat_capacity
+    phase_fractions: dict[str, np.ndarray]
+    phase_properties: dict[str, dict[str, float]]
+
+
+# ---------------------------------------------------------------------- reading
+def load(folder: str | Path, *, integrator: str | None = None, scheme: str | None = None
+         ) -> ParScaleCase:
+    """Read a ParScale-PUBLIC case folder; every problem raises :class:`InputError` naming the
+    file (and line or key) before anything runs.
+
+    Integrator: ParScale integrates each ``timeStep`` with CVODE under error control, so its
+    accuracy does not depend on ``timeStep``; the matching choice here is ``exponential`` (exact
+    in time for the constant surface data of a ``coupling none`` run), used where the particles
+    fall into at most :data:`EXPONENTIAL_GROUPS` distinct groups, else ``bdf2`` at ``timeStep``.
+    ``integrator`` / ``scheme`` override the choice (the scheme defaults to ``compact4``).
+    """
+    folder = Path(folder)
+    if folder.is_file() and folder.name == IN_FILE:
+        folder = folder.parent
+    if not (folder / IN_FILE).is_file():
+        raise InputError("case", f"{folder} is not a ParScale case folder (no {IN_FILE})")
+    commands = _parse_in_file(folder / IN_FILE)
+    nodes, count = commands["nodes"], commands["count"]
+    equation = commands["equation"]
+    ids, radius = _read_radius(folder, count)
+    profile, boundary = _read_field(folder, equation, ids, nodes)
+    fractions = {phase: _read_fraction(folder, phase, ids, nodes) for phase in ("gas", "liquid")}
+    present = {phase: fractions[phase] is not None and bool(np.any(fractions[phase] > 0))
+               for phase in fractions}
+    gas = fractions["gas"] if fractions["gas"] is not None else np.zeros((count, nodes))
+    liquid = fractions["liquid"] if fractions["liquid"] is not None else np.zeros((count, nodes))
+    solid = 1.0 - gas - liquid
+    if np.any(solid < -1e-12):
+        particle = int(np.argmax(np.any(solid < -1e-12, axis=1)))
+        raise InputError("0/gasPhaseFraction.json + 0/liquidPhaseFraction.json",
+                         f"gas + liquid fraction exceeds 1 for particle id {ids[particle]}; "
+                         f"allowed: 0 <= gas + liquid <= 1")
+    weights = _shell_volumes(nodes)
+    average = {phase: (values @ weights) / weights.sum()
+               for phase, values in (("solid", solid), ("gas", gas), ("liquid", liquid))}
+    average["solid"] = np.clip(average["solid"], 0.0, 1.0)
+
+    declared = commands["models"]
+    properties: dict[str, dict[str, float]] = {}
+    for phase in PHASES:
+        if phase != "solid" and not present[phase]:
+            continue
+        properties[phase] = {
+            quantity: _read_model(folder, f"{equation}{stem}_{phase}", declared)
+            for quantity, stem in (("conductivity", "ThermalConductivity"),
+                                   ("density", "Density"), ("heat_capacity", "Capacity"))}
+    effective = {quantity: sum(average[phase] * properties[phase][quantity]
+                               for phase in properties)
+                 for quantity in ("conductivity", "density", "heat_capacity")}
+
+    code = commands["bc1"]
+    if code == 2:
+        surface = {"boundary": "convective",
+                   "heat_transfer_coefficient": _read_model(folder, f"{equation}TransferCoeff",
+                                                            declared, minimum=0.0),
+                   "fluid_temperature": boundary}
+        bc_field = f"0/{equation}.json (last value = fluid temperature)"
+    else:  # code == 0, Dirichlet was rejected while parsing
+        surface = {"boundary": "neumann", "heat_rate": boundary}
+        bc_field = f"0/{equation}.json (last value = heat rate)"
+
+    end_time, output_step = commands["run"], commands["output_step"]
+    times = output_times(output_step, end_time)
+    if not times:
+        raise InputError(commands["output_field"], f"outputTimeStep {output_step:g} is longer "
+                                                   f"than the run ({end_time:g} s): nothing would "
+                                                   f"be written")
+    if integrator is None:
+        groups = np.unique(np.stack([radius, effective["conductivity"], effective["density"],
+                                     effective["heat_capacity"],
+                                     np.broadcast_to(surface.get("heat_transfer_coefficient", 0.0),
+                                                     radius.shape)]), axis=1).shape[1]
+        integrator = "exponential" if groups <= EXPONENTIAL_GROUPS else DEFAULT_INTEGRATOR
+    sources = {"particles.count": f"{IN_FILE}:particle_data number_particles",
+               "particles.radius": "0/radius.json",
+               "particles.conductivity": f"settings/model_{equation}ThermalConductivity_*.json",
+               "particles.density": f"settings/model_{equation}Density_*.json",
+               "particles.heat_capacity": f"settings/model_{equation}Capacity_*.json",
+               "grid.nodes": f"{IN_FILE}:particle_mesh nGridPoints",
+               "integrator.time_step": f"{IN_FILE}:control timeStep",
+               "initial_temperature": f"0/{equation}.json",
+               "surface.heat_transfer_coefficient": f"settings/model_{equation}TransferCoeff.json",
+               "surface.fluid_temperature": bc_field, "surface.heat_rate": bc_field,
+               "end_time": f"{IN_FILE}:control run",
+               "output_times": f"{IN_FILE}:control outputTimeStep"}
+    # the lumped model holds one temperature per particle: the volume average of the profile
+    initial = profile @ weights / weights.sum() if scheme == "lumped" else profile.T
+    try:
+        case = Case(count=count, nodes=nodes, time_step=commands["time_step"],
+                    initial_temperature=initial, end_time=end_time, output_times=times,
+                    scheme=scheme or "compact4", integrator=integrator,
+                    title=f"ParScale case {folder.name}", **{q: effective[q] for q in effective},
+                    radius=radius, **surface)
+    except InputError as error:  # name the ParScale file the bad value came from
+        source = sources.get(error.field)
+        if source is None:
+            raise
+        raise InputError(f"{source} ({error.field})", str(error).split(": ", 1)[1]) from None
+    return ParScaleCase(folder=folder, case=case, equation=equation, particle_ids=ids,
+                        boundary_values=boundary, boundary_code=code,
+                        write_volume_average=commands["write_volume_average"],
+                        output_step=output_step, phase_fractions=average,
+                        phase_properties=properties)
+
+
+def output_times(output_step: float, end_time: float) -> list[float]:
+    """ParScale's output times: k * outputTimeStep for k = 1, 2, ... while <= the run's end."""
+    count = math.floor(end_time / output_step * (1 + 1e-12))
+    # 12 significant digits, the precision of the folder names (3 x 0.1 -> 0.3)
+    times = [float(f"{k * output_step:.12g}") for k in range(1, count + 1)]
+    return [min(time, end_time) for time in times if time <= end_time * (1 + 1e-12)]
+
+
+def _shell_volumes(nodes: int) -> np.ndarray:
+    """ParScale's volume weights of the nodes (shells [i-1/2, i+1/2] dx clipped to [0, R])."""
+    index = np.arange(nodes, dtype=float)
+    outer = np.minimum(index + 0.5, nodes - 1.0)
+    inner = np.maximum(index - 0.5, 0.0)
+    return outer**3 - inner**3
+
+
+def _strip(line: str) -> str:
+    return line.split("#", 1)[0].strip()
+
+
+def _parse_in_file(path: Path) -> dict[str, Any]:
+    found: dict[str, Any] = {"models": set(), "write_volume_average": False}
+    heat = None
+    try:
+        lines = path.read_text().splitlines()
+    except UnicodeDecodeError as error:
+        raise InputError(IN_FILE, f"not a text file: {error}") from None
+    for number, raw in enumerate(lines, start=1):
+        tokens = _strip(raw).split()
+        if not tokens:
+            continue
+        command, args = tokens[0], tokens[1:]
+        where = f"{IN_FILE}:{number}:{command}"
+        if command == "particle_mesh":
+            options = _pairs(args, where, {"nGridPoints", "xmax"})
+            if "nGridPoints" not in options:
+                raise InputError(f"{where}.nGridPoints", "is required (missing)")
+            found["nodes"] = _int_token(options["nGridPoints"], f"{where}.nGridPoints", 3)
+            if "xmax" in options:
+                _float_token(options["xmax"], f"{where}.xmax", 0.0)
+        elif command == "particle_data":
+            options = _pairs(args, where, {"number_particles", "verbose"})
+            if "number_particles" not in options:
+                raise InputError(f"{where}.number_particles", "is required (missing)")
+            found["count"] = _int_token(options["number_particles"],
+                                        f"{where}.number_particles", 1)
+        elif command == "coupling":
+            if not args or args[0] != "none" or len(args) > 2:
+                raise InputError(where, f"got {' '.join(args) or 'nothing'!r}; allowed: 'none' "
+                                        f"(optionally followed by a name): a stand-alone run has "
+                                        f"no LIGGGHTS/JSON coupling")
+        elif command == "model":
+            if len(args) != 2 or args[0] != "propertiesThermo":
+                raise InputError(where, "expected 'model propertiesThermo <propertyName>'")
+            found["models"].add(args[1])
+        elif command == "modelEqn":
+            equation = _parse_model_eqn(args, where)
+            if equation is not None:
+                if heat is not None:
+                    raise InputError(where, f"a second active heat equation "
+                                            f"({equation['name']!r}, first at line "
+                                            f"{heat['line']}); allowed: one")
+                heat = dict(equation, line=number)
+        elif command == "control":
+            _parse_control(args, where, found)
+        elif command in ("modelchemistry", "modelPhaseChange", "modelphasechange"):
+            raise InputError(where, "chemistry and phase change are not supported (they add heat "
+                                    "sources); comment the line out for a heat-only run")
+        else:
+            raise InputError(where, f"unknown command; allowed: {', '.join(_COMMANDS)}")
+    for key, what in (("nodes", "particle_mesh nGridPoints N"),
+                      ("count", "particle_data number_particles P"),
+                      ("output_step", "control outputTimeStep dt"),
+                      ("time_step", "control timeStep dt"), ("run", "control run t_end")):
+        if key not in found:
+            raise InputError(f"{IN_FILE}:{what.split()[0]} {what.split()[1]}",
+                             f"is required (missing); add a line '{what}'")
+    if heat is None:
+        raise InputError(f"{IN_FILE}:modelEqn", "no active 'modelEqn 1DSpherical heat ...' line; "
+                                                "allowed: one active 1DSpherical heat equation")
+    found.update(equation=heat["name"], bc1=heat["bc1"])
+    found["write_volume_average"] = heat["write_volume_average"]
+    return found
+
+
+def _pairs(args: list[str], where: str, allowed: set[str]) -> dict[str, str]:
+    if len(args) % 2:
+        raise InputError(where, f"expected '<key> <value>' pairs, got {' '.join(args)!r}")
+    pairs = dict(zip(args[::2], args[1::2]))
+    for key in pairs:
+        if key not in allowed:
+            raise InputError(f"{where}.{key}",
+                             f"unknown key; allowed: {', '.join(sorted(allowed))}")
+    return pairs
+
+
+def _float_token(token: str, field: str, minimum: float | None = None,
+                 strict: bool = True) -> float:
+    try:
+        value = float(token)
+    except ValueError:
+        raise InputError(field, f"must be a number, got {token!r}") from None
+    if not math.isfinite(value):
+        raise InputError(field, f"must be finite, got {token!r}")
+    if minimum is not None and (value <= minimum if strict else value < minimum):
+        raise InputError(field, f"must be {'>' if strict else '>='} {minimum:g}, got {token}")
+    return value
+
+
+def _int_token(token: str, field: str, minimum: int) -> int:
+    try:
+        value = int(token)
+    except ValueError:
+        raise InputError(field, f"must be an integer >= {minimum}, got {token!r}") from None
+    if value < minimum:
+        raise InputError(field, f"must be an integer >= {minimum}, got {value}")
+    return value
+
+
+def _parse_model_eqn(args: list[str], where: str) -> dict | None:
+    """The active heat equation of a ``modelEqn`` line, or None for an inactive one."""
+    if "inactive" in args:
+        return None
+    if len(args) < 2:
+        raise InputError(where, "expected 'modelEqn 1DSpherical <name> BC0 b BC1 b [options]'")
+    kind, name, rest = args[0], args[1], args[2:]
+    if kind != "1DSpherical":
+        raise InputError(where, f"model {kind!r} is not supported; allowed: 1DSpherical (or mark "
+                                f"the equation 'inactive')")
+    if not name.startswith("heat"):
+        raise InputError(where, f"active equation {name!r}: only the heat equation is solved; "
+                                f"mark species equations 'inactive'")
+    codes: dict[str, int] = {}
+    write_volume_average = False
+    index = 0
+    while index < len(rest):
+        token = rest[index]
+        if token in ("BC0", "BC1"):
+            if index + 1 >= len(rest):
+                raise InputError(f"{where}.{token}", f"needs a code; allowed: "
+                                                     f"{_allowed_codes()}")
+            codes[token] = _bc_code(rest[index + 1], f"{where}.{token}")
+            index += 2
+        elif token in _HARMLESS_FLAGS:
+            write_volume_average |= token == "writeVolAvgProp"
+            index += 1
+        elif token in _HARMLESS_VALUED:
+            if index + 1 >= len(rest):
+                raise InputError(f"{where}.{token}", "needs a value")
+            _float_token(rest[index + 1], f"{where}.{token}")
+            index += 2
+        elif token in _PHYSICS_OPTIONS:
+            raise InputError(f"{where}.{token}", "is not supported for a heat-only run "
+                                                 "(it changes the physics)")
+        else:
+            raise InputError(f"{where}.{token}", f"unknown option; allowed: BC0 <code>, BC1 "
+                                                 f"<code>, {', '.join(_HARMLESS_FLAGS)}, "
+                                                 f"{', '.join(_HARMLESS_VALUED)} <value>")
+    if "BC1" not in codes:
+        raise InputError(f"{where}.BC1", f"the surface condition is required; allowed: "
+                                         f"{_allowed_codes()}")
+    if codes["BC1"] == 1:
+        raise InputError(f"{where}.BC1", "1 (Dirichlet, fixed surface temperature) is not "
+                                         "supported: the solver's surface condition is a Robin "
+                                         "condition; allowed here: 0 (Neumann, fixed heat rate), "
+                                         "2 (convective)")
+    return {"name": name, "bc1": codes["BC1"], "write_volume_average": write_volume_average}
+
+
+def _allowed_codes() -> str:
+    return ", ".join(f"{code} ({meaning})" for code, meaning in BC_CODES.items())
+
+
+def _bc_code(token: str, field: str) -> int:
+    try:
+        code = int(token)
+    except ValueError:
+        code = None
+    if code not in BC_CODES:
+        raise InputError(field, f"unknown boundary condition code {token!r}; allowed: "
+                                f"{_allowed_codes()}")
+    return code
+
+
+def _parse_control(args: list[str], where: str, found: dict) -> None:
+    if not args:
+        raise InputError(where, "expected 'control outputTimeStep|timeStep|run <value>'")
+    key = args[0]
+    if key in ("outputTimeStep", "timeStep"):
+        if len(args) != 2:
+            raise InputError(f"{where}.{key}", "expected one value")
+        value = _float_token(args[1], f"{where}.{key}", 0.0)
+        found["output_step" if key == "outputTimeStep" else "time_step"] = value
+        if key == "outputTimeStep":
+            found["output_field"] = f"{where}.outputTimeStep"
+    elif key == "run":
+        if len(args) not in (2, 4) or (len(args) == 4 and (args[2] != "init"
+                                                            or args[3] not in ("yes", "no"))):
+            raise InputError(f"{where}.run", "expected 'control run <end time> [init yes|no]'")
+        if "run" in found:
+            raise InputError(f"{where}.run", "a second 'control run'; allowed: one run")
+        found["run"] = _float_token(args[1], f"{where}.run", 0.0)
+    else:
+        raise InputError(f"{where}.{key}", "unknown control key; allowed: outputTimeStep, "
+                                           "timeStep, run")
+
+
+def _read_json(folder: Path, relative: str, required: bool = True):
+    path = folder / relative
+    if not path.is_file():
+        if required:
+            raise InputError(relative, "file is missing")
+        return None
+
+    def constant(name):
+        raise InputError(relative, f"JSON constant {name} is not allowed (values must be finite)")
+
+    try:
+        return json.loads(path.read_text(), parse_constant=constant)
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise InputError(relative, f"is not valid JSON: {error}") from None
+
+
+def _data_table(document, relative: str, name: str) -> dict:
+    if not isinstance(document, dict):
+        raise InputError(relative, "must be an object {\"name\": ..., \"data\": {...}}")
+    for key in document:
+        if key not in ("name", "data"):
+            raise InputError(f"{relative}:{key}", "unknown key; allowed: name, data")
+    if "data" not in document:
+        raise InputError(f"{relative}:data", "is required (missing)")
+    if "name" in document and document["name"] != name:
+        raise InputError(f"{relative}:name", f"expected {name!r}, got {document['name']!r}")
+    data = document["data"]
+    if not isinstance(data, dict) or not data:
+        raise InputError(f"{relative}:data", "must be a non-empty object {\"<id>\": [values]}")
+    return data
+
+
+def _values(values, field: str, length: int | tuple[int, ...]) -> np.ndarray:
+    lengths = (length,) if isinstance(length, int) else length
+    if not isinstance(values, list) or len(values) not in lengths:
+        shown = len(values) if isinstance(values, list) else type(values).__name__
+        raise InputError(field, f"needs {' or '.join(map(str, lengths))} values, got {shown}")
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            raise InputError(field, f"values must be finite numbers, got {value!r}")
+    return np.asarray(values, dtype=float)
+
+
+def _particle_order(data: dict, relative: str) -> tuple[str, ...]:
+    try:
+        return tuple(sorted(data, key=lambda key: (int(key), key)))
+    except ValueError:
+        bad = next(key for key in data if not key.lstrip("-").isdigit())
+        raise InputError(f"{relative}:data.{bad}", "particle ids must be integers") from None
+
+
+def _read_radius(folder: Path, count: int) -> tuple[tuple[str, ...], np.ndarray]:
+    relative = "0/radius.json"
+    data = _data_table(_read_json(folder, relative), relative, "radius")
+    ids = _particle_order(data, relative)
+    if len(ids) != count:
+        raise InputError(f"{relative}:data", f"has {len(ids)} particles, in.file particle_data "
+                                             f"number_particles says {count}")
+    radius = np.array([_values(data[key], f"{relative}:data.{key}", 1)[0] for key in ids])
+    bad = np.flatnonzero(radius <= 0)
+    if bad.size:
+        raise InputError(f"{relative}:data.{ids[bad[0]]}", f"radius must be > 0 m, got "
+                                                           f"{radius[bad[0]]!r}")
+    return ids, radius
+
+
+def _read_field(folder: Path, equation: str, ids: tuple[str, ...], nodes: int):
+    relative = f"0/{equation}.json"
+    data = _data_table(_read_json(folder, relative), relative, equation)
+    _same_ids(data, ids, relative)
+    rows = [_values(data[key], f"{relative}:data.{key}", nodes + 1) for key in ids]
+    table = np.array(rows)
+    return table[:, :nodes], table[:, nodes].copy()
+
+
+def _read_fraction(folder: Path, phase: str, ids: tuple[str, ...], nodes: int):
+    name = f"{phase}PhaseFraction"
+    relative = f"0/{name}.json"
+    document = _read_json(folder, relative, required=False)
+    if document is None:
+        return None
+    data = _data_table(document, relative, name)
+    _same_ids(data, ids, relative)
+    rows = []
+    for key in ids:
+        values = _values(data[key], f"{relative}:data.{key}", (nodes, nodes + 1))[:nodes]
+        if np.any((values < 0) | (values > 1)):
+            raise InputError(f"{relative}:data.{key}", "phase fractions must lie in [0, 1]")
+        rows.append(values)
+    return np.array(rows)
+
+
+def _same_ids(data: dict, ids: tuple[str, ...], relative: str) -> None:
+    if set(data) != set(ids):
+        missing = sorted(set(ids) - set(data))
+        extra = sorted(set(data) - set(ids))
+        raise InputError(f"{relative}:data", f"particle ids differ from 0/radius.json (missing: "
+                                             f"{missing or 'none'}, extra: {extra or 'none'})")
+
+
+def _read_model(folder: Path, name: str, declared: set[str], minimum: float = 0.0) -> float:
+    """The constant of ``settings/model_<name>.json``; the model must also be declared."""
+    relative = f"settings/model_{name}.json"
+    if name not in declared:
+        raise InputError(f"{IN_FILE}:model propertiesThermo {name}",
+                         f"property {name} is required (missing); add 'model propertiesThermo "
+                         f"{name}' and {relative}")
+    document = _read_json(folder, relative)
+    if not isinstance(document, dict) or set(document) != {"properties"} \
+            or not isinstance(document["properties"], dict):
+        raise InputError(relative, "must be {\"properties\": {\"model\": \"const\", "
+                                   "\"const_value\": <number>}}")
+    properties = document["properties"]
+    for key in properties:
+        if key not in ("model", "const_value"):
+            raise InputError(f"{relative}:properties.{key}", "unknown key; allowed: model, "
+                                                             "const_value")
+    if properties.get("model") != "const":
+        raise InputError(f"{relative}:properties.model", f"got {properties.get('model')!r}; "
+                                                         f"allowed: const")
+    if "const_value" not in properties:
+        raise InputError(f"{relative}:properties.const_value", "is required (missing)")
+    value = properties["const_value"]
+    field = f"{relative}:properties.const_value"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(field, f"must be a finite number, got {value!r}")
+    strict = not name.endswith("TransferCoeff")
+    if (value <= minimum) if strict else (value < minimum):
+        raise InputError(field, f"must be {'>' if strict else '>='} {minimum:g}, got {value!r}")
+    return float(value)
+
+
+# ---------------------------------------------------------------------- writing
+def time_folder_name(time: float) -> str:
+    """ParScale-style name of an output folder: the time, ``%.12g``."""
+    return f"{time:.12g}"
+
+
+def write_results(parscale_case: ParScaleCase, result: Result, output: str | Path) -> list[Path]:
+    """Write ``result`` in ParScale's layout under ``output``; returns the files written."""
+    output = Path(output)
+    case, ids, name = parscale_case.case, parscale_case.particle_ids, parscale_case.equation
+    written = []
+    indent = 1 if case.count * case.nodes <= 10_000 else None
+    for index, time in enumerate(result.output_times):
+        folder = output / time_folder_name(float(time))
+        profile = result.profiles[index]
+        if profile.shape[0] != case.nodes:  # lumped: one uniform temperature per particle
+            profile = np.repeat(profile, case.nodes, axis=0)
+        mean = _mean_at(result, float(time))
+        heat = {key: [*map(float, profile[:, p]), float(parscale_case.boundary_values[p])]
+                for p, key in enumerate(ids)}
+        written.append(write_json_atomic(folder / f"{name}.json", {"name": name, "data": heat},
+                                         indent=indent))
+        written.append(write_json_atomic(folder / f"{name}Av.json", {
+            "name": f"{name}Av", "data": {key: [float(mean[p])] for p, key in enumerate(ids)}},
+            indent=indent))
+        written.append(write_json_atomic(folder / f"{name}Flux.json", {
+            "name": f"{name}Flux",
+            "data": {key: [float(result.surface_heat_rate[index, p])]
+                     for p, key in enumerate(ids)}}, indent=indent))
+    if parscale_case.write_volume_average:
+        # ParScale's "%g \t %g" lines: time, mean over the particles of the volume average
+        lines = [f"{t:g} \t {float(np.mean(m)):g} \n"
+                 for t, m in zip(result.series_time, result.mean_temperature)]
+        written.append(write_text_atomic(output / f"{name}.vol_avg", "".join(lines)))
+    written.append(write_json_atomic(output / "parscale_case.json", {
+        "source": str(parscale_case.folder), "equation": name,
+        "boundary_code": parscale_case.boundary_code, "particle_ids": list(ids),
+        "phase_fractions": {k: v.tolist() for k, v in parscale_case.phase_fractions.items()},
+        "phase_properties": parscale_case.phase_properties,
+        "case": case.to_dict(), "steps": result.steps, "wall_time_s": result.wall_time}))
+    return written
+
+
+def _mean_at(result: Result, time: float) -> np.ndarray:
+    index = int(np.argmin(np.abs(result.series_time - time)))
+    return result.mean_temperature[index]
+
+
+def run(folder: str | Path, output: str | Path | None = None,
+        progress: Callable[[float, float, float], None] | None = None, **overrides
+        ) -> tuple[ParScaleCase, Result, list[Path]]:
+    """Read, run and write a ParScale folder (results go into the folder itself by default,
+    as ParScale does; ``0/`` is never touched)."""
+    parscale_case = load(folder, **overrides)
+    result = simulate(parscale_case.case, progress=progress)
+    written = write_results(parscale_case, result, parscale_case.folder if output is None
+                            else output)
+    return parscale_case, result, written
