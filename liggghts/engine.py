@@ -18,11 +18,13 @@ fetch them again after each run. Writes to Temp/heatSource are seen by the next 
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -43,6 +45,7 @@ class LiggghtsInputError(RuntimeError):
         self.output = output
 
 
+_MPI_ENVIRONMENT = ("OMPI_", "PMIX_", "PMI_", "HYDRA_", "OPAL_", "PRTE_")
 _ERROR_LINE = re.compile(r"^(ERROR[^\n]*)$", re.MULTILINE)
 
 
@@ -68,9 +71,12 @@ def preflight(deck: str | os.PathLike, *, timeout: float = 120.0, ranks: int = 1
             command = ["mpirun", "--oversubscribe", "-np", str(ranks)] + command
             if os.geteuid() == 0:
                 command.insert(1, "--allow-run-as-root")
+        # a child of an MPI rank must not think it belongs to the parent's MPI job
+        environment = {key: value for key, value in os.environ.items()
+                       if not key.startswith(_MPI_ENVIRONMENT)}
         try:
             done = subprocess.run(command, cwd=deck.parent, capture_output=True, text=True,
-                                  timeout=timeout, errors="replace")
+                                  timeout=timeout, errors="replace", env=environment)
         except subprocess.TimeoutExpired as expired:
             output = (expired.stdout or "") if isinstance(expired.stdout, str) else ""
             raise LiggghtsInputError(f"pre-flight of {deck.name} did not finish in {timeout:g} s",
@@ -85,6 +91,28 @@ def preflight(deck: str | os.PathLike, *, timeout: float = 120.0, ranks: int = 1
 
 
 _loaded: ctypes.CDLL | None = None
+_instances = 0
+
+
+@contextlib.contextmanager
+def _quiet_c_output(enabled: bool = True):
+    """Send file descriptors 1 and 2 to /dev/null for the duration (C-level writes too)."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [null]:
+            os.close(fd)
 
 
 def _library() -> ctypes.CDLL:
@@ -154,12 +182,17 @@ class Liggghts:
         argv = (ctypes.c_char_p * len(args))(*[a.encode() for a in args])
         handle = ctypes.c_void_p()
         self.comm = comm
-        if comm is None:
-            self._lib.lammps_open_no_mpi(len(args), argv, ctypes.byref(handle))
-        else:
-            from mpi4py import MPI
-            comm_pointer = ctypes.c_void_p.from_address(MPI._addressof(comm))
-            self._lib.lammps_open(len(args), argv, comm_pointer, ctypes.byref(handle))
+        global _instances
+        # a second instance in one process re-registers LIGGGHTS' styles and prints hundreds of
+        # harmless "Style collision detected" lines on the C stdout/stderr: silence them
+        with _quiet_c_output(enabled=_instances > 0):
+            if comm is None:
+                self._lib.lammps_open_no_mpi(len(args), argv, ctypes.byref(handle))
+            else:
+                from mpi4py import MPI
+                comm_pointer = ctypes.c_void_p.from_address(MPI._addressof(comm))
+                self._lib.lammps_open(len(args), argv, comm_pointer, ctypes.byref(handle))
+        _instances += 1
         if not handle.value:
             raise RuntimeError("lammps_open returned no instance")
         self._handle = handle
