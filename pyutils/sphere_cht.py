@@ -75,8 +75,10 @@ class SphereChtParameters:
     domain_radius, upstream_length, downstream_length : domain in diameters (lateral slip wall
         radius, inlet to sphere centre, sphere centre to outlet); None picks a default for Re
     wedge_angle : opening angle of the axisymmetric wedge [degree], 1 .. 10
-    outer_correctors : chtMultiRegionFoam's region-coupling iterations per step, 1 .. 50; each
-        cuts the fluid/solid interface-flux mismatch by about 4 (8 leave ~1e-5)
+    outer_correctors : chtMultiRegionFoam's region-coupling iterations per step, 1 .. 50; None
+        picks 8 + 4 (mesh_level - 1). Each cuts the fluid/solid interface-flux mismatch by a
+        factor that falls with refinement: about 4 at level 1, 2.4 at level 3 (Re = 10,
+        lambda_p/lambda_f = 7), so 8 leave 1e-5 at level 1 and 16 leave 5e-7 at level 3
     """
 
     reynolds: float = 10.0
@@ -91,7 +93,7 @@ class SphereChtParameters:
     upstream_length: float | None = None
     downstream_length: float | None = None
     wedge_angle: float = 5.0
-    outer_correctors: int = 8
+    outer_correctors: int | None = None
 
     #: field -> (lowest, highest) allowed value, checked by validate()
     RANGES = {
@@ -113,6 +115,8 @@ class SphereChtParameters:
     def __post_init__(self):
         self.validate()
         lateral, upstream, downstream = _default_domain(self.reynolds)
+        if self.outer_correctors is None:
+            object.__setattr__(self, "outer_correctors", 8 + 4 * (int(self.mesh_level) - 1))
         for name, default in (("domain_radius", lateral), ("upstream_length", upstream),
                               ("downstream_length", downstream)):
             if getattr(self, name) is None:
@@ -122,7 +126,8 @@ class SphereChtParameters:
         """Raise ValueError naming the first field outside its allowed range."""
         for name, (low, high) in self.RANGES.items():
             value = getattr(self, name)
-            if value is None and name in ("domain_radius", "upstream_length", "downstream_length"):
+            if value is None and name in ("domain_radius", "upstream_length", "downstream_length",
+                                          "outer_correctors"):
                 continue
             if name in ("mesh_level", "outer_correctors") and (isinstance(value, bool) or not isinstance(value, (int, np.integer))):
                 raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
@@ -614,3 +619,117 @@ def _cell_counts(case: Path) -> dict:
         match = re.search(r"nCells:\s*(\d+)", owner.read_text(errors="replace")[:2000])
         counts[region] = int(match.group(1)) if match else None
     return counts
+
+
+# ----- fields: VTK, surface profile, pictures (Fig. 3) ---------------------------------------
+def export_vtk(case: str | os.PathLike, time: float) -> dict:
+    """foamToVTK of T in both regions at the written time nearest ``time`` [s]; returns
+    {region: (internal .vtu, {patch: .vtp})} and the time exported."""
+    import subprocess
+
+    from pyutils import openfoam
+
+    case = Path(case)
+    times = sorted((float(entry.name), entry.name) for entry in case.iterdir()
+                   if entry.is_dir() and re.fullmatch(r"[0-9.eE+-]+", entry.name)
+                   and (entry / "solid" / "T").exists())
+    if not times:
+        raise ValueError(f"{case} has no written time with solid/T")
+    value, name = min(times, key=lambda item: abs(item[0] - time))
+    log = case / f"log.foamToVTK.{name}"
+    with open(log, "w") as stream:
+        status = subprocess.run(["foamToVTK", "-allRegions", "-time", name, "-fields", "(T)",
+                                 "-name", f"VTK_{name}"], cwd=case, env=openfoam.environment(),
+                                stdout=stream, stderr=subprocess.STDOUT).returncode
+    if status != 0:
+        raise openfoam.OpenFOAMError("foamToVTK", f"exited with status {status}", name, log)
+    result = {"time": value}
+    for region in ("fluid", "solid"):
+        series = json.loads(next((case / f"VTK_{name}" / region).glob("*.vtm.series")).read_text())
+        stem = Path(series["files"][-1]["name"]).with_suffix("")
+        folder = case / f"VTK_{name}" / region / stem
+        result[region] = (folder / "internal.vtu",
+                          {path.stem: path for path in (folder / "boundary").glob("*.vtp")})
+    return result
+
+
+def _theta_cells(mesh):
+    return (np.asarray(mesh.cell_data["T"]) - REFERENCE_TEMPERATURE) / TEMPERATURE_SCALE
+
+
+def surface_profile(vtk: dict) -> dict:
+    """theta on the sphere surface against the polar angle from the front stagnation point
+    (0 degrees faces the oncoming flow, 180 the rear), and the solid's hottest point.
+
+    hot_spot_axial is the axial position of the hottest solid cell over R: 0 for a spherically
+    symmetric profile, > 0 when the maximum is shifted towards the rear stagnation point.
+    """
+    import pyvista as pv
+
+    surface = pv.read(vtk["solid"][1]["solid_to_fluid"])
+    centres = surface.cell_centers().points
+    radial = np.hypot(centres[:, 1], centres[:, 2])
+    angle = np.degrees(np.arctan2(radial, -centres[:, 0]))
+    theta = _theta_cells(surface)
+    order = np.argsort(angle)
+    solid = pv.read(vtk["solid"][0])
+    solid_theta = _theta_cells(solid)
+    hottest = solid.cell_centers().points[np.argmax(solid_theta)]
+    return {"angle": angle[order], "theta": theta[order],
+            "front": float(theta[order][0]), "rear": float(theta[order][-1]),
+            "hot_spot_axial": float(hottest[0] / (DIAMETER / 2)),
+            "solid_max": float(solid_theta.max()), "solid_min": float(solid_theta.min())}
+
+
+def _meridional(path) -> "pyvista.PolyData":
+    """The wedge cut by its mid-plane z = 0, mirrored about the axis: a full (x, r) section,
+    with point data theta, rotated so that the flow runs vertically downwards."""
+    import pyvista as pv
+
+    mesh = pv.read(path)
+    mesh.cell_data["theta"] = _theta_cells(mesh)
+    section = mesh.slice(normal=(0, 0, 1), origin=(0, 0, 0)).cell_data_to_point_data()
+    mirrored = section.copy()
+    mirrored.points[:, 1] *= -1.0
+    both = section.merge(mirrored)
+    # display: horizontal = r, vertical = -x (flow from top to bottom, as in Fig. 3)
+    points = both.points.copy()
+    both.points = np.column_stack([points[:, 1], -points[:, 0], np.zeros(len(points))])
+    return both
+
+
+def render_temperature(vtk: dict, path: str | os.PathLike, title: str, extent: float = 2.5,
+                       levels: int = 12) -> Path:
+    """A Fig. 3-like picture: theta in the fluid and the particle (one colour scale), white
+    iso-contours in the fluid, flow vertically downwards; off-screen pyvista to PNG."""
+    return _render(vtk, Path(path), title, extent, levels)
+
+
+def _render(vtk: dict, path: Path, title: str, extent: float, levels: int) -> Path:
+    import pyvista as pv
+
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    fluid = _meridional(vtk["fluid"][0])
+    solid = _meridional(vtk["solid"][0])
+    box = (-extent, extent, -extent, extent, -1, 1)
+    fluid = fluid.clip_box(box, invert=False)
+    high = max(float(solid.point_data["theta"].max()), 1e-6)
+    plotter = pv.Plotter(off_screen=True, window_size=(800, 860))
+    common = dict(scalars="theta", cmap="jet", clim=(0.0, high))
+    plotter.add_mesh(solid, show_scalar_bar=False, **common)
+    plotter.add_mesh(fluid, scalar_bar_args=dict(title="theta", n_labels=6, vertical=True,
+                                                 position_x=0.86, position_y=0.1, height=0.8),
+                     **common)
+    contours = fluid.contour(isosurfaces=np.linspace(0.0, high, levels + 2)[1:-1], scalars="theta")
+    if contours.n_points:
+        contours.clear_data()
+        plotter.add_mesh(contours, color="white", line_width=2, show_scalar_bar=False)
+    plotter.add_text(title, font_size=11, position="upper_left")
+    plotter.view_xy()
+    plotter.camera.zoom(1.0)
+    temporary = path.with_name(f".{path.stem}.tmp.png")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    plotter.screenshot(str(temporary))
+    plotter.close()
+    os.replace(temporary, path)
+    return path
