@@ -3,13 +3,14 @@ thousands to millions of particles at once.
 
 >>> from parscale import Particles, ParticleHeatSolver
 """
+from parscale.case import Case, simulate
 from parscale.errors import DivergenceError, InputError, StabilityError
 from parscale.grid import DEFAULT_SCHEME, SCHEMES, discretisation
 from parscale.integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 from parscale.particles import Particles
 from parscale.solver import ParticleHeatSolver
 
-__all__ = ["DivergenceError", "InputError", "StabilityError", "DEFAULT_SCHEME", "SCHEMES",
+__all__ = ["Case", "simulate", "DivergenceError", "InputError", "StabilityError", "DEFAULT_SCHEME", "SCHEMES",
            "discretisation", "DEFAULT_INTEGRATOR", "INTEGRATORS", "Particles",
            "ParticleHeatSolver", "cooling_curve"]
 

@@ -144,14 +144,28 @@ class _Implicit(Integrator):
         return self._update, self._w
 
     def _solve_general(self, rhs, dt_kappa, delta):
-        """Batched Thomas solve of (c0 M - theta dt kappa K + delta e e^T) y = rhs."""
-        (m_sub, m_diag, m_sup, m_extra), (k_sub, k_diag, k_sup, _) = self._bands
-        lead, theta = self.leading, self.theta
-        sub = lead * m_sub[:, None] - theta * k_sub[:, None] * dt_kappa
-        diag = lead * m_diag[:, None] - theta * k_diag[:, None] * dt_kappa
-        sup = lead * m_sup[:, None] - theta * k_sup[:, None] * dt_kappa
-        diag[-1] += delta
-        return _thomas(sub, diag, sup, lead * m_extra, rhs)
+        """Solve (c0 M - theta dt kappa K + delta e e^T) y = rhs for particles with different
+        a/R^2: the tridiagonal part depends only on dt kappa, so its Thomas factors and
+        w = S0^-1 e are computed once per step size (per particle) and reused; the
+        per-particle surface term delta is applied by Sherman-Morrison."""
+        key = (float(dt_kappa[0]), float(dt_kappa[-1]), dt_kappa.size)
+        if getattr(self, "_factor_key", None) != key or \
+                not np.array_equal(self._factor_dt_kappa, dt_kappa):
+            (m_sub, m_diag, m_sup, m_extra), (k_sub, k_diag, k_sup, _) = self._bands
+            lead, theta = self.leading, self.theta
+            sub = lead * m_sub[:, None] - theta * k_sub[:, None] * dt_kappa
+            diag = lead * m_diag[:, None] - theta * k_diag[:, None] * dt_kappa
+            sup = lead * m_sup[:, None] - theta * k_sup[:, None] * dt_kappa
+            self._factors = _thomas_factor(sub, diag, sup, lead * m_extra)
+            unit = np.zeros_like(diag)
+            unit[-1] = 1.0
+            self._factor_w = _thomas_solve(self._factors, unit)
+            self._factor_key = key
+            self._factor_dt_kappa = dt_kappa.copy()
+        solution = _thomas_solve(self._factors, rhs)
+        w = self._factor_w
+        solution -= w * (delta * solution[-1] / (1.0 + delta * w[-1]))
+        return solution
 
 
 class _ThetaMethod(_Implicit):
@@ -428,25 +442,34 @@ def _bands(matrix: np.ndarray):
     return sub, np.diagonal(matrix).copy(), sup, extra
 
 
-def _thomas(sub, diag, sup, extra, rhs):
-    """Solve tridiagonal systems column by column (vectorised over columns); the last row may
-    hold ``extra`` two left of the diagonal, eliminated with the row above it."""
-    size = rhs.shape[0]
-    c_prime = np.empty_like(diag)
-    d_prime = np.empty_like(rhs)
-    c_prime[0] = sup[0] / diag[0]
-    d_prime[0] = rhs[0] / diag[0]
+def _thomas_factor(sub, diag, sup, extra):
+    """Forward-elimination factors of tridiagonal systems (one per column) whose last row may
+    hold ``extra`` two left of the diagonal (eliminated with the row above it). Written here:
+    scipy's banded solvers take one matrix at a time, not one per column."""
+    size = diag.shape[0]
+    upper = np.empty_like(diag)  # c'_i
+    inverse = np.empty_like(diag)  # 1 / pivot_i
+    lower = np.array(sub, dtype=float, copy=True)
+    inverse[0] = 1.0 / diag[0]
+    upper[0] = sup[0] * inverse[0]
     for i in range(1, size):
-        lower = sub[i]
+        if i == size - 1 and size >= 3 and extra != 0.0:
+            lower[i] = lower[i] - extra * upper[i - 2]
+        inverse[i] = 1.0 / (diag[i] - lower[i] * upper[i - 1])
+        upper[i] = sup[i] * inverse[i]
+    return lower, upper, inverse, extra
+
+
+def _thomas_solve(factors, rhs):
+    lower, upper, inverse, extra = factors
+    size = rhs.shape[0]
+    forward = np.empty_like(rhs)
+    forward[0] = rhs[0] * inverse[0]
+    for i in range(1, size):
         right = rhs[i]
         if i == size - 1 and size >= 3 and extra != 0.0:
-            lower = lower - extra * c_prime[i - 2]
-            right = right - extra * d_prime[i - 2]
-        denominator = diag[i] - lower * c_prime[i - 1]
-        c_prime[i] = sup[i] / denominator
-        d_prime[i] = (right - lower * d_prime[i - 1]) / denominator
-    solution = np.empty_like(rhs)
-    solution[-1] = d_prime[-1]
+            right = right - extra * forward[i - 2]
+        forward[i] = (right - lower[i] * forward[i - 1]) * inverse[i]
     for i in range(size - 2, -1, -1):
-        solution[i] = d_prime[i] - c_prime[i] * solution[i + 1]
-    return solution
+        forward[i] -= upper[i] * forward[i + 1]
+    return forward
