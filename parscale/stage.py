@@ -330,21 +330,27 @@ def model_choice(context):
 
     for index, biot in enumerate(biots):
         exact = sphere_cooling_mean_theta(fouriers, biot)
-        lumped_error[index] = np.abs(lumped_cooling_theta(fouriers, biot) - exact) / exact
-        one_d_error[index] = np.abs(cooling_curve(biot, fouriers, nodes=10) - exact) / exact
+        # relative errors once the particle has equilibrated (theta < 1e-4) say nothing: masked
+        equilibrated = np.where(exact < 1e-4, np.nan, 1.0)
+        lumped_error[index] = equilibrated * np.abs(lumped_cooling_theta(fouriers, biot)
+                                                    - exact) / exact
+        one_d_error[index] = equilibrated * np.abs(cooling_curve(biot, fouriers, nodes=10)
+                                                   - exact) / exact
     figure, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for axis, error, title in ((axes[0], lumped_error, "lumped model"),
                                (axes[1], one_d_error, "1-D, compact4, 10 nodes")):
         levels = np.arange(-8, 1)
-        image = axis.contourf(fouriers, biots, np.log10(np.maximum(error, 1e-9)), levels=levels,
-                              cmap="viridis")
-        lines = axis.contour(fouriers, biots, np.log10(np.maximum(error, 1e-9)),
-                             levels=[-3, -2], colors="w", linewidths=1)
+        logarithm = np.log10(np.maximum(error, 1e-12))
+        image = axis.contourf(fouriers, biots, logarithm, levels=levels, cmap="viridis",
+                              extend="both")
+        lines = axis.contour(fouriers, biots, logarithm, levels=[-3, -2], colors="w",
+                             linewidths=1)
         axis.clabel(lines, fmt=lambda v: f"1e{int(v)}", fontsize=7)
         axis.set_xscale("log")
         axis.set_yscale("log")
         axis.set_xlabel("Fourier number a t / R²")
-        axis.set_title(f"relative error of mean θ: {title}", fontsize=9)
+        axis.set_title(f"relative error of mean θ: {title}\n(blank: particle equilibrated, "
+                       "θ < 1e-4)", fontsize=8)
     axes[0].set_ylabel("Biot number α d/λ")
     figure.colorbar(image, ax=axes, label="log10 relative error")
     save_figure_atomic(figure, context.directory / "model_choice.png")
