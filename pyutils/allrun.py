@@ -20,6 +20,7 @@ from pyutils.io import write_text_atomic
 #: stage name -> module holding ``run(context)``; run in this order.
 STAGES: dict[str, str] = {
     "parscale": "parscale.stage",
+    "sphere_cht": "pyutils.stages.sphere_cht",
     "sheared_bed": "liggghts.stage",
 }
 

@@ -1,0 +1,443 @@
+"""``./Allrun`` stage ``sphere_cht``: does the 1-D particle model hold for one cooling sphere?
+
+The paper's Sect. 3.2 (Figs. 2-3, Table 3) with the real OpenFOAM: for each parameter set an
+axisymmetric conjugate heat-transfer case (pyutils.sphere_cht) at several mesh levels, its steady
+Nusselt number with an estimated discretisation error (Richardson extrapolation), and the 1-D
+model (parscale.cooling_curve, checked against the exact series of pyutils.analytical) with Bi
+from (i) the CFD's own Nu and (ii) each correlation of pyutils.correlations, against the CFD's
+volume-averaged solid temperature. The paper's Bi values for Nikrityuk's DNS and its 2 %-5 %
+statement are drawn on the charts as data (openfoam_cases/sphere_cht/reference/forgber2017.json).
+
+Quick mode: Re = 10 only, mesh levels 1-3 (a few minutes). Full mode: the Fig. 2 set
+(Re = 1, 10, 50, 100; lambda_p/lambda_f = 7; Pr = 0.7) and the Fig. 3 set (Pr = 4.3,
+lambda_p/lambda_f = 1.37; Re = 1, 100), mesh levels 1-3 each, a domain study at Re = 1 and 100,
+Fig. 3-like pictures and the surface-temperature profiles that show the Re = 1 asymmetry.
+
+Deviations are |theta_1D - theta_CFD| in units of the initial difference (theta_0 = 1), the
+measure of the paper's "2 %-5 %".
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pyutils import sphere_cht
+from pyutils.correlations import CORRELATIONS
+from pyutils.io import save_figure_atomic, write_json_atomic
+
+REFERENCE = sphere_cht.TEMPLATE / "reference" / "forgber2017.json"
+
+#: name -> (title, SphereChtParameters keyword arguments)
+PARAMETER_SETS = {
+    "fig2_re1": ("Fig. 2: Re = 1, Pr = 0.7, λp/λf = 7", dict(reynolds=1.0)),
+    "fig2_re10": ("Fig. 2: Re = 10, Pr = 0.7, λp/λf = 7", dict(reynolds=10.0)),
+    "fig2_re50": ("Fig. 2: Re = 50, Pr = 0.7, λp/λf = 7", dict(reynolds=50.0)),
+    "fig2_re100": ("Fig. 2: Re = 100, Pr = 0.7, λp/λf = 7", dict(reynolds=100.0)),
+    "fig3_re1": ("Fig. 3a: Re = 1, Pr = 4.3, λp/λf = 1.37",
+                 dict(reynolds=1.0, prandtl=4.3, conductivity_ratio=1.37, fourier_end=2.6,
+                      write_fourier=0.26)),
+    "fig3_re100": ("Fig. 3b: Re = 100, Pr = 4.3, λp/λf = 1.37",
+                   dict(reynolds=100.0, prandtl=4.3, conductivity_ratio=1.37, fourier_end=1.02,
+                        write_fourier=0.17)),
+}
+QUICK_SETS = ("fig2_re10",)
+MESH_LEVELS = (1, 2, 3)
+#: refinement ratio between mesh levels (each direction)
+REFINEMENT = math.sqrt(2.0)
+#: domain study: set -> enlarged (domain_radius, upstream_length, downstream_length), level 1
+DOMAIN_STUDY = {"fig2_re1": (32.0, 32.0, 64.0), "fig2_re100": (10.0, 10.0, 24.0),
+                "fig3_re1": (32.0, 32.0, 64.0)}
+#: Fig. 3 pictures: set -> Fo
+PICTURES = {"fig3_re1": 2.6, "fig3_re100": 0.17}
+FOURIER_MAX = 1.0
+
+
+def richardson(values: list[float], ratio: float = REFINEMENT) -> dict:
+    """Richardson extrapolation of a quantity on three successively refined meshes.
+
+    Observed order p = ln(|f1 - f2| / |f2 - f3|) / ln(ratio); if the differences change sign or
+    p falls outside [0.5, 4] the nominal second order is used (``order_observed`` False). The
+    error estimate of each level is |f - f_extrapolated|; ``gci`` is the finest level's grid
+    convergence index with the usual safety factor 1.25.
+    """
+    f1, f2, f3 = values[-3:]
+    nominal = 2.0
+    observed = False
+    order = nominal
+    if (f1 - f2) * (f2 - f3) > 0 and f2 != f3:
+        candidate = math.log(abs(f1 - f2) / abs(f2 - f3)) / math.log(ratio)
+        if 0.5 <= candidate <= 4.0:
+            order, observed = candidate, True
+    extrapolated = f3 + (f3 - f2) / (ratio**order - 1.0)
+    return {"extrapolated": extrapolated, "order": order, "order_observed": observed,
+            "errors": [abs(value - extrapolated) for value in values],
+            "gci": 1.25 * abs(f3 - f2) / (ratio**order - 1.0)}
+
+
+def one_d_curve(biot: float, fourier: np.ndarray) -> np.ndarray:
+    """parscale's 1-D model (paper Eq. 8, Robin surface) at the CFD's Fourier numbers."""
+    import parscale
+
+    return parscale.cooling_curve(float(biot), np.asarray(fourier, float), nodes=25)
+
+
+def one_d_transient(fourier: np.ndarray, biot: np.ndarray) -> np.ndarray:
+    """The 1-D model driven by the CFD's own Bi(t) = Nu(t)/(lambda_p/lambda_f) step by step:
+    what a spherically symmetric particle does with the true, time-dependent surface exchange.
+    Its remaining difference from the CFD is the effect of the non-uniform surface temperature."""
+    from parscale import Particles, ParticleHeatSolver
+
+    particles = Particles.create(1, radius=1.0, conductivity=1.0, density=1.0, heat_capacity=1.0)
+    solver = ParticleHeatSolver(particles, nodes=25, integrator="exponential",
+                                initial_temperature=2.0)
+    mean = np.empty(len(fourier))
+    previous = 0.0
+    for index, (target, value) in enumerate(zip(fourier, biot)):
+        solver.advance(target - previous, 1.0 / 400.0, heat_transfer_coefficient=value / 2.0,
+                       fluid_temperature=1.0)
+        previous = target
+        mean[index] = solver.mean_temperature[0] - 1.0
+    return mean
+
+
+def _reference() -> dict:
+    return json.loads(REFERENCE.read_text())
+
+
+def _paper_biot(reference: dict, parameters) -> float | None:
+    for table in ("fig2_caption", "fig3_caption"):
+        block = reference[table]
+        if not math.isclose(block["conductivity_ratio"], parameters.conductivity_ratio):
+            continue
+        if "prandtl" in block and not math.isclose(block["prandtl"], parameters.prandtl):
+            continue
+        if "prandtl" not in block and not math.isclose(parameters.prandtl, 0.7):
+            continue
+        for case in block["cases"]:
+            if math.isclose(case["reynolds"], parameters.reynolds):
+                return case["biot"]
+    return None
+
+
+def _run_levels(context, name: str, settings: dict) -> list[dict]:
+    runs = []
+    for level in MESH_LEVELS:
+        parameters = sphere_cht.SphereChtParameters(mesh_level=level, **settings)
+        context.progress(f"{name}: mesh level {level} ({parameters.label()})")
+        result = sphere_cht.run_case(parameters, context.directory / "cases" / parameters.label())
+        context.progress(f"{name}: level {level}: Nu = {result['steady_nusselt']['nusselt']:.4f}, "
+                         f"{result['cells']['fluid'] + result['cells']['solid']} cells, "
+                         f"{result['wall_time']:.0f} s")
+        runs.append(result)
+    return runs
+
+
+def _compare(parameters, series: dict, nusselt: float, reference: dict) -> dict:
+    """Max deviation up to Fo = 1 of the 1-D model with each Bi source against the CFD."""
+    chosen = series["fourier"] <= FOURIER_MAX * (1 + 1e-9)
+    fourier = np.asarray(series["fourier"])[chosen]
+    cfd = np.asarray(series["theta_mean"])[chosen]
+    sources = {"CFD Nu (this work)": nusselt}
+    for label, correlation in CORRELATIONS.items():
+        sources[label] = correlation(parameters.reynolds, parameters.prandtl)
+    paper = _paper_biot(reference, parameters)
+    if paper is not None:
+        sources["paper's Bi for Nikrityuk's DNS"] = paper * parameters.conductivity_ratio
+    rows, curves = {}, {}
+    for label, value in sources.items():
+        biot = float(parameters.biot_from_nusselt(value))
+        model = one_d_curve(biot, fourier)
+        difference = model - cfd
+        index = int(np.argmax(np.abs(difference)))
+        rows[label] = {"nusselt": float(value), "biot": biot,
+                       "max_deviation": float(abs(difference[index])),
+                       "signed_deviation": float(difference[index]),
+                       "fourier_at_max": float(fourier[index])}
+        curves[label] = model
+    exact = sphere_cht.one_d_mean_theta(fourier, rows["CFD Nu (this work)"]["biot"])
+    transient = one_d_transient(fourier, np.asarray(series["nusselt"])[chosen]
+                                / parameters.conductivity_ratio)
+    return {"rows": rows, "curves": curves, "fourier": fourier, "cfd": cfd,
+            "parscale_vs_exact": float(np.max(np.abs(curves["CFD Nu (this work)"] - exact))),
+            "transient_nu_deviation": float(np.max(np.abs(transient - cfd))),
+            "transient_curve": transient}
+
+
+# ----- charts -------------------------------------------------------------------------------
+def _chart_cooling(path: Path, title: str, comparison: dict, reference: dict):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(7, 7.5), sharex=True,
+                                         gridspec_kw={"height_ratios": [3, 2]})
+    fourier, cfd = comparison["fourier"], comparison["cfd"]
+    every = max(1, len(fourier) // 25)
+    top.plot(fourier[::every], cfd[::every], "ko", mfc="none", label="CFD (OpenFOAM, finest mesh)")
+    styles = ["-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1))]
+    for (label, row), style in zip(comparison["rows"].items(), styles):
+        curve = comparison["curves"][label]
+        text = f"1-D, {label}: Nu = {row['nusselt']:.3f}, Bi = {row['biot']:.3f}"
+        top.plot(fourier, curve, linestyle=style, label=text)
+        bottom.plot(fourier, 100 * (curve - cfd), linestyle=style)
+    bottom.plot(fourier, 100 * (comparison["transient_curve"] - cfd), color="grey", lw=0.8,
+                label="1-D with the CFD's Nu(t)")
+    band = reference["max_difference_1d_vs_3d"]
+    for level, shade in ((band["high"], 0.08), (band["low"], 0.15)):
+        bottom.axhspan(-100 * level, 100 * level, color="tab:red", alpha=shade, lw=0)
+    bottom.text(0.01, 0.03, "shaded: paper's 1-D vs 3-D difference, 2 % and 5 % (Nikrityuk)",
+                transform=bottom.transAxes, fontsize=8, color="tab:red")
+    bottom.set_ylim(-6, 6)
+    top.set_ylabel("volume-averaged θ")
+    top.set_title(title, fontsize=10)
+    top.legend(fontsize=7)
+    bottom.set_ylabel("θ_1D − θ_CFD [% of θ0]")
+    bottom.set_xlabel("Fo = a_p t / R²")
+    bottom.legend(fontsize=7, loc="lower right")
+    for axis in (top, bottom):
+        axis.grid(alpha=0.3)
+    save_figure_atomic(figure, path)
+    plt.close(figure)
+
+
+def _chart_histories(path: Path, finest: dict):
+    import matplotlib.pyplot as plt
+
+    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
+    for name, result in finest.items():
+        series = result["series"]
+        fourier = np.asarray(series["fourier"])
+        left.plot(fourier, series["nusselt"], label=name)
+        right.plot(fourier, series["non_uniformity"], label=name)
+    left.set_xlabel("Fo")
+    left.set_ylabel("surface-averaged Nu(t)")
+    left.set_xscale("log")
+    right.set_xlabel("Fo")
+    right.set_ylabel("(θs,max − θs,min) / θs,mean")
+    right.set_xscale("log")
+    for axis in (left, right):
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
+    save_figure_atomic(figure, path)
+    plt.close(figure)
+
+
+def _chart_cost(path: Path, studies: dict):
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(6.5, 4.5))
+    for name, study in studies.items():
+        times = [run["wall_time"] for run in study["runs"]]
+        errors = [max(error, 1e-7) / study["richardson"]["extrapolated"]
+                  for error in study["richardson"]["errors"]]
+        axis.loglog(times, errors, "o-", label=name)
+        for level, x, y in zip(MESH_LEVELS, times, errors):
+            axis.annotate(f"L{level}", (x, y), fontsize=7, xytext=(3, 3),
+                          textcoords="offset points")
+    axis.set_xlabel("wall time of the whole chain [s] (1 core)")
+    axis.set_ylabel("|Nu − Nu_extrapolated| / Nu_extrapolated")
+    axis.grid(alpha=0.3, which="both")
+    axis.legend(fontsize=8)
+    save_figure_atomic(figure, path)
+    plt.close(figure)
+
+
+def _chart_profiles(path: Path, profiles: dict):
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(6.5, 4.5))
+    for label, profile in profiles.items():
+        axis.plot(profile["angle"], np.asarray(profile["theta"]) / np.mean(profile["theta"]),
+                  label=f"{label} (hottest solid point at x/R = {profile['hot_spot_axial']:+.2f})")
+    axis.set_xlabel("polar angle from the front stagnation point [degree]")
+    axis.set_ylabel("surface θ / its mean")
+    axis.grid(alpha=0.3)
+    axis.legend(fontsize=7)
+    save_figure_atomic(figure, path)
+    plt.close(figure)
+
+
+# ----- the stage ----------------------------------------------------------------------------
+def run(context) -> str:
+    started = time.perf_counter()
+    reference = _reference()
+    names = list(PARAMETER_SETS) if context.full else list(QUICK_SETS)
+    studies, finest, comparisons = {}, {}, {}
+    for name in names:
+        title, settings = PARAMETER_SETS[name]
+        runs = _run_levels(context, name, settings)
+        nusselt = [run["steady_nusselt"]["nusselt"] for run in runs]
+        study = {"runs": runs, "richardson": richardson(nusselt)}
+        studies[name] = study
+        best = runs[-1]
+        finest[name] = best
+        parameters = sphere_cht.SphereChtParameters(**best["parameters"])
+        comparison = _compare(parameters, best["series"], nusselt[-1], reference)
+        comparisons[name] = comparison
+        _chart_cooling(context.directory / f"cooling_{name}.png", title, comparison, reference)
+
+    domain = {}
+    if context.full:
+        for name, (radius, upstream, downstream) in DOMAIN_STUDY.items():
+            _, settings = PARAMETER_SETS[name]
+            parameters = sphere_cht.SphereChtParameters(
+                mesh_level=1, domain_radius=radius, upstream_length=upstream,
+                downstream_length=downstream, **settings)
+            context.progress(f"{name}: domain study {parameters.label()}")
+            result = sphere_cht.run_case(parameters,
+                                         context.directory / "cases" / parameters.label())
+            base = studies[name]["runs"][0]
+            domain[name] = {
+                "default": [base["parameters"][key] for key in
+                            ("domain_radius", "upstream_length", "downstream_length")],
+                "enlarged": [radius, upstream, downstream],
+                "nusselt_default": base["steady_nusselt"]["nusselt"],
+                "nusselt_enlarged": result["steady_nusselt"]["nusselt"],
+                "wall_time": result["wall_time"]}
+            domain[name]["relative_change"] = (domain[name]["nusselt_enlarged"]
+                                               / domain[name]["nusselt_default"] - 1.0)
+
+    # pictures and surface profiles from the finest runs
+    pictures, profiles = {}, {}
+    wanted = PICTURES if context.full else {"fig2_re10": 1.0}
+    for name, fourier in wanted.items():
+        result = finest[name]
+        parameters = sphere_cht.SphereChtParameters(**result["parameters"])
+        case = context.directory / "cases" / parameters.label()
+        vtk = sphere_cht.export_vtk(case, float(parameters.time_from_fourier(fourier)))
+        shown = float(parameters.fourier_from_time(vtk["time"]))
+        picture = context.directory / f"temperature_{name}.png"
+        sphere_cht.render_temperature(
+            vtk, picture, f"{PARAMETER_SETS[name][0]}, Fo = {shown:.2f}")
+        pictures[name] = picture
+        profile = sphere_cht.surface_profile(vtk)
+        profile["fourier"] = shown
+        profiles[f"{name}, Fo = {shown:.2f}"] = profile
+    if context.full:
+        for name in ("fig2_re1", "fig2_re100"):
+            result = finest[name]
+            parameters = sphere_cht.SphereChtParameters(**result["parameters"])
+            case = context.directory / "cases" / parameters.label()
+            vtk = sphere_cht.export_vtk(case, float(parameters.time_from_fourier(1.0)))
+            profile = sphere_cht.surface_profile(vtk)
+            profile["fourier"] = float(parameters.fourier_from_time(vtk["time"]))
+            profiles[f"{name}, Fo = {profile['fourier']:.2f}"] = profile
+
+    _chart_histories(context.directory / "nusselt_history.png", finest)
+    _chart_cost(context.directory / "wall_time_vs_error.png", studies)
+    if profiles:
+        _chart_profiles(context.directory / "surface_profiles.png", profiles)
+
+    data = {
+        "reference": reference, "mode": "full" if context.full else "quick",
+        "deviation_definition": "max over Fo <= 1 of |theta_1D - theta_CFD| / theta_0",
+        "sets": {name: {
+            "title": PARAMETER_SETS[name][0],
+            "levels": [{"mesh_level": run["parameters"]["mesh_level"], "cells": run["cells"],
+                        "steady_nusselt": run["steady_nusselt"], "wall_time": run["wall_time"],
+                        "energy_balance": run["energy_balance"],
+                        "outer_correctors": run["parameters"]["outer_correctors"]}
+                       for run in studies[name]["runs"]],
+            "richardson": studies[name]["richardson"],
+            "comparison": {key: comparisons[name][key] for key in
+                           ("rows", "parscale_vs_exact", "transient_nu_deviation")},
+            "final_non_uniformity": float(finest[name]["series"]["non_uniformity"][-1]),
+        } for name in names},
+        "domain_study": domain,
+        "surface_profiles": {label: {key: value for key, value in profile.items()
+                                     if key not in ("angle", "theta")}
+                             for label, profile in profiles.items()},
+        "wall_time": time.perf_counter() - started,
+    }
+    write_json_atomic(context.directory / "sphere_cht.json", data)
+    return _markdown(context, data, names, pictures, profiles)
+
+
+def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) -> str:
+    lines = [
+        "Single sphere cooling in a uniform stream (paper Sect. 3.2, Table 3), real OpenFOAM "
+        "v1912: axisymmetric wedge, steady simpleFoam flow frozen into chtMultiRegionFoam "
+        "(`openfoam_cases/sphere_cht`). Our CFD is the resolved reference: the paper gives no "
+        "DNS numbers beyond the Bi values of its Fig. 2/3 captions, drawn here as data "
+        "(`openfoam_cases/sphere_cht/reference/forgber2017.json`). Deviations are "
+        "|θ_1D − θ_CFD| in % of θ0, up to Fo = 1; the 1-D model is `parscale.cooling_curve`.",
+        "",
+        "### Steady Nusselt number and discretisation error",
+        "",
+        "| set | Nu L1 | Nu L2 | Nu L3 | Nu extrapolated | est. error of L3 | order | cells L3 | "
+        "wall time L1/L2/L3 [s] | energy balance (max, L3) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in names:
+        entry = data["sets"][name]
+        levels = entry["levels"]
+        nu = [level["steady_nusselt"]["nusselt"] for level in levels]
+        rich = entry["richardson"]
+        cells = levels[-1]["cells"]["fluid"] + levels[-1]["cells"]["solid"]
+        times = "/".join(f"{level['wall_time']:.0f}" for level in levels)
+        order = f"{rich['order']:.2f}" + ("" if rich["order_observed"] else " (nominal)")
+        lines.append(
+            f"| {entry['title']} | {nu[0]:.4f} | {nu[1]:.4f} | {nu[2]:.4f} | "
+            f"{rich['extrapolated']:.4f} | {rich['errors'][-1]:.1e} "
+            f"({100 * rich['errors'][-1] / rich['extrapolated']:.2f} %) | {order} | {cells} | "
+            f"{times} | {100 * levels[-1]['energy_balance']['max_relative_error']:.3f} % |")
+    lines += ["", "### 1-D model vs CFD: maximum deviation up to Fo = 1", ""]
+    labels = []
+    for name in names:
+        for label in data["sets"][name]["comparison"]["rows"]:
+            if label not in labels:
+                labels.append(label)
+    lines.append("| set | " + " | ".join(labels) + " | 1-D with CFD Nu(t) |")
+    lines.append("|---|" + "---|" * (len(labels) + 1))
+    for name in names:
+        entry = data["sets"][name]["comparison"]
+        cells = []
+        for label in labels:
+            row = entry["rows"].get(label)
+            cells.append("–" if row is None else
+                         f"{100 * row['max_deviation']:.2f} % (Bi {row['biot']:.3f})")
+        lines.append(f"| {data['sets'][name]['title']} | " + " | ".join(cells)
+                     + f" | {100 * entry['transient_nu_deviation']:.2f} % |")
+    lines += ["", "Target: 1-D with the CFD's Nu within 1 % at every Re ≥ 10: "
+              + ", ".join(f"{data['sets'][name]['title'].split(': ')[1].split(',')[0]}"
+                          f"{' (Pr 4.3)' if '4.3' in data['sets'][name]['title'] else ''}: "
+                          f"{100 * data['sets'][name]['comparison']['rows']['CFD Nu (this work)']['max_deviation']:.2f} %"
+                          for name in names) + ".",
+              "The column '1-D with CFD Nu(t)' drives the 1-D model with the CFD's own, "
+              "time-dependent Bi(t): what remains there is the effect of the non-uniform "
+              "(non-spherical) surface temperature; the rest of the constant-Nu deviation is the "
+              "start-up transient of the fluid's thermal field.", ""]
+    for name in names:
+        lines.append(f"![cooling {name}]({context.relative(context.directory / f'cooling_{name}.png')})")
+    lines += ["", "Nu(t) and the surface non-uniformity (max − min)/mean of θ over the sphere:", "",
+              f"![Nu history]({context.relative(context.directory / 'nusselt_history.png')})",
+              "", "Speed against accuracy of the mesh levels (whole chain, one core):", "",
+              f"![wall time vs error]({context.relative(context.directory / 'wall_time_vs_error.png')})",
+              ""]
+    if data["domain_study"]:
+        lines += ["### Domain study (level 1)", "",
+                  "| set | default domain (radius, up, down) [d_p] | enlarged | Nu default | "
+                  "Nu enlarged | change |", "|---|---|---|---|---|---|"]
+        for name, entry in data["domain_study"].items():
+            lines.append(f"| {name} | {entry['default']} | {entry['enlarged']} | "
+                         f"{entry['nusselt_default']:.4f} | {entry['nusselt_enlarged']:.4f} | "
+                         f"{100 * entry['relative_change']:+.2f} % |")
+        lines.append("")
+    if profiles:
+        lines += ["### Surface temperature and hot spot", "",
+                  "| case | θ front | θ rear | hottest solid point x/R (+ = rear) | "
+                  "solid θ max − min |", "|---|---|---|---|---|"]
+        for label, profile in profiles.items():
+            lines.append(f"| {label} | {profile['front']:.4f} | {profile['rear']:.4f} | "
+                         f"{profile['hot_spot_axial']:+.2f} | "
+                         f"{profile['solid_max'] - profile['solid_min']:.3f} |")
+        lines += ["", f"![surface profiles]({context.relative(context.directory / 'surface_profiles.png')})", ""]
+    for name, picture in pictures.items():
+        lines.append(f"![temperature {name}]({context.relative(picture)})")
+    lines += ["", "Data: `sphere_cht/sphere_cht.json`; cases (with logs) under `sphere_cht/cases/`."]
+    return "\n".join(lines) + "\n"
