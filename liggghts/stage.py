@@ -4,8 +4,9 @@ Forgber et al. (2017) Sect. 3.3.1-3.3.2: phi = 0.64, Pe = 0.01, Bi = 1e-4 (linea
 paper g* = 1500) and Pe = 100, Bi = 2 (fin profile, paper g* = 0.5), at gamma_dot = 1e-3 in the
 paper. Here the stiffest gamma_dots this 2-core machine affords, 1e-1 and 1e-2, both measured
 to show whether the profile changes with gamma_dot. LIGGGHTS with rough-wall shear (no
-Lees-Edwards in this build). Quick mode: 4 x 15 x 4 d_p beds; full mode: 8 x 15 x 8 d_p and
-longer averages.
+Lees-Edwards in this build). Quick mode (~3 min): 4 x 15 x 4 d_p beds, both gamma_dots for
+Fig. 5, gamma_dot = 1e-1 for Fig. 6; full mode (~20 min): 8 x 15 x 8 d_p, both gamma_dots for
+both figures, longer averages.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from liggghts.case import ShearedBedCase  # noqa: E402
+from liggghts.lammps_bed import lammps_available, run_lees_edwards  # noqa: E402
 from liggghts.measure import analytic_curve, measure_point  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 
@@ -26,41 +28,65 @@ FIGURES = {
 
 
 def _plan(full: bool):
-    lateral = 8 if full else 4
-    # (gamma_dot, settle strain, average strain); Fig. 6 relaxes on (2/3) Pi = 33 strain units
+    """(lateral size in d_p, [(figure, engine, gamma_dot, settle strain, average strain)]).
+
+    Fig. 6 relaxes on the cooling time (2/3) Pi = 33 strain units, so it settles longest.
+    Engines: "liggghts" (rough walls, the default) and "lammps" (Lees-Edwards, only when a
+    LAMMPS interpreter is available, see liggghts.lammps_bed).
+    """
     if full:
-        return lateral, {1e-1: (80.0, 160.0), 1e-2: (60.0, 80.0)}
-    return lateral, {1e-1: (50.0, 60.0), 1e-2: (25.0, 20.0)}
+        return 6, [("fig5_low_biot", "liggghts", 1e-1, 40.0, 120.0),
+                   ("fig5_low_biot", "liggghts", 1e-2, 20.0, 40.0),
+                   ("fig6_high_biot", "liggghts", 1e-1, 100.0, 120.0),
+                   ("fig6_high_biot", "liggghts", 1e-2, 60.0, 40.0),
+                   ("fig5_low_biot", "lammps", 1e-1, 40.0, 120.0),
+                   ("fig6_high_biot", "lammps", 1e-1, 100.0, 120.0),
+                   ("fig6_high_biot", "lammps", 1e-2, 60.0, 40.0)]
+    return 4, [("fig5_low_biot", "liggghts", 1e-1, 30.0, 60.0),
+               ("fig5_low_biot", "liggghts", 1e-2, 15.0, 20.0),
+               ("fig6_high_biot", "liggghts", 1e-1, 100.0, 60.0),
+               ("fig5_low_biot", "lammps", 1e-1, 30.0, 60.0),
+               ("fig6_high_biot", "lammps", 1e-1, 100.0, 60.0)]
 
 
 def run(context) -> str:
     lateral, plan = _plan(context.full)
+    have_lammps = lammps_available()
+    if not have_lammps:
+        context.progress("no LAMMPS interpreter (set LAMMPS_PYTHON): Lees-Edwards runs skipped")
     results = {}
-    for name, spec in FIGURES.items():
-        spec = dict(spec)
+    for name, engine, gamma_dot, settle, average in plan:
+        if engine == "lammps" and not have_lammps:
+            continue
+        spec = dict(FIGURES[name])
         paper_g = spec.pop("paper_g")
-        for gamma_dot, (settle, average) in plan.items():
-            case = ShearedBedCase(volume_fraction=0.64, shear_rate_dimensionless=gamma_dot,
-                                  length_ratio=lateral, width_ratio=lateral, **spec)
-            key = f"{name}_gd{gamma_dot:g}"
-            context.progress(f"{key}: {case.bed_particle_count} spheres, "
-                             f"{(settle + average) * case.steps_per_strain:.0f} steps")
-            result = measure_point(case, context.directory / "runs" / key, settle_strain=settle,
-                                   average_strain=average, progress=context.progress)
-            result["paper_morphology"] = paper_g
-            results[key] = result
-            write_json_atomic(context.directory / f"{key}.json", result)
+        case = ShearedBedCase(volume_fraction=0.64, shear_rate_dimensionless=gamma_dot,
+                              length_ratio=lateral, width_ratio=lateral, **spec)
+        key = f"{name}_{engine}_gd{gamma_dot:g}"
+        context.progress(f"{key}: {case.bed_particle_count} spheres, "
+                         f"{(settle + average) * case.steps_per_strain:.0f} steps")
+        folder = context.directory / "runs" / key
+        if engine == "liggghts":
+            result = measure_point(case, folder, settle_strain=settle, average_strain=average,
+                                   progress=context.progress)
+            result["engine"] = "LIGGGHTS rough walls"
+        else:
+            result = run_lees_edwards(case, folder, settle_strain=settle,
+                                      average_strain=average)
+        result["paper_morphology"] = paper_g
+        results[key] = result
+        write_json_atomic(context.directory / f"{key}.json", result)
     return _report(context, results)
 
 
 def _report(context, results) -> str:
-    lines = ["LIGGGHTS 3.8, rough-wall shear, lumped particle temperatures; region B between "
+    lines = ["LIGGGHTS 3.8 with rough-wall shear (default) and, where available, LAMMPS with Lees-Edwards shear; lumped particle temperatures; region B between "
              "the held layers A (top, T_top = 400 K) and C (bottom, T_bot = 300 K); fluid at "
              "T_f = 350 K. g* fitted to the mean profile with Eq. 36 as printed ('paper', "
              "exp(Bi g* y*)) and with the exact root of Eq. 30 ('exact', exp(sqrt(Bi g*) y*)).",
              "", "| run | spheres | gamma_dot | q_cond/q_s | q_conv/q_s | g* paper conv. | "
-             "g* exact | g* in paper | velocity slope / gamma | B energy residual / P_A | "
-             "wall s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "g* exact | g* in paper | velocity slope / gamma | steady from strain | "
+             "B energy residual / P_A | wall s |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, r in results.items():
         fit = r["fit"]["paper"]
         exact = r["fit"]["exact"]
@@ -71,7 +97,9 @@ def _report(context, results) -> str:
             f"{fit['morphology']:.3g} [{fit['low']:.3g}, {fit['high']:.3g}] | "
             f"{exact['morphology']:.3g} | {r['paper_morphology']:g} | "
             f"{r['velocity']['slope_over_shear_rate']:.2f} | "
-            f"{r['energy_balance_b']['relative_residual']:+.3f} | {r['wall_time_s']:.0f} |")
+            f"{r['strain'][r['steady_start_sample']]:.0f} | "
+            f"{r['energy_balance_b']['relative_residual']:+.3f}"
+            f"{'' if r['energy_balance_b']['closed'] else ' (open)'} | {r['wall_time_s']:.0f} |")
     lines.append("")
     for figure in FIGURES:
         chosen = {k: r for k, r in results.items() if k.startswith(figure)}
@@ -79,9 +107,18 @@ def _report(context, results) -> str:
         lines.append(f"![{figure}]({context.relative(path)})")
     path = _plot_velocity(context.directory / "velocity_profiles.png", results)
     lines.append(f"![velocity]({context.relative(path)})")
-    lines += ["", "Notes: the velocity slope in region B is below the nominal shear rate "
-              "(slip and shear localisation at the rough walls); this LIGGGHTS build cannot "
-              "apply Lees-Edwards shear (triclinic boxes lose periodic contacts)."]
+    lines += ["", "Notes: with rough walls the velocity slope in region B differs from the "
+              "nominal shear rate (slip, and shear localisation at the stiffer gamma_dot); this "
+              "LIGGGHTS build cannot apply Lees-Edwards shear (triclinic boxes lose periodic "
+              "contacts), LAMMPS can. The 'boundary' flux is the heat the clamps feed into A "
+              "and take out of C per cross-section (exact ledger); for a uniform flux (Fig. 5, "
+              "walls) it must equal the volume average of Eqs. 9+10. In the periodic "
+              "Lees-Edwards box A and C touch across the boundary, so it does not apply there.",
+              "", "| run | total flux/q_s (Eqs. 9+10) | boundary flux/q_s (ledger) |",
+              "|---|---|---|"]
+    for key, r in results.items():
+        lines.append(f"| {key} | {r['total_flux']['mean']:.3f} ± "
+                     f"{r['total_flux']['standard_error']:.3f} | {r['boundary_flux']:.3f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -90,8 +127,10 @@ def _plot_profiles(path, figure, results):
     for index, (key, r) in enumerate(results.items()):
         p = r["profile"]
         colour = f"C{index}"
-        ax.errorbar(p["theta"], p["y_star"], xerr=p["standard_error"], fmt="o", color=colour,
-                    label=f"LIGGGHTS, gamma_dot = {r['case']['shear_rate_dimensionless']:g}")
+        engine = "LAMMPS LE" if "lammps" in key else "LIGGGHTS walls"
+        ax.errorbar(p["theta"], p["y_star"], xerr=p["standard_error"], fmt="os"[index % 2],
+                    color=colour, ms=4,
+                    label=f"{engine}, gamma_dot = {r['case']['shear_rate_dimensionless']:g}")
         g = r["fit"]["paper"]["morphology"]
         y, theta = analytic_curve(r, g)
         ax.plot(theta, y, "-", color=colour, label=f"Eq. 36 fit, g* = {g:.3g}")

@@ -16,7 +16,6 @@ import dataclasses
 import math
 
 import numpy as np
-from scipy import optimize
 
 
 def decay_rate(biot: float, morphology: float, exponent: str = "paper") -> float:
@@ -104,6 +103,8 @@ def fit_morphology(y_star, theta, biot: float, height_star: float, theta_bottom:
     sets the confidence interval (chi^2 + 1); without it the interval uses the residual
     variance. A Bi of 0 leaves g* undetermined (the profile is linear for every g*).
     """
+    from scipy import optimize  # here, so that fin_profile works without scipy
+
     y = np.asarray(y_star, float)
     theta = np.asarray(theta, float)
     if y.shape != theta.shape or y.size < 3:

@@ -1,0 +1,218 @@
+"""Lees-Edwards sheared bed in LAMMPS (PyPI ``lammps``), run in its own process.
+
+LIGGGHTS 3.8 here has no Lees-Edwards boundary (triclinic boxes lose periodic contacts), so
+the homogeneous shear of the paper (Sect. 4) is run with LAMMPS' GRANULAR package: a fully
+periodic triclinic box deformed by ``fix deform xy erate gamma remap v`` (the usual
+Lees-Edwards-equivalent shear), ``pair_style granular`` with a linear spring-dashpot
+(``hooke k_n eta_n``, ``damping velocity``: Eqs. 1-2 with the case's k_n and eta of Eqs. 16,
+41) and tangential stiffness/damping equal to the normal ones, Coulomb friction mu.
+
+Heat: ``heat radius k_s`` gives Q = 2 k_s a_H (T_i - T_j) with the Hertzian contact radius
+a_H = sqrt(R_eff delta); Eq. 10 (and LIGGGHTS) use the geometric overlap circle,
+a_geo^2 = r delta - delta^2/4 = 2 a_H^2 (1 - delta/(2 d_p)), so k_s = lambda_p sqrt(2 pi)
+reproduces Eq. 10 up to a relative error delta/(4 d_p) (< 1 % below 4 % overlap).
+Cooling: ``fix add/heat linear T_f alpha S_i`` on every particle (A and C are re-held anyway).
+Regions A/C (top/bottom thermal_layer_ratio d_p of the periodic box) are re-set from Python
+before every step, exactly as :class:`liggghts.bed.ShearedBed` does.
+
+LAMMPS links MPICH (``libmpi.so.12`` from the PyPI package ``mpich``) and cannot share a process
+with LIGGGHTS (OpenMPI): :func:`run_lees_edwards` starts this module as a child with the
+interpreter in ``$LAMMPS_PYTHON`` (default: this one) and the MPICH library folder on
+LD_LIBRARY_PATH, then reduces the snapshots it saved with :mod:`liggghts.measure` in the parent.
+The child needs only numpy and lammps.
+
+Child usage: ``python -m liggghts.lammps_bed CASE.json OUT.npz SETTLE_STRAIN AVERAGE_STRAIN
+SAMPLES_PER_STRAIN``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from liggghts.case import ShearedBedCase
+
+
+def _box(case: ShearedBedCase) -> tuple[float, float]:
+    """(y_low, y_high) of the periodic box: the wall bed's interior, so region B coincides."""
+    low = case.bottom_wall_centre + 0.5 * case.particle_diameter
+    return low, low + case.bed_height
+
+
+def deck(case: ShearedBedCase) -> str:
+    """LAMMPS commands up to (not including) the atoms."""
+    y_low, y_high = _box(case)
+    k_s = case.thermal_conductivity * math.sqrt(2.0 * math.pi)
+    return f"""
+units si
+atom_style sphere
+atom_modify map array
+comm_modify vel yes
+newton off
+boundary p p p
+region box prism 0 {case.box_length!r} {y_low!r} {y_high!r} 0 {case.box_width!r} 0 0 0 units box
+create_box 1 box
+fix temperature all property/atom temperature heatflow
+neighbor {0.2 * case.particle_diameter!r} bin
+neigh_modify delay 0
+pair_style granular
+pair_coeff * * hooke {case.spring_stiffness!r} {case.damping_coefficient!r} tangential linear_history {case.spring_stiffness!r} 1.0 {case.friction!r} damping velocity heat radius {k_s!r}
+timestep {case.time_step!r}
+"""
+
+
+def _child(case_file: str, output: str, settle: float, average: float, per_strain: float):
+    from lammps import lammps  # only in the child: MPICH must not meet LIGGGHTS' OpenMPI
+    from liggghts.deck import initial_packing
+
+    case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
+    packing = initial_packing(case)
+    bed = packing.types == 1
+    positions = packing.positions[bed]
+    velocities = packing.velocities[bed]
+    temperatures = packing.temperatures[bed]
+    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    lmp.commands_string(deck(case))
+    n = len(positions)
+    lmp.create_atoms(n, list(range(1, n + 1)), [1] * n, positions.ravel().tolist(),
+                     velocities.ravel().tolist())
+    lmp.commands_string(f"""
+set type 1 diameter {case.particle_diameter!r}
+set type 1 density {case.particle_density!r}
+fix integrate all nve/sphere
+fix heat all heat/flow constant {case.heat_capacity!r}
+fix deform all deform 1 xy erate {case.shear_rate!r} remap v flip yes
+""")
+    if case.biot > 0:
+        conductance = case.heat_transfer_coefficient * case.particle_surface
+        lmp.command(f"fix cool all add/heat linear {case.fluid_temperature!r} {conductance!r}")
+    lmp.command("run 0")
+
+    def local(name):
+        """numpy view of a per-atom array over the local atoms only (it also spans ghosts)."""
+        return lmp.numpy.extract_atom(name)[:lmp.extract_global("nlocal")]
+
+    ids = local("id")
+    local("temperature")[:] = temperatures[ids - 1]
+    low, high = case.region_b_bounds
+    c_p = case.heat_capacity
+    conductance = case.heat_transfer_coefficient * case.particle_surface
+    ledger = {"clamp_top": 0.0, "clamp_bottom": 0.0, "transferred": 0.0}
+
+    def step():
+        y = local("x")[:, 1]
+        mass = local("rmass")
+        temperature = local("temperature")
+        top, bottom = y >= high, y <= low
+        centre = ~(top | bottom)
+        ledger["clamp_top"] += c_p * float(np.dot(mass[top], case.temperature_top
+                                                  - temperature[top]))
+        ledger["clamp_bottom"] += c_p * float(np.dot(mass[bottom], case.temperature_bottom
+                                                     - temperature[bottom]))
+        temperature[top] = case.temperature_top
+        temperature[bottom] = case.temperature_bottom
+        ledger["transferred"] += case.time_step * conductance * float(
+            np.sum(temperature[centre] - case.fluid_temperature))
+        # start/stop: fix deform measures its strain from the start of the whole sequence.
+        # "pre no" must not be used: fix deform then never changes the box (measured: tilt
+        # stays 0); "pre yes" costs about one extra force evaluation per call
+        lmp.command(f"run 1 start 0 stop {final_step} post no")
+
+    steps_per_strain = case.steps_per_strain
+    every = max(int(round(steps_per_strain / per_strain)), 1)
+    samples = max(int(round(average * per_strain)), 4)
+    final_step = int(round(settle * steps_per_strain)) + samples * every
+    for _ in range(int(round(settle * steps_per_strain))):
+        step()
+    record = {name: [] for name in ("ids", "positions", "velocities", "radii", "masses",
+                                    "temperatures", "step")}
+    ledgers = []
+    total = int(round(settle * steps_per_strain))
+    for _ in range(samples):
+        for _ in range(every):
+            step()
+        total += every
+        order = np.argsort(local("id"))
+        for name, key in (("id", "ids"), ("x", "positions"), ("v", "velocities"),
+                          ("radius", "radii"), ("rmass", "masses"),
+                          ("temperature", "temperatures")):
+            record[key].append(local(name)[order].copy())
+        record["step"].append(total)
+        ledgers.append(dict(ledger))
+    lost = n - lmp.get_natoms()
+    np.savez(output, ledgers=json.dumps(ledgers), lost=lost,
+             **{k: np.array(v) for k, v in record.items()})
+    lmp.close()
+
+
+def _interpreter() -> tuple[str, dict]:
+    """The LAMMPS Python (``$LAMMPS_PYTHON`` or this one) and a child environment for it."""
+    python = os.environ.get("LAMMPS_PYTHON", sys.executable)
+    environment = dict(os.environ)
+    library = Path(python).absolute().parent.parent / "lib"  # the venv, not the symlink target
+    environment["LD_LIBRARY_PATH"] = f"{library}:{environment.get('LD_LIBRARY_PATH', '')}"
+    environment["PYTHONPATH"] = f"{Path(__file__).resolve().parent.parent}:" \
+                                f"{environment.get('PYTHONPATH', '')}"
+    for key in [key for key in environment if key.startswith(("OMPI_", "PMIX_"))]:
+        del environment[key]
+    return python, environment
+
+
+def lammps_available() -> bool:
+    """Whether the LAMMPS interpreter can open LAMMPS with the GRANULAR package."""
+    python, environment = _interpreter()
+    try:
+        done = subprocess.run([python, "-c", "from lammps import lammps; "
+                               "print(lammps(cmdargs=['-log','none','-screen','none'])"
+                               ".has_package('GRANULAR'))"], capture_output=True, text=True,
+                              timeout=60, env=environment)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return done.returncode == 0 and done.stdout.strip().endswith("True")
+
+
+def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
+                     average_strain: float, samples_per_strain: float = 2.0,
+                     timeout: float = 3000.0) -> dict:
+    """Run the Lees-Edwards bed of ``case`` in a LAMMPS child; reduce as measure_point does."""
+    from liggghts.bed import Snapshot
+    from liggghts.measure import reduce_snapshots
+    import time
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    case_file = directory / "case.json"
+    case_file.write_text(json.dumps(case.to_dict()))
+    output = directory / "snapshots.npz"
+    python, environment = _interpreter()
+    started = time.perf_counter()
+    done = subprocess.run([python, "-m", "liggghts.lammps_bed", str(case_file), str(output),
+                           str(settle_strain), str(average_strain), str(samples_per_strain)],
+                          capture_output=True, text=True, timeout=timeout, env=environment)
+    if done.returncode != 0:
+        raise RuntimeError(f"LAMMPS child failed ({done.returncode}): {done.stderr[-3000:]}")
+    wall = time.perf_counter() - started
+    data = np.load(output)
+    ledgers = json.loads(str(data["ledgers"]))
+    snapshots = []
+    for index in range(len(data["step"])):
+        n = len(data["ids"][index])
+        snapshots.append(Snapshot(
+            int(data["step"][index]), float(data["step"][index]) * case.time_step,
+            data["ids"][index], np.ones(n, int), data["positions"][index],
+            data["velocities"][index], data["radii"][index], data["masses"][index],
+            data["temperatures"][index], np.zeros(n), ledgers[index]))
+    result = reduce_snapshots(case, snapshots, wall_time=wall, settle_strain=settle_strain,
+                              steps=int(data["step"][-1]))
+    result["engine"] = "LAMMPS Lees-Edwards (fix deform xy remap v)"
+    result["lost_atoms"] = int(data["lost"])
+    return result
+
+
+if __name__ == "__main__":
+    _child(sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5]))
