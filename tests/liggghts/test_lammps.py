@@ -1,0 +1,25 @@
+"""Lees-Edwards shear through LAMMPS (PyPI), when a LAMMPS interpreter is available.
+
+Set LAMMPS_PYTHON to a Python with the ``lammps`` and ``mpich`` PyPI packages (kept apart from
+the project venv: with ``mpich`` installed beside it, mpi4py switches to MPICH).
+"""
+import pytest
+
+from liggghts.case import ShearedBedCase
+from liggghts.lammps_bed import lammps_available, run_lees_edwards
+
+pytestmark = [pytest.mark.skipif(not lammps_available(),
+                                 reason="no LAMMPS interpreter (set LAMMPS_PYTHON)")]
+
+
+def test_lees_edwards_shear_is_homogeneous_and_conducts(tmp_path):
+    case = ShearedBedCase(length_ratio=4, width_ratio=4, peclet=0.01, biot=1e-4)
+    result = run_lees_edwards(case, tmp_path, settle_strain=5.0, average_strain=15.0)
+    assert result["lost_atoms"] == 0
+    velocity = result["velocity"]
+    # measured: slope 0.89-0.96 gamma, rms deviation from linear 2 % of gamma H/2
+    assert 0.8 < velocity["slope_over_shear_rate"] < 1.1
+    assert velocity["rms_deviation_over_wall_speed"] < 0.04
+    # low Bi: linear profile, conduction dominates convection at Pe = 0.01
+    assert result["conductive_flux"]["mean"] > 20 * abs(result["convective_flux"]["mean"])
+    assert abs(result["energy_balance_b"]["relative_residual"]) < 0.02
