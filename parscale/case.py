@@ -410,7 +410,8 @@ SERIES_VALUES = 1_000_000
 
 
 def simulate(case: Case, progress: Callable[[float, float, float], None] | None = None,
-             progress_fraction: float = 0.1) -> Result:
+             progress_fraction: float = 0.1, checkpoint: str | os.PathLike | None = None,
+             checkpoint_seconds: float = 60.0) -> Result:
     """Run ``case``: step from 0 to ``end_time`` with steps no longer than ``time_step``,
     landing exactly on every output time; record the profiles there and a series of the mean,
     surface and centre temperatures (every step, or every k-th step so that at most
@@ -421,6 +422,11 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
     Each interval between output times is cut into equal steps no longer than ``time_step``;
     where an output time is not a multiple of ``time_step`` the step size changes there, and
     ``bdf2`` restarts with one backward-Euler step (first order locally, still stable).
+
+    With ``checkpoint`` (a file path), the run's whole state is written there atomically at
+    every output time and every ``checkpoint_seconds`` of wall time; a later call with the same
+    case and path continues from it and gives the same result as an uninterrupted run. A
+    checkpoint of a different case is ignored (and replaced).
     """
     started = _time.perf_counter()
     solver = case.solver()
@@ -446,13 +452,38 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
         surfaces.append(temperature[-1].copy())
         centres.append(temperature[0].copy())
 
+    fingerprint = json.dumps(case.to_dict(), sort_keys=True, default=str)
+    position = (0, 1)  # (interval, first step index) to run next
     initial_heat = solver.stored_heat.copy()
-    record_series(0.0)
-    next_report = progress_fraction * case.end_time
     done = 0
-    for start, stop, steps in intervals:
+    resumed = _load_checkpoint(checkpoint, fingerprint)
+    if resumed is None:
+        record_series(0.0)
+    else:
+        solver.restore(resumed["solver"])
+        position, done = tuple(resumed["position"]), int(resumed["done"])
+        initial_heat = resumed["initial_heat"]
+        series_time, means = list(resumed["series_time"]), list(resumed["means"])
+        surfaces, centres = list(resumed["surfaces"]), list(resumed["centres"])
+        profiles, heat_rates = list(resumed["profiles"]), list(resumed["heat_rates"])
+
+    def save(next_position) -> None:
+        if checkpoint is not None:
+            _save_checkpoint(checkpoint, dict(
+                fingerprint=fingerprint, position=next_position, done=done,
+                initial_heat=initial_heat, solver=solver.checkpoint(),
+                series_time=series_time, means=means, surfaces=surfaces, centres=centres,
+                profiles=profiles, heat_rates=heat_rates))
+
+    next_report = progress_fraction * case.end_time * (1 + math.floor(
+        solver.time / (progress_fraction * case.end_time) + 1e-9))
+    last_save = _time.perf_counter()
+    for interval, (start, stop, steps) in enumerate(intervals):
+        if interval < position[0]:
+            continue
         step = (stop - start) / steps
-        for index in range(1, steps + 1):
+        first = position[1] if interval == position[0] else 1
+        for index in range(first, steps + 1):
             solver.step(step, **surface)
             done += 1
             now = stop if index == steps else start + index * step
@@ -462,9 +493,15 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
                     and next_report <= case.end_time * (1 + 1e-12):
                 progress(now, case.end_time, _time.perf_counter() - started)
                 next_report += progress_fraction * case.end_time
+            if checkpoint is not None and index < steps \
+                    and _time.perf_counter() - last_save > checkpoint_seconds:
+                save((interval, index + 1))
+                last_save = _time.perf_counter()
         if stop in is_output:
             profiles.append(solver.temperature.copy())
             heat_rates.append(solver.surface_heat_rate + np.asarray(surface["heat_rate"]))
+        save((interval + 1, 1))
+        last_save = _time.perf_counter()
     return Result(case=case, node_radius=np.array(solver.node_radius),
                   output_times=np.array(case.output_times), profiles=np.asarray(profiles),
                   series_time=np.asarray(series_time), mean_temperature=np.asarray(means),
@@ -473,3 +510,36 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
                   stored_heat_change=solver.stored_heat - initial_heat,
                   boundary_heat=solver.boundary_heat.copy(), steps=total_steps,
                   wall_time=_time.perf_counter() - started)
+
+
+def _save_checkpoint(path, data: dict) -> None:
+    """Pickle-free, atomic: numpy's npz of flat keys, written to a temporary file and renamed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    flat = {"fingerprint": np.array(data["fingerprint"]),
+            "position": np.array(data["position"]), "done": np.array(data["done"]),
+            "initial_heat": data["initial_heat"]}
+    for key, value in data["solver"].items():
+        flat[f"solver.{key}"] = np.asarray(value)
+    for key in ("series_time", "means", "surfaces", "centres", "profiles", "heat_rates"):
+        flat[f"series.{key}"] = np.asarray(data[key])
+    temporary = path.with_name(f".{path.name}.tmp.npz")
+    np.savez(temporary, **flat)
+    os.replace(temporary, path)
+
+
+def _load_checkpoint(path, fingerprint: str) -> dict | None:
+    if path is None or not Path(path).exists():
+        return None
+    with np.load(path, allow_pickle=False) as stored:
+        if str(stored["fingerprint"]) != fingerprint:
+            return None
+        data = {"position": stored["position"].tolist(), "done": int(stored["done"]),
+                "initial_heat": stored["initial_heat"],
+                "solver": {key[len("solver."):]: (stored[key] if stored[key].ndim else
+                                                  stored[key].item())
+                           for key in stored.files if key.startswith("solver.")}}
+        for key in ("series_time", "means", "surfaces", "centres", "profiles", "heat_rates"):
+            array = stored[f"series.{key}"]
+            data[key] = list(array) if array.size else []
+    return data

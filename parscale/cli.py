@@ -55,6 +55,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="override the case's integrator")
     run.add_argument("--scheme", choices=SCHEMES, help="override the case's radial scheme")
     run.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+    run.add_argument("--restart", action="store_true",
+                     help="ignore a checkpoint left by an interrupted run of this case "
+                          "(default: continue from it)")
     run.set_defaults(handler=_run)
     # listed for --help only: main() hands 'recommend ...' to parscale.recommend unparsed
     commands.add_parser("recommend", add_help=False,
@@ -106,8 +109,9 @@ def _run(args: argparse.Namespace) -> int:
         parscale_case = parscale_public.load(path, **overrides)
         case = parscale_case.case
         _announce(case, f"ParScale case {parscale_case.folder}", args.quiet)
-        result = simulate(case, progress=_progress(args.quiet))
         output = Path(args.output) if args.output else parscale_case.folder
+        checkpoint = _checkpoint(output, args)
+        result = simulate(case, progress=_progress(args.quiet), checkpoint=checkpoint)
         written = parscale_public.write_results(parscale_case, result, output)
     else:
         if path.is_dir():
@@ -118,13 +122,29 @@ def _run(args: argparse.Namespace) -> int:
         if overrides:
             case = case.replace(**overrides)
         _announce(case, str(path), args.quiet)
-        result = simulate(case, progress=_progress(args.quiet))
         output = Path(args.output) if args.output else Path(f"{path.stem}_output")
+        checkpoint = _checkpoint(output, args)
+        result = simulate(case, progress=_progress(args.quiet), checkpoint=checkpoint)
         written = write_native(result, output, source=path)
+    checkpoint.unlink(missing_ok=True)  # finished: the results are written
     if not args.quiet:
         print(f"done: {result.steps} steps in {result.wall_time:.3f} s; wrote {len(written)} "
               f"files under {output}")
     return 0
+
+
+def _checkpoint(output: Path, args: argparse.Namespace) -> Path:
+    """Where an interrupted run keeps its state (written atomically every output time and
+    minute); a rerun of the same case continues from it unless ``--restart``."""
+    path = output / CHECKPOINT
+    if args.restart:
+        path.unlink(missing_ok=True)
+    elif path.exists() and not args.quiet:
+        print(f"continuing from checkpoint {path} (use --restart to start over)")
+    return path
+
+
+CHECKPOINT = ".parscale_checkpoint.npz"
 
 
 def _announce(case, source: str, quiet: bool) -> None:

@@ -81,6 +81,13 @@ class Integrator:
     def reset(self) -> None:
         """Forget any step history (a multistep method restarts)."""
 
+    def history(self) -> dict:
+        """Step history a restart needs to continue identically (arrays and numbers)."""
+        return {}
+
+    def restore_history(self, history: dict) -> None:
+        """Take back what :meth:`history` gave."""
+
     def step(self, state, time_step, kappa, biot_radius, source):
         raise NotImplementedError
 
@@ -219,6 +226,20 @@ class BDF2(_Implicit):
 
     def _rhs_matrix(self, dt_kappa):
         return 2.0 * self.mass
+
+    def history(self):
+        if self._previous is None:
+            return {}
+        return dict(previous=self._previous.copy(), previous_step=self._previous_step,
+                    previous_flux_integral=self._previous_flux_integral.copy())
+
+    def restore_history(self, history):
+        self.reset()
+        if "previous" in history:
+            self._previous = np.array(history["previous"], dtype=float)
+            self._previous_step = float(history["previous_step"])
+            self._previous_flux_integral = np.array(history["previous_flux_integral"],
+                                                    dtype=float)
 
     def step(self, state, time_step, kappa, biot_radius, source):
         if self._previous is None or self._previous_step != time_step \

@@ -3,6 +3,7 @@ with per-particle heat transfer coefficient, fluid temperature and extra heat ra
 from __future__ import annotations
 
 import math
+from typing import Mapping
 
 import numpy as np
 
@@ -117,6 +118,32 @@ class ParticleHeatSolver:
                                       f"ten times any initial or fluid temperature after step "
                                       f"{self.steps + 1} (t = {self.time:.6g} s); the time step "
                                       f"is past the integrator's stability limit")
+
+    # ------------------------------------------------------------------ restarts
+    def checkpoint(self) -> dict:
+        """Everything needed to continue this run identically (numbers and arrays only)."""
+        data = dict(state=self.state.copy(), time=self.time, steps=self.steps,
+                    boundary_heat=self.boundary_heat.copy(), fluid_heat=self.fluid_heat.copy(),
+                    surface_heat_rate=self.surface_heat_rate.copy())
+        data.update({f"integrator_{key}": value
+                     for key, value in self.integrator.history().items()})
+        return data
+
+    def restore(self, data: Mapping) -> None:
+        """Continue from a :meth:`checkpoint` of a solver with the same particles and grid."""
+        state = np.array(data["state"], dtype=float)
+        if state.shape != self.state.shape:
+            raise InputError("checkpoint", f"state of shape {state.shape} does not fit this "
+                                           f"solver ({self.state.shape})")
+        self.state = np.ascontiguousarray(state)
+        self.time = float(data["time"])
+        self.steps = int(data["steps"])
+        self.boundary_heat = np.array(data["boundary_heat"], dtype=float)
+        self.fluid_heat = np.array(data["fluid_heat"], dtype=float)
+        self.surface_heat_rate = np.array(data["surface_heat_rate"], dtype=float)
+        self.integrator.restore_history({key[len("integrator_"):]: value
+                                         for key, value in data.items()
+                                         if key.startswith("integrator_")})
 
     # ------------------------------------------------------------------ outputs
     @property
