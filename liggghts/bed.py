@@ -43,8 +43,12 @@ class ShearedBed:
     """Build, pre-flight and drive the sheared bed of ``case`` in ``directory``."""
 
     def __init__(self, case: ShearedBedCase, directory: str | Path, *, comm=None,
-                 heat: bool = True, log: bool = False):
+                 heat: bool = True, fluid_cooling: bool = True, log: bool = False):
+        """``fluid_cooling=False`` leaves heatSource of region B to the caller (the coupling
+        layer writes it, e.g. from an intra-particle solver, in :meth:`advance`'s callback);
+        the ledger then books what the caller wrote as "transferred" (minus its sum x dt)."""
         self.case = case
+        self.fluid_cooling = fluid_cooling
         self.directory = Path(directory)
         self.comm = comm
         self.heat = heat
@@ -108,6 +112,9 @@ class ShearedBed:
                                                      - temperature[bottom]))
         temperature[top] = case.temperature_top
         temperature[bottom] = case.temperature_bottom
+        if not self.fluid_cooling:
+            source[top | bottom] = 0.0
+            return
         source[:] = 0.0
         if case.biot > 0.0:
             conductance = case.heat_transfer_coefficient * case.particle_surface
@@ -115,16 +122,28 @@ class ShearedBed:
             if book:
                 self._transferred -= case.time_step * float(source[centre].sum())
 
-    def advance(self, steps: int) -> None:
-        """``steps`` DEM steps, with the thermal conditions re-applied before each one."""
+    def advance(self, steps: int, callback=None) -> None:
+        """``steps`` DEM steps, with the thermal conditions re-applied before each one.
+
+        ``callback(bed)``, if given, runs after the A/C clamps and before each step: the place
+        for a coupling layer to read ``bed.engine.atom("x")``/``fix_vector("Temp")`` and write
+        ``fix_vector("heatSource")`` (views over this rank's atoms, map by ``atom("id")``).
+        """
         if not self.heat:
             self.engine.run(steps)
             self.step_count += steps
             return
         for _ in range(int(steps)):
             self._apply_thermal_conditions()
+            if callback is not None:
+                callback(self)
+                if not self.fluid_cooling:
+                    self._transferred -= self.case.time_step * self._sum_local_source()
             self.engine.run(1)
         self.step_count += int(steps)
+
+    def _sum_local_source(self) -> float:
+        return float(self.engine.fix_vector("heatSource").sum())
 
     # ------------------------------------------------------------------ measurement
     def _sum(self, value: float) -> float:

@@ -86,3 +86,28 @@ def test_bad_case_raises_before_any_solver_starts(tmp_path):
     with pytest.raises(ValueError, match=r"biot = 30 is outside the allowed range \[0, 25\]"):
         ShearedBed(ShearedBedCase(biot=30, **SMALL), tmp_path).start()
     assert not (tmp_path / "in.sheared_bed").exists()
+
+
+def test_coupling_callback_can_take_over_the_fluid_heat_source(tmp_path):
+    """A callback writing -alpha S (T - T_f) into heatSource reproduces the built-in cooling
+    (what the coupling layer does with an intra-particle solver), ledger included."""
+    case = ShearedBedCase(peclet=1.0, biot=2.0, initial_profile="fin", **SMALL)
+    conductance = case.heat_transfer_coefficient * case.particle_surface
+    low, high = case.region_b_bounds
+
+    def cooling(bed):
+        y = bed.engine.atom("x")[:, 1]
+        temperature = bed.engine.fix_vector("Temp")
+        source = bed.engine.fix_vector("heatSource")
+        centre = (y > low) & (y < high)
+        source[:] = 0.0
+        source[centre] = -conductance * (temperature[centre] - case.fluid_temperature)
+
+    results = []
+    for fluid_cooling in (True, False):
+        with ShearedBed(case, tmp_path / str(fluid_cooling), fluid_cooling=fluid_cooling) as bed:
+            bed.advance(200, callback=None if fluid_cooling else cooling)
+            results.append((bed.snapshot().temperatures, bed.energy_ledger()))
+    assert np.max(np.abs(results[0][0] - results[1][0])) < 1e-9
+    assert results[1][1]["transferred"] == pytest.approx(results[0][1]["transferred"], rel=1e-9)
+    assert abs(results[1][1]["residual"]) < 1e-9 * abs(results[1][1]["transferred"])
