@@ -403,7 +403,10 @@ def generate_case(parameters: SphereChtParameters, directory: str | os.PathLike,
         "boundaryField/solid_to_fluid/value": solid_temperature})
     time_step = float(parameters.time_from_fourier(parameters.fourier_step))
     steps = round(parameters.fourier_end / parameters.fourier_step)
-    write_every = max(1, round(parameters.write_fourier / parameters.fourier_step))
+    requested = max(1, min(steps, round(parameters.write_fourier / parameters.fourier_step)))
+    # the largest interval not above the requested one that divides the run, so that the end
+    # time is always written (reconstructPar and the pictures need it)
+    write_every = max(divisor for divisor in range(1, requested + 1) if steps % divisor == 0)
     _set(directory / "system" / "controlDict", {
         "deltaT": time_step,
         "endTime": steps * time_step,
@@ -576,6 +579,20 @@ def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, npro
     from pyutils.io import write_json_atomic
 
     directory = generate_case(parameters, directory)
+    return run_generated_case(parameters, directory, nprocs=nprocs, timeout=timeout)
+
+
+def run_generated_case(parameters: SphereChtParameters, directory: str | os.PathLike,
+                       nprocs: int = 1, timeout: float | None = 3600) -> dict:
+    """Run and check a case that :func:`generate_case` wrote for ``parameters``; see
+    :func:`run_case`. A results.json left from an earlier run is removed first."""
+    import time as clock
+
+    from pyutils import openfoam
+    from pyutils.io import write_json_atomic
+
+    directory = Path(directory)
+    (directory / "results.json").unlink(missing_ok=True)
     started = clock.perf_counter()
     openfoam.run_allrun(directory, nprocs=nprocs, timeout=timeout)
     wall_time = clock.perf_counter() - started
