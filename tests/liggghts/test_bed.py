@@ -111,3 +111,20 @@ def test_coupling_callback_can_take_over_the_fluid_heat_source(tmp_path):
     assert np.max(np.abs(results[0][0] - results[1][0])) < 1e-9
     assert results[1][1]["transferred"] == pytest.approx(results[0][1]["transferred"], rel=1e-9)
     assert abs(results[1][1]["residual"]) < 1e-9 * abs(results[1][1]["transferred"])
+
+
+def test_id_map_survives_liggghts_resorting(sheared):
+    """After > 1000 steps LIGGGHTS has re-sorted its atoms: local order != id order, and
+    local_index/scatter_by_id/gather still address the right atoms."""
+    case, bed, _ = sheared
+    engine = bed.engine
+    ids = engine.atom("id").copy()
+    assert not np.array_equal(ids, np.sort(ids))  # re-sorted
+    wanted = np.arange(1, engine.natoms + 1)
+    index = engine.local_index(wanted)
+    assert np.array_equal(engine.atom("id")[index], wanted)
+    saved = engine.fix_vector("heatSource").copy()
+    engine.scatter_by_id("heatSource", wanted[::7], wanted[::7] * 1.0)
+    gathered = engine.gather(engine.fix_vector("heatSource"))
+    assert np.array_equal(gathered[wanted[::7] - 1], wanted[::7] * 1.0)
+    engine.fix_vector("heatSource")[:] = saved
