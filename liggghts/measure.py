@@ -143,14 +143,10 @@ def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_ti
     theta = profile_mean - case.fluid_temperature
     theta_bottom = case.temperature_bottom - case.fluid_temperature
     theta_top = case.temperature_top - case.fluid_temperature
-    fits = {}
-    for exponent in ("paper", "exact"):
-        fit = fit_morphology(y_star, theta, case.biot, height_star, theta_bottom, theta_top,
-                             sigma=profile_error, exponent=exponent) if case.biot > 0 else None
-        fits[exponent] = None if fit is None else {
-            "morphology": fit.morphology, "low": fit.low, "high": fit.high,
-            "rms_residual": fit.rms_residual, "rms_residual_linear": fit.rms_residual_linear,
-            "at_bound": fit.at_bound}
+    profile = {"y_star": y_star.tolist(), "theta": theta.tolist(),
+               "standard_error": profile_error.tolist(), "height_star": height_star,
+               "theta_bottom": theta_bottom, "theta_top": theta_top}
+    fits = morphology_fits(profile, case.biot)
     velocity_mean = np.nanmean(np.array(velocity_profiles)[steady], axis=0)
     velocity_centres = 0.5 * (wall_edges[1:] + wall_edges[:-1])
     in_b = (velocity_centres > low) & (velocity_centres < high)
@@ -174,9 +170,7 @@ def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_ti
         "boundary_flux": boundary_flux / q_s,
         "transferred_heat_rate": average(transfer),
         "energy_balance_b": balance,
-        "profile": {"y_star": y_star.tolist(), "theta": theta.tolist(),
-                    "standard_error": profile_error.tolist(), "height_star": height_star,
-                    "theta_bottom": theta_bottom, "theta_top": theta_top},
+        "profile": profile,
         "fit": fits,
         "velocity": {"y": velocity_centres.tolist(), "mean": velocity_mean.tolist(),
                      "slope_over_shear_rate": slope / case.shear_rate,
@@ -187,9 +181,34 @@ def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_ti
     }
 
 
-def analytic_curve(result: dict, morphology: float, exponent: str = "paper", points: int = 200):
-    """(y*, theta) of Eq. 36 over region B for a result's boundary values."""
+def morphology_fits(profile: dict, biot: float) -> dict:
+    """g* fits of Eq. 36 to a measured profile: "paper" / "exact" exponent conventions with the
+    end values held at the A/C temperatures (the paper's Eqs. 32-33), and "paper_free_ends" /
+    "exact_free_ends" with the end values fitted too (robust to jumps at B's edges)."""
+    fits = {}
+    for exponent in ("paper", "exact"):
+        for free in (False, True):
+            name = exponent + ("_free_ends" if free else "")
+            if biot <= 0:
+                fits[name] = None
+                continue
+            fit = fit_morphology(np.array(profile["y_star"]), np.array(profile["theta"]), biot,
+                                 profile["height_star"], profile["theta_bottom"],
+                                 profile["theta_top"], sigma=np.array(profile["standard_error"]),
+                                 exponent=exponent, free_ends=free)
+            fits[name] = {"morphology": fit.morphology, "low": fit.low, "high": fit.high,
+                          "rms_residual": fit.rms_residual,
+                          "rms_residual_linear": fit.rms_residual_linear,
+                          "at_bound": fit.at_bound, "theta_bottom": fit.theta_bottom,
+                          "theta_top": fit.theta_top}
+    return fits
+
+
+def analytic_curve(result: dict, morphology: float, exponent: str = "paper", points: int = 200,
+                   ends: tuple[float, float] | None = None):
+    """(y*, theta) of Eq. 36 over region B for a result's boundary values (or ``ends``)."""
     profile = result["profile"]
+    bottom, top = ends if ends is not None else (profile["theta_bottom"], profile["theta_top"])
     y = np.linspace(0.0, profile["height_star"], points)
     return y, fin_profile(y, result["case"]["biot"], morphology, profile["height_star"],
-                          profile["theta_bottom"], profile["theta_top"], exponent)
+                          bottom, top, exponent)

@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 
 from liggghts.case import ShearedBedCase  # noqa: E402
 from liggghts.lammps_bed import lammps_available, run_lees_edwards  # noqa: E402
-from liggghts.measure import analytic_curve, measure_point  # noqa: E402
+from liggghts.measure import analytic_curve, measure_point, morphology_fits  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 
 FIGURES = {
@@ -80,21 +80,29 @@ def run(context) -> str:
 
 
 def _report(context, results) -> str:
+    for result in results.values():  # (re)fit from the stored profile: old results gain new fits
+        result["fit"] = morphology_fits(result["profile"], result["case"]["biot"])
     lines = ["LIGGGHTS 3.8 with rough-wall shear (default) and, where available, LAMMPS with Lees-Edwards shear; lumped particle temperatures; region B between "
              "the held layers A (top, T_top = 400 K) and C (bottom, T_bot = 300 K); fluid at "
              "T_f = 350 K. g* fitted to the mean profile with Eq. 36 as printed ('paper', "
-             "exp(Bi g* y*)) and with the exact root of Eq. 30 ('exact', exp(sqrt(Bi g*) y*)).",
+             "exp(Bi g* y*)) and with the exact root of Eq. 30 ('exact', exp(sqrt(Bi g*) y*)), "
+             "end values held at T_bot/T_top (as in the paper) or fitted too ('free ends': "
+             "insensitive to temperature jumps at the edges of B). Brackets: 1-sigma range "
+             "from the statistical errors of the profile only.",
              "", "| run | spheres | gamma_dot | q_cond/q_s | q_conv/q_s | g* paper conv. | "
-             "g* exact | g* in paper | velocity slope / gamma | steady from strain | "
-             "B energy residual / P_A | wall s |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "g* paper conv., free ends | g* exact | g* in paper | velocity slope / gamma | "
+             "steady from strain | B energy residual / P_A | wall s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, r in results.items():
         fit = r["fit"]["paper"]
+        free = r["fit"]["paper_free_ends"]
         exact = r["fit"]["exact"]
         lines.append(
             f"| {key} | {r['particles']} | {r['case']['shear_rate_dimensionless']:g} | "
             f"{r['conductive_flux']['mean']:.3f} ± {r['conductive_flux']['standard_error']:.3f} | "
             f"{r['convective_flux']['mean']:.3f} ± {r['convective_flux']['standard_error']:.3f} | "
             f"{fit['morphology']:.3g} [{fit['low']:.3g}, {fit['high']:.3g}] | "
+            f"{free['morphology']:.3g} [{free['low']:.3g}, {free['high']:.3g}] | "
             f"{exact['morphology']:.3g} | {r['paper_morphology']:g} | "
             f"{r['velocity']['slope_over_shear_rate']:.2f} | "
             f"{r['strain'][r['steady_start_sample']]:.0f} | "
@@ -133,7 +141,12 @@ def _plot_profiles(path, figure, results):
                     label=f"{engine}, gamma_dot = {r['case']['shear_rate_dimensionless']:g}")
         g = r["fit"]["paper"]["morphology"]
         y, theta = analytic_curve(r, g)
-        ax.plot(theta, y, "-", color=colour, label=f"Eq. 36 fit, g* = {g:.3g}")
+        ax.plot(theta, y, "-", color=colour, lw=1, label=f"Eq. 36 fit, g* = {g:.3g}")
+        free = r["fit"]["paper_free_ends"]
+        y, theta = analytic_curve(r, free["morphology"],
+                                  ends=(free["theta_bottom"], free["theta_top"]))
+        ax.plot(theta, y, ":", color=colour, lw=1.5,
+                label=f"free ends, g* = {free['morphology']:.3g}")
     if results:
         r = next(iter(results.values()))
         y, theta = analytic_curve(r, r["paper_morphology"])
@@ -160,3 +173,23 @@ def _plot_velocity(path, results):
     ax.set_ylabel("y [d_p]")
     ax.legend(fontsize=6)
     return save_figure_atomic(fig, path)
+
+
+def rerender(directory) -> str:
+    """Rebuild the section from the JSON results in ``directory`` (no runs)."""
+    import json
+    from pathlib import Path
+
+    from pyutils.allrun import StageContext
+
+    directory = Path(directory)
+    results = {path.stem: json.loads(path.read_text())
+               for path in sorted(directory.glob("fig*.json"))}
+    context = StageContext("sheared_bed", directory, directory.parent, True)
+    return _report(context, results)
+
+
+if __name__ == "__main__":
+    import sys
+
+    print(rerender(sys.argv[1]))

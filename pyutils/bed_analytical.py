@@ -91,17 +91,24 @@ class MorphologyFit:
     rms_residual_linear: float  # of the straight line through the end values [K]
     exponent: str
     at_bound: bool  # the optimum sits on the search bound: g* is not determined by the data
+    theta_bottom: float = math.nan  # end values used (fitted when free_ends) [K]
+    theta_top: float = math.nan
 
 
 def fit_morphology(y_star, theta, biot: float, height_star: float, theta_bottom: float,
                    theta_top: float, *, sigma=None, exponent: str = "paper",
-                   bounds: tuple[float, float] = (1e-4, 1e6)) -> MorphologyFit:
+                   bounds: tuple[float, float] = (1e-4, 1e6),
+                   free_ends: bool = False) -> MorphologyFit:
     """Least-squares fit of g* (Eq. 36) to a measured mean profile theta(y*) = T - T_f.
 
     The end values theta_0, theta_H are imposed (the region A/C temperatures); only g* is
     fitted, on a log scale inside ``bounds``. ``sigma`` (per point) weights the residuals and
     sets the confidence interval (chi^2 + 1); without it the interval uses the residual
     variance. A Bi of 0 leaves g* undetermined (the profile is linear for every g*).
+
+    ``free_ends=True`` also fits theta_0 and theta_H (linear least squares for each g*): this
+    separates the curvature of the profile from temperature jumps at the edges of region B
+    (contact resistance next to the held layers), which a fixed-end fit turns into curvature.
     """
     from scipy import optimize  # here, so that fin_profile works without scipy
 
@@ -111,10 +118,29 @@ def fit_morphology(y_star, theta, biot: float, height_star: float, theta_bottom:
         raise ValueError("y_star and theta must be arrays of the same length >= 3")
     weights = np.ones_like(theta) if sigma is None else 1.0 / np.asarray(sigma, float)
 
+    def ends(log_g: float) -> tuple[float, float]:
+        if not free_ends:
+            return theta_bottom, theta_top
+        g = math.exp(log_g)
+        basis = np.column_stack([fin_profile(y, biot, g, height_star, 1.0, 0.0, exponent),
+                                 fin_profile(y, biot, g, height_star, 0.0, 1.0, exponent)])
+        fixed = np.array([theta_bottom, theta_top])
+        # an end whose influence has decayed before the first point cannot be fitted: hold it
+        free = np.max(np.abs(basis), axis=0) > 1e-6
+        rest = theta - basis[:, ~free] @ fixed[~free]
+        values = fixed.copy()
+        if free.any():
+            values[free] = np.linalg.lstsq(basis[:, free] * weights[:, None], rest * weights,
+                                           rcond=None)[0]
+        return float(values[0]), float(values[1])
+
+    def model_of(log_g: float) -> np.ndarray:
+        bottom, top = ends(log_g)
+        return fin_profile(y, biot, math.exp(log_g), height_star, bottom, top, exponent)
+
     def chi2(log_g: float) -> float:
-        model = fin_profile(y, biot, math.exp(log_g), height_star, theta_bottom, theta_top,
-                            exponent)
-        return float(np.sum(((theta - model) * weights) ** 2))
+        value = float(np.sum(((theta - model_of(log_g)) * weights) ** 2))
+        return value if math.isfinite(value) else 1e300
 
     lo, hi = math.log(bounds[0]), math.log(bounds[1])
     grid = np.linspace(lo, hi, 121)
@@ -124,7 +150,7 @@ def fit_morphology(y_star, theta, biot: float, height_star: float, theta_bottom:
     result = optimize.minimize_scalar(chi2, bounds=(left, right), method="bounded",
                                       options={"xatol": 1e-6})
     log_best, chi2_best = float(result.x), float(result.fun)
-    dof = max(y.size - 1, 1)
+    dof = max(y.size - (3 if free_ends else 1), 1)
     increment = 1.0 if sigma is not None else max(chi2_best / dof, 1e-300)
     target = chi2_best + increment
 
@@ -135,11 +161,10 @@ def fit_morphology(y_star, theta, biot: float, height_star: float, theta_bottom:
         root = optimize.brentq(lambda g: chi2(g) - target, *sorted((log_best, edge)))
         return math.exp(root)
 
-    linear = theta_bottom + (theta_top - theta_bottom) * y / height_star
+    bottom, top = ends(log_best)
+    linear = bottom + (top - bottom) * y / height_star
     at_bound = best in (0, len(grid) - 1)
-    return MorphologyFit(math.exp(log_best), crossing(-1), crossing(+1),
-                         math.sqrt(chi2_best / y.size) if sigma is None else
-                         float(np.sqrt(np.mean((theta - fin_profile(
-                             y, biot, math.exp(log_best), height_star, theta_bottom, theta_top,
-                             exponent)) ** 2))),
-                         float(np.sqrt(np.mean((theta - linear) ** 2))), exponent, at_bound)
+    rms = float(np.sqrt(np.mean((theta - model_of(log_best)) ** 2)))
+    return MorphologyFit(math.exp(log_best), crossing(-1), crossing(+1), rms,
+                         float(np.sqrt(np.mean((theta - linear) ** 2))), exponent, at_bound,
+                         bottom, top)

@@ -59,3 +59,21 @@ def test_fit_of_a_linear_profile_is_flagged_as_undetermined_from_below():
     fit = fit_morphology(y, theta, 1e-4, 13.0, -50.0, 50.0, sigma=np.full(y.size, 0.5))
     assert fit.low == 0.0  # any g* below the upper bound fits
     assert fit.high < 1e4
+
+
+def test_free_end_fit_separates_edge_jumps_from_curvature():
+    """A linear profile with 10 K jumps at both edges: the fixed-end fit invents curvature
+    (large g*), the free-end fit finds the straight line (g* at its lower bound)."""
+    y = np.linspace(0.5, 12.5, 13)
+    theta = -40.0 + 80.0 * y / 13.0
+    sigma = np.full(y.size, 0.2)
+    fixed = fit_morphology(y, theta, 1e-4, 13.0, -50.0, 50.0, sigma=sigma)
+    free = fit_morphology(y, theta, 1e-4, 13.0, -50.0, 50.0, sigma=sigma, free_ends=True)
+    assert fixed.morphology > 500
+    assert free.low == 0.0 and free.morphology < 10
+    assert free.theta_bottom == pytest.approx(-40.0, abs=0.1)
+    assert free.theta_top == pytest.approx(40.0, abs=0.1)
+    # and a true fin profile with jumps is recovered with its g*
+    fin = fin_profile(y, 2.0, 0.5, 13.0, -30.0, 30.0)
+    recovered = fit_morphology(y, fin, 2.0, 13.0, -50.0, 50.0, sigma=sigma, free_ends=True)
+    assert recovered.morphology == pytest.approx(0.5, rel=1e-3)
