@@ -106,8 +106,9 @@ def test_triclinic_box_drops_periodic_contacts_platform_fact(tmp_path):
         deck += "fix integrate all nve/sphere\nrun 10\nprint \"VX1 $(vx[1])\"\n"
         path = tmp_path / "in.box"
         path.write_text(deck)
-        out = subprocess.run(["timeout", "60", "liggghts", "-in", str(path), "-echo", "none"],
-                             capture_output=True, text=True).stdout
+        out = subprocess.run(["timeout", "60", "liggghts", "-in", str(path), "-echo", "none",
+                              "-log", "none"], capture_output=True, text=True,
+                             cwd=tmp_path).stdout
         ghosts = int(out.split("Nghost:")[1].split()[0])
         return float(out.split("VX1")[1].split()[0]), ghosts
     vx_prism, ghosts_prism = velocity_after("prism 0 10 0 10 0 10 0 0 0")

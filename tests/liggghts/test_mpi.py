@@ -22,7 +22,12 @@ def _run(ranks: int, folder: Path, steps: int) -> dict:
     import os
     if os.geteuid() == 0:
         command.insert(1, "--allow-run-as-root")
-    done = subprocess.run(["timeout", "180"] + command, capture_output=True, text=True)
+    # a parent that already initialised MPI (another test in this process) leaves OMPI_/PMIX_
+    # variables that make the child mpirun think it runs inside that job: drop them
+    environment = {key: value for key, value in os.environ.items()
+                   if not key.startswith(("OMPI_", "PMIX_", "PMI_", "OPAL_", "PRTE_"))}
+    done = subprocess.run(["timeout", "180"] + command, capture_output=True, text=True,
+                          env=environment)
     lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
     assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-2000:]
     return json.loads(lines[0][7:])
