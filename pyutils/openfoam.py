@@ -23,6 +23,8 @@ _RESIDUAL_LINE = re.compile(
     r"^(?P<solver>\w+):\s+Solving for (?P<field>\w+), Initial residual = (?P<initial>\S+), "
     r"Final residual = (?P<final>\S+), No Iterations (?P<iterations>\d+)", re.MULTILINE)
 _FAILED_STEP = re.compile(r"step failed: (?P<app>\S+).*?see (?P<log>\S+?)\)", re.MULTILINE)
+#: solvers whose logs check_solver_log understands -> steady (SIMPLE residual control)
+_SOLVERS = {"simpleFoam": True, "chtMultiRegionFoam": False}
 
 
 class OpenFOAMError(RuntimeError):
@@ -153,6 +155,9 @@ def run_allrun(case: str | os.PathLike, nprocs: int = 1, timeout: float | None =
         if failed:
             log = Path(failed["log"])
             text = log.read_text(errors="replace") if log.is_file() else ""
+            if failed["app"] in _SOLVERS and log.is_file():
+                # the solver's own log says best what went wrong (raises if it shows it)
+                check_solver_log(log, failed["app"], steady=_SOLVERS[failed["app"]])
             fatal = re.search(r"(FOAM FATAL[^\n]*\n\s*\n?[^\n]*)", text)
             reason = (" ".join(fatal.group(1).split()) if fatal else
                       f"exited with status {process.returncode}")
