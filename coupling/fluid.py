@@ -154,7 +154,8 @@ def _voidage_array(name: str, value: Any, cells: int) -> np.ndarray:
     bad = ~(np.isfinite(array) & (array > 0.0) & (array <= 1.0))
     if np.any(bad):
         k = int(np.argmax(bad))
-        raise ValueError(f"{name} = {array[k]!r} (cell {k}) is outside the allowed range (0, 1]")
+        raise ValueError(f"{name} = {float(array[k])!r} (cell {k}) is outside the allowed range "
+                         f"(0, 1]")
     return array
 
 
@@ -454,6 +455,15 @@ class FluidColumn:
             raise ValueError("positions and velocities must be finite")
         if self._pending is not None:
             raise RuntimeError("surface_conditions called twice without exchange() between")
+        if self.exchange_scheme == "semi_implicit":
+            if surface_temperature is None or time_step is None:
+                raise ValueError("the semi-implicit exchange needs surface_temperature (n,) [K] "
+                                 "and time_step [s] in surface_conditions")
+            dt = _real("time_step", time_step, 0.0, math.inf, low_open=True, high_open=True,
+                       unit="s")
+            surface = np.broadcast_to(np.asarray(surface_temperature, dtype=float), (count,))
+            if not np.all(np.isfinite(surface)):
+                raise ValueError("surface_temperature must be finite")
         index, weight, volume = sphere_split(positions[:, axis], radii, self.bottom,
                                              self.cell_size, self.cells, self.periodic)
         flat = index.ravel()
@@ -493,14 +503,6 @@ class FluidColumn:
         self.voidage = voidage.copy()
         self.last_reynolds, self.last_nusselt = reynolds, nusselt
         if self.exchange_scheme == "semi_implicit":
-            if surface_temperature is None or time_step is None:
-                raise ValueError("the semi-implicit exchange needs surface_temperature (n,) [K] "
-                                 "and time_step [s] in surface_conditions")
-            dt = _real("time_step", time_step, 0.0, math.inf, low_open=True, high_open=True,
-                       unit="s")
-            surface = np.broadcast_to(np.asarray(surface_temperature, dtype=float), (count,))
-            if not np.all(np.isfinite(surface)):
-                raise ValueError("surface_temperature must be finite")
             predicted = self._solve(dt, implicit=(index, weight, conductance, surface))
             self.last_predicted = predicted
             fluid_temperature = np.sum(weight * predicted[index], axis=1)
