@@ -116,11 +116,13 @@ def _quiet_c_output(enabled: bool = True):
 
 
 def _library() -> ctypes.CDLL:
-    """Load libmpi (RTLD_GLOBAL, so MPI plug-ins resolve) and libliggghts, once."""
+    """Load libmpi (RTLD_GLOBAL, so MPI plug-ins resolve) and libliggghts (local), once."""
     global _loaded
     if _loaded is None:
         ctypes.CDLL(MPI_LIBRARY, mode=ctypes.RTLD_GLOBAL)
-        lib = ctypes.CDLL(LIBRARY, mode=ctypes.RTLD_GLOBAL)
+        # RTLD_LOCAL: exported LIGGGHTS (LAMMPS_NS) symbols made global crash a later VTK
+        # (pyvista) import in the same process (measured: segfault in vtkCommonDataModel)
+        lib = ctypes.CDLL(LIBRARY, mode=ctypes.RTLD_LOCAL)
         handle_p = ctypes.POINTER(ctypes.c_void_p)
         lib.lammps_open.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_char_p),
                                     ctypes.c_void_p, handle_p]
