@@ -90,7 +90,10 @@ Energy ledger: :meth:`FluidColumn.energy_ledger` books the fluid's stored heat
 sum_k eps_k rho_f c_f V_k T_k (relative to 0 K, as parscale's stored_heat) against the heat from
 the particles, boundary conduction, advected enthalpy and renewal; its residual is round-off.
 
-Plugging in: the coupling loop calls, per coupling interval,
+Plugging in: a FluidColumn implements the coupling loop's alpha/T_f interface
+(:class:`coupling.fluid_exchange.FluidExchange`: ``heat_transfer(particles)``, ``exchanged``,
+``fields``), so ``coupling.bed.CoupledBed(case, directory, fluid=FluidColumn.for_sheared_bed(
+case, ...))`` runs the fluid-coupled bed. Without that loop, call, per coupling interval,
 ``alpha, T_f = fluid.surface_conditions(positions, velocities, radii, surface_temperature=T_s,
 time_step=dt)``, steps parscale with them, then ``fluid.exchange(heat_to_fluid, dt)`` with
 ``heat_to_fluid = -(fluid_heat_after - fluid_heat_before)`` from parscale, per particle, in
@@ -286,6 +289,9 @@ class FluidColumn:
         k_r [s-1] >= 0 and T_r [K] of (F1)'s renewal term (cross-flow supply).
     voidage : None, float or array (cells,)
         Imposed voidage in (0, 1] (frozen bed); None (default): computed from the particles.
+    fixed_solid_volume : float or array (cells,)
+        Volume of solids that do not exchange and do not move in y (e.g. the rough wall
+        layers' halves inside the domain) [m3], in [0, cell volume); counted in the voidage.
     correlation : "gunn" | "ranz_marshall"
         Nusselt correlation from pyutils.correlations.
     extrapolate : bool
@@ -300,6 +306,7 @@ class FluidColumn:
                  top_temperature: float | None = None, through_flow_velocity: float = 0.0,
                  inlet_temperature: float | None = None, renewal_rate: float = 0.0,
                  renewal_temperature: float | None = None, voidage=None,
+                 fixed_solid_volume=0.0,
                  correlation: str = "gunn", extrapolate: bool = False,
                  exchange: str = "semi_implicit"):
         self.bottom = _real("bottom", bottom, -math.inf, math.inf, low_open=True,
@@ -373,6 +380,15 @@ class FluidColumn:
                                          0.0, math.inf, low_open=True, high_open=True, unit="K")
         self.imposed_voidage = (None if voidage is None
                                 else _voidage_array("voidage", voidage, self.cells))
+        fixed = np.asarray(fixed_solid_volume, dtype=float)
+        fixed = np.full(self.cells, float(fixed)) if fixed.ndim == 0 else fixed
+        cell_volume = self.cell_size * self.cross_section
+        if fixed.shape != (self.cells,) or not np.all(np.isfinite(fixed) & (fixed >= 0)
+                                                      & (fixed < cell_volume)):
+            raise ValueError(f"fixed_solid_volume must be one value or {self.cells} values, "
+                             f"each in [0, {cell_volume:g}) m3 (the cell volume), got "
+                             f"{fixed_solid_volume!r}")
+        self.fixed_solid_volume = fixed
         self.prandtl = self.heat_capacity * self.viscosity / max(self.conductivity, 1e-300)
         if self.conductivity > 0 or self.correlation == "gunn":
             self._check_prandtl()
@@ -404,14 +420,23 @@ class FluidColumn:
     # ------------------------------------------------------------------ construction helpers
     @classmethod
     def for_sheared_bed(cls, case, *, cells: int | None = None, **fluid) -> "FluidColumn":
-        """A column over the bed of a :class:`liggghts.case.ShearedBedCase` (between the wall
-        layers' contact surfaces, cross-section L_x L_z), one cell per ``cells`` (default: one
-        cell per particle diameter), starting at the case's T_f; ``fluid`` gives the rest."""
-        low = case.bottom_wall_centre + 0.5 * case.particle_diameter
-        high = case.top_wall_centre - 0.5 * case.particle_diameter
+        """A column over the gas of a :class:`liggghts.case.ShearedBedCase`: between the centre
+        planes of the two rough wall layers (adiabatic walls: no gas crosses them, and no bed
+        particle can, so the solid volume inside is constant), cross-section L_x L_z; the wall
+        spheres' inner halves are ``fixed_solid_volume`` of the first and last cell. Default
+        ``cells``: one per particle diameter. Starts at the case's T_f; ``fluid`` gives the
+        fluid properties and options."""
+        low, high = case.bottom_wall_centre, case.top_wall_centre
         if cells is None:
-            cells = max(MINIMUM_CELLS_ACROSS_BED, int((high - low) // case.particle_diameter))
+            cells = max(MINIMUM_CELLS_ACROSS_BED, int((high - low) // case.particle_diameter
+                                                      + 1e-9))
+        fixed = np.zeros(int(cells)) if isinstance(cells, (int, np.integer)) else 0.0
+        if isinstance(fixed, np.ndarray) and fixed.size >= 2:
+            half_sphere = case.particle_volume / 2.0
+            per_layer = case.wall_particle_count // 2
+            fixed[0] = fixed[-1] = per_layer * half_sphere
         fluid.setdefault("initial_temperature", case.fluid_temperature)
+        fluid.setdefault("fixed_solid_volume", fixed)
         return cls(bottom=low, top=high, cells=cells,
                    cross_section=case.box_length * case.box_width,
                    particle_diameter=case.particle_diameter, **fluid)
@@ -431,13 +456,15 @@ class FluidColumn:
         return float(self.heat_capacity_per_cell @ self.temperature)
 
     def surface_conditions(self, positions, velocities, radii, surface_temperature=None,
-                           time_step: float | None = None, axis: int = 1):
+                           time_step: float | None = None, axis: int = 1, exchanging=None):
         """alpha_i [W m-2 K-1] and T_f,i [K] per particle for the coming interval.
 
         ``positions``, ``velocities``: (n, 3) [m], [m s-1]; ``radii`` (n,) [m]. The
         semi-implicit exchange also needs ``surface_temperature`` (n,) [K] at the start of the
-        interval and ``time_step`` dt [s] (the coupling interval). Call :meth:`exchange` with
-        the particles' heat, in the same order, to complete the interval.
+        interval and ``time_step`` dt [s] (the coupling interval). ``exchanging`` (n,) bool,
+        optional: particles that exchange heat with the fluid (default all); the others get
+        alpha = 0 (e.g. the held regions A and C) but still displace fluid. Call
+        :meth:`exchange` with the particles' heat, in the same order, to complete the interval.
         """
         positions = np.asarray(positions, dtype=float)
         velocities = np.asarray(velocities, dtype=float)
@@ -470,7 +497,7 @@ class FluidColumn:
         # voidage (F1) and the local mean particle velocity per cell
         if self.imposed_voidage is None:
             solid = np.bincount(flat, weights=volume.ravel(), minlength=self.cells)
-            voidage = 1.0 - solid / self.cell_volume
+            voidage = 1.0 - (solid + self.fixed_solid_volume) / self.cell_volume
             if np.any(voidage < MINIMUM_VOIDAGE):
                 k = int(np.argmin(voidage))
                 raise ValueError(f"voidage computed from particle volumes = {voidage[k]:.4g} in "
@@ -493,7 +520,13 @@ class FluidColumn:
         slip = np.linalg.norm(velocities - fluid_velocity, axis=1)
         diameter = 2.0 * radii
         reynolds = particle_voidage * self.density * slip * diameter / self.viscosity
-        nusselt = self._nusselt(reynolds, particle_voidage)
+        if exchanging is None:
+            nusselt = self._nusselt(reynolds, particle_voidage)
+        else:
+            exchanging = np.broadcast_to(np.asarray(exchanging, dtype=bool), (count,))
+            nusselt = np.zeros(count)
+            nusselt[exchanging] = self._nusselt(reynolds[exchanging],
+                                                particle_voidage[exchanging])
         alpha = nusselt * self.conductivity / diameter
         conductance = alpha * 4.0 * math.pi * radii**2  # G_i = alpha_i S_i [W K-1]
         if self._previous_voidage is None:
@@ -538,6 +571,24 @@ class FluidColumn:
                 f"fluid temperature left (0, inf) K after interval {self.steps} (min "
                 f"{self.temperature.min():.4g} K): the {self.exchange_scheme} exchange is "
                 f"unstable at this interval (see explicit_stability_limit)")
+
+    # ------------------------------------------------------------------ coupling protocol
+    #: particle fields the coupling loop must provide (coupling.fluid_exchange.ParticleView)
+    fields = ("positions", "velocities", "radii", "surface_temperature", "region")
+
+    def heat_transfer(self, particles):
+        """The :class:`coupling.fluid_exchange.FluidExchange` protocol: (alpha, T_f) per
+        particle row of ``particles`` (a ParticleView); the held regions A and C (region != 0)
+        get alpha = 0, as the coupling loop applies anyway, so the predictor agrees with it."""
+        return self.surface_conditions(particles.positions, particles.velocities,
+                                       particles.radii,
+                                       surface_temperature=particles.surface_temperature,
+                                       time_step=particles.interval,
+                                       exchanging=np.asarray(particles.region) == 0)
+
+    def exchanged(self, particles, heat_to_fluid, interval: float) -> None:
+        """The protocol's two-way companion: the heat [J] each particle row gave the fluid."""
+        self.exchange(heat_to_fluid, interval)
 
     def energy_ledger(self) -> dict:
         """{stored, change, particles, boundary_conduction, advection, renewal, residual} [J]

@@ -308,8 +308,10 @@ def test_grid_rule_constant_and_sheared_bed_column():
 
     case = ShearedBedCase()
     fluid = FluidColumn.for_sheared_bed(case, **FLUID)
-    assert fluid.height == pytest.approx(case.bed_height)
-    assert fluid.cells == int(case.height_ratio) and fluid.cell_size == pytest.approx(1.0)
+    assert fluid.height == pytest.approx(case.bed_height + case.particle_diameter)
+    assert fluid.cells == int(case.height_ratio) + 1 and fluid.cell_size == pytest.approx(1.0)
+    walls = case.wall_particle_count / 2 * case.particle_volume / 2
+    assert fluid.fixed_solid_volume[0] == fluid.fixed_solid_volume[-1] == pytest.approx(walls)
     assert fluid.temperature[0] == case.fluid_temperature
     assert MINIMUM_CELLS_ACROSS_BED == 3
     assert math.isinf(float(explicit_stability_limit(1.5)))
