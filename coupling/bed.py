@@ -1,0 +1,544 @@
+"""The coupled LIGGGHTS-parscale sheared bed: one coupling step is the sequence of Fig. 1.
+
+Forgber et al. (2017), Sect. 2.3, Fig. 1 (LIGGGHTS is the master), on the bed of Sect. 4,
+Fig. 7. :meth:`CoupledBed.couple` runs, in this order:
+
+1. :meth:`~CoupledBed.dem_step`: LIGGGHTS advances n DEM steps (motion, Eqs. 1-6, and contact
+   conduction, Eq. 10, from the surface temperatures held in Temp);
+2. :meth:`~CoupledBed.receive_from_dem`: per particle, by atom id, the contact heat rate of the
+   interval (:func:`coupling.exchange.contact_heat_rate`) and the thermal region (A, B, C);
+3. :meth:`~CoupledBed.fluid_exchange`: alpha and T_f per particle from the
+   :class:`~coupling.fluid_exchange.FluidExchange` (constant, a correlation, or a fluid model);
+4. :meth:`~CoupledBed.particle_step`: parscale advances every radial profile (Eq. 8) over the
+   interval with the surface flux alpha (T_f - T_s) + Q/(4 pi R^2) (Eq. 11 + contact heat);
+5. :meth:`~CoupledBed.hold_regions`: particles in A and C are reset to T_top and T_bot, and the
+   heat this needs is booked (the heat "from regions A and C");
+6. :meth:`~CoupledBed.send_to_dem`: the surface temperatures go back into LIGGGHTS' Temp, so
+   that the next contacts conduct between surfaces. Centre and mean temperatures stay in
+   parscale for output (:meth:`~CoupledBed.snapshot`).
+
+LIGGGHTS' own Temp update is used as the accumulator of the contact heat and is overwritten in
+step 6, so it never counts twice (see :mod:`coupling.exchange`); heatSource stays 0 because
+the fluid exchange lives in parscale. The rough-wall layers (types 2, 3) belong to A and C
+and are held as LIGGGHTS particles without a radial model; their contact heat is part of the
+holding heat.
+
+Energy (asserted in tests/coupling with the real LIGGGHTS):
+
+    sum_i [H_i(t) - H_i(0)] = heat from A + heat from C + heat from the fluid
+
+with H_i parscale's stored heat; the residual is the sum of all contact heat, zero to
+round-off because conduction only moves heat between particles.
+
+MPI: every rank advances LIGGGHTS on its atoms; rank 0 holds the parscale batch; per coupling
+step the ranks send (id, contact heat, y) to rank 0 and receive the surface temperatures of
+all particles, which each writes into its own atoms by id.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coupling import exchange
+from coupling.fluid_exchange import ConstantExchange, FluidExchange, ParticleView
+from liggghts.case import ShearedBedCase
+from liggghts.deck import TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP, render_deck
+from liggghts.engine import Liggghts
+from parscale import ParticleHeatSolver, Particles
+from parscale.grid import SCHEMES
+from pyutils.io import write_text_atomic
+
+#: one-step integrators: resetting held particles keeps their heat balance exact (a multistep
+#: method such as BDF2 would carry the pre-reset state in its history for one step)
+ONE_STEP_INTEGRATORS = ("backward_euler", "crank_nicolson", "exponential")
+
+
+@dataclasses.dataclass(frozen=True)
+class CouplingOptions:
+    """How the coupling runs (validated on construction; ValueError names the field).
+
+    coupling_interval  n: DEM steps per coupling step, integer in [1, 10000]
+    nodes              radial nodes of the 1-D model, integer in [3, 100] (ignored if lumped)
+    scheme             parscale scheme: compact4 (default), fv, cds, lumped
+    integrator         one-step parscale integrator: backward_euler (default), crank_nicolson,
+                       exponential
+    sort_every         LIGGGHTS atom re-sorting interval (atom_modify sort); 0 keeps the
+                       default (every 1000 steps); integer in [0, 1e6]
+    """
+
+    coupling_interval: int = 1
+    nodes: int = 10
+    scheme: str = "compact4"
+    integrator: str = "backward_euler"
+    sort_every: int = 0
+
+    def __post_init__(self):
+        for name, low, high in (("coupling_interval", 1, 10000), ("nodes", 3, 100),
+                                ("sort_every", 0, 1_000_000)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+                    or not low <= value <= high:
+                raise ValueError(f"{name} = {value!r} is outside the allowed range: an integer "
+                                 f"in [{low}, {high}]")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme = {self.scheme!r} is not one of {', '.join(SCHEMES)}")
+        if self.integrator not in ONE_STEP_INTEGRATORS:
+            raise ValueError(f"integrator = {self.integrator!r} is not one of "
+                             f"{', '.join(ONE_STEP_INTEGRATORS)} (one-step methods keep the "
+                             f"heat of held particles exact)")
+
+
+@dataclasses.dataclass
+class CoupledSnapshot:
+    """All particles at one time, rows sorted by atom id (rank 0). Walls (types 2, 3) have
+    surface = centre = mean = their held temperature; ``profiles`` only for bed particles."""
+
+    step: int
+    time: float
+    ids: np.ndarray
+    types: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+    masses: np.ndarray
+    surface_temperature: np.ndarray
+    centre_temperature: np.ndarray
+    mean_temperature: np.ndarray
+    profile_ids: np.ndarray  # ids of the bed particles, order of the profile columns
+    profiles: np.ndarray  # (nodes, bed particles) node temperatures [K]
+    node_radius: np.ndarray  # r/R of the profile nodes
+    ledger: dict
+
+
+class _LocalMap:
+    """This rank's atoms in LIGGGHTS' current local order, mapped to solver rows by id.
+
+    ``bed``/``rows``: local indices of the bed atoms and their solver rows; when this rank
+    holds every bed atom (serial runs), ``local_of_row[r]`` is the local index of solver row r,
+    so that one gather reads a per-atom array in solver order and one scatter writes it."""
+
+    def __init__(self, ids: np.ndarray, table: np.ndarray, types_by_id: np.ndarray,
+                 bed_count: int):
+        self.ids = ids.copy()
+        rows = exchange.rows_for_ids(table, ids, require=False)
+        kinds = types_by_id[ids]
+        self.bed = np.flatnonzero(rows >= 0)
+        self.rows = rows[self.bed]
+        self.wall_top = np.flatnonzero(kinds == TYPE_WALL_TOP)
+        self.wall_bottom = np.flatnonzero(kinds == TYPE_WALL_BOTTOM)
+        self.local_of_row = None
+        if self.bed.size == bed_count:
+            self.local_of_row = np.empty(bed_count, dtype=np.int64)
+            self.local_of_row[self.rows] = self.bed
+
+
+class _Views:
+    """Per-atom views of LIGGGHTS memory, rebuilt only when LIGGGHTS moved the array or the
+    number of local atoms changed. Building a numpy view through ctypes costs ~10 us, the
+    check ~2 us; per coupling step that matters (benchmarks/coupling_overhead.py). Uses the
+    engine's library handle; without it every call builds a fresh view."""
+
+    def __init__(self, engine: Liggghts):
+        self.engine = engine
+        self._cache: dict = {}
+        self._lib = getattr(engine, "_lib", None)
+        self._handle = getattr(engine, "_handle", None)
+
+    def _pointer(self, kind: str, name: str):
+        if self._lib is None:
+            return None
+        if kind == "fix":
+            return self._lib.lammps_extract_fix(self._handle, name.encode(), 1, 1, 0, 0)
+        pointer = self._lib.lammps_extract_atom(self._handle, name.encode())
+        if pointer and name in ("x", "v", "omega", "f"):  # double**: the rows move too
+            import ctypes
+            pointer = (pointer, ctypes.cast(pointer, ctypes.POINTER(ctypes.c_void_p))[0])
+        return pointer
+
+    def get(self, kind: str, name: str) -> np.ndarray:
+        key = (kind, name)
+        pointer = self._pointer(kind, name)
+        count = self.engine.nlocal
+        cached = self._cache.get(key)
+        if pointer is not None and cached is not None and cached[0] == pointer \
+                and cached[1] == count:
+            return cached[2]
+        view = self.engine.fix_vector(name) if kind == "fix" else self.engine.atom(name)
+        self._cache[key] = (pointer, count, view)
+        return view
+
+
+class CoupledBed:
+    """The sheared bed of ``case`` with a radial temperature profile in every bed particle.
+
+    >>> bed = CoupledBed(ShearedBedCase(length_ratio=4, width_ratio=4), "run")  # doctest: +SKIP
+    >>> with bed:
+    ...     bed.advance(400)             # 400 DEM steps, coupled every options.coupling_interval
+    ...     print(bed.energy_ledger())
+    """
+
+    def __init__(self, case: ShearedBedCase, directory: str | Path, *,
+                 fluid: FluidExchange | None = None, options: CouplingOptions | None = None,
+                 comm=None, log: bool = False):
+        if not isinstance(case, ShearedBedCase):
+            raise ValueError(f"case must be a liggghts.case.ShearedBedCase, got {type(case)}")
+        self.case = case
+        self.options = options if options is not None else CouplingOptions()
+        if not isinstance(self.options, CouplingOptions):
+            raise ValueError("options must be a coupling.bed.CouplingOptions")
+        self.fluid = fluid if fluid is not None else ConstantExchange.from_case(case)
+        if not callable(getattr(self.fluid, "heat_transfer", None)):
+            raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
+                             "(see coupling.fluid_exchange.FluidExchange)")
+        self._exchanged = getattr(self.fluid, "exchanged", None)
+        self._fluid_fields = set(getattr(self.fluid, "fields", ParticleView.FIELDS))
+        self.directory = Path(directory)
+        self.comm = comm
+        self.log = log
+        self.engine: Liggghts | None = None
+        self.solver: ParticleHeatSolver | None = None
+        self.step_count = 0
+        self.coupling_count = 0
+        self.timings = {"dem": 0.0, "coupling": 0.0}
+
+    # ================================================================== lifecycle
+    @property
+    def rank(self) -> int:
+        return 0 if self.comm is None else self.comm.Get_rank()
+
+    @property
+    def interval(self) -> float:
+        """Coupling interval n dt [s]."""
+        return self.options.coupling_interval * self.case.time_step
+
+    def start(self) -> "CoupledBed":
+        """Write and pre-flight the decks, open LIGGGHTS, build the parscale batch."""
+        case, options = self.case, self.options
+        if self.rank == 0:
+            deck, packing = render_deck(case, self.directory, heat=True)
+            lines = ["# coupled LIGGGHTS-parscale bed (coupling.bed): the generated deck, then",
+                     "# the coupling's own settings", f"include {deck.name}"]
+            if options.sort_every:
+                lines.append(f"atom_modify sort {options.sort_every} "
+                             f"{case.particle_diameter!r}")
+            wrapper = write_text_atomic(self.directory / "in.coupled_bed", "\n".join(lines) + "\n")
+            start = (wrapper, packing.types.copy(), packing.temperatures.copy())
+        else:
+            start = None
+        if self.comm is not None:
+            start = self.comm.bcast(start, root=0)
+        wrapper, types, temperatures = start
+        self.engine = Liggghts(self.comm, log=(self.directory / "log.liggghts") if self.log
+                               else None)
+        self.engine.open_deck(wrapper)
+        self.engine.run(0, setup=True)
+        ids_all = np.arange(1, types.size + 1)
+        self._types_by_id = np.concatenate([[0], types])
+        self._held_temperature_by_id = np.zeros(types.size + 1)
+        self._held_temperature_by_id[1:][types == TYPE_WALL_TOP] = case.temperature_top
+        self._held_temperature_by_id[1:][types == TYPE_WALL_BOTTOM] = case.temperature_bottom
+        self._bed_ids = ids_all[types == TYPE_BED]
+        self._table = exchange.row_lookup(self._bed_ids, types.size)
+        count = self._bed_ids.size
+        # m c_p of every atom as LIGGGHTS integrates it (its own masses)
+        masses = self._gather_by_id(self.engine.atom("rmass"), types.size)
+        if self.rank == 0:
+            self._heat_capacity_by_id = np.concatenate([[0.0], masses * case.heat_capacity])
+        self._heat_capacity_by_id = self._bcast(self._heat_capacity_by_id if self.rank == 0
+                                                else None)
+        wall_capacity = self._heat_capacity_by_id[1:][types != TYPE_BED]
+        if wall_capacity.size and np.ptp(wall_capacity) > 1e-14 * np.max(wall_capacity):
+            raise ValueError("the wall layers must be equal spheres (one mass)")
+        self._wall_capacity = float(wall_capacity[0]) if wall_capacity.size else 0.0
+        bed_capacity = self._heat_capacity_by_id[self._bed_ids]
+        uniform = np.ptp(bed_capacity) <= 1e-14 * np.max(bed_capacity)
+        self._heat_capacity_rows = float(bed_capacity[0]) if uniform else bed_capacity
+        if self.rank == 0:
+            particles = Particles.create(count, radius=case.particle_radius,
+                                         conductivity=case.thermal_conductivity,
+                                         density=case.particle_density,
+                                         heat_capacity=case.heat_capacity)
+            self.solver = ParticleHeatSolver(particles, nodes=options.nodes,
+                                             scheme=options.scheme,
+                                             integrator=options.integrator,
+                                             initial_temperature=temperatures[self._bed_ids - 1])
+            grid = self.solver.grid
+            self._unit_state = grid.from_temperature(np.ones((grid.nodes, 1)))[:, 0]
+            self._unit_content = float(grid.heat_weights @ self._unit_state)
+            heat_per_content = (4.0 * math.pi * particles.density * particles.heat_capacity
+                                * particles.radius ** 3)
+            uniform = np.ptp(heat_per_content) <= 1e-14 * np.max(heat_per_content)
+            self._heat_per_content = float(heat_per_content[0]) if uniform else heat_per_content
+            self._stored_start = float(self.solver.stored_heat.sum())
+            self._fluid_start = 0.0
+            self._contact_rows = np.zeros(count)
+            self._height_rows = np.zeros(count)
+            self._held_rows = {"top": np.zeros(0, int), "bottom": np.zeros(0, int)}
+            self._alpha_rows = np.zeros(count)
+            self._fluid_temperature = None
+            self.hold_heat = {"top": 0.0, "bottom": 0.0}
+            self.contact_heat_total = 0.0
+            self._surface_rows = self.solver.surface_temperature
+        else:
+            self._surface_rows = None
+        self._surface_rows = self._bcast(self._surface_rows)
+        self._map: _LocalMap | None = None
+        self._views = _Views(self.engine)
+        self.map_rebuilds = 0
+        self._geometry = {"box_lengths": (case.box_length, case.box_height, case.box_width),
+                          "bed_limits": (case.bottom_wall_centre + case.particle_radius,
+                                         case.top_wall_centre - case.particle_radius),
+                          "region_b_bounds": case.region_b_bounds}
+        self.engine.fix_vector("heatSource")[:] = 0.0
+        self.send_to_dem()
+        return self
+
+    def close(self) -> None:
+        if self.engine is not None:
+            self.engine.close()
+            self.engine = None
+
+    def __enter__(self) -> "CoupledBed":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ================================================================== the coupling loop
+    def advance(self, steps: int) -> None:
+        """``steps`` DEM steps (a multiple of the coupling interval n), coupling every n."""
+        n = self.options.coupling_interval
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
+                or steps % n:
+            raise ValueError(f"steps = {steps!r} must be a non-negative multiple of "
+                             f"coupling_interval = {n}")
+        for _ in range(int(steps) // n):
+            self.couple()
+
+    def couple(self) -> None:
+        """One coupling step: the sequence of the paper's Fig. 1."""
+        started = time.perf_counter()
+        self.dem_step()
+        dem_done = time.perf_counter()
+        self.receive_from_dem()
+        if self.rank == 0:
+            alpha, fluid_temperature = self.fluid_exchange()
+            self.particle_step(alpha, fluid_temperature)
+            self.hold_regions()
+        self.send_to_dem()
+        self.coupling_count += 1
+        self.timings["dem"] += dem_done - started
+        self.timings["coupling"] += time.perf_counter() - dem_done
+
+    # ------------------------------------------------------------------ 1. DEM
+    def dem_step(self) -> None:
+        """LIGGGHTS advances n steps: motion and contact conduction from the surface
+        temperatures in Temp (which it also integrates: the contact-heat accumulator)."""
+        n = self.options.coupling_interval
+        self.engine.run(n)
+        self.step_count += n
+
+    # ------------------------------------------------------------------ 2. DEM -> parscale
+    def _local_map(self) -> _LocalMap:
+        """The id -> row map of this rank's atoms, rebuilt whenever LIGGGHTS re-sorted or
+        migrated them (the local ids differ from the last coupling step's)."""
+        ids = self._views.get("atom", "id")
+        if self._map is None or self._map.ids.shape != ids.shape \
+                or not np.array_equal(self._map.ids, ids):
+            self._map = _LocalMap(ids, self._table, self._types_by_id, self._bed_ids.size)
+            self.map_rebuilds += 1
+        return self._map
+
+    def receive_from_dem(self) -> None:
+        """Contact heat rate Q and height y of every bed particle, by atom id (solver rows),
+        and the holding heat of the wall layers (their contact heat, booked to A and C)."""
+        local = self._local_map()
+        temperature = self._views.get("fix", "Temp")
+        positions = self._views.get("atom", "x")
+        interval = self.interval
+        # held walls: m c_p (T_held - Temp) is the heat that keeps them at T_held
+        wall_top = -self._wall_capacity * (float(temperature[local.wall_top].sum())
+                                           - local.wall_top.size * self.case.temperature_top)
+        wall_bottom = -self._wall_capacity * (float(temperature[local.wall_bottom].sum())
+                                              - local.wall_bottom.size
+                                              * self.case.temperature_bottom)
+        if local.local_of_row is not None and self.comm is None:
+            # serial: one gather per field straight into solver order
+            rows = local.local_of_row
+            self._contact_rows = exchange.contact_heat_rate(
+                temperature[rows], self._surface_rows, self._heat_capacity_rows, interval)
+            self._height_rows = positions[rows, 1]
+        else:
+            ids = local.ids[local.bed]
+            contact = exchange.contact_heat_rate(temperature[local.bed],
+                                                 self._surface_rows[local.rows],
+                                                 self._heat_capacity_by_id[ids], interval)
+            motion = {name: np.array(self.engine.atom(atom)[local.bed])
+                      for name, atom in (("positions", "x"), ("velocities", "v"),
+                                         ("radii", "radius")) if name in self._fluid_fields}
+            part = (local.rows, contact, positions[local.bed, 1], motion)
+            parts = [part] if self.comm is None else self.comm.gather(part, root=0)
+            if self.comm is not None:
+                wall_top = self.comm.reduce(wall_top, root=0)
+                wall_bottom = self.comm.reduce(wall_bottom, root=0)
+            if self.rank == 0:
+                self._contact_rows = np.empty(self._bed_ids.size)
+                self._height_rows = np.empty(self._bed_ids.size)
+                self._gathered = {}
+                for rows, part_contact, part_height, part_motion in parts:
+                    self._contact_rows[rows] = part_contact
+                    self._height_rows[rows] = part_height
+                    for name, values in part_motion.items():
+                        if name not in self._gathered:
+                            self._gathered[name] = np.empty((self._bed_ids.size,)
+                                                            + values.shape[1:])
+                        self._gathered[name][rows] = values
+        if self.rank == 0:
+            low, high = self.case.region_b_bounds
+            self._held_rows = {"top": np.flatnonzero(self._height_rows >= high),
+                               "bottom": np.flatnonzero(self._height_rows <= low)}
+            self.hold_heat["top"] += wall_top
+            self.hold_heat["bottom"] += wall_bottom
+            self.contact_heat_total += float(self._contact_rows.sum()) * interval \
+                - wall_top - wall_bottom
+
+    @property
+    def region_rows(self) -> np.ndarray:
+        """Thermal region of every solver row at the last coupling step (+1 A, 0 B, -1 C)."""
+        return exchange.region_of(self._height_rows, self.case.region_b_bounds)
+
+    # ------------------------------------------------------------------ 3. fluid
+    def particle_view(self) -> ParticleView:
+        """The coupled particles (solver rows) as a fluid model sees them (rank 0; under MPI
+        positions, velocities and radii are those gathered for the model's ``fields``)."""
+        solver = self.solver
+
+        def by_row(name, columns=None):
+            local = self._map
+            values = self._views.get("atom", name)
+            shape = (self._bed_ids.size,) if columns is None else (self._bed_ids.size, columns)
+            out = np.empty(shape)
+            out[local.rows] = values[local.bed]
+            return out
+
+        getters = {"ids": lambda: self._bed_ids,
+                   "surface_temperature": lambda: self._surface_rows,
+                   "mean_temperature": lambda: solver.mean_temperature,
+                   "region": lambda: self.region_rows}
+        if self.comm is None:
+            getters.update(positions=lambda: by_row("x", 3), velocities=lambda: by_row("v", 3),
+                           radii=lambda: by_row("radius"))
+        else:
+            for name, values in getattr(self, "_gathered", {}).items():
+                getters[name] = (lambda v: (lambda: v))(values)
+        return ParticleView(getters, time=self.step_count * self.case.time_step,
+                            interval=self.interval, geometry=self._geometry)
+
+    def fluid_exchange(self):
+        """alpha and T_f per particle (Eq. 11) from the fluid model; alpha = 0 for the held
+        particles of A and C (the paper cools region B only)."""
+        self._view = self.particle_view()
+        alpha, fluid_temperature = self.fluid.heat_transfer(self._view)
+        self._alpha_rows[:] = alpha
+        for rows in self._held_rows.values():
+            self._alpha_rows[rows] = 0.0
+        return self._alpha_rows, fluid_temperature
+
+    # ------------------------------------------------------------------ 4. parscale
+    def particle_step(self, alpha, fluid_temperature) -> None:
+        """Every radial profile over n dt: surface flux alpha (T_f - T_s) + Q / (4 pi R^2)."""
+        before = self.solver.fluid_heat.copy() if self._exchanged is not None else None
+        self.solver.step(self.interval, heat_transfer_coefficient=alpha,
+                         fluid_temperature=fluid_temperature, heat_rate=self._contact_rows)
+        if self._exchanged is not None:  # two-way: the fluid receives what the particles gave
+            self._exchanged(self._view, before - self.solver.fluid_heat, self.interval)
+
+    # ------------------------------------------------------------------ 5. regions A, C
+    def hold_regions(self) -> None:
+        """Reset the particles of A to T_top and of C to T_bot (whole profile); book the heat
+        this takes: stored heat at the held temperature minus stored heat before."""
+        state = self.solver.state
+        weights = self.solver.grid.heat_weights
+        for side, held in (("top", self.case.temperature_top),
+                           ("bottom", self.case.temperature_bottom)):
+            rows = self._held_rows[side]
+            if rows.size == 0:
+                continue
+            scale = self._heat_per_content if np.ndim(self._heat_per_content) == 0 \
+                else self._heat_per_content[rows]
+            before = scale * (weights @ state[:, rows])
+            state[:, rows] = (self._unit_state * held)[:, None]
+            after = scale * (self._unit_content * held)
+            self.hold_heat[side] += exchange.hold_heat(before, np.broadcast_to(after, rows.shape))
+        self._surface_rows = self.solver.surface_temperature
+
+    # ------------------------------------------------------------------ 6. parscale -> DEM
+    def send_to_dem(self) -> None:
+        """Surface temperatures into LIGGGHTS' Temp by atom id (walls: their held value)."""
+        if self.comm is not None:
+            self._surface_rows = self.comm.bcast(self._surface_rows if self.rank == 0 else None,
+                                                 root=0)
+        local = self._local_map()
+        temperature = self._views.get("fix", "Temp")
+        if local.local_of_row is not None:
+            temperature[local.local_of_row] = self._surface_rows
+        else:
+            temperature[local.bed] = self._surface_rows[local.rows]
+        temperature[local.wall_top] = self.case.temperature_top
+        temperature[local.wall_bottom] = self.case.temperature_bottom
+
+    # ================================================================== measurement
+    def _bcast(self, value):
+        return value if self.comm is None else self.comm.bcast(value, root=0)
+
+    def _gather_by_id(self, values: np.ndarray, count: int):
+        """Per-atom values (local order) as an array by id - 1 on rank 0 (None elsewhere)."""
+        gathered = self.engine.gather(np.asarray(values).copy())
+        if gathered is None:
+            return None
+        if len(gathered) != count:
+            raise RuntimeError(f"expected {count} atoms, LIGGGHTS has {len(gathered)}")
+        return gathered
+
+    def energy_ledger(self) -> dict:
+        """Heat since start [J] (rank 0; None elsewhere): stored change, from A (top), from C
+        (bottom), from the fluid, the sum of all contact heat, and the residual
+        stored - (top + bottom + fluid), which is round-off."""
+        if self.rank != 0:
+            return None
+        stored = float(self.solver.stored_heat.sum()) - self._stored_start
+        fluid = float(self.solver.fluid_heat.sum()) - self._fluid_start
+        top, bottom = self.hold_heat["top"], self.hold_heat["bottom"]
+        scale = abs(top) + abs(bottom) + abs(fluid)
+        residual = exchange.energy_residual(stored, top, bottom, fluid)
+        return {"stored_change": stored, "from_top": top, "from_bottom": bottom,
+                "from_fluid": fluid, "contact_sum": self.contact_heat_total,
+                "residual": residual,
+                "relative_residual": residual / scale if scale > 0 else 0.0}
+
+    def snapshot(self) -> CoupledSnapshot | None:
+        """Everything by atom id on rank 0 (None elsewhere); call on all ranks."""
+        engine = self.engine
+        count = self._types_by_id.size - 1
+        fields = {name: self._gather_by_id(engine.atom(name), count)
+                  for name in ("x", "v", "radius", "rmass")}
+        if self.rank != 0:
+            return None
+        ids = np.arange(1, count + 1)
+        types = self._types_by_id[1:].copy()
+        solver = self.solver
+        surface = self._held_temperature_by_id[1:].copy()
+        centre, mean = surface.copy(), surface.copy()
+        rows = self._bed_ids - 1
+        surface[rows] = solver.surface_temperature
+        profiles = solver.temperature  # nodes x particles, r = 0 first
+        centre[rows] = profiles[0]  # r = 0 node (parscale 0.1 centre_temperature: compact4 bug)
+        mean[rows] = solver.mean_temperature
+        return CoupledSnapshot(self.step_count, self.step_count * self.case.time_step, ids, types,
+                               fields["x"], fields["v"], fields["radius"], fields["rmass"],
+                               surface, centre, mean, self._bed_ids.copy(), profiles,
+                               solver.node_radius.copy(), self.energy_ledger())
