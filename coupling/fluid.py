@@ -39,6 +39,7 @@ Heat transfer coefficient (paper Eq. 21 with Nu from pyutils.correlations)::
 
     alpha_i = Nu_i lambda_f / d_p,i,  Nu_i = Nu_Gunn(Re_i, Pr, eps_i) (default)
                                         or Nu_Ranz_Marshall(Re_i, Pr)
+                                        (or a fixed alpha: correlation = "constant")
     Re_i = eps_i rho_f |v_i - u_f,i| d_p,i / mu_f                                        (F3)
 
 (superficial slip velocity, as CFDEM's heatTransferGunn uses it), with u_f,i the local fluid
@@ -117,7 +118,7 @@ __all__ = ["FluidColumn", "MINIMUM_CELLS_ACROSS_BED", "CORRELATIONS", "EXCHANGES
 MINIMUM_CELLS_ACROSS_BED = 3
 #: a computed cell voidage below this means overlapping particle data, not a bed
 MINIMUM_VOIDAGE = 0.05
-CORRELATIONS = ("gunn", "ranz_marshall")
+CORRELATIONS = ("gunn", "ranz_marshall", "constant")
 EXCHANGES = ("semi_implicit", "explicit")
 BOUNDARIES = ("adiabatic", "fixed", "periodic")
 
@@ -292,8 +293,9 @@ class FluidColumn:
     fixed_solid_volume : float or array (cells,)
         Volume of solids that do not exchange and do not move in y (e.g. the rough wall
         layers' halves inside the domain) [m3], in [0, cell volume); counted in the voidage.
-    correlation : "gunn" | "ranz_marshall"
-        Nusselt correlation from pyutils.correlations.
+    correlation : "gunn" | "ranz_marshall" | "constant"
+        Nusselt correlation from pyutils.correlations, or "constant": the paper's fixed alpha
+        (``heat_transfer_coefficient`` [W m-2 K-1] >= 0) with a fluid that warms.
     extrapolate : bool
         Passed to the correlation: allow Re and voidage outside its fitted range.
     exchange : "semi_implicit" | "explicit"
@@ -308,7 +310,7 @@ class FluidColumn:
                  renewal_temperature: float | None = None, voidage=None,
                  fixed_solid_volume=0.0,
                  correlation: str = "gunn", extrapolate: bool = False,
-                 exchange: str = "semi_implicit"):
+                 exchange: str = "semi_implicit", heat_transfer_coefficient=None):
         self.bottom = _real("bottom", bottom, -math.inf, math.inf, low_open=True,
                             high_open=True, unit="m")
         self.top = _real("top", top, self.bottom, math.inf, low_open=True, high_open=True,
@@ -349,6 +351,18 @@ class FluidColumn:
         self.correlation = _choice("correlation", correlation, CORRELATIONS)
         self.exchange_scheme = _choice("exchange", exchange, EXCHANGES)
         self.extrapolate = bool(extrapolate)
+        if self.correlation == "constant":
+            if heat_transfer_coefficient is None:
+                raise ValueError("correlation = 'constant' needs heat_transfer_coefficient in "
+                                 "[0, inf) W m-2 K-1")
+            self.heat_transfer_coefficient = _real("heat_transfer_coefficient",
+                                                   heat_transfer_coefficient, 0.0, math.inf,
+                                                   high_open=True, unit="W m-2 K-1")
+        elif heat_transfer_coefficient is not None:
+            raise ValueError(f"heat_transfer_coefficient is only used with correlation = "
+                             f"'constant' (got correlation = {self.correlation!r})")
+        else:
+            self.heat_transfer_coefficient = None
         initial = np.asarray(initial_temperature, dtype=float)
         if initial.ndim == 0:
             initial = np.full(self.cells, float(initial))
@@ -390,7 +404,7 @@ class FluidColumn:
                              f"{fixed_solid_volume!r}")
         self.fixed_solid_volume = fixed
         self.prandtl = self.heat_capacity * self.viscosity / max(self.conductivity, 1e-300)
-        if self.conductivity > 0 or self.correlation == "gunn":
+        if self.correlation != "constant":
             self._check_prandtl()
         # state
         self.cell_volume = self.cell_size * self.cross_section
@@ -528,6 +542,10 @@ class FluidColumn:
             nusselt[exchanging] = self._nusselt(reynolds[exchanging],
                                                 particle_voidage[exchanging])
         alpha = nusselt * self.conductivity / diameter
+        if self.correlation == "constant":
+            alpha = np.full(count, self.heat_transfer_coefficient)
+            if exchanging is not None:
+                alpha[~exchanging] = 0.0
         conductance = alpha * 4.0 * math.pi * radii**2  # G_i = alpha_i S_i [W K-1]
         if self._previous_voidage is None:
             self._previous_voidage = voidage.copy()
@@ -603,6 +621,8 @@ class FluidColumn:
     def _nusselt(self, reynolds: np.ndarray, voidage: np.ndarray) -> np.ndarray:
         """Nu per particle through pyutils.correlations (scalar functions, ~2 us per call)."""
         prandtl, extrapolate = self.prandtl, self.extrapolate
+        if self.correlation == "constant":  # alpha is set directly; Nu reported for reference
+            return np.full(reynolds.size, math.nan)
         if self.correlation == "gunn":
             return np.fromiter((Nu_packed_bed_Gunn(re, prandtl, eps, extrapolate=extrapolate)
                                 for re, eps in zip(reynolds.tolist(), voidage.tolist())),

@@ -1,0 +1,174 @@
+"""./Allrun stage ``fluid_bed``: the fluid-coupled sheared bed (issue 6).
+
+1. Exchange stability (:func:`exchange_stability`): one lumped (or radially resolved) particle
+   batch and its fluid, one interval after another, for a grid of x = dt alpha S / (m c_p) and
+   r = fluid-to-solid heat capacity ratio; where the explicit exchange fails against the theory
+   of :mod:`coupling.fluid` (Eqs. in its docstring), and that the semi-implicit one holds there.
+   Chart ``exchange_stability.png``, data ``exchange_stability.json``.
+2. The fluid-coupled bed (:func:`fluid_bed_comparison`): the coupled LIGGGHTS-parscale bed of
+   :mod:`coupling.bed` with the paper's fixed T_f, and with a fluid that warms
+   (:class:`coupling.fluid.FluidColumn`: same alpha, and Gunn's alpha), over a few (Bi, Pi)
+   points: conductive flux (Eq. 10) and transferred heat (Eq. 11) in region B. Chart
+   ``fluid_bed_fluxes.png``, data ``fluid_bed_fluxes.json``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coupling.fluid import (FluidColumn, amplification_factor, explicit_stability_limit)
+from parscale import DivergenceError, Particles, ParticleHeatSolver
+from pyutils.io import save_figure_atomic, write_json_atomic
+
+# ---------------------------------------------------------------------------- 1. stability
+#: the configurations charted: (label, exchange scheme, parscale scheme, integrator, Bi)
+STABILITY_CASES = (
+    ("explicit exchange, lumped particle (backward Euler)", "explicit", "lumped",
+     "backward_euler", None),
+    ("explicit exchange, radial particle (compact4, 10 nodes, Bi = 10)", "explicit",
+     "compact4", "backward_euler", 10.0),
+    ("explicit exchange, lumped particle (explicit Euler)", "explicit", "lumped",
+     "explicit_euler", None),
+    ("semi-implicit exchange, lumped and radial (Bi = 10) particles", "semi_implicit",
+     "lumped+compact4", "backward_euler", 10.0),
+)
+
+
+def _lattice(per_side: int, cells: int, side: float) -> np.ndarray:
+    grid = (np.arange(per_side) + 0.5) * side / per_side
+    x, z = np.meshgrid(grid, grid)
+    plane = np.stack([x.ravel(), np.zeros(x.size), z.ravel()], axis=1)
+    return np.concatenate([plane + [0.0, k + 0.5, 0.0] for k in range(cells)])
+
+
+def exchange_growth(exchange: str, x: float, r: float, *, scheme: str = "lumped",
+                    integrator: str = "backward_euler", biot: float | None = None,
+                    intervals: int = 30) -> float:
+    """max_k |D_k| / |D_0| over ``intervals`` coupling intervals of identical particles and
+    their fluid (3 periodic cells of 2 x 2 spheres, d = 1 m, m c_p = pi/6 J/K each, fixed alpha
+    = 1 W m-2 K-1), D = mean particle temperature - fluid temperature; inf when the run blew
+    up. > 1: unstable. ``x`` = dt alpha S/(m c_p), ``r`` = C_fluid / sum m c_p per cell."""
+    per_side, cells, side = 2, 3, 3.0
+    positions = _lattice(per_side, cells, side)
+    count = len(positions)
+    radius, alpha = 0.5, 1.0
+    particle_capacity = math.pi / 6.0  # rho_p c_p = 1
+    time_step = x * particle_capacity / (alpha * math.pi)
+    voidage = 1.0 - per_side**2 * particle_capacity / (side * side)
+    fluid_capacity = r * particle_capacity * per_side**2  # per cell [J/K]
+    fluid = FluidColumn(bottom=0.0, top=float(cells), cells=cells, cross_section=side * side,
+                        particle_diameter=1.0, density=1.0,
+                        heat_capacity=fluid_capacity / (voidage * side * side),
+                        conductivity=0.0, viscosity=1.0, initial_temperature=300.0,
+                        boundary="periodic", correlation="constant",
+                        heat_transfer_coefficient=alpha, exchange=exchange)
+    conductivity = 1.0 if biot is None else alpha * 2.0 * radius / biot
+    particles = Particles.create(count, radius, conductivity, 1.0, 1.0)
+    options = {"check_stability": False} if integrator == "explicit_euler" else {}
+    solver = ParticleHeatSolver(particles, nodes=10, scheme=scheme, integrator=integrator,
+                                initial_temperature=400.0, **options)
+    velocities = np.zeros_like(positions)
+    start = 100.0
+    largest = 1.0
+    try:
+        with np.errstate(all="raise", under="ignore"):
+            for _ in range(intervals):
+                alpha_i, fluid_i = fluid.surface_conditions(
+                    positions, velocities, radius, surface_temperature=solver.surface_temperature,
+                    time_step=time_step)
+                before = solver.fluid_heat.copy()
+                solver.step(time_step, heat_transfer_coefficient=alpha_i,
+                            fluid_temperature=fluid_i)
+                fluid.exchange(-(solver.fluid_heat - before), time_step)
+                difference = float(np.mean(solver.mean_temperature) - fluid.temperature.mean())
+                largest = max(largest, abs(difference) / start)
+    except (FloatingPointError, DivergenceError, OverflowError):
+        return math.inf
+    return largest
+
+
+def exchange_stability(directory: Path, *, points: int = 17, intervals: int = 30) -> dict:
+    """The stability map: measured growth on a points x points grid of x and r per
+    configuration of :data:`STABILITY_CASES`, the theory's classification, their agreement."""
+    x_values = np.logspace(-3, 3, points)
+    r_values = np.logspace(-3, 3, points)
+    started = time.perf_counter()
+    cases = []
+    for label, exchange, scheme, integrator, biot in STABILITY_CASES:
+        schemes = scheme.split("+")
+        growth = np.empty((points, points))  # [r index, x index]
+        for i, r in enumerate(r_values):
+            for j, x in enumerate(x_values):
+                growth[i, j] = max(exchange_growth(
+                    exchange, float(x), float(r), scheme=name, integrator=integrator,
+                    biot=(biot if name != "lumped" else None), intervals=intervals)
+                    for name in schemes)
+        unstable = growth > 1.0 + 1e-9
+        particle = "explicit" if integrator == "explicit_euler" else "implicit"
+        theory = np.abs(amplification_factor(exchange, x_values[None, :], r_values[:, None],
+                                             particle=particle)) > 1.0
+        lumped = schemes == ["lumped"]
+        cases.append({"label": label, "exchange": exchange, "scheme": scheme,
+                      "integrator": integrator, "biot": biot, "growth": growth,
+                      "unstable": unstable, "theory_unstable": theory,
+                      "agreement": float(np.mean(unstable == theory)) if lumped else None,
+                      "unstable_points": int(unstable.sum())})
+    elapsed = time.perf_counter() - started
+    data = {"x": x_values, "r": r_values, "intervals": intervals, "cases": cases,
+            "cpu_time_s": elapsed,
+            "definition": "x = dt alpha S/(m c_p), r = eps rho_f c_f V_cell / sum m c_p; "
+                          "unstable: max |D_k|/|D_0| > 1 over the intervals or a blow-up"}
+    write_json_atomic(directory / "exchange_stability.json", data)
+    _stability_chart(directory / "exchange_stability.png", data)
+    return data
+
+
+def _stability_chart(path: Path, data: dict) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x, r = np.asarray(data["x"]), np.asarray(data["r"])
+    figure, axes = plt.subplots(2, 2, figsize=(10, 9), sharex=True, sharey=True)
+    axes = axes.ravel()
+    line_r = np.logspace(-3, 3, 400)
+    for axis, case in zip(axes, data["cases"]):
+        unstable = np.asarray(case["unstable"])
+        X, R = np.meshgrid(x, r)
+        axis.scatter(X[~unstable], R[~unstable], s=14, marker="o", facecolors="none",
+                     edgecolors="tab:green", label="measured stable")
+        axis.scatter(X[unstable], R[unstable], s=18, marker="x", color="tab:red",
+                     label="measured unstable")
+        particle = "explicit" if case["integrator"] == "explicit_euler" else "implicit"
+        if case["exchange"] == "explicit":
+            limit = explicit_stability_limit(line_r, particle=particle)
+            finite = np.isfinite(limit)
+            text = "2r/(1+r)" if particle == "explicit" else "2r/(1-r)"
+            axis.plot(limit[finite], line_r[finite], "k-", lw=1.5,
+                      label=f"theory: x = {text}")
+        else:
+            axis.text(2e-3, 1e2, "theory: stable for all x, r (0 < g < 1)", fontsize=8,
+                      backgroundcolor="white")
+        agreement = case["agreement"]
+        title = case["label"]
+        if agreement is not None:
+            title += f"\nagreement with theory {100 * agreement:.1f} %"
+        axis.set_title(title, fontsize=8)
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+        axis.set_xlim(x[0] / 1.5, x[-1] * 1.5)
+        axis.set_ylim(r[0] / 1.5, r[-1] * 1.5)
+        axis.set_xlabel(r"$x = \Delta t\,\alpha S/(m c_p)$")
+        axis.legend(fontsize=7, loc="lower right")
+    for axis in axes[::2]:
+        axis.set_ylabel(r"$r = \epsilon\rho_f c_f V_{cell} / \sum m c_p$ (fluid / solid)")
+    figure.suptitle("Particle-fluid heat exchange: where the explicit exchange fails, and the "
+                    "semi-implicit one holds", fontsize=10)
+    figure.tight_layout()
+    save_figure_atomic(figure, path)
+    plt.close(figure)
+    return path
