@@ -315,3 +315,43 @@ def test_grid_rule_constant_and_sheared_bed_column():
     assert fluid.temperature[0] == case.fluid_temperature
     assert MINIMUM_CELLS_ACROSS_BED == 3
     assert math.isinf(float(explicit_stability_limit(1.5)))
+
+
+# ---------------------------------------------------------------------------- the stack
+@pytest.mark.liggghts
+def test_fluid_coupled_bed_with_real_liggghts_conserves_energy(tmp_path):
+    """The real LIGGGHTS bed through coupling.bed with the fluid column as its alpha/T_f
+    provider (Gunn, semi-implicit): change of heat in particles + fluid = heat from A and C
+    (+ fluid boundaries, here adiabatic: 0), |residual| <= 1e-9 of the heat through A and C
+    (measured ~1e-11)."""
+    from coupling.bed import CoupledBed, CouplingOptions
+    from liggghts.case import ShearedBedCase
+
+    case = ShearedBedCase(length_ratio=4, width_ratio=4, biot=1.0, peclet=1.0)
+    fluid_conductivity = case.biot * case.thermal_conductivity / Nu_packed_bed_Gunn(
+        0.0, 0.7, 1.0 - case.volume_fraction)
+    density = 1e-3 * case.particle_density
+    heat_capacity = 0.1 * case.particle_density * case.heat_capacity / density
+    fluid = FluidColumn.for_sheared_bed(case, density=density, heat_capacity=heat_capacity,
+                                        conductivity=fluid_conductivity,
+                                        viscosity=0.7 * fluid_conductivity / heat_capacity,
+                                        extrapolate=True)
+    with CoupledBed(case, tmp_path, fluid=fluid, options=CouplingOptions()) as bed:
+        bed.advance(200)
+        ledger = bed.energy_ledger()
+    fluid_ledger = fluid.energy_ledger()
+    assert fluid.steps == 200
+    assert fluid_ledger["particles"] == pytest.approx(-ledger["from_fluid"], rel=1e-9,
+                                                      abs=1e-9)
+    boundaries = (fluid_ledger["boundary_conduction"] + fluid_ledger["advection"]
+                  + fluid_ledger["renewal"])
+    residual = (ledger["stored_change"] + fluid_ledger["change"]
+                - (ledger["from_top"] + ledger["from_bottom"] + boundaries))
+    scale = abs(ledger["from_top"]) + abs(ledger["from_bottom"])
+    assert scale > 10.0
+    assert abs(residual) <= 1e-9 * scale
+    assert abs(boundaries) <= 1e-9 * scale  # closed, adiabatic column: no displacement leak
+    # the fluid warmed near A and cooled near C (it started uniform at T_f)
+    assert fluid.temperature[-2] > case.fluid_temperature + 5.0
+    assert fluid.temperature[1] < case.fluid_temperature - 5.0
+    assert np.all(fluid.last_nusselt[np.isfinite(fluid.last_nusselt)] >= 0)
