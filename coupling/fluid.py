@@ -660,14 +660,13 @@ class FluidColumn:
         if self.conductivity > 0:
             eps_face = 0.5 * (self.voidage + np.roll(self.voidage, -1))  # face k+1/2
             conductance = eps_face * self.conductivity * self.cross_section / self.cell_size
-            faces = range(n) if self.periodic else range(n - 1)
-            for k in faces:
-                j = (k + 1) % n
-                g = conductance[k]
-                diag[k] += g
-                diag[j] += g
-                upper[k] -= g
-                lower[j] -= g
+            faces = n if self.periodic else n - 1  # face k+1/2 joins cells k and (k+1) % n
+            g = conductance[:faces]
+            right = (np.arange(faces) + 1) % n  # distinct indices: plain fancy indexing adds
+            diag[:faces] += g
+            diag[right] += g
+            upper[:faces] -= g
+            lower[right] -= g
             if self.boundary == "fixed":
                 for row, wall in ((0, self.bottom_temperature), (n - 1, self.top_temperature)):
                     g = 2.0 * self.voidage[row] * self.conductivity * self.cross_section \
@@ -677,16 +676,14 @@ class FluidColumn:
                     boundary_rate_new.append(("boundary_conduction", row, -g, g * wall))
         # advection, first-order upwind
         flux = self._face_fluxes(dt) * rho_c  # [W K-1]
-        interior = range(n) if self.periodic else range(n - 1)
-        for k in interior:
-            j = (k + 1) % n
-            f = flux[k + 1]
-            if f >= 0:  # from k to j
-                diag[k] += f
-                lower[j] -= f
-            else:
-                diag[j] -= f
-                upper[k] += f
+        faces = n if self.periodic else n - 1
+        f = flux[1:faces + 1]  # face k+1/2, positive from k to (k+1) % n
+        left, right = np.arange(faces), (np.arange(faces) + 1) % n
+        forward, backward = np.maximum(f, 0.0), np.minimum(f, 0.0)
+        diag[left] += forward
+        lower[right] -= forward
+        diag[right] -= backward
+        upper[:faces] += backward
         if not self.periodic:
             for row, f, inflow_sign in ((0, flux[0], 1.0), (n - 1, flux[-1], -1.0)):
                 inflow = inflow_sign * f  # > 0: gas enters through this boundary face
@@ -707,13 +704,12 @@ class FluidColumn:
                     diag[row] -= inflow
                     boundary_rate_new.append(("advection", row, inflow, 0.0))
         # renewal (cross-flow supply)
+        renewal = None
         if self.renewal_rate > 0:
             g = capacity_new * self.renewal_rate
             diag += g
             rhs += g * self.renewal_temperature
-            for row in range(n):
-                boundary_rate_new.append(("renewal", row, -g[row], g[row]
-                                          * self.renewal_temperature))
+            renewal = (-g, g * self.renewal_temperature)  # heat rate in = a T + b, per cell
         # particles
         if source is not None:
             rhs += source / dt
@@ -734,6 +730,8 @@ class FluidColumn:
         if book:
             for name, row, a, b in boundary_rate_new:
                 self._book[name] += dt * (a * new[row] + b)
+            if renewal is not None:
+                self._book["renewal"] += dt * float(renewal[0] @ new + renewal[1].sum())
         return new
 
     def _linear_solve(self, diag, lower, upper, rhs) -> np.ndarray:

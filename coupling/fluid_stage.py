@@ -172,3 +172,121 @@ def _stability_chart(path: Path, data: dict) -> Path:
     save_figure_atomic(figure, path)
     plt.close(figure)
     return path
+
+
+# ---------------------------------------------------------------------------- 2. the bed
+#: the fluid of the fluid-coupled bed, in the paper's units (d_p = rho_p = lambda_p = gamma = 1)
+FLUID_BED = {
+    "heat_capacity_ratio": 1e-3,  # rho_f c_f / (rho_p c_p): a gas against a solid
+    "density_ratio": 1e-3,  # rho_f / rho_p
+    "prandtl": 0.7,
+    "renewal_number": 1.0,  # N_r = eps rho_f c_f k_r / (a_s alpha): gas supply vs exchange
+}
+VARIANTS = ("fixed", "warming", "warming_gunn")
+
+
+def fluid_for_case(case, variant: str, *, renewal_number: float | None = None):
+    """The alpha/T_f provider of one variant for a :class:`liggghts.case.ShearedBedCase`:
+    "fixed" (paper: fixed alpha = Bi lambda_p/d_p and T_f), "warming" (same alpha, a fluid
+    column that warms; gas renewal N_r at T_f), "warming_gunn" (alpha from Gunn with local
+    voidage and slip). The fluid conductivity is the one for which Gunn's Nu at Re = 0 and the
+    bed's mean voidage gives the case's alpha (Bi = Nu lambda_f / lambda_p, Eq. 21)."""
+    from coupling.fluid_exchange import ConstantExchange
+    from pyutils.correlations import Nu_packed_bed_Gunn
+
+    if variant == "fixed":
+        return ConstantExchange.from_case(case)
+    if variant not in VARIANTS:
+        raise ValueError(f"variant = {variant!r} is not one of {VARIANTS}")
+    voidage = 1.0 - case.volume_fraction
+    conductivity = case.heat_transfer_coefficient * case.particle_diameter / Nu_packed_bed_Gunn(
+        0.0, FLUID_BED["prandtl"], voidage)
+    density = FLUID_BED["density_ratio"] * case.particle_density
+    volumetric = FLUID_BED["heat_capacity_ratio"] * case.particle_density * case.heat_capacity
+    heat_capacity = volumetric / density
+    number = FLUID_BED["renewal_number"] if renewal_number is None else renewal_number
+    specific_surface = 6.0 * case.volume_fraction / case.particle_diameter
+    renewal = number * specific_surface * case.heat_transfer_coefficient / (voidage * volumetric)
+    options = dict(density=density, heat_capacity=heat_capacity, conductivity=conductivity,
+                   viscosity=FLUID_BED["prandtl"] * conductivity / heat_capacity,
+                   renewal_rate=renewal, renewal_temperature=case.fluid_temperature,
+                   extrapolate=True)
+    if variant == "warming":
+        options.update(correlation="constant",
+                       heat_transfer_coefficient=case.heat_transfer_coefficient)
+    return FluidColumn.for_sheared_bed(case, **options)
+
+
+def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float,
+                    average_strain: float, samples_per_strain: float = 4.0,
+                    progress=None) -> dict:
+    """Run the coupled bed of ``case`` with the provider of ``variant``; region B's conductive
+    flux (Eq. 10, from the surface temperatures the contacts see) and transferred heat rate
+    (particles to fluid, Eq. 11, from parscale's exact fluid ledger), normalised by q_s (Eq. 15)
+    and q_s A_xz; time averages over the last ``average_strain`` strain units."""
+    from coupling.bed import CoupledBed, CouplingOptions
+    from pyutils import bed_fluxes
+
+    started = time.perf_counter()
+    fluid = fluid_for_case(case, variant)
+    low, high = case.region_b_bounds
+    cross_section = case.box_length * case.box_width
+    volume = (high - low) * cross_section
+    box = [case.box_length, case.box_height, case.box_width]
+    q_s = case.reference_flux
+    every = max(int(round(case.steps_per_strain / samples_per_strain)), 1)
+    samples = max(int(round(average_strain * samples_per_strain)), 4)
+    conduction, times, from_fluid = [], [], []
+    edges = np.linspace(low, high, 14)
+    particle_profile, fluid_profile = [], []
+    with CoupledBed(case, directory, fluid=fluid, options=CouplingOptions()) as bed:
+        bed.advance(int(round(settle_strain * case.steps_per_strain)))
+        start_ledger = bed.energy_ledger()
+        for _ in range(samples):
+            bed.advance(every)
+            snap = bed.snapshot()
+            contacts = bed_fluxes.find_contacts(snap.positions, snap.radii, box)
+            conduction.append(bed_fluxes.conductive_flux(
+                contacts, snap.positions, snap.surface_temperature, case.thermal_conductivity,
+                (low, high), volume)[1])
+            times.append(snap.time)
+            from_fluid.append(snap.ledger["from_fluid"])
+            is_bed = snap.types == 1
+            particle_profile.append(bed_fluxes.mean_profile(
+                snap.positions[is_bed, 1], snap.mean_temperature[is_bed], edges)[1])
+            if isinstance(fluid, FluidColumn):
+                fluid_profile.append(fluid.temperature.copy())
+        ledger = bed.energy_ledger()
+        timings = dict(bed.timings)
+    times = np.asarray(times)
+    duration = times[-1] - (times[0] - every * case.time_step)
+    transferred = -(from_fluid[-1] - start_ledger["from_fluid"]) / duration
+    conduction = np.asarray(conduction) / q_s
+    average = bed_fluxes.batch_means(conduction, batches=4)
+    result = {
+        "variant": variant, "biot": case.biot, "peclet": case.peclet, "pi": case.pi_number,
+        "conductive_flux": average.mean, "conductive_flux_error": average.standard_error,
+        "transferred_heat": transferred / (abs(q_s) * cross_section),
+        "transferred_heat_rate_W": transferred,
+        "particle_profile_y": 0.5 * (edges[1:] + edges[:-1]),
+        "particle_profile": np.nanmean(np.asarray(particle_profile), axis=0),
+        "wall_time_s": time.perf_counter() - started, "timings_s": timings,
+        "steps": int(round(settle_strain * case.steps_per_strain)) + samples * every,
+        "energy_relative_residual": ledger["relative_residual"],
+    }
+    if isinstance(fluid, FluidColumn):
+        fluid_ledger = fluid.energy_ledger()
+        total = (ledger["stored_change"] + fluid_ledger["change"] - ledger["from_top"]
+                 - ledger["from_bottom"] - fluid_ledger["boundary_conduction"]
+                 - fluid_ledger["advection"] - fluid_ledger["renewal"])
+        scale = abs(ledger["from_top"]) + abs(ledger["from_bottom"])
+        result.update(fluid_profile_y=fluid.cell_centres,
+                      fluid_profile=np.mean(np.asarray(fluid_profile), axis=0),
+                      fluid_energy_relative_residual=total / scale,
+                      mean_reynolds=float(np.mean(fluid.last_reynolds)),
+                      renewal_rate=fluid.renewal_rate)
+    if progress:
+        progress(f"  {variant}: Bi {case.biot:g} Pe {case.peclet:g}: q_cond/q_s "
+                 f"{average.mean:.4g} +- {average.standard_error:.2g}, Q_trans/(q_s A) "
+                 f"{result['transferred_heat']:.4g} ({result['wall_time_s']:.1f} s)")
+    return result
