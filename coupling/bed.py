@@ -68,6 +68,9 @@ class CouplingOptions:
                        exponential
     sort_every         LIGGGHTS atom re-sorting interval (atom_modify sort); 0 keeps the
                        default (every 1000 steps); integer in [0, 1e6]
+    processor_grid     LIGGGHTS ``processors`` grid, three entries each '*' or an integer
+                       >= 1, e.g. "* 1 1" (split along the flow direction x); "" = LIGGGHTS'
+                       choice
     """
 
     coupling_interval: int = 1
@@ -75,6 +78,7 @@ class CouplingOptions:
     scheme: str = "compact4"
     integrator: str = "backward_euler"
     sort_every: int = 0
+    processor_grid: str = ""
 
     def __post_init__(self):
         for name, low, high in (("coupling_interval", 1, 10000), ("nodes", 3, 100),
@@ -86,6 +90,11 @@ class CouplingOptions:
                                  f"in [{low}, {high}]")
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme = {self.scheme!r} is not one of {', '.join(SCHEMES)}")
+        entries = str(self.processor_grid).split()
+        if self.processor_grid and (len(entries) != 3 or not all(
+                entry == "*" or (entry.isdigit() and int(entry) >= 1) for entry in entries)):
+            raise ValueError(f"processor_grid = {self.processor_grid!r} must be three entries, "
+                             f"each '*' or an integer >= 1 (e.g. '* 1 1')")
         if self.integrator not in ONE_STEP_INTEGRATORS:
             raise ValueError(f"integrator = {self.integrator!r} is not one of "
                              f"{', '.join(ONE_STEP_INTEGRATORS)} (one-step methods keep the "
@@ -221,7 +230,10 @@ class CoupledBed:
         if self.rank == 0:
             deck, packing = render_deck(case, self.directory, heat=True)
             lines = ["# coupled LIGGGHTS-parscale bed (coupling.bed): the generated deck, then",
-                     "# the coupling's own settings", f"include {deck.name}"]
+                     "# the coupling's own settings"]
+            if options.processor_grid:
+                lines.append(f"processors {options.processor_grid}")
+            lines.append(f"include {deck.name}")
             if options.sort_every:
                 lines.append(f"atom_modify sort {options.sort_every} "
                              f"{case.particle_diameter!r}")
