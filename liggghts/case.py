@@ -83,6 +83,11 @@ class ShearedBedCase:
     #: g* used for the "fin" starting profile (Eq. 36, paper exponent convention)
     initial_morphology: float = 0.5
     seed: int = 1
+    #: wall layers: square lattice with this spacing in d_p (below 1: denser than the bed's
+    #: start lattice, so the layers are incommensurate and cannot slide along it) ...
+    wall_spacing_ratio: float = 0.8
+    #: ... and each wall sphere shifted in y by a uniform random amount within +-this (d_p)
+    wall_roughness: float = 0.25
     #: Table 5's time steps are exactly gamma_dot / (40 gamma), i.e. t_co / 64.3 at e = 0.9
     strain_per_step_over_rate: float = 1.0 / 40.0
 
@@ -115,6 +120,8 @@ class ShearedBedCase:
                              "'linear', 'fin', 'uniform'")
         _check_range("initial_morphology", self.initial_morphology, 0.0, 1e6, low_open=True)
         _check_range("strain_per_step_over_rate", self.strain_per_step_over_rate, 1e-3, 0.1)
+        _check_range("wall_spacing_ratio", self.wall_spacing_ratio, 0.5, 1.0)
+        _check_range("wall_roughness", self.wall_roughness, 0.0, 0.4)
         if not isinstance(self.seed, int) or self.seed < 1:
             raise ValueError(f"seed must be a positive integer, got {self.seed!r}")
 
@@ -313,9 +320,16 @@ class ShearedBedCase:
         return int(round(self.volume_fraction * volume / self.particle_volume))
 
     @property
+    def wall_lattice(self) -> tuple[int, int]:
+        """Wall spheres per layer along x and z (spacing <= wall_spacing_ratio d_p)."""
+        return (math.ceil(self.length_ratio / self.wall_spacing_ratio - 1e-9),
+                math.ceil(self.width_ratio / self.wall_spacing_ratio - 1e-9))
+
+    @property
     def wall_particle_count(self) -> int:
-        """Two square layers of touching spheres, one per diameter in x and z."""
-        return 2 * self.length_ratio * self.width_ratio
+        """Two square layers of overlapping rough-wall spheres (see wall_spacing_ratio)."""
+        nx, nz = self.wall_lattice
+        return 2 * nx * nz
 
     @property
     def wall_speed(self) -> float:

@@ -38,11 +38,14 @@ class Packing:
         return len(self.types)
 
 
-def _wall_layer(case: ShearedBedCase, y: float) -> np.ndarray:
-    d = case.particle_diameter
-    ix, iz = np.meshgrid(np.arange(case.length_ratio), np.arange(case.width_ratio),
-                         indexing="ij")
-    return np.column_stack([(ix.ravel() + 0.5) * d, np.full(ix.size, y), (iz.ravel() + 0.5) * d])
+def _wall_layer(case: ShearedBedCase, y: float, rng: np.random.Generator) -> np.ndarray:
+    """A rough wall: square lattice (spacing <= wall_spacing_ratio d_p < d_p, so no sphere can
+    pass: the widest hole in projection is (sqrt 2 - 1) x spacing) with random y offsets."""
+    nx, nz = case.wall_lattice
+    ix, iz = np.meshgrid(np.arange(nx), np.arange(nz), indexing="ij")
+    jitter = case.wall_roughness * case.particle_diameter * rng.uniform(-1.0, 1.0, ix.size)
+    return np.column_stack([(ix.ravel() + 0.5) * case.box_length / nx, y + jitter,
+                            (iz.ravel() + 0.5) * case.box_width / nz])
 
 
 def initial_temperature(case: ShearedBedCase, y: np.ndarray) -> np.ndarray:
@@ -73,8 +76,9 @@ def initial_packing(case: ShearedBedCase) -> Packing:
     # neighbouring planes are shifted by half a cell: distance^2 = (sx/2)^2+(sz/2)^2+sy^2 >= d^2
     min_plane_gap = math.sqrt(max(d * d - 0.25 * (spacing_x ** 2 + spacing_z ** 2),
                                   0.25 * d * d)) * 1.001
-    first = case.bottom_wall_centre + d * 1.001
-    last = case.top_wall_centre - d * 1.001
+    clearance = d * (1.001 + case.wall_roughness)  # no start overlap with a raised wall sphere
+    first = case.bottom_wall_centre + clearance
+    last = case.top_wall_centre - clearance
     planes = int(math.floor((last - first) / min_plane_gap)) + 1
     gap = (last - first) / (planes - 1)
     sites = []
@@ -92,8 +96,9 @@ def initial_packing(case: ShearedBedCase) -> Packing:
     rng = np.random.default_rng(case.seed)
     keep = np.sort(rng.choice(len(sites), size=wanted, replace=False))
     bed = sites[keep]
-    bottom = _wall_layer(case, case.bottom_wall_centre)
-    top = _wall_layer(case, case.top_wall_centre)
+    wall_rng = np.random.default_rng([case.seed, 2])  # separate stream: the bed is unchanged
+    bottom = _wall_layer(case, case.bottom_wall_centre, wall_rng)
+    top = _wall_layer(case, case.top_wall_centre, wall_rng)
     positions = np.concatenate([bed, bottom, top])
     types = np.concatenate([np.full(len(bed), TYPE_BED), np.full(len(bottom), TYPE_WALL_BOTTOM),
                             np.full(len(top), TYPE_WALL_TOP)])

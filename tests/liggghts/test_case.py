@@ -1,6 +1,8 @@
 """The case object: Table 5, Appendix 1 relations, Eqs. 20-22, validation of bad input."""
 import math
 
+import numpy as np
+
 import pytest
 
 from liggghts.case import TABLE5, ShearedBedCase
@@ -55,11 +57,17 @@ def test_packing_has_the_requested_volume_fraction_and_no_overlaps():
     packing = initial_packing(case)
     bed = packing.types == 1
     assert bed.sum() == 293 == case.bed_particle_count
-    assert packing.count == 293 + 32
+    assert case.wall_lattice == (5, 5) and packing.count == 293 + 50
     from scipy.spatial import cKDTree
     x = packing.positions.copy()
     tree = cKDTree(x, boxsize=[case.box_length, 10 * case.box_height, case.box_width])
-    assert len(tree.query_pairs(0.999 * case.particle_diameter)) == 0
+    pairs = tree.query_pairs(0.999 * case.particle_diameter, output_type="ndarray")
+    # only wall spheres overlap (their pairs are excluded from the neighbour list)
+    assert np.all((packing.types[pairs[:, 0]] != 1) & (packing.types[pairs[:, 1]] != 1))
+    walls = packing.types != 1
+    offsets = np.abs(packing.positions[walls, 1] - np.where(
+        packing.types[walls] == 2, case.bottom_wall_centre, case.top_wall_centre))
+    assert 0.2 < offsets.max() <= 0.25 and offsets.min() >= 0.0
 
 
 @pytest.mark.parametrize("field, value, words", [
