@@ -2,11 +2,12 @@
 
 Forgber et al. (2017) Sect. 3.3.1-3.3.2: phi = 0.64, Pe = 0.01, Bi = 1e-4 (linear profile,
 paper g* = 1500) and Pe = 100, Bi = 2 (fin profile, paper g* = 0.5), at gamma_dot = 1e-3 in the
-paper. Here the stiffest gamma_dots this 2-core machine affords, 1e-1 and 1e-2, both measured
+paper. Here gamma_dot = 1e-2 (the stiffest this 2-core machine affords) and 1e-1, both measured
 to show whether the profile changes with gamma_dot. LIGGGHTS with rough-wall shear (no
 Lees-Edwards in this build). Quick mode (~3 min): 4 x 15 x 4 d_p beds, both gamma_dots for
-Fig. 5, gamma_dot = 1e-1 for Fig. 6; full mode (~20 min): 8 x 15 x 8 d_p, both gamma_dots for
-both figures, longer averages.
+Fig. 5, gamma_dot = 1e-1 for Fig. 6; full mode (~40 min): 6 x 15 x 6 d_p, both gamma_dots for
+both figures, longer averages. SHEARED_BED_REUSE=1 reuses stored results made from the same
+case (results are written atomically, one JSON per run).
 """
 from __future__ import annotations
 
@@ -66,6 +67,11 @@ def run(context) -> str:
         context.progress(f"{key}: {case.bed_particle_count} spheres, "
                          f"{(settle + average) * case.steps_per_strain:.0f} steps")
         folder = context.directory / "runs" / key
+        stored = _reusable(context.directory / f"{key}.json", case, engine)
+        if stored is not None:
+            context.progress(f"{key}: reusing the stored result (SHEARED_BED_REUSE=1)")
+            results[key] = stored
+            continue
         if engine == "liggghts":
             result = measure_point(case, folder, settle_strain=settle, average_strain=average,
                                    progress=context.progress)
@@ -77,6 +83,23 @@ def run(context) -> str:
         results[key] = result
         write_json_atomic(context.directory / f"{key}.json", result)
     return _report(context, results)
+
+
+def _reusable(path, case: ShearedBedCase, engine: str):
+    """The stored result at ``path`` if SHEARED_BED_REUSE=1 and it was made from the same case
+    (the wall fields do not matter to the Lees-Edwards engine)."""
+    import json
+    import os
+
+    if os.environ.get("SHEARED_BED_REUSE") != "1" or not path.exists():
+        return None
+    stored = json.loads(path.read_text())
+    wanted = case.to_dict()
+    if engine == "lammps":
+        for name in ("wall_spacing_ratio", "wall_roughness"):
+            wanted.pop(name, None)
+            stored["case"].pop(name, None)
+    return stored if stored["case"] == wanted else None
 
 
 def _report(context, results) -> str:
