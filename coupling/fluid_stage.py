@@ -236,15 +236,23 @@ def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float
     q_s = case.reference_flux
     every = max(int(round(case.steps_per_strain / samples_per_strain)), 1)
     samples = max(int(round(average_strain * samples_per_strain)), 4)
-    conduction, times, from_fluid = [], [], []
+    conduction, times, from_fluid, removed_upper, removed_lower = [], [], [], 0.0, 0.0
+    middle = 0.5 * (low + high)
     edges = np.linspace(low, high, 14)
     particle_profile, fluid_profile = [], []
     with CoupledBed(case, directory, fluid=fluid, options=CouplingOptions()) as bed:
         bed.advance(int(round(settle_strain * case.steps_per_strain)))
         start_ledger = bed.energy_ledger()
+        fluid_heat = bed.solver.fluid_heat.copy()
         for _ in range(samples):
             bed.advance(every)
             snap = bed.snapshot()
+            # heat each particle gave the fluid in the interval, by half of B at its end
+            given = fluid_heat - bed.solver.fluid_heat
+            fluid_heat = bed.solver.fluid_heat.copy()
+            y_rows = snap.positions[snap.profile_ids - 1, 1]
+            removed_upper += float(given[(y_rows > middle) & (y_rows < high)].sum())
+            removed_lower += float(given[(y_rows > low) & (y_rows <= middle)].sum())
             contacts = bed_fluxes.find_contacts(snap.positions, snap.radii, box)
             conduction.append(bed_fluxes.conductive_flux(
                 contacts, snap.positions, snap.surface_temperature, case.thermal_conductivity,
@@ -268,6 +276,9 @@ def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float
         "conductive_flux": average.mean, "conductive_flux_error": average.standard_error,
         "transferred_heat": transferred / (abs(q_s) * cross_section),
         "transferred_heat_rate_W": transferred,
+        # heat the fluid takes from the hot half of B (and gives the cold half), / (|q_s| A)
+        "transferred_upper": removed_upper / duration / (abs(q_s) * cross_section),
+        "transferred_lower": removed_lower / duration / (abs(q_s) * cross_section),
         "particle_profile_y": 0.5 * (edges[1:] + edges[:-1]),
         "particle_profile": np.nanmean(np.asarray(particle_profile), axis=0),
         "wall_time_s": time.perf_counter() - started, "timings_s": timings,
@@ -288,5 +299,132 @@ def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float
     if progress:
         progress(f"  {variant}: Bi {case.biot:g} Pe {case.peclet:g}: q_cond/q_s "
                  f"{average.mean:.4g} +- {average.standard_error:.2g}, Q_trans/(q_s A) "
-                 f"{result['transferred_heat']:.4g} ({result['wall_time_s']:.1f} s)")
+                 f"upper half {result['transferred_upper']:.4g}, lower half "
+                 f"{result['transferred_lower']:.4g} ({result['wall_time_s']:.1f} s)")
     return result
+
+
+#: (Bi, Pe) of the fluid-coupled bed points (Pi = Pe / Bi, Eq. 22)
+QUICK_POINTS = ((1.0, 1.0),)
+FULL_POINTS = ((0.1, 1.0), (1.0, 1.0), (10.0, 1.0), (1.0, 10.0), (10.0, 10.0))
+
+
+def strains_for(case) -> tuple[float, float]:
+    """(settle, average) strain units. Settle: nine particle cooling times
+    tau_p = m c_p / (alpha S) = 2 Pi / 3 strain units (d_p = gamma = 1), at least 6, at most
+    15 (measured at Bi = Pe = 1, 4 x 15 x 4 box: q_cond and Q_trans still drift by 10-40 %
+    between 2 and 6 strains, by < 5 % (within the error) between 6 and 10); average: 4."""
+    cooling_strain = case.particle_density * case.heat_capacity * case.particle_diameter \
+        / (6.0 * case.heat_transfer_coefficient) * case.shear_rate
+    return float(min(max(9.0 * cooling_strain, 6.0), 15.0)), 4.0
+
+
+def fluid_bed_comparison(directory: Path, *, full: bool, progress=None) -> dict:
+    """Every (Bi, Pe) point with the three variants; JSON and chart."""
+    from liggghts.case import ShearedBedCase
+
+    points = FULL_POINTS if full else QUICK_POINTS
+    side = 5 if full else 4
+    results = []
+    for biot, peclet in points:
+        case = ShearedBedCase(length_ratio=side, width_ratio=side, biot=biot, peclet=peclet)
+        settle, average = strains_for(case)
+        for variant in VARIANTS:
+            results.append(fluid_bed_point(case, variant, directory / "runs"
+                                           / f"bi{biot:g}_pe{peclet:g}_{variant}",
+                                           settle_strain=settle, average_strain=average,
+                                           progress=progress))
+    data = {"points": [list(p) for p in points], "box": [side, 15, side],
+            "fluid": FLUID_BED, "results": results}
+    write_json_atomic(directory / "fluid_bed_fluxes.json", data)
+    _bed_chart(directory / "fluid_bed_fluxes.png", data)
+    return data
+
+
+def _bed_chart(path: Path, data: dict) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    results = data["results"]
+    figure, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    styles = {"fixed": ("k", "o", "fixed T_f (paper)"),
+              "warming": ("tab:red", "s", "warming fluid, paper's alpha"),
+              "warming_gunn": ("tab:blue", "^", "warming fluid, Gunn alpha")}
+    labels = [f"Bi={p[0]:g}\nPe={p[1]:g}\nPi={p[1] / p[0]:g}" for p in data["points"]]
+    positions = np.arange(len(labels))
+    for offset, variant in zip((-0.2, 0.0, 0.2), VARIANTS):
+        colour, marker, label = styles[variant]
+        rows = [r for r in results if r["variant"] == variant]
+        axes[0].errorbar(positions + offset, [r["conductive_flux"] for r in rows],
+                         yerr=[r["conductive_flux_error"] for r in rows], fmt=marker,
+                         color=colour, label=label, capsize=3)
+        axes[1].plot(positions + offset, [r["transferred_upper"] for r in rows], marker,
+                     color=colour, label=label)
+    for axis, title in ((axes[0], "conductive flux in B, $q^{cond}_y / q_s$ (Eq. 10, 15)"),
+                        (axes[1], "heat to the fluid from the hot half of B, "
+                                  "$Q^{trans} / (|q_s| A_{xz})$ (Eq. 11)")):
+        axis.set_xticks(positions, labels, fontsize=8)
+        axis.set_title(title, fontsize=9)
+        axis.set_yscale("log")
+        axis.legend(fontsize=7)
+    # profiles of the middle point
+    middle = data["points"][len(data["points"]) // 2]
+    for variant in VARIANTS:
+        colour, marker, label = styles[variant]
+        row = next(r for r in results if r["variant"] == variant and r["biot"] == middle[0]
+                   and r["peclet"] == middle[1])
+        axes[2].plot(row["particle_profile"], row["particle_profile_y"], marker + "-",
+                     color=colour, label=f"particles, {label}", ms=4)
+        if "fluid_profile" in row:
+            axes[2].plot(row["fluid_profile"], row["fluid_profile_y"], "--", color=colour,
+                         label=f"fluid, {label}")
+    axes[2].set_xlabel("mean temperature [K]")
+    axes[2].set_ylabel("y [m] (d_p = 1)")
+    axes[2].set_title(f"profiles at Bi = {middle[0]:g}, Pe = {middle[1]:g}", fontsize=9)
+    axes[2].legend(fontsize=6)
+    figure.tight_layout()
+    save_figure_atomic(figure, path)
+    plt.close(figure)
+    return path
+
+
+# ---------------------------------------------------------------------------- the stage
+def run(context) -> str:
+    """The ``fluid_bed`` stage of ``./Allrun`` (see :mod:`pyutils.allrun`)."""
+    directory = context.directory
+    points = 25 if context.full else 13
+    context.progress(f"exchange stability map, {points} x {points} (x, r) per configuration")
+    stability = exchange_stability(directory, points=points)
+    context.progress(f"  {stability['cpu_time_s']:.1f} s")
+    context.progress("fluid-coupled bed: fixed T_f vs warming fluid")
+    bed = fluid_bed_comparison(directory, full=context.full, progress=context.progress)
+    lines = ["Issue 6: the sheared bed with a fluid that warms (coupling.fluid.FluidColumn, "
+             "1-D finite volumes along y) against the paper's fixed T_f.", "",
+             "### Exchange stability", "",
+             f"![exchange stability]({context.relative(directory / 'exchange_stability.png')})",
+             "",
+             "x = dt alpha S/(m c_p), r = fluid-to-solid heat capacity per cell; measured with "
+             f"parscale over {stability['intervals']} intervals per point "
+             f"({stability['cpu_time_s']:.1f} s CPU).", ""]
+    for case in stability["cases"]:
+        agreement = ("" if case["agreement"] is None
+                     else f", agreement with theory {100 * case['agreement']:.1f} %")
+        lines.append(f"- {case['label']}: {case['unstable_points']} unstable points of "
+                     f"{points * points}{agreement}")
+    lines += ["", "### Fluid-coupled bed", "",
+              f"![fluxes]({context.relative(directory / 'fluid_bed_fluxes.png')})", "",
+              f"Box {bed['box'][0]} x 15 x {bed['box'][2]} d_p, phi = 0.64, gamma_dot = 0.1; "
+              f"fluid: rho_f c_f / (rho_p c_p) = {FLUID_BED['heat_capacity_ratio']:g}, "
+              f"Pr = {FLUID_BED['prandtl']:g}, renewal number N_r = "
+              f"{FLUID_BED['renewal_number']:g} (gas supply at T_f).", "",
+              "| Bi | Pe | Pi | variant | q_cond/q_s | Q_trans hot half/(q_s A) | "
+              "energy residual | wall time [s] |", "|---|---|---|---|---|---|---|---|"]
+    for row in bed["results"]:
+        residual = row.get("fluid_energy_relative_residual", row["energy_relative_residual"])
+        lines.append(f"| {row['biot']:g} | {row['peclet']:g} | {row['pi']:g} | "
+                     f"{row['variant']} | {row['conductive_flux']:.4g} +- "
+                     f"{row['conductive_flux_error']:.2g} | {row['transferred_upper']:.4g} | "
+                     f"{residual:.1e} | {row['wall_time_s']:.1f} |")
+    return "\n".join(lines) + "\n"
