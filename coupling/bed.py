@@ -473,19 +473,19 @@ class CoupledBed:
     def hold_regions(self) -> None:
         """Reset the particles of A to T_top and of C to T_bot (whole profile); book the heat
         this takes: stored heat at the held temperature minus stored heat before."""
-        state = self.solver.state
-        weights = self.solver.grid.heat_weights
-        for side, held in (("top", self.case.temperature_top),
-                           ("bottom", self.case.temperature_bottom)):
-            rows = self._held_rows[side]
-            if rows.size == 0:
-                continue
+        top, bottom = self._held_rows["top"], self._held_rows["bottom"]
+        rows = np.concatenate([top, bottom])
+        if rows.size:
+            state = self.solver.state
+            held = np.where(np.arange(rows.size) < top.size, self.case.temperature_top,
+                            self.case.temperature_bottom)
             scale = self._heat_per_content if np.ndim(self._heat_per_content) == 0 \
                 else self._heat_per_content[rows]
-            before = scale * (weights @ state[:, rows])
-            state[:, rows] = (self._unit_state * held)[:, None]
-            after = scale * (self._unit_content * held)
-            self.hold_heat[side] += exchange.hold_heat(before, np.broadcast_to(after, rows.shape))
+            needed = scale * (self._unit_content * held
+                              - self.solver.grid.heat_weights @ state[:, rows])
+            state[:, rows] = np.multiply.outer(self._unit_state, held)
+            self.hold_heat["top"] += exchange.hold_heat(0.0, needed[:top.size])
+            self.hold_heat["bottom"] += exchange.hold_heat(0.0, needed[top.size:])
         self._surface_rows = self.solver.surface_temperature
 
     # ------------------------------------------------------------------ 6. parscale -> DEM
