@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -13,22 +14,30 @@ def per_particle(name: str, value, count: int, *, positive: bool = True,
     """``value`` (a scalar or ``count`` numbers) as a float array of length ``count``.
 
     Raises :class:`InputError` naming ``name`` for a wrong length, NaN/inf, or a value outside
-    the allowed range (> 0, or >= 0 with ``allow_zero``).
+    the allowed range (> 0, or >= 0 with ``allow_zero``). Arrays are checked in one or two
+    passes without temporaries (a sum for NaN/inf, a minimum for the range): this runs on every
+    coupling step for every particle.
     """
+    allowed = ">= 0" if allow_zero else "> 0"
     array = np.asarray(value, dtype=float)
     if array.ndim == 0:
-        array = np.full(count, float(array))
+        scalar = float(array)
+        if not math.isfinite(scalar):
+            raise InputError(name, "must be finite (found NaN or inf)")
+        if positive and (scalar < 0 or (scalar == 0 and not allow_zero)):
+            raise InputError(name, f"must be {allowed}; got {scalar!r}")
+        return np.full(count, scalar)
     if array.shape != (count,):
         raise InputError(name, f"needs one value or {count} values (one per particle), "
                                f"got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise InputError(name, "must be finite (found NaN or inf)")
+    if not math.isfinite(float(np.add.reduce(array))) and not np.all(np.isfinite(array)):
+        raise InputError(name, f"must be finite (found NaN or inf at particle "
+                               f"{int(np.argmin(np.isfinite(array)))})")
     if positive:
-        bad = array < 0 if allow_zero else array <= 0
-        if np.any(bad):
-            allowed = ">= 0" if allow_zero else "> 0"
-            raise InputError(name, f"must be {allowed}; particle {int(np.argmax(bad))} has "
-                                   f"{array[np.argmax(bad)]!r}")
+        lowest = float(array.min())
+        if lowest < 0 or (lowest == 0 and not allow_zero):
+            raise InputError(name, f"must be {allowed}; particle {int(np.argmin(array))} has "
+                                   f"{lowest!r}")
     return array
 
 

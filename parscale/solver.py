@@ -58,11 +58,14 @@ class ParticleHeatSolver:
         self.steps = 0
         #: cumulative heat into each particle through its surface [J], the integrator's quadrature
         self.boundary_heat = np.zeros(count)
-        #: cumulative part of it exchanged with the fluid, 4 pi R^2 int alpha (T_f - T_s) dt [J]
-        self.fluid_heat = np.zeros(count)
-        self.surface_heat_rate = np.zeros(count)  # fluid exchange rate of the last step [W]
+        self._extra_heat = np.zeros(count)  # cumulative int Q dt [J]
+        self._last_surface = None  # (alpha, T_f) of the last step, for surface_heat_rate
+        self._restored_heat_rate = np.zeros(count)
         self._kappa = particles.diffusivity / particles.radius**2
         self._flux_scale = 4.0 * np.pi * particles.radius * particles.conductivity  # W per (K)
+        self._inverse_flux_scale = 1.0 / self._flux_scale
+        self._radius_over_conductivity = particles.radius / particles.conductivity
+        self._area = particles.surface_area
         self._bound = 10.0 * float(np.max(np.abs(initial)))
 
     # ------------------------------------------------------------------ stepping
@@ -76,20 +79,22 @@ class ParticleHeatSolver:
         alpha = per_particle("heat_transfer_coefficient", heat_transfer_coefficient, count,
                              allow_zero=True)
         fluid = per_particle("fluid_temperature", fluid_temperature, count, positive=False)
-        heat = per_particle("heat_rate", heat_rate, count, positive=False)
-        radius, conductivity = self.particles.radius, self.particles.conductivity
-        biot_radius = alpha * radius / conductivity
-        source = biot_radius * fluid + heat / self._flux_scale
+        no_heat = np.ndim(heat_rate) == 0 and float(heat_rate) == 0.0
+        heat = None if no_heat else per_particle("heat_rate", heat_rate, count, positive=False)
+        biot_radius = alpha * self._radius_over_conductivity
+        source = biot_radius * fluid
+        if heat is not None:
+            source += heat * self._inverse_flux_scale
         new, flux_integral = self.integrator.step(self.state, float(time_step), self._kappa,
                                                   biot_radius, source)
         self._guard(new, fluid, heat)
         self.state = new
         self.time += float(time_step)
         self.steps += 1
-        self.boundary_heat += self._flux_scale * flux_integral
-        fluid_part = self._flux_scale * flux_integral - heat * time_step
-        self.fluid_heat += fluid_part
-        self.surface_heat_rate = 4.0 * np.pi * radius**2 * alpha * (fluid - self.state[-1])
+        self.boundary_heat += self._flux_scale * flux_integral  # (BDF2 keeps flux_integral)
+        if heat is not None:
+            self._extra_heat += heat * time_step
+        self._last_surface = (alpha, fluid)
 
     def advance(self, duration: float, time_step: float, **surface) -> None:
         """Advance by ``duration`` in equal steps no longer than ``time_step`` (surface data
@@ -111,7 +116,7 @@ class ParticleHeatSolver:
                                   f"{self.steps + 1} (t = {self.time:.6g} s); the integrator is "
                                   f"unstable for this time step")
         bound = max(self._bound, 10.0 * float(np.max(np.abs(fluid))))
-        if not np.any(heat):
+        if heat is None or not np.any(heat):
             peak = max(float(np.max(np.abs(new[-1]))), float(np.max(np.abs(new[0]))))
             if peak > bound:
                 raise DivergenceError(f"{self.integrator.name}: temperature {peak:.4g} K beyond "
@@ -123,7 +128,7 @@ class ParticleHeatSolver:
     def checkpoint(self) -> dict:
         """Everything needed to continue this run identically (numbers and arrays only)."""
         data = dict(state=self.state.copy(), time=self.time, steps=self.steps,
-                    boundary_heat=self.boundary_heat.copy(), fluid_heat=self.fluid_heat.copy(),
+                    boundary_heat=self.boundary_heat.copy(), extra_heat=self._extra_heat.copy(),
                     surface_heat_rate=self.surface_heat_rate.copy())
         data.update({f"integrator_{key}": value
                      for key, value in self.integrator.history().items()})
@@ -139,13 +144,28 @@ class ParticleHeatSolver:
         self.time = float(data["time"])
         self.steps = int(data["steps"])
         self.boundary_heat = np.array(data["boundary_heat"], dtype=float)
-        self.fluid_heat = np.array(data["fluid_heat"], dtype=float)
-        self.surface_heat_rate = np.array(data["surface_heat_rate"], dtype=float)
+        self._extra_heat = np.array(data["extra_heat"], dtype=float)
+        self._last_surface = None
+        self._restored_heat_rate = np.array(data["surface_heat_rate"], dtype=float)
         self.integrator.restore_history({key[len("integrator_"):]: value
                                          for key, value in data.items()
                                          if key.startswith("integrator_")})
 
     # ------------------------------------------------------------------ outputs
+    @property
+    def fluid_heat(self) -> np.ndarray:
+        """Cumulative heat exchanged with the fluid, 4 pi R^2 int alpha (T_f - T_s) dt [J]: the
+        boundary heat less the extra heat rate's part, int Q dt."""
+        return self.boundary_heat - self._extra_heat
+
+    @property
+    def surface_heat_rate(self) -> np.ndarray:
+        """Fluid exchange rate at the end of the last step, 4 pi R^2 alpha (T_f - T_s) [W]."""
+        if self._last_surface is None:  # no step yet, or just restored from a checkpoint
+            return self._restored_heat_rate.copy()
+        alpha, fluid = self._last_surface
+        return self._area * alpha * (fluid - self.state[-1])
+
     @property
     def temperature(self) -> np.ndarray:
         """Node temperatures, nodes x particles [K] (r = 0 first)."""
