@@ -590,6 +590,50 @@ class FluidColumn:
                 f"{self.temperature.min():.4g} K): the {self.exchange_scheme} exchange is "
                 f"unstable at this interval (see explicit_stability_limit)")
 
+    def advance_with_cell_sources(self, time_step: float, constant, coefficient, *,
+                                  implicit: bool = True) -> None:
+        """One backward-Euler interval of (F1) with given, linearised heat rates per cell,
+        S_k = constant_k + coefficient_k T_k [W] (coefficient <= 0), in place of the particles:
+        e.g. frozen particles, constant_k = sum_i w_ik G_i T_s,i and coefficient_k =
+        -sum_i w_ik G_i (the exchange implicit in the cell temperature). The voidage stays as
+        it is. This is the form OpenFOAM's scalarSemiImplicitSource takes (Su + Sp T), which
+        :mod:`coupling.openfoam_fluid` compares against; ``implicit=False`` evaluates the
+        sources at the start of the interval (what OpenFOAM v1912 does with Sp < 0). Booked as
+        "particles"."""
+        dt = _real("time_step", time_step, 0.0, math.inf, low_open=True, high_open=True,
+                   unit="s")
+        constant = np.broadcast_to(np.asarray(constant, dtype=float), (self.cells,))
+        coefficient = np.broadcast_to(np.asarray(coefficient, dtype=float), (self.cells,))
+        if not (np.all(np.isfinite(constant)) and np.all(np.isfinite(coefficient))
+                and np.all(coefficient <= 0)):
+            raise ValueError("constant must be finite and coefficient finite and <= 0 W K-1")
+        if self._previous_voidage is None:
+            self._previous_voidage = self.voidage.copy()
+            self._energy_start = self.stored_heat()
+        if not implicit:
+            heat = (constant + coefficient * self.temperature) * dt
+            self.temperature = self._solve(dt, source=heat, book=True)
+            self._book["particles"] += float(heat.sum())
+            self._previous_voidage = self.voidage.copy()
+            self.time += dt
+            self.steps += 1
+            return
+        index = np.stack([np.arange(self.cells), np.arange(self.cells)], axis=1)
+        weight = np.tile([1.0, 0.0], (self.cells, 1))
+        # the implicit predictor's machinery with one "particle" per cell: G = -coefficient,
+        # G T_s = constant
+        conductance = -coefficient
+        surface = np.divide(constant, conductance, out=np.zeros(self.cells),
+                            where=conductance > 0)
+        explicit = np.where(conductance > 0, 0.0, constant) * dt
+        new = self._solve(dt, source=explicit, implicit=(index, weight, conductance, surface),
+                          book=True)
+        self._book["particles"] += float(np.sum(constant + coefficient * new) * dt)
+        self.temperature = new
+        self._previous_voidage = self.voidage.copy()
+        self.time += dt
+        self.steps += 1
+
     # ------------------------------------------------------------------ coupling protocol
     #: particle fields the coupling loop must provide (coupling.fluid_exchange.ParticleView)
     fields = ("positions", "velocities", "radii", "surface_temperature", "region")
