@@ -355,3 +355,62 @@ def test_fluid_coupled_bed_with_real_liggghts_conserves_energy(tmp_path):
     assert fluid.temperature[-2] > case.fluid_temperature + 5.0
     assert fluid.temperature[1] < case.fluid_temperature - 5.0
     assert np.all(fluid.last_nusselt[np.isfinite(fluid.last_nusselt)] >= 0)
+
+
+# ---------------------------------------------------------------------------- OpenFOAM option
+def _frozen_column(**changes):
+    from coupling.openfoam_fluid import cell_sources
+
+    options = dict(bottom=1.0, top=17.0, cells=16, cross_section=16.0, particle_diameter=1.0,
+                   density=1e-3, heat_capacity=4.0, conductivity=0.25, viscosity=0.04,
+                   initial_temperature=350.0, boundary="adiabatic", voidage=0.4,
+                   correlation="constant", heat_transfer_coefficient=1.0)
+    options.update(changes)
+    fluid = FluidColumn(**options)
+    rng = np.random.default_rng(2)
+    positions = rng.uniform([0, 2, 0], [4, 16, 4], (200, 3))
+    surface = 300.0 + 100.0 * (positions[:, 1] - 1.0) / 16.0
+    return fluid, cell_sources(fluid, positions, 0.5, np.full(200, 0.01), surface)
+
+
+def test_cell_sources_step_is_the_exact_implicit_update():
+    fluid, (constant, coefficient) = _frozen_column(conductivity=0.0)
+    capacity = fluid.heat_capacity_per_cell
+    fluid.advance_with_cell_sources(0.01, constant, coefficient)
+    expected = (capacity * 350.0 / 0.01 + constant) / (capacity / 0.01 - coefficient)
+    np.testing.assert_allclose(fluid.temperature, expected, rtol=1e-13)
+    assert abs(fluid.energy_ledger()["residual"]) < 1e-12 * fluid.stored_heat()
+
+
+def test_openfoam_case_refuses_what_scalar_transport_foam_cannot_represent(tmp_path):
+    from coupling.openfoam_fluid import write_case
+
+    fluid, (constant, coefficient) = _frozen_column(voidage=np.linspace(0.3, 0.5, 16))
+    with pytest.raises(ValueError, match="uniform voidage"):
+        write_case(fluid, constant, coefficient, tmp_path / "case", time_step=0.01,
+                   intervals=2)
+    fluid, _ = _frozen_column(boundary="periodic")
+    with pytest.raises(ValueError, match="periodic"):
+        write_case(fluid, constant, coefficient, tmp_path / "case", time_step=0.01,
+                   intervals=2)
+
+
+@pytest.mark.openfoam
+@pytest.mark.parametrize("boundary", ["adiabatic", "fixed"])
+def test_openfoam_fluid_agrees_with_the_embedded_column(tmp_path, boundary):
+    """Same sources, same treatment: |T_OpenFOAM - T_column| <= 1e-9 K (measured 4e-13 K);
+    against the column's implicit exchange within 5 % of the change (the time discretisation;
+    OpenFOAM v1912 treats Sp < 0 explicitly)."""
+    from coupling.openfoam_fluid import compare
+    from pyutils.openfoam import available
+
+    if not available():
+        pytest.skip("OpenFOAM is not installed")
+    extra = dict(bottom_temperature=300.0, top_temperature=400.0) if boundary == "fixed" else {}
+    fluid, (constant, coefficient) = _frozen_column(boundary=boundary, renewal_rate=5.0,
+                                                    renewal_temperature=350.0, **extra)
+    result = compare(fluid, constant, coefficient, tmp_path / "case", time_step=0.01,
+                     intervals=20)
+    assert result["max_abs_change_K"] > 10.0
+    assert result["max_abs_difference_explicit_K"] <= 1e-9
+    assert result["relative_difference_implicit"] < 0.05
