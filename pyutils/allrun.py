@@ -22,6 +22,7 @@ STAGES: dict[str, str] = {
     "parscale": "parscale.stage",
     "sphere_cht": "pyutils.stages.sphere_cht",
     "sheared_bed": "liggghts.stage",
+    "coupled_bed": "coupling.stage",
     "fluid_bed": "coupling.fluid_stage",
 }
 

@@ -1,0 +1,148 @@
+"""Run one coupled sheared-bed point and reduce it to the paper's fluxes (Eqs. 9-15).
+
+:func:`measure_point` runs a :class:`~coupling.bed.CoupledBed` for ``settle_strain`` strain
+units, samples ``average_strain`` more, and reduces each sample with
+:mod:`pyutils.bed_fluxes`:
+
+* conductive flux q^cond (Eq. 10) from the contact list with the *surface* temperatures (what
+  LIGGGHTS conducts between),
+* convective flux q^conv (Eqs. 9, 12-14) with the *volume-averaged* temperatures T_vol,avg,
+  drift-corrected and particle-number weighted,
+* transferred heat (Eq. 11) of region B from the surface temperatures,
+
+all normalised with q_s = -lambda_p dT/dy (Eq. 15). Time averages start at the MSER
+steady-state estimate of the total flux; errors are batch means. The energy ledger of the
+whole run (parscale's stored heat against A, C and the fluid) is part of the result.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from coupling.bed import CoupledBed, CoupledSnapshot, CouplingOptions
+from liggghts.case import ShearedBedCase
+from pyutils import bed_fluxes as bf
+
+
+def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
+    """Fluxes of one snapshot [W m-2, W], not normalised."""
+    low, high = case.region_b_bounds
+    region = (low, high)
+    volume = (high - low) * case.box_length * case.box_width
+    contacts = bf.find_contacts(snap.positions, snap.radii,
+                                [case.box_length, case.box_height, case.box_width])
+    conduction = bf.conductive_flux(contacts, snap.positions, snap.surface_temperature,
+                                    case.thermal_conductivity, region, volume)[1]
+    convection = bf.convective_flux(snap.masses, case.heat_capacity, snap.mean_temperature,
+                                    snap.velocities, snap.positions, region, volume)
+    transfer = bf.transferred_heat_rate(snap.surface_temperature, case.fluid_temperature,
+                                        case.heat_transfer_coefficient, case.particle_surface,
+                                        snap.positions, region)
+    return {"conductive": float(conduction), "convective": float(convection.flux[1]),
+            "count": convection.count, "transferred": transfer}
+
+
+def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
+                  average_strain: float, samples_per_strain: float = 2.0,
+                  options: CouplingOptions | None = None, fluid=None, bins: int = 13,
+                  progress: Callable[[str], None] | None = None,
+                  keep_last: bool = False) -> dict:
+    """Run and reduce one point (serial); returns a JSON-ready dict with its parameters.
+
+    ``keep_last`` adds the last :class:`CoupledSnapshot` under ``"last_snapshot"`` (not JSON).
+    """
+    if not (math.isfinite(settle_strain) and settle_strain >= 0):
+        raise ValueError(f"settle_strain = {settle_strain!r} is outside the allowed range "
+                         f"[0, inf) strain units")
+    if not (math.isfinite(average_strain) and average_strain > 0):
+        raise ValueError(f"average_strain = {average_strain!r} is outside the allowed range "
+                         f"(0, inf) strain units")
+    if not (math.isfinite(samples_per_strain) and samples_per_strain > 0):
+        raise ValueError(f"samples_per_strain = {samples_per_strain!r} must be > 0")
+    options = options or CouplingOptions()
+    n = options.coupling_interval
+    steps_per_strain = case.steps_per_strain
+    every = max(int(round(steps_per_strain / samples_per_strain / n)), 1) * n
+    samples = max(int(round(average_strain * steps_per_strain / every)), 4)
+    settle = int(round(settle_strain * steps_per_strain / n)) * n
+    started = time.perf_counter()
+    low, high = case.region_b_bounds
+    edges = np.linspace(low, high, bins + 1)
+    series = {"conductive": [], "convective": [], "count": [], "transferred": [], "time": [],
+              "from_top": [], "from_bottom": [], "from_fluid": []}
+    mean_profiles, surface_profiles = [], []
+    with CoupledBed(case, directory, options=options, fluid=fluid) as bed:
+        bed.advance(settle)
+        last = None
+        for index in range(samples):
+            bed.advance(every)
+            snap = bed.snapshot()
+            fluxes = reduce_snapshot(case, snap)
+            for key in ("conductive", "convective", "count", "transferred"):
+                series[key].append(fluxes[key])
+            series["time"].append(snap.time)
+            for key in ("from_top", "from_bottom", "from_fluid"):
+                series[key].append(snap.ledger[key])
+            inner = snap.types == 1
+            mean_profiles.append(bf.mean_profile(snap.positions[inner, 1],
+                                                 snap.mean_temperature[inner], edges)[1])
+            surface_profiles.append(bf.mean_profile(snap.positions[inner, 1],
+                                                    snap.surface_temperature[inner], edges)[1])
+            last = snap
+            if progress and index % max(samples // 4, 1) == 0:
+                progress(f"  sample {index + 1}/{samples}")
+        ledger = bed.energy_ledger()
+        timings = dict(bed.timings)
+        steps = bed.step_count
+    wall = time.perf_counter() - started
+    q_s = case.reference_flux
+    conduction = np.array(series["conductive"]) / q_s
+    convection = np.array(series["convective"]) / q_s
+    counts = np.array(series["count"], float)
+    total = conduction + convection
+    start = bf.steady_state_start(total)
+    if len(total) - start < 8:
+        start = max(len(total) - 8, 0)
+    steady = slice(start, None)
+
+    def average(values, weights=None):
+        values = np.asarray(values)[steady]
+        result = bf.batch_means(values, batches=8, weights=None if weights is None
+                                else np.asarray(weights)[steady])
+        return {"mean": result.mean, "standard_error": result.standard_error}
+
+    times = np.array(series["time"])
+    duration = times[-1] - times[start] if len(times) > start + 1 else math.nan
+    powers = {key: (series[key][-1] - series[key][start]) / duration
+              for key in ("from_top", "from_bottom", "from_fluid")}
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    result = {
+        "case": case.to_dict(), "derived": case.summary(),
+        "options": {"coupling_interval": options.coupling_interval, "nodes": options.nodes,
+                    "scheme": options.scheme, "integrator": options.integrator},
+        "fluid": repr(fluid) if fluid is not None else "constant (case)",
+        "settle_strain": settle_strain, "average_strain": average_strain,
+        "samples": samples, "steady_start_sample": int(start), "steps": steps,
+        "particles": int(len(last.ids)), "wall_time_s": wall, "timings_s": timings,
+        "strain": (times * case.shear_rate).tolist(), "reference_flux": q_s,
+        "series": {"conductive": conduction.tolist(), "convective": convection.tolist(),
+                   "count": counts.tolist(), "transferred": series["transferred"]},
+        "conductive_flux": average(conduction),
+        "convective_flux": average(convection, counts),  # Eq. 14 weighting
+        "total_flux": average(total),
+        "transferred_heat_rate": average(series["transferred"]),
+        "powers_steady": powers,
+        "energy_ledger": ledger,
+        "profile": {"y_star": ((centres - low) / case.particle_diameter).tolist(),
+                    "mean_temperature": np.nanmean(np.array(mean_profiles)[steady],
+                                                   axis=0).tolist(),
+                    "surface_temperature": np.nanmean(np.array(surface_profiles)[steady],
+                                                      axis=0).tolist()},
+    }
+    if keep_last:
+        result["last_snapshot"] = last
+    return result

@@ -1,0 +1,140 @@
+"""Which particle model does a *bed* need: lumped (uniform temperature) or 1-D radial?
+
+:func:`parscale.recommend.recommend` answers for one particle cooled by a fluid (Biot number
+only). In a sheared bed two more things decide (Forgber et al. 2017, Sect. 3.2 and 4.3-4.5):
+contact conduction heats a particle through its surface on the contact time scale, and the
+Peclet number (Eq. 20) sets how far that heat gets into the particle before it moves on; the
+paper finds the uniform-temperature model adequate below Bi ~ 1e-3 and the conductive flux
+falling with Bi beyond Bi ~ 1e-2 (Pe = 0.01) or ~ 1 (Pe = 100) (Fig. 12), with intra-particle
+gradients largest at high Pe and Bi (Fig. 8).
+
+:func:`recommend_bed` decides from *measured* bed differences: the same bed (same DEM
+trajectory) run with lumped and with 1-D particles, the relative difference of the heat
+through region A and of the conductive flux (Eq. 10), interpolated in (log Pe, log Bi)
+between the measured points (``coupling/lumped_vs_1d_reference.json``, produced by
+``./Allrun coupled_bed``; pass ``measurements`` to use another table). Outside the measured
+range it falls back to the paper's statement (lumped below Bi = 1e-3) and to the
+single-particle recommendation. The 1-D node count comes from the single-particle
+recommendation at the same tolerance (at least 5 nodes).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from parscale.recommend import recommend
+
+REFERENCE = Path(__file__).resolve().parent / "lumped_vs_1d_reference.json"
+#: the paper's bound for the uniform-temperature model in its beds (abstract, Sect. 5)
+PAPER_LUMPED_BIOT = 1e-3
+
+
+@dataclasses.dataclass(frozen=True)
+class BedRecommendation:
+    model: str  # "lumped" or "1-D"
+    nodes: int  # 1 for lumped
+    estimated_flux_error: float  # of the lumped model, relative (nan if not measured)
+    basis: str  # "measured", "paper bound", "single particle"
+    single_particle_lumped_error: float
+
+    def describe(self) -> str:
+        if self.model == "lumped":
+            head = "lumped particles"
+        else:
+            head = f"1-D radial particles, {self.nodes} nodes (compact4)"
+        error = ("" if math.isnan(self.estimated_flux_error) else
+                 f"; lumped flux error in the bed {self.estimated_flux_error:.2g}")
+        return (f"{head} (basis: {self.basis}{error}; single-particle lumped error "
+                f"{self.single_particle_lumped_error:.2g})")
+
+
+def _load(measurements):
+    if measurements is None:
+        if not REFERENCE.exists():
+            return []
+        measurements = REFERENCE
+    if isinstance(measurements, (str, Path)):
+        data = json.loads(Path(measurements).read_text())
+        measurements = data["rows"] if isinstance(data, dict) else data
+    return [row for row in measurements
+            if row["biot"] > 0 and row["peclet"] > 0]
+
+
+def measured_lumped_error(peclet: float, biot: float, measurements=None) -> float:
+    """Relative flux error of lumped particles at (Pe, Bi), interpolated linearly in
+    (log Pe, log Bi) from the measured rows (max of heat-through-A and conductive-flux
+    differences); nan outside the measured range."""
+    rows = _load(measurements)
+    if not rows:
+        return math.nan
+    pes = sorted({row["peclet"] for row in rows})
+    bis = sorted({row["biot"] for row in rows})
+    if not (pes[0] <= peclet <= pes[-1] and bis[0] <= biot <= bis[-1]):
+        return math.nan
+    table = {(row["peclet"], row["biot"]): max(abs(row["power_top_difference"]),
+                                               abs(row["conductive_difference"]))
+             for row in rows}
+
+    def bracket(values, x):
+        index = int(np.clip(np.searchsorted(values, x), 1, len(values) - 1)) \
+            if len(values) > 1 else 0
+        low, high = values[max(index - 1, 0)], values[index]
+        weight = 0.0 if high == low else (math.log(x) - math.log(low)) / (
+            math.log(high) - math.log(low))
+        return low, high, weight
+
+    p0, p1, wp = bracket(pes, peclet)
+    b0, b1, wb = bracket(bis, biot)
+    corners = [(p0, b0, (1 - wp) * (1 - wb)), (p1, b0, wp * (1 - wb)),
+               (p0, b1, (1 - wp) * wb), (p1, b1, wp * wb)]
+    if any((p, b) not in table for p, b, w in corners if w > 0):
+        return math.nan
+    return float(sum(w * table[(p, b)] for p, b, w in corners if w > 0))
+
+
+def recommend_bed(peclet: float, biot: float, tolerance: float = 0.05, *,
+                  measurements=None) -> BedRecommendation:
+    """The particle model a sheared bed at (Pe, Bi) needs for fluxes within ``tolerance``.
+
+    >>> recommend_bed(1.0, 1e-4).model
+    'lumped'
+    """
+    for name, value, low, high in (("peclet", peclet, 0.0, 1e4), ("biot", biot, 0.0, 1e3)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value <= high
+                and (value > 0 or name == "biot")):
+            raise ValueError(f"{name} = {value!r} is outside the allowed range "
+                             f"{'(' if name == 'peclet' else '['}{low:g}, {high:g}]")
+    if not (isinstance(tolerance, (int, float)) and 1e-4 <= tolerance < 1):
+        raise ValueError(f"tolerance = {tolerance!r} is outside the allowed range [1e-4, 1)")
+    if biot == 0:
+        return BedRecommendation("lumped", 1, 0.0, "no fluid exchange (Bi = 0)", 0.0)
+    single = recommend(min(biot, 1e3), tolerance=max(tolerance, 1e-3))
+    nodes = max(single.nodes if single.model == "1-D" else 5, 5)
+    measured = measured_lumped_error(peclet, biot, measurements)
+    if not math.isnan(measured):
+        model = "lumped" if measured <= tolerance else "1-D"
+        return BedRecommendation(model, 1 if model == "lumped" else nodes, measured,
+                                 "measured", single.lumped_error)
+    if biot <= PAPER_LUMPED_BIOT:
+        return BedRecommendation("lumped", 1, math.nan, "paper bound (Bi <= 1e-3)",
+                                 single.lumped_error)
+    model = "lumped" if single.model == "lumped" else "1-D"
+    return BedRecommendation(model, 1 if model == "lumped" else nodes, math.nan,
+                             "single particle", single.lumped_error)
+
+
+def describe_table(rows, tolerance: float = 0.05) -> str:
+    """Markdown: the recommendation at each measured point of ``rows``."""
+    lines = [f"`coupling.recommend.recommend_bed(peclet, biot, tolerance={tolerance:g})` on the "
+             "points just measured:", "", "| Pe | Bi | lumped error in the bed | model |",
+             "|---:|---:|---:|---|"]
+    for row in rows:
+        choice = recommend_bed(row["peclet"], row["biot"], tolerance, measurements=rows)
+        lines.append(f"| {row['peclet']:g} | {row['biot']:g} | "
+                     f"{choice.estimated_flux_error:.3g} | {choice.model}"
+                     f"{'' if choice.model == 'lumped' else f' ({choice.nodes} nodes)'} |")
+    return "\n".join(lines)
