@@ -266,6 +266,13 @@ def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float
                 fluid_profile.append(fluid.temperature.copy())
         ledger = bed.energy_ledger()
         timings = dict(bed.timings)
+        final = None
+        if isinstance(fluid, FluidColumn):  # the state the OpenFOAM comparison starts from
+            rows = snap.profile_ids - 1
+            final = {"positions": snap.positions[rows], "radii": snap.radii[rows],
+                     "alpha": bed._alpha_rows.copy(), "surface": bed.solver.surface_temperature,
+                     "fluid_temperature": fluid.temperature.copy(),
+                     "voidage": fluid.voidage.copy()}
     times = np.asarray(times)
     duration = times[-1] - (times[0] - every * case.time_step)
     transferred = -(from_fluid[-1] - start_ledger["from_fluid"]) / duration
@@ -295,7 +302,7 @@ def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float
                       fluid_profile=np.mean(np.asarray(fluid_profile), axis=0),
                       fluid_energy_relative_residual=total / scale,
                       mean_reynolds=float(np.mean(fluid.last_reynolds)),
-                      renewal_rate=fluid.renewal_rate)
+                      renewal_rate=fluid.renewal_rate, final_state=final)
     if progress:
         progress(f"  {variant}: Bi {case.biot:g} Pe {case.peclet:g}: q_cond/q_s "
                  f"{average.mean:.4g} +- {average.standard_error:.2g}, Q_trans/(q_s A) "
@@ -334,11 +341,56 @@ def fluid_bed_comparison(directory: Path, *, full: bool, progress=None) -> dict:
                                            / f"bi{biot:g}_pe{peclet:g}_{variant}",
                                            settle_strain=settle, average_strain=average,
                                            progress=progress))
+    states = [r.pop("final_state", None) for r in results]
     data = {"points": [list(p) for p in points], "box": [side, 15, side],
             "fluid": FLUID_BED, "results": results}
     write_json_atomic(directory / "fluid_bed_fluxes.json", data)
+    first = next(i for i, r in enumerate(results) if r["variant"] == "warming")
+    data["openfoam"] = openfoam_check(directory, results[first], states[first],
+                                      ShearedBedCase(length_ratio=side, width_ratio=side,
+                                                     biot=results[first]["biot"],
+                                                     peclet=results[first]["peclet"]),
+                                      progress=progress)
     _bed_chart(directory / "fluid_bed_fluxes.png", data)
     return data
+
+
+def openfoam_check(directory: Path, result: dict, state: dict, case, *, intervals: int = 50,
+                   progress=None) -> dict:
+    """The fluid, from a uniform T_f, under the bed's final particles (warming variant) frozen
+    at their surface temperatures and alpha, advanced by the embedded column and by OpenFOAM
+    (:func:`coupling.openfoam_fluid.compare`) with the voidage set to its bed mean (the
+    OpenFOAM case's one DT). The time step is the explicit limit's quarter: OpenFOAM v1912
+    treats the exchange sink explicitly (dt |Sp| < 2), the embedded column does not need it."""
+    from coupling.openfoam_fluid import cell_sources, compare
+    from pyutils import openfoam
+
+    if not openfoam.available():
+        return {"skipped": "OpenFOAM not installed"}
+    fluid = fluid_for_case(case, "warming")
+    column = FluidColumn.for_sheared_bed(
+        case, density=fluid.density, heat_capacity=fluid.heat_capacity,
+        conductivity=fluid.conductivity, viscosity=fluid.viscosity,
+        renewal_rate=fluid.renewal_rate, renewal_temperature=fluid.renewal_temperature,
+        correlation="constant", heat_transfer_coefficient=case.heat_transfer_coefficient,
+        voidage=float(np.mean(state["voidage"])),
+        initial_temperature=case.fluid_temperature)  # uniform start: a large change
+    constant, coefficient = cell_sources(column, state["positions"], state["radii"],
+                                         state["alpha"], state["surface"])
+    rate = float(np.max(-coefficient / column.heat_capacity_per_cell)) + column.renewal_rate
+    time_step = 0.5 / rate
+    check = compare(column, constant, coefficient, directory / "openfoam_fluid_column",
+                    time_step=time_step, intervals=intervals)
+    check["explicit_limit_time_step_s"] = 2.0 / rate
+    check["dem_time_step_s"] = case.time_step
+    check["dem_step_over_explicit_limit"] = case.time_step * rate / 2.0
+    write_json_atomic(directory / "openfoam_fluid_column.json", check)
+    if progress:
+        progress(f"  OpenFOAM fluid column: |dT| {check['max_abs_difference_explicit_K']:.2g} K "
+                 f"(same treatment), {check['max_abs_difference_implicit_K']:.2g} K against the "
+                 f"implicit exchange, change {check['max_abs_change_K']:.3g} K; OpenFOAM "
+                 f"{check['openfoam_wall_s']:.2f} s, embedded {check['embedded_wall_s']:.4f} s")
+    return check
 
 
 def _bed_chart(path: Path, data: dict) -> Path:
@@ -427,4 +479,22 @@ def run(context) -> str:
                      f"{row['variant']} | {row['conductive_flux']:.4g} +- "
                      f"{row['conductive_flux_error']:.2g} | {row['transferred_upper']:.4g} | "
                      f"{residual:.1e} | {row['wall_time_s']:.1f} |")
+    check = bed.get("openfoam", {})
+    if "skipped" in check:
+        lines += ["", f"OpenFOAM option: skipped ({check['skipped']})."]
+    elif check:
+        lines += ["", "### OpenFOAM fluid column (openfoam_cases/fluid_column)", "",
+                  f"The fluid, from a uniform T_f, under the final particles of the first "
+                  f"warming run (frozen), "
+                  f"{check['intervals']} steps of {check['time_step']:.3g} s, {check['cells']} "
+                  f"cells, uniform voidage: OpenFOAM vs embedded column "
+                  f"{check['max_abs_difference_explicit_K']:.2g} K with the same (explicit) "
+                  f"source treatment (tolerance 1e-9 K), "
+                  f"{check['max_abs_difference_implicit_K']:.2g} K against the embedded implicit "
+                  f"exchange, for a change of {check['max_abs_change_K']:.3g} K. Cost: OpenFOAM "
+                  f"{check['openfoam_wall_s']:.2f} s, embedded {check['embedded_wall_s']:.4f} s. "
+                  f"OpenFOAM v1912 treats the exchange sink explicitly: its stable step is "
+                  f"{check['explicit_limit_time_step_s']:.2g} s, the DEM step "
+                  f"{check['dem_time_step_s']:.2g} s is {check['dem_step_over_explicit_limit']:.1f}"
+                  f" times that; the embedded semi-implicit exchange has no limit."]
     return "\n".join(lines) + "\n"
