@@ -104,3 +104,17 @@ def test_bad_case_file_gives_a_clear_error(tmp_path):
     broken.write_text("[case\n")
     with pytest.raises(ValueError, match="cannot be parsed"):
         ShearedBedCase.from_file(broken)
+
+
+def test_shipped_case_files_load_and_the_cli_rejects_a_bad_one(tmp_path):
+    from pathlib import Path
+
+    from liggghts.__main__ import main
+
+    folder = Path(__file__).resolve().parents[2] / "liggghts" / "cases"
+    fig6 = ShearedBedCase.from_file(folder / "fig6_high_biot.toml")
+    assert (fig6.peclet, fig6.biot, fig6.pi_number) == (100.0, 2.0, 50.0)
+    assert ShearedBedCase.from_file(folder / "fig5_low_biot.toml").biot == 1e-4
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[case]\nheight_ratio = 5\n")
+    assert main([str(bad)]) == 2
