@@ -41,6 +41,7 @@ def _plan(full: bool):
                    ("fig6_high_biot", "liggghts", 1e-1, 100.0, 120.0),
                    ("fig6_high_biot", "liggghts", 1e-2, 60.0, 40.0),
                    ("fig5_low_biot", "lammps", 1e-1, 40.0, 120.0),
+                   ("fig5_low_biot", "lammps", 1e-2, 20.0, 40.0),
                    ("fig6_high_biot", "lammps", 1e-1, 100.0, 120.0),
                    ("fig6_high_biot", "lammps", 1e-2, 60.0, 40.0)]
     return 4, [("fig5_low_biot", "liggghts", 1e-1, 30.0, 60.0),
