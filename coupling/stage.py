@@ -273,7 +273,7 @@ def run(context) -> str:
                         f"{recommend_bed(peclet, biot, measurements=models).describe()}")
     sections.append("")
     if context.full:
-        from coupling.sweep import paper_checks
+        from coupling.paper import paper_checks
         lines, sweep_timings = paper_checks(context)
         sections += lines
         timings.update(sweep_timings)
