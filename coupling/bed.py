@@ -455,6 +455,12 @@ class CoupledBed:
         particles of A and C (the paper cools region B only)."""
         self._view = self.particle_view()
         alpha, fluid_temperature = self.fluid.heat_transfer(self._view)
+        for name, value in (("heat_transfer_coefficient", alpha),
+                            ("fluid_temperature", fluid_temperature)):
+            if np.ndim(value) and np.shape(value) != self._alpha_rows.shape:
+                raise ValueError(f"the fluid model returned {name} of shape {np.shape(value)}; "
+                                 f"expected a scalar or {self._alpha_rows.size} values (one "
+                                 f"per coupled particle)")
         self._alpha_rows[:] = alpha
         for rows in self._held_rows.values():
             self._alpha_rows[rows] = 0.0

@@ -122,3 +122,16 @@ def test_bad_input_raises_before_any_solver_starts(tmp_path):
     bed = CoupledBed(case, tmp_path, options=CouplingOptions(coupling_interval=4))
     with pytest.raises(ValueError, match="multiple of coupling_interval = 4"):
         bed.advance(6)
+
+
+def test_a_fluid_model_with_the_wrong_number_of_values_is_refused(tmp_path):
+    class Broken:
+        fields = ()
+
+        def heat_transfer(self, particles):
+            return np.ones(3), 350.0
+
+    case = ShearedBedCase(**SMALL)
+    with CoupledBed(case, tmp_path, fluid=Broken()) as bed:
+        with pytest.raises(ValueError, match=r"heat_transfer_coefficient of shape \(3,\)"):
+            bed.advance(1)
