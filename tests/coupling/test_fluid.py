@@ -414,3 +414,16 @@ def test_openfoam_fluid_agrees_with_the_embedded_column(tmp_path, boundary):
     assert result["max_abs_change_K"] > 10.0
     assert result["max_abs_difference_explicit_K"] <= 1e-9
     assert result["relative_difference_implicit"] < 0.05
+
+
+# ---------------------------------------------------------------------------- the stage
+def test_stage_stability_map_agrees_with_theory_and_writes_its_chart(tmp_path):
+    from coupling.fluid_stage import exchange_stability
+
+    data = exchange_stability(tmp_path, points=5, intervals=20)
+    assert (tmp_path / "exchange_stability.png").stat().st_size > 10_000
+    assert (tmp_path / "exchange_stability.json").is_file()
+    lumped = [case for case in data["cases"] if case["agreement"] is not None]
+    assert len(lumped) == 2 and all(case["agreement"] == 1.0 for case in lumped)
+    explicit, semi_implicit = data["cases"][0], data["cases"][-1]
+    assert explicit["unstable_points"] > 0 and semi_implicit["unstable_points"] == 0
