@@ -146,6 +146,8 @@ def coupling_interval_error(context, *, strain: float) -> tuple[list[str], dict]
         ax.loglog(ns, [abs(table[n][key]) for n in ns], "o-", label=label)
     ax.loglog(ns, [abs(table[ns[0]]["rms_mean_temperature_error"]) * n / ns[0] for n in ns],
               "k:", label="slope 1")
+    ax.set_xticks(ns, [str(n) for n in ns])
+    ax.minorticks_off()
     ax.set_xlabel("coupling interval n [DEM steps]")
     ax.set_ylabel("error against n = 1")
     ax.legend(fontsize=7)
