@@ -1,5 +1,13 @@
 """Test set-up shared by every package: headless plots, floating-point errors raise, fixed seeds."""
 import os
+import sys
+from pathlib import Path
+
+# Test modules are imported by path (--import-mode=importlib, so equal basenames in different
+# folders do not clash); the helper modules that tests import by name live beside them.
+for _folder in sorted(Path(__file__).parent.iterdir()):
+    if _folder.is_dir() and not _folder.name.startswith((".", "_")):
+        sys.path.insert(0, str(_folder))
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
