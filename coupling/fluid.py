@@ -663,16 +663,17 @@ class FluidColumn:
 
     # ------------------------------------------------------------------ internals
     def _nusselt(self, reynolds: np.ndarray, voidage: np.ndarray) -> np.ndarray:
-        """Nu per particle through pyutils.correlations (scalar functions, ~2 us per call)."""
+        """Nu per particle through pyutils.correlations (evaluated on the arrays at once)."""
         prandtl, extrapolate = self.prandtl, self.extrapolate
         if self.correlation == "constant":  # alpha is set directly; Nu reported for reference
             return np.full(reynolds.size, math.nan)
         if self.correlation == "gunn":
-            return np.fromiter((Nu_packed_bed_Gunn(re, prandtl, eps, extrapolate=extrapolate)
-                                for re, eps in zip(reynolds.tolist(), voidage.tolist())),
-                               float, count=reynolds.size)
-        return np.fromiter((Nu_sphere_Ranz_Marshall(re, prandtl, extrapolate=extrapolate)
-                            for re in reynolds.tolist()), float, count=reynolds.size)
+            return np.broadcast_to(Nu_packed_bed_Gunn(reynolds, prandtl, voidage,
+                                                      extrapolate=extrapolate),
+                                   reynolds.shape).astype(float)
+        return np.broadcast_to(Nu_sphere_Ranz_Marshall(reynolds, prandtl,
+                                                       extrapolate=extrapolate),
+                               reynolds.shape).astype(float)
 
     def _face_fluxes(self, dt: float) -> np.ndarray:
         """Gas volume flux through the faces [m3 s-1], (cells + 1,) bottom to top (periodic:

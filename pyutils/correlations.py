@@ -2,7 +2,8 @@
 
 Named and documented the way ``fluids`` and ``ht`` do (``Nu_<geometry>_<Author>``): every
 function gives its formula, its arguments with units, the range it was fitted on, a doctest and
-the reference. Arguments outside their physical domain (negative Re, Pr <= 0, voidage outside
+the reference. Every function takes scalars or numpy arrays (one value per particle; a scalar in gives a
+float out). Arguments outside their physical domain (negative Re, Pr <= 0, voidage outside
 (0, 1]) always raise ValueError; arguments outside the fitted range raise too unless
 ``extrapolate=True`` is passed, so an extrapolation is always a visible decision.
 
@@ -18,35 +19,51 @@ from __future__ import annotations
 import math
 
 import fluids
+import numpy as np
 
 __all__ = ["Nu_packed_bed_Gunn", "Nu_sphere_Ranz_Marshall", "Nu_sphere_Whitaker",
            "biot_from_nusselt", "CORRELATIONS"]
 
 
-def _number(name: str, value) -> float:
+def _number(name: str, value):
+    """``value`` as a float, or as a float array when an array is given (the correlations are
+    evaluated for every particle of a bed at once)."""
     try:
-        number = float(value)
+        number = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(number):
+    if not np.all(np.isfinite(number)):
         raise ValueError(f"{name} must be finite, got {value!r}")
-    return number
+    return float(number) if number.ndim == 0 else number
 
 
 def _check(name: str, value, low: float, high: float, extrapolate: bool,
-           physical: tuple[float, float, bool] = (0.0, math.inf, True)) -> float:
+           physical: tuple[float, float, bool] = (0.0, math.inf, True)):
     """Check the physical domain (always) and the fitted range [low, high] (unless extrapolating).
 
-    ``physical`` = (lowest, highest, lowest included)."""
+    ``physical`` = (lowest, highest, lowest included). Arrays are checked element by element;
+    the message names the first offending value."""
     number = _number(name, value)
     lowest, highest, closed = physical
-    if number < lowest or (number == lowest and not closed) or number > highest:
+    values = np.atleast_1d(number)
+    bad = (values < lowest) | (values > highest)
+    if not closed:
+        bad |= values == lowest
+    if np.any(bad):
         bracket = "[" if closed else "("
-        raise ValueError(f"{name} must be in {bracket}{lowest:g}, {highest:g}], got {value!r}")
-    if not extrapolate and not (low <= number <= high):
-        raise ValueError(f"{name} = {number:g} is outside the correlation's range "
+        shown = value if np.ndim(value) == 0 else values[np.argmax(bad)]
+        raise ValueError(f"{name} must be in {bracket}{lowest:g}, {highest:g}], got {shown!r}")
+    outside = (values < low) | (values > high)
+    if not extrapolate and np.any(outside):
+        first = float(values[np.argmax(outside)])
+        raise ValueError(f"{name} = {first:g} is outside the correlation's range "
                          f"[{low:g}, {high:g}] (pass extrapolate=True to use it anyway)")
     return number
+
+
+def _result(value):
+    """A float for scalar arguments, the array otherwise."""
+    return float(value) if np.ndim(value) == 0 else value
 
 
 def Nu_packed_bed_Gunn(Re, Pr, voidage, extrapolate: bool = False) -> float:
@@ -136,7 +153,7 @@ def Nu_sphere_Ranz_Marshall(Re, Pr, extrapolate: bool = False) -> float:
     """
     Re = _check("Re", Re, 0.0, 200.0, extrapolate)
     Pr = _check("Pr", Pr, 0.6, 2.7, extrapolate, physical=(0.0, math.inf, False))
-    return 2.0 + 0.6 * math.sqrt(Re) * Pr ** (1.0 / 3.0)
+    return _result(2.0 + 0.6 * np.sqrt(Re) * Pr ** (1.0 / 3.0))
 
 
 def Nu_sphere_Whitaker(Re, Pr, mu=None, muw=None, extrapolate: bool = False) -> float:
@@ -187,7 +204,7 @@ def Nu_sphere_Whitaker(Re, Pr, mu=None, muw=None, extrapolate: bool = False) -> 
         muw = _check("muw", muw, 0.0, math.inf, True, physical=(0.0, math.inf, False))
         _check("mu/muw", mu / muw, 1.0, 3.2, extrapolate, physical=(0.0, math.inf, False))
         correction = (mu / muw) ** 0.25
-    return 2.0 + (0.4 * math.sqrt(Re) + 0.06 * Re ** (2.0 / 3.0)) * Pr**0.4 * correction
+    return _result(2.0 + (0.4 * np.sqrt(Re) + 0.06 * Re ** (2.0 / 3.0)) * Pr**0.4 * correction)
 
 
 def biot_from_nusselt(nusselt, conductivity_ratio) -> float:

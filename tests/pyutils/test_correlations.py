@@ -71,3 +71,20 @@ def test_extrapolation_is_explicit():
     value = Nu_sphere_Whitaker(1.0, 0.7, extrapolate=True)
     assert value == pytest.approx(2.0 + 0.46 * 0.7**0.4, rel=1e-12)
     assert math.isfinite(Nu_packed_bed_Gunn(10.0, 0.7, 0.3, extrapolate=True))
+
+
+def test_correlations_take_one_value_per_particle():
+    import numpy as np
+
+    from pyutils.correlations import Nu_packed_bed_Gunn, Nu_sphere_Ranz_Marshall
+
+    reynolds = np.array([0.0, 1.0, 10.0, 100.0])
+    voidage = np.array([1.0, 0.8, 0.5, 0.4])
+    expected = [Nu_packed_bed_Gunn(float(r), 0.7, float(e)) for r, e in zip(reynolds, voidage)]
+    np.testing.assert_allclose(Nu_packed_bed_Gunn(reynolds, 0.7, voidage), expected, rtol=1e-15)
+    np.testing.assert_allclose(Nu_sphere_Ranz_Marshall(reynolds, 0.7),
+                               2 + 0.6 * np.sqrt(reynolds) * 0.7 ** (1 / 3), rtol=1e-15)
+    import pytest
+
+    with pytest.raises(ValueError, match="voidage"):
+        Nu_packed_bed_Gunn(reynolds, 0.7, np.array([1.0, 0.8, 1.2, 0.5]))
