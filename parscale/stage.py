@@ -16,7 +16,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from parscale import benchmark  # noqa: E402
+from parscale import benchmark, cooling_curve  # noqa: E402
+from parscale.grid import discretisation  # noqa: E402
+from parscale.integrators import ExplicitEuler  # noqa: E402
 from parscale.particles import Particles  # noqa: E402
 from parscale.recommend import recommend  # noqa: E402
 from parscale.solver import ParticleHeatSolver  # noqa: E402
@@ -40,7 +42,6 @@ def table6_error(nodes, scheme="compact4", integrator="exponential", time_step=N
                                 initial_temperature=TABLE6["initial_temperature"], **options)
     biot = 2 * alpha * TABLE6["radius"] / TABLE6["conductivity"]
     errors = []
-    started = time.perf_counter()
     elapsed = 0.0
     for end in TABLE6["times"]:
         duration = end - solver.time
@@ -53,7 +54,6 @@ def table6_error(nodes, scheme="compact4", integrator="exponential", time_step=N
         exact = TABLE6["fluid_temperature"] + (TABLE6["initial_temperature"]
                                                - TABLE6["fluid_temperature"]) * theta
         errors.append(np.abs(solver.temperature[:, 0] - exact) / exact)
-    del started
     return float(np.mean(errors)), elapsed
 
 
@@ -148,9 +148,6 @@ def speed_accuracy(context):
         error, elapsed = table6_error(nodes, integrator="exponential", time_step=0.1,
                                       count=count)
         add("exponential", nodes, "dt=0.1s", error, elapsed)
-        from parscale.integrators import ExplicitEuler
-        from parscale.grid import discretisation
-
         kappa = TABLE6["conductivity"] / (TABLE6["density"] * TABLE6["heat_capacity"]) \
             / TABLE6["radius"] ** 2
         limit = ExplicitEuler(discretisation("compact4", nodes)).stable_time_step(
@@ -228,9 +225,6 @@ def speed_accuracy(context):
 
 
 def stability(context):
-    from parscale.integrators import ExplicitEuler
-    from parscale.grid import discretisation
-
     biots = np.geomspace(1e-2, 1e2, 9 if context.full else 5)
     node_counts = [5, 10, 25]
     rows = []
@@ -326,8 +320,6 @@ def model_choice(context):
     fouriers = np.geomspace(1e-2, 10, 30)
     lumped_error = np.empty((biots.size, fouriers.size))
     one_d_error = np.empty_like(lumped_error)
-    from parscale import cooling_curve
-
     for index, biot in enumerate(biots):
         exact = sphere_cooling_mean_theta(fouriers, biot)
         # relative errors once the particle has equilibrated (theta < 1e-4) say nothing: masked
