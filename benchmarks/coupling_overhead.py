@@ -7,9 +7,11 @@ backward Euler, coupled every DEM step. One LIGGGHTS instance alternates blocks 
   DEM only : ``run N`` in one call (the binary's cost per step, conduction included),
   coupled  : ``CoupledBed.advance(N)``: per step ``run 1`` + the Fig. 1 exchange + parscale,
 
-so that both see the same machine load; the per-step time of each block is recorded and the
-medians are compared. overhead = (coupled - DEM only) / DEM only. A breakdown (named steps
-timed one by one, same load) shows where the coupled time goes.
+so that both see the same machine load; the per-step time of each block is recorded.
+overhead = (coupled - DEM only) / DEM only, printed as the ratio of the medians and as the
+median over rounds of each adjacent (DEM only, coupled) pair, which is less sensitive to other
+jobs on the machine. A breakdown (named steps timed one by one, same load) shows where the
+coupled time goes; "run 1" is LIGGGHTS' step driven one call at a time.
 
 Usage: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/coupling_overhead.py
 [--lateral 14] [--steps 200] [--rounds 5] [--json out.json]``; one rank.
@@ -64,6 +66,7 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
                 for name, value in zip(phases, totals / max(steps // 4, 10)):
                     phases[name].append(value)
             atoms, bed_particles = bed.engine.natoms, bed._bed_ids.size
+            parscale_split = _parscale_split(bed)
     dem_median, coupled_median = statistics.median(dem), statistics.median(coupled)
     return {"atoms": atoms, "bed_particles": bed_particles, "nodes": nodes,
             "steps_per_block": steps, "rounds": rounds,
@@ -71,8 +74,35 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
             "dem_only_median_us": 1e6 * dem_median, "coupled_median_us": 1e6 * coupled_median,
             "overhead_percent": 100.0 * (coupled_median - dem_median) / dem_median,
             "overhead_percent_per_round": [100.0 * (c - d) / d for c, d in zip(coupled, dem)],
+            "overhead_percent_paired_median": statistics.median(
+                100.0 * (c - d) / d for c, d in zip(coupled, dem)),
             "breakdown_median_us": {name: 1e6 * statistics.median(values)
-                                    for name, values in phases.items()}}
+                                    for name, values in phases.items()},
+            "parscale_isolated_us": parscale_split}
+
+
+def _parscale_split(bed, repeats: int = 200) -> dict:
+    """parscale.step vs its integrator alone (no input checks, guard or heat bookkeeping), on
+    the bed's own arrays, repeated back to back (warm caches): where parscale's time goes."""
+    solver = bed.solver
+    alpha, fluid_temperature = bed.fluid_exchange()
+    heat = bed._contact_rows.copy()
+    started = time.perf_counter()
+    for _ in range(repeats):
+        solver.step(bed.interval, heat_transfer_coefficient=alpha,
+                    fluid_temperature=fluid_temperature, heat_rate=heat)
+    full = (time.perf_counter() - started) / repeats
+    particles = solver.particles
+    kappa = particles.diffusivity / particles.radius ** 2
+    biot_radius = alpha * particles.radius / particles.conductivity
+    source = biot_radius * fluid_temperature + heat / (4 * np.pi * particles.radius
+                                                       * particles.conductivity)
+    state = solver.state.copy()
+    started = time.perf_counter()
+    for _ in range(repeats):
+        solver.integrator.step(state, bed.interval, kappa, biot_radius, source)
+    integrator = (time.perf_counter() - started) / repeats
+    return {"solver_step": 1e6 * full, "integrator_step": 1e6 * integrator}
 
 
 def main(argv=None) -> dict:
@@ -90,10 +120,15 @@ def main(argv=None) -> dict:
           + ", ".join(f"{t:.0f}" for t in result["dem_only_us"]) + ")")
     print(f"coupled    : {result['coupled_median_us']:8.0f} us/step (median; blocks "
           + ", ".join(f"{t:.0f}" for t in result["coupled_us"]) + ")")
-    print(f"overhead   : {result['overhead_percent']:8.1f} % of the DEM step (per round: "
-          + ", ".join(f"{p:.1f}" for p in result["overhead_percent_per_round"]) + ")")
+    print(f"overhead   : {result['overhead_percent']:8.1f} % of the DEM step (ratio of the "
+          f"medians); {result['overhead_percent_paired_median']:.1f} % (median of the paired "
+          f"rounds: " + ", ".join(f"{p:.1f}" for p in result["overhead_percent_per_round"])
+          + ")")
     print("breakdown  : " + ", ".join(f"{name} {value:.0f} us" for name, value in
                                       result["breakdown_median_us"].items()))
+    split = result["parscale_isolated_us"]
+    print(f"parscale   : step {split['solver_step']:.0f} us, of which the integrator "
+          f"{split['integrator_step']:.0f} us (isolated, warm caches)")
     if args.json:
         from pyutils.io import write_json_atomic
         write_json_atomic(args.json, result)
