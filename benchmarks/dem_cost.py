@@ -7,6 +7,7 @@ Prints particles x steps per second (and microseconds per particle-step) for bed
   driver     : conduction plus liggghts.bed.ShearedBed.advance (regions A/C and fluid cooling
                written from Python before every step, ``run 1`` per step): what the coupling
                layer pays.
+and the Python part of one driver step alone (extract views, clamp A/C, write heatSource).
 Usage: ``.venv/bin/python benchmarks/dem_cost.py [--steps 400] [--sizes 7 15 30]``; one rank.
 """
 from __future__ import annotations
@@ -29,6 +30,9 @@ def measure(lateral: int, steps: int, mode: str) -> tuple[int, float]:
             started = time.perf_counter()
             if mode == "driver":
                 bed.advance(steps)
+            elif mode == "python":
+                for _ in range(steps):
+                    bed._apply_thermal_conditions()
             else:
                 bed.engine.run(steps)
             elapsed = time.perf_counter() - started
@@ -44,10 +48,14 @@ def main(argv=None) -> None:
     print(f"{'particles':>9} {'mode':>10} {'steps':>6} {'seconds':>8} "
           f"{'particle-steps/s':>16} {'us/particle-step':>16}")
     for lateral in args.sizes:
-        for mode in ("mechanics", "conduction", "driver"):
+        for mode in ("mechanics", "conduction", "driver", "python"):
             steps = max(int(args.steps * 1000 / (18 * lateral * lateral)), 50) if lateral > 7 \
                 else args.steps
             particles, seconds = measure(lateral, steps, mode)
+            if mode == "python":
+                print(f"{particles:>9} {'python':>10} {steps:>6} {seconds:>8.3f}   Python per "
+                      f"driver step: {1e6 * seconds / steps:.1f} us", flush=True)
+                continue
             rate = particles * steps / seconds
             print(f"{particles:>9} {mode:>10} {steps:>6} {seconds:>8.3f} {rate:>16.3e} "
                   f"{1e6 / rate:>16.3f}", flush=True)
