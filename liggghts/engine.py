@@ -199,6 +199,8 @@ class Liggghts:
             raise RuntimeError("lammps_open returned no instance")
         self._handle = handle
         self._id_cache: tuple[np.ndarray, np.ndarray] | None = None
+        #: name -> (data address, count, view): building a view costs more than the call
+        self._views: dict[str, tuple[int, int, np.ndarray]] = {}
 
     # ---------------------------------------------------------------- lifecycle
     def close(self) -> None:
@@ -307,9 +309,17 @@ class Liggghts:
             dtype = np.float64 if ctype is ctypes.c_double else np.int32
             return np.empty((0, columns) if columns else (0,), dtype=dtype)
         if columns:
-            rows = ctypes.cast(pointer, ctypes.POINTER(ctypes.POINTER(ctype)))
-            return np.ctypeslib.as_array(rows[0], shape=(n, columns))
-        return np.ctypeslib.as_array(ctypes.cast(pointer, ctypes.POINTER(ctype)), shape=(n,))
+            pointer = ctypes.c_void_p.from_address(pointer).value  # x[0]: contiguous n x 3
+        return self._view(name, pointer, n, ctype, columns)
+
+    def _view(self, name: str, address: int, n: int, ctype, columns: int) -> np.ndarray:
+        cached = self._views.get(name)
+        if cached is not None and cached[0] == address and cached[1] == n:
+            return cached[2]
+        shape = (n, columns) if columns else (n,)
+        view = np.ctypeslib.as_array(ctypes.cast(address, ctypes.POINTER(ctype)), shape=shape)
+        self._views[name] = (address, n, view)
+        return view
 
     def fix_vector(self, fix_id: str) -> np.ndarray:
         """The per-atom vector of a ``fix property/atom`` (e.g. Temp, heatFlux, heatSource of
@@ -320,8 +330,7 @@ class Liggghts:
         n = self.nlocal
         if n == 0:
             return np.empty(0)
-        return np.ctypeslib.as_array(ctypes.cast(pointer, ctypes.POINTER(ctypes.c_double)),
-                                     shape=(n,))
+        return self._view("fix:" + fix_id, pointer, n, ctypes.c_double, 0)
 
     # ---------------------------------------------------------------- id mapping
     def local_order(self) -> tuple[np.ndarray, np.ndarray]:
