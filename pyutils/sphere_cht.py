@@ -75,10 +75,14 @@ class SphereChtParameters:
     domain_radius, upstream_length, downstream_length : domain in diameters (lateral slip wall
         radius, inlet to sphere centre, sphere centre to outlet); None picks a default for Re
     wedge_angle : opening angle of the axisymmetric wedge [degree], 1 .. 10
-    outer_correctors : chtMultiRegionFoam's region-coupling iterations per step, 1 .. 50; None
-        picks 8 + 4 (mesh_level - 1). Each cuts the fluid/solid interface-flux mismatch by a
-        factor that falls with refinement: about 4 at level 1, 2.4 at level 3 (Re = 10,
-        lambda_p/lambda_f = 7), so 8 leave 1e-5 at level 1 and 16 leave 5e-7 at level 3
+    outer_correctors : chtMultiRegionFoam's region-coupling iterations per step, 1 .. 200;
+        None picks :func:`default_outer_correctors` (enough for an interface heat-flux mismatch
+        below :data:`COUPLING_TOLERANCE` at the estimated contraction rate). Each iteration
+        cuts the fluid/solid interface-flux mismatch by a factor c that falls with refinement
+        and with the conductivity ratio (measured: 3.9 / 2.9 / 2.2 at levels 1 / 2 / 3 for
+        Re = 10, lambda_p/lambda_f = 7; 1.72 / 1.49 / 1.31 for Re = 100, Pr = 4.3,
+        lambda_p/lambda_f = 1.37). :func:`run_generated_case` measures the mismatch and c of
+        every run and reruns with more iterations when the mismatch is above the tolerance.
     """
 
     reynolds: float = 10.0
@@ -109,18 +113,18 @@ class SphereChtParameters:
         "upstream_length": (2.0, 200.0),
         "downstream_length": (2.0, 400.0),
         "wedge_angle": (1.0, 10.0),
-        "outer_correctors": (1, 50),
+        "outer_correctors": (1, 200),
     }
 
     def __post_init__(self):
         self.validate()
         lateral, upstream, downstream = _default_domain(self.reynolds)
-        if self.outer_correctors is None:
-            object.__setattr__(self, "outer_correctors", 8 + 4 * (int(self.mesh_level) - 1))
         for name, default in (("domain_radius", lateral), ("upstream_length", upstream),
                               ("downstream_length", downstream)):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, default)
+        if self.outer_correctors is None:
+            object.__setattr__(self, "outer_correctors", default_outer_correctors(self))
 
     def validate(self) -> None:
         """Raise ValueError naming the first field outside its allowed range."""
@@ -190,6 +194,82 @@ class SphereChtParameters:
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+# ----- fluid/solid coupling iterations -------------------------------------------------------
+#: Largest accepted per-step mismatch between the interface heat rate the fluid receives and the
+#: one the solid gives off, |Q_f - Q_s| / |Q_s| (it bounds the energy-balance error, whose
+#: target is 0.5 %, and the bias the lagging coupling puts on Nu).
+COUPLING_TOLERANCE = 1e-4
+
+
+def estimated_contraction(parameters: "SphereChtParameters") -> float:
+    """The factor by which one outer (region-coupling) iteration of chtMultiRegionFoam is
+    expected to cut the interface heat-flux mismatch: an empirical fit of the rates measured on
+    this platform (v1912, Re = 1 ... 100, Pr = 0.7 and 4.3, lambda_p/lambda_f = 7 and 1.37,
+    mesh levels 1-3; the fit stays below every measured rate).
+
+    c - 1 = max(0.7, 2.8 min(1, beta / 3.1)^0.62) f^-1.3, with beta = (lambda_p / d_s) /
+    (lambda_f / d_f) the conductance ratio of the first solid and fluid cells at the interface
+    and f = sqrt(2)^(level - 1) the refinement factor.
+    """
+    counts = mesh_counts(parameters)
+    cells, grading = counts["solid_radial"], counts["solid_grading"]
+    ratio = grading ** (1.0 / (cells - 1)) if cells > 1 else 1.0
+    solid_first = 0.25 * (ratio - 1.0) / (ratio**cells - 1.0) if ratio > 1 else 0.25 / cells
+    beta = parameters.conductivity_ratio * counts["wall_cell"] / solid_first
+    factor = math.sqrt(2.0) ** (int(parameters.mesh_level) - 1)
+    return 1.0 + max(0.7, 2.8 * min(1.0, beta / 3.1) ** 0.62) * factor**-1.3
+
+
+def default_outer_correctors(parameters: "SphereChtParameters",
+                             tolerance: float = COUPLING_TOLERANCE) -> int:
+    """nOuterCorrectors for an interface-flux mismatch below ``tolerance`` in every step: the
+    mismatch after n iterations is at most about c^-(n - 1) (measured: the first iteration
+    leaves ~0.5-1 of the step's change), so n = 1 + ceil(ln(1/tolerance) / ln c)."""
+    contraction = estimated_contraction(parameters)
+    count = 1 + math.ceil(math.log(1.0 / tolerance) / math.log(contraction))
+    return int(min(200, max(4, count)))
+
+
+_REGION_LINE = re.compile(r"^Solving for (fluid|solid) region (\S+)", re.MULTILINE)
+
+
+def coupling_contraction(log_text: str, samples: int = 5) -> float | None:
+    """The measured factor per outer iteration by which the solid's energy equation's initial
+    residual falls within a time step (the rate the interface coupling converges at), as the
+    median over a few time steps of the geometric mean of successive ratios; None when the log
+    has too few outer iterations (or only round-off residuals) to tell."""
+    steps = re.split(r"^Time = \S+\s*$", log_text, flags=re.MULTILINE)[1:]
+    if not steps:
+        return None
+    chosen = sorted({0, 1, len(steps) // 4, len(steps) // 2, len(steps) - 1})[:samples]
+    rates = []
+    for index in chosen:
+        text = steps[index]
+        values = []
+        for block in re.split(r"^(?=Solving for (?:fluid|solid) region)", text,
+                              flags=re.MULTILINE):
+            region = _REGION_LINE.match(block)
+            if region and region.group(1) == "solid":
+                match = re.search(r"Solving for h, Initial residual = (\S+),", block)
+                if match:
+                    values.append(float(match.group(1)))
+        values = [value for value in values[1:] if value > 1e-9]  # the first is the step's change
+        if len(values) >= 3:
+            ratios = np.array(values[:-1]) / np.array(values[1:])
+            rates.append(float(np.exp(np.mean(np.log(ratios)))))
+    return float(np.median(rates)) if rates else None
+
+
+def interface_mismatch(series: dict) -> float:
+    """max over the steps of |Q_fluid - Q_solid| / |Q_solid| at the sphere surface."""
+    solid = np.abs(np.asarray(series["heat_rate"]))
+    fluid = np.abs(np.asarray(series["fluid_heat_rate"]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relative = np.abs(fluid - solid) / solid
+    relative = relative[np.isfinite(relative)]
+    return float(relative.max()) if relative.size else float("nan")
 
 
 # ----- mesh ---------------------------------------------------------------------------------
@@ -567,7 +647,8 @@ def max_deviation(series: dict, biot: float, fourier_max: float = 1.0) -> dict:
 
 
 def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, nprocs: int = 1,
-             timeout: float | None = 3600) -> dict:
+             timeout: float | None = 3600,
+             coupling_tolerance: float | None = COUPLING_TOLERANCE) -> dict:
     """Generate, run and check one case; return (and write as results.json) its results.
 
     Raises :class:`pyutils.openfoam.OpenFOAMError` naming the solver and time step when a step
@@ -579,19 +660,81 @@ def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, npro
     from pyutils.io import write_json_atomic
 
     directory = generate_case(parameters, directory)
-    return run_generated_case(parameters, directory, nprocs=nprocs, timeout=timeout)
+    return run_generated_case(parameters, directory, nprocs=nprocs, timeout=timeout,
+                              coupling_tolerance=coupling_tolerance)
 
 
 def run_generated_case(parameters: SphereChtParameters, directory: str | os.PathLike,
-                       nprocs: int = 1, timeout: float | None = 3600) -> dict:
+                       nprocs: int = 1, timeout: float | None = 3600,
+                       coupling_tolerance: float | None = COUPLING_TOLERANCE,
+                       coupling_attempts: int = 3) -> dict:
     """Run and check a case that :func:`generate_case` wrote for ``parameters``; see
-    :func:`run_case`. A results.json left from an earlier run is removed first."""
+    :func:`run_case`. A results.json left from an earlier run is removed first.
+
+    chtMultiRegionFoam (v1912) has no convergence control for its fluid/solid coupling loop
+    (the ``energyCoupling`` loopControl tests the *first* initial residual of each time step,
+    which is 1 by construction: measured, it always runs all its iterations), so the check is
+    made here: when the largest per-step interface heat-flux mismatch exceeds
+    ``coupling_tolerance``, the case is cleaned and rerun with nOuterCorrectors raised by what
+    the measured contraction rate says is missing (at most ``coupling_attempts`` runs in all;
+    then OpenFOAMError). ``coupling_tolerance=None`` accepts any mismatch (for studies of it).
+    """
+    import dataclasses as _dataclasses
+    import subprocess
+
+    from pyutils import openfoam
+
+    directory = Path(directory)
+    attempts = []
+    while True:
+        results = _run_once(parameters, directory, nprocs, timeout)
+        log_text = (directory / "log.chtMultiRegionFoam").read_text(errors="replace")
+        contraction = coupling_contraction(log_text)
+        mismatch = interface_mismatch(results["series"])
+        attempts.append({"outer_correctors": parameters.outer_correctors,
+                         "interface_mismatch": mismatch, "contraction": contraction,
+                         "wall_time": results["wall_time"]})
+        if coupling_tolerance is None or mismatch <= coupling_tolerance:
+            break
+        (directory / "results.json").unlink(missing_ok=True)
+        if len(attempts) >= coupling_attempts or parameters.outer_correctors >= 200:
+            raise openfoam.OpenFOAMError(
+                "chtMultiRegionFoam", f"fluid/solid coupling not converged: interface heat-flux "
+                f"mismatch {mismatch:.2e} > {coupling_tolerance:g} with "
+                f"{parameters.outer_correctors} outer correctors (contraction "
+                f"{contraction if contraction else float('nan'):.3f} per corrector)",
+                results["series"]["time"][-1], directory / "log.chtMultiRegionFoam")
+        rate = contraction if contraction and contraction > 1.0 + 1e-3 else 1.1
+        extra = math.ceil(math.log(mismatch / coupling_tolerance) / math.log(rate)) + 2
+        parameters = _dataclasses.replace(
+            parameters, outer_correctors=min(200, parameters.outer_correctors + extra))
+        _set(directory / "system" / "fvSolution",
+             {"PIMPLE/nOuterCorrectors": parameters.outer_correctors})
+        recorded = json.loads((directory / "parameters.json").read_text())
+        recorded["parameters"] = parameters.as_dict()
+        from pyutils.io import write_json_atomic
+
+        write_json_atomic(directory / "parameters.json", recorded)
+        subprocess.run(["./Allclean"], cwd=directory, env=openfoam.environment(),
+                       capture_output=True, check=True)
+    results["coupling"] = {"tolerance": coupling_tolerance, "interface_mismatch": mismatch,
+                           "contraction": contraction,
+                           "outer_correctors": parameters.outer_correctors,
+                           "attempts": attempts,
+                           "wall_time_all_attempts": sum(item["wall_time"] for item in attempts)}
+    from pyutils.io import write_json_atomic
+
+    write_json_atomic(directory / "results.json", results)
+    return results
+
+
+def _run_once(parameters: SphereChtParameters, directory: Path, nprocs: int,
+              timeout: float | None) -> dict:
     import time as clock
 
     from pyutils import openfoam
     from pyutils.io import write_json_atomic
 
-    directory = Path(directory)
     (directory / "results.json").unlink(missing_ok=True)
     started = clock.perf_counter()
     openfoam.run_allrun(directory, nprocs=nprocs, timeout=timeout)
@@ -625,7 +768,6 @@ def run_generated_case(parameters: SphereChtParameters, directory: str | os.Path
                                                          "solid_side_error")},
         "series": {key: value for key, value in series.items()},
     }
-    write_json_atomic(directory / "results.json", results)
     return results
 
 
