@@ -395,3 +395,21 @@ def compare_coupled_runs(case, directory, *, interval: int = 100, intervals: int
         "openfoam_s_per_call": openfoam.openfoam_wall_s / max(openfoam.openfoam_calls, 1),
         "openfoam_setup_s": openfoam.setup_wall_s,
     }
+
+
+def fluid_options_for(case, variant: str = "warming_gunn", *,
+                      renewal_number: float | None = None) -> dict:
+    """The fluid of the fluid_bed stage's ``variant`` (:func:`coupling.fluid_stage.
+    fluid_for_case`: same properties, renewal, correlation) as keyword arguments for
+    :meth:`FluidColumn.for_sheared_bed` / :meth:`OpenFOAMFluidColumn.for_sheared_bed`."""
+    from coupling.fluid_stage import fluid_for_case
+
+    fluid = fluid_for_case(case, variant, renewal_number=renewal_number)
+    options = dict(density=fluid.density, heat_capacity=fluid.heat_capacity,
+                   conductivity=fluid.conductivity, viscosity=fluid.viscosity,
+                   renewal_rate=fluid.renewal_rate,
+                   renewal_temperature=fluid.renewal_temperature,
+                   extrapolate=fluid.extrapolate, correlation=fluid.correlation)
+    if fluid.correlation == "constant":
+        options["heat_transfer_coefficient"] = fluid.heat_transfer_coefficient
+    return options
