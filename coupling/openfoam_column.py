@@ -413,3 +413,96 @@ def fluid_options_for(case, variant: str = "warming_gunn", *,
     if fluid.correlation == "constant":
         options["heat_transfer_coefficient"] = fluid.heat_transfer_coefficient
     return options
+
+
+def stage_check(directory, *, full: bool, progress=None) -> dict:
+    """The fluid_bed stage's live OpenFOAM run (issue 6, item 5): :func:`compare_coupled_runs`
+    on the 4 x 15 x 4 d_p bed at Bi = Pe = 1 with the stage's Gunn fluid (renewal N_r = 1),
+    coupled every 100 DEM steps, 10 intervals (quick, ~6 s) or 40 (full, 10 strain units);
+    JSON ``openfoam_live.json`` and chart ``openfoam_live.png`` in ``directory``."""
+    from liggghts.case import ShearedBedCase
+    from pyutils import openfoam
+    from pyutils.io import write_json_atomic
+
+    directory = Path(directory)
+    if not openfoam.available():
+        return {"skipped": "OpenFOAM not installed"}
+    case = ShearedBedCase(length_ratio=4, width_ratio=4, biot=1.0, peclet=1.0)
+    result = compare_coupled_runs(case, directory / "openfoam_live", interval=100,
+                                  intervals=40 if full else 10,
+                                  fluid_options=fluid_options_for(case))
+    result["biot"], result["peclet"], result["box"] = 1.0, 1.0, [4, 15, 4]
+    result["chart"] = str(_live_chart(directory / "openfoam_live.png", result))
+    write_json_atomic(directory / "openfoam_live.json", result)
+    if progress:
+        progress(f"  OpenFOAM fluid in the loop: |dT_f| {result['max_abs_profile_difference_K']:.2g}"
+                 f" K (fluid change {result['max_abs_fluid_change_K']:.3g} K), OpenFOAM "
+                 f"{result['openfoam_s_per_call']:.2f} s per interval, runs "
+                 f"{result['wall_s_openfoam']:.1f} s vs {result['wall_s_embedded']:.1f} s")
+    return result
+
+
+def _live_chart(path: Path, result: dict) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pyutils.io import save_figure_atomic
+
+    y = np.asarray(result["cell_y"])
+    embedded = np.asarray(result["profile_embedded"])
+    openfoam = np.asarray(result["profile_openfoam"])
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4.4))
+    axes[0].plot(embedded, y, "o-", color="tab:red", label="embedded 1-D FluidColumn")
+    axes[0].plot(openfoam, y, "x--", color="k", label="OpenFOAM (scalarTransportFoam)")
+    axes[0].set_xlabel("fluid temperature T_f [K]")
+    axes[0].set_ylabel("y [m] (d_p = 1)")
+    axes[0].set_title(f"T_f after {result['intervals']} intervals of "
+                      f"{result['interval_steps']} DEM steps", fontsize=9)
+    axes[0].legend(fontsize=8)
+    difference = np.abs(openfoam - embedded)
+    axes[1].semilogx(np.maximum(difference, 1e-16), y, "s-", color="tab:blue")
+    axes[1].set_xlabel("|T_f OpenFOAM - T_f embedded| [K] (1e-16 = equal)")
+    axes[1].set_title(f"OpenFOAM {result['openfoam_s_per_call']:.2f} s per interval; runs "
+                      f"{result['wall_s_openfoam']:.1f} s vs {result['wall_s_embedded']:.1f} s",
+                      fontsize=9)
+    figure.tight_layout()
+    save_figure_atomic(figure, path)
+    plt.close(figure)
+    return path
+
+
+def report_lines(check: dict, relative) -> list[str]:
+    """Markdown lines for the stage report (``relative``: path -> link text)."""
+    if not check:
+        return []
+    if "skipped" in check:
+        return ["", f"OpenFOAM in the coupling loop: skipped ({check['skipped']})."]
+    rates = check["rates"]
+    return ["", "### OpenFOAM fluid in the coupling loop (coupling.openfoam_column)", "",
+            f"![OpenFOAM vs embedded]({relative(check['chart'])})", "",
+            f"Real LIGGGHTS bed {check['box'][0]} x {check['box'][1]} x {check['box'][2]} d_p "
+            f"({check['bed_particles']} bed spheres), Bi = Pe = 1, Gunn alpha, voidage "
+            f"{check['voidage']:.2f} (uniform), renewal k_r dt = "
+            f"{check['renewal_times_interval']:.3g}; exchange every {check['interval_steps']} "
+            f"DEM steps ({check['coupling_interval_s']:.3g} s), {check['intervals']} intervals. "
+            f"OpenFOAM advances the fluid every interval (particle heat as explicit sources "
+            f"after the Python predictor; renewal implicit as an x cross-flow).",
+            "",
+            f"- T_f profile: max |OpenFOAM - embedded| = "
+            f"{check['max_abs_profile_difference_K']:.2g} K (tolerance 1e-9 K) for a fluid "
+            f"change of {check['max_abs_fluid_change_K']:.3g} K",
+            f"- heat rates (to the fluid / from A / from C): "
+            f"{rates['transferred_heat_rate_W']['openfoam']:.5g} / "
+            f"{rates['from_top_rate_W']['openfoam']:.5g} / "
+            f"{rates['from_bottom_rate_W']['openfoam']:.5g} W, relative differences "
+            + ", ".join(f"{r['relative_difference']:.1e}" for r in rates.values())
+            + " (tolerance 1e-9)",
+            f"- energy (particles + fluid vs A, C and renewal), relative residual: OpenFOAM "
+            f"{check['energy_relative_residual_openfoam']:.1e}, embedded "
+            f"{check['energy_relative_residual_embedded']:.1e}",
+            f"- cost: OpenFOAM run {check['wall_s_openfoam']:.1f} s ({check['openfoam_calls']} "
+            f"calls, {check['openfoam_s_per_call']:.2f} s each, mesh once "
+            f"{check['openfoam_setup_s']:.2f} s), embedded run {check['wall_s_embedded']:.1f} s "
+            f"(coupling {check['coupling_s_embedded']:.3f} s)"]
