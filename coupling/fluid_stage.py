@@ -351,6 +351,8 @@ def fluid_bed_comparison(directory: Path, *, full: bool, progress=None) -> dict:
                                                      biot=results[first]["biot"],
                                                      peclet=results[first]["peclet"]),
                                       progress=progress)
+    from coupling.openfoam_column import stage_check  # OpenFOAM in the coupling loop
+    data["openfoam_live"] = stage_check(directory, full=full, progress=progress)
     _bed_chart(directory / "fluid_bed_fluxes.png", data)
     return data
 
@@ -497,4 +499,7 @@ def run(context) -> str:
                   f"{check['explicit_limit_time_step_s']:.2g} s, the DEM step "
                   f"{check['dem_time_step_s']:.2g} s is {check['dem_step_over_explicit_limit']:.1f}"
                   f" times that; the embedded semi-implicit exchange has no limit."]
+    from coupling.openfoam_column import report_lines
+
+    lines += report_lines(bed.get("openfoam_live", {}), context.relative)
     return "\n".join(lines) + "\n"
