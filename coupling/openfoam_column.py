@@ -435,8 +435,9 @@ def stage_check(directory, *, full: bool, progress=None) -> dict:
     result["chart"] = str(_live_chart(directory / "openfoam_live.png", result))
     write_json_atomic(directory / "openfoam_live.json", result)
     if progress:
-        progress(f"  OpenFOAM fluid in the loop: |dT_f| {result['max_abs_profile_difference_K']:.2g}"
-                 f" K (fluid change {result['max_abs_fluid_change_K']:.3g} K), OpenFOAM "
+        progress(f"  OpenFOAM fluid in the loop: |dT_f| "
+                 f"{result['max_abs_profile_difference_K']:.2g} K (fluid change "
+                 f"{result['max_abs_fluid_change_K']:.3g} K), OpenFOAM "
                  f"{result['openfoam_s_per_call']:.2f} s per interval, runs "
                  f"{result['wall_s_openfoam']:.1f} s vs {result['wall_s_embedded']:.1f} s")
     return result
