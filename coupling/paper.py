@@ -40,6 +40,7 @@ def _rows(points, results):
         result = results[point.key]
         case = point.case
         rows.append({"phi": case.volume_fraction, "gamma_dot": case.shear_rate_dimensionless,
+                     "lateral": case.length_ratio,
                      "peclet": case.peclet, "biot": case.biot, "pi": case.pi_number,
                      "conductive": result["conductive_flux"]["mean"],
                      "conductive_error": result["conductive_flux"]["standard_error"],
@@ -269,6 +270,28 @@ def figure15(context, rows):
     return lines
 
 
+def box_size(context, rows):
+    """The same points at 4 x 4 and 8 x 8 d_p lateral size."""
+    lines = ["#### Box size: 4 x 4 d_p (the sweeps) against 8 x 8 d_p", "",
+             "| Pe | Bi | q_cond/q_s 4 x 4 | 8 x 8 | q_conv/q_s 4 x 4 | 8 x 8 | q_cond within "
+             "3 standard errors |", "|---:|---:|---:|---:|---:|---:|---|"]
+    by = {}
+    for r in rows:
+        by.setdefault((r["peclet"], r["biot"]), {})[r["lateral"]] = r
+    for (peclet, biot), pair in sorted(by.items()):
+        if 4 not in pair or 8 not in pair:
+            continue
+        a, b = pair[4], pair[8]
+        error = math.hypot(a["conductive_error"], b["conductive_error"])
+        lines.append(f"| {peclet:g} | {biot:g} | {a['conductive']:.3g} ± "
+                     f"{a['conductive_error']:.1g} | {b['conductive']:.3g} ± "
+                     f"{b['conductive_error']:.1g} | {a['convective']:.3g} | "
+                     f"{b['convective']:.3g} | "
+                     f"{'yes' if abs(a['conductive'] - b['conductive']) <= 3 * error else 'no'} |")
+    lines.append("")
+    return lines
+
+
 def paper_checks(context) -> tuple[list[str], dict]:
     """Run (or resume) the sweeps and write the charts and checks; returns (lines, CPU s)."""
     lines = ["### Paper checks (full mode)", "",
@@ -277,7 +300,7 @@ def paper_checks(context) -> tuple[list[str], dict]:
              "point settles, then averages (see the grid files for strains); fluxes are "
              "time-averaged from the MSER steady-state start with batch-mean errors.", ""]
     timings, rows_by_grid = {}, {}
-    for name in ("fig12", "fig10_11", "fig15", "fig9", "fig9_stiff"):
+    for name in ("fig12", "fig10_11", "fig15", "fig9", "fig9_stiff", "box_size"):
         started = time.process_time()
         rows_by_grid[name] = _sweep(context, name)
         timings[name + "_driver"] = time.process_time() - started
@@ -290,9 +313,9 @@ def paper_checks(context) -> tuple[list[str], dict]:
     low_biot = [r for r in rows_by_grid["fig9"] + rows_by_grid["fig9_stiff"]
                 + rows_by_grid["fig10_11"] if r["biot"] == 1e-4]
     lines += figure15(context, low_biot + rows_by_grid["fig15"])
+    lines += box_size(context, rows_by_grid["box_size"])
     lines += ["CPU time of the sweep points [s]: " + ", ".join(
-        f"Fig. {name.replace('fig', '').replace('_', '-')}: {timings[name + '_points_cpu']:.0f}"
-        for name in rows_by_grid), ""]
+        f"{name}: {timings[name + '_points_cpu']:.0f}" for name in rows_by_grid), ""]
     residuals = [abs(r["residual"]) for rows in rows_by_grid.values() for r in rows]
     lines += [f"Energy: largest |residual| / (heat through A, C and fluid) over all "
               f"{len(residuals)} sweep points: {max(residuals):.1e}.", ""]

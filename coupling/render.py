@@ -69,11 +69,12 @@ def render_bed(snapshot_path: str | os.PathLike, image_path: str | os.PathLike, 
         discs.append(disc)
     if discs:
         plotter.add_mesh(pv.merge(discs), scalars="surface_temperature", cmap="coolwarm",
-                         clim=(low, high), show_scalar_bar=False)
+                         clim=(low, high), show_scalar_bar=False, lighting=False)
     plotter.add_text(title, font_size=12)
-    plotter.camera_position = [(0.5 * box[0] + 1.2 * box[1], 0.55 * box[1],
-                                z_cut + 2.2 * box[1]),
-                               (0.5 * box[0], 0.5 * box[1], 0.5 * z_cut), (0, 1, 0)]
+    # oblique view onto the cut face (z = z_cut) from the front right, slightly above
+    focus = (0.5 * box[0], 0.5 * box[1], 0.5 * z_cut)
+    plotter.camera_position = [(focus[0] + 0.9 * box[1], focus[1] + 0.35 * box[1],
+                                z_cut + 1.9 * box[1]), focus, (0, 1, 0)]
     image_path = Path(image_path)
     image_path.parent.mkdir(parents=True, exist_ok=True)
     temporary = image_path.with_name(f".{image_path.stem}.tmp.png")
