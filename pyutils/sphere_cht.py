@@ -40,6 +40,8 @@ FLUID_DENSITY = 1.0
 #: Fluid heat capacity [J/(kg K)]: large, so that the kinetic-energy terms of chtMultiRegionFoam's
 #: energy equation are negligible (Eckert number U^2/(Cp dT) = 1e-5).
 FLUID_HEAT_CAPACITY = 1000.0
+#: The meshes generate_case can make.
+GEOMETRIES = ("wedge", "3d")
 #: theta = (T - REFERENCE_TEMPERATURE) / TEMPERATURE_SCALE.
 REFERENCE_TEMPERATURE = 300.0
 TEMPERATURE_SCALE = 100.0
@@ -74,7 +76,10 @@ class SphereChtParameters:
     mesh_level : 1, 2, 3, ... each level refines every direction by sqrt(2)
     domain_radius, upstream_length, downstream_length : domain in diameters (lateral slip wall
         radius, inlet to sphere centre, sphere centre to outlet); None picks a default for Re
-    wedge_angle : opening angle of the axisymmetric wedge [degree], 1 .. 10
+    wedge_angle : opening angle of the axisymmetric wedge [degree], 1 .. 10 (wedge only)
+    geometry : "wedge" (axisymmetric, one cell thick) or "3d" (a quarter of the 3-D domain,
+        y >= 0 and z >= 0, with two symmetry planes: a cubed-sphere O-grid of the same
+        meridional and matching azimuthal resolution, see :func:`blockmesh_entries_3d`)
     outer_correctors : chtMultiRegionFoam's region-coupling iterations per step, 1 .. 200;
         None picks :func:`default_outer_correctors` (enough for an interface heat-flux mismatch
         below :data:`COUPLING_TOLERANCE` at the estimated contraction rate). Each iteration
@@ -98,6 +103,7 @@ class SphereChtParameters:
     downstream_length: float | None = None
     wedge_angle: float = 5.0
     outer_correctors: int | None = None
+    geometry: str = "wedge"
 
     #: field -> (lowest, highest) allowed value, checked by validate()
     RANGES = {
@@ -128,6 +134,8 @@ class SphereChtParameters:
 
     def validate(self) -> None:
         """Raise ValueError naming the first field outside its allowed range."""
+        if self.geometry not in GEOMETRIES:
+            raise ValueError(f"geometry must be one of {GEOMETRIES}, got {self.geometry!r}")
         for name, (low, high) in self.RANGES.items():
             value = getattr(self, name)
             if value is None and name in ("domain_radius", "upstream_length", "downstream_length",
@@ -190,7 +198,14 @@ class SphereChtParameters:
         defaults = _default_domain(self.reynolds)
         if (self.domain_radius, self.upstream_length, self.downstream_length) != defaults:
             text += f"_dom{self.domain_radius:g}-{self.upstream_length:g}-{self.downstream_length:g}"
+        if self.geometry != "wedge":
+            text += f"_{self.geometry}"
         return text
+
+    @property
+    def sector_factor(self) -> float:
+        """Full sphere / meshed part: 360 / wedge angle, or 4 for the 3-D quarter."""
+        return 4.0 if self.geometry == "3d" else 360.0 / self.wedge_angle
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -413,6 +428,215 @@ def blockmesh_entries(parameters: SphereChtParameters) -> dict:
             "boundary": boundary}
 
 
+def _expansion(first: float, count: int, length: float) -> float:
+    """blockMesh expansion ratio (last/first) of ``count`` geometric cells filling ``length``
+    with the first one ``first`` long (1 when uniform cells are already finer)."""
+    if count < 2 or first * count >= length:
+        return 1.0
+    low, high = 1.0, 10.0
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        if first * (middle**count - 1.0) / (middle - 1.0) > length:
+            high = middle
+        else:
+            low = middle
+    return float(low ** (count - 1))
+
+
+#: half width of the solid's inner cube in the 3-D O-grid (sphere radius 0.5)
+CORE_3D = 0.2
+
+
+def blockmesh_entries_3d(parameters: SphereChtParameters) -> dict:
+    """vertices, blocks, edges, faces, geometry and boundary of the 3-D quarter domain.
+
+    x along the flow, y >= 0, z >= 0 with symmetry planes y = 0 and z = 0 (the flow and the
+    temperature field are symmetric about both, since they are axisymmetric up to Re ~ 210).
+    Solid: an inner cube of half width :data:`CORE_3D` and four shell blocks to the sphere;
+    fluid: four shell blocks from the sphere to a cube of half width 1, then an upstream and a
+    downstream block and two ring blocks in each of three axial segments out to a lateral
+    cylinder (slip wall) of radius ``domain_radius``. The block faces on the sphere are projected
+    onto it (blockMesh ``project``). Cell counts follow :func:`mesh_counts`: the sphere carries
+    along_side cells per half cube face in both directions (the wedge's meridional spacing, and
+    the same spacing around the axis), the first fluid cell is ``wall_cell`` thick on every
+    radial edge, and the far field grows as in the wedge.
+    """
+    radius, core, box = 0.5, CORE_3D, 1.0
+    upstream, downstream, lateral = (parameters.upstream_length, parameters.downstream_length,
+                                     parameters.domain_radius)
+    counts = mesh_counts(parameters)
+    half = counts["along_side"]
+    solid_n, solid_g = counts["solid_radial"], counts["solid_grading"]
+    fluid_n, wall = counts["fluid_radial"], counts["wall_cell"]
+    (up_n, up_g), (down_n, down_g), (lat_n, lat_g) = (counts["upstream"], counts["downstream"],
+                                                      counts["lateral"])
+    points: dict[str, tuple] = {}
+    for sx, xs in (("m", -1.0), ("p", 1.0)):
+        for sy in (0, 1):
+            for sz in (0, 1):
+                key = f"{sx}{sy}{sz}"
+                direction = np.array([xs, sy, sz], float)
+                points["c" + key] = tuple(core * direction)
+                points["s" + key] = tuple(radius * direction / np.linalg.norm(direction))
+                points["b" + key] = tuple(box * direction)
+    axial = (-upstream, -box, box, downstream)
+    for sy in (0, 1):
+        for sz in (0, 1):
+            points[f"u{sy}{sz}"] = (-upstream, box * sy, box * sz)
+            points[f"d{sy}{sz}"] = (downstream, box * sy, box * sz)
+    for index, x in enumerate(axial):
+        for k, angle in enumerate((0.0, 45.0, 90.0)):
+            a = math.radians(angle)
+            points[f"r{index}{k}"] = (x, lateral * math.cos(a), lateral * math.sin(a))
+    names = list(points)
+    number = {name: i for i, name in enumerate(names)}
+
+    def square(index, sy, sz):
+        return (f"u{sy}{sz}", f"bm{sy}{sz}", f"bp{sy}{sz}", f"d{sy}{sz}")[index]
+
+    blocks, zones = [], []
+
+    def add(corner, cells, grading, zone):
+        """corner(i, j, k) -> vertex name; grading(direction, a, b) -> expansion of the edge
+        of that direction at the other two logical coordinates (a, b) in axis order."""
+        c = {(i, j, k): np.array(points[corner(i, j, k)]) for i in (0, 1) for j in (0, 1)
+             for k in (0, 1)}
+        jacobian = np.dot(np.cross(c[1, 0, 0] - c[0, 0, 0], c[0, 1, 0] - c[0, 0, 0]),
+                          c[0, 0, 1] - c[0, 0, 0])
+        if jacobian < 0:  # left-handed: mirror the first logical direction
+            corner0, grading0 = corner, grading
+            corner = lambda i, j, k: corner0(1 - i, j, k)  # noqa: E731
+
+            def grading(direction, a, b):
+                if direction == 0:
+                    return 1.0 / grading0(0, a, b)
+                return grading0(direction, 1 - a, b)
+        order = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (1, 1, 1),
+                 (0, 1, 1)]
+        edges = ([grading(0, j, k) for j, k in ((0, 0), (1, 0), (1, 1), (0, 1))]
+                 + [grading(1, i, k) for i, k in ((0, 0), (1, 0), (1, 1), (0, 1))]
+                 + [grading(2, i, j) for i, j in ((0, 0), (1, 0), (1, 1), (0, 1))])
+        blocks.append(f"hex {_tokens([number[corner(*o)] for o in order])} {zone} "
+                      f"{_tokens(list(cells))} edgeGrading {_tokens([float(e) for e in edges])}")
+        zones.append([corner(*o) for o in order])
+
+    # solid: core cube
+    add(lambda i, j, k: f"c{'mp'[i]}{j}{k}", (2 * half, half, half),
+        lambda d, a, b: 1.0, "solid")
+    # cube faces that are not on a symmetry plane: face -> (corner of face coordinates (a, b),
+    # cells along a, cells along b)
+    faces = {
+        "xm": (lambda a, b: f"m{a}{b}", half, half),
+        "xp": (lambda a, b: f"p{a}{b}", half, half),
+        "y1": (lambda a, b: f"{'mp'[a]}1{b}", 2 * half, half),
+        "z1": (lambda a, b: f"{'mp'[a]}{b}1", 2 * half, half),
+    }
+    for name, (key, n_a, n_b) in faces.items():
+        # solid shell: k from the cube (0) to the sphere (1), cells finer at the sphere
+        add(lambda i, j, k, key=key: ("c", "s")[k] + key(i, j), (n_a, n_b, solid_n),
+            lambda d, a, b: 1.0 / solid_g if d == 2 else 1.0, "solid")
+
+        # fluid shell: k from the sphere (0) to the box (1), first cell `wall` on every edge
+        def fluid_grading(d, a, b, key=key):
+            if d != 2:
+                return 1.0
+            length = np.linalg.norm(np.subtract(points["b" + key(a, b)], points["s" + key(a, b)]))
+            return _expansion(wall, fluid_n, float(length))
+        add(lambda i, j, k, key=key: ("s", "b")[k] + key(i, j), (n_a, n_b, fluid_n),
+            fluid_grading, "fluid")
+    # far field: i axial segment; upstream and downstream cores
+    add(lambda i, j, k: square(i, j, k), (up_n, half, half),
+        lambda d, a, b: 1.0 / up_g if d == 0 else 1.0, "fluid")
+    add(lambda i, j, k: square(2 + i, j, k), (down_n, half, half),
+        lambda d, a, b: down_g if d == 0 else 1.0, "fluid")
+    # rings: j along the square's side, k from the square (0) to the cylinder (1)
+    segments = ((0, up_n, 1.0 / up_g), (1, 2 * half, 1.0), (2, down_n, down_g))
+    sides = (((1, 0), (1, 1), 0, 1), ((1, 1), (0, 1), 1, 2))
+    for segment, n_x, g_x in segments:
+        for first, second, arc0, arc1 in sides:
+            def corner(i, j, k, segment=segment, first=first, second=second, arc0=arc0,
+                       arc1=arc1):
+                if k == 0:
+                    sy, sz = (first, second)[j]
+                    return square(segment + i, sy, sz)
+                return f"r{segment + i}{(arc0, arc1)[j]}"
+            add(corner, (n_x, half, lat_n),
+                lambda d, a, b, g_x=g_x: g_x if d == 0 else (lat_g if d == 2 else 1.0), "fluid")
+
+    # curved edges: great-circle arcs on the sphere, circular arcs on the lateral cylinder
+    edges, seen = [], set()
+
+    def arc(first, second, middle):
+        pair = frozenset((first, second))
+        if pair not in seen:
+            seen.add(pair)
+            edges.append(f"arc {number[first]} {number[second]} {_tokens([float(v) for v in middle])}")
+    order = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (1, 1, 1),
+             (0, 1, 1)]
+    block_edges = ((0, 1), (3, 2), (7, 6), (4, 5), (0, 3), (1, 2), (5, 6), (4, 7), (0, 4), (1, 5),
+                   (2, 6), (3, 7))
+    for corners in zones:
+        for first, second in ((corners[a], corners[b]) for a, b in block_edges):
+            if first[0] == second[0] == "s":
+                middle = 0.5 * (np.array(points[first]) + np.array(points[second]))
+                arc(first, second, radius * middle / np.linalg.norm(middle))
+            elif first[0] == second[0] == "r" and first[1] == second[1]:
+                start_point, end_point = np.array(points[first]), np.array(points[second])
+                middle = 0.5 * (start_point + end_point)
+                scale = lateral / math.hypot(middle[1], middle[2])
+                arc(first, second, (middle[0], middle[1] * scale, middle[2] * scale))
+
+    # the block faces on the sphere, projected onto it; boundary faces found by position
+    face_order = {0: [(0, 0, 0), (0, 1, 0), (0, 1, 1), (0, 0, 1)],
+                  1: [(1, 0, 0), (1, 0, 1), (1, 1, 1), (1, 1, 0)],
+                  2: [(0, 0, 0), (0, 0, 1), (1, 0, 1), (1, 0, 0)],
+                  3: [(0, 1, 0), (1, 1, 0), (1, 1, 1), (0, 1, 1)],
+                  4: [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)],
+                  5: [(0, 0, 1), (0, 1, 1), (1, 1, 1), (1, 0, 1)]}
+    used: dict[frozenset, list] = {}
+    for corners in zones:
+        lookup = dict(zip(order, corners))
+        for quad in face_order.values():
+            face = [lookup[o] for o in quad]
+            used.setdefault(frozenset(face), []).append(face)
+    patches = {"inlet": [], "outlet": [], "lateral": [], "symmetry_y0": [], "symmetry_z0": []}
+    projected = []
+    for key, faces_found in used.items():
+        face = faces_found[0]
+        coordinates = np.array([points[name] for name in face])
+        if all(name.startswith("s") for name in face):
+            if frozenset(face) not in {frozenset(p) for p in projected}:
+                projected.append(face)
+            continue
+        if len(faces_found) > 1:
+            continue
+        radial = np.hypot(coordinates[:, 1], coordinates[:, 2])
+        if np.allclose(coordinates[:, 0], -upstream):
+            patches["inlet"].append(face)
+        elif np.allclose(coordinates[:, 0], downstream):
+            patches["outlet"].append(face)
+        elif np.allclose(coordinates[:, 1], 0.0):
+            patches["symmetry_y0"].append(face)
+        elif np.allclose(coordinates[:, 2], 0.0):
+            patches["symmetry_z0"].append(face)
+        elif np.allclose(radial, lateral):
+            patches["lateral"].append(face)
+        else:
+            raise AssertionError(f"unclassified boundary face {face}")
+    kinds = {"inlet": "patch", "outlet": "patch", "lateral": "patch",
+             "symmetry_y0": "symmetryPlane", "symmetry_z0": "symmetryPlane"}
+    boundary = []
+    for name, found in patches.items():
+        boundary += [name, {"type": kinds[name],
+                            "faces": [_tokens([number[v] for v in face]) for face in found]}]
+    return {"vertices": [_tokens([float(v) for v in points[name]]) for name in names],
+            "blocks": blocks, "edges": edges, "boundary": boundary,
+            "faces": [f"project {_tokens([number[v] for v in face])} sphere"
+                      for face in projected],
+            "geometry": {"sphere": {"type": "searchableSphere", "centre": "(0 0 0)",
+                                    "radius": radius}}}
+
+
 def _tokens(values) -> str:
     """An OpenFOAM list ``(a b c)`` with full precision (PyFoam would round to 6 digits and
     prefix long heterogeneous lists with a count that blockMesh misreads)."""
@@ -455,7 +679,8 @@ def generate_case(parameters: SphereChtParameters, directory: str | os.PathLike,
     shutil.copytree(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS))
     (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
 
-    blockmesh = blockmesh_entries(parameters)
+    blockmesh = (blockmesh_entries_3d(parameters) if parameters.geometry == "3d"
+                 else blockmesh_entries(parameters))
     _set(directory / "system" / "blockMeshDict", blockmesh)
     _set(directory / "constant" / "fluid" / "thermophysicalProperties", {
         "mixture/equationOfState/rho": FLUID_DENSITY,
@@ -555,7 +780,7 @@ def time_series(case: str | os.PathLike, parameters: SphereChtParameters) -> dic
     volume and surface [m^3, m^2] of the faceted mesh.
     """
     case = Path(case)
-    full = 360.0 / parameters.wedge_angle
+    full = parameters.sector_factor
     mean = _series(case, "solidAverage", "volFieldValue.dat")
     average = _series(case, "surfaceAverage", "surfaceFieldValue.dat")
     minimum = _series(case, "surfaceMinimum", "surfaceFieldValue.dat")
@@ -761,6 +986,7 @@ def _run_once(parameters: SphereChtParameters, directory: Path, nprocs: int,
     results = {
         "parameters": parameters.as_dict(), "label": parameters.label(),
         "cells": _cell_counts(directory), "wall_time": wall_time, "nprocs": nprocs,
+        "solver_cpu_time": _solver_cpu_time(directory),
         "flow_iterations": flow["iterations"], "heat_steps": heat["iterations"],
         "steady_nusselt": steady, "biot": biot, "deviation_cfd_nusselt": deviation,
         "energy_balance": {key: balance[key] for key in ("max_relative_error",
@@ -769,6 +995,19 @@ def _run_once(parameters: SphereChtParameters, directory: Path, nprocs: int,
         "series": {key: value for key, value in series.items()},
     }
     return results
+
+
+def _solver_cpu_time(case: Path) -> dict:
+    """The CPU seconds (ExecutionTime, master process) simpleFoam and chtMultiRegionFoam report
+    at their end: a cost measure that, unlike the wall time, other work on the machine hardly
+    changes."""
+    times = {}
+    for name, log in (("simpleFoam", case / "flow" / "log.simpleFoam"),
+                      ("chtMultiRegionFoam", case / "log.chtMultiRegionFoam")):
+        found = re.findall(r"^ExecutionTime = (\S+) s", log.read_text(errors="replace"),
+                           re.MULTILINE) if log.is_file() else []
+        times[name] = float(found[-1]) if found else None
+    return times
 
 
 def _cell_counts(case: Path) -> dict:
@@ -905,7 +1144,8 @@ def main(argv: list[str] | None = None) -> int:
                                      description=main.__doc__.splitlines()[0])
     parser.add_argument("directory")
     for field in dataclasses.fields(SphereChtParameters):
-        kind = int if field.name in ("mesh_level", "outer_correctors") else float
+        kind = (int if field.name in ("mesh_level", "outer_correctors")
+                else str if field.name == "geometry" else float)
         parser.add_argument("--" + field.name.replace("_", "-"), type=kind, default=None)
     parser.add_argument("--run", action="store_true", help="run and check the case")
     parser.add_argument("-np", type=int, default=1, help="processes for --run")
