@@ -151,6 +151,22 @@ def _report(context, results) -> str:
     for key, r in results.items():
         lines.append(f"| {key} | {r['total_flux']['mean']:.3f} ± "
                      f"{r['total_flux']['standard_error']:.3f} | {r['boundary_flux']:.3f} |")
+    lines += ["", "Does the mean profile change with gamma_dot? Differences of theta(y*) between "
+              "gamma_dot = 1e-1 and 1e-2 (same figure, same engine), in K (T_top - T_bot = "
+              "100 K), with the largest difference in units of its combined standard error.",
+              "", "| figure, engine | rms difference [K] | max difference [K] | max / sigma |",
+              "|---|---|---|---|"]
+    for figure in FIGURES:
+        for engine in ("liggghts", "lammps"):
+            soft = results.get(f"{figure}_{engine}_gd0.1")
+            stiff = results.get(f"{figure}_{engine}_gd0.01")
+            if soft is None or stiff is None:
+                continue
+            difference = np.array(soft["profile"]["theta"]) - np.array(stiff["profile"]["theta"])
+            sigma = np.hypot(soft["profile"]["standard_error"], stiff["profile"]["standard_error"])
+            worst = int(np.argmax(np.abs(difference)))
+            lines.append(f"| {figure}, {engine} | {np.sqrt(np.mean(difference ** 2)):.2f} | "
+                         f"{difference[worst]:+.2f} | {abs(difference[worst]) / sigma[worst]:.1f} |")
     return "\n".join(lines) + "\n"
 
 
