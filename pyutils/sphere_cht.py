@@ -226,7 +226,7 @@ def estimated_contraction(parameters: "SphereChtParameters") -> float:
 
     c - 1 = max(0.7, 2.8 min(1, beta / 3.1)^0.62) f^-1.3, with beta = (lambda_p / d_s) /
     (lambda_f / d_f) the conductance ratio of the first solid and fluid cells at the interface
-    and f = sqrt(2)^(level - 1) the refinement factor.
+    and f = sqrt(2)^(level - 1) the refinement factor; times 0.7 for the 3-D geometry.
     """
     counts = mesh_counts(parameters)
     cells, grading = counts["solid_radial"], counts["solid_grading"]
@@ -234,7 +234,10 @@ def estimated_contraction(parameters: "SphereChtParameters") -> float:
     solid_first = 0.25 * (ratio - 1.0) / (ratio**cells - 1.0) if ratio > 1 else 0.25 / cells
     beta = parameters.conductivity_ratio * counts["wall_cell"] / solid_first
     factor = math.sqrt(2.0) ** (int(parameters.mesh_level) - 1)
-    return 1.0 + max(0.7, 2.8 * min(1.0, beta / 3.1) ** 0.62) * factor**-1.3
+    # the 3-D quarter's cells couple to more neighbours: measured 3.18 against the wedge's 3.9
+    # (Re = 10, level 1)
+    geometry = 0.7 if parameters.geometry == "3d" else 1.0
+    return 1.0 + geometry * max(0.7, 2.8 * min(1.0, beta / 3.1) ** 0.62) * factor**-1.3
 
 
 def default_outer_correctors(parameters: "SphereChtParameters",

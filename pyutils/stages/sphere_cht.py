@@ -11,7 +11,10 @@ statement are drawn on the charts as data (openfoam_cases/sphere_cht/reference/f
 Quick mode: Re = 10 only, mesh levels 1-3 (a few minutes). Full mode: the Fig. 2 set
 (Re = 1, 10, 50, 100; lambda_p/lambda_f = 7; Pr = 0.7) and the Fig. 3 set (Pr = 4.3,
 lambda_p/lambda_f = 1.37; Re = 1, 100), mesh levels 1-3 each, a domain study at Re = 1 and 100,
-Fig. 3-like pictures and the surface-temperature profiles that show the Re = 1 asymmetry.
+Fig. 3-like pictures and the surface-temperature profiles that show the Re = 1 asymmetry, and
+the geometry study: one 3-D case (quarter domain, two symmetry planes) at Re = 10 against the
+wedge's mesh levels, its Nu and theta(Fo) error and its cost ratio
+(``python -m pyutils.stages.sphere_cht --geometry-study DIR`` runs that part alone).
 
 Deviations are |theta_1D - theta_CFD| in units of the initial difference (theta_0 = 1), the
 measure of the paper's "2 %-5 %".
@@ -54,6 +57,10 @@ DOMAIN_STUDY = {"fig2_re1": (32.0, 32.0, 64.0), "fig2_re100": (10.0, 10.0, 24.0)
 #: Fig. 3 pictures: set -> Fo
 PICTURES = {"fig3_re1": 2.6, "fig3_re100": 0.17}
 FOURIER_MAX = 1.0
+#: geometry study (full mode): the 3-D case's parameter set and mesh level
+GEOMETRY_STUDY = ("fig2_re10", 1)
+#: the 1 % target of the 1-D model with the CFD's Nu holds for Re >= this
+TARGET_REYNOLDS = 10.0
 
 
 def richardson(values: list[float], ratio: float = REFINEMENT) -> dict:
@@ -167,6 +174,87 @@ def _compare(parameters, series: dict, nusselt: float, reference: dict) -> dict:
             "transient_curve": transient}
 
 
+def compare_geometries(three_d: dict, wedge_runs: list[dict], extrapolated: float) -> dict:
+    """The 3-D case against the wedge's mesh levels (same parameters): relative Nu differences,
+    the largest |theta_3D - theta_wedge| over the common Fo <= 1 (theta_0 units), the error of
+    each against the wedge's Richardson-extrapolated Nu, and cost ratios (wall time of the whole
+    chain, and the solvers' CPU time, which other load on the machine hardly changes)."""
+    def cpu(run):
+        times = run.get("solver_cpu_time") or {}
+        values = [value for value in times.values() if value is not None]
+        return float(sum(values)) if values else None
+
+    nu_3d = three_d["steady_nusselt"]["nusselt"]
+    fourier = np.asarray(three_d["series"]["fourier"])
+    chosen = fourier <= FOURIER_MAX * (1 + 1e-9)
+    theta_3d = np.asarray(three_d["series"]["theta_mean"])[chosen]
+    rows = []
+    for run in wedge_runs:
+        wedge_fourier = np.asarray(run["series"]["fourier"])
+        theta = np.interp(fourier[chosen], wedge_fourier, np.asarray(run["series"]["theta_mean"]))
+        nu = run["steady_nusselt"]["nusselt"]
+        rows.append({
+            "mesh_level": run["parameters"]["mesh_level"],
+            "cells": run["cells"]["fluid"] + run["cells"]["solid"],
+            "nusselt": nu, "nusselt_error": abs(nu / extrapolated - 1.0),
+            "nusselt_3d_minus_wedge": nu_3d / nu - 1.0,
+            "theta_max_difference": float(np.max(np.abs(theta_3d - theta))),
+            "wall_time": run["wall_time"], "cpu_time": cpu(run),
+            "wall_time_ratio": three_d["wall_time"] / run["wall_time"],
+            "cpu_time_ratio": (cpu(three_d) / cpu(run)) if cpu(three_d) and cpu(run) else None,
+            "cell_ratio": (three_d["cells"]["fluid"] + three_d["cells"]["solid"])
+            / (run["cells"]["fluid"] + run["cells"]["solid"]),
+        })
+    return {"label": three_d["label"], "mesh_level": three_d["parameters"]["mesh_level"],
+            "cells": three_d["cells"]["fluid"] + three_d["cells"]["solid"],
+            "nusselt": nu_3d, "nusselt_error": abs(nu_3d / extrapolated - 1.0),
+            "wedge_extrapolated": extrapolated, "wall_time": three_d["wall_time"],
+            "cpu_time": cpu(three_d), "energy_balance": three_d["energy_balance"],
+            "outer_correctors": three_d["parameters"]["outer_correctors"],
+            "theta_end": float(theta_3d[-1]), "wedge": rows}
+
+
+def geometry_study(directory: Path, progress=print, wedge_runs: list[dict] | None = None,
+                   reuse: bool = False) -> dict:
+    """Run the 3-D case of :data:`GEOMETRY_STUDY` (and, unless given, the wedge's mesh levels
+    of the same set) under ``directory/cases`` and compare them (:func:`compare_geometries`).
+    ``reuse`` takes a case's stored results.json when its parameters are the requested ones."""
+    name, level = GEOMETRY_STUDY
+    _, settings = PARAMETER_SETS[name]
+
+    def run(parameters):
+        case = directory / "cases" / parameters.label()
+        stored = case / "results.json"
+        if reuse and stored.is_file():
+            result = json.loads(stored.read_text())
+            wanted = json.loads(json.dumps(parameters.as_dict()))
+            # the run may have raised outer_correctors to converge the coupling
+            same = all(result["parameters"].get(key) == value for key, value in wanted.items()
+                       if key != "outer_correctors")
+            converged = (result.get("coupling", {}).get("interface_mismatch", 1.0)
+                         <= sphere_cht.COUPLING_TOLERANCE)
+            if same and converged:
+                progress(f"{name}: reusing {case}")
+                result["series"] = {k: np.asarray(v) for k, v in result["series"].items()}
+                return result
+        progress(f"{name}: {parameters.label()}")
+        return sphere_cht.run_case(parameters, case)
+
+    if wedge_runs is None:
+        wedge_runs = [run(sphere_cht.SphereChtParameters(mesh_level=wedge_level, **settings))
+                      for wedge_level in MESH_LEVELS]
+    three_d = run(sphere_cht.SphereChtParameters(mesh_level=level, geometry="3d", **settings))
+    progress(f"{name}: 3-D: Nu = {three_d['steady_nusselt']['nusselt']:.4f}, "
+             f"{three_d['cells']['fluid'] + three_d['cells']['solid']} cells, "
+             f"{three_d['wall_time']:.0f} s")
+    extrapolated = richardson([run["steady_nusselt"]["nusselt"] for run in wedge_runs])
+    result = compare_geometries(three_d, wedge_runs, extrapolated["extrapolated"])
+    result["set"] = name
+    result["three_d_series"] = {key: three_d["series"][key] for key in ("fourier", "theta_mean",
+                                                                        "nusselt")}
+    return result
+
+
 # ----- charts -------------------------------------------------------------------------------
 def _chart_cooling(path: Path, title: str, comparison: dict, reference: dict):
     import matplotlib
@@ -227,20 +315,30 @@ def _chart_histories(path: Path, finest: dict):
     plt.close(figure)
 
 
-def _chart_cost(path: Path, studies: dict):
+def _chart_cost(path: Path, studies: dict, geometry: dict | None = None):
+    import matplotlib
+
+    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     figure, axis = plt.subplots(figsize=(6.5, 4.5))
+    colours = {}
     for name, study in studies.items():
         times = [run["wall_time"] for run in study["runs"]]
         errors = [max(error, 1e-7) / study["richardson"]["extrapolated"]
                   for error in study["richardson"]["errors"]]
-        axis.loglog(times, errors, "o-", label=name)
+        line, = axis.loglog(times, errors, "o-", label=f"{name} (wedge)")
+        colours[name] = line.get_color()
         for level, x, y in zip(MESH_LEVELS, times, errors):
             axis.annotate(f"L{level}", (x, y), fontsize=7, xytext=(3, 3),
                           textcoords="offset points")
-    axis.set_xlabel("wall time of the whole chain [s] (1 core)")
-    axis.set_ylabel("|Nu − Nu_extrapolated| / Nu_extrapolated")
+    if geometry is not None:
+        axis.loglog([geometry["wall_time"]], [max(geometry["nusselt_error"], 1e-7)], "*",
+                    markersize=14, color=colours.get(geometry["set"], "k"),
+                    label=f"{geometry['set']}: 3-D quarter, L{geometry['mesh_level']} "
+                          f"({geometry['cells']} cells)")
+    axis.set_xlabel("wall time of the whole chain [s] (1 core, shared machine)")
+    axis.set_ylabel("|Nu − Nu_extrapolated (wedge)| / Nu_extrapolated")
     axis.grid(alpha=0.3, which="both")
     axis.legend(fontsize=8)
     save_figure_atomic(figure, path)
@@ -328,8 +426,15 @@ def run(context) -> str:
             profile["fourier"] = float(parameters.fourier_from_time(vtk["time"]))
             profiles[f"{name}, Fo = {profile['fourier']:.2f}"] = profile
 
+    geometry = None
+    if context.full:
+        name, _ = GEOMETRY_STUDY
+        geometry = geometry_study(context.directory, context.progress,
+                                  wedge_runs=studies[name]["runs"])
+        write_json_atomic(context.directory / "geometry_study.json", geometry)
+
     _chart_histories(context.directory / "nusselt_history.png", finest)
-    _chart_cost(context.directory / "wall_time_vs_error.png", studies)
+    _chart_cost(context.directory / "wall_time_vs_error.png", studies, geometry)
     if profiles:
         _chart_profiles(context.directory / "surface_profiles.png", profiles)
 
@@ -349,6 +454,8 @@ def run(context) -> str:
             "final_non_uniformity": float(finest[name]["series"]["non_uniformity"][-1]),
         } for name in names},
         "domain_study": domain,
+        "geometry_study": None if geometry is None else {
+            key: value for key, value in geometry.items() if key != "three_d_series"},
         "surface_profiles": {label: {key: value for key, value in profile.items()
                                      if key not in ("angle", "theta")}
                              for label, profile in profiles.items()},
@@ -370,8 +477,9 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
         "### Steady Nusselt number and discretisation error",
         "",
         "| set | Nu L1 | Nu L2 | Nu L3 | Nu extrapolated | est. error of L3 | order | cells L3 | "
-        "wall time L1/L2/L3 [s] | energy balance (max, L3) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "wall time L1/L2/L3 [s] | outer correctors L1/L2/L3 | energy balance (max over "
+        "steps, L1/L2/L3) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name in names:
         entry = data["sets"][name]
@@ -385,7 +493,9 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
             f"| {entry['title']} | {nu[0]:.4f} | {nu[1]:.4f} | {nu[2]:.4f} | "
             f"{rich['extrapolated']:.4f} | {rich['errors'][-1]:.1e} "
             f"({100 * rich['errors'][-1] / rich['extrapolated']:.2f} %) | {order} | {cells} | "
-            f"{times} | {100 * levels[-1]['energy_balance']['max_relative_error']:.3f} % |")
+            f"{times} | {'/'.join(str(level['outer_correctors']) for level in levels)} | "
+            + "/".join(f"{100 * level['energy_balance']['max_relative_error']:.3f}"
+                       for level in levels) + " % |")
     lines += ["", "### 1-D model vs CFD: maximum deviation up to Fo = 1", ""]
     labels = []
     for name in names:
@@ -403,11 +513,25 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
                          f"{100 * row['max_deviation']:.2f} % (Bi {row['biot']:.3f})")
         lines.append(f"| {data['sets'][name]['title']} | " + " | ".join(cells)
                      + f" | {100 * entry['transient_nu_deviation']:.2f} % |")
-    lines += ["", "Target: 1-D with the CFD's Nu within 1 % at every Re ≥ 10: "
-              + ", ".join(f"{data['sets'][name]['title'].split(': ')[1].split(',')[0]}"
-                          f"{' (Pr 4.3)' if '4.3' in data['sets'][name]['title'] else ''}: "
-                          f"{100 * data['sets'][name]['comparison']['rows']['CFD Nu (this work)']['max_deviation']:.2f} %"
-                          for name in names) + ".",
+    def _short(name):
+        title = data["sets"][name]["title"]
+        return (title.split(": ")[1].split(",")[0]
+                + (" (Pr 4.3)" if "4.3" in title else ""))
+
+    def _deviation(name):
+        rows = data["sets"][name]["comparison"]["rows"]
+        return f"{100 * rows['CFD Nu (this work)']['max_deviation']:.2f} %"
+
+    in_target = [name for name in names
+                 if PARAMETER_SETS[name][1]["reynolds"] >= TARGET_REYNOLDS]
+    below = [name for name in names if name not in in_target]
+    target = ("Target: 1-D with the CFD's Nu within 1 % at every Re ≥ 10: "
+              + ", ".join(f"{_short(name)}: {_deviation(name)}" for name in in_target) + ".")
+    if below:
+        target += (" Below the target's range (quantified, the cause is the non-uniform "
+                   "surface temperature, see the profiles): "
+                   + ", ".join(f"{_short(name)}: {_deviation(name)}" for name in below) + ".")
+    lines += ["", target,
               "The column '1-D with CFD Nu(t)' drives the 1-D model with the CFD's own, "
               "time-dependent Bi(t): what remains there is the effect of the non-uniform "
               "(non-spherical) surface temperature; the rest of the constant-Nu deviation is the "
@@ -419,6 +543,26 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
               "", "Speed against accuracy of the mesh levels (whole chain, one core):", "",
               f"![wall time vs error]({context.relative(context.directory / 'wall_time_vs_error.png')})",
               ""]
+    geometry = data.get("geometry_study")
+    if geometry:
+        lines += [f"### Wedge against 3-D ({geometry['set']}, the 3-D case at level "
+                  f"{geometry['mesh_level']})", "",
+                  f"3-D quarter domain (two symmetry planes, cubed-sphere O-grid, the wedge's "
+                  f"meridional spacing also around the axis): {geometry['cells']} cells, "
+                  f"Nu = {geometry['nusselt']:.4f} ({100 * geometry['nusselt_error']:.2f} % from "
+                  f"the wedge's extrapolated {geometry['wedge_extrapolated']:.4f}), wall time "
+                  f"{geometry['wall_time']:.0f} s, energy balance "
+                  f"{100 * geometry['energy_balance']['max_relative_error']:.3f} %.", "",
+                  "| wedge level | cells | Nu wedge | Nu 3-D / Nu wedge − 1 | "
+                  "max |θ_3D − θ_wedge| (Fo ≤ 1) | cost 3-D / wedge (wall) | (solver CPU) | "
+                  "cells 3-D / wedge |", "|---|---|---|---|---|---|---|---|"]
+        for row in geometry["wedge"]:
+            cpu = "–" if row["cpu_time_ratio"] is None else f"{row['cpu_time_ratio']:.1f}"
+            lines.append(f"| L{row['mesh_level']} | {row['cells']} | {row['nusselt']:.4f} | "
+                         f"{100 * row['nusselt_3d_minus_wedge']:+.3f} % | "
+                         f"{100 * row['theta_max_difference']:.3f} % | "
+                         f"{row['wall_time_ratio']:.1f} | {cpu} | {row['cell_ratio']:.1f} |")
+        lines.append("")
     if data["domain_study"]:
         lines += ["### Domain study (level 1)", "",
                   "| set | default domain (radius, up, down) [d_p] | enlarged | Nu default | "
@@ -441,3 +585,36 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
         lines.append(f"![temperature {name}]({context.relative(picture)})")
     lines += ["", "Data: `sphere_cht/sphere_cht.json`; cases (with logs) under `sphere_cht/cases/`."]
     return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pyutils.stages.sphere_cht --geometry-study DIR [--reuse]``: the 3-D vs wedge
+    part of the full mode alone (Re = 10: wedge levels 1-3 and the 3-D case), written to
+    DIR/geometry_study.json and DIR/wall_time_vs_error_geometry.png."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m pyutils.stages.sphere_cht")
+    parser.add_argument("--geometry-study", metavar="DIR", required=True, type=Path)
+    parser.add_argument("--reuse", action="store_true",
+                        help="reuse cases whose results.json has the requested parameters")
+    args = parser.parse_args(argv)
+    directory = args.geometry_study
+    directory.mkdir(parents=True, exist_ok=True)
+    result = geometry_study(directory, reuse=args.reuse)
+    write_json_atomic(directory / "geometry_study.json", result)
+    name = result["set"]
+    _, settings = PARAMETER_SETS[name]
+    runs = []
+    for level in MESH_LEVELS:
+        label = sphere_cht.SphereChtParameters(mesh_level=level, **settings).label()
+        runs.append(json.loads((directory / "cases" / label / "results.json").read_text()))
+    study = {"runs": runs, "richardson": richardson([run["steady_nusselt"]["nusselt"]
+                                                     for run in runs])}
+    _chart_cost(directory / "wall_time_vs_error_geometry.png", {name: study}, result)
+    summary = {key: value for key, value in result.items() if key not in ("three_d_series",)}
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
