@@ -528,8 +528,8 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
     target = ("Target: 1-D with the CFD's Nu within 1 % at every Re ≥ 10: "
               + ", ".join(f"{_short(name)}: {_deviation(name)}" for name in in_target) + ".")
     if below:
-        target += (" Below the target's range (quantified, the cause is the non-uniform "
-                   "surface temperature, see the profiles): "
+        target += (" Below the target's range (Re < 10; quantified here, the cause shown by "
+                   "the surface profiles and the Nu(t) column): "
                    + ", ".join(f"{_short(name)}: {_deviation(name)}" for name in below) + ".")
     lines += ["", target,
               "The column '1-D with CFD Nu(t)' drives the 1-D model with the CFD's own, "
@@ -554,7 +554,7 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
                   f"{geometry['wall_time']:.0f} s, energy balance "
                   f"{100 * geometry['energy_balance']['max_relative_error']:.3f} %.", "",
                   "| wedge level | cells | Nu wedge | Nu 3-D / Nu wedge − 1 | "
-                  "max |θ_3D − θ_wedge| (Fo ≤ 1) | cost 3-D / wedge (wall) | (solver CPU) | "
+                  "max \\|θ_3D − θ_wedge\\| (Fo ≤ 1) | cost 3-D / wedge (wall) | (solver CPU) | "
                   "cells 3-D / wedge |", "|---|---|---|---|---|---|---|---|"]
         for row in geometry["wedge"]:
             cpu = "–" if row["cpu_time_ratio"] is None else f"{row['cpu_time_ratio']:.1f}"

@@ -188,3 +188,99 @@ def test_unconverged_flow_is_an_error(tmp_path):
         sphere_cht.run_generated_case(parameters, case)
     assert caught.value.application == "simpleFoam"
     assert not (case / "results.json").exists()
+
+
+# ----- fluid/solid coupling iterations ------------------------------------------------------
+def test_coupling_converged_and_measured(coarse):
+    _, directory, results = coarse
+    coupling = results["coupling"]
+    # every accepted run: per-step interface heat-flux mismatch below the tolerance
+    assert coupling["interface_mismatch"] <= sphere_cht.COUPLING_TOLERANCE
+    assert results["energy_balance"]["max_relative_error"] <= 2 * sphere_cht.COUPLING_TOLERANCE
+    assert len(coupling["attempts"]) == 1  # the estimated count sufficed (no rerun)
+    # measured 3.9 per outer corrector at level 1 (Re = 10, lambda ratio 7); the estimate
+    # that chose the count stays below it
+    text = (directory / "log.chtMultiRegionFoam").read_text()
+    assert sphere_cht.coupling_contraction(text) == pytest.approx(3.9, rel=0.1)
+    assert sphere_cht.estimated_contraction(sphere_cht.SphereChtParameters()) < 3.9
+
+
+def test_default_outer_correctors_grow_with_refinement_and_low_conductivity_ratio():
+    counts = {(ratio, level): sphere_cht.SphereChtParameters(
+        reynolds=100.0, prandtl=4.3 if ratio < 2 else 0.7, conductivity_ratio=ratio,
+        mesh_level=level).outer_correctors for ratio in (7.0, 1.37) for level in (1, 2, 3)}
+    assert counts[7.0, 1] < counts[7.0, 2] < counts[7.0, 3]
+    assert counts[1.37, 1] < counts[1.37, 2] < counts[1.37, 3]
+    assert all(counts[1.37, level] > counts[7.0, level] for level in (1, 2, 3))
+    # Re = 10 level 1 (the CI case) keeps its 8
+    assert sphere_cht.SphereChtParameters().outer_correctors == 8
+
+
+def test_unconverged_coupling_is_rerun_then_refused(tmp_path):
+    # Re = 100, Pr = 4.3, ratio 1.37 contracts by only ~1.7 per corrector at level 1
+    parameters = sphere_cht.SphereChtParameters(reynolds=100.0, prandtl=4.3,
+                                                conductivity_ratio=1.37, fourier_end=0.01,
+                                                write_fourier=0.01, outer_correctors=3)
+    results = sphere_cht.run_case(parameters, tmp_path / "rerun")
+    attempts = results["coupling"]["attempts"]
+    assert len(attempts) == 2 and attempts[0]["interface_mismatch"] > 1e-2
+    assert results["coupling"]["interface_mismatch"] <= sphere_cht.COUPLING_TOLERANCE
+    assert results["parameters"]["outer_correctors"] > 3
+    recorded = json.loads((tmp_path / "rerun" / "parameters.json").read_text())["parameters"]
+    assert recorded["outer_correctors"] == results["parameters"]["outer_correctors"]
+    # one attempt allowed: refused straight away, no result written
+    with pytest.raises(openfoam.OpenFOAMError, match="coupling not converged"):
+        case = sphere_cht.generate_case(parameters, tmp_path / "once")
+        sphere_cht.run_generated_case(parameters, case, coupling_attempts=1)
+    assert not (tmp_path / "once" / "results.json").exists()
+
+
+# ----- 3-D geometry (mesh only; the 3-D run is part of the stage's full mode) -----------------
+def test_3d_quarter_mesh(tmp_path):
+    import subprocess
+
+    parameters = sphere_cht.SphereChtParameters(geometry="3d")
+    assert parameters.label().endswith("_3d") and parameters.sector_factor == 4.0
+    case = sphere_cht.generate_case(parameters, tmp_path / "case3d")
+    env = openfoam.environment()
+    for command in (["blockMesh"], ["checkMesh"], ["splitMeshRegions", "-cellZones", "-overwrite"]):
+        done = subprocess.run(command, cwd=case, env=env, capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout[-2000:]
+        if command == ["checkMesh"]:
+            assert "Mesh OK." in done.stdout
+            # the meridional plane carries exactly the wedge's cells
+            wedge = sphere_cht.generate_case(sphere_cht.SphereChtParameters(), tmp_path / "w")
+            subprocess.run(["blockMesh"], cwd=wedge, env=env, capture_output=True, check=True)
+            wedge_cells = int(next(line for line in (wedge / "constant" / "polyMesh" / "owner")
+                                   .read_text().splitlines() if "nCells" in line)
+                              .split("nCells:")[1].split()[0])
+    text = (case / "constant" / "fluid" / "polyMesh" / "boundary").read_text()
+    for patch in ("inlet", "outlet", "lateral", "symmetry_y0", "symmetry_z0", "fluid_to_solid"):
+        assert patch in text
+    assert "symmetryPlane" in text and "wedge" not in text
+    symmetry = int(text.split("symmetry_y0")[1].split("nFaces")[1].split(";")[0])
+    solid_symmetry = int((case / "constant" / "solid" / "polyMesh" / "boundary").read_text()
+                         .split("symmetry_y0")[1].split("nFaces")[1].split(";")[0])
+    assert symmetry + solid_symmetry == wedge_cells
+
+
+def test_compare_geometries_arithmetic():
+    from pyutils.stages.sphere_cht import compare_geometries
+
+    fourier = np.linspace(0.0025, 1.0, 400)
+
+    def run(level, nu, theta_offset, wall, cells):
+        return {"parameters": {"mesh_level": level}, "cells": {"fluid": cells, "solid": 0},
+                "steady_nusselt": {"nusselt": nu}, "wall_time": wall,
+                "solver_cpu_time": {"simpleFoam": wall / 4, "chtMultiRegionFoam": wall / 4},
+                "series": {"fourier": fourier, "theta_mean": np.exp(-fourier) + theta_offset},
+                "label": f"l{level}", "energy_balance": {"max_relative_error": 0.0}}
+    three_d = run(1, 3.3, 0.002, 200.0, 30000)
+    three_d["parameters"]["outer_correctors"] = 8
+    result = compare_geometries(three_d, [run(1, 3.35, 0.0, 10.0, 2400)], 3.34)
+    row = result["wedge"][0]
+    assert row["theta_max_difference"] == pytest.approx(0.002)
+    assert row["nusselt_3d_minus_wedge"] == pytest.approx(3.3 / 3.35 - 1)
+    assert row["wall_time_ratio"] == pytest.approx(20.0) and row["cpu_time_ratio"] == pytest.approx(20.0)
+    assert row["cell_ratio"] == pytest.approx(12.5)
+    assert result["nusselt_error"] == pytest.approx(abs(3.3 / 3.34 - 1))
