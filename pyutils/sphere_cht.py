@@ -2,7 +2,8 @@
 
 The scene of the paper's Sect. 3.2 (Figs. 2-3, Table 3): a sphere of diameter d_p, initially at
 theta = 1, cools in a uniform stream at theta = 0 entering with Reynolds number Re. The case is
-an axisymmetric wedge (see openfoam_cases/sphere_cht/README.md for why that suffices), generated
+an axisymmetric wedge (see openfoam_cases/sphere_cht/README.md for why that suffices, measured
+against the 3-D quarter domain that ``geometry="3d"`` generates from the same templates), generated
 from :class:`SphereChtParameters` by copying the templates of ``openfoam_cases/sphere_cht`` and
 rewriting their dictionaries with PyFoam; ``./Allrun`` in the generated folder runs it.
 
