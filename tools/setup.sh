@@ -47,4 +47,15 @@ if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; 
     "$venv/bin/python" -m pip install -q -e "$top"
     echo "$want" > "$stamp"
 fi
+# LAMMPS (PyPI) in its own venv: see tools/requirements-lammps.txt.
+lammps_venv="$top/.venv-lammps"
+lammps_stamp="$lammps_venv/.requirements.sha256"
+lammps_want="$(sha256sum tools/requirements-lammps.txt | cut -d' ' -f1)"
+if [ ! -x "$lammps_venv/bin/python" ] || [ "$(cat "$lammps_stamp" 2>/dev/null)" != "$lammps_want" ]; then
+    echo "[setup] creating the LAMMPS virtual environment in .venv-lammps"
+    [ -x "$lammps_venv/bin/python" ] || python3 -m venv "$lammps_venv"
+    "$lammps_venv/bin/python" -m pip install -q --upgrade pip
+    "$lammps_venv/bin/python" -m pip install -q -r tools/requirements-lammps.txt
+    echo "$lammps_want" > "$lammps_stamp"
+fi
 echo "[setup] ready: $("$venv/bin/python" --version), OpenFOAM $(ls /usr/share/openfoam 2>/dev/null | head -0; dpkg-query -W -f='${Version}' openfoam 2>/dev/null), LIGGGHTS $(dpkg-query -W -f='${Version}' liggghts 2>/dev/null)"
