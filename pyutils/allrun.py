@@ -11,6 +11,7 @@ import argparse
 import dataclasses
 import importlib
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -51,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--full", action="store_true", help="full mode: every case (long)")
     parser.add_argument("--results", default="results", help="output folder (default: results/)")
     parser.add_argument("--list", action="store_true", help="list the stages and exit")
+    parser.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.list:
         print("\n".join(STAGES))
@@ -62,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     results = Path(args.results).resolve()
     results.mkdir(parents=True, exist_ok=True)
     mode = "full" if args.full else "quick"
+    if not args.in_process:
+        return _run_each_in_a_child(chosen, args, results)
     failures = []
     for name in chosen:
         context = StageContext(name, results / name, results, args.full)
@@ -80,6 +84,26 @@ def main(argv: list[str] | None = None) -> int:
         context.progress(f"done in {elapsed:.1f} s")
     _write_summary(results)
     print(f"summary: {results / 'summary.md'}")
+    return 1 if failures else 0
+
+
+def _run_each_in_a_child(chosen: list[str], args, results: Path) -> int:
+    """Every stage in its own Python process: a crash stays in its stage, and libraries that
+    cannot share a process (Debian's LIGGGHTS links VTK 9.1, pyvista brings VTK 9.7) never
+    meet."""
+    failures = []
+    for name in chosen:
+        command = [sys.executable, "-m", "pyutils.allrun", "--in-process", "--results",
+                   str(results), name] + (["--full"] if args.full else [])
+        if subprocess.run(command).returncode != 0:
+            failures.append(name)
+            section = results / name / "section.md"
+            if not section.exists() or "Stage failed" not in section.read_text():
+                write_text_atomic(section, f"## {name}\n\n**Stage failed:** the stage's "
+                                           "process ended abnormally (see the console).\n")
+    _write_summary(results)
+    print(f"summary: {results / 'summary.md'}"
+          + (f"; failed: {', '.join(failures)}" if failures else ""))
     return 1 if failures else 0
 
 
