@@ -43,10 +43,13 @@ class ShearedBed:
     """Build, pre-flight and drive the sheared bed of ``case`` in ``directory``."""
 
     def __init__(self, case: ShearedBedCase, directory: str | Path, *, comm=None,
-                 heat: bool = True, fluid_cooling: bool = True, log: bool = False):
+                 heat: bool = True, fluid_cooling: bool = True, log: bool = False,
+                 initial_temperature=None):
         """``fluid_cooling=False`` leaves heatSource of region B to the caller (the coupling
         layer writes it, e.g. from an intra-particle solver, in :meth:`advance`'s callback);
-        the ledger then books what the caller wrote as "transferred" (minus its sum x dt)."""
+        the ledger then books what the caller wrote as "transferred" (minus its sum x dt).
+        ``initial_temperature(y) -> T`` [m -> K], if given, replaces the case's starting profile
+        inside region B (e.g. a measured steady profile of a softer run); A/C stay clamped."""
         self.case = case
         self.fluid_cooling = fluid_cooling
         self.directory = Path(directory)
@@ -59,6 +62,7 @@ class ShearedBed:
         self._clamp_bottom = 0.0
         self._transferred = 0.0
         self._energy_start = 0.0
+        self.initial_temperature = initial_temperature
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> "ShearedBed":
@@ -76,7 +80,14 @@ class ShearedBed:
         self.engine.run(0, setup=True)
         if self.heat:
             ids = np.arange(1, packing.count + 1)
-            self.engine.scatter_by_id("Temp", ids, packing.temperatures)
+            temperatures = packing.temperatures
+            if self.initial_temperature is not None:
+                low, high = self.case.region_b_bounds
+                y = packing.positions[:, 1]
+                inside = (y > low) & (y < high)
+                temperatures = temperatures.copy()
+                temperatures[inside] = np.asarray(self.initial_temperature(y[inside]), float)
+            self.engine.scatter_by_id("Temp", ids, temperatures)
             self.engine.fix_vector("heatSource")[:] = 0.0
             self._apply_thermal_conditions(book=False)
             self._energy_start = self.total_energy()

@@ -1,0 +1,116 @@
+"""The stiffest gamma_dot (paper: 1e-3) started from a softer run's measured steady profile.
+
+cost_estimates.md: at gamma_dot = 1e-3 a strain unit costs 4e4 DEM steps, so a bed started
+from the expected profile must not wait for the slow transport across H. :func:`run_from_profile`
+starts region B from the mean theta(y*) of a stored result (linear interpolation between its
+bins, the end bins held flat), samples every 1/samples_per_strain strain units from the start
+(no blind settling: the settling is measured), stops at ``strain`` or at ``wall_budget`` seconds,
+and rewrites ``out_json`` after every ``checkpoint`` samples, so a killed run leaves a reduced
+result. The JSON holds the usual :func:`liggghts.measure.reduce_snapshots` result plus
+``profile_series`` (theta per bin per sample) for the settling analysis in :func:`settling`.
+
+Usage: ``python -m liggghts.rate_study FIGURE START_JSON OUT_JSON STRAIN WALL_BUDGET_S``
+(FIGURE = fig5_low_biot | fig6_high_biot, lateral size 6 d_p as in the stage's full mode).
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from liggghts.bed import ShearedBed
+from liggghts.case import ShearedBedCase
+from liggghts.measure import reduce_snapshots
+from pyutils import bed_fluxes as bf
+from pyutils.io import write_json_atomic
+
+
+def profile_function(case: ShearedBedCase, stored: dict):
+    """T(y) [K] interpolating the stored mean profile theta(y*) over region B."""
+    profile = stored["profile"]
+    y_star = np.asarray(profile["y_star"])
+    temperature = np.asarray(profile["theta"]) + case.fluid_temperature
+    low = case.region_b_bounds[0]
+
+    def initial(y):
+        return np.interp((np.asarray(y) - low) / case.particle_diameter, y_star, temperature)
+
+    return initial
+
+
+def run_from_profile(case: ShearedBedCase, directory, start: dict, *, strain: float,
+                     wall_budget: float, out_json, samples_per_strain: float = 2.0,
+                     checkpoint: int = 4, bins: int = 13, extra: dict | None = None) -> dict:
+    started = time.perf_counter()
+    every = max(int(round(case.steps_per_strain / samples_per_strain)), 1)
+    samples = max(int(round(strain * samples_per_strain)), 4)
+    low, high = case.region_b_bounds
+    edges = np.linspace(low, high, bins + 1)
+    snapshots, series = [], []
+    result = None
+
+    def reduce():
+        out = reduce_snapshots(case, snapshots, bins=bins,
+                               wall_time=time.perf_counter() - started, settle_strain=0.0,
+                               steps=snapshots[-1].step)
+        out["engine"] = "LIGGGHTS rough walls"
+        out["started_from"] = {"shear_rate_dimensionless":
+                               start["case"]["shear_rate_dimensionless"],
+                               "theta": start["profile"]["theta"]}
+        out["profile_series"] = series
+        out.update(extra or {})
+        write_json_atomic(out_json, out)
+        return out
+
+    with ShearedBed(case, directory, initial_temperature=profile_function(case, start)) as bed:
+        for index in range(samples):
+            bed.advance(every)
+            snap = bed.snapshot()
+            snapshots.append(snap)
+            inside = snap.types == 1
+            series.append((bf.mean_profile(snap.positions[inside, 1], snap.temperatures[inside],
+                                           edges)[1] - case.fluid_temperature).tolist())
+            elapsed = time.perf_counter() - started
+            if len(snapshots) >= 8 and (index % checkpoint == checkpoint - 1):
+                result = reduce()
+                print(f"{index + 1}/{samples} samples, {elapsed:.0f} s", flush=True)
+            if elapsed > wall_budget and len(snapshots) >= 8:
+                break
+    return reduce()
+
+
+def window_profiles(result: dict, windows: int = 4):
+    """Mean profile and batch-mean error in consecutive strain windows (the settling)."""
+    series = np.asarray(result["profile_series"])
+    strain = np.asarray(result["strain"])
+    out = []
+    for chunk in np.array_split(np.arange(len(series)), windows):
+        block = series[chunk]
+        error = np.array([bf.batch_means(column, batches=4).standard_error
+                          for column in block.T])
+        out.append({"strain": (float(strain[chunk[0]]), float(strain[chunk[-1]])),
+                    "theta": block.mean(axis=0).tolist(), "standard_error": error.tolist()})
+    return out
+
+
+def main(argv):
+    figure, start_json, out_json, strain, budget = argv[:5]
+    from liggghts.stage import FIGURES
+
+    spec = dict(FIGURES[figure])
+    paper_g = spec.pop("paper_g")
+    case = ShearedBedCase(volume_fraction=0.64, shear_rate_dimensionless=1e-3, length_ratio=6,
+                          width_ratio=6, **spec)
+    start = json.loads(Path(start_json).read_text())
+    out_json = Path(out_json)
+    run_from_profile(case, out_json.parent / "runs" / out_json.stem, start,
+                     strain=float(strain), wall_budget=float(budget), out_json=out_json,
+                     extra={"paper_morphology": paper_g})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
