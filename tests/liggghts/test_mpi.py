@@ -48,3 +48,61 @@ def test_two_ranks_reproduce_one_rank_step_by_step(tmp_path):
     for ledger in (one["ledger"], two["ledger"]):
         assert abs(ledger["residual"]) < 1e-9 * abs(ledger["transferred"])
     assert two["ledger"]["transferred"] == pytest.approx(one["ledger"]["transferred"], rel=1e-10)
+
+
+def _ensemble(ranks: int, folder: Path, seeds, settle: float, average: float) -> list[dict]:
+    command = ["mpirun", "--oversubscribe", "-np", str(ranks), sys.executable,
+               str(HERE / "mpi_ensemble.py"), str(folder), str(settle), str(average)]
+    command += [str(seed) for seed in seeds]
+    import os
+    if os.geteuid() == 0:
+        command.insert(1, "--allow-run-as-root")
+    environment = {key: value for key, value in os.environ.items()
+                   if not key.startswith(("OMPI_", "PMIX_", "PMI_", "OPAL_", "PRTE_"))}
+    done = subprocess.run(["timeout", "120"] + command, capture_output=True, text=True,
+                          env=environment)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
+    assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-2000:]
+    result = json.loads(lines[0][7:])
+    assert result["ranks"] == ranks and len(result["runs"]) == len(seeds)
+    return result["runs"]
+
+
+#: observables of mpi_ensemble.py compared between 1 and 2 ranks
+OBSERVABLES = ("flux_top", "flux_bottom", "transferred", "theta_top", "theta_bottom")
+
+
+def test_one_and_two_ranks_give_the_same_averages_within_statistical_error(tmp_path):
+    """Statistical equality needs independent samples (measured, liggghts/README.md):
+    - the same seed at 1 and 2 ranks stays identical to round-off for several strain units
+      (after 6: relative differences 1e-10; after 12: 0 to 4 % seed by seed), then diverges
+      chaotically, so a same-seed pair is neither identical nor independent and no error bar
+      fits it (a t statistic of round-off differences is arbitrary: -2.9 was seen);
+    - the batch-means error of one short run (8 batches) underestimates the spread of its
+      time average: over 8 seeds the seed-to-seed standard deviation of the averages was
+      1.4-1.8 x the mean batch-means error (correlated batches, and the seed also draws the
+      rough walls, a quenched disorder a time average cannot see).
+    So: independent seeds per rank count (1-6 serial, 7-12 on two ranks), the same protocol,
+    and Welch's t of the two ensemble means with the error from the seed-to-seed spread.
+    The runs are deterministic, so the test is too (no flaky threshold crossings)."""
+    settle, average = 2.0, 4.0
+    one = _ensemble(1, tmp_path / "one", range(1, 7), settle, average)
+    two = _ensemble(2, tmp_path / "two", range(7, 13), settle, average)
+    assert all(len(run["local_counts"]) == 2 and min(run["local_counts"]) > 50 for run in two)
+    report = []
+    for name in OBSERVABLES:
+        a = np.array([run[name] for run in one])
+        b = np.array([run[name] for run in two])
+        error = np.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
+        assert error > 0
+        t = (a.mean() - b.mean()) / error
+        within = np.mean([run["within_error"].get(name, np.nan) for run in one]) \
+            if name in one[0]["within_error"] else float("nan")
+        report.append(f"{name}: 1 rank {a.mean():.3f} +- {a.std(ddof=1) / np.sqrt(a.size):.3f}, "
+                      f"2 ranks {b.mean():.3f} +- {b.std(ddof=1) / np.sqrt(b.size):.3f}, "
+                      f"t = {t:+.2f}; seed sd {a.std(ddof=1):.3f}, batch-means error "
+                      f"{within:.3f}")
+        print(report[-1])
+        assert abs(t) < 3.5, "\n".join(report)
+    # the driver's heat accounting holds at both rank counts
+    assert np.mean([run["flux_top"] for run in one + two]) > 1.0
