@@ -9,6 +9,13 @@ beds (too narrow for Fig. 6: its g* comes out about 2x the 6 x 6 value), both ga
 Fig. 5, gamma_dot = 1e-1 for Fig. 6; full mode (~40 min): 6 x 15 x 6 d_p, both gamma_dots for
 both figures, longer averages. SHEARED_BED_REUSE=1 reuses stored results made from the same
 case (results are written atomically, one JSON per run).
+
+gamma_dot study (issue 4 item 6): full mode also runs the paper's gamma_dot = 1e-3 for both
+figures on the 6 x 6 LIGGGHTS bed (liggghts.rate_study: 60 strain units = 2.4e6 DEM steps,
+~16 min each on one core, started from the 1e-2 run's measured mean profile and sampled from
+the start so the settling is measured) and stores the 1e-1, 1e-2 and 1e-3 results in
+``rate_study/``; quick mode reads those stored runs and reports the same comparison (profile
+differences in standard errors, g* per gamma_dot, settling) without rerunning them.
 """
 from __future__ import annotations
 
@@ -84,7 +91,134 @@ def run(context) -> str:
         result["paper_morphology"] = paper_g
         results[key] = result
         write_json_atomic(context.directory / f"{key}.json", result)
-    return _report(context, results)
+    study = _rate_study(context, results)
+    return _report(context, results, study)
+
+
+#: gamma_dot study: 6 x 15 x 6 d_p, LIGGGHTS rough walls, strain sampled at gamma_dot = 1e-3
+#: (started from the 1e-2 run's measured mean profile; 60 strain units = 2.4e6 steps, ~12 min)
+RATE_STUDY_STRAIN = 60.0
+
+
+def _rate_study(context, results) -> dict:
+    """{figure: {gamma_dot: result}} for the 6 x 6 LIGGGHTS beds at 1e-1, 1e-2, 1e-3.
+
+    Full mode runs gamma_dot = 1e-3 (liggghts.rate_study) from this run's 1e-2 profile and
+    stores all three in ``rate_study/``; quick mode only reads what a full run stored there
+    (a few s; the section says so), so it stays a few minutes.
+    """
+    import json
+
+    from liggghts.rate_study import run_from_profile
+
+    folder = context.directory / "rate_study"
+    study = {}
+    for figure in FIGURES:
+        stored = {}
+        if context.full:
+            spec = dict(FIGURES[figure])
+            paper_g = spec.pop("paper_g")
+            for gamma_dot in (1e-1, 1e-2):
+                key = f"{figure}_liggghts_gd{gamma_dot:g}"
+                if key in results:
+                    stored[gamma_dot] = results[key]
+                    write_json_atomic(folder / f"{key}.json", results[key])
+            if 1e-2 in stored:
+                case = ShearedBedCase(volume_fraction=0.64, shear_rate_dimensionless=1e-3,
+                                      length_ratio=6, width_ratio=6, **spec)
+                key = f"{figure}_liggghts_gd0.001"
+                reuse = _reusable(folder / f"{key}.json", case, "liggghts")
+                if reuse is None:
+                    context.progress(f"{key}: {RATE_STUDY_STRAIN * case.steps_per_strain:.0f} "
+                                     "steps from the 1e-2 profile")
+                    reuse = run_from_profile(case, folder / "runs" / key, stored[1e-2],
+                                             strain=RATE_STUDY_STRAIN, wall_budget=3600.0,
+                                             out_json=folder / f"{key}.json",
+                                             extra={"paper_morphology": paper_g})
+                stored[1e-3] = reuse
+        else:
+            for path in sorted(folder.glob(f"{figure}_liggghts_gd*.json")):
+                result = json.loads(path.read_text())
+                stored[result["case"]["shear_rate_dimensionless"]] = result
+        if stored:
+            study[figure] = dict(sorted(stored.items(), reverse=True))
+    return study
+
+
+def _profile_difference(a: dict, b: dict) -> tuple[float, float, float, float]:
+    """(rms [K], signed max [K], max / combined sigma, chi2 per bin) of theta_a - theta_b."""
+    difference = np.array(a["theta"]) - np.array(b["theta"])
+    sigma = np.hypot(a["standard_error"], b["standard_error"])
+    worst = int(np.argmax(np.abs(difference)))
+    return (float(np.sqrt(np.mean(difference ** 2))), float(difference[worst]),
+            float(abs(difference[worst]) / sigma[worst]),
+            float(np.mean((difference / sigma) ** 2)))
+
+
+def _rate_report(context, study) -> list[str]:
+    from liggghts.rate_study import window_profiles
+
+    if not study:
+        return ["", "gamma_dot study: no stored 6 x 6 runs in rate_study/ (run "
+                "`./Allrun sheared_bed --full` once)."]
+    lines = ["", "### gamma_dot study (paper: 1e-3), 6 x 15 x 6 d_p, LIGGGHTS rough walls",
+             "", ("Run in full mode" if context.full else "Stored full-mode runs, read from "
+                  "rate_study/ (quick mode does not rerun them)")
+             + ". gamma_dot = 1e-3 starts region B from the 1e-2 run's measured mean profile "
+             "and is sampled from the start; 'settling' compares the mean profile of the "
+             "first and last quarter of that run (the drift away from the 1e-2 start). "
+             "Differences in K (T_top - T_bot = 100 K); sigma = combined batch-means "
+             "standard error per bin; chi2/bin = mean of (difference / sigma)^2 over the 13 "
+             "bins of B.", "",
+             "| figure | gamma_dot | steps | strain sampled | q_cond/q_s | velocity slope / "
+             "gamma | g* paper conv. | g* free ends | g* in paper |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for figure, runs in study.items():
+        for gamma_dot, r in runs.items():
+            fit = morphology_fits(r["profile"], r["case"]["biot"])
+            strain = r["strain"]
+            lines.append(
+                f"| {figure} | {gamma_dot:g} | {r['steps']:.3g} | "
+                f"{strain[r['steady_start_sample']]:.0f}-{strain[-1]:.0f} | "
+                f"{r['conductive_flux']['mean']:.3f} ± "
+                f"{r['conductive_flux']['standard_error']:.3f} | "
+                f"{r['velocity']['slope_over_shear_rate']:.2f} | "
+                f"{fit['paper']['morphology']:.3g} | {fit['paper_free_ends']['morphology']:.3g} "
+                f"| {r.get('paper_morphology', FIGURES[figure]['paper_g']):g} |")
+    lines += ["", "| figure | comparison | rms [K] | max [K] | max / sigma | chi2/bin |",
+              "|---|---|---|---|---|---|"]
+    for figure, runs in study.items():
+        rates = list(runs)
+        for soft, stiff in zip(rates, rates[1:]):
+            rms, worst, ratio, chi2 = _profile_difference(runs[soft]["profile"],
+                                                          runs[stiff]["profile"])
+            lines.append(f"| {figure} | {soft:g} vs {stiff:g} | {rms:.2f} | {worst:+.2f} | "
+                         f"{ratio:.1f} | {chi2:.1f} |")
+        slow = runs.get(1e-3)
+        if slow is not None and "profile_series" in slow:
+            windows = window_profiles(slow, 4)
+            rms, worst, ratio, chi2 = _profile_difference(windows[0], windows[-1])
+            lines.append(f"| {figure} | settling at 1e-3: strain {windows[0]['strain'][0]:.0f}-"
+                         f"{windows[0]['strain'][1]:.0f} vs {windows[-1]['strain'][0]:.0f}-"
+                         f"{windows[-1]['strain'][1]:.0f} | {rms:.2f} | {worst:+.2f} | "
+                         f"{ratio:.1f} | {chi2:.1f} |")
+    path = _plot_rate_study(context.directory / "rate_study_profiles.png", study)
+    lines += ["", f"![gamma_dot study]({context.relative(path)})"]
+    return lines
+
+
+def _plot_rate_study(path, study):
+    fig, axes = plt.subplots(1, len(study), figsize=(5 * len(study), 4), squeeze=False)
+    for ax, (figure, runs) in zip(axes[0], study.items()):
+        for index, (gamma_dot, r) in enumerate(runs.items()):
+            p = r["profile"]
+            ax.errorbar(p["theta"], p["y_star"], xerr=p["standard_error"], fmt="o-", ms=3,
+                        lw=0.8, color=f"C{index}", label=f"gamma_dot = {gamma_dot:g}")
+        ax.set_xlabel("theta = T - T_f [K]")
+        ax.set_ylabel("y* (region B)")
+        ax.set_title(f"{figure.replace('_', ' ')}, 6 x 15 x 6, walls")
+        ax.legend(fontsize=7)
+    return save_figure_atomic(fig, path)
 
 
 def _reusable(path, case: ShearedBedCase, engine: str):
@@ -104,7 +238,7 @@ def _reusable(path, case: ShearedBedCase, engine: str):
     return stored if stored["case"] == wanted else None
 
 
-def _report(context, results) -> str:
+def _report(context, results, study=None) -> str:
     for result in results.values():  # (re)fit from the stored profile: old results gain new fits
         result["fit"] = morphology_fits(result["profile"], result["case"]["biot"])
     lines = ["LIGGGHTS 3.8 with rough-wall shear (default) and, where available, LAMMPS with Lees-Edwards shear; lumped particle temperatures; region B between "
@@ -168,6 +302,8 @@ def _report(context, results) -> str:
             worst = int(np.argmax(np.abs(difference)))
             lines.append(f"| {figure}, {engine} | {np.sqrt(np.mean(difference ** 2)):.2f} | "
                          f"{difference[worst]:+.2f} | {abs(difference[worst]) / sigma[worst]:.1f} |")
+    if study is not None:
+        lines += _rate_report(context, study)
     return "\n".join(lines) + "\n"
 
 

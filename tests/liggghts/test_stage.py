@@ -33,3 +33,34 @@ def test_stage_writes_results_charts_and_a_section(tmp_path, monkeypatch):
     monkeypatch.setenv("SHEARED_BED_REUSE", "1")
     monkeypatch.setattr(stage, "measure_point", lambda *a, **k: pytest.fail("re-ran"))
     assert stage.run(context).count("| fig") >= 4
+
+
+def test_rate_study_starts_from_a_stored_profile_and_reports(tmp_path):
+    """liggghts.rate_study: region B starts from a stored mean profile (here a made-up cubic
+    one), the run is sampled from the start, and the stage's gamma_dot section compares
+    the stored runs in quick mode without running anything."""
+    import numpy as np
+
+    from liggghts.case import ShearedBedCase
+    from liggghts.rate_study import run_from_profile, window_profiles
+
+    case = ShearedBedCase(length_ratio=4, width_ratio=4, peclet=1.0, biot=1e-4)  # slow relaxation
+    y_star = np.linspace(0.5, 12.5, 13)
+    start = {"case": case.to_dict(),
+             "profile": {"y_star": y_star.tolist(),
+                         "theta": (40.0 * ((y_star - 6.5) / 6.5) ** 3).tolist()}}
+    folder = tmp_path / "sheared_bed" / "rate_study"
+    out = run_from_profile(case, tmp_path / "run", start, strain=5.0, wall_budget=60.0,
+                           out_json=folder / "fig5_low_biot_liggghts_gd0.1.json")
+    assert len(out["profile_series"]) == 10 and out["samples"] == 10
+    # after half a strain unit the bed still carries the cubic start, not the linear default
+    first = np.array(out["profile_series"][0])
+    assert abs(first[3] - 40.0 * (-3 / 6.5) ** 3) < 4.0
+    assert len(window_profiles(out, 2)) == 2
+    other = json.loads(json.dumps(out))
+    other["case"]["shear_rate_dimensionless"] = 0.01
+    (folder / "fig5_low_biot_liggghts_gd0.01.json").write_text(json.dumps(other))
+    context = StageContext("sheared_bed", tmp_path / "sheared_bed", tmp_path, False)
+    lines = "\n".join(stage._rate_report(context, stage._rate_study(context, {})))
+    assert "| fig5_low_biot | 0.1 vs 0.01 | 0.00 | +0.00 | 0.0 | 0.0 |" in lines
+    assert (context.directory / "rate_study_profiles.png").stat().st_size > 10_000
