@@ -53,9 +53,15 @@ def run_from_profile(case: ShearedBedCase, directory, start: dict, *, strain: fl
     result = None
 
     def reduce():
-        out = reduce_snapshots(case, snapshots, bins=bins,
-                               wall_time=time.perf_counter() - started, settle_strain=0.0,
+        # averages over the second half only: the first half is the settling (measured from
+        # profile_series, see settling()); MSER on the total flux cannot see a slow drift of
+        # the temperature profile
+        half = len(snapshots) // 2 if len(snapshots) >= 16 else 0
+        out = reduce_snapshots(case, snapshots[half:], bins=bins,
+                               wall_time=time.perf_counter() - started,
+                               settle_strain=snapshots[half].step / case.steps_per_strain,
                                steps=snapshots[-1].step)
+        out["strain_all"] = [snap.step / case.steps_per_strain for snap in snapshots]
         out["engine"] = "LIGGGHTS rough walls"
         out["started_from"] = {"shear_rate_dimensionless":
                                start["case"]["shear_rate_dimensionless"],
@@ -82,10 +88,14 @@ def run_from_profile(case: ShearedBedCase, directory, start: dict, *, strain: fl
     return reduce()
 
 
+def _strain(result: dict) -> np.ndarray:
+    return np.asarray(result.get("strain_all", result["strain"]))
+
+
 def window_profiles(result: dict, windows: int = 4):
     """Mean profile and batch-mean error in consecutive strain windows (the settling)."""
     series = np.asarray(result["profile_series"])
-    strain = np.asarray(result["strain"])
+    strain = _strain(result)
     out = []
     for chunk in np.array_split(np.arange(len(series)), windows):
         block = series[chunk]
@@ -94,6 +104,55 @@ def window_profiles(result: dict, windows: int = 4):
         out.append({"strain": (float(strain[chunk[0]]), float(strain[chunk[-1]])),
                     "theta": block.mean(axis=0).tolist(), "standard_error": error.tolist()})
     return out
+
+
+def settled(result: dict) -> dict:
+    """A copy of ``result`` whose profile, conductive flux and fits are averaged over the
+    second half of the run only (from profile_series and the flux series), 8 batch means."""
+    from liggghts.measure import morphology_fits
+
+    out = json.loads(json.dumps(result))
+    series = np.asarray(result["profile_series"])
+    half = len(series) // 2
+    tail = series[half:]
+    out["profile"]["theta"] = tail.mean(axis=0).tolist()
+    out["profile"]["standard_error"] = [
+        max(bf.batch_means(column, batches=8).standard_error, 1e-3) for column in tail.T]
+    conduction = bf.batch_means(np.asarray(result["series"]["conductive"])[-len(tail):],
+                                batches=8)
+    out["conductive_flux"] = {"mean": conduction.mean,
+                              "standard_error": conduction.standard_error}
+    strain = _strain(result)
+    out["averaged_strain"] = [float(strain[half]), float(strain[-1])]
+    out["fit"] = morphology_fits(out["profile"], result["case"]["biot"])
+    return out
+
+
+def relaxation_fit(result: dict, block: int = 4, skip_strain: float = 2.0) -> dict:
+    """theta_i(t) = theta_inf_i + A_i exp(-t / tau), one tau for all bins, least squares on
+    block means of ``block`` samples after ``skip_strain`` (the mechanical start): a model
+    of the slowest thermal mode, to extrapolate a run that has not settled. Returns tau
+    [strain], theta_inf per bin and the rms residual [K]; tau at the grid's end (1e4) means
+    no decay is resolved (a straight drift)."""
+    series = np.asarray(result["profile_series"])
+    strain = _strain(result)
+    keep = strain > skip_strain
+    series, strain = series[keep], strain[keep]
+    m = len(strain) // block
+    t = strain[:m * block].reshape(m, block).mean(axis=1)
+    y = series[:m * block].reshape(m, block, -1).mean(axis=1)
+    best = None
+    for tau in np.geomspace(1.0, 1e4, 400):
+        basis = np.column_stack([np.ones_like(t), np.exp(-(t - t[-1]) / tau)])
+        coefficients, residual, *_ = np.linalg.lstsq(basis, y, rcond=None)
+        sse = float(np.sum((basis @ coefficients - y) ** 2))
+        if best is None or sse < best[0]:
+            best = (sse, tau, coefficients)
+    sse, tau, coefficients = best
+    return {"tau": float(tau), "theta_inf": coefficients[0].tolist(),
+            "theta_end": (coefficients[0] + coefficients[1]).tolist(),
+            "rms_residual": float(np.sqrt(sse / y.size)), "strain_range": [float(t[0]),
+                                                                           float(t[-1])]}
 
 
 def main(argv):

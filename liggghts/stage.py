@@ -173,13 +173,18 @@ def _rate_report(context, study) -> list[str]:
              "| figure | gamma_dot | steps | strain sampled | q_cond/q_s | velocity slope / "
              "gamma | g* paper conv. | g* free ends | g* in paper |",
              "|---|---|---|---|---|---|---|---|---|"]
+    from liggghts.rate_study import relaxation_fit, settled
+
+    study = {figure: {gamma_dot: (settled(r) if "profile_series" in r else r)
+                      for gamma_dot, r in runs.items()} for figure, runs in study.items()}
     for figure, runs in study.items():
         for gamma_dot, r in runs.items():
             fit = morphology_fits(r["profile"], r["case"]["biot"])
             strain = r["strain"]
+            span = r.get("averaged_strain", (strain[r["steady_start_sample"]], strain[-1]))
             lines.append(
                 f"| {figure} | {gamma_dot:g} | {r['steps']:.3g} | "
-                f"{strain[r['steady_start_sample']]:.0f}-{strain[-1]:.0f} | "
+                f"{span[0]:.0f}-{span[1]:.0f} | "
                 f"{r['conductive_flux']['mean']:.3f} ± "
                 f"{r['conductive_flux']['standard_error']:.3f} | "
                 f"{r['velocity']['slope_over_shear_rate']:.2f} | "
@@ -197,11 +202,20 @@ def _rate_report(context, study) -> list[str]:
         slow = runs.get(1e-3)
         if slow is not None and "profile_series" in slow:
             windows = window_profiles(slow, 4)
-            rms, worst, ratio, chi2 = _profile_difference(windows[0], windows[-1])
-            lines.append(f"| {figure} | settling at 1e-3: strain {windows[0]['strain'][0]:.0f}-"
-                         f"{windows[0]['strain'][1]:.0f} vs {windows[-1]['strain'][0]:.0f}-"
-                         f"{windows[-1]['strain'][1]:.0f} | {rms:.2f} | {worst:+.2f} | "
-                         f"{ratio:.1f} | {chi2:.1f} |")
+            for first, last in ((0, 3), (2, 3)):
+                a, b = windows[first], windows[last]
+                rms, worst, ratio, chi2 = _profile_difference(b, a)
+                lines.append(f"| {figure} | settling at 1e-3: strain {b['strain'][0]:.0f}-"
+                             f"{b['strain'][1]:.0f} vs {a['strain'][0]:.0f}-"
+                             f"{a['strain'][1]:.0f} | {rms:.2f} | {worst:+.2f} | "
+                             f"{ratio:.1f} | {chi2:.1f} |")
+            relax = relaxation_fit(slow)
+            extrapolated = {"theta": relax["theta_inf"],
+                            "standard_error": slow["profile"]["standard_error"]}
+            rms, worst, ratio, chi2 = _profile_difference(extrapolated, slow["profile"])
+            lines.append(f"| {figure} | 1e-3 extrapolated (one exponential, tau = "
+                         f"{relax['tau']:.3g} strain) vs its second-half mean | {rms:.2f} | "
+                         f"{worst:+.2f} | {ratio:.1f} | {chi2:.1f} |")
     path = _plot_rate_study(context.directory / "rate_study_profiles.png", study)
     lines += ["", f"![gamma_dot study]({context.relative(path)})"]
     return lines

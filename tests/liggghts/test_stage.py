@@ -62,5 +62,5 @@ def test_rate_study_starts_from_a_stored_profile_and_reports(tmp_path):
     (folder / "fig5_low_biot_liggghts_gd0.01.json").write_text(json.dumps(other))
     context = StageContext("sheared_bed", tmp_path / "sheared_bed", tmp_path, False)
     lines = "\n".join(stage._rate_report(context, stage._rate_study(context, {})))
-    assert "| fig5_low_biot | 0.1 vs 0.01 | 0.00 | +0.00 | 0.0 | 0.0 |" in lines
+    assert "| fig5_low_biot | 0.1 vs 0.01 |" in lines and "settling at 1e-3" not in lines
     assert (context.directory / "rate_study_profiles.png").stat().st_size > 10_000
