@@ -122,10 +122,30 @@ def settled(result: dict) -> dict:
                                 batches=8)
     out["conductive_flux"] = {"mean": conduction.mean,
                               "standard_error": conduction.standard_error}
+    total = np.asarray(result["series"]["conductive"]) + np.asarray(result["series"]["convective"])
+    total = bf.batch_means(total[-len(tail):], batches=8)
+    out["total_flux"] = {"mean": total.mean, "standard_error": total.standard_error}
     strain = _strain(result)
     out["averaged_strain"] = [float(strain[half]), float(strain[-1])]
     out["fit"] = morphology_fits(out["profile"], result["case"]["biot"])
     return out
+
+
+def cooling_ratio(result: dict) -> float:
+    """Heat the fluid takes from the upper half of B over the mean flux through B: the
+    mean-field fin measure of whether cooling matters (<< 1: conduction-dominated, linear
+    profile). Cooling per area = n alpha S sum theta dy with n = 6 phi / (pi d^3) and
+    alpha S = pi Bi lambda_p d; flux = |total flux| (Eqs. 9 + 10)."""
+    case = result["case"]
+    profile = result["profile"]
+    theta = np.asarray(profile["theta"])
+    y_star = np.asarray(profile["y_star"])
+    d, conductivity = case["particle_diameter"], case["thermal_conductivity"]
+    upper = y_star > 0.5 * profile["height_star"]
+    dy = profile["height_star"] * d / len(theta)
+    cooling = 6.0 * case["volume_fraction"] * case["biot"] * conductivity / d ** 2 \
+        * float(np.sum(theta[upper])) * dy
+    return cooling / abs(result["total_flux"]["mean"] * result["reference_flux"])
 
 
 def relaxation_fit(result: dict, block: int = 4, skip_strain: float = 2.0) -> dict:

@@ -170,10 +170,11 @@ def _rate_report(context, study) -> list[str]:
              "Differences in K (T_top - T_bot = 100 K); sigma = combined batch-means "
              "standard error per bin; chi2/bin = mean of (difference / sigma)^2 over the 13 "
              "bins of B.", "",
-             "| figure | gamma_dot | steps | strain sampled | q_cond/q_s | velocity slope / "
-             "gamma | g* paper conv. | g* free ends | g* in paper |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    from liggghts.rate_study import relaxation_fit, settled
+             "| figure | gamma_dot | steps | strain averaged | q_cond/q_s | q_total/q_s | "
+             "upper-half cooling / flux | velocity slope / gamma | g* paper conv. | "
+             "g* free ends | g* in paper |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    from liggghts.rate_study import cooling_ratio, relaxation_fit, settled
 
     study = {figure: {gamma_dot: (settled(r) if "profile_series" in r else r)
                       for gamma_dot, r in runs.items()} for figure, runs in study.items()}
@@ -187,6 +188,8 @@ def _rate_report(context, study) -> list[str]:
                 f"{span[0]:.0f}-{span[1]:.0f} | "
                 f"{r['conductive_flux']['mean']:.3f} ± "
                 f"{r['conductive_flux']['standard_error']:.3f} | "
+                f"{r['total_flux']['mean']:.3f} ± {r['total_flux']['standard_error']:.3f} | "
+                f"{cooling_ratio(r):.3g} | "
                 f"{r['velocity']['slope_over_shear_rate']:.2f} | "
                 f"{fit['paper']['morphology']:.3g} | {fit['paper_free_ends']['morphology']:.3g} "
                 f"| {r.get('paper_morphology', FIGURES[figure]['paper_g']):g} |")
