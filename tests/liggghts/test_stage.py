@@ -64,3 +64,33 @@ def test_rate_study_starts_from_a_stored_profile_and_reports(tmp_path):
     lines = "\n".join(stage._rate_report(context, stage._rate_study(context, {})))
     assert "| fig5_low_biot | 0.1 vs 0.01 |" in lines and "settling at 1e-3" not in lines
     assert (context.directory / "rate_study_profiles.png").stat().st_size > 10_000
+
+
+def test_full_mode_runs_the_rate_study_from_the_softer_profile(tmp_path, monkeypatch):
+    """Full mode: the 1e-3 run is started from this run's 1e-2 result and all three gamma_dots
+    land in rate_study/ (the 1e-3 run itself is replaced by a stand-in here: 2.4e6 steps)."""
+    import liggghts.rate_study as rate_study
+
+    monkeypatch.setattr(stage, "_plan", lambda full: (4, [
+        ("fig5_low_biot", "liggghts", 1e-1, 1.0, 4.0),
+        ("fig5_low_biot", "liggghts", 1e-2, 0.5, 4.0)]))
+    monkeypatch.setattr(stage, "lammps_available", lambda: False)
+    calls = []
+
+    def stand_in(case, directory, start, *, strain, wall_budget, out_json, extra):
+        calls.append((case.shear_rate_dimensionless, start["case"]["shear_rate_dimensionless"]))
+        result = json.loads(json.dumps(start))
+        result["case"] = case.to_dict()
+        result.update(extra)
+        out_json.write_text(json.dumps(result))
+        return result
+
+    monkeypatch.setattr(rate_study, "run_from_profile", stand_in)
+    context = StageContext("sheared_bed", tmp_path / "sheared_bed", tmp_path, True)
+    context.directory.mkdir()
+    section = stage.run(context)
+    assert calls == [(1e-3, 1e-2)]
+    assert sorted(p.name for p in (context.directory / "rate_study").glob("*.json")) == [
+        "fig5_low_biot_liggghts_gd0.001.json", "fig5_low_biot_liggghts_gd0.01.json",
+        "fig5_low_biot_liggghts_gd0.1.json"]
+    assert "| fig5_low_biot | 0.01 vs 0.001 | 0.00 | +0.00 | 0.0 | 0.0 |" in section
