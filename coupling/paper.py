@@ -295,10 +295,14 @@ def box_size(context, rows):
 def paper_checks(context) -> tuple[list[str], dict]:
     """Run (or resume) the sweeps and write the charts and checks; returns (lines, CPU s)."""
     lines = ["### Paper checks (full mode)", "",
-             "Beds of 4 x 15 x 4 d_p (~330 spheres, the paper: H = 15 d_p with Lees-Edwards "
-             "boundaries), rough-wall shear, coupled every DEM step, compact4 10 nodes. Each "
-             "point settles, then averages (see the grid files for strains); fluxes are "
-             "time-averaged from the MSER steady-state start with batch-mean errors.", ""]
+             "H = 15 d_p (as the paper, which uses Lees-Edwards boundaries; here rough-wall "
+             "shear), lateral 8 x 8 d_p (~1400 spheres) for Figs. 10-13 and 15, 4 x 4 d_p "
+             "(~340 spheres) for Fig. 9 (its gamma_dot = 1e-2 and 1e-3 points cost 10 and 100 "
+             "times more per strain); the box-size check at the end shows that 4 x 4 d_p "
+             "underestimates q_cond by 10-50 %, so Fig. 9 is a trend check only. Coupled every "
+             "DEM step, compact4 with 10 nodes. Each point settles, then averages (strains in "
+             "the grid files); fluxes are time-averaged from the MSER steady-state start with "
+             "batch-mean errors.", ""]
     timings, rows_by_grid = {}, {}
     for name in ("fig12", "fig10_11", "fig15", "fig9", "fig9_stiff", "box_size"):
         started = time.process_time()
@@ -310,8 +314,8 @@ def paper_checks(context) -> tuple[list[str], dict]:
     lines += figure9(context, fig9_rows)
     lines += figure12_13(context, rows_by_grid["fig12"])
     lines += figure10_11(context, rows_by_grid["fig10_11"])
-    low_biot = [r for r in rows_by_grid["fig9"] + rows_by_grid["fig9_stiff"]
-                + rows_by_grid["fig10_11"] if r["biot"] == 1e-4]
+    low_biot = [r for r in rows_by_grid["fig10_11"] + rows_by_grid["fig12"]
+                if r["biot"] == 1e-4]  # 8 x 8 d_p points only
     lines += figure15(context, low_biot + rows_by_grid["fig15"])
     lines += box_size(context, rows_by_grid["box_size"])
     lines += ["CPU time of the sweep points [s]: " + ", ".join(
