@@ -35,27 +35,25 @@ if [ "${#missing[@]}" -gt 0 ]; then
     apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
-# Python virtual environment with the project installed (editable), rebuilt only when
-# pyproject.toml changes.
+# ensure_venv FOLDER SPEC-FILE PIP-ARGUMENTS...: a virtual environment in FOLDER with the
+# packages PIP-ARGUMENTS install, rebuilt only when SPEC-FILE (what defines them) changes.
+ensure_venv() {
+    local folder="$1" spec="$2"
+    shift 2
+    local stamp="$folder/.spec.sha256" want
+    want="$(sha256sum "$spec" | cut -d' ' -f1)"
+    if [ ! -x "$folder/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+        echo "[setup] creating the virtual environment in $(basename "$folder")"
+        [ -x "$folder/bin/python" ] || python3 -m venv "$folder"
+        "$folder/bin/python" -m pip install -q --upgrade pip
+        "$folder/bin/python" -m pip install -q "$@"
+        echo "$want" > "$stamp"
+    fi
+}
+
+# The project, editable, with its dependencies from pyproject.toml.
 venv="$top/.venv"
-stamp="$venv/.pyproject.sha256"
-want="$(sha256sum pyproject.toml | cut -d' ' -f1)"
-if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-    echo "[setup] creating the virtual environment in .venv"
-    [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-    "$venv/bin/python" -m pip install -q --upgrade pip
-    "$venv/bin/python" -m pip install -q -e "$top"
-    echo "$want" > "$stamp"
-fi
-# LAMMPS (PyPI) in its own venv: see tools/requirements-lammps.txt.
-lammps_venv="$top/.venv-lammps"
-lammps_stamp="$lammps_venv/.requirements.sha256"
-lammps_want="$(sha256sum tools/requirements-lammps.txt | cut -d' ' -f1)"
-if [ ! -x "$lammps_venv/bin/python" ] || [ "$(cat "$lammps_stamp" 2>/dev/null)" != "$lammps_want" ]; then
-    echo "[setup] creating the LAMMPS virtual environment in .venv-lammps"
-    [ -x "$lammps_venv/bin/python" ] || python3 -m venv "$lammps_venv"
-    "$lammps_venv/bin/python" -m pip install -q --upgrade pip
-    "$lammps_venv/bin/python" -m pip install -q -r tools/requirements-lammps.txt
-    echo "$lammps_want" > "$lammps_stamp"
-fi
-echo "[setup] ready: $("$venv/bin/python" --version), OpenFOAM $(ls /usr/share/openfoam 2>/dev/null | head -0; dpkg-query -W -f='${Version}' openfoam 2>/dev/null), LIGGGHTS $(dpkg-query -W -f='${Version}' liggghts 2>/dev/null)"
+ensure_venv "$venv" pyproject.toml -e "$top"
+# LAMMPS (PyPI) in its own venv, for the Lees-Edwards engine: see tools/requirements-lammps.txt.
+ensure_venv "$top/.venv-lammps" tools/requirements-lammps.txt -r tools/requirements-lammps.txt
+echo "[setup] ready: $("$venv/bin/python" --version), OpenFOAM $(dpkg-query -W -f='${Version}' openfoam 2>/dev/null), LIGGGHTS $(dpkg-query -W -f='${Version}' liggghts 2>/dev/null)"
