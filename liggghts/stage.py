@@ -145,6 +145,14 @@ def _rate_study(context, results) -> dict:
     return study
 
 
+def _centre_velocity(result: dict) -> float:
+    """Mean v_x at mid-height over the wall speed: the plug's speed when the shear localises
+    at the walls (0 for symmetric slip)."""
+    v = result["velocity"]
+    return float(np.interp(0.5 * (v["y"][0] + v["y"][-1]), v["y"], v["mean"])
+                 / result["derived"]["wall_speed"])
+
+
 def _profile_difference(a: dict, b: dict) -> tuple[float, float, float, float]:
     """(rms [K], signed max [K], max / combined sigma, chi2 per bin) of theta_a - theta_b."""
     difference = np.array(a["theta"]) - np.array(b["theta"])
@@ -171,9 +179,9 @@ def _rate_report(context, study) -> list[str]:
              "standard error per bin; chi2/bin = mean of (difference / sigma)^2 over the 13 "
              "bins of B.", "",
              "| figure | gamma_dot | steps | strain averaged | q_cond/q_s | q_total/q_s | "
-             "upper-half cooling / flux | velocity slope / gamma | g* paper conv. | "
-             "g* free ends | g* in paper |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "upper-half cooling / flux | velocity slope / gamma | centre v_x / wall speed | "
+             "g* paper conv. | g* free ends | g* in paper |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     from liggghts.rate_study import cooling_ratio, relaxation_fit, settled
 
     study = {figure: {gamma_dot: (settled(r) if "profile_series" in r else r)
@@ -191,6 +199,7 @@ def _rate_report(context, study) -> list[str]:
                 f"{r['total_flux']['mean']:.3f} ± {r['total_flux']['standard_error']:.3f} | "
                 f"{cooling_ratio(r):.3g} | "
                 f"{r['velocity']['slope_over_shear_rate']:.2f} | "
+                f"{_centre_velocity(r):+.2f} | "
                 f"{fit['paper']['morphology']:.3g} | {fit['paper_free_ends']['morphology']:.3g} "
                 f"| {r.get('paper_morphology', FIGURES[figure]['paper_g']):g} |")
     lines += ["", "| figure | comparison | rms [K] | max [K] | max / sigma | chi2/bin |",
@@ -213,6 +222,11 @@ def _rate_report(context, study) -> list[str]:
                              f"{a['strain'][1]:.0f} | {rms:.2f} | {worst:+.2f} | "
                              f"{ratio:.1f} | {chi2:.1f} |")
             relax = relaxation_fit(slow)
+            if relax["tau"] > 0.5 * (slow["strain"][-1] - relax["strain_range"][0]) * 10:
+                lines.append(f"| {figure} | 1e-3 extrapolation: no decay resolved (best "
+                             f"tau = {relax['tau']:.3g} strain: a steady drift; not settled) "
+                             "| | | | |")
+                continue
             extrapolated = {"theta": relax["theta_inf"],
                             "standard_error": slow["profile"]["standard_error"]}
             rms, worst, ratio, chi2 = _profile_difference(extrapolated, slow["profile"])
