@@ -2,12 +2,13 @@
 
 Forgber et al. (2017) Sect. 3.3.1-3.3.2: phi = 0.64, Pe = 0.01, Bi = 1e-4 (linear profile,
 paper g* = 1500) and Pe = 100, Bi = 2 (fin profile, paper g* = 0.5), at gamma_dot = 1e-3 in the
-paper. Here gamma_dot = 1e-2 (the stiffest this 2-core machine affords) and 1e-1, both measured
-to show whether the profile changes with gamma_dot. LIGGGHTS with rough-wall shear (no
+paper. Here gamma_dot = 1e-1 and 1e-2 in both engines, and the paper's 1e-3 for the 6 x 6
+LIGGGHTS beds (the gamma_dot study below), to show whether the profile changes with gamma_dot
+(it does: liggghts/README.md). LIGGGHTS with rough-wall shear (no
 Lees-Edwards in this build). Quick mode (133 s measured, LAMMPS included): 4 x 15 x 4 d_p
 beds (too narrow for Fig. 6: its g* comes out about 2x the 6 x 6 value), both gamma_dots for
 Fig. 5, gamma_dot = 1e-1 for Fig. 6; full mode (~40 min): 6 x 15 x 6 d_p, both gamma_dots for
-both figures, longer averages. SHEARED_BED_REUSE=1 reuses stored results made from the same
+both figures, longer averages, plus ~30 min for the two 1e-3 runs. SHEARED_BED_REUSE=1 reuses stored results made from the same
 case (results are written atomically, one JSON per run).
 
 gamma_dot study (issue 4 item 6): full mode also runs the paper's gamma_dot = 1e-3 for both
