@@ -395,7 +395,8 @@ def rerender(directory) -> str:
     results = {path.stem: json.loads(path.read_text())
                for path in sorted(directory.glob("fig*.json"))}
     context = StageContext("sheared_bed", directory, directory.parent, True)
-    return _report(context, results)
+    reader = StageContext("sheared_bed", directory, directory.parent, False)  # reads only
+    return _report(context, results, _rate_study(reader, {}))
 
 
 if __name__ == "__main__":
