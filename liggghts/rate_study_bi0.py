@@ -1,0 +1,27 @@
+"""Fig. 5 without cooling (Bi = 0): does the conduction-only profile change with gamma_dot?
+
+Separates the two causes of the gamma_dot dependence in liggghts/README.md: the same 6 x 6 bed
+and seed as the stage's Fig. 5 runs with biot = 0. 1e-2: 20 settle + 40 averaged strain units
+from the linear start; 1e-3: ``python -m liggghts.rate_study_bi0 STRAIN WALL_BUDGET_S`` strain
+units from the 1e-2 Bi = 0 profile (run here: 40, 660). Results in
+results/sheared_bed/rate_study_bi0/ (the stage does not read them).
+"""
+import json
+import sys
+
+from pathlib import Path
+from liggghts.case import ShearedBedCase
+from liggghts.measure import measure_point
+from liggghts.rate_study import run_from_profile
+from pyutils.io import write_json_atomic
+out = Path(__file__).resolve().parent.parent / 'results' / 'sheared_bed' / 'rate_study_bi0'; out.mkdir(parents=True, exist_ok=True)
+base = dict(volume_fraction=0.64, length_ratio=6, width_ratio=6, peclet=0.01, biot=0.0, initial_profile="linear")
+soft = out / 'fig5_bi0_liggghts_gd0.01.json'
+if not soft.exists():
+    case = ShearedBedCase(shear_rate_dimensionless=1e-2, **base)
+    r = measure_point(case, out / 'runs' / 'gd0.01', settle_strain=20, average_strain=40)
+    write_json_atomic(soft, r)
+start = json.loads(soft.read_text())
+case = ShearedBedCase(shear_rate_dimensionless=1e-3, **base)
+run_from_profile(case, out / 'runs' / 'gd0.001', start, strain=float(sys.argv[1]), wall_budget=float(sys.argv[2]),
+                 out_json=out / 'fig5_bi0_liggghts_gd0.001.json')
