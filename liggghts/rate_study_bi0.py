@@ -8,20 +8,30 @@ results/sheared_bed/rate_study_bi0/ (the stage does not read them).
 """
 import json
 import sys
-
 from pathlib import Path
+
 from liggghts.case import ShearedBedCase
 from liggghts.measure import measure_point
 from liggghts.rate_study import run_from_profile
 from pyutils.io import write_json_atomic
-out = Path(__file__).resolve().parent.parent / 'results' / 'sheared_bed' / 'rate_study_bi0'; out.mkdir(parents=True, exist_ok=True)
-base = dict(volume_fraction=0.64, length_ratio=6, width_ratio=6, peclet=0.01, biot=0.0, initial_profile="linear")
-soft = out / 'fig5_bi0_liggghts_gd0.01.json'
-if not soft.exists():
-    case = ShearedBedCase(shear_rate_dimensionless=1e-2, **base)
-    r = measure_point(case, out / 'runs' / 'gd0.01', settle_strain=20, average_strain=40)
-    write_json_atomic(soft, r)
-start = json.loads(soft.read_text())
-case = ShearedBedCase(shear_rate_dimensionless=1e-3, **base)
-run_from_profile(case, out / 'runs' / 'gd0.001', start, strain=float(sys.argv[1]), wall_budget=float(sys.argv[2]),
-                 out_json=out / 'fig5_bi0_liggghts_gd0.001.json')
+
+OUT = Path(__file__).resolve().parent.parent / "results" / "sheared_bed" / "rate_study_bi0"
+BASE = dict(volume_fraction=0.64, length_ratio=6, width_ratio=6, peclet=0.01, biot=0.0,
+            initial_profile="linear")
+
+
+def main(strain: float, budget: float) -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    soft = OUT / "fig5_bi0_liggghts_gd0.01.json"
+    if not soft.exists():
+        case = ShearedBedCase(shear_rate_dimensionless=1e-2, **BASE)
+        write_json_atomic(soft, measure_point(case, OUT / "runs" / "gd0.01", settle_strain=20,
+                                              average_strain=40))
+    start = json.loads(soft.read_text())
+    case = ShearedBedCase(shear_rate_dimensionless=1e-3, **BASE)
+    run_from_profile(case, OUT / "runs" / "gd0.001", start, strain=strain, wall_budget=budget,
+                     out_json=OUT / "fig5_bi0_liggghts_gd0.001.json")
+
+
+if __name__ == "__main__":
+    main(float(sys.argv[1]), float(sys.argv[2]))
