@@ -72,13 +72,19 @@ class Discretisation:
         """Node temperatures (N x P) from the state (m x P), a new array."""
         if self.scheme != "compact4":
             return state.copy()
-        radius = self.node_radius[1:, None]
-        inner = state / radius
-        if self.nodes >= 4:  # T even in r: fit T0 + c2 r^2 + c4 r^4 through nodes 1..3
-            centre = 1.5 * inner[0] - 0.6 * inner[1] + 0.1 * inner[2]
-        else:
-            centre = (4.0 * inner[0] - inner[1]) / 3.0
-        return np.concatenate([centre[None, :], inner], axis=0)
+        inner = state / self.node_radius[1:, None]
+        return np.concatenate([self.centre_temperature(state)[None, :], inner], axis=0)
+
+    def centre_temperature(self, state: np.ndarray) -> np.ndarray:
+        """Temperature at r = 0 per particle (compact4: T is even in r, so T0 + c2 r^2 + c4 r^4
+        is fitted through nodes 1..3, or T0 + c2 r^2 through nodes 1..2 with 3 nodes)."""
+        if self.scheme != "compact4":
+            return state[0].copy()
+        first = state[0] / self.node_radius[1]
+        second = state[1] / self.node_radius[2]
+        if self.nodes >= 4:
+            return 1.5 * first - 0.6 * second + 0.1 * state[2] / self.node_radius[3]
+        return (4.0 * first - second) / 3.0
 
     def from_temperature(self, temperature: np.ndarray) -> np.ndarray:
         """State (m x P) from node temperatures (N x P); compact4 drops the centre node."""

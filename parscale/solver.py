@@ -182,9 +182,7 @@ class ParticleHeatSolver:
 
     @property
     def centre_temperature(self) -> np.ndarray:
-        if self.grid.scheme == "compact4":
-            return self.grid.to_temperature(self.state[:3])[0]
-        return self.state[0].copy()
+        return self.grid.centre_temperature(self.state)
 
     @property
     def mean_temperature(self) -> np.ndarray:

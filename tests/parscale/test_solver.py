@@ -139,3 +139,20 @@ def test_bad_solver_input_names_the_field():
     with pytest.raises(InputError, match="time_step"):
         solver.step(float("nan"))
     assert solver.steps == 0
+
+
+@pytest.mark.parametrize("scheme, nodes", [("compact4", 3), ("compact4", 10), ("cds", 10),
+                                           ("fv", 10), ("lumped", 1)])
+def test_outputs_agree_with_the_node_temperatures(scheme, nodes):
+    from pyutils.analytical import sphere_cooling_theta
+
+    particles = Particles.create(2, 5e-3, 1.0, 1000.0, 300.0)
+    solver = ParticleHeatSolver(particles, nodes=nodes, scheme=scheme, initial_temperature=800.0)
+    solver.advance(5.0, 0.01, heat_transfer_coefficient=100.0, fluid_temperature=300.0)
+    temperature = solver.temperature
+    np.testing.assert_array_equal(solver.centre_temperature, temperature[0])
+    np.testing.assert_array_equal(solver.surface_temperature, temperature[-1])
+    if scheme != "lumped":  # the centre is where the sphere is hottest: Crank at r = 0
+        exact = 300 + 500 * sphere_cooling_theta(0.0, particles.fourier(5.0)[0], 1.0)
+        assert solver.centre_temperature[0] == pytest.approx(exact, rel=0.02 if nodes == 3
+                                                             else 2e-4)
