@@ -562,9 +562,10 @@ class FluidColumn:
         self._pending = {"index": index, "weight": weight, "count": count}
         return alpha, fluid_temperature
 
-    def exchange(self, particle_heat_to_fluid, time_step: float) -> None:
-        """Advance the fluid over the interval ``time_step`` [s] with the heat [J] each particle
-        gave the fluid in it (n,), any sign: parscale's -(change of fluid_heat)."""
+    def _cell_sources(self, particle_heat_to_fluid, time_step: float):
+        """(dt, heat per particle, heat per cell) for :meth:`exchange`: the interval checked,
+        the particles' heat [J] binned onto the cells with the weights of the last
+        :meth:`surface_conditions`."""
         if self._pending is None:
             raise RuntimeError("exchange() needs surface_conditions() first (it bins the "
                                "particles)")
@@ -578,6 +579,12 @@ class FluidColumn:
         source = np.bincount(pending["index"].ravel(),
                              weights=(pending["weight"] * heat[:, None]).ravel(),
                              minlength=self.cells)
+        return dt, heat, source
+
+    def exchange(self, particle_heat_to_fluid, time_step: float) -> None:
+        """Advance the fluid over the interval ``time_step`` [s] with the heat [J] each particle
+        gave the fluid in it (n,), any sign: parscale's -(change of fluid_heat)."""
+        dt, heat, source = self._cell_sources(particle_heat_to_fluid, time_step)
         self.temperature = self._solve(dt, source=source, book=True)
         self._book["particles"] += float(heat.sum())
         self._previous_voidage = self.voidage.copy()

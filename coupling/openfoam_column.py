@@ -269,19 +269,7 @@ class OpenFOAMFluidColumn(FluidColumn):
     def exchange(self, particle_heat_to_fluid, time_step: float) -> None:
         """The corrector in OpenFOAM: the heat [J] each particle gave the fluid over the
         interval, as explicit cell sources (see the module docstring)."""
-        if self._pending is None:
-            raise RuntimeError("exchange() needs surface_conditions() first (it bins the "
-                               "particles)")
-        dt = _real("time_step", time_step, 0.0, math.inf, low_open=True, high_open=True,
-                   unit="s")
-        pending = self._pending
-        heat = np.broadcast_to(np.asarray(particle_heat_to_fluid, dtype=float),
-                               (pending["count"],))
-        if not np.all(np.isfinite(heat)):
-            raise ValueError("particle_heat_to_fluid must be finite")
-        source = np.bincount(pending["index"].ravel(),
-                             weights=(pending["weight"] * heat[:, None]).ravel(),
-                             minlength=self.cells)
+        dt, heat, source = self._cell_sources(particle_heat_to_fluid, time_step)
         new = self.openfoam_step(dt, source)
         if self.shadow:
             embedded = self._solve(dt, source=source)
