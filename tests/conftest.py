@@ -5,6 +5,7 @@ from pathlib import Path
 
 # Test modules are imported by path (--import-mode=importlib, so equal basenames in different
 # folders do not clash); the helper modules that tests import by name live beside them.
+sys.path.insert(0, str(Path(__file__).parent))  # shared helpers such as mpi_launch
 for _folder in sorted(Path(__file__).parent.iterdir()):
     if _folder.is_dir() and not _folder.name.startswith((".", "_")):
         sys.path.insert(0, str(_folder))

@@ -1,12 +1,10 @@
 """The coupled bed on 1 and 2 MPI ranks: atoms migrate between ranks, profiles follow by id."""
-import json
 import os
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from mpi_launch import run_mpi_script
 
 from coupling_helpers import HERE, needs_liggghts
 
@@ -18,17 +16,7 @@ STEPS = int(os.environ.get('MPI_STEPS', 100))
 
 
 def _run(ranks, folder, steps):
-    command = ["mpirun", "--oversubscribe", "-np", str(ranks), sys.executable,
-               str(HERE / "mpi_coupled.py"), str(folder), str(steps)]
-    if os.geteuid() == 0:
-        command.insert(1, "--allow-run-as-root")
-    environment = {key: value for key, value in os.environ.items()
-                   if not key.startswith(("OMPI_", "PMIX_", "PMI_", "OPAL_", "PRTE_"))}
-    done = subprocess.run(["timeout", "180"] + command, capture_output=True, text=True,
-                          env=environment)
-    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
-    assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-2000:]
-    return json.loads(lines[0][7:])
+    return run_mpi_script(ranks, HERE / "mpi_coupled.py", folder, steps)
 
 
 def test_two_ranks_give_the_one_rank_profiles(tmp_path):

@@ -1,12 +1,10 @@
 """1 and 2 MPI ranks (mpi4py communicator passed to lammps_open) run the same bed."""
-import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from mpi_launch import run_mpi_script
 
 from liggghts_decks import needs_liggghts
 
@@ -17,20 +15,7 @@ HERE = Path(__file__).parent
 
 
 def _run(ranks: int, folder: Path, steps: int) -> dict:
-    command = ["mpirun", "--oversubscribe", "-np", str(ranks), sys.executable,
-               str(HERE / "mpi_steps.py"), str(folder), str(steps)]
-    import os
-    if os.geteuid() == 0:
-        command.insert(1, "--allow-run-as-root")
-    # a parent that already initialised MPI (another test in this process) leaves OMPI_/PMIX_
-    # variables that make the child mpirun think it runs inside that job: drop them
-    environment = {key: value for key, value in os.environ.items()
-                   if not key.startswith(("OMPI_", "PMIX_", "PMI_", "OPAL_", "PRTE_"))}
-    done = subprocess.run(["timeout", "180"] + command, capture_output=True, text=True,
-                          env=environment)
-    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
-    assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-2000:]
-    return json.loads(lines[0][7:])
+    return run_mpi_script(ranks, HERE / "mpi_steps.py", folder, steps)
 
 
 def test_two_ranks_reproduce_one_rank_step_by_step(tmp_path):
@@ -51,19 +36,8 @@ def test_two_ranks_reproduce_one_rank_step_by_step(tmp_path):
 
 
 def _ensemble(ranks: int, folder: Path, seeds, settle: float, average: float) -> list[dict]:
-    command = ["mpirun", "--oversubscribe", "-np", str(ranks), sys.executable,
-               str(HERE / "mpi_ensemble.py"), str(folder), str(settle), str(average)]
-    command += [str(seed) for seed in seeds]
-    import os
-    if os.geteuid() == 0:
-        command.insert(1, "--allow-run-as-root")
-    environment = {key: value for key, value in os.environ.items()
-                   if not key.startswith(("OMPI_", "PMIX_", "PMI_", "OPAL_", "PRTE_"))}
-    done = subprocess.run(["timeout", "120"] + command, capture_output=True, text=True,
-                          env=environment)
-    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
-    assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-2000:]
-    result = json.loads(lines[0][7:])
+    result = run_mpi_script(ranks, HERE / "mpi_ensemble.py", folder, settle, average, *seeds,
+                            timeout=120)
     assert result["ranks"] == ranks and len(result["runs"]) == len(seeds)
     return result["runs"]
 
