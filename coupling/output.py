@@ -11,28 +11,12 @@ pyvista link different VTK versions).
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from coupling.bed import CoupledSnapshot
-
-
-def _atomic(path: Path, write) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.",
-                                         suffix=path.suffix)
-    os.close(handle)
-    try:
-        write(temporary)
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
-    return path
+from pyutils.io import write_atomic as _atomic
 
 
 def write_particles_vtk(snapshot: CoupledSnapshot, path: str | os.PathLike) -> Path:
