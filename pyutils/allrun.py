@@ -82,8 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         write_text_atomic(context.directory / "section.md",
                           f"## {name}\n\n_{mode} mode, {elapsed:.1f} s wall time_\n\n{section}\n")
         context.progress(f"done in {elapsed:.1f} s")
-    _write_summary(results)
-    print(f"summary: {results / 'summary.md'}")
+    _write_summary(results)  # the parent rewrites it after the last stage
     return 1 if failures else 0
 
 
