@@ -14,12 +14,15 @@ import time
 
 import numpy as np
 
+from parscale import verification
 from parscale.particles import Particles
 from parscale.solver import ParticleHeatSolver
-from pyutils.analytical import sphere_cooling_theta
 
-RADIUS, CONDUCTIVITY, DENSITY, HEAT_CAPACITY = 5e-3, 1.0, 1000.0, 300.0
-ALPHA, T0, TF, COUPLING_STEP = 100.0, 800.0, 300.0, 0.1
+TABLE6 = verification.TABLE6
+RADIUS, CONDUCTIVITY, DENSITY, HEAT_CAPACITY = (TABLE6[key] for key in (
+    "radius", "conductivity", "density", "heat_capacity"))
+ALPHA, T0, TF = TABLE6["alpha"], TABLE6["initial_temperature"], TABLE6["fluid_temperature"]
+COUPLING_STEP = 0.1
 
 
 def _solver(count, nodes, integrator, **options):
@@ -29,16 +32,9 @@ def _solver(count, nodes, integrator, **options):
 
 
 def table6_error(nodes, integrator, time_step=COUPLING_STEP, count=1, **options):
-    solver = _solver(count, nodes, integrator, **options)
-    errors = []
-    for end in (2.0, 5.0, 8.0, 10.0):
-        solver.advance(end - solver.time, time_step, heat_transfer_coefficient=ALPHA,
-                       fluid_temperature=TF)
-        fourier = solver.particles.fourier(end)[0]
-        exact = TF + (T0 - TF) * sphere_cooling_theta(solver.node_radius, fourier, 2 * ALPHA
-                                                      * RADIUS / CONDUCTIVITY)
-        errors.append(np.abs(solver.temperature[:, 0] - exact) / exact)
-    return float(np.mean(errors))
+    """Error of :func:`parscale.verification.table6_error` with coupling steps of 0.1 s."""
+    return verification.table6_error(nodes, integrator=integrator, time_step=time_step,
+                                     count=count, **options)[0]
 
 
 def matched_tolerance(nodes, integrator="cvode_banded"):

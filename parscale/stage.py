@@ -22,40 +22,9 @@ from parscale.integrators import ExplicitEuler  # noqa: E402
 from parscale.particles import Particles  # noqa: E402
 from parscale.recommend import recommend  # noqa: E402
 from parscale.solver import ParticleHeatSolver  # noqa: E402
-from pyutils.analytical import (lumped_cooling_theta, sphere_cooling_mean_theta,  # noqa: E402
-                                sphere_cooling_theta)
+from parscale.verification import ERROR_DEFINITION, TABLE6, table6_error  # noqa: E402
+from pyutils.analytical import lumped_cooling_theta, sphere_cooling_mean_theta  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic, write_text_atomic  # noqa: E402
-
-# paper Table 6
-TABLE6 = dict(heat_capacity=300.0, density=1000.0, conductivity=1.0, alpha=100.0, radius=5e-3,
-              initial_temperature=800.0, fluid_temperature=300.0, times=[2.0, 5.0, 8.0, 10.0])
-ERROR_DEFINITION = ("mean over all nodes and the times t = 2, 5, 8, 10 s of |T - T_exact| / "
-                    "T_exact (T in K), as ParScale's average relative error")
-
-
-def table6_error(nodes, scheme="compact4", integrator="exponential", time_step=None,
-                 alpha=TABLE6["alpha"], count=1, **options):
-    """Error (see ERROR_DEFINITION) and wall time of one run of the Table 6 case."""
-    particles = Particles.create(count, TABLE6["radius"], TABLE6["conductivity"],
-                                 TABLE6["density"], TABLE6["heat_capacity"])
-    solver = ParticleHeatSolver(particles, nodes=nodes, scheme=scheme, integrator=integrator,
-                                initial_temperature=TABLE6["initial_temperature"], **options)
-    biot = 2 * alpha * TABLE6["radius"] / TABLE6["conductivity"]
-    errors = []
-    elapsed = 0.0
-    for end in TABLE6["times"]:
-        duration = end - solver.time
-        step = duration if time_step is None else time_step
-        begin = time.perf_counter()
-        solver.advance(duration, step, heat_transfer_coefficient=alpha,
-                       fluid_temperature=TABLE6["fluid_temperature"])
-        elapsed += time.perf_counter() - begin
-        theta = sphere_cooling_theta(solver.node_radius, particles.fourier(end)[0], biot)
-        exact = TABLE6["fluid_temperature"] + (TABLE6["initial_temperature"]
-                                               - TABLE6["fluid_temperature"]) * theta
-        errors.append(np.abs(solver.temperature[:, 0] - exact) / exact)
-    return float(np.mean(errors)), elapsed
-
 
 # --------------------------------------------------------------------------- sections
 def verification(context):
