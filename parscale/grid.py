@@ -100,7 +100,7 @@ class Discretisation:
         """
         return (self.heat_weights @ state) / self.uniform_content
 
-    @property
+    @functools.cached_property
     def uniform_content(self) -> float:
         """Heat content w @ y of a uniform unit temperature."""
         return float(self.heat_weights @ self.from_temperature(np.ones((self.nodes, 1)))[:, 0])

@@ -109,6 +109,7 @@ class _Implicit(Integrator):
         self._bands = _bands(self.mass), _bands(self.stiffness)
         self._workspace = _Workspace()
         self._uniform_for = (None, False)
+        self._factor_dt_kappa = None  # dt a/R^2 the cached Thomas factors belong to
 
     def _is_uniform(self, kappa: np.ndarray) -> bool:
         """Whether all particles share a/R^2; cached for the solver's (fixed) kappa array."""
@@ -155,9 +156,9 @@ class _Implicit(Integrator):
         a/R^2: the tridiagonal part depends only on dt kappa, so its Thomas factors and
         w = S0^-1 e are computed once per step size (per particle) and reused; the
         per-particle surface term delta is applied by Sherman-Morrison."""
-        key = (float(dt_kappa[0]), float(dt_kappa[-1]), dt_kappa.size)
-        if getattr(self, "_factor_key", None) != key or \
-                not np.array_equal(self._factor_dt_kappa, dt_kappa):
+        cached = self._factor_dt_kappa
+        if cached is None or cached.shape != dt_kappa.shape \
+                or not np.array_equal(cached, dt_kappa):
             (m_sub, m_diag, m_sup, m_extra), (k_sub, k_diag, k_sup, _) = self._bands
             lead, theta = self.leading, self.theta
             sub = lead * m_sub[:, None] - theta * k_sub[:, None] * dt_kappa
@@ -167,7 +168,6 @@ class _Implicit(Integrator):
             unit = np.zeros_like(diag)
             unit[-1] = 1.0
             self._factor_w = _thomas_solve(self._factors, unit)
-            self._factor_key = key
             self._factor_dt_kappa = dt_kappa.copy()
         solution = _thomas_solve(self._factors, rhs)
         w = self._factor_w
