@@ -321,14 +321,7 @@ def mesh_counts(parameters: SphereChtParameters) -> dict:
     wall_cell = min(0.01, 0.05 / math.sqrt(max(peclet, 1.0))) / factor
     ring = 0.5  # radial extent of the O-grid ring at the front/rear (box half width 1 - R 0.5)
     # expansion from the wall cell over `fluid_radial` cells spanning `ring`
-    low, high = 1.0, 2.0
-    for _ in range(200):
-        middle = 0.5 * (low + high)
-        if wall_cell * (middle**fluid_radial - 1.0) / (middle - 1.0) > ring:
-            high = middle
-        else:
-            low = middle
-    fluid_grading = low ** (fluid_radial - 1)
+    fluid_grading = _expansion(wall_cell, fluid_radial, ring)
     box_cell = 2.0 / along_top  # cell size along the box's edges
     growth = 1.0 + 0.12 / factor
     upstream = _graded_count(parameters.upstream_length - 1.0, box_cell, growth)
