@@ -262,6 +262,18 @@ def explicit_stability_limit(capacity_ratio, particle: str = "implicit"):
 
 
 # ---------------------------------------------------------------------------- the model
+def couple_interval(fluid, solver, positions, velocities, radii, time_step: float) -> None:
+    """One coupling interval between a fluid and a parscale solver outside a DEM: surface
+    conditions from the fluid, the particles' step, then the heat they gave back to the fluid
+    (parscale's -(change of fluid_heat))."""
+    alpha, fluid_temperature = fluid.surface_conditions(
+        positions, velocities, radii, surface_temperature=solver.surface_temperature,
+        time_step=time_step)
+    before = solver.fluid_heat
+    solver.step(time_step, heat_transfer_coefficient=alpha, fluid_temperature=fluid_temperature)
+    fluid.exchange(-(solver.fluid_heat - before), time_step)
+
+
 class FluidColumn:
     """The 1-D fluid temperature of a bed homogeneous in x and z (see the module docstring).
 

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling.fluid import (FluidColumn, amplification_factor, explicit_stability_limit)
+from coupling.fluid import (FluidColumn, amplification_factor, couple_interval,
+                            explicit_stability_limit)
 from parscale import DivergenceError, Particles, ParticleHeatSolver
 from pyutils.io import save_figure_atomic, write_json_atomic
 
@@ -76,13 +77,7 @@ def exchange_growth(exchange: str, x: float, r: float, *, scheme: str = "lumped"
     try:
         with np.errstate(all="raise", under="ignore"):
             for _ in range(intervals):
-                alpha_i, fluid_i = fluid.surface_conditions(
-                    positions, velocities, radius, surface_temperature=solver.surface_temperature,
-                    time_step=time_step)
-                before = solver.fluid_heat.copy()
-                solver.step(time_step, heat_transfer_coefficient=alpha_i,
-                            fluid_temperature=fluid_i)
-                fluid.exchange(-(solver.fluid_heat - before), time_step)
+                couple_interval(fluid, solver, positions, velocities, radius, time_step)
                 difference = float(np.mean(solver.mean_temperature) - fluid.temperature.mean())
                 largest = max(largest, abs(difference) / start)
     except (FloatingPointError, DivergenceError, OverflowError):

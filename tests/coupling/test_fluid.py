@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from coupling.fluid import (MINIMUM_CELLS_ACROSS_BED, FluidColumn, amplification_factor,
-                            explicit_stability_limit, sphere_split)
+                            couple_interval, explicit_stability_limit, sphere_split)
 from parscale import Particles, ParticleHeatSolver
 from pyutils.correlations import Nu_packed_bed_Gunn, Nu_sphere_Ranz_Marshall
 
@@ -36,13 +36,7 @@ def lattice(per_cell_side=2, cells=6, cell_size=1.0, side=3.0):
 def couple(fluid, solver, positions, velocities, radius, time_step, steps, move=None):
     """The coupling interval of coupling.fluid's docstring, ``steps`` times."""
     for _ in range(steps):
-        alpha, fluid_temperature = fluid.surface_conditions(
-            positions, velocities, radius, surface_temperature=solver.surface_temperature,
-            time_step=time_step)
-        before = solver.fluid_heat.copy()
-        solver.step(time_step, heat_transfer_coefficient=alpha,
-                    fluid_temperature=fluid_temperature)
-        fluid.exchange(-(solver.fluid_heat - before), time_step)
+        couple_interval(fluid, solver, positions, velocities, radius, time_step)
         if move is not None:
             positions = move(positions)
     return positions
