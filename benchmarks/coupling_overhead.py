@@ -1,17 +1,20 @@
 """Coupling overhead: coupled LIGGGHTS-parscale step vs the DEM step alone, in one run.
 
-The bed: H = 15 d_p, phi = 0.64, gamma_dot = 0.1, Pe = 1, Bi = 2, lateral size 14 d_p (3593 bed
-spheres + 392 wall spheres = 3985, "4000 particles"); parscale compact4 with 10 radial nodes,
-backward Euler, coupled every DEM step. One LIGGGHTS instance alternates blocks of
+The bed: H = 15 d_p, phi = 0.64, gamma_dot = 0.1, Pe = 1, Bi = 2, lateral size 14 d_p (3594
+bed spheres + 648 wall spheres = 4242 atoms, "4000 particles"); parscale compact4 with 10
+radial nodes, backward Euler, coupled every DEM step. One LIGGGHTS instance alternates blocks of
 
-  DEM only : ``run N`` in one call (the binary's cost per step, conduction included),
-  coupled  : ``CoupledBed.advance(N)``: per step ``run 1`` + the Fig. 1 exchange + parscale,
+  DEM only : ``run N`` in one call, the coupling callback switched off (the binary's cost per
+             step, contact conduction included);
+  coupled  : ``CoupledBed.advance(N)`` with the default callback driver: one ``run N`` in which
+             LIGGGHTS calls the Fig. 1 exchange + parscale at every step (liggghts.callback);
+  run 1    : the older driver for comparison: per step ``run 1`` from Python, then the exchange,
 
-so that both see the same machine load; the per-step time of each block is recorded.
+so that all see the same machine load; the per-step time of each block is recorded.
 overhead = (coupled - DEM only) / DEM only, printed as the ratio of the medians and as the
 median over rounds of each adjacent (DEM only, coupled) pair, which is less sensitive to other
-jobs on the machine. A breakdown (named steps timed one by one, same load) shows where the
-coupled time goes; "run 1" is LIGGGHTS' step driven one call at a time.
+jobs on the machine. A breakdown (named steps timed one by one after a ``run 1``, same load)
+shows where the coupled time goes.
 
 Usage: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/coupling_overhead.py
 [--lateral 14] [--steps 200] [--rounds 5] [--json out.json]``; one rank.
@@ -29,28 +32,47 @@ import numpy as np
 from coupling.bed import CoupledBed, CouplingOptions
 from liggghts.case import ShearedBedCase
 
+PHASES = ("run 1", "receive", "fluid", "parscale", "hold", "send")
+
+
+def _block(function, steps: int) -> float:
+    started = time.perf_counter()
+    function()
+    return (time.perf_counter() - started) / steps
+
 
 def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 10) -> dict:
     case = ShearedBedCase(length_ratio=lateral, width_ratio=lateral, peclet=1.0, biot=2.0,
                           initial_profile="fin")
-    dem, coupled, phases = [], [], {name: [] for name in
-                                    ("run 1", "receive", "fluid", "parscale", "hold", "send")}
+    modes = {"dem": [], "coupled": [], "run1": []}
+    phases = {name: [] for name in PHASES}
     with tempfile.TemporaryDirectory(prefix="coupling-overhead-") as folder:
         with CoupledBed(case, folder, options=CouplingOptions(nodes=nodes)) as bed:
-            bed.advance(50)  # warm up: neighbour lists, caches, BLAS
-            for _ in range(rounds):
-                started = time.perf_counter()
+            bed.advance(50)  # warm up: neighbour lists, caches, BLAS, the callback's views
+
+            def dem_only():
                 bed.engine.run(steps)
-                dem.append((time.perf_counter() - started) / steps)
+
+            def run_one_driver():  # Python drives run 1, then the exchange (driver="run")
+                for _ in range(steps):
+                    bed.engine.run(1)
+                    bed.step_count += 1
+                    bed.exchange()
+
+            for _ in range(rounds):
+                bed.coupling_enabled = False
+                modes["dem"].append(_block(dem_only, steps))
                 bed.send_to_dem()  # Temp back to the surface temperatures after the DEM block
-                started = time.perf_counter()
-                bed.advance(steps)
-                coupled.append((time.perf_counter() - started) / steps)
-                # breakdown: the same named steps, timed one by one
-                totals = np.zeros(6)
-                for _ in range(max(steps // 4, 10)):
+                bed.coupling_enabled = True
+                modes["coupled"].append(_block(lambda: bed.advance(steps), steps))
+                bed.coupling_enabled = False
+                modes["run1"].append(_block(run_one_driver, steps))
+                # breakdown: the named steps of the exchange, timed one by one
+                totals = np.zeros(len(PHASES))
+                repeats = max(steps // 4, 10)
+                for _ in range(repeats):
                     marks = [time.perf_counter()]
-                    bed.dem_step()
+                    bed.engine.run(1)
                     marks.append(time.perf_counter())
                     bed.receive_from_dem()
                     marks.append(time.perf_counter())
@@ -63,19 +85,26 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
                     bed.send_to_dem()
                     marks.append(time.perf_counter())
                     totals += np.diff(marks)
-                for name, value in zip(phases, totals / max(steps // 4, 10)):
+                for name, value in zip(phases, totals / repeats):
                     phases[name].append(value)
+                bed.coupling_enabled = True
             atoms, bed_particles = bed.engine.natoms, bed._bed_ids.size
             parscale_split = _parscale_split(bed)
-    dem_median, coupled_median = statistics.median(dem), statistics.median(coupled)
+    median = {name: statistics.median(values) for name, values in modes.items()}
+    dem, coupled = modes["dem"], modes["coupled"]
     return {"atoms": atoms, "bed_particles": bed_particles, "nodes": nodes,
-            "steps_per_block": steps, "rounds": rounds,
+            "steps_per_block": steps, "rounds": rounds, "driver": "callback",
             "dem_only_us": [1e6 * t for t in dem], "coupled_us": [1e6 * t for t in coupled],
-            "dem_only_median_us": 1e6 * dem_median, "coupled_median_us": 1e6 * coupled_median,
-            "overhead_percent": 100.0 * (coupled_median - dem_median) / dem_median,
+            "run1_driver_us": [1e6 * t for t in modes["run1"]],
+            "dem_only_median_us": 1e6 * median["dem"],
+            "coupled_median_us": 1e6 * median["coupled"],
+            "run1_driver_median_us": 1e6 * median["run1"],
+            "overhead_percent": 100.0 * (median["coupled"] - median["dem"]) / median["dem"],
             "overhead_percent_per_round": [100.0 * (c - d) / d for c, d in zip(coupled, dem)],
             "overhead_percent_paired_median": statistics.median(
                 100.0 * (c - d) / d for c, d in zip(coupled, dem)),
+            "run1_driver_overhead_percent": 100.0 * (median["run1"] - median["dem"])
+            / median["dem"],
             "breakdown_median_us": {name: 1e6 * statistics.median(values)
                                     for name, values in phases.items()},
             "parscale_isolated_us": parscale_split}
@@ -120,6 +149,8 @@ def main(argv=None) -> dict:
           + ", ".join(f"{t:.0f}" for t in result["dem_only_us"]) + ")")
     print(f"coupled    : {result['coupled_median_us']:8.0f} us/step (median; blocks "
           + ", ".join(f"{t:.0f}" for t in result["coupled_us"]) + ")")
+    print(f"run 1 drv  : {result['run1_driver_median_us']:8.0f} us/step (median; Python drives "
+          f"run 1 per step: {result['run1_driver_overhead_percent']:.1f} % overhead)")
     print(f"overhead   : {result['overhead_percent']:8.1f} % of the DEM step (ratio of the "
           f"medians); {result['overhead_percent_paired_median']:.1f} % (median of the paired "
           f"rounds: " + ", ".join(f"{p:.1f}" for p in result["overhead_percent_per_round"])

@@ -47,6 +47,7 @@ from coupling import exchange
 from coupling.fluid_exchange import ConstantExchange, FluidExchange, ParticleView
 from liggghts.case import ShearedBedCase
 from liggghts.deck import TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP, render_deck
+from liggghts import callback as dem_callback
 from liggghts.engine import Liggghts
 from parscale import ParticleHeatSolver, Particles
 from parscale.grid import SCHEMES
@@ -55,6 +56,12 @@ from pyutils.io import write_text_atomic
 #: one-step integrators: resetting held particles keeps their heat balance exact (a multistep
 #: method such as BDF2 would carry the pre-reset state in its history for one step)
 ONE_STEP_INTEGRATORS = ("backward_euler", "crank_nicolson", "exponential")
+#: see CouplingOptions.driver
+DRIVERS = ("callback", "run")
+#: callback driver: DEM steps per LIGGGHTS run at most, so that an error raised inside the
+#: exchange stops the run after at most this many steps (and progress can be reported)
+RUN_CHUNK = 20_000
+CALLBACK_FIX = "coupling_exchange"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +78,11 @@ class CouplingOptions:
     processor_grid     LIGGGHTS ``processors`` grid, three entries each '*' or an integer
                        >= 1, e.g. "* 1 1" (split along the flow direction x); "" = LIGGGHTS'
                        choice
+    driver             who calls whom: ``callback`` (default) - one LIGGGHTS ``run`` per
+                       :meth:`CoupledBed.advance`, LIGGGHTS calls the exchange every n steps
+                       (``fix external pf/callback``, :mod:`liggghts.callback`); ``run`` -
+                       Python drives ``run n`` per coupling step (no compiled shim needed;
+                       costs a run set-up per coupling step)
     """
 
     coupling_interval: int = 1
@@ -79,6 +91,7 @@ class CouplingOptions:
     integrator: str = "backward_euler"
     sort_every: int = 0
     processor_grid: str = ""
+    driver: str = "callback"
 
     def __post_init__(self):
         for name, low, high in (("coupling_interval", 1, 10000), ("nodes", 3, 100),
@@ -95,6 +108,8 @@ class CouplingOptions:
                 entry == "*" or (entry.isdigit() and int(entry) >= 1) for entry in entries)):
             raise ValueError(f"processor_grid = {self.processor_grid!r} must be three entries, "
                              f"each '*' or an integer >= 1 (e.g. '* 1 1')")
+        if self.driver not in DRIVERS:
+            raise ValueError(f"driver = {self.driver!r} is not one of {', '.join(DRIVERS)}")
         if self.integrator not in ONE_STEP_INTEGRATORS:
             raise ValueError(f"integrator = {self.integrator!r} is not one of "
                              f"{', '.join(ONE_STEP_INTEGRATORS)} (one-step methods keep the "
@@ -131,8 +146,9 @@ class _LocalMap:
     so that one gather reads a per-atom array in solver order and one scatter writes it."""
 
     def __init__(self, ids: np.ndarray, table: np.ndarray, types_by_id: np.ndarray,
-                 bed_count: int):
+                 bed_count: int, heat_capacity_by_id: np.ndarray):
         self.ids = ids.copy()
+        self.heat_capacity = heat_capacity_by_id[ids]  # m c_p [J/K] in local order
         rows = exchange.rows_for_ids(table, ids, require=False)
         kinds = types_by_id[ids]
         self.bed = np.flatnonzero(rows >= 0)
@@ -247,6 +263,22 @@ class CoupledBed:
         self.engine = Liggghts(self.comm, log=(self.directory / "log.liggghts") if self.log
                                else None)
         self.engine.open_deck(wrapper)
+        self._callback = None
+        if options.driver == "callback":
+            try:
+                dem_callback.shim()  # before the fix: without its callback a run would exit()
+            except dem_callback.CallbackUnavailable as missing:
+                self.close()
+                raise RuntimeError(f"{missing}; or choose CouplingOptions(driver='run')") \
+                    from None
+            n = options.coupling_interval
+            self.engine.command(f"fix {CALLBACK_FIX} all external pf/callback {n} {n}")
+            self._callback = dem_callback.ExternalCallback(self.engine, CALLBACK_FIX,
+                                                           self._on_dem_callback)
+        #: the callback driver ignores calls at or before this DEM step (a run's set-up
+        #: calls the fix as well)
+        self._last_coupled_step = self._start_step = self.engine.timestep_number
+        self.coupling_enabled = True
         self.engine.run(0, setup=True)
         ids_all = np.arange(1, types.size + 1)
         self._types_by_id = np.concatenate([[0], types])
@@ -328,14 +360,36 @@ class CoupledBed:
                 or steps % n:
             raise ValueError(f"steps = {steps!r} must be a non-negative multiple of "
                              f"coupling_interval = {n}")
-        for _ in range(int(steps) // n):
-            self.couple()
+        if self._callback is None:
+            for _ in range(int(steps) // n):
+                self.couple()
+            return
+        # callback driver: LIGGGHTS runs, and calls _on_dem_callback (steps 2-6) every n
+        chunk = max(RUN_CHUNK - RUN_CHUNK % n, n)
+        done = 0
+        while done < steps:
+            block = min(int(steps) - done, chunk)
+            started, coupling_before = time.perf_counter(), self.timings["coupling"]
+            self.dem_step(block)
+            self._callback.raise_pending()
+            self.timings["dem"] += time.perf_counter() - started \
+                - (self.timings["coupling"] - coupling_before)
+            done += block
 
     def couple(self) -> None:
         """One coupling step: the sequence of the paper's Fig. 1."""
+        if self._callback is not None:
+            self.advance(self.options.coupling_interval)  # LIGGGHTS calls exchange()
+            return
         started = time.perf_counter()
         self.dem_step()
         dem_done = time.perf_counter()
+        self.exchange()
+        self.timings["dem"] += dem_done - started
+        self.timings["coupling"] += time.perf_counter() - dem_done
+
+    def exchange(self) -> None:
+        """Steps 2-6 of Fig. 1, after the DEM has advanced n steps."""
         self.receive_from_dem()
         if self.rank == 0:
             alpha, fluid_temperature = self.fluid_exchange()
@@ -343,16 +397,41 @@ class CoupledBed:
             self.hold_regions()
         self.send_to_dem()
         self.coupling_count += 1
-        self.timings["dem"] += dem_done - started
-        self.timings["coupling"] += time.perf_counter() - dem_done
+
+    def _on_dem_callback(self, step: int, nlocal: int, ids: np.ndarray) -> None:
+        """Called by LIGGGHTS (callback driver) at post_force of every n-th step."""
+        if step <= self._last_coupled_step:
+            return
+        self._last_coupled_step = step
+        if not self.coupling_enabled:  # benchmarks: the DEM alone
+            return
+        started = time.perf_counter()
+        self.step_count = step - self._start_step
+        self._complete_heat_step()
+        self.exchange()
+        self.timings["coupling"] += time.perf_counter() - started
+
+    def _complete_heat_step(self) -> None:
+        """Callback driver: the call comes at post_force, after contact conduction filled
+        heatFlux but before LIGGGHTS' final_integrate adds it to Temp. Do that update here
+        (Temp += heatFlux dt / (m c_p), as LIGGGHTS would) and clear heatFlux, so that Temp
+        holds the interval's accumulated contact heat exactly as after ``run n`` and the
+        surface temperature written in step 6 is not changed by final_integrate."""
+        local = self._local_map()
+        flux = self._views.get("fix", "heatFlux")
+        temperature = self._views.get("fix", "Temp")
+        temperature += flux * self.case.time_step / local.heat_capacity
+        flux[:] = 0.0
 
     # ------------------------------------------------------------------ 1. DEM
-    def dem_step(self) -> None:
-        """LIGGGHTS advances n steps: motion and contact conduction from the surface
-        temperatures in Temp (which it also integrates: the contact-heat accumulator)."""
-        n = self.options.coupling_interval
-        self.engine.run(n)
-        self.step_count += n
+    def dem_step(self, steps: int | None = None) -> None:
+        """LIGGGHTS advances n steps (or ``steps``): motion and contact conduction from the
+        surface temperatures in Temp (which it also integrates: the contact-heat
+        accumulator). With the callback driver LIGGGHTS itself calls steps 2-6 every n."""
+        steps = self.options.coupling_interval if steps is None else steps
+        self.engine.run(steps)
+        if self._callback is None:
+            self.step_count += steps
 
     # ------------------------------------------------------------------ 2. DEM -> parscale
     def _local_map(self) -> _LocalMap:
@@ -361,7 +440,8 @@ class CoupledBed:
         ids = self._views.get("atom", "id")
         if self._map is None or self._map.ids.shape != ids.shape \
                 or not np.array_equal(self._map.ids, ids):
-            self._map = _LocalMap(ids, self._table, self._types_by_id, self._bed_ids.size)
+            self._map = _LocalMap(ids, self._table, self._types_by_id, self._bed_ids.size,
+                                  self._heat_capacity_by_id)
             self.map_rebuilds += 1
         return self._map
 

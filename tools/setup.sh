@@ -6,8 +6,9 @@ top="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$top"
 
 # Debian packages the stack needs: the real OpenFOAM and LIGGGHTS, OpenMPI, Mesa EGL for off-screen
-# rendering, and what a bare Debian needs to build a venv.
-system_packages=(openfoam liggghts libliggghts-dev openmpi-bin
+# rendering, g++ and OpenMPI's headers for the LIGGGHTS callback shim (liggghts/callback.py), and
+# what a bare Debian needs to build a venv.
+system_packages=(openfoam liggghts libliggghts-dev openmpi-bin libopenmpi-dev g++
                  libegl1 libegl-mesa0 libgl1-mesa-dri
                  python3 python3-venv python3-dev build-essential)
 
@@ -56,4 +57,6 @@ venv="$top/.venv"
 ensure_venv "$venv" pyproject.toml -e "$top"
 # LAMMPS (PyPI) in its own venv, for the Lees-Edwards engine: see tools/requirements-lammps.txt.
 ensure_venv "$top/.venv-lammps" tools/requirements-lammps.txt -r tools/requirements-lammps.txt
+# The C++ shim through which LIGGGHTS calls the coupling inside one run (about 1 s, once).
+"$venv/bin/python" -m liggghts.callback >/dev/null
 echo "[setup] ready: $("$venv/bin/python" --version), OpenFOAM $(dpkg-query -W -f='${Version}' openfoam 2>/dev/null), LIGGGHTS $(dpkg-query -W -f='${Version}' liggghts 2>/dev/null)"

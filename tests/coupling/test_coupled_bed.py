@@ -38,7 +38,9 @@ def test_contact_heat_is_liggghts_heatflux_and_temp_holds_the_surface(coupled):
     parscale surface temperature, so LIGGGHTS' own Temp update never persists."""
     case, bed = coupled
     engine = bed.engine
+    bed.coupling_enabled = False  # step by hand: the callback driver would exchange itself
     bed.dem_step()
+    bed.coupling_enabled = True
     heat_flux = engine.gather(engine.fix_vector("heatFlux").copy())
     bed.receive_from_dem()
     rows = bed._bed_ids - 1

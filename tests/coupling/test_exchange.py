@@ -32,10 +32,12 @@ def test_local_map_survives_a_permutation_of_the_local_order():
     table = exchange.row_lookup(np.arange(1, 7), 8)
     rng = np.random.default_rng(3)
     values_by_id = rng.standard_normal(9)
+    capacity_by_id = np.arange(9) * 0.5
     for _ in range(5):
         ids = rng.permutation(np.arange(1, 9)).astype(np.int32)
-        local = _LocalMap(ids, table, types_by_id, 6)
+        local = _LocalMap(ids, table, types_by_id, 6, capacity_by_id)
         local_values = values_by_id[ids]  # what LIGGGHTS holds, in its local order
+        assert np.array_equal(local.heat_capacity, ids * 0.5)  # m c_p follows its atom
         # gather into solver order: row r is atom id r + 1
         assert np.array_equal(local_values[local.local_of_row], values_by_id[1:7])
         assert ids[local.wall_bottom].tolist() == [7] and ids[local.wall_top].tolist() == [8]
@@ -44,7 +46,7 @@ def test_local_map_survives_a_permutation_of_the_local_order():
         written[local.local_of_row] = np.arange(6) * 10.0
         assert np.array_equal(written[local.bed], (ids[local.bed] - 1) * 10.0)
     # a rank holding only part of the bed (MPI) has no complete row map
-    part = _LocalMap(np.array([4, 2, 8], dtype=np.int32), table, types_by_id, 6)
+    part = _LocalMap(np.array([4, 2, 8], dtype=np.int32), table, types_by_id, 6, capacity_by_id)
     assert part.local_of_row is None and part.rows.tolist() == [3, 1]
 
 

@@ -1,0 +1,162 @@
+"""LIGGGHTS calls Python inside one ``run``: ``fix external pf/callback`` with a Python callback.
+
+Why: driving LIGGGHTS one ``run 1`` at a time costs a run set-up per DEM step (~130 us, 6 % of
+a 4000-particle step, benchmarks/coupling_overhead.py). Debian's LIGGGHTS 3.8 has ``fix
+external`` and ``FixExternal::set_callback``, but no C entry point to register a callback (LAMMPS
+added ``lammps_set_fix_external_callback`` in 2020), so a 20-line C++ shim
+(``liggghts/native/fix_external_callback.cpp``) provides it. It is compiled against Debian's
+``libliggghts-dev`` headers on first use (about 1 s, g++ and libopenmpi-dev's ``mpi.h``), into
+``liggghts/native/build/`` keyed by a hash of its source, atomically; ``tools/setup.sh``
+builds it too.
+
+LIGGGHTS then calls the callback at ``post_force`` of every ``Ncall``-th step, after the fixes
+defined before it (contact conduction has filled heatFlux, final_integrate has not yet added it
+to Temp): ``callback(step, nlocal, ids, x)``.
+
+An exception raised in the callback cannot cross LIGGGHTS' C++ frames: it is stored, later
+calls are skipped, and :meth:`ExternalCallback.raise_pending` re-raises it after the run.
+"""
+from __future__ import annotations
+
+import ctypes
+import glob
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+SOURCE = Path(__file__).with_name("native") / "fix_external_callback.cpp"
+BUILD = SOURCE.parent / "build"
+INCLUDE = "/usr/include/liggghts"
+#: OpenMPI's C++ bindings would need libmpi_cxx; the shim uses none of them
+FLAGS = ("-O2", "-shared", "-fPIC", "-DOMPI_SKIP_MPICXX", "-DMPICH_SKIP_MPICXX")
+
+#: void (*)(void *caller, bigint step, int nlocal, int *ids, double **x, double **f)
+CALLBACK_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int64, ctypes.c_int,
+                                 ctypes.POINTER(ctypes.c_int),
+                                 ctypes.POINTER(ctypes.POINTER(ctypes.c_double)),
+                                 ctypes.POINTER(ctypes.POINTER(ctypes.c_double)))
+
+_shim: ctypes.CDLL | None = None
+
+
+class CallbackUnavailable(RuntimeError):
+    """The shim cannot be built here (no g++, no LIGGGHTS or MPI headers)."""
+
+
+def _mpi_include() -> str:
+    found = sorted(glob.glob("/usr/lib/*/openmpi/include/mpi.h")) \
+        + sorted(glob.glob("/usr/include/*/openmpi/mpi.h"))  # noqa: keep Debian's layouts
+    if not found:
+        raise CallbackUnavailable("mpi.h of OpenMPI not found: install Debian's libopenmpi-dev "
+                                  "(tools/setup.sh does)")
+    return str(Path(found[0]).parent)
+
+
+def library_path() -> Path:
+    """Where the compiled shim for this source lives (built if missing)."""
+    key = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()).hexdigest()[:12]
+    target = BUILD / f"fix_external_callback-{key}.so"
+    if target.is_file():
+        return target
+    compiler = shutil.which("g++") or shutil.which("c++")
+    if compiler is None:
+        raise CallbackUnavailable("no C++ compiler (g++) on PATH: install Debian's g++ "
+                                  "(tools/setup.sh does)")
+    if not Path(INCLUDE, "fix_external.h").is_file():
+        raise CallbackUnavailable(f"{INCLUDE}/fix_external.h not found: install Debian's "
+                                  f"libliggghts-dev (tools/setup.sh does)")
+    BUILD.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=BUILD) as scratch:
+        partial = Path(scratch) / target.name
+        command = [compiler, *FLAGS, f"-I{INCLUDE}", f"-I{_mpi_include()}", str(SOURCE),
+                   "-o", str(partial), "-lliggghts"]
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise CallbackUnavailable(f"compiling {SOURCE.name} failed:\n{done.stderr[-2000:]}")
+        os.replace(partial, target)  # atomic: a concurrent build finds a whole file or none
+    return target
+
+
+def shim() -> ctypes.CDLL:
+    """The loaded shim (after LIGGGHTS itself: it resolves against the loaded library)."""
+    global _shim
+    if _shim is None:
+        from liggghts.engine import _library
+        _library()
+        lib = ctypes.CDLL(str(library_path()), mode=ctypes.RTLD_LOCAL)
+        lib.coupling_set_fix_external_callback.argtypes = [
+            ctypes.c_void_p, ctypes.c_char_p, CALLBACK_TYPE, ctypes.c_void_p]
+        lib.coupling_set_fix_external_callback.restype = ctypes.c_int
+        _shim = lib
+    return _shim
+
+
+def available() -> bool:
+    """True if the shim builds and loads here."""
+    try:
+        shim()
+    except (CallbackUnavailable, OSError):
+        return False
+    return True
+
+
+class ExternalCallback:
+    """``function(step, nlocal, ids)`` called by LIGGGHTS from ``fix external pf/callback``.
+
+    ``fix_id`` must name a fix of style external in ``engine``; register before the run that
+    initialises it (a ``run`` with set-up). ``ids`` is a numpy view of LIGGGHTS' atom ids
+    (int32, local order, valid during the call). ``fexternal`` (the force the fix adds) is kept
+    at zero.
+    """
+
+    def __init__(self, engine, fix_id: str, function: Callable[[int, int, np.ndarray], None]):
+        self.function = function
+        self.error: BaseException | None = None
+        self.calls = 0
+        self._ids = (0, 0, None)  # (address, n, view)
+        self._force = (0, 0, None)
+        self._c_function = CALLBACK_TYPE(self._call)  # kept alive: LIGGGHTS holds the pointer
+        status = shim().coupling_set_fix_external_callback(engine._handle, fix_id.encode(),
+                                                           self._c_function, None)
+        if status != 0:
+            reason = {-1: "no LIGGGHTS instance", -2: f"no fix with id {fix_id!r}",
+                      -3: f"fix {fix_id!r} is not of style external"}.get(status, str(status))
+            raise ValueError(f"cannot register the callback: {reason}")
+
+    def _call(self, caller, step, nlocal, ids, x, force):
+        if self.error is not None:
+            return
+        try:
+            # numpy views over LIGGGHTS memory, rebuilt only when it moved (a view built
+            # through ctypes costs ~10 us, the address check ~1 us)
+            address = ctypes.addressof(ids.contents) if nlocal else 0
+            if self._ids[0] != address or self._ids[1] != nlocal:
+                self._ids = (address, nlocal, np.ctypeslib.as_array(ids, shape=(nlocal,))
+                             if nlocal else np.empty(0, np.int32))
+            row = ctypes.addressof(force[0].contents) if nlocal else 0
+            if self._force[0] != row or self._force[1] != nlocal:
+                self._force = (row, nlocal, np.ctypeslib.as_array(force[0], shape=(nlocal * 3,))
+                               if nlocal else np.empty(0))
+            # the force the fix adds after the callback: kept zero (LIGGGHTS does not
+            # initialise it); its rows are one contiguous block (memory->create)
+            self._force[2][:] = 0.0
+            self.calls += 1
+            self.function(int(step), int(nlocal), self._ids[2])
+        except BaseException as caught:  # noqa: BLE001 - re-raised by raise_pending
+            self.error = caught
+
+    def raise_pending(self) -> None:
+        """Re-raise (once) an exception the callback caught during the last run."""
+        if self.error is not None:
+            error, self.error = self.error, None
+            raise error
+
+
+if __name__ == "__main__":  # tools/setup.sh: build the shim now
+    print(library_path())

@@ -1,0 +1,26 @@
+// Registers a C callback on a LIGGGHTS 3.8 "fix external pf/callback" from outside C++.
+//
+// Debian's LIGGGHTS 3.8 has FixExternal::set_callback, but its C library interface
+// (library.h) has no function to reach it (LAMMPS added lammps_set_fix_external_callback
+// only in 2020). This one function is that missing piece: with it, LIGGGHTS calls the
+// coupling layer inside one "run N" at post_force of every n-th step, instead of Python
+// driving "run 1" per step (whose setup costs ~6 % of a 4000-particle step).
+#include "lammps.h"
+#include "modify.h"
+#include "fix.h"
+#include "fix_external.h"
+
+using namespace LAMMPS_NS;
+
+extern "C" int coupling_set_fix_external_callback(void *handle, const char *fix_id,
+                                                  FixExternal::FnPtr callback, void *caller)
+{
+  LAMMPS *lmp = static_cast<LAMMPS *>(handle);
+  if (!lmp || !lmp->modify) return -1;
+  const int index = lmp->modify->find_fix(fix_id);
+  if (index < 0) return -2;  // no fix with that id
+  FixExternal *fix = dynamic_cast<FixExternal *>(lmp->modify->fix[index]);
+  if (!fix) return -3;  // the fix is not of style external
+  fix->set_callback(callback, caller);
+  return 0;
+}
