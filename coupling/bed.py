@@ -36,6 +36,7 @@ all particles, which each writes into its own atoms by id.
 """
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
 import time
@@ -43,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling import exchange
+from coupling import exchange, kernels
 from coupling.fluid_exchange import ConstantExchange, FluidExchange, ParticleView
 from liggghts.case import ShearedBedCase
 from liggghts.deck import TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP, render_deck
@@ -173,27 +174,30 @@ class _Views:
         self._lib = getattr(engine, "_lib", None)
         self._handle = getattr(engine, "_handle", None)
 
-    def _pointer(self, kind: str, name: str):
+    def _pointer(self, kind: str, name: str, encoded: bytes):
         if self._lib is None:
             return None
         if kind == "fix":
-            return self._lib.lammps_extract_fix(self._handle, name.encode(), 1, 1, 0, 0)
-        pointer = self._lib.lammps_extract_atom(self._handle, name.encode())
+            return self._lib.lammps_extract_fix(self._handle, encoded, 1, 1, 0, 0)
+        pointer = self._lib.lammps_extract_atom(self._handle, encoded)
         if pointer and name in ("x", "v", "omega", "f"):  # double**: the rows move too
-            import ctypes
-            pointer = (pointer, ctypes.cast(pointer, ctypes.POINTER(ctypes.c_void_p))[0])
+            pointer = (pointer, ctypes.c_void_p.from_address(pointer).value)
         return pointer
 
-    def get(self, kind: str, name: str) -> np.ndarray:
+    def get(self, kind: str, name: str, count: int | None = None) -> np.ndarray:
+        """The view of ``kind`` ("atom" or "fix") array ``name``; ``count`` = nlocal when the
+        caller knows it (the callback is told), which saves a library call."""
         key = (kind, name)
-        pointer = self._pointer(kind, name)
-        count = self.engine.nlocal
         cached = self._cache.get(key)
+        encoded = cached[3] if cached is not None else name.encode()
+        pointer = self._pointer(kind, name, encoded)
+        if count is None:
+            count = self.engine.nlocal
         if pointer is not None and cached is not None and cached[0] == pointer \
                 and cached[1] == count:
             return cached[2]
         view = self.engine.fix_vector(name) if kind == "fix" else self.engine.atom(name)
-        self._cache[key] = (pointer, count, view)
+        self._cache[key] = (pointer, count, view, encoded)
         return view
 
 
@@ -321,7 +325,11 @@ class CoupledBed:
             self._fluid_start = 0.0
             self._contact_rows = np.zeros(count)
             self._height_rows = np.zeros(count)
-            self._held_rows = {"top": np.zeros(0, int), "bottom": np.zeros(0, int)}
+            self._held_rows = {"top": np.zeros(0, np.int64), "bottom": np.zeros(0, np.int64)}
+            self._held_buffers = (np.empty(count, np.int64), np.empty(count, np.int64))
+            self._capacity_rows = np.broadcast_to(self._heat_capacity_rows, (count,)).copy()
+            self._heat_per_content_array = np.atleast_1d(np.asarray(self._heat_per_content,
+                                                                    dtype=float))
             self._alpha_rows = np.zeros(count)
             self._fluid_temperature = None
             self.hold_heat = {"top": 0.0, "bottom": 0.0}
@@ -332,6 +340,11 @@ class CoupledBed:
         self._surface_rows = self._bcast(self._surface_rows)
         self._map: _LocalMap | None = None
         self._views = _Views(self.engine)
+        #: dt while LIGGGHTS has computed this step's heatFlux but not yet added it to Temp
+        #: (callback driver, at post_force); 0 after a whole run (run driver)
+        self._pending_flux_step = 0.0
+        self._nlocal: int | None = None  # LIGGGHTS' nlocal while inside its callback
+        self._view = None
         self.map_rebuilds = 0
         self._geometry = {"box_lengths": (case.box_length, case.box_height, case.box_width),
                           "bed_limits": (case.bottom_wall_centre + case.particle_radius,
@@ -407,19 +420,24 @@ class CoupledBed:
             return
         started = time.perf_counter()
         self.step_count = step - self._start_step
-        self._complete_heat_step()
-        self.exchange()
+        self._pending_flux_step = self.case.time_step
+        self._nlocal = nlocal
+        try:
+            self.exchange()
+        finally:
+            self._pending_flux_step = 0.0
+            self._nlocal = None
         self.timings["coupling"] += time.perf_counter() - started
 
-    def _complete_heat_step(self) -> None:
+    def _complete_heat_step(self, local: "_LocalMap") -> None:
         """Callback driver: the call comes at post_force, after contact conduction filled
         heatFlux but before LIGGGHTS' final_integrate adds it to Temp. Do that update here
         (Temp += heatFlux dt / (m c_p), as LIGGGHTS would) and clear heatFlux, so that Temp
         holds the interval's accumulated contact heat exactly as after ``run n`` and the
-        surface temperature written in step 6 is not changed by final_integrate."""
-        local = self._local_map()
-        flux = self._views.get("fix", "heatFlux")
-        temperature = self._views.get("fix", "Temp")
+        surface temperature written in step 6 is not changed by final_integrate. (The
+        serial fast path, kernels.receive, folds the same update into its one pass.)"""
+        flux = self._views.get("fix", "heatFlux", self._nlocal)
+        temperature = self._views.get("fix", "Temp", self._nlocal)
         temperature += flux * self.case.time_step / local.heat_capacity
         flux[:] = 0.0
 
@@ -437,9 +455,9 @@ class CoupledBed:
     def _local_map(self) -> _LocalMap:
         """The id -> row map of this rank's atoms, rebuilt whenever LIGGGHTS re-sorted or
         migrated them (the local ids differ from the last coupling step's)."""
-        ids = self._views.get("atom", "id")
+        ids = self._views.get("atom", "id", self._nlocal)
         if self._map is None or self._map.ids.shape != ids.shape \
-                or not np.array_equal(self._map.ids, ids):
+                or not kernels.same(self._map.ids, ids):
             self._map = _LocalMap(ids, self._table, self._types_by_id, self._bed_ids.size,
                                   self._heat_capacity_by_id)
             self.map_rebuilds += 1
@@ -449,8 +467,13 @@ class CoupledBed:
         """Contact heat rate Q and height y of every bed particle, by atom id (solver rows),
         and the holding heat of the wall layers (their contact heat, booked to A and C)."""
         local = self._local_map()
-        temperature = self._views.get("fix", "Temp")
-        positions = self._views.get("atom", "x")
+        if local.local_of_row is not None and self.comm is None:
+            self._receive_serial(local)
+            return
+        if self._pending_flux_step:
+            self._complete_heat_step(local)
+        temperature = self._views.get("fix", "Temp", self._nlocal)
+        positions = self._views.get("atom", "x", self._nlocal)
         interval = self.interval
         # held walls: m c_p (T_held - Temp) is the heat that keeps them at T_held
         wall_top = -self._wall_capacity * (float(temperature[local.wall_top].sum())
@@ -458,45 +481,54 @@ class CoupledBed:
         wall_bottom = -self._wall_capacity * (float(temperature[local.wall_bottom].sum())
                                               - local.wall_bottom.size
                                               * self.case.temperature_bottom)
-        if local.local_of_row is not None and self.comm is None:
-            # serial: one gather per field straight into solver order
-            rows = local.local_of_row
-            self._contact_rows = exchange.contact_heat_rate(
-                temperature[rows], self._surface_rows, self._heat_capacity_rows, interval)
-            self._height_rows = positions[rows, 1]
-        else:
-            ids = local.ids[local.bed]
-            contact = exchange.contact_heat_rate(temperature[local.bed],
-                                                 self._surface_rows[local.rows],
-                                                 self._heat_capacity_by_id[ids], interval)
-            motion = {name: np.array(self.engine.atom(atom)[local.bed])
-                      for name, atom in (("positions", "x"), ("velocities", "v"),
-                                         ("radii", "radius")) if name in self._fluid_fields}
-            part = (local.rows, contact, positions[local.bed, 1], motion)
-            parts = [part] if self.comm is None else self.comm.gather(part, root=0)
-            if self.comm is not None:
-                wall_top = self.comm.reduce(wall_top, root=0)
-                wall_bottom = self.comm.reduce(wall_bottom, root=0)
-            if self.rank == 0:
-                self._contact_rows = np.empty(self._bed_ids.size)
-                self._height_rows = np.empty(self._bed_ids.size)
-                self._gathered = {}
-                for rows, part_contact, part_height, part_motion in parts:
-                    self._contact_rows[rows] = part_contact
-                    self._height_rows[rows] = part_height
-                    for name, values in part_motion.items():
-                        if name not in self._gathered:
-                            self._gathered[name] = np.empty((self._bed_ids.size,)
-                                                            + values.shape[1:])
-                        self._gathered[name][rows] = values
+        ids = local.ids[local.bed]
+        contact = exchange.contact_heat_rate(temperature[local.bed],
+                                             self._surface_rows[local.rows],
+                                             self._heat_capacity_by_id[ids], interval)
+        motion = {name: np.array(self.engine.atom(atom)[local.bed])
+                  for name, atom in (("positions", "x"), ("velocities", "v"),
+                                     ("radii", "radius")) if name in self._fluid_fields}
+        part = (local.rows, contact, positions[local.bed, 1], motion)
+        parts = [part] if self.comm is None else self.comm.gather(part, root=0)
+        if self.comm is not None:
+            wall_top = self.comm.reduce(wall_top, root=0)
+            wall_bottom = self.comm.reduce(wall_bottom, root=0)
         if self.rank == 0:
+            self._contact_rows = np.empty(self._bed_ids.size)
+            self._height_rows = np.empty(self._bed_ids.size)
+            self._gathered = {}
+            for rows, part_contact, part_height, part_motion in parts:
+                self._contact_rows[rows] = part_contact
+                self._height_rows[rows] = part_height
+                for name, values in part_motion.items():
+                    if name not in self._gathered:
+                        self._gathered[name] = np.empty((self._bed_ids.size,)
+                                                        + values.shape[1:])
+                    self._gathered[name][rows] = values
             low, high = self.case.region_b_bounds
             self._held_rows = {"top": np.flatnonzero(self._height_rows >= high),
                                "bottom": np.flatnonzero(self._height_rows <= low)}
-            self.hold_heat["top"] += wall_top
-            self.hold_heat["bottom"] += wall_bottom
-            self.contact_heat_total += float(self._contact_rows.sum()) * interval \
-                - wall_top - wall_bottom
+            self._book_receive(wall_top, wall_bottom, float(self._contact_rows.sum()))
+
+    def _receive_serial(self, local: "_LocalMap") -> None:
+        """receive_from_dem when this one rank holds every atom: one compiled pass
+        (coupling.kernels.receive, the same arithmetic as the MPI path)."""
+        low, high = self.case.region_b_bounds
+        top, bottom = self._held_buffers
+        views, count = self._views, self._nlocal
+        tops, bottoms, wall_top, wall_bottom, total = kernels.receive(
+            views.get("fix", "Temp", count), views.get("fix", "heatFlux", count),
+            self._pending_flux_step, views.get("atom", "x", count), local.local_of_row,
+            self._surface_rows, self._capacity_rows, self.interval, low, high, local.wall_top,
+            local.wall_bottom, self._wall_capacity, self.case.temperature_top,
+            self.case.temperature_bottom, self._contact_rows, self._height_rows, top, bottom)
+        self._held_rows = {"top": top[:tops], "bottom": bottom[:bottoms]}
+        self._book_receive(wall_top, wall_bottom, total)
+
+    def _book_receive(self, wall_top: float, wall_bottom: float, contact_sum: float) -> None:
+        self.hold_heat["top"] += wall_top
+        self.hold_heat["bottom"] += wall_bottom
+        self.contact_heat_total += contact_sum * self.interval - wall_top - wall_bottom
 
     @property
     def region_rows(self) -> np.ndarray:
@@ -541,9 +573,9 @@ class CoupledBed:
                 raise ValueError(f"the fluid model returned {name} of shape {np.shape(value)}; "
                                  f"expected a scalar or {self._alpha_rows.size} values (one "
                                  f"per coupled particle)")
-        self._alpha_rows[:] = alpha
-        for rows in self._held_rows.values():
-            self._alpha_rows[rows] = 0.0
+        top, bottom = self._held_rows["top"], self._held_rows["bottom"]
+        kernels.alpha_rows(np.atleast_1d(np.asarray(alpha, dtype=float)), top, top.size, bottom,
+                           bottom.size, self._alpha_rows)
         return self._alpha_rows, fluid_temperature
 
     # ------------------------------------------------------------------ 4. parscale
@@ -559,20 +591,17 @@ class CoupledBed:
     def hold_regions(self) -> None:
         """Reset the particles of A to T_top and of C to T_bot (whole profile); book the heat
         this takes: stored heat at the held temperature minus stored heat before."""
-        top, bottom = self._held_rows["top"], self._held_rows["bottom"]
-        rows = np.concatenate([top, bottom])
-        if rows.size:
-            state = self.solver.state
-            held = np.where(np.arange(rows.size) < top.size, self.case.temperature_top,
-                            self.case.temperature_bottom)
-            scale = self._heat_per_content if np.ndim(self._heat_per_content) == 0 \
-                else self._heat_per_content[rows]
-            needed = scale * (self._unit_content * held
-                              - self.solver.grid.heat_weights @ state[:, rows])
-            state[:, rows] = np.multiply.outer(self._unit_state, held)
-            self.hold_heat["top"] += exchange.hold_heat(0.0, needed[:top.size])
-            self.hold_heat["bottom"] += exchange.hold_heat(0.0, needed[top.size:])
-        self._surface_rows = self.solver.surface_temperature
+        state, grid = self.solver.state, self.solver.grid
+        for side, held in (("top", self.case.temperature_top),
+                           ("bottom", self.case.temperature_bottom)):
+            rows = self._held_rows[side]
+            if rows.size:
+                self.hold_heat[side] += kernels.hold(state, rows, rows.size, held,
+                                                     grid.heat_weights, self._unit_state,
+                                                     self._unit_content,
+                                                     self._heat_per_content_array)
+        if self.comm is not None or self._map is None or self._map.local_of_row is None:
+            self._surface_rows = self.solver.surface_temperature  # (serial: send writes it)
 
     # ------------------------------------------------------------------ 6. parscale -> DEM
     def send_to_dem(self) -> None:
@@ -581,7 +610,12 @@ class CoupledBed:
             self._surface_rows = self.comm.bcast(self._surface_rows if self.rank == 0 else None,
                                                  root=0)
         local = self._local_map()
-        temperature = self._views.get("fix", "Temp")
+        temperature = self._views.get("fix", "Temp", self._nlocal)
+        if local.local_of_row is not None and self.comm is None:
+            kernels.send(self.solver.state, local.local_of_row, temperature, self._surface_rows,
+                         local.wall_top, local.wall_bottom, self.case.temperature_top,
+                         self.case.temperature_bottom)
+            return
         if local.local_of_row is not None:
             temperature[local.local_of_row] = self._surface_rows
         else:

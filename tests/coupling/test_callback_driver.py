@@ -23,18 +23,20 @@ def _run(tmp_path, driver: str, interval: int, steps: int = 240):
 
 
 @pytest.mark.parametrize("interval", [1, 6])
-def test_callback_driver_is_the_run_driver_bit_for_bit(tmp_path, interval):
-    """Same Fig. 1 sequence, same numbers: the callback completes LIGGGHTS' Temp update of the
-    step itself (Temp += heatFlux dt / m c_p) and clears heatFlux, which final_integrate would
-    otherwise add on top of the written surface temperature."""
+def test_callback_driver_is_the_run_driver(tmp_path, interval):
+    """Same Fig. 1 sequence, same numbers to round-off: the callback completes LIGGGHTS' Temp
+    update of the step itself (Q = (m c_p (Temp - T_w) + heatFlux dt) / interval instead of
+    LIGGGHTS adding heatFlux dt / m c_p to Temp first) and clears heatFlux, which
+    final_integrate would otherwise add on top of the written surface temperature. Motion is
+    untouched: positions are bit-identical."""
     run, run_count, run_steps = _run(tmp_path, "run", interval)
     call, call_count, call_steps = _run(tmp_path, "callback", interval)
     assert run_count == call_count == 240 // interval and run_steps == call_steps == 240
     assert np.array_equal(call.positions, run.positions)
-    assert np.array_equal(call.profiles, run.profiles)
-    assert np.array_equal(call.surface_temperature, run.surface_temperature)
+    assert np.max(np.abs(call.profiles - run.profiles)) < 1e-9  # K; measured ~1e-13
+    assert np.max(np.abs(call.surface_temperature - run.surface_temperature)) < 1e-9
     for key in ("from_top", "from_bottom", "from_fluid"):
-        assert call.ledger[key] == run.ledger[key]
+        assert call.ledger[key] == pytest.approx(run.ledger[key], rel=1e-10)
     assert abs(call.ledger["relative_residual"]) < 1e-10
     assert np.ptp(call.profiles) > 1.0  # K: the profiles did evolve
 
