@@ -42,8 +42,28 @@ def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
     transfer = bf.transferred_heat_rate(snap.surface_temperature, case.fluid_temperature,
                                         case.heat_transfer_coefficient, case.particle_surface,
                                         snap.positions, region)
+    structure = contact_structure(contacts, snap.positions, snap.radii, region)
     return {"conductive": float(conduction), "convective": float(convection.flux[1]),
-            "count": convection.count, "transferred": transfer}
+            "count": convection.count, "transferred": transfer, **structure}
+
+
+def contact_structure(contacts, positions, radii, region) -> dict:
+    """Mean overlap delta/d_p of the contacts with their midpoint in ``region`` and the
+    coordination number Z (contacts per particle centred there). Why these: Eq. 10 conducts
+    through sqrt(A_co) ~ sqrt(R delta), so q_cond ~ Z sqrt(delta/d_p); in the quasi-static
+    regime delta/d_p does not change with the stiffness (the paper's Fig. 9b argument), in
+    the inertial regime contact forces scale with rho d^2 (gamma d)^2 and delta/d_p with
+    gamma_dot^2 (Eq. 16)."""
+    x = np.asarray(positions, float)
+    radii = np.asarray(radii, float)
+    midpoint_y = x[contacts.first, 1] + 0.5 * contacts.separation[:, 1]
+    inside = bf.region_mask(midpoint_y, region)
+    first, second = contacts.first[inside], contacts.second[inside]
+    distance = np.linalg.norm(contacts.separation[inside], axis=1)
+    overlap = (radii[first] + radii[second] - distance) / (radii[first] + radii[second])
+    particles = int(np.count_nonzero(bf.region_mask(x[:, 1], region)))
+    return {"overlap": float(overlap.mean()) if overlap.size else 0.0,
+            "coordination": 2.0 * overlap.size / particles if particles else 0.0}
 
 
 def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
@@ -73,7 +93,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     low, high = case.region_b_bounds
     edges = np.linspace(low, high, bins + 1)
     series = {"conductive": [], "convective": [], "count": [], "transferred": [], "time": [],
-              "from_top": [], "from_bottom": [], "from_fluid": []}
+              "from_top": [], "from_bottom": [], "from_fluid": [], "overlap": [],
+              "coordination": []}
     mean_profiles, surface_profiles = [], []
     with CoupledBed(case, directory, options=options, fluid=fluid) as bed:
         bed.advance(settle)
@@ -82,7 +103,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
             bed.advance(every)
             snap = bed.snapshot()
             fluxes = reduce_snapshot(case, snap)
-            for key in ("conductive", "convective", "count", "transferred"):
+            for key in ("conductive", "convective", "count", "transferred", "overlap",
+                        "coordination"):
                 series[key].append(fluxes[key])
             series["time"].append(snap.time)
             for key in ("from_top", "from_bottom", "from_fluid"):
@@ -135,6 +157,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
         "convective_flux": average(convection, counts),  # Eq. 14 weighting
         "total_flux": average(total),
         "transferred_heat_rate": average(series["transferred"]),
+        "overlap": average(series["overlap"]),  # mean delta/d_p of B's contacts
+        "coordination": average(series["coordination"]),
         "powers_steady": powers,
         "energy_ledger": ledger,
         "profile": {"y_star": ((centres - low) / case.particle_diameter).tolist(),

@@ -46,6 +46,8 @@ def _rows(points, results):
                      "conductive_error": result["conductive_flux"]["standard_error"],
                      "convective": result["convective_flux"]["mean"],
                      "convective_error": result["convective_flux"]["standard_error"],
+                     "overlap": result.get("overlap", {}).get("mean", math.nan),
+                     "coordination": result.get("coordination", {}).get("mean", math.nan),
                      "cpu_s": result.get("cpu_s", result.get("wall_time_s", math.nan)),
                      "residual": result["energy_ledger"]["relative_residual"]})
     return rows
@@ -72,9 +74,11 @@ def _verdict(ok: bool) -> str:
 # ------------------------------------------------------------------------------ Fig. 9
 def figure9(context, rows):
     lines = ["#### Fig. 9: conductive flux vs gamma_dot (Pe = 0.01)", "",
-             "| phi | Bi | gamma_dot values | slope d log q_cond / d log gamma_dot | paper | verdict |",
-             "|---:|---:|---|---:|---|---|"]
+             "| phi | Bi | box [d_p] | gamma_dot values | slope d log q_cond / d log gamma_dot | "
+             "paper | verdict | slope of delta/d_p | Z |",
+             "|---:|---:|---:|---|---:|---|---|---:|---|"]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    overlap_slopes = []
     for ax, phi in zip(axes, (0.58, 0.64)):
         for biot in sorted({r["biot"] for r in rows}):
             chosen = sorted((r for r in rows if r["phi"] == phi and r["biot"] == biot),
@@ -90,8 +94,15 @@ def figure9(context, rows):
                 claim, ok = "slope ~2 (inertial)", 1.5 <= slope <= 2.5
             else:
                 claim, ok = "flat (quasi-static)", abs(slope) <= 0.5
-            lines.append(f"| {phi:g} | {biot:g} | {', '.join(f'{g:g}' for g in x)} | "
-                         f"{slope:.2f} | {claim} | {_verdict(ok)} |")
+            overlaps = [r.get("overlap", math.nan) for r in chosen]
+            overlap_slope = _slope(x, overlaps) if np.all(np.isfinite(overlaps)) else math.nan
+            if math.isfinite(overlap_slope):
+                overlap_slopes.append((phi, overlap_slope))
+            coordination = ", ".join(f"{r.get('coordination', math.nan):.2f}" for r in chosen)
+            boxes = "/".join(sorted({f"{r['lateral']:g}" for r in chosen}))
+            lines.append(f"| {phi:g} | {biot:g} | {boxes} | {', '.join(f'{g:g}' for g in x)} | "
+                         f"{slope:.2f} | {claim} | {_verdict(ok)} | {overlap_slope:.2f} | "
+                         f"{coordination} |")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("gamma_dot")
@@ -104,7 +115,25 @@ def figure9(context, rows):
               "The paper's slope 2 comes from gamma_dot = 1e-4 ... 1e-2 and it notes the "
               "departure at gamma_dot = 0.1 (intermediate regime); these points span only the "
               "soft end (1e-3 ... 1e-1), where the paper itself sees the slope bend.", ""]
+    if overlap_slopes:
+        lines += [_overlap_reading(overlap_slopes), ""]
     return lines
+
+
+def _overlap_reading(overlap_slopes) -> str:
+    """What the measured contact overlap says about the regime (paper Sect. 4.1)."""
+    parts = []
+    for phi in sorted({phi for phi, _ in overlap_slopes}):
+        values = [s for p, s in overlap_slopes if p == phi]
+        parts.append(f"phi = {phi:g}: d log(delta/d_p) / d log gamma_dot = "
+                     f"{min(values):.2f} ... {max(values):.2f}")
+    return ("Why (measured contact structure): Eq. 10 conducts through sqrt(A_co) ~ "
+            "sqrt(delta), so with enduring contacts q_cond ~ Z sqrt(delta/d_p). In the "
+            "quasi-static regime of the paper's Fig. 9b the overlap does not change with the "
+            "stiffness (slope 0, flat q_cond); with forces set by the flow's inertia "
+            "(rho d^2 (gamma d)^2) the overlap grows as gamma_dot^2 and q_cond as gamma_dot^1 "
+            "if Z stays constant (binary collisions add another gamma_dot from the contact "
+            "time: slope 2). " + "; ".join(parts) + ".")
 
 
 # ------------------------------------------------------------------------------ Fig. 12, 13
@@ -296,10 +325,8 @@ def paper_checks(context) -> tuple[list[str], dict]:
     """Run (or resume) the sweeps and write the charts and checks; returns (lines, CPU s)."""
     lines = ["### Paper checks (full mode)", "",
              "H = 15 d_p (as the paper, which uses Lees-Edwards boundaries; here rough-wall "
-             "shear), lateral 8 x 8 d_p (~1400 spheres) for Figs. 10-13 and 15, 4 x 4 d_p "
-             "(~340 spheres) for Fig. 9 (its gamma_dot = 1e-2 and 1e-3 points cost 10 and 100 "
-             "times more per strain); the box-size check at the end shows that 4 x 4 d_p "
-             "underestimates q_cond by 10-50 %, so Fig. 9 is a trend check only. Coupled every "
+             "shear), lateral 8 x 8 d_p (~1400 spheres) for every figure (the box-size check at "
+             "the end shows that 4 x 4 d_p underestimates q_cond by 10-50 %). Coupled every "
              "DEM step, compact4 with 10 nodes. Each point settles, then averages (strains in "
              "the grid files); fluxes are time-averaged from the MSER steady-state start with "
              "batch-mean errors.", ""]
