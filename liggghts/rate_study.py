@@ -106,6 +106,22 @@ def window_profiles(result: dict, windows: int = 4):
     return out
 
 
+def continued(first: dict, second: dict) -> dict:
+    """One run from a run ``first`` and its continuation ``second`` (started from first's last
+    mean profile, ``python -m liggghts.rate_study FIGURE FIRST.json SECOND.json ...``): the
+    profile series of both on one strain axis counted from first's start; fluxes, velocity
+    and the reduced profile are second's (the later, better-settled part)."""
+    out = json.loads(json.dumps(second))
+    offset = float(_strain(first)[-1])
+    out["profile_series"] = list(first["profile_series"]) + list(second["profile_series"])
+    out["strain_all"] = _strain(first).tolist() + (_strain(second) + offset).tolist()
+    out["strain"] = (np.asarray(second["strain"]) + offset).tolist()
+    out["steps"] = first["steps"] + second["steps"]
+    out["wall_time_s"] = first["wall_time_s"] + second["wall_time_s"]
+    out["continued_from_strain"] = offset
+    return out
+
+
 def settled(result: dict) -> dict:
     """A copy of ``result`` whose profile, conductive flux and fits are averaged over the
     second half of the run only (from profile_series and the flux series), 8 batch means."""
@@ -128,6 +144,14 @@ def settled(result: dict) -> dict:
     strain = _strain(result)
     out["averaged_strain"] = [float(strain[half]), float(strain[-1])]
     out["fit"] = morphology_fits(out["profile"], result["case"]["biot"])
+    # slow fluctuations (rough-wall beds at 1e-3: correlation ~ 15 strain units) make batch
+    # means of a few strain too optimistic: g* from each quarter of the averaged half shows
+    # the spread a longer run would average over
+    quarters = np.array_split(tail, 4)
+    morphologies = [morphology_fits({**out["profile"], "theta": q.mean(axis=0).tolist()},
+                                    result["case"]["biot"])["paper"]["morphology"]
+                    for q in quarters if len(q)]
+    out["fit"]["paper"]["quarter_spread"] = [float(min(morphologies)), float(max(morphologies))]
     return out
 
 

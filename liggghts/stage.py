@@ -8,13 +8,13 @@ LIGGGHTS beds (the gamma_dot study below), to show whether the profile changes w
 Lees-Edwards in this build). Quick mode (133 s measured, LAMMPS included): 4 x 15 x 4 d_p
 beds (too narrow for Fig. 6: its g* comes out about 2x the 6 x 6 value), both gamma_dots for
 Fig. 5, gamma_dot = 1e-1 for Fig. 6; full mode (~40 min): 6 x 15 x 6 d_p, both gamma_dots for
-both figures, longer averages, plus ~30 min for the two 1e-3 runs. SHEARED_BED_REUSE=1 reuses stored results made from the same
-case (results are written atomically, one JSON per run).
+both figures, longer averages, plus ~40 min for the two 1e-3 runs. SHEARED_BED_REUSE=1 reuses
+stored results made from the same case (results are written atomically, one JSON per run).
 
 gamma_dot study (issue 4 item 6): full mode also runs the paper's gamma_dot = 1e-3 for both
-figures on the 6 x 6 LIGGGHTS bed (liggghts.rate_study: 60 strain units = 2.4e6 DEM steps,
-~16 min each on one core, started from the 1e-2 run's measured mean profile and sampled from
-the start so the settling is measured) and stores the 1e-1, 1e-2 and 1e-3 results in
+figures on the 6 x 6 LIGGGHTS bed (liggghts.rate_study: 60 strain units = 2.4e6 DEM steps for
+Fig. 5, 120 for Fig. 6, ~13 min per 60 on one core, started from the 1e-2 run's measured mean
+profile and sampled from the start so the settling is measured) and stores the 1e-1, 1e-2 and 1e-3 results in
 ``rate_study/``; quick mode reads those stored runs and reports the same comparison (profile
 differences in standard errors, g* per gamma_dot, settling) without rerunning them.
 """
@@ -97,8 +97,9 @@ def run(context) -> str:
 
 
 #: gamma_dot study: 6 x 15 x 6 d_p, LIGGGHTS rough walls, strain sampled at gamma_dot = 1e-3
-#: (started from the 1e-2 run's measured mean profile; 60 strain units = 2.4e6 steps, ~12 min)
-RATE_STUDY_STRAIN = 60.0
+#: (started from the 1e-2 run's measured mean profile; 60 strain units = 2.4e6 steps, ~12 min).
+#: Fig. 6 needs 120: over 60 no relaxation was resolved, over 120 one with tau = 21 strain
+RATE_STUDY_STRAIN = {"fig5_low_biot": 60.0, "fig6_high_biot": 120.0}
 
 
 def _rate_study(context, results) -> dict:
@@ -130,16 +131,24 @@ def _rate_study(context, results) -> dict:
                 key = f"{figure}_liggghts_gd0.001"
                 reuse = _reusable(folder / f"{key}.json", case, "liggghts")
                 if reuse is None:
-                    context.progress(f"{key}: {RATE_STUDY_STRAIN * case.steps_per_strain:.0f} "
+                    strain = RATE_STUDY_STRAIN[figure]
+                    context.progress(f"{key}: {strain * case.steps_per_strain:.0f} "
                                      "steps from the 1e-2 profile")
                     reuse = run_from_profile(case, folder / "runs" / key, stored[1e-2],
-                                             strain=RATE_STUDY_STRAIN, wall_budget=3600.0,
+                                             strain=strain, wall_budget=7200.0,
                                              out_json=folder / f"{key}.json",
                                              extra={"paper_morphology": paper_g})
                 stored[1e-3] = reuse
         else:
+            from liggghts.rate_study import continued
+
             for path in sorted(folder.glob(f"{figure}_liggghts_gd*.json")):
+                if path.stem.endswith("_cont"):
+                    continue
                 result = json.loads(path.read_text())
+                continuation = path.with_name(f"{path.stem}_cont.json")
+                if continuation.is_file():  # a run continued from its end profile
+                    result = continued(result, json.loads(continuation.read_text()))
                 stored[result["case"]["shear_rate_dimensionless"]] = result
         if stored:
             study[figure] = dict(sorted(stored.items(), reverse=True))
@@ -152,6 +161,12 @@ def _centre_velocity(result: dict) -> float:
     v = result["velocity"]
     return float(np.interp(0.5 * (v["y"][0] + v["y"][-1]), v["y"], v["mean"])
                  / result["derived"]["wall_speed"])
+
+
+def _spread(result: dict) -> str:
+    """' [low-high]': g* of each quarter of the averaged strain (rate_study.settled)."""
+    spread = result.get("fit", {}).get("paper", {}).get("quarter_spread")
+    return f" [{spread[0]:.3g}-{spread[1]:.3g}]" if spread else ""
 
 
 def _profile_difference(a: dict, b: dict) -> tuple[float, float, float, float]:
@@ -178,7 +193,10 @@ def _rate_report(context, study) -> list[str]:
              "first and last quarter of that run (the drift away from the 1e-2 start). "
              "Differences in K (T_top - T_bot = 100 K); sigma = combined batch-means "
              "standard error per bin; chi2/bin = mean of (difference / sigma)^2 over the 13 "
-             "bins of B.", "",
+             "bins of B. g* brackets: the fit to each quarter of the averaged strain (the "
+             "spread that slow fluctuations leave; batch means of a few strain units "
+             "understate it). A run continued from its own end profile (rate_study, "
+             "*_cont.json) is shown as one run on one strain axis.", "",
              "| figure | gamma_dot | steps | strain averaged | q_cond/q_s | q_total/q_s | "
              "upper-half cooling / flux | velocity slope / gamma | centre v_x / wall speed | "
              "g* paper conv. | g* free ends | g* in paper |",
@@ -201,7 +219,8 @@ def _rate_report(context, study) -> list[str]:
                 f"{cooling_ratio(r):.3g} | "
                 f"{r['velocity']['slope_over_shear_rate']:.2f} | "
                 f"{_centre_velocity(r):+.2f} | "
-                f"{fit['paper']['morphology']:.3g} | {fit['paper_free_ends']['morphology']:.3g} "
+                f"{fit['paper']['morphology']:.3g}{_spread(r)} | "
+                f"{fit['paper_free_ends']['morphology']:.3g} "
                 f"| {r.get('paper_morphology', FIGURES[figure]['paper_g']):g} |")
     lines += ["", "| figure | comparison | rms [K] | max [K] | max / sigma | chi2/bin |",
               "|---|---|---|---|---|---|"]

@@ -64,6 +64,13 @@ def test_rate_study_starts_from_a_stored_profile_and_reports(tmp_path):
     lines = "\n".join(stage._rate_report(context, stage._rate_study(context, {})))
     assert "| fig5_low_biot | 0.1 vs 0.01 |" in lines and "settling at 1e-3" not in lines
     assert (context.directory / "rate_study_profiles.png").stat().st_size > 10_000
+    # a run continued from its end profile (*_cont.json) is read as one run on one strain axis
+    (folder / "fig5_low_biot_liggghts_gd0.1_cont.json").write_text(json.dumps(out))
+    merged = stage._rate_study(context, {})["fig5_low_biot"][0.1]
+    assert len(merged["profile_series"]) == 20 and merged["steps"] == 2 * out["steps"]
+    strain = np.asarray(merged["strain_all"])
+    assert np.all(np.diff(strain) > 0) and strain[-1] == 2 * out["strain_all"][-1]
+    assert "[" in "\n".join(stage._rate_report(context, {"fig5_low_biot": {0.1: merged}}))
 
 
 def test_full_mode_runs_the_rate_study_from_the_softer_profile(tmp_path, monkeypatch):
