@@ -20,6 +20,8 @@ differences in standard errors, g* per gamma_dot, settling) without rerunning th
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -100,6 +102,10 @@ def run(context) -> str:
 #: (started from the 1e-2 run's measured mean profile; 60 strain units = 2.4e6 steps, ~12 min).
 #: Fig. 6 needs 120: over 60 no relaxation was resolved, over 120 one with tau = 21 strain
 RATE_STUDY_STRAIN = {"fig5_low_biot": 60.0, "fig6_high_biot": 120.0}
+#: the gamma_dot study's full-mode results (1e-1, 1e-2, 1e-3; Fig. 6 at 1e-3 continued once),
+#: stored with the code so that quick mode can report them from a fresh checkout; a full run
+#: writes its own into results/sheared_bed/rate_study/, which quick mode then prefers
+REFERENCE_RUNS = Path(__file__).with_name("reference_runs")
 
 
 def _rate_study(context, results) -> dict:
@@ -114,6 +120,8 @@ def _rate_study(context, results) -> dict:
     from liggghts.rate_study import run_from_profile
 
     folder = context.directory / "rate_study"
+    if not context.full and not any(folder.glob("*.json")):
+        folder = REFERENCE_RUNS  # a fresh checkout: the runs stored with the code
     study = {}
     for figure in FIGURES:
         stored = {}
@@ -187,7 +195,8 @@ def _rate_report(context, study) -> list[str]:
                 "`./Allrun sheared_bed --full` once)."]
     lines = ["", "### gamma_dot study (paper: 1e-3), 6 x 15 x 6 d_p, LIGGGHTS rough walls",
              "", ("Run in full mode" if context.full else "Stored full-mode runs, read from "
-                  "rate_study/ (quick mode does not rerun them)")
+                  "rate_study/ or, in a fresh checkout, liggghts/reference_runs/ (quick mode "
+                  "does not rerun them)")
              + ". gamma_dot = 1e-3 starts region B from the 1e-2 run's measured mean profile "
              "and is sampled from the start; 'settling' compares the mean profile of the "
              "first and last quarter of that run (the drift away from the 1e-2 start). "
