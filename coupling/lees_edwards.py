@@ -1,0 +1,689 @@
+"""The coupled sheared bed on Lees-Edwards shear: LAMMPS (a child process) + parscale, Fig. 1.
+
+Forgber et al. (2017), Sect. 2.3 (Fig. 1) and Sect. 4, on the homogeneous shear of the paper:
+Debian's LIGGGHTS 3.8 has no Lees-Edwards boundary, so :class:`coupling.bed.CoupledBed` shears
+between rough walls; here the DEM is LAMMPS' GRANULAR package in a fully periodic triclinic box
+deformed by ``fix deform xy erate gamma remap v`` (:mod:`liggghts.lammps_bed`: Eqs. 1-6 with
+the case's k_n and eta, Eqs. 16 and 41; contact conduction Eq. 10 through ``heat radius
+lambda_p sqrt(2 pi)``). Regions A and C are the top and bottom thermal_layer_ratio d_p of the
+periodic box, as lammps_bed defines them (so, through the periodic boundary, A touches C).
+
+LAMMPS links MPICH and cannot share a process with LIGGGHTS (OpenMPI), so a child started with
+the LAMMPS interpreter (``$LAMMPS_PYTHON``, :func:`liggghts.lammps_bed._interpreter`) owns
+LAMMPS (:mod:`coupling.lees_edwards_child`) and this process owns parscale. One coupling step
+(every n = coupling_interval DEM steps), as in :class:`~coupling.bed.CoupledBed`:
+
+1. the child runs n DEM steps (one LAMMPS ``run`` per :meth:`~LeesEdwardsCoupledBed.advance`,
+   LAMMPS calls the child back every n steps through ``fix external``);
+2. :meth:`~LeesEdwardsCoupledBed.receive_from_dem`: from the shared buffer, by atom id, the
+   accumulated temperature (LAMMPS' own Temp update is the contact-heat accumulator, Q = m c_p
+   (T_acc - T_written) / (n dt), :func:`coupling.exchange.contact_heat_rate`) and y, which
+   decides the thermal region (A, B, C, :func:`coupling.exchange.region_of`);
+3. :meth:`~LeesEdwardsCoupledBed.fluid_exchange`: alpha and T_f from the
+   :class:`~coupling.fluid_exchange.FluidExchange` (0 in A and C: the paper cools B only);
+4. :meth:`~LeesEdwardsCoupledBed.particle_step`: parscale advances every radial profile (Eq. 8)
+   with the surface flux alpha (T_f - T_s) + Q / (4 pi R^2) (Eq. 11 + contact heat);
+5. :meth:`~LeesEdwardsCoupledBed.hold_regions`: A and C reset to T_top and T_bot, heat booked
+   (:func:`coupling.exchange.hold_particles`);
+6. :meth:`~LeesEdwardsCoupledBed.send_to_dem`: surface temperatures into the buffer; the child
+   writes them into LAMMPS' temperature by id.
+
+LAMMPS' ``fix add/heat`` (the lumped fluid cooling of lammps_bed) is off: the fluid exchange
+lives in parscale. Energy, as for the rough-wall bed (asserted in tests/coupling):
+
+    sum_i [H_i(t) - H_i(0)] = heat from A + heat from C + heat from the fluid   (round-off)
+
+IPC: the per-atom arrays travel through a memory-mapped file in the run directory
+(:class:`coupling.lees_edwards_child.ExchangeBuffer`), a one-line message each way per
+coupling step through the child's stdin/stdout; ``timings["ipc"]`` is what that costs. A
+failure in the child raises :class:`LammpsChildError` here with the child's message; the child
+ends when this process closes the bed or dies (end of its stdin).
+
+:func:`measure_lees_edwards` samples one point (fluxes Eqs. 9-15 as
+:func:`coupling.measure.measure_point` does for the rough-wall bed) and :func:`compare_shear`
+sets the two beds side by side (results/coupled_bed/lees_edwards_vs_walls.json and .md).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import resource
+import select
+import shutil
+import subprocess
+import sys
+import time
+import weakref
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from coupling import exchange, kernels
+from coupling.bed import RUN_CHUNK, CoupledSnapshot, CouplingOptions
+from coupling.fluid_exchange import ConstantExchange, FluidExchange, ParticleView
+from coupling.lees_edwards_child import ExchangeBuffer
+from liggghts.case import ShearedBedCase
+from liggghts.lammps_bed import _box, _interpreter
+from pyutils import bed_fluxes as bf
+from pyutils.io import write_json_atomic, write_text_atomic
+
+#: how long the parent waits for one message of the child before it gives up [s]
+REPLY_TIMEOUT = 900.0
+#: the fluid model fields that need the particles' motion from the child every coupling step
+_MOTION_FIELDS = {"positions", "velocities", "radii"}
+
+
+class LammpsChildError(RuntimeError):
+    """An error in the LAMMPS child, with its message (or, if it died, its log's last lines)."""
+
+
+def _end_child(process: subprocess.Popen) -> None:
+    """Finaliser: the child must not outlive a bed that was never closed."""
+    if process.poll() is None:
+        try:
+            process.stdin.close()
+            process.wait(timeout=5)
+        except (OSError, subprocess.TimeoutExpired):
+            process.kill()
+            process.wait()
+
+
+class LeesEdwardsCoupledBed:
+    """The Lees-Edwards sheared bed of ``case`` with a radial temperature profile in every
+    particle; the public API of :class:`coupling.bed.CoupledBed` (``options.driver``,
+    ``processor_grid`` and ``sort_every`` do not apply and are ignored).
+
+    >>> case = ShearedBedCase(length_ratio=4, width_ratio=4, peclet=1.0, biot=2.0)
+    >>> with LeesEdwardsCoupledBed(case, "run") as bed:            # doctest: +SKIP
+    ...     bed.advance(400)
+    ...     print(bed.energy_ledger()["relative_residual"])
+    """
+
+    def __init__(self, case: ShearedBedCase, directory: str | Path, *,
+                 fluid: FluidExchange | None = None, options: CouplingOptions | None = None):
+        if not isinstance(case, ShearedBedCase):
+            raise ValueError(f"case must be a liggghts.case.ShearedBedCase, got {type(case)}")
+        self.case = case
+        self.options = options if options is not None else CouplingOptions()
+        if not isinstance(self.options, CouplingOptions):
+            raise ValueError("options must be a coupling.bed.CouplingOptions")
+        self.fluid = fluid if fluid is not None else ConstantExchange.from_case(case)
+        if not callable(getattr(self.fluid, "heat_transfer", None)):
+            raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
+                             "(see coupling.fluid_exchange.FluidExchange)")
+        self._exchanged = getattr(self.fluid, "exchanged", None)
+        self._fluid_fields = set(getattr(self.fluid, "fields", ParticleView.FIELDS))
+        self._motion = bool(self._fluid_fields & _MOTION_FIELDS)
+        self.directory = Path(directory)
+        self.solver = None
+        self.step_count = 0
+        self.coupling_count = 0
+        self.timings = {"dem": 0.0, "coupling": 0.0, "ipc": 0.0}
+        self._process: subprocess.Popen | None = None
+        self._buffer: ExchangeBuffer | None = None
+
+    # ================================================================== lifecycle
+    @property
+    def interval(self) -> float:
+        """Coupling interval n dt [s]."""
+        return self.options.coupling_interval * self.case.time_step
+
+    @property
+    def child_pid(self) -> int | None:
+        return None if self._process is None else self._process.pid
+
+    def start(self) -> "LeesEdwardsCoupledBed":
+        """Build the parscale batch from the case's packing, start the LAMMPS child on it."""
+        from liggghts.deck import TYPE_BED, initial_packing
+        from parscale import ParticleHeatSolver, Particles
+
+        case, options = self.case, self.options
+        python, environment = _interpreter()
+        if shutil.which(python) is None:
+            raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) cannot "
+                                   f"be started: no such executable")
+        self.directory.mkdir(parents=True, exist_ok=True)
+        packing = initial_packing(case)
+        bed = packing.types == TYPE_BED  # the wall layers have no place in a periodic box
+        count = int(bed.sum())
+        particles = Particles.create(count, radius=case.particle_radius,
+                                     conductivity=case.thermal_conductivity,
+                                     density=case.particle_density,
+                                     heat_capacity=case.heat_capacity)
+        self.solver = ParticleHeatSolver(particles, nodes=options.nodes, scheme=options.scheme,
+                                         integrator=options.integrator,
+                                         initial_temperature=packing.temperatures[bed])
+        buffer_path = self.directory / "exchange.buffer"
+        self._buffer = ExchangeBuffer(buffer_path, count, create=True)
+        self._buffer.position[:] = packing.positions[bed]
+        self._buffer.velocity[:] = packing.velocities[bed]
+        self._surface_rows = self.solver.surface_temperature
+        self._buffer.surface[:] = self._surface_rows
+        case_file = write_text_atomic(self.directory / "case.json", json.dumps(case.to_dict()))
+        environment.setdefault("OPENBLAS_NUM_THREADS", "1")
+        self._log_path = self.directory / "lammps_child.log"
+        log = open(self._log_path, "wb")
+        try:
+            self._process = subprocess.Popen(
+                [python, "-m", "coupling.lees_edwards_child", str(case_file), str(buffer_path),
+                 str(options.coupling_interval)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                stderr=log, env=environment, cwd=self.directory, bufsize=0)
+        except OSError as error:
+            self._buffer.close()
+            raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) cannot "
+                                   f"be started: {error}") from None
+        finally:
+            log.close()
+        self._finalizer = weakref.finalize(self, _end_child, self._process)
+        self._pending = bytearray()
+        try:
+            words = self._expect("ready")
+        except BaseException:
+            self.close()
+            raise
+        if int(words[0]) != count:
+            self.close()
+            raise LammpsChildError(f"the child holds {words[0]} atoms, expected {count}")
+        self._start_step = int(words[1])
+        self._heat_capacity_rows = self._buffer.mass * case.heat_capacity  # LAMMPS' m c_p
+        if np.ptp(self._heat_capacity_rows) <= 1e-14 * np.max(self._heat_capacity_rows):
+            self._heat_capacity_rows = float(self._heat_capacity_rows[0])
+        self._stored_start = float(self.solver.stored_heat.sum())
+        self._fluid_start = float(self.solver.fluid_heat.sum())
+        self._contact_rows = np.zeros(count)
+        self._height_rows = packing.positions[bed, 1].copy()
+        self._held_buffers = (np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64))
+        self._held_rows = {"top": np.zeros(0, np.int64), "bottom": np.zeros(0, np.int64)}
+        self._alpha_rows = np.zeros(count)
+        # the compiled exchange loops of the rough-wall bed (coupling.kernels) serve here too:
+        # the buffer is in row order (row = id - 1) and there are no wall layers
+        self._row_order = np.arange(count, dtype=np.int64)
+        self._no_atoms = np.zeros(0, dtype=np.int64)
+        self._capacity_array = np.broadcast_to(np.asarray(self._heat_capacity_rows, float),
+                                               (count,)).copy()
+        grid = self.solver.grid
+        self._unit_state = grid.from_temperature(np.ones((grid.nodes, 1)))[:, 0].copy()
+        self._unit_content = float(grid.heat_weights @ self._unit_state)
+        self._heat_per_content = (4.0 * math.pi * particles.density * particles.heat_capacity
+                                  * particles.radius ** 3)
+        self.hold_heat = {"top": 0.0, "bottom": 0.0}
+        self.contact_heat_total = 0.0
+        self._ids = np.arange(1, count + 1)
+        y_low, y_high = _box(case)
+        self._geometry = {"box_lengths": (case.box_length, case.bed_height, case.box_width),
+                          "bed_limits": (y_low, y_high),
+                          "region_b_bounds": case.region_b_bounds}
+        return self
+
+    def close(self) -> None:
+        """Stop the child (quit, then kill after 10 s) and remove the shared buffer."""
+        process, self._process = self._process, None
+        if process is not None:
+            try:
+                process.stdin.write(b"quit\n")
+                process.stdin.close()
+            except OSError:
+                pass
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+            process.stdout.close()
+            self._finalizer.detach()
+        if self._buffer is not None:
+            self._buffer.close()
+            self._buffer.path.unlink(missing_ok=True)
+            self._buffer = None
+
+    def __enter__(self) -> "LeesEdwardsCoupledBed":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ================================================================== the child
+    def _send(self, line: str) -> None:
+        if self._process is None:
+            raise RuntimeError("the bed is not started (call start() or use it in a with block)")
+        try:
+            self._process.stdin.write(line.encode() + b"\n")
+        except OSError:
+            raise self._died() from None
+
+    def _died(self) -> LammpsChildError:
+        code = self._process.wait(timeout=10)
+        tail = self._log_path.read_text(errors="replace").strip().splitlines()[-15:]
+        return LammpsChildError(f"the LAMMPS child (pid {self._process.pid}) ended with exit "
+                                f"code {code}; last lines of {self._log_path}:\n"
+                                + "\n".join(tail))
+
+    def _receive(self) -> tuple[str, list[str]]:
+        """The next message of the child; its ``error`` raises LammpsChildError."""
+        stream = self._process.stdout.fileno()
+        while b"\n" not in self._pending:
+            ready, _, _ = select.select([stream], [], [], REPLY_TIMEOUT)
+            if not ready:
+                self._process.kill()
+                raise LammpsChildError(f"the LAMMPS child sent nothing for {REPLY_TIMEOUT:g} s "
+                                       f"and was killed (log: {self._log_path})")
+            chunk = os.read(stream, 65536)
+            if not chunk:
+                raise self._died()
+            self._pending += chunk
+        line, _, rest = bytes(self._pending).partition(b"\n")
+        self._pending = bytearray(rest)
+        verb, _, words = line.decode().partition(" ")
+        if verb == "error":
+            raise LammpsChildError(f"LAMMPS child: {json.loads(words)}")
+        return verb, words.split()
+
+    def _expect(self, verb: str) -> list[str]:
+        got, words = self._receive()
+        if got != verb:
+            raise LammpsChildError(f"LAMMPS child: expected {verb!r}, got {got!r} {words}")
+        return words
+
+    def command(self, text: str) -> None:
+        """Run one LAMMPS command in the child between runs (e.g. ``thermo 100``); a LAMMPS
+        error raises LammpsChildError with LAMMPS' message, and the bed stays usable."""
+        if "\n" in text:
+            raise ValueError("command must be one line")
+        self._send(f"command {text}")
+        self._expect("ok")
+
+    def ping(self) -> float:
+        """One empty round trip to the child [s] (the message part of the IPC cost)."""
+        started = time.perf_counter()
+        self._send("ping")
+        self._expect("pong")
+        return time.perf_counter() - started
+
+    # ================================================================== the coupling loop
+    def advance(self, steps: int) -> None:
+        """``steps`` DEM steps (a multiple of the coupling interval n), coupling every n."""
+        n = self.options.coupling_interval
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
+                or steps % n:
+            raise ValueError(f"steps = {steps!r} must be a non-negative multiple of "
+                             f"coupling_interval = {n}")
+        chunk = max(RUN_CHUNK - RUN_CHUNK % n, n)
+        done = 0
+        while done < steps:
+            block = min(int(steps) - done, chunk)
+            self._run(block)
+            done += block
+
+    def couple(self) -> None:
+        """One coupling step: n DEM steps in LAMMPS, then steps 2-6 of Fig. 1."""
+        self.advance(self.options.coupling_interval)
+
+    def _run(self, steps: int) -> None:
+        started, coupling_before = time.perf_counter(), self.timings["coupling"]
+        self._send(f"advance {steps} {int(self._motion)}")
+        while True:
+            verb, words = self._receive()
+            if verb == "exchange":
+                self.step_count = int(words[0]) - self._start_step
+                try:
+                    self.exchange()
+                except BaseException:
+                    self._send("stop")
+                    self._drain()
+                    raise
+                self._send("go")
+            elif verb == "done":
+                self.step_count = int(words[0]) - self._start_step
+                callback = float(words[1])
+                self.timings["dem"] += time.perf_counter() - started - callback
+                self.timings["ipc"] += callback - (self.timings["coupling"] - coupling_before)
+                return
+            else:
+                raise LammpsChildError(f"LAMMPS child: unexpected {verb!r} {words}")
+
+    def _drain(self) -> None:
+        """After a failure here: wait until the child has stopped its run."""
+        while True:
+            verb, words = self._receive()
+            if verb == "stopped":
+                self.step_count = int(words[0]) - self._start_step
+                return
+            if verb == "exchange":
+                self._send("stop")
+
+    def exchange(self) -> None:
+        """Steps 2-6 of Fig. 1, after LAMMPS has advanced n steps (the child waits)."""
+        started = time.perf_counter()
+        self.receive_from_dem()
+        alpha, fluid_temperature = self.fluid_exchange()
+        self.particle_step(alpha, fluid_temperature)
+        self.hold_regions()
+        self.send_to_dem()
+        self.coupling_count += 1
+        self.timings["coupling"] += time.perf_counter() - started
+
+    # ------------------------------------------------------------------ 2. DEM -> parscale
+    def receive_from_dem(self) -> None:
+        """Contact heat rate Q = m c_p (T_acc - T_written) / (n dt) (the accumulator,
+        coupling.exchange.contact_heat_rate) and height y of every particle by id, and the rows
+        in A and C; one compiled pass (coupling.kernels.receive)."""
+        buffer = self._buffer
+        low, high = self.case.region_b_bounds
+        top, bottom = self._held_buffers
+        tops, bottoms, _, _, total = kernels.receive(
+            buffer.temperature, self._contact_rows, 0.0, buffer.position, self._row_order,
+            self._surface_rows, self._capacity_array, self.interval, low, high, self._no_atoms,
+            self._no_atoms, 0.0, self.case.temperature_top, self.case.temperature_bottom,
+            self._contact_rows, self._height_rows, top, bottom)
+        self._held_rows = {"top": top[:tops], "bottom": bottom[:bottoms]}
+        self.contact_heat_total += total * self.interval
+
+    @property
+    def region_rows(self) -> np.ndarray:
+        """Thermal region of every particle at the last coupling step (+1 A, 0 B, -1 C)."""
+        return exchange.region_of(self._height_rows, self.case.region_b_bounds)
+
+    # ------------------------------------------------------------------ 3. fluid
+    def particle_view(self) -> ParticleView:
+        """The particles (rows = atom id - 1) as a fluid model sees them; positions,
+        velocities and radii are those of the last coupling step when the model's ``fields``
+        ask for them."""
+        buffer, solver = self._buffer, self.solver
+        getters = {"ids": lambda: self._ids,
+                   "surface_temperature": lambda: self._surface_rows,
+                   "mean_temperature": lambda: solver.mean_temperature,
+                   "region": lambda: self.region_rows}
+        if self._motion:
+            getters.update(positions=lambda: buffer.position, velocities=lambda: buffer.velocity,
+                           radii=lambda: buffer.radius)
+        return ParticleView(getters, time=self.step_count * self.case.time_step,
+                            interval=self.interval, geometry=self._geometry)
+
+    def fluid_exchange(self):
+        """alpha and T_f per particle (Eq. 11); alpha = 0 in A and C (B is cooled only)."""
+        self._view = self.particle_view()
+        alpha, fluid_temperature = self.fluid.heat_transfer(self._view)
+        for name, value in (("heat_transfer_coefficient", alpha),
+                            ("fluid_temperature", fluid_temperature)):
+            if np.ndim(value) and np.shape(value) != self._alpha_rows.shape:
+                raise ValueError(f"the fluid model returned {name} of shape {np.shape(value)}; "
+                                 f"expected a scalar or {self._alpha_rows.size} values (one "
+                                 f"per coupled particle)")
+        top, bottom = self._held_rows["top"], self._held_rows["bottom"]
+        kernels.alpha_rows(np.atleast_1d(np.asarray(alpha, dtype=float)), top, top.size, bottom,
+                           bottom.size, self._alpha_rows)
+        return self._alpha_rows, fluid_temperature
+
+    # ------------------------------------------------------------------ 4. parscale
+    def particle_step(self, alpha, fluid_temperature) -> None:
+        """Every radial profile over n dt: surface flux alpha (T_f - T_s) + Q / (4 pi R^2)."""
+        before = self.solver.fluid_heat.copy() if self._exchanged is not None else None
+        self.solver.step(self.interval, heat_transfer_coefficient=alpha,
+                         fluid_temperature=fluid_temperature, heat_rate=self._contact_rows)
+        if self._exchanged is not None:  # two-way: the fluid receives what the particles gave
+            self._exchanged(self._view, before - self.solver.fluid_heat, self.interval)
+
+    # ------------------------------------------------------------------ 5. regions A, C
+    def hold_regions(self) -> None:
+        """Particles in A to T_top, in C to T_bot (whole profile); the heat it takes is booked
+        as the heat from A and from C."""
+        state, weights = self.solver.state, self.solver.grid.heat_weights
+        for side, held in (("top", self.case.temperature_top),
+                           ("bottom", self.case.temperature_bottom)):
+            rows = self._held_rows[side]
+            if rows.size:
+                self.hold_heat[side] += kernels.hold(state, rows, rows.size, held, weights,
+                                                     self._unit_state, self._unit_content,
+                                                     self._heat_per_content)
+
+    # ------------------------------------------------------------------ 6. parscale -> DEM
+    def send_to_dem(self) -> None:
+        """Surface temperatures (the last state row) into the buffer, kept as T_written for
+        the next step 2; the child writes them into LAMMPS by id (coupling.kernels.send)."""
+        kernels.send(self.solver.state, self._row_order, self._buffer.surface,
+                     self._surface_rows, self._no_atoms, self._no_atoms,
+                     self.case.temperature_top, self.case.temperature_bottom)
+
+    # ================================================================== measurement
+    def energy_ledger(self) -> dict:
+        """Heat since start [J]: stored change, from A (top), from C (bottom), from the fluid,
+        the sum of all contact heat, and the residual stored - (top + bottom + fluid)."""
+        stored = float(self.solver.stored_heat.sum()) - self._stored_start
+        fluid = float(self.solver.fluid_heat.sum()) - self._fluid_start
+        top, bottom = self.hold_heat["top"], self.hold_heat["bottom"]
+        scale = abs(top) + abs(bottom) + abs(fluid)
+        residual = exchange.energy_residual(stored, top, bottom, fluid)
+        return {"stored_change": stored, "from_top": top, "from_bottom": bottom,
+                "from_fluid": fluid, "contact_sum": self.contact_heat_total,
+                "residual": residual,
+                "relative_residual": residual / scale if scale > 0 else 0.0}
+
+    def snapshot(self) -> CoupledSnapshot:
+        """Every particle by atom id: LAMMPS' x (wrapped into [0, L_x)), v, radius, mass and
+        parscale's surface, centre and mean temperatures and radial profiles."""
+        self._send("snapshot")
+        self._expect("ok")
+        buffer, solver = self._buffer, self.solver
+        positions = buffer.position.copy()
+        positions[:, 0] = np.mod(positions[:, 0], self.case.box_length)
+        profiles = solver.temperature
+        return CoupledSnapshot(self.step_count, self.step_count * self.case.time_step,
+                               self._ids.copy(), np.ones(self._ids.size, dtype=int), positions,
+                               buffer.velocity.copy(), buffer.radius.copy(), buffer.mass.copy(),
+                               solver.surface_temperature, solver.centre_temperature,
+                               solver.mean_temperature, self._ids.copy(), profiles,
+                               solver.node_radius.copy(), self.energy_ledger())
+
+
+# ====================================================================== one measured point
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
+                         average_strain: float, samples_per_strain: float = 2.0,
+                         options: CouplingOptions | None = None, fluid=None, bins: int = 13,
+                         progress: Callable[[str], None] | None = None) -> dict:
+    """Run and reduce one Lees-Edwards point; the same sampling, reduction and keys as
+    :func:`coupling.measure.measure_point` for the rough-wall bed (per snapshot
+    :func:`coupling.measure.reduce_snapshot`: q^cond of Eq. 10 from the surface temperatures,
+    q^conv of Eqs. 9, 12-14 from the mean temperatures, Q^trans of Eq. 11; normalised with q_s
+    of Eq. 15; MSER start, batch-means errors), plus the mean velocity profile u_x(y) and its
+    slope over region B against gamma (homogeneous shear: 1), and the CPU time of both
+    processes."""
+    from coupling.measure import reduce_snapshot
+
+    for name, value, low_open in (("settle_strain", settle_strain, False),
+                                  ("average_strain", average_strain, True),
+                                  ("samples_per_strain", samples_per_strain, True)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value)
+                and (value > 0 if low_open else value >= 0)):
+            raise ValueError(f"{name} = {value!r} is outside the allowed range "
+                             f"{'(0' if low_open else '[0'}, inf)")
+    options = options or CouplingOptions()
+    n = options.coupling_interval
+    steps_per_strain = case.steps_per_strain
+    every = max(int(round(steps_per_strain / samples_per_strain / n)), 1) * n
+    samples = max(int(round(average_strain * steps_per_strain / every)), 4)
+    settle = int(round(settle_strain * steps_per_strain / n)) * n
+    started, cpu_started = time.perf_counter(), time.process_time()
+    children_started = _children_cpu()
+    low, high = case.region_b_bounds
+    edges = np.linspace(low, high, bins + 1)
+    y_low, y_high = _box(case)
+    velocity_edges = np.linspace(y_low, y_high, 16)
+    series = {key: [] for key in ("conductive", "convective", "count", "transferred", "time",
+                                  "from_top", "from_bottom", "from_fluid")}
+    mean_profiles, surface_profiles, velocity_profiles = [], [], []
+    with LeesEdwardsCoupledBed(case, directory, options=options, fluid=fluid) as bed:
+        bed.advance(settle)
+        for index in range(samples):
+            bed.advance(every)
+            snap = bed.snapshot()
+            fluxes = reduce_snapshot(case, snap)
+            for key in ("conductive", "convective", "count", "transferred"):
+                series[key].append(fluxes[key])
+            series["time"].append(snap.time)
+            for key in ("from_top", "from_bottom", "from_fluid"):
+                series[key].append(snap.ledger[key])
+            y = snap.positions[:, 1]
+            mean_profiles.append(bf.mean_profile(y, snap.mean_temperature, edges)[1])
+            surface_profiles.append(bf.mean_profile(y, snap.surface_temperature, edges)[1])
+            velocity_profiles.append(bf.mean_profile(y, snap.velocities[:, 0],
+                                                     velocity_edges)[1])
+            if progress and index % max(samples // 4, 1) == 0:
+                progress(f"  Lees-Edwards sample {index + 1}/{samples}")
+        ledger = bed.energy_ledger()
+        timings = dict(bed.timings)
+        steps, couplings = bed.step_count, bed.coupling_count
+        particles = int(len(snap.ids))
+    wall = time.perf_counter() - started
+    cpu = {"parent": time.process_time() - cpu_started,
+           "lammps_child": _children_cpu() - children_started}
+    q_s = case.reference_flux
+    conduction = np.array(series["conductive"]) / q_s
+    convection = np.array(series["convective"]) / q_s
+    counts = np.array(series["count"], float)
+    total = conduction + convection
+    start = bf.steady_state_start(total)
+    if len(total) - start < 8:
+        start = max(len(total) - 8, 0)
+    steady = slice(start, None)
+
+    def average(values, weights=None):
+        result = bf.batch_means(np.asarray(values)[steady], batches=8,
+                                weights=None if weights is None else np.asarray(weights)[steady])
+        return {"mean": result.mean, "standard_error": result.standard_error}
+
+    times = np.array(series["time"])
+    duration = times[-1] - times[start]
+    powers = {key: (series[key][-1] - series[key][start]) / duration
+              for key in ("from_top", "from_bottom", "from_fluid")}
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    velocity = np.nanmean(np.array(velocity_profiles)[steady], axis=0)
+    velocity_centres = 0.5 * (velocity_edges[1:] + velocity_edges[:-1])
+    inside = (velocity_centres > low) & (velocity_centres < high)
+    slope, offset = np.polyfit(velocity_centres[inside], velocity[inside], 1)
+    deviation = velocity[inside] - (slope * velocity_centres[inside] + offset)
+    return {
+        "engine": "LAMMPS Lees-Edwards (fix deform xy erate remap v) + parscale",
+        "case": case.to_dict(), "derived": case.summary(),
+        "options": {"coupling_interval": n, "nodes": options.nodes, "scheme": options.scheme,
+                    "integrator": options.integrator},
+        "fluid": repr(fluid) if fluid is not None else "constant (case)",
+        "settle_strain": settle_strain, "average_strain": average_strain,
+        "samples": samples, "steady_start_sample": int(start), "steps": steps,
+        "particles": particles, "wall_time_s": wall, "cpu_s": cpu, "timings_s": timings,
+        "ipc_per_coupling_step_s": timings["ipc"] / max(couplings, 1),
+        "strain": (times * case.shear_rate).tolist(), "reference_flux": q_s,
+        "series": {"conductive": conduction.tolist(), "convective": convection.tolist(),
+                   "count": counts.tolist(), "transferred": series["transferred"]},
+        "conductive_flux": average(conduction),
+        "convective_flux": average(convection, counts),  # Eq. 14 weighting
+        "total_flux": average(total),
+        "transferred_heat_rate": average(series["transferred"]),
+        "powers_steady": powers,
+        "energy_ledger": ledger,
+        "profile": {"y_star": ((centres - low) / case.particle_diameter).tolist(),
+                    "mean_temperature": np.nanmean(np.array(mean_profiles)[steady],
+                                                   axis=0).tolist(),
+                    "surface_temperature": np.nanmean(np.array(surface_profiles)[steady],
+                                                      axis=0).tolist()},
+        "velocity": {"y": velocity_centres.tolist(), "mean": velocity.tolist(),
+                     "slope_over_shear_rate": float(slope / case.shear_rate),
+                     "rms_deviation_over_wall_speed":
+                         float(np.sqrt(np.mean(deviation ** 2)) / case.wall_speed)},
+    }
+
+
+# ====================================================================== LE vs rough walls
+#: the compared point (issue 4 item 2 / issue 5): dense, fast shear, Pe = 1, Bi = 2
+COMPARE_POINT = dict(volume_fraction=0.64, shear_rate_dimensionless=0.1, peclet=1.0, biot=2.0)
+
+
+def compare_shear(target, *, quick: bool | None = None, lateral: int | None = None,
+                  settle_strain: float | None = None, average_strain: float | None = None,
+                  point: dict | None = None, options: CouplingOptions | None = None):
+    """Conductive and convective fluxes (Eqs. 10, 12-14, over q_s of Eq. 15) of the coupled
+    Lees-Edwards bed against the coupled rough-wall LIGGGHTS bed (:class:`coupling.bed.
+    CoupledBed` through :func:`coupling.measure.measure_point`) at one point, same case, same
+    parscale model, same reduction.
+
+    ``target``: a stage context (``directory``, ``full``, ``progress``) or a folder. Quick
+    (default without a context's full mode): lateral 6 d_p, 5 + 15 strain units; full:
+    lateral 8 d_p, 20 + 40. Writes ``lees_edwards_vs_walls.json`` and ``.md`` into the folder
+    (runs under ``runs/lees_edwards_vs_walls/``); returns (Markdown lines, data)."""
+    from coupling.measure import measure_point
+
+    directory = Path(getattr(target, "directory", target))
+    progress = getattr(target, "progress", None)
+    if quick is None:
+        quick = not getattr(target, "full", False)
+    lateral = lateral if lateral is not None else (6 if quick else 8)
+    settle = settle_strain if settle_strain is not None else (5.0 if quick else 20.0)
+    average = average_strain if average_strain is not None else (15.0 if quick else 40.0)
+    chosen = dict(COMPARE_POINT, **(point or {}))
+    case = ShearedBedCase(length_ratio=lateral, width_ratio=lateral, initial_profile="fin",
+                          **chosen)  # validates every field before a solver starts
+    options = options or CouplingOptions()
+    runs = directory / "runs" / "lees_edwards_vs_walls"
+    results = {}
+    for name in ("rough_walls", "lees_edwards"):
+        if progress:
+            progress(f"{name}: {case.bed_particle_count} bed spheres, {settle:g} + {average:g} "
+                     f"strain units")
+        cpu, children = time.process_time(), _children_cpu()
+        if name == "rough_walls":
+            result = measure_point(case, runs / name, settle_strain=settle,
+                                   average_strain=average, options=options)
+            result["engine"] = "LIGGGHTS 3.8 rough walls + parscale (coupling.bed.CoupledBed)"
+            result["cpu_s"] = {"parent": time.process_time() - cpu,
+                               "children": _children_cpu() - children}
+        else:
+            result = measure_lees_edwards(case, runs / name, settle_strain=settle,
+                                          average_strain=average, options=options)
+        results[name] = result
+    rows = []
+    for key, label in (("conductive_flux", "q_cond / q_s (Eq. 10)"),
+                       ("convective_flux", "q_conv / q_s (Eqs. 12-14)"),
+                       ("total_flux", "total / q_s")):
+        walls, shear = results["rough_walls"][key], results["lees_edwards"][key]
+        ratio = shear["mean"] / walls["mean"] if walls["mean"] else math.nan
+        error = abs(ratio) * math.hypot(shear["standard_error"] / shear["mean"],
+                                        walls["standard_error"] / walls["mean"]) \
+            if walls["mean"] and shear["mean"] else math.nan
+        rows.append({"quantity": key, "label": label, "rough_walls": walls,
+                     "lees_edwards": shear, "ratio": ratio, "ratio_standard_error": error})
+    cpu_s = {name: sum(result["cpu_s"].values()) for name, result in results.items()}
+    data = {"point": case.to_dict(), "quick": quick, "settle_strain": settle,
+            "average_strain": average, "options": results["lees_edwards"]["options"],
+            "rows": rows, "cpu_s": cpu_s, "results": results}
+    write_json_atomic(directory / "lees_edwards_vs_walls.json", data)
+    le = results["lees_edwards"]
+    lines = ["### Lees-Edwards (LAMMPS) vs rough-wall (LIGGGHTS) shear, both coupled to parscale",
+             "",
+             f"phi = {case.volume_fraction:g}, gamma_dot = {case.shear_rate_dimensionless:g}, "
+             f"Pe = {case.peclet:g}, Bi = {case.biot:g}, {lateral} x 15 x {lateral} d_p "
+             f"({case.bed_particle_count} bed spheres), {options.scheme} {options.nodes} nodes, "
+             f"coupled every {options.coupling_interval} step(s); {settle:g} strain units "
+             f"settling, {average:g} sampled (mean +- batch-means standard error).", "",
+             "| flux | rough walls | Lees-Edwards | LE / walls |", "|---|---:|---:|---:|"]
+    for row in rows:
+        walls, shear = row["rough_walls"], row["lees_edwards"]
+        lines.append(f"| {row['label']} | {walls['mean']:.4g} +- {walls['standard_error']:.2g} "
+                     f"| {shear['mean']:.4g} +- {shear['standard_error']:.2g} "
+                     f"| {row['ratio']:.3f} +- {row['ratio_standard_error']:.3f} |")
+    lines += ["",
+              f"Lees-Edwards velocity profile: slope / gamma = "
+              f"{le['velocity']['slope_over_shear_rate']:.3f}, rms deviation "
+              f"{le['velocity']['rms_deviation_over_wall_speed']:.3f} of the wall speed; energy "
+              f"residual {le['energy_ledger']['relative_residual']:.1e} (LE), "
+              f"{results['rough_walls']['energy_ledger']['relative_residual']:.1e} (walls); IPC "
+              f"{1e6 * le['ipc_per_coupling_step_s']:.0f} us per coupling step.",
+              f"CPU time: rough walls {cpu_s['rough_walls']:.0f} s, Lees-Edwards "
+              f"{cpu_s['lees_edwards']:.0f} s (parent + LAMMPS child).", ""]
+    write_text_atomic(directory / "lees_edwards_vs_walls.md", "\n".join(lines) + "\n")
+    return lines, data

@@ -1,0 +1,290 @@
+"""The LAMMPS side of :mod:`coupling.lees_edwards`: a child process that owns LAMMPS.
+
+Runs in the LAMMPS interpreter (``$LAMMPS_PYTHON``, MPICH: it cannot share a process with
+LIGGGHTS' OpenMPI) and imports only numpy, lammps and the deck of :mod:`liggghts.lammps_bed`
+(the Lees-Edwards box: triclinic, ``fix deform xy erate gamma remap v``, Eq. 10 contact
+conduction through ``heat radius k_s``, ``fix heat/flow``). No ``fix add/heat``: the fluid
+exchange (Eq. 11) lives in parscale, in the parent.
+
+Per coupling step (``fix external pf/callback n``, post_force of every n-th DEM step, inside one
+``run``) the child completes the step's temperature update itself (Temp += dt heatflow /
+(m c_p), heatflow = 0, so fix heat/flow adds nothing later: over an interval Temp accumulates
+exactly dt sum_k heatflow_k, measured equal to round-off), writes by atom id into the shared
+:class:`ExchangeBuffer` the accumulated temperature and y (x, v, radius when asked), tells the
+parent ``exchange STEP``, waits for ``go`` and writes the surface temperatures the parent left
+in the buffer into LAMMPS' temperature by id.
+
+Protocol: one line per message, commands on stdin, replies on the original stdout (anything
+else that writes to stdout is sent to stderr, the run directory's log):
+
+=======================  =======================================================================
+``advance N MOTION``     run N steps; per coupling step ``exchange STEP`` -> ``go`` | ``stop``;
+                         ends with ``done STEP CALLBACK_S WAIT_S`` or ``stopped STEP``
+``snapshot``             x, v, radius, mass, temperature by id into the buffer; ``ok STEP``
+``command TEXT``         one LAMMPS command between runs; ``ok STEP``
+``ping``                 ``pong`` (IPC latency)
+``quit``                 close LAMMPS and exit
+=======================  =======================================================================
+
+Any failure answers ``error "MESSAGE"`` (a JSON string) and the child waits for the next
+command; end of stdin (the parent closed or died) ends the child, also in the middle of a run.
+
+Usage: ``python -m coupling.lees_edwards_child CASE.json BUFFER N`` (the parent starts it).
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import mmap
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: the shared per-atom arrays, rows by atom id - 1: name -> columns (float64)
+FIELDS = (("temperature", 1), ("surface", 1), ("position", 3), ("velocity", 3), ("radius", 1),
+          ("mass", 1))
+
+
+class ExchangeBuffer:
+    """Per-atom float64 arrays by atom id in one memory-mapped file both processes map.
+
+    ``temperature``: LAMMPS' accumulated temperature after an interval (child writes);
+    ``surface``: parscale's surface temperature to write into LAMMPS (parent writes);
+    ``position`` (n x 3), ``velocity`` (n x 3), ``radius``, ``mass``: child writes."""
+
+    def __init__(self, path: str | Path, count: int, *, create: bool = False):
+        self.path = Path(path)
+        self.count = int(count)
+        size = sum(columns for _, columns in FIELDS) * self.count * 8
+        if create:
+            with open(self.path, "wb") as stream:
+                stream.truncate(size)
+        with open(self.path, "r+b") as stream:
+            if os.fstat(stream.fileno()).st_size != size:
+                raise ValueError(f"exchange buffer {self.path} does not hold {self.count} atoms")
+            self._map = mmap.mmap(stream.fileno(), size)
+        flat = np.frombuffer(self._map, dtype=np.float64)
+        offset = 0
+        for name, columns in FIELDS:
+            block = flat[offset:offset + columns * self.count]
+            setattr(self, name, block if columns == 1 else block.reshape(self.count, columns))
+            offset += columns * self.count
+
+    def close(self) -> None:
+        for name, _ in FIELDS:
+            setattr(self, name, None)
+        try:
+            self._map.close()
+        except BufferError:  # a caller still holds a view; the mapping goes with the process
+            pass
+
+
+class _Child:
+    """LAMMPS with the Lees-Edwards deck of :func:`liggghts.lammps_bed.deck`, atoms from the
+    buffer (positions, velocities; start temperatures in ``surface``)."""
+
+    FIX = "coupling_exchange"
+
+    def __init__(self, case_file: str, buffer_file: str, interval: int, protocol, commands):
+        from lammps import lammps  # only here: MPICH must never meet LIGGGHTS' OpenMPI
+        from liggghts.case import ShearedBedCase
+        from liggghts.lammps_bed import deck
+
+        self.protocol, self.commands = protocol, commands
+        case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
+        self.case = case
+        self.interval = int(interval)
+        self.time_step = case.time_step
+        self.heat_capacity = case.heat_capacity
+        count = os.path.getsize(buffer_file) // (8 * sum(columns for _, columns in FIELDS))
+        self.count = count
+        self.buffer = ExchangeBuffer(buffer_file, count)
+        self.lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+        lmp = self.lmp
+        lmp.commands_string(deck(case))
+        lmp.create_atoms(count, list(range(1, count + 1)), [1] * count,
+                         self.buffer.position.ravel().tolist(),
+                         self.buffer.velocity.ravel().tolist())
+        lmp.commands_string(f"""
+set type 1 diameter {case.particle_diameter!r}
+set type 1 density {case.particle_density!r}
+fix integrate all nve/sphere
+fix heat all heat/flow constant {case.heat_capacity!r}
+fix deform all deform 1 xy erate {case.shear_rate!r} remap v flip yes
+fix {self.FIX} all external pf/callback {self.interval} 1
+""")
+        lmp.set_fix_external_callback(self.FIX, self._on_step)
+        self.last_coupled = self.step  # the set-up below is no coupling step
+        self.aborted = False
+        self.motion = False
+        self.callback_time = self.wait_time = 0.0
+        self._views: dict = {}
+        lmp.command("run 0")
+        local = self._local()
+        ids = self.view("id")[:local]
+        self.view("temperature")[:local] = self.buffer.surface[ids - 1]
+        self.view("heatflow")[:local] = 0.0
+        self.buffer.mass[ids - 1] = self.view("rmass")[:local]
+        self.buffer.radius[ids - 1] = self.view("radius")[:local]
+
+    # ------------------------------------------------------------------ LAMMPS access
+    @property
+    def step(self) -> int:
+        return int(self.lmp.extract_global("ntimestep"))
+
+    def _local(self) -> int:
+        return int(self.lmp.extract_global("nlocal"))
+
+    def view(self, name: str) -> np.ndarray:
+        """numpy view of a per-atom array (local + ghost rows), rebuilt only when LAMMPS moved
+        it (a ctypes address check, ~1 us, instead of a new view, ~10 us)."""
+        pointer = self.lmp.extract_atom(name)
+        address = ctypes.cast(pointer, ctypes.c_void_p).value
+        if name in ("x", "v"):  # double**: the row block can move on its own
+            address = (address, ctypes.cast(pointer, ctypes.POINTER(ctypes.c_void_p))[0])
+        cached = self._views.get(name)
+        if cached is None or cached[0] != address:
+            cached = (address, self.lmp.numpy.extract_atom(name))
+            self._views[name] = cached
+        return cached[1]
+
+    # ------------------------------------------------------------------ protocol
+    def reply(self, *words) -> None:
+        self.protocol.write((" ".join(str(word) for word in words) + "\n").encode())
+
+    def error(self, error: BaseException) -> None:
+        message = f"{type(error).__name__}: {error}".strip()
+        self.reply("error", json.dumps(message))
+
+    def read(self) -> str:
+        line = self.commands.readline()
+        if not line:  # the parent closed our stdin or died: nothing left to do
+            os._exit(0)
+        return line.decode().strip()
+
+    # ------------------------------------------------------------------ the coupling step
+    def _on_step(self, caller, step, nlocal, tag, x, force) -> None:
+        """post_force of every n-th step (and of a run's set-up, which is not a coupling
+        step): complete the temperature update, exchange with the parent."""
+        heatflow = self.view("heatflow")
+        if step <= self.last_coupled or self.aborted:
+            # set-up of a run: its heatflow is from the temperatures just written, the next
+            # step recomputes it; dropping it keeps every interval at exactly n steps of heat
+            heatflow[:nlocal] = 0.0
+            return
+        started = time.perf_counter()
+        try:
+            self.last_coupled = step
+            temperature = self.view("temperature")[:nlocal]
+            mass = self.view("rmass")[:nlocal]
+            temperature += self.time_step * heatflow[:nlocal] / (self.heat_capacity * mass)
+            heatflow[:nlocal] = 0.0
+            if nlocal != self.count:
+                raise RuntimeError(f"LAMMPS holds {nlocal} of {self.count} atoms at step "
+                                   f"{step}: atoms were lost")
+            rows = tag - 1
+            buffer = self.buffer
+            buffer.temperature[rows] = temperature
+            if self.motion:
+                buffer.position[rows] = x
+                buffer.velocity[rows] = self.view("v")[:nlocal]
+                buffer.radius[rows] = self.view("radius")[:nlocal]
+            else:
+                buffer.position[rows, 1] = x[:, 1]
+            waited = time.perf_counter()
+            self.reply("exchange", step)
+            answer = self.read()
+            self.wait_time += time.perf_counter() - waited
+            if answer == "go":
+                temperature[:] = buffer.surface[rows]
+            else:  # "stop": the parent failed in its part of the step
+                self._abort()
+        except Exception as error:  # noqa: BLE001 - every failure goes to the parent
+            self.error(error)
+            self._abort(reported=True)
+        self.callback_time += time.perf_counter() - started
+
+    def _abort(self, reported: bool = False) -> None:
+        self.aborted = "reported" if reported else "stopped"
+        self.lmp.force_timeout()  # a soft stop at the end of this step
+
+    # ------------------------------------------------------------------ commands
+    def advance(self, steps: int, motion: bool) -> None:
+        self.motion, self.aborted = motion, False
+        self.callback_time = self.wait_time = 0.0
+        self.last_coupled = self.step
+        try:
+            self.lmp.command(f"run {int(steps)}")
+        finally:
+            if self.aborted:
+                self.lmp.command("timer timeout off")  # force_timeout would stop later runs
+        if self.aborted == "reported":
+            return
+        if self.aborted:
+            self.reply("stopped", self.step)
+            return
+        natoms = int(self.lmp.get_natoms())
+        if natoms != self.count:
+            raise RuntimeError(f"LAMMPS holds {natoms} of {self.count} atoms after step "
+                               f"{self.step}: atoms were lost")
+        self.reply("done", self.step, repr(self.callback_time), repr(self.wait_time))
+
+    def snapshot(self) -> None:
+        local = self._local()
+        rows = self.view("id")[:local] - 1
+        buffer = self.buffer
+        buffer.position[rows] = self.view("x")[:local]
+        buffer.velocity[rows] = self.view("v")[:local]
+        buffer.radius[rows] = self.view("radius")[:local]
+        buffer.mass[rows] = self.view("rmass")[:local]
+        buffer.temperature[rows] = self.view("temperature")[:local]
+        self.reply("ok", self.step)
+
+    def serve(self) -> None:
+        while True:
+            line = self.read()
+            verb, _, rest = line.partition(" ")
+            try:
+                if verb == "advance":
+                    steps, motion = rest.split()
+                    self.advance(int(steps), motion == "1")
+                elif verb == "snapshot":
+                    self.snapshot()
+                elif verb == "command":
+                    self.lmp.command(rest)
+                    self.reply("ok", self.step)
+                elif verb == "ping":
+                    self.reply("pong")
+                elif verb == "quit":
+                    self.lmp.close()
+                    self.buffer.close()
+                    return
+                else:
+                    raise ValueError(f"unknown command {line!r}")
+            except Exception as error:  # noqa: BLE001 - answered, the child stays usable
+                self.error(error)
+
+
+def main(argv: list[str]) -> int:
+    # the protocol keeps the original stdout; everything else printing to fd 1 goes to stderr
+    protocol = os.fdopen(os.dup(1), "wb", buffering=0)
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+    commands = sys.stdin.buffer
+    try:
+        case_file, buffer_file, interval = argv
+        child = _Child(case_file, buffer_file, int(interval), protocol, commands)
+    except Exception as error:  # noqa: BLE001 - the parent raises it with this message
+        message = f"{type(error).__name__}: {error}".strip()
+        protocol.write(f"error {json.dumps(message)}\n".encode())
+        return 1
+    child.reply("ready", child.count, child.step)
+    child.serve()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

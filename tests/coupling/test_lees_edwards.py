@@ -1,0 +1,194 @@
+"""The coupled bed on Lees-Edwards shear: the real LAMMPS in a child process + parscale here.
+
+Needs the LAMMPS interpreter (``$LAMMPS_PYTHON``, .venv-lammps from tools/setup.sh).
+"""
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coupling.bed import CouplingOptions
+from coupling.lees_edwards import LammpsChildError, LeesEdwardsCoupledBed, measure_lees_edwards
+from liggghts.case import ShearedBedCase
+from liggghts.lammps_bed import lammps_available, run_lees_edwards
+
+needs_lammps = pytest.mark.skipif(not lammps_available(),
+                                  reason="no LAMMPS interpreter (set LAMMPS_PYTHON)")
+
+#: 4 x 15 x 4 d_p, 293 spheres, 400 DEM steps per strain unit
+SMALL = dict(length_ratio=4, width_ratio=4, shear_rate_dimensionless=1e-1)
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def coupled(tmp_path_factory):
+    """600 DEM steps (1.5 strain units) at Pe = 1, Bi = 2, 10 nodes, coupled every step."""
+    case = ShearedBedCase(peclet=1.0, biot=2.0, initial_profile="fin", **SMALL)
+    bed = LeesEdwardsCoupledBed(case, tmp_path_factory.mktemp("lees_edwards")).start()
+    bed.advance(600)
+    yield case, bed
+    bed.close()
+
+
+@needs_lammps
+def test_energy_is_conserved_with_the_real_lammps(coupled):
+    """Stored heat of all particles = heat from A + heat from C + heat from the fluid."""
+    case, bed = coupled
+    ledger = bed.energy_ledger()
+    scale = abs(ledger["from_top"]) + abs(ledger["from_bottom"]) + abs(ledger["from_fluid"])
+    assert scale > 100.0  # J: the balance is not trivially zero
+    assert abs(ledger["residual"]) < 1e-10 * scale  # measured ~1e-12
+    assert abs(ledger["contact_sum"]) < 1e-10 * scale  # LAMMPS' conduction only moves heat
+    assert ledger["from_top"] > 0 > ledger["from_bottom"]  # hot A feeds, cold C drains
+    assert ledger["from_fluid"] != 0.0
+    assert bed.step_count == 600 and bed.coupling_count == 600
+    assert set(bed.timings) == {"dem", "coupling", "ipc"} and min(bed.timings.values()) > 0
+
+
+@needs_lammps
+def test_lammps_holds_the_surface_temperature_and_profiles_are_radial(coupled):
+    """After a coupling step LAMMPS' temperature is parscale's surface temperature (by id),
+    A and C are held, and at Bi = 2 surface and mean temperatures differ in region B."""
+    case, bed = coupled
+    snap = bed.snapshot()
+    assert np.array_equal(snap.ids, np.arange(1, 294))
+    assert np.array_equal(bed._buffer.temperature, snap.surface_temperature)  # LAMMPS' own
+    region = bed.region_rows
+    held = np.where(region > 0, case.temperature_top, case.temperature_bottom)[region != 0]
+    assert np.allclose(snap.mean_temperature[region != 0], held, rtol=1e-13, atol=0)
+    assert np.array_equal(snap.surface_temperature[region != 0], held)
+    low, high = case.region_b_bounds
+    y = snap.positions[:, 1]
+    inside = (y > low + 1) & (y < high - 1)
+    assert inside.sum() > 150
+    difference = np.abs(snap.surface_temperature - snap.mean_temperature)[inside]
+    assert 0.05 < np.max(difference) < 5.0
+    assert np.all((snap.positions[:, 0] >= 0) & (snap.positions[:, 0] < case.box_length))
+    assert snap.profiles.shape == (10, 293)
+
+
+@needs_lammps
+def test_homogeneous_shear_and_small_biot_agree_with_the_lumped_lammps_bed(tmp_path):
+    """Lees-Edwards: the mean velocity profile is linear with slope gamma; at Bi = 1e-4 the
+    coupled bed (1-D particles) gives the mean temperature profile and conductive flux of
+    lammps_bed's lumped LAMMPS run within their statistical errors. 5 x 15 x 5 d_p (the 4 x 4
+    box forms a shear band, tests/liggghts/test_lammps.py), Pe = 0.01, coupled every step
+    (each particle's thermal time is ~4 DEM steps here: n = 20 lowers q_cond by 30 %)."""
+    case = ShearedBedCase(length_ratio=5, width_ratio=5, peclet=0.01, biot=1e-4)
+    coupled = measure_lees_edwards(case, tmp_path / "coupled", settle_strain=2.0,
+                                   average_strain=8.0)
+    lumped = run_lees_edwards(case, tmp_path / "lumped", settle_strain=2.0, average_strain=8.0)
+    velocity = coupled["velocity"]
+    assert 0.9 < velocity["slope_over_shear_rate"] < 1.1  # measured 0.95
+    assert velocity["rms_deviation_over_wall_speed"] < 0.04  # measured 0.013
+    assert abs(coupled["energy_ledger"]["relative_residual"]) < 1e-10
+    theta = np.array(coupled["profile"]["mean_temperature"]) - case.fluid_temperature
+    reference = np.array(lumped["profile"]["theta"])
+    sigma = np.array(lumped["profile"]["standard_error"])
+    assert np.max(np.abs(theta - reference)) < 1.5  # K, of 100 K; measured 0.5 K
+    assert np.sqrt(np.mean((theta - reference) ** 2 / (2 * sigma ** 2))) < 3.0
+    conductive, expected = coupled["conductive_flux"], lumped["conductive_flux"]
+    error = np.hypot(conductive["standard_error"], expected["standard_error"])
+    assert abs(conductive["mean"] - expected["mean"]) < 4 * error  # batch means underestimate
+    assert 0.3 < conductive["mean"] < 0.45
+
+
+@needs_lammps
+def test_errors_in_the_child_surface_here_and_the_bed_goes_on(tmp_path):
+    """A LAMMPS error (a bad command, a failing run) raises LammpsChildError with LAMMPS'
+    message; a failing fluid model stops the child's run; the bed stays usable and exact."""
+    class FailsOnce:
+        fields = ()
+        calls = 0
+
+        def heat_transfer(self, particles):
+            self.calls += 1
+            if self.calls == 3:
+                return np.ones(3), 350.0
+            return 10.0, 350.0
+
+    case = ShearedBedCase(peclet=1.0, biot=2.0, **SMALL)
+    with LeesEdwardsCoupledBed(case, tmp_path, fluid=FailsOnce()) as bed:
+        with pytest.raises(LammpsChildError, match="Unrecognized fix style 'no_such_style'"):
+            bed.command("fix broken all no_such_style")
+        bed.command("variable zero equal 0")
+        bed.command("variable bad equal 1/v_zero")
+        bed.command('fix broken all print 5 "${bad}"')
+        with pytest.raises(LammpsChildError, match="Divide by 0"):
+            bed.advance(10)
+        bed.command("unfix broken")
+        with pytest.raises(ValueError, match=r"heat_transfer_coefficient of shape \(3,\)"):
+            bed.advance(10)
+        assert bed.step_count == 3 and bed.coupling_count == 2  # stopped at the failing step
+        bed.advance(20)
+        assert bed.step_count == 23
+        ledger = bed.energy_ledger()
+        assert abs(ledger["residual"]) < 1e-10 * abs(ledger["from_top"])
+        os.kill(bed.child_pid, 9)
+        with pytest.raises(LammpsChildError, match="ended with exit code -9"):
+            bed.advance(10)
+
+
+def test_bad_input_raises_before_anything_starts(tmp_path, monkeypatch):
+    with pytest.raises(ValueError, match=r"volume_fraction = 0.9 is outside the allowed range"):
+        ShearedBedCase(volume_fraction=0.9, **SMALL)
+    case = ShearedBedCase(**SMALL)
+    with pytest.raises(ValueError, match="case must be"):
+        LeesEdwardsCoupledBed({"biot": 1}, tmp_path)
+    with pytest.raises(ValueError, match="fluid must provide heat_transfer"):
+        LeesEdwardsCoupledBed(case, tmp_path, fluid=object())
+    with pytest.raises(ValueError, match="coupling_interval = 0"):
+        LeesEdwardsCoupledBed(case, tmp_path, options=CouplingOptions(coupling_interval=0))
+    with pytest.raises(ValueError, match="average_strain = 0"):
+        measure_lees_edwards(case, tmp_path, settle_strain=1.0, average_strain=0)
+    bed = LeesEdwardsCoupledBed(case, tmp_path, options=CouplingOptions(coupling_interval=4))
+    with pytest.raises(ValueError, match="multiple of coupling_interval = 4"):
+        bed.advance(6)
+    with pytest.raises(RuntimeError, match="not started"):
+        bed.advance(4)
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.setenv("LAMMPS_PYTHON", str(tmp_path / "no-such-python"))
+    with pytest.raises(LammpsChildError, match=r"no-such-python.*LAMMPS_PYTHON.*cannot be"):
+        bed.start()
+    assert list(tmp_path.iterdir()) == []
+
+
+@needs_lammps
+def test_the_child_ends_when_the_parent_dies(tmp_path):
+    """The parent dies in the middle of a run (while the child waits for it): the child ends."""
+    script = textwrap.dedent(f"""
+        import os, sys
+        from coupling.lees_edwards import LeesEdwardsCoupledBed
+        from liggghts.case import ShearedBedCase
+
+        class DiesHere:
+            fields = ()
+            def heat_transfer(self, particles):
+                print(bed.child_pid, flush=True)
+                os._exit(3)
+
+        bed = LeesEdwardsCoupledBed(ShearedBedCase(**{SMALL!r}), sys.argv[1], fluid=DiesHere())
+        bed.start()
+        bed.advance(10)
+    """)
+    parent = subprocess.run([sys.executable, "-c", script, str(tmp_path)], cwd=ROOT,
+                            capture_output=True, text=True, timeout=120)
+    assert parent.returncode == 3, parent.stderr
+    child = int(parent.stdout.split()[0])
+    deadline = time.monotonic() + 20
+    while _alive(child) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _alive(child)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state not in ("Z", "X")
