@@ -24,6 +24,13 @@ Fast path: when all particles share a/R^2 (same radius and material) the implici
 inverted once per time step size and reused: the per-particle surface condition changes only
 the last diagonal entry, which a Sherman-Morrison (rank-one) correction applies, so a step costs
 one small dense product plus a rank-one update. Otherwise a batched Thomas solve is used.
+
+Compiled path: where numba imports, backward Euler, Crank-Nicolson and BDF2 run the one-pass
+kernel of :mod:`parscale.kernels` instead (the numpy code above stays as the reference and the
+fallback; ``integrator.compiled = False`` selects it for one integrator). Both agree to
+round-off (tests/parscale/test_kernels.py). The solver calls :meth:`_Implicit.surface_step`,
+which also assembles the surface source from alpha, T_f and Q, books the boundary heat and
+checks inputs and result inside the same pass.
 """
 from __future__ import annotations
 
@@ -31,6 +38,7 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.linalg.blas import dgemm
 
+from parscale import kernels
 from parscale.errors import InputError, StabilityError
 from parscale.grid import Discretisation
 
@@ -59,6 +67,29 @@ class _Workspace:
         buffer = self._buffers[self._next]
         self._next = (self._next + 1) % self.ring
         return buffer
+
+    def release(self) -> None:
+        """Give the last result buffer back (its step was rejected), so that the ring still
+        never hands out a buffer that holds the current state or the history."""
+        self._next = (self._next - 1) % self.ring
+
+
+_ONE = np.ones(1)
+_ZERO = np.zeros(1)
+_NOTHING = np.zeros(0)
+
+
+def _vector(values, count: int, name: str) -> np.ndarray:
+    """A per-particle input of the integrator API as the kernel takes it: float64, C-contiguous,
+    writeable (one compiled specialisation), of length 1 (shared) or ``count``."""
+    array = values if type(values) is np.ndarray else np.asarray(values, dtype=float)
+    if array.dtype != np.float64 or not array.flags.c_contiguous or not array.flags.writeable:
+        array = np.array(array, dtype=float, order="C")
+    if array.ndim == 0:
+        array = array.reshape(1)
+    if array.ndim != 1 or array.shape[0] not in (1, count):
+        raise InputError(name, f"needs one value or {count} values, got shape {array.shape}")
+    return array
 
 
 class Integrator:
@@ -110,6 +141,75 @@ class _Implicit(Integrator):
         self._workspace = _Workspace()
         self._uniform_for = (None, False)
         self._factor_dt_kappa = None  # dt a/R^2 the cached Thomas factors belong to
+        (m_sub, m_diag, m_sup, m_extra), (k_sub, k_diag, k_sup, k_extra) = self._bands
+        self._kernel_bands = np.ascontiguousarray([m_sub, m_diag, m_sup, k_sub, k_diag, k_sup])
+        self._extras = (float(m_extra), float(k_extra))
+        self._parameter_key = None
+        self._parameters = None
+        self._flux_workspace = _Workspace()
+        #: [peak |T| of the centre and surface rows, bound it was held to] of the last kernel step
+        self.kernel_stats = np.zeros(2)
+        self._factors, self._scratch = kernels.workspace(self.size)
+        self.compiled = kernels.AVAILABLE
+
+    def _kernel_parameters(self, time_step: float) -> np.ndarray:
+        """The kernel's coefficient vector for this method and step (cached per step size)."""
+        raise NotImplementedError
+
+    def _parameters_for(self, time_step: float) -> np.ndarray:
+        if self._parameter_key != time_step:
+            self._parameters = self._kernel_parameters(time_step)
+            self._parameter_key = time_step
+        return self._parameters
+
+    def _run_kernel(self, state, previous, previous_flux, time_step, kappa, rl, iq, fs, alpha,
+                    fluid, heat, boundary_heat, extra_heat, bound, book):
+        """One pass of :func:`parscale.kernels.implicit_step`: (new, flux integral, status).
+        A rejected step (status != 0) gives its buffers back."""
+        if state.dtype != np.float64 or not state.flags.c_contiguous \
+                or not state.flags.writeable:
+            state = np.array(state, dtype=float, order="C")
+        flags = kernels.UNIFORM if self._is_uniform(kappa) else 0
+        if previous is not None:
+            flags |= kernels.MULTISTEP
+        if book:
+            flags |= kernels.BOOK
+        new = self._workspace.result(state.shape)
+        flux = self._flux_workspace.result((state.shape[1],))
+        status = kernels.implicit_step(
+            state, state if previous is None else previous, new, flux,
+            flux if previous_flux is None else previous_flux, self._parameters_for(time_step),
+            self._kernel_bands, kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat,
+            extra_heat, self.kernel_stats, self._factors, self._scratch, bound, flags)
+        if status:
+            self._workspace.release()
+            self._flux_workspace.release()
+        return new, flux, status
+
+    def _compiled_step(self, state, time_step, kappa, biot_radius, source, previous=None,
+                       previous_flux=None):
+        """:meth:`step` through the kernel: Bi = biot_radius, source as given."""
+        count = state.shape[1]
+        kappa = _vector(kappa, count, "kappa")
+        if kappa.shape[0] != count and not self._is_uniform(kappa):
+            raise InputError("kappa", f"needs {count} values")
+        new, flux, _ = self._run_kernel(
+            state, previous, previous_flux, time_step, kappa, _ONE, _ONE, _ONE,
+            _vector(biot_radius, count, "biot_radius"), _ZERO,
+            _vector(source, count, "source"), _NOTHING, _NOTHING, np.inf, False)
+        return new, flux
+
+    def surface_step(self, state, time_step, kappa, rl, iq, fs, alpha, fluid, heat,
+                     boundary_heat, extra_heat, bound):
+        """The solver's fused step (compiled integrators only): Bi = alpha rl, source
+        Bi T_f + Q iq, all per particle or length 1 (float64, contiguous; length-1 inputs
+        already validated). Returns (new state, status); with status 0 the step is taken and
+        boundary_heat += fs * flux integral, extra_heat += Q dt; otherwise nothing changed
+        (status: :mod:`parscale.kernels` codes, :attr:`kernel_stats` the guard's values)."""
+        new, _, status = self._run_kernel(state, None, None, time_step, kappa, rl, iq, fs,
+                                          alpha, fluid, heat, boundary_heat, extra_heat, bound,
+                                          True)
+        return new, status
 
     def _is_uniform(self, kappa: np.ndarray) -> bool:
         """Whether all particles share a/R^2; cached for the solver's (fixed) kappa array."""
@@ -179,7 +279,16 @@ class _ThetaMethod(_Implicit):
     def _rhs_matrix(self, dt_kappa):
         return self.mass + (1.0 - self.theta) * dt_kappa * self.stiffness
 
+    def _kernel_parameters(self, time_step):
+        return kernels.theta_parameters(time_step, self.theta, self.grid.boundary_coefficient,
+                                        *self._extras)
+
     def step(self, state, time_step, kappa, biot_radius, source):
+        if self.compiled:
+            return self._compiled_step(state, time_step, kappa, biot_radius, source)
+        return self._numpy_step(state, time_step, kappa, biot_radius, source)
+
+    def _numpy_step(self, state, time_step, kappa, biot_radius, source):
         c_b = self.grid.boundary_coefficient
         theta = self.theta
         surface_old = state[-1]
@@ -241,10 +350,52 @@ class BDF2(_Implicit):
             self._previous_flux_integral = np.array(history["previous_flux_integral"],
                                                     dtype=float)
 
+    def _kernel_parameters(self, time_step):
+        return kernels.bdf2_parameters(time_step, self.grid.boundary_coefficient, *self._extras)
+
+    def _restarts(self, state, time_step) -> bool:
+        return self._previous is None or self._previous_step != time_step \
+            or self._previous.shape != state.shape \
+            or self._previous_flux_integral.shape != (state.shape[1],)
+
+    def _remember(self, state, time_step, flux_integral):
+        self._previous = state
+        self._previous_step = time_step
+        self._previous_flux_integral = flux_integral
+
+    def surface_step(self, state, time_step, kappa, rl, iq, fs, alpha, fluid, heat,
+                     boundary_heat, extra_heat, bound):
+        restart = self._restarts(state, time_step)
+        integrator = self._starter if restart else self
+        new, flux, status = integrator._run_kernel(
+            state, None if restart else self._previous,
+            None if restart else self._previous_flux_integral, time_step, kappa, rl, iq, fs,
+            alpha, fluid, heat, boundary_heat, extra_heat, bound, True)
+        if status == 0:
+            self._remember(state, time_step, flux)
+        else:
+            self.kernel_stats[:] = integrator.kernel_stats
+        return new, status
+
     def step(self, state, time_step, kappa, biot_radius, source):
-        if self._previous is None or self._previous_step != time_step \
-                or self._previous.shape != state.shape:
-            new, flux_integral = self._starter.step(state, time_step, kappa, biot_radius, source)
+        if self.compiled:
+            if state.dtype != np.float64 or not state.flags.c_contiguous \
+                    or not state.flags.writeable:
+                state = np.array(state, dtype=float, order="C")  # kept as history
+            restart = self._restarts(state, time_step)
+            integrator = self._starter if restart else self
+            new, flux_integral = integrator._compiled_step(
+                state, time_step, kappa, biot_radius, source,
+                None if restart else self._previous,
+                None if restart else self._previous_flux_integral)
+            self._remember(state, time_step, flux_integral)
+            return new, flux_integral
+        return self._numpy_step(state, time_step, kappa, biot_radius, source)
+
+    def _numpy_step(self, state, time_step, kappa, biot_radius, source):
+        if self._restarts(state, time_step):
+            new, flux_integral = self._starter._numpy_step(state, time_step, kappa, biot_radius,
+                                                           source)
         else:
             c_b = self.grid.boundary_coefficient
             dt_kappa = time_step * kappa
@@ -261,9 +412,7 @@ class BDF2(_Implicit):
             flux_new = source - biot_radius * new[-1]
             flux_integral = (2.0 / 3.0) * time_step * flux_new \
                 + (1.0 / 3.0) * self._previous_flux_integral
-        self._previous = state
-        self._previous_step = time_step
-        self._previous_flux_integral = flux_integral
+        self._remember(state, time_step, flux_integral)
         return new, flux_integral
 
     def _dense(self, dt_kappa):

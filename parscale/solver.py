@@ -7,10 +7,41 @@ from typing import Mapping
 
 import numpy as np
 
+from parscale import kernels
 from parscale.errors import DivergenceError, InputError
 from parscale.grid import DEFAULT_SCHEME, discretisation
 from parscale.integrators import DEFAULT_INTEGRATOR, make_integrator
 from parscale.particles import Particles, per_particle
+
+_FLOAT = np.dtype(float)
+#: the surface inputs: name, must be >= 0
+_SURFACE = (("heat_transfer_coefficient", True), ("fluid_temperature", False),
+            ("heat_rate", False))
+
+
+def _shared(values: np.ndarray) -> np.ndarray:
+    """A per-particle constant as the kernel takes it: one value when all particles share it."""
+    values = np.ascontiguousarray(values, dtype=float)
+    return values[:1].copy() if np.all(values == values[0]) else values.copy()
+
+
+def _surface_input(name: str, value, count: int, nonnegative: bool) -> np.ndarray:
+    """A surface input for the compiled step: a checked length-1 array for a scalar, the array
+    itself (checked by the kernel: finite, >= 0 where required) for one value per particle.
+    Only cheap checks here: type, dtype, shape."""
+    if type(value) is np.ndarray:
+        if value.shape == (count,) and count > 1 and value.dtype == _FLOAT \
+                and value.flags.c_contiguous and value.flags.writeable:
+            return value
+    elif type(value) is float or type(value) is int:
+        return per_particle(name, value, 1, positive=nonnegative, allow_zero=True)
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        return per_particle(name, array, 1, positive=nonnegative, allow_zero=True)
+    array = per_particle(name, array, count, positive=nonnegative, allow_zero=True)
+    if not (array.flags.c_contiguous and array.flags.writeable):
+        array = array.copy()
+    return array
 
 
 class ParticleHeatSolver:
@@ -67,6 +98,15 @@ class ParticleHeatSolver:
         self._radius_over_conductivity = particles.radius / particles.conductivity
         self._area = particles.surface_area
         self._bound = 10.0 * float(np.max(np.abs(initial)))
+        # the compiled one-pass step (parscale.kernels), where the integrator has one
+        self._rl = _shared(self._radius_over_conductivity)
+        self._iq = _shared(self._inverse_flux_scale)
+        self._fs = _shared(self._flux_scale)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`step` runs the compiled one-pass kernel (else the numpy path)."""
+        return bool(getattr(self.integrator, "compiled", False))
 
     # ------------------------------------------------------------------ stepping
     def step(self, time_step: float, heat_transfer_coefficient=0.0, fluid_temperature=293.15,
@@ -76,6 +116,10 @@ class ParticleHeatSolver:
                 and time_step > 0):
             raise InputError("time_step", f"must be a finite number > 0 s, got {time_step!r}")
         count = self.particles.count
+        if self.compiled:
+            self._compiled_step(float(time_step), heat_transfer_coefficient, fluid_temperature,
+                                heat_rate, count)
+            return
         alpha = per_particle("heat_transfer_coefficient", heat_transfer_coefficient, count,
                              allow_zero=True)
         fluid = per_particle("fluid_temperature", fluid_temperature, count, positive=False)
@@ -96,6 +140,46 @@ class ParticleHeatSolver:
             self._extra_heat += heat * time_step
         self._last_surface = (alpha, fluid)
 
+    def _compiled_step(self, time_step, alpha_in, fluid_in, heat_in, count) -> None:
+        """:meth:`step` in one pass (parscale.kernels): source, step, flux bookkeeping and
+        the checks of inputs and result; nothing changes when a check fails."""
+        alpha = _surface_input("heat_transfer_coefficient", alpha_in, count, True)
+        fluid = _surface_input("fluid_temperature", fluid_in, count, False)
+        heat = _surface_input("heat_rate", heat_in, count, False)
+        integrator = self.integrator
+        new, status = integrator.surface_step(self.state, time_step, self._kappa, self._rl,
+                                              self._iq, self._fs, alpha, fluid, heat,
+                                              self.boundary_heat, self._extra_heat,
+                                              self._bound)
+        if status:
+            self._reject(status, (alpha_in, fluid_in, heat_in), count)
+        self.state = new
+        self.time += time_step
+        self.steps += 1
+        self._last_surface = (alpha, fluid)
+
+    def _reject(self, status: int, surface, count: int):
+        """Raise the error a kernel status stands for (the messages of the numpy path)."""
+        if status in (kernels.BAD_INPUT, kernels.NOT_FINITE):
+            for (name, nonnegative), value in zip(_SURFACE, surface):  # names a bad input
+                per_particle(name, value, count, positive=nonnegative, allow_zero=True)
+        if status == kernels.BAD_INPUT:
+            raise InputError("heat_transfer_coefficient", "must be >= 0")
+        if status == kernels.NOT_FINITE:
+            self._raise_non_finite()
+        self._raise_beyond(float(self.integrator.kernel_stats[0]))
+
+    def _raise_non_finite(self):
+        raise DivergenceError(f"{self.integrator.name}: non-finite temperature after step "
+                              f"{self.steps + 1} (t = {self.time:.6g} s); the integrator is "
+                              f"unstable for this time step")
+
+    def _raise_beyond(self, peak):
+        raise DivergenceError(f"{self.integrator.name}: temperature {peak:.4g} K beyond "
+                              f"ten times any initial or fluid temperature after step "
+                              f"{self.steps + 1} (t = {self.time:.6g} s); the time step "
+                              f"is past the integrator's stability limit")
+
     def advance(self, duration: float, time_step: float, **surface) -> None:
         """Advance by ``duration`` in equal steps no longer than ``time_step`` (surface data
         held constant)."""
@@ -112,17 +196,12 @@ class ParticleHeatSolver:
         One pass: a NaN or inf anywhere makes the sum non-finite; an unstable mode shows at the
         surface and centre rows, which the bound checks."""
         if not math.isfinite(float(new.sum())):
-            raise DivergenceError(f"{self.integrator.name}: non-finite temperature after step "
-                                  f"{self.steps + 1} (t = {self.time:.6g} s); the integrator is "
-                                  f"unstable for this time step")
+            self._raise_non_finite()
         bound = max(self._bound, 10.0 * float(np.max(np.abs(fluid))))
         if heat is None or not np.any(heat):
             peak = max(float(np.max(np.abs(new[-1]))), float(np.max(np.abs(new[0]))))
             if peak > bound:
-                raise DivergenceError(f"{self.integrator.name}: temperature {peak:.4g} K beyond "
-                                      f"ten times any initial or fluid temperature after step "
-                                      f"{self.steps + 1} (t = {self.time:.6g} s); the time step "
-                                      f"is past the integrator's stability limit")
+                self._raise_beyond(peak)
 
     # ------------------------------------------------------------------ restarts
     def checkpoint(self) -> dict:

@@ -1,0 +1,470 @@
+"""Compiled one-pass implicit steps (numba), the fast path of :mod:`parscale.integrators`.
+
+Why a hand-written kernel: the numpy/BLAS step (a dense n x n product per history level via
+dgemm with k = n = 10, a rank-one surface correction, separate numpy passes for the surface
+source, the flux integral, the heat bookkeeping and the divergence guard) streams the
+nodes x particles state through memory about seven times. dgemm with an inner dimension of 10
+cannot be fused with the elementwise work around it, so at 1e6 particles (80 MB of state) the
+step is DRAM-bound and costs 2.5x more per particle than at 1e5. This kernel walks the
+particles in cache-sized blocks and, for each block, builds the right-hand side from the state
+(and BDF2's history), solves the tridiagonal system of every particle (Thomas, with the
+per-particle Robin coefficient folded into the last pivot), writes the new state, the flux
+integral and the heat bookkeeping, and collects the input and divergence checks: one read of
+each input array and one write of the result. Inside a block the loops run nodes outer,
+particles inner (the state keeps particles contiguous), so the inner loops vectorise.
+
+One kernel serves backward Euler, Crank-Nicolson and BDF2 (a handful of runtime coefficients,
+below) and both the uniform case (all particles share a/R^2: the elimination factors are
+scalars, one division per particle for the last pivot) and the mixed case (per-particle
+factors, computed on the fly), so there is one compiled specialisation; ``cache=True`` keeps it
+on disk between processes. Set ``PARSCALE_NUMBA=0`` to use the numpy path everywhere.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+try:
+    if os.environ.get("PARSCALE_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
+        raise ImportError("disabled by PARSCALE_NUMBA")
+    import numba
+except ImportError:  # numpy fallback (parscale.integrators keeps the reference path)
+    numba = None
+
+AVAILABLE = numba is not None
+
+#: particles per block: 512 x (state, history, result) x 9 rows x 8 B = 110 kB stays in L2.
+#: Measured on the 2-core Xeon (3600 x 9, backward Euler): 256 costs 15 % more (each block has
+#: a fixed cost: row views, loop set-up), 2048 25 % more (out of L1/L2)
+BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
+
+# the coefficient vector ``parameters``
+DT, THETA, LEAD, A1, A2, B1, C1, C2, C3, CB, M_EXTRA, K_EXTRA = range(12)
+PARAMETER_COUNT = 12
+# ``flags``
+UNIFORM = 1  # all particles share a/R^2 (kappa[0] is used)
+MULTISTEP = 2  # BDF2: the history term a2 M y^{k-1} and c3 * previous flux integral
+BOOK = 4  # on success, boundary_heat += fs * flux and extra_heat += heat * dt
+#: rows of the work arrays the caller passes (see :func:`workspace`)
+FACTOR_ROWS = 12
+SCRATCH_ROWS = 13
+# status codes (0: accepted)
+BAD_INPUT = 1  # alpha < 0 (the caller finds where)
+NOT_FINITE = 4  # the result is not finite (or an input was not: the caller checks them)
+BEYOND_BOUND = 5  # |T| at the surface or centre beyond the bound (only checked without Q)
+
+
+def workspace(size: int):
+    """(factors, scratch) work arrays of :func:`implicit_step` for a state of ``size`` rows."""
+    return np.zeros((FACTOR_ROWS, size)), np.zeros((SCRATCH_ROWS + size, BLOCK))
+
+
+def theta_parameters(time_step, theta, boundary_coefficient, mass_extra, stiffness_extra):
+    """Coefficients of a theta method: (M - theta dt kappa K_Bi) y' = (M + (1-theta) dt kappa K)
+    y + dt kappa c_b e (s - (1-theta) Bi y_s); flux integral dt ((1-theta) g + theta g')."""
+    values = np.zeros(PARAMETER_COUNT)
+    values[[DT, THETA, LEAD, A1, A2, B1, C1, C2, C3, CB, M_EXTRA, K_EXTRA]] = (
+        time_step, theta, 1.0, 1.0, 0.0, 1.0 - theta, 1.0 - theta, theta, 0.0,
+        boundary_coefficient, mass_extra, stiffness_extra)
+    return values
+
+
+def bdf2_parameters(time_step, boundary_coefficient, mass_extra, stiffness_extra):
+    """(1.5 M - dt kappa K_Bi) y' = M (2 y - 0.5 y^{k-1}) + dt kappa c_b e s; flux integral
+    2/3 dt g' + 1/3 (previous flux integral)."""
+    values = np.zeros(PARAMETER_COUNT)
+    values[[DT, THETA, LEAD, A1, A2, B1, C1, C2, C3, CB, M_EXTRA, K_EXTRA]] = (
+        time_step, 1.0, 1.5, 2.0, -0.5, 0.0, 0.0, 2.0 / 3.0, 1.0 / 3.0,
+        boundary_coefficient, mass_extra, stiffness_extra)
+    return values
+
+
+def _fold_sum(values, count):
+    """Sum of values[:count] by halving (vectorises; destroys the lanes)."""
+    while count > 1:
+        half = count // 2
+        rest = count - half
+        for q in range(half):
+            values[q] += values[q + rest]
+        count = rest
+    return values[0]
+
+
+def _fold_max(values, count):
+    while count > 1:
+        half = count // 2
+        rest = count - half
+        for q in range(half):
+            values[q] = max(values[q], values[q + rest])
+        count = rest
+    return values[0]
+
+
+def _fold_min(values, count):
+    while count > 1:
+        half = count // 2
+        rest = count - half
+        for q in range(half):
+            values[q] = min(values[q], values[q + rest])
+        count = rest
+    return values[0]
+
+
+def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
+                   kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, stats,
+                   factors, scratch, bound, flags):
+    """One implicit step of every particle; returns a status (0 accepted, else the code of the
+    first failed check) and writes stats = [peak |T| of centre/surface rows, bound used].
+
+    state, previous, new: m x P (previous is read only with MULTISTEP); flux, previous_flux: P;
+    bands: rows m_sub, m_diag, m_sup, k_sub, k_diag, k_sup of M and K (m each);
+    kappa: a/R^2 (P, or only kappa[0] with UNIFORM); per particle or length 1: rl = R/lambda,
+    iq = 1/(4 pi R lambda), fs = 4 pi R lambda, alpha, fluid (T_f), heat (Q).
+    Bi = alpha rl, source s = Bi T_f + Q iq, surface flux g = s - Bi y_s.
+    Checks: alpha >= 0; the result finite (so alpha, T_f, Q too) and, when no Q acts, within
+    max(bound, 10 max |T_f|) at the surface and centre rows. Nothing in boundary_heat or
+    extra_heat changes unless every check passes. factors, scratch: :func:`workspace`."""
+    m, count = state.shape
+    dt = parameters[DT]
+    theta = parameters[THETA]
+    lead = parameters[LEAD]
+    a1 = parameters[A1]
+    a2 = parameters[A2]
+    b1_ = parameters[B1]
+    c1dt = parameters[C1] * dt
+    c2dt = parameters[C2] * dt
+    c3 = parameters[C3]
+    cb = parameters[CB]
+    m_extra = parameters[M_EXTRA]
+    k_extra = parameters[K_EXTRA]
+    uniform = (flags & UNIFORM) != 0
+    multistep = (flags & MULTISTEP) != 0
+    book = (flags & BOOK) != 0
+    m_sub, m_diag, m_sup = bands[0], bands[1], bands[2]
+    k_sub, k_diag, k_sup = bands[3], bands[4], bands[5]
+    last = m - 1
+    has_extra = m >= 3
+
+    # uniform: scalar elimination factors (rows 0 .. m-2 do not depend on the surface term),
+    # written into the caller's arrays: no allocation in the kernel
+    dk0 = dt * kappa[0]
+    s_sub, s_diag, s_sup = factors[0], factors[1], factors[2]
+    r_sub, r_diag, r_sup = factors[3], factors[4], factors[5]
+    h_sub, h_diag, h_sup = factors[6], factors[7], factors[8]
+    upper, inverse, lower = factors[9], factors[10], factors[11]
+    for i in range(m):
+        s_sub[i] = lead * m_sub[i] - theta * dk0 * k_sub[i]
+        s_diag[i] = lead * m_diag[i] - theta * dk0 * k_diag[i]
+        s_sup[i] = lead * m_sup[i] - theta * dk0 * k_sup[i]
+        r_sub[i] = a1 * m_sub[i] + b1_ * dk0 * k_sub[i]  # right-hand side a1 M + b1 dt kappa K
+        r_diag[i] = a1 * m_diag[i] + b1_ * dk0 * k_diag[i]
+        r_sup[i] = a1 * m_sup[i] + b1_ * dk0 * k_sup[i]
+        h_sub[i] = a2 * m_sub[i]  # history a2 M
+        h_diag[i] = a2 * m_diag[i]
+        h_sup[i] = a2 * m_sup[i]
+        upper[i] = 0.0
+        inverse[i] = 0.0
+        lower[i] = s_sub[i]
+    s_extra = lead * m_extra - theta * dk0 * k_extra if has_extra else 0.0
+    r_extra = a1 * m_extra + b1_ * dk0 * k_extra if has_extra else 0.0
+    h_extra = a2 * m_extra if has_extra else 0.0
+    if m >= 2:
+        inverse[0] = 1.0 / s_diag[0]
+        upper[0] = s_sup[0] * inverse[0]
+        for i in range(1, last):
+            inverse[i] = 1.0 / (s_diag[i] - lower[i] * upper[i - 1])
+            upper[i] = s_sup[i] * inverse[i]
+        if has_extra:
+            lower[last] = s_sub[last] - s_extra * upper[last - 2]
+        pivot_base = s_diag[last] - lower[last] * upper[last - 1]
+    else:
+        pivot_base = s_diag[0]
+    delta0 = theta * dk0 * cb
+    shift0 = dk0 * cb
+    # a non-finite value in any row reaches row 0 in the back substitution when no factor
+    # u_i is 0: then rows 0 and m-1 are all the finiteness check needs
+    propagates = True
+    for i in range(last):
+        if not (upper[i] != 0.0 and np.isfinite(upper[i])):
+            propagates = False
+
+    block = scratch.shape[1]
+    lanes = min(block, count)
+    bi, src, dk, piv = scratch[0], scratch[1], scratch[2], scratch[3]
+    a_min, n_sum, peak = scratch[4], scratch[5], scratch[6]
+    c_alpha, c_fluid, c_heat, c_rl, c_iq, zero = (scratch[7], scratch[8], scratch[9],
+                                                  scratch[10], scratch[11], scratch[12])
+    up = scratch[SCRATCH_ROWS:SCRATCH_ROWS + m]  # mixed: elimination factors per particle
+    for q in range(lanes):
+        a_min[q] = np.inf
+        n_sum[q] = 0.0
+        peak[q] = 0.0
+        zero[q] = 0.0
+        c_alpha[q] = alpha[0]  # shared values fill a lane row once; arrays are read in place
+        c_fluid[q] = fluid[0]
+        c_heat[q] = heat[0]
+        c_rl[q] = rl[0]
+        c_iq[q] = iq[0]
+    many_alpha = alpha.shape[0] > 1
+    many_fluid = fluid.shape[0] > 1
+    many_heat = heat.shape[0] > 1
+    many_rl = rl.shape[0] > 1
+    many_iq = iq.shape[0] > 1
+
+    for b0 in range(0, count, block):
+        b1 = min(b0 + block, count)
+        nb = b1 - b0
+        # ---- per-particle surface data: Bi, source, last pivot; alpha >= 0. (A NaN or inf
+        # in alpha, T_f or Q makes the source and so the result non-finite: NOT_FINITE, after
+        # which the caller checks the inputs to name the field.)
+        av = alpha[b0:b1] if many_alpha else c_alpha[:nb]
+        fv = fluid[b0:b1] if many_fluid else c_fluid[:nb]
+        hv = heat[b0:b1] if many_heat else c_heat[:nb]
+        rv = rl[b0:b1] if many_rl else c_rl[:nb]
+        iv = iq[b0:b1] if many_iq else c_iq[:nb]
+        for q in range(nb):
+            a = av[q]
+            f = fv[q]
+            h = hv[q]
+            b = a * rv[q]
+            bi[q] = b
+            src[q] = b * f + h * iv[q]
+            piv[q] = 1.0 / (pivot_base + delta0 * b)
+            a_min[q] = min(a_min[q], a)
+
+        y_last = state[last, b0:b1]
+        n_last = new[last, b0:b1]
+        if uniform:
+            # ---- forward sweep with scalar factors; the last pivot carries Bi per particle
+            if m == 1:
+                hc = previous[last, b0:b1] if multistep else zero[:nb]
+                hd = h_diag[0]
+                rd = r_diag[0]
+                for q in range(nb):
+                    y = y_last[q]
+                    r = rd * y + hd * hc[q] + shift0 * (src[q] - b1_ * bi[q] * y)
+                    n_last[q] = r * piv[q]
+            else:
+                ya = state[0, b0:b1]
+                yb = state[1, b0:b1]
+                nn = new[0, b0:b1]
+                rd, ru, inv = r_diag[0], r_sup[0], inverse[0]
+                if multistep:
+                    ha = previous[0, b0:b1]
+                    hb = previous[1, b0:b1]
+                    hd, hu = h_diag[0], h_sup[0]
+                    for q in range(nb):
+                        nn[q] = (rd * ya[q] + ru * yb[q] + hd * ha[q] + hu * hb[q]) * inv
+                else:
+                    for q in range(nb):
+                        nn[q] = (rd * ya[q] + ru * yb[q]) * inv
+                # rows 1 .. m-2 (the row views move along: two new views per row)
+                if multistep:
+                    hb, hc = ha, hb
+                yc = yb
+                yb = ya
+                for i in range(1, last):
+                    ya = yb
+                    yb = yc
+                    yc = state[i + 1, b0:b1]
+                    np_ = nn
+                    nn = new[i, b0:b1]
+                    rs, rd, ru = r_sub[i], r_diag[i], r_sup[i]
+                    lo, inv = lower[i], inverse[i]
+                    if multistep:
+                        ha = hb
+                        hb = hc
+                        hc = previous[i + 1, b0:b1]
+                        hs, hd, hu = h_sub[i], h_diag[i], h_sup[i]
+                        for q in range(nb):
+                            r = (rs * ya[q] + rd * yb[q] + ru * yc[q]
+                                 + hs * ha[q] + hd * hb[q] + hu * hc[q])
+                            nn[q] = (r - lo * np_[q]) * inv
+                    else:
+                        for q in range(nb):
+                            r = rs * ya[q] + rd * yb[q] + ru * yc[q]
+                            nn[q] = (r - lo * np_[q]) * inv
+                # last row: two-left entry (compact4), Robin source, per-particle pivot
+                j = last - 2 if has_extra else 0  # (its coefficients are 0 without it)
+                ye = state[j, b0:b1]
+                ya = state[last - 1, b0:b1]
+                ne = new[j, b0:b1]
+                np_ = new[last - 1, b0:b1]
+                rs, rd, lo = r_sub[last], r_diag[last], lower[last]
+                if multistep:
+                    ha = previous[j, b0:b1]
+                    hb = previous[last - 1, b0:b1]
+                    hc = previous[last, b0:b1]
+                    hs, hd = h_sub[last], h_diag[last]
+                    for q in range(nb):
+                        y = y_last[q]
+                        r = r_extra * ye[q] + rs * ya[q] + rd * y \
+                            + h_extra * ha[q] + hs * hb[q] + hd * hc[q] \
+                            + shift0 * (src[q] - b1_ * bi[q] * y)
+                        n_last[q] = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
+                else:
+                    for q in range(nb):
+                        y = y_last[q]
+                        r = r_extra * ye[q] + rs * ya[q] + rd * y \
+                            + shift0 * (src[q] - b1_ * bi[q] * y)
+                        n_last[q] = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
+                # ---- back substitution
+                nn = n_last
+                for i in range(last - 1, -1, -1):
+                    u = upper[i]
+                    nx = nn
+                    nn = new[i, b0:b1]
+                    if propagates:
+                        for q in range(nb):
+                            nn[q] -= u * nx[q]
+                    else:
+                        for q in range(nb):
+                            value = nn[q] - u * nx[q]
+                            nn[q] = value
+                            n_sum[q] += value
+        else:
+            # ---- mixed a/R^2: factors per particle, on the fly
+            kv = kappa[b0:b1]
+            for q in range(nb):
+                dk[q] = dt * kv[q]
+            if m == 1:
+                hc = previous[last, b0:b1]
+                md, kd = m_diag[0], k_diag[0]
+                for q in range(nb):
+                    d = dk[q]
+                    y = y_last[q]
+                    r = (a1 * md + b1_ * d * kd) * y + a2 * md * hc[q] \
+                        + d * cb * (src[q] - b1_ * bi[q] * y)
+                    n_last[q] = r / (lead * md - theta * d * kd + theta * d * cb * bi[q])
+            else:
+                ya = state[0, b0:b1]
+                yb = state[1, b0:b1]
+                ha = previous[0, b0:b1]
+                hb = previous[1, b0:b1]
+                nn = new[0, b0:b1]
+                u0 = up[0]
+                md, mu, kd, ku = m_diag[0], m_sup[0], k_diag[0], k_sup[0]
+                for q in range(nb):
+                    d = dk[q]
+                    r = (a1 * md + b1_ * d * kd) * ya[q] + (a1 * mu + b1_ * d * ku) * yb[q] \
+                        + a2 * (md * ha[q] + mu * hb[q])
+                    inv = 1.0 / (lead * md - theta * d * kd)
+                    u0[q] = (lead * mu - theta * d * ku) * inv
+                    nn[q] = r * inv
+                for i in range(1, last):
+                    ya = state[i - 1, b0:b1]
+                    yb = state[i, b0:b1]
+                    yc = state[i + 1, b0:b1]
+                    ha = previous[i - 1, b0:b1]
+                    hb = previous[i, b0:b1]
+                    hc = previous[i + 1, b0:b1]
+                    np_ = new[i - 1, b0:b1]
+                    nn = new[i, b0:b1]
+                    ua = up[i - 1]
+                    ub = up[i]
+                    ms, md, mu = m_sub[i], m_diag[i], m_sup[i]
+                    ks, kd, ku = k_sub[i], k_diag[i], k_sup[i]
+                    for q in range(nb):
+                        d = dk[q]
+                        r = (a1 * ms + b1_ * d * ks) * ya[q] + (a1 * md + b1_ * d * kd) * yb[q] \
+                            + (a1 * mu + b1_ * d * ku) * yc[q] \
+                            + a2 * (ms * ha[q] + md * hb[q] + mu * hc[q])
+                        lo = lead * ms - theta * d * ks
+                        inv = 1.0 / (lead * md - theta * d * kd - lo * ua[q])
+                        ub[q] = (lead * mu - theta * d * ku) * inv
+                        nn[q] = (r - lo * np_[q]) * inv
+                j = last - 2 if has_extra else 0
+                ye = state[j, b0:b1]
+                ya = state[last - 1, b0:b1]
+                he = previous[j, b0:b1]
+                ha = previous[last - 1, b0:b1]
+                hb = previous[last, b0:b1]
+                ne = new[j, b0:b1]
+                np_ = new[last - 1, b0:b1]
+                ue = up[j]
+                ua = up[last - 1]
+                ms, md, ks, kd = m_sub[last], m_diag[last], k_sub[last], k_diag[last]
+                me = m_extra if has_extra else 0.0
+                ke = k_extra if has_extra else 0.0
+                for q in range(nb):
+                    d = dk[q]
+                    y = y_last[q]
+                    r = (a1 * me + b1_ * d * ke) * ye[q] + (a1 * ms + b1_ * d * ks) * ya[q] \
+                        + (a1 * md + b1_ * d * kd) * y \
+                        + a2 * (me * he[q] + ms * ha[q] + md * hb[q]) \
+                        + d * cb * (src[q] - b1_ * bi[q] * y)
+                    se = lead * me - theta * d * ke
+                    lo = lead * ms - theta * d * ks - se * ue[q]
+                    n_last[q] = (r - se * ne[q] - lo * np_[q]) \
+                        / (lead * md - theta * d * kd + theta * d * cb * bi[q] - lo * ua[q])
+                for i in range(last - 1, -1, -1):
+                    nn = new[i, b0:b1]
+                    nx = new[i + 1, b0:b1]
+                    ub = up[i]
+                    for q in range(nb):
+                        value = nn[q] - ub[q] * nx[q]
+                        nn[q] = value
+                        n_sum[q] += value
+
+        # ---- flux integral with the integrator's quadrature (c1 = 0 but for Crank-Nicolson,
+        # c3 = 0 but for BDF2); guard values
+        out = flux[b0:b1]
+        before = previous_flux[b0:b1] if multistep else zero[:nb]
+        n_first = new[0, b0:b1]
+        for q in range(nb):
+            b = bi[q]
+            s = src[q]
+            v = n_last[q]
+            w = n_first[q]
+            out[q] = c1dt * (s - b * y_last[q]) + c2dt * (s - b * v) + c3 * before[q]
+            n_sum[q] += v + w
+            peak[q] = max(peak[q], max(abs(w), abs(v)))
+
+    # ---- checks, then the bookkeeping
+    status = 0
+    if not np.isfinite(_fold_sum(n_sum, lanes)):
+        status = NOT_FINITE
+    elif _fold_min(a_min, lanes) < 0.0:
+        status = BAD_INPUT
+    largest = _fold_max(peak, lanes)
+    limit = bound
+    if status == 0 and largest > bound:  # rare: then the bound of the fluid, and whether Q acts
+        fluid_peak = 0.0
+        for p in range(fluid.shape[0]):
+            fluid_peak = max(fluid_peak, abs(fluid[p]))
+        limit = max(bound, 10.0 * fluid_peak)
+        heat_acts = False
+        for p in range(heat.shape[0]):
+            if heat[p] != 0.0:
+                heat_acts = True
+        if largest > limit and not heat_acts:
+            status = BEYOND_BOUND
+    stats[0] = largest
+    stats[1] = limit
+    if status == 0 and book:
+        if fs.shape[0] > 1:
+            for p in range(count):
+                boundary_heat[p] += fs[p] * flux[p]
+        else:
+            scale = fs[0]
+            for p in range(count):
+                boundary_heat[p] += scale * flux[p]
+        if many_heat:
+            for p in range(count):
+                extra_heat[p] += heat[p] * dt
+        elif heat[0] != 0.0:
+            scale = heat[0] * dt
+            for p in range(count):
+                extra_heat[p] += scale
+    return status
+
+
+if AVAILABLE:
+    # error_model="numpy": x / 0 gives inf instead of a ZeroDivisionError branch, which would
+    # stop the loops from vectorising; "contract" lets a * b + c become one FMA
+    _jit = numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+    _fold_sum, _fold_max, _fold_min = _jit(_fold_sum), _jit(_fold_max), _jit(_fold_min)
+    implicit_step = _jit(_implicit_step)
+else:
+    implicit_step = None

@@ -1,0 +1,166 @@
+"""The compiled one-pass implicit step (parscale.kernels) against the numpy reference path."""
+import numpy as np
+import pytest
+
+from parscale import DivergenceError, InputError, Particles, ParticleHeatSolver, kernels
+
+pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
+
+COUNT = 1300  # not a multiple of the block: a partial last block
+
+
+def _pair(scheme, integrator, uniform, nodes=10, count=COUNT, seed=11):
+    rng = np.random.default_rng(seed)
+    radius = 2e-3 if uniform else rng.uniform(1e-3, 4e-3, count)
+    conductivity = 0.5 if uniform else rng.uniform(0.2, 2.0, count)
+    particles = Particles.create(count, radius, conductivity, 2500.0, 800.0)
+    initial = rng.uniform(300.0, 900.0, count)
+    compiled, reference = (ParticleHeatSolver(particles, nodes=nodes, scheme=scheme,
+                                              integrator=integrator, initial_temperature=initial)
+                           for _ in range(2))
+    reference.integrator.compiled = False
+    assert compiled.compiled and not reference.compiled
+    return compiled, reference, rng
+
+
+def _surface(rng, count, step):
+    """alpha, T_f, Q as the coupling gives them: arrays, scalars, some alpha = 0, Q absent."""
+    alpha = rng.uniform(0.0, 500.0, count)
+    alpha[::7] = 0.0
+    fluid = rng.uniform(300.0, 900.0, count) if step % 2 else 450.0
+    heat = rng.normal(0.0, 0.05, count) if step % 3 else 0.0
+    return alpha, fluid, heat
+
+
+@pytest.mark.parametrize("scheme", ["compact4", "cds", "fv", "lumped"])
+@pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
+@pytest.mark.parametrize("uniform", [True, False])
+def test_compiled_step_matches_numpy_path(scheme, integrator, uniform):
+    compiled, reference, rng = _pair(scheme, integrator, uniform)
+    for step in range(14):
+        time_step = 0.01 if step < 8 else 0.03  # a step-size change restarts BDF2
+        surface = _surface(rng, COUNT, step)
+        compiled.step(time_step, *surface)
+        reference.step(time_step, *surface)
+    scale = np.max(np.abs(reference.state))
+    np.testing.assert_allclose(compiled.state, reference.state, rtol=0, atol=1e-12 * scale)
+    heat_scale = np.max(np.abs(reference.boundary_heat))
+    np.testing.assert_allclose(compiled.boundary_heat, reference.boundary_heat, rtol=0,
+                               atol=1e-12 * heat_scale)
+    np.testing.assert_allclose(compiled.fluid_heat, reference.fluid_heat, rtol=0,
+                               atol=1e-12 * heat_scale)
+    np.testing.assert_allclose(compiled.surface_heat_rate, reference.surface_heat_rate,
+                               rtol=1e-10, atol=1e-12 * np.max(np.abs(reference.surface_heat_rate)))
+
+
+@pytest.mark.parametrize("nodes", [3, 4, 25])
+@pytest.mark.parametrize("uniform", [True, False])
+def test_small_and_large_grids_match(nodes, uniform):
+    compiled, reference, rng = _pair("compact4", "bdf2", uniform, nodes=nodes, count=37)
+    for step in range(6):
+        surface = _surface(rng, 37, step)
+        compiled.step(0.02, *surface)
+        reference.step(0.02, *surface)
+    np.testing.assert_allclose(compiled.state, reference.state, rtol=0,
+                               atol=1e-12 * np.max(np.abs(reference.state)))
+
+
+@pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
+@pytest.mark.parametrize("uniform", [True, False])
+def test_integrator_interface_matches_numpy_path(integrator, uniform):
+    # Integrator.step(state, dt, kappa, Bi_R, source), as the benchmarks call it
+    compiled, reference, rng = _pair("compact4", integrator, uniform)
+    state_c = state_r = compiled.state
+    kappa = compiled._kappa
+    for step in range(5):
+        biot = rng.uniform(0.0, 3.0, COUNT)
+        source = biot * rng.uniform(300.0, 900.0, COUNT)
+        state_c, flux_c = compiled.integrator.step(state_c, 0.05, kappa, biot, source)
+        state_r, flux_r = reference.integrator.step(state_r, 0.05, kappa, biot, source)
+        state_c, state_r = state_c.copy(), state_r.copy()
+        np.testing.assert_allclose(state_c, state_r, rtol=1e-12)
+        np.testing.assert_allclose(flux_c, flux_r, rtol=0,
+                                   atol=1e-12 * np.max(np.abs(0.05 * source)))
+
+
+def test_a_rejected_step_changes_nothing():
+    # bad input found inside the kernel: the state, the heat and BDF2's history stay as they
+    # were, so the run continues exactly as if the call had not been made
+    compiled, _, rng = _pair("compact4", "bdf2", True)
+    twin, _, _ = _pair("compact4", "bdf2", True)
+    surfaces = [_surface(rng, COUNT, step) for step in range(6)]
+    for surface in surfaces[:3]:
+        compiled.step(0.01, *surface)
+        twin.step(0.01, *surface)
+    state, booked = compiled.state.copy(), compiled.boundary_heat.copy()
+    bad = surfaces[3][0].copy()
+    bad[5] = np.nan
+    with pytest.raises(InputError, match="heat_transfer_coefficient.*particle 5"):
+        compiled.step(0.01, bad, 400.0)
+    bad[5] = -1.0
+    with pytest.raises(InputError, match="heat_transfer_coefficient.*particle 5"):
+        compiled.step(0.01, bad, 400.0)
+    fluid = np.full(COUNT, 400.0)
+    fluid[-1] = np.inf
+    with pytest.raises(InputError, match=f"fluid_temperature.*particle {COUNT - 1}"):
+        compiled.step(0.01, surfaces[3][0], fluid)
+    heat = np.zeros(COUNT)
+    heat[100] = np.nan
+    with pytest.raises(InputError, match="heat_rate.*particle 100"):
+        compiled.step(0.01, surfaces[3][0], 400.0, heat)
+    with pytest.raises(InputError, match="heat_rate"):
+        compiled.step(0.01, surfaces[3][0], 400.0, np.zeros(COUNT - 1))
+    with pytest.raises(InputError, match="fluid_temperature"):
+        compiled.step(0.01, surfaces[3][0], float("nan"))
+    np.testing.assert_array_equal(compiled.state, state)
+    np.testing.assert_array_equal(compiled.boundary_heat, booked)
+    for surface in surfaces[3:]:
+        compiled.step(0.01, *surface)
+        twin.step(0.01, *surface)
+    np.testing.assert_array_equal(compiled.state, twin.state)
+    np.testing.assert_array_equal(compiled.boundary_heat, twin.boundary_heat)
+    assert compiled.steps == twin.steps == 6
+
+
+@pytest.mark.parametrize("compiled_path", [True, False])
+def test_divergence_guard_in_both_paths(compiled_path):
+    particles = Particles.create(50, 2e-3, 0.5, 2500.0, 800.0)
+    solver = ParticleHeatSolver(particles, nodes=8, integrator="backward_euler",
+                                initial_temperature=500.0)
+    solver.integrator.compiled = compiled_path
+    with pytest.raises(DivergenceError, match="non-finite"), \
+            np.errstate(over="ignore", invalid="ignore"):
+        solver.step(0.01, 1e5, 1e308)  # finite input, overflowing source and result
+    solver._bound = 100.0  # a bound below the state: the guard's second check fires
+    with pytest.raises(DivergenceError, match="beyond ten times"):
+        solver.step(0.01, 100.0, 5.0)
+    solver.step(0.01, 100.0, 5.0, heat_rate=1e-3)  # with a heat rate the bound is not checked
+    assert solver.steps == 1
+
+
+def test_kernel_uses_one_compiled_specialisation():
+    # scalars, lists, int arrays and per-particle arrays all reach the same compiled kernel
+    compiled, _, rng = _pair("compact4", "backward_euler", False, count=20)
+    compiled.step(0.01, 100, 400)
+    compiled.step(0.01, [50.0] * 20, np.full(20, 400, dtype=int), heat_rate=np.zeros(20))
+    compiled.step(0.01, rng.uniform(0, 100, 20), 400.0, heat_rate=0.1)
+    assert len(kernels.implicit_step.signatures) == 1
+
+
+def test_numpy_fallback_without_numba():
+    # PARSCALE_NUMBA=0 stands for a machine without numba: the numpy path is chosen by itself
+    import os
+    import subprocess
+    import sys
+
+    code = ("from parscale import Particles, ParticleHeatSolver, kernels\n"
+            "s = ParticleHeatSolver(Particles.create(3, 2e-3, 0.5, 2500.0, 800.0))\n"
+            "s.step(0.1, 100.0, 300.0)\n"
+            "print(kernels.AVAILABLE, s.compiled, round(float(s.surface_temperature[0]), 6))\n")
+    environment = dict(os.environ, PARSCALE_NUMBA="0")
+    output = subprocess.run([sys.executable, "-c", code], env=environment, check=True,
+                            capture_output=True, text=True).stdout.split()
+    assert output[:2] == ["False", "False"]
+    solver = ParticleHeatSolver(Particles.create(3, 2e-3, 0.5, 2500.0, 800.0))
+    solver.step(0.1, 100.0, 300.0)
+    assert float(output[2]) == pytest.approx(float(solver.surface_temperature[0]), abs=2e-6)
