@@ -49,8 +49,11 @@ def matched_tolerance(nodes, integrator="cvode_banded"):
     return chosen, target, error
 
 
-def time_per_step(count, nodes, integrator, repeats=7, warmup=2, **options):
+def time_per_step(count, nodes, integrator, repeats=7, warmup=2, compiled=True, **options):
+    """Fastest of ``repeats`` solver steps (``compiled=False``: the numpy reference path)."""
     solver = _solver(count, nodes, integrator, **options)
+    if not compiled:
+        solver.integrator.compiled = False
     alpha = np.full(count, ALPHA)
     fluid = np.full(count, TF)
     for _ in range(warmup):
@@ -80,6 +83,31 @@ def integrator_only_time(count, nodes, integrator="bdf2", repeats=20):
     return min(samples), state
 
 
+def coupled_step_time(count=3600, nodes=10, scheme="compact4", integrator="backward_euler",
+                      fluid_per_particle=False, compiled=True, repeats=2000, seed=1):
+    """Median and fastest time [s] of ``ParticleHeatSolver.step`` as the coupled bed calls it
+    every DEM step (coupling/bed.py: ~3600 particles, compact4, backward Euler, alpha and the
+    contact heat rate Q per particle, T_f shared or per particle); ``compiled=False`` times the
+    numpy reference path."""
+    rng = np.random.default_rng(seed)
+    particles = Particles.create(count, 1e-3, 1.0, 2500.0, 800.0)
+    solver = ParticleHeatSolver(particles, nodes=nodes, scheme=scheme, integrator=integrator,
+                                initial_temperature=rng.uniform(300.0, 400.0, count))
+    solver.integrator.compiled = compiled and solver.compiled
+    alpha = rng.uniform(50.0, 150.0, count)
+    alpha[:count // 20] = 0.0  # held particles
+    heat = rng.normal(0.0, 1e-3, count)
+    fluid = np.full(count, 350.0) if fluid_per_particle else 350.0
+    samples = []
+    for index in range(repeats + 50):
+        started = time.perf_counter()
+        solver.step(1e-5, heat_transfer_coefficient=alpha, fluid_temperature=fluid,
+                    heat_rate=heat)
+        if index >= 50:
+            samples.append(time.perf_counter() - started)
+    return float(np.median(samples)), float(np.min(samples))
+
+
 def copy_pass_time(state, repeats=50):
     target = np.empty_like(state)
     np.copyto(target, state)
@@ -102,6 +130,7 @@ def run(counts=(1_000, 10_000, 100_000, 1_000_000), node_counts=(10, 25),
                  f"{cvode_error:.2e}")
         for count in counts:
             implicit = time_per_step(count, nodes, "bdf2")
+            reference = time_per_step(count, nodes, "bdf2", compiled=False)
             per_particle = None
             if count <= per_particle_limit:
                 per_particle = time_per_step(count, nodes, "cvode_per_particle", repeats=1,
@@ -115,6 +144,7 @@ def run(counts=(1_000, 10_000, 100_000, 1_000_000), node_counts=(10, 25),
             row = dict(particles=count, nodes=nodes, cvode_tolerance=tolerance,
                        bdf2_error=bdf2_error, cvode_error=cvode_error,
                        bdf2_step_s=implicit, bdf2_integrator_s=integrator_alone,
+                       bdf2_numpy_step_s=reference,
                        cvode_per_particle_step_s=per_particle, cvode_banded_step_s=banded,
                        copy_pass_s=copy,
                        bdf2_ns_per_particle_step=1e9 * implicit / count,
@@ -135,7 +165,8 @@ def format_row(row) -> str:
         return "—" if value is None else f"{value:.0f}x"
 
     return (f"{row['particles']:>9,d} x {row['nodes']:>2d}: BDF2 {ms(row['bdf2_step_s'])} ms "
-            f"({row['bdf2_ns_per_particle_step']:.0f} ns/particle-step), integrator alone "
+            f"({row['bdf2_ns_per_particle_step']:.0f} ns/particle-step; numpy path "
+            f"{ms(row['bdf2_numpy_step_s'])} ms), integrator alone "
             f"{row['integrator_over_copy']:.1f} copy passes; CVODE per particle "
             f"{ms(row['cvode_per_particle_step_s'])} ms ({ratio(row['speedup_vs_per_particle'])}"
             f"), CVODE one system {ms(row['cvode_banded_step_s'])} ms "
@@ -149,12 +180,14 @@ def markdown_table(rows) -> str:
     def ratio(value):
         return "—" if value is None else f"{value:.0f}×"
 
-    lines = ["| particles | nodes | BDF2 step [ms] | ns / particle-step | integrator / copy pass "
+    lines = ["| particles | nodes | BDF2 step [ms] | ns / particle-step | numpy path [ms] "
+             "| integrator / copy pass "
              "| CVODE per particle [ms] | speed-up | CVODE one system [ms] | speed-up |",
-             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for row in rows:
         lines.append(f"| {row['particles']:,} | {row['nodes']} | {ms(row['bdf2_step_s'])} | "
                      f"{row['bdf2_ns_per_particle_step']:.0f} | "
+                     f"{ms(row.get('bdf2_numpy_step_s'))} | "
                      f"{row['integrator_over_copy']:.1f} | "
                      f"{ms(row['cvode_per_particle_step_s'])} | "
                      f"{ratio(row['speedup_vs_per_particle'])} | "

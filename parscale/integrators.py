@@ -59,14 +59,21 @@ class _Workspace:
     def __init__(self, ring: int = 3):
         self.ring = ring
         self._buffers: list[np.ndarray] = []
+        self._pairs: list[tuple[np.ndarray, np.ndarray]] = []
+        self._shape = None
         self._next = 0
 
     def result(self, shape) -> np.ndarray:
-        if not self._buffers or self._buffers[0].shape != shape:
-            self._buffers = [np.empty(shape) for _ in range(self.ring)]
-        buffer = self._buffers[self._next]
+        return self.pair(shape)[0]
+
+    def pair(self, shape) -> tuple[np.ndarray, np.ndarray]:
+        """The next (n x P state, P flux integral) buffers."""
+        if self._shape != shape:
+            self._pairs = [(np.empty(shape), np.empty(shape[1])) for _ in range(self.ring)]
+            self._shape = shape
+        buffers = self._pairs[self._next]
         self._next = (self._next + 1) % self.ring
-        return buffer
+        return buffers
 
     def release(self) -> None:
         """Give the last result buffer back (its step was rejected), so that the ring still
@@ -146,7 +153,6 @@ class _Implicit(Integrator):
         self._extras = (float(m_extra), float(k_extra))
         self._parameter_key = None
         self._parameters = None
-        self._flux_workspace = _Workspace()
         #: [peak |T| of the centre and surface rows, bound it was held to] of the last kernel step
         self.kernel_stats = np.zeros(2)
         self._factors, self._scratch = kernels.workspace(self.size)
@@ -166,16 +172,15 @@ class _Implicit(Integrator):
                     fluid, heat, boundary_heat, extra_heat, bound, book):
         """One pass of :func:`parscale.kernels.implicit_step`: (new, flux integral, status).
         A rejected step (status != 0) gives its buffers back."""
-        if state.dtype != np.float64 or not state.flags.c_contiguous \
-                or not state.flags.writeable:
+        layout = state.flags
+        if not (layout.c_contiguous and layout.writeable) or state.dtype != np.float64:
             state = np.array(state, dtype=float, order="C")
         flags = kernels.UNIFORM if self._is_uniform(kappa) else 0
         if previous is not None:
             flags |= kernels.MULTISTEP
         if book:
             flags |= kernels.BOOK
-        new = self._workspace.result(state.shape)
-        flux = self._flux_workspace.result((state.shape[1],))
+        new, flux = self._workspace.pair(state.shape)
         status = kernels.implicit_step(
             state, state if previous is None else previous, new, flux,
             flux if previous_flux is None else previous_flux, self._parameters_for(time_step),
@@ -183,7 +188,6 @@ class _Implicit(Integrator):
             extra_heat, self.kernel_stats, self._factors, self._scratch, bound, flags)
         if status:
             self._workspace.release()
-            self._flux_workspace.release()
         return new, flux, status
 
     def _compiled_step(self, state, time_step, kappa, biot_radius, source, previous=None,

@@ -25,23 +25,29 @@ def _shared(values: np.ndarray) -> np.ndarray:
     return values[:1].copy() if np.all(values == values[0]) else values.copy()
 
 
-def _surface_input(name: str, value, count: int, nonnegative: bool) -> np.ndarray:
-    """A surface input for the compiled step: a checked length-1 array for a scalar, the array
-    itself (checked by the kernel: finite, >= 0 where required) for one value per particle.
-    Only cheap checks here: type, dtype, shape."""
+def _surface_input(name: str, value, count: int, nonnegative: bool, buffer: np.ndarray):
+    """A surface input for the compiled step as (array for the kernel, value to keep): one value
+    per particle is passed on as it is (the kernel checks it: alpha >= 0, all finite), a scalar
+    is checked here and written into ``buffer`` (length 1). Only cheap checks here."""
     if type(value) is np.ndarray:
-        if value.shape == (count,) and count > 1 and value.dtype == _FLOAT \
-                and value.flags.c_contiguous and value.flags.writeable:
-            return value
+        if value.shape == (count,) and count > 1 and value.dtype == _FLOAT:
+            layout = value.flags
+            if layout.c_contiguous and layout.writeable:
+                return value, value
     elif type(value) is float or type(value) is int:
-        return per_particle(name, value, 1, positive=nonnegative, allow_zero=True)
+        scalar = float(value)
+        if math.isfinite(scalar) and (scalar >= 0.0 or not nonnegative):
+            buffer[0] = scalar
+            return buffer, scalar
     array = np.asarray(value, dtype=float)
     if array.ndim == 0:
-        return per_particle(name, array, 1, positive=nonnegative, allow_zero=True)
+        scalar = float(per_particle(name, array, 1, positive=nonnegative, allow_zero=True)[0])
+        buffer[0] = scalar
+        return buffer, scalar
     array = per_particle(name, array, count, positive=nonnegative, allow_zero=True)
     if not (array.flags.c_contiguous and array.flags.writeable):
         array = array.copy()
-    return array
+    return array, array
 
 
 class ParticleHeatSolver:
@@ -102,6 +108,7 @@ class ParticleHeatSolver:
         self._rl = _shared(self._radius_over_conductivity)
         self._iq = _shared(self._inverse_flux_scale)
         self._fs = _shared(self._flux_scale)
+        self._scalars = np.zeros((3, 1))  # scalar alpha, T_f, Q as the kernel takes them
 
     @property
     def compiled(self) -> bool:
@@ -143,20 +150,22 @@ class ParticleHeatSolver:
     def _compiled_step(self, time_step, alpha_in, fluid_in, heat_in, count) -> None:
         """:meth:`step` in one pass (parscale.kernels): source, step, flux bookkeeping and
         the checks of inputs and result; nothing changes when a check fails."""
-        alpha = _surface_input("heat_transfer_coefficient", alpha_in, count, True)
-        fluid = _surface_input("fluid_temperature", fluid_in, count, False)
-        heat = _surface_input("heat_rate", heat_in, count, False)
-        integrator = self.integrator
-        new, status = integrator.surface_step(self.state, time_step, self._kappa, self._rl,
-                                              self._iq, self._fs, alpha, fluid, heat,
-                                              self.boundary_heat, self._extra_heat,
-                                              self._bound)
+        scalars = self._scalars
+        alpha, alpha_kept = _surface_input("heat_transfer_coefficient", alpha_in, count, True,
+                                           scalars[0])
+        fluid, fluid_kept = _surface_input("fluid_temperature", fluid_in, count, False,
+                                           scalars[1])
+        heat, _ = _surface_input("heat_rate", heat_in, count, False, scalars[2])
+        new, status = self.integrator.surface_step(self.state, time_step, self._kappa, self._rl,
+                                                   self._iq, self._fs, alpha, fluid, heat,
+                                                   self.boundary_heat, self._extra_heat,
+                                                   self._bound)
         if status:
             self._reject(status, (alpha_in, fluid_in, heat_in), count)
         self.state = new
         self.time += time_step
         self.steps += 1
-        self._last_surface = (alpha, fluid)
+        self._last_surface = (alpha_kept, fluid_kept)
 
     def _reject(self, status: int, surface, count: int):
         """Raise the error a kernel status stands for (the messages of the numpy path)."""
