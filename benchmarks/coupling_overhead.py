@@ -35,9 +35,12 @@ from liggghts.case import ShearedBedCase
 PHASES = ("run 1", "receive", "fluid", "parscale", "hold", "send")
 
 
-def _block(function, steps: int) -> float:
-    started = time.perf_counter()
+def _block(function, steps: int, cpu: list) -> float:
+    """Wall time per step of ``function``; its CPU time per step (this process only, so
+    other jobs on the machine do not count) is appended to ``cpu``."""
+    started, cpu_started = time.perf_counter(), time.process_time()
     function()
+    cpu.append((time.process_time() - cpu_started) / steps)
     return (time.perf_counter() - started) / steps
 
 
@@ -45,6 +48,7 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
     case = ShearedBedCase(length_ratio=lateral, width_ratio=lateral, peclet=1.0, biot=2.0,
                           initial_profile="fin")
     modes = {"dem": [], "coupled": [], "run1": []}
+    cpu = {"dem": [], "coupled": [], "run1": []}
     phases = {name: [] for name in PHASES}
     with tempfile.TemporaryDirectory(prefix="coupling-overhead-") as folder:
         with CoupledBed(case, folder, options=CouplingOptions(nodes=nodes)) as bed:
@@ -61,12 +65,12 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
 
             for _ in range(rounds):
                 bed.coupling_enabled = False
-                modes["dem"].append(_block(dem_only, steps))
+                modes["dem"].append(_block(dem_only, steps, cpu["dem"]))
                 bed.send_to_dem()  # Temp back to the surface temperatures after the DEM block
                 bed.coupling_enabled = True
-                modes["coupled"].append(_block(lambda: bed.advance(steps), steps))
+                modes["coupled"].append(_block(lambda: bed.advance(steps), steps, cpu["coupled"]))
                 bed.coupling_enabled = False
-                modes["run1"].append(_block(run_one_driver, steps))
+                modes["run1"].append(_block(run_one_driver, steps, cpu["run1"]))
                 # breakdown: the named steps of the exchange, timed one by one
                 totals = np.zeros(len(PHASES))
                 repeats = max(steps // 4, 10)
@@ -91,6 +95,7 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
             atoms, bed_particles = bed.engine.natoms, bed._bed_ids.size
             parscale_split = _parscale_split(bed)
     median = {name: statistics.median(values) for name, values in modes.items()}
+    cpu_median = {name: statistics.median(values) for name, values in cpu.items()}
     dem, coupled = modes["dem"], modes["coupled"]
     return {"atoms": atoms, "bed_particles": bed_particles, "nodes": nodes,
             "steps_per_block": steps, "rounds": rounds, "driver": "callback",
@@ -105,6 +110,11 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
                 100.0 * (c - d) / d for c, d in zip(coupled, dem)),
             "run1_driver_overhead_percent": 100.0 * (median["run1"] - median["dem"])
             / median["dem"],
+            "cpu_median_us": {name: 1e6 * value for name, value in cpu_median.items()},
+            "cpu_overhead_percent": 100.0 * (cpu_median["coupled"] - cpu_median["dem"])
+            / cpu_median["dem"],
+            "cpu_overhead_percent_per_round": [100.0 * (c - d) / d for c, d in
+                                               zip(cpu["coupled"], cpu["dem"])],
             "breakdown_median_us": {name: 1e6 * statistics.median(values)
                                     for name, values in phases.items()},
             "parscale_isolated_us": parscale_split}
@@ -155,6 +165,11 @@ def main(argv=None) -> dict:
           f"medians); {result['overhead_percent_paired_median']:.1f} % (median of the paired "
           f"rounds: " + ", ".join(f"{p:.1f}" for p in result["overhead_percent_per_round"])
           + ")")
+    print(f"CPU time   : DEM only {result['cpu_median_us']['dem']:.0f}, coupled "
+          f"{result['cpu_median_us']['coupled']:.0f} us/step: overhead "
+          f"{result['cpu_overhead_percent']:.1f} % (rounds: " + ", ".join(
+              f"{p:.1f}" for p in result["cpu_overhead_percent_per_round"])
+          + "; this process's CPU only, immune to other jobs)")
     print("breakdown  : " + ", ".join(f"{name} {value:.0f} us" for name, value in
                                       result["breakdown_median_us"].items()))
     split = result["parscale_isolated_us"]

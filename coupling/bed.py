@@ -344,6 +344,7 @@ class CoupledBed:
         #: (callback driver, at post_force); 0 after a whole run (run driver)
         self._pending_flux_step = 0.0
         self._nlocal: int | None = None  # LIGGGHTS' nlocal while inside its callback
+        self._serial_getters: dict | None = None
         self._view = None
         self.map_rebuilds = 0
         self._geometry = {"box_lengths": (case.box_length, case.box_height, case.box_width),
@@ -539,11 +540,20 @@ class CoupledBed:
     def particle_view(self) -> ParticleView:
         """The coupled particles (solver rows) as a fluid model sees them (rank 0; under MPI
         positions, velocities and radii are those gathered for the model's ``fields``)."""
+        getters = self._serial_getters if self.comm is None else None
+        if getters is None:
+            getters = self._view_getters()
+            if self.comm is None:  # the getters read the live state: built once
+                self._serial_getters = getters
+        return ParticleView(getters, time=self.step_count * self.case.time_step,
+                            interval=self.interval, geometry=self._geometry)
+
+    def _view_getters(self) -> dict:
         solver = self.solver
 
         def by_row(name, columns=None):
             local = self._map
-            values = self._views.get("atom", name)
+            values = self._views.get("atom", name, self._nlocal)
             shape = (self._bed_ids.size,) if columns is None else (self._bed_ids.size, columns)
             out = np.empty(shape)
             out[local.rows] = values[local.bed]
@@ -559,8 +569,7 @@ class CoupledBed:
         else:
             for name, values in getattr(self, "_gathered", {}).items():
                 getters[name] = (lambda v: (lambda: v))(values)
-        return ParticleView(getters, time=self.step_count * self.case.time_step,
-                            interval=self.interval, geometry=self._geometry)
+        return getters
 
     def fluid_exchange(self):
         """alpha and T_f per particle (Eq. 11) from the fluid model; alpha = 0 for the held
