@@ -33,9 +33,16 @@ lives in parscale. Energy, as for the rough-wall bed (asserted in tests/coupling
 
     sum_i [H_i(t) - H_i(0)] = heat from A + heat from C + heat from the fluid   (round-off)
 
+In the periodic box A touches C across the boundary: the heat from A and from C includes what
+flows straight from A to C (measured at Pe = 1, Bi = 2: ~5x the heat A gives the rough-wall
+bed), so here the heat from A is not the heat through B; use the fluxes of region B.
+
 IPC: the per-atom arrays travel through a memory-mapped file in the run directory
 (:class:`coupling.lees_edwards_child.ExchangeBuffer`), a one-line message each way per
-coupling step through the child's stdin/stdout; ``timings["ipc"]`` is what that costs. A
+coupling step through the child's stdin/stdout; ``timings["ipc"]`` is what that costs
+(benchmarks/lees_edwards_ipc.py: ~100 us per coupling step at 660 particles on the shared
+2-core machine, of which an empty round trip is 7 us; the rest is the child's copies and the
+two processes waking up). A
 failure in the child raises :class:`LammpsChildError` here with the child's message; the child
 ends when this process closes the bed or dies (end of its stdin).
 
@@ -120,7 +127,11 @@ class LeesEdwardsCoupledBed:
         self.solver = None
         self.step_count = 0
         self.coupling_count = 0
+        #: wall time [s]: DEM (the child's run less its callbacks), coupling (steps 2-6 here),
+        #: ipc (the child's callbacks less the coupling: messages, buffer copies, waking up)
         self.timings = {"dem": 0.0, "coupling": 0.0, "ipc": 0.0}
+        #: the child's side [s]: all time in its callbacks, of which waiting for this process
+        self.child_timings = {"callback": 0.0, "wait": 0.0}
         self._process: subprocess.Popen | None = None
         self._buffer: ExchangeBuffer | None = None
 
@@ -155,45 +166,56 @@ class LeesEdwardsCoupledBed:
         self.solver = ParticleHeatSolver(particles, nodes=options.nodes, scheme=options.scheme,
                                          integrator=options.integrator,
                                          initial_temperature=packing.temperatures[bed])
-        buffer_path = self.directory / "exchange.buffer"
-        self._buffer = ExchangeBuffer(buffer_path, count, create=True)
+        # the child builds its atoms from the buffer: positions, velocities, temperatures
+        self._buffer = ExchangeBuffer(self.directory / "exchange.buffer", count, create=True)
         self._buffer.position[:] = packing.positions[bed]
         self._buffer.velocity[:] = packing.velocities[bed]
-        self._surface_rows = self.solver.surface_temperature
+        self._surface_rows = self.solver.surface_temperature  # T_written of step 2
         self._buffer.surface[:] = self._surface_rows
-        case_file = write_text_atomic(self.directory / "case.json", json.dumps(case.to_dict()))
+        self._start_child(python, environment, count)
+        self._prepare_exchange(packing.positions[bed, 1])
+        return self
+
+    def _start_child(self, python: str, environment: dict, count: int) -> None:
+        case_file = write_text_atomic(self.directory / "case.json",
+                                      json.dumps(self.case.to_dict()))
         environment.setdefault("OPENBLAS_NUM_THREADS", "1")
         self._log_path = self.directory / "lammps_child.log"
-        log = open(self._log_path, "wb")
-        try:
-            self._process = subprocess.Popen(
-                [python, "-m", "coupling.lees_edwards_child", str(case_file), str(buffer_path),
-                 str(options.coupling_interval)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                stderr=log, env=environment, cwd=self.directory, bufsize=0)
-        except OSError as error:
-            self._buffer.close()
-            raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) cannot "
-                                   f"be started: {error}") from None
-        finally:
-            log.close()
+        command = [python, "-m", "coupling.lees_edwards_child", str(case_file.resolve()),
+                   str(self._buffer.path.resolve()), str(self.options.coupling_interval)]
+        with open(self._log_path, "wb") as log:
+            try:
+                self._process = subprocess.Popen(command, stdin=subprocess.PIPE,
+                                                 stdout=subprocess.PIPE, stderr=log,
+                                                 env=environment, cwd=self.directory, bufsize=0)
+            except OSError as error:
+                self.close()
+                raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) "
+                                       f"cannot be started: {error}") from None
         self._finalizer = weakref.finalize(self, _end_child, self._process)
         self._pending = bytearray()
         try:
             words = self._expect("ready")
+            if int(words[0]) != count:
+                raise LammpsChildError(f"the child holds {words[0]} atoms, expected {count}")
+        except LammpsChildError as error:
+            self.close()
+            raise LammpsChildError(f"{error} (LAMMPS interpreter {python}: $LAMMPS_PYTHON, "
+                                   f"e.g. .venv-lammps/bin/python from tools/setup.sh)") from None
         except BaseException:
             self.close()
             raise
-        if int(words[0]) != count:
-            self.close()
-            raise LammpsChildError(f"the child holds {words[0]} atoms, expected {count}")
         self._start_step = int(words[1])
-        self._heat_capacity_rows = self._buffer.mass * case.heat_capacity  # LAMMPS' m c_p
-        if np.ptp(self._heat_capacity_rows) <= 1e-14 * np.max(self._heat_capacity_rows):
-            self._heat_capacity_rows = float(self._heat_capacity_rows[0])
-        self._stored_start = float(self.solver.stored_heat.sum())
-        self._fluid_start = float(self.solver.fluid_heat.sum())
+
+    def _prepare_exchange(self, heights: np.ndarray) -> None:
+        """State of the exchange (steps 2-6) and its bookkeeping, after the child is up."""
+        case, solver = self.case, self.solver
+        count = solver.particles.count
+        self._capacity_rows = self._buffer.mass * case.heat_capacity  # m c_p as LAMMPS has it
+        self._stored_start = float(solver.stored_heat.sum())
+        self._fluid_start = float(solver.fluid_heat.sum())
         self._contact_rows = np.zeros(count)
-        self._height_rows = packing.positions[bed, 1].copy()
+        self._height_rows = heights.copy()
         self._held_buffers = (np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64))
         self._held_rows = {"top": np.zeros(0, np.int64), "bottom": np.zeros(0, np.int64)}
         self._alpha_rows = np.zeros(count)
@@ -201,13 +223,11 @@ class LeesEdwardsCoupledBed:
         # the buffer is in row order (row = id - 1) and there are no wall layers
         self._row_order = np.arange(count, dtype=np.int64)
         self._no_atoms = np.zeros(0, dtype=np.int64)
-        self._capacity_array = np.broadcast_to(np.asarray(self._heat_capacity_rows, float),
-                                               (count,)).copy()
-        grid = self.solver.grid
+        grid, particles = solver.grid, solver.particles
         self._unit_state = grid.from_temperature(np.ones((grid.nodes, 1)))[:, 0].copy()
         self._unit_content = float(grid.heat_weights @ self._unit_state)
         self._heat_per_content = (4.0 * math.pi * particles.density * particles.heat_capacity
-                                  * particles.radius ** 3)
+                                  * particles.radius ** 3)  # stored heat per unit w . y
         self.hold_heat = {"top": 0.0, "bottom": 0.0}
         self.contact_heat_total = 0.0
         self._ids = np.arange(1, count + 1)
@@ -215,7 +235,6 @@ class LeesEdwardsCoupledBed:
         self._geometry = {"box_lengths": (case.box_length, case.bed_height, case.box_width),
                           "bed_limits": (y_low, y_high),
                           "region_b_bounds": case.region_b_bounds}
-        return self
 
     def close(self) -> None:
         """Stop the child (quit, then kill after 10 s) and remove the shared buffer."""
@@ -257,8 +276,9 @@ class LeesEdwardsCoupledBed:
         code = self._process.wait(timeout=10)
         tail = self._log_path.read_text(errors="replace").strip().splitlines()[-15:]
         return LammpsChildError(f"the LAMMPS child (pid {self._process.pid}) ended with exit "
-                                f"code {code}; last lines of {self._log_path}:\n"
-                                + "\n".join(tail))
+                                f"code {code}; " + (f"last lines of {self._log_path}:\n"
+                                                    + "\n".join(tail) if tail else
+                                                    f"{self._log_path} is empty"))
 
     def _receive(self) -> tuple[str, list[str]]:
         """The next message of the child; its ``error`` raises LammpsChildError."""
@@ -337,6 +357,8 @@ class LeesEdwardsCoupledBed:
             elif verb == "done":
                 self.step_count = int(words[0]) - self._start_step
                 callback = float(words[1])
+                self.child_timings["callback"] += callback
+                self.child_timings["wait"] += float(words[2])
                 self.timings["dem"] += time.perf_counter() - started - callback
                 self.timings["ipc"] += callback - (self.timings["coupling"] - coupling_before)
                 return
@@ -374,7 +396,7 @@ class LeesEdwardsCoupledBed:
         top, bottom = self._held_buffers
         tops, bottoms, _, _, total = kernels.receive(
             buffer.temperature, self._contact_rows, 0.0, buffer.position, self._row_order,
-            self._surface_rows, self._capacity_array, self.interval, low, high, self._no_atoms,
+            self._surface_rows, self._capacity_rows, self.interval, low, high, self._no_atoms,
             self._no_atoms, 0.0, self.case.temperature_top, self.case.temperature_bottom,
             self._contact_rows, self._height_rows, top, bottom)
         self._held_rows = {"top": top[:tops], "bottom": bottom[:bottoms]}
@@ -516,7 +538,8 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
     y_low, y_high = _box(case)
     velocity_edges = np.linspace(y_low, y_high, 16)
     series = {key: [] for key in ("conductive", "convective", "count", "transferred", "time",
-                                  "from_top", "from_bottom", "from_fluid")}
+                                  "from_top", "from_bottom", "from_fluid", "overlap",
+                                  "coordination")}
     mean_profiles, surface_profiles, velocity_profiles = [], [], []
     with LeesEdwardsCoupledBed(case, directory, options=options, fluid=fluid) as bed:
         bed.advance(settle)
@@ -524,7 +547,8 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
             bed.advance(every)
             snap = bed.snapshot()
             fluxes = reduce_snapshot(case, snap)
-            for key in ("conductive", "convective", "count", "transferred"):
+            for key in ("conductive", "convective", "count", "transferred", "overlap",
+                        "coordination"):
                 series[key].append(fluxes[key])
             series["time"].append(snap.time)
             for key in ("from_top", "from_bottom", "from_fluid"):
@@ -585,6 +609,8 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
         "convective_flux": average(convection, counts),  # Eq. 14 weighting
         "total_flux": average(total),
         "transferred_heat_rate": average(series["transferred"]),
+        "overlap": average(series["overlap"]),  # mean delta/d_p of B's contacts
+        "coordination": average(series["coordination"]),
         "powers_steady": powers,
         "energy_ledger": ledger,
         "profile": {"y_star": ((centres - low) / case.particle_diameter).tolist(),
@@ -600,22 +626,36 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
 
 
 # ====================================================================== LE vs rough walls
-#: the compared point (issue 4 item 2 / issue 5): dense, fast shear, Pe = 1, Bi = 2
-COMPARE_POINT = dict(volume_fraction=0.64, shear_rate_dimensionless=0.1, peclet=1.0, biot=2.0)
+#: the compared points (issue 4 item 2 / issue 5), phi = 0.64 and gamma_dot = 0.1 (400 DEM
+#: steps per strain unit): Pe = 1, Bi = 2, where the fin profile decays within ~1 d_p of A and
+#: C, so q_cond over B is set at the edges; and Pe = 0.01, Bi = 1e-4, bulk conduction
+COMPARE_POINTS = (dict(volume_fraction=0.64, shear_rate_dimensionless=0.1, peclet=1.0,
+                       biot=2.0),
+                  dict(volume_fraction=0.64, shear_rate_dimensionless=0.1, peclet=0.01,
+                       biot=1e-4))
+_COMPARED = (("conductive_flux", "q_cond / q_s (Eq. 10)"),
+             ("convective_flux", "q_conv / q_s (Eqs. 12-14)"),
+             ("total_flux", "total / q_s"),
+             ("overlap", "mean overlap delta / d_p in B"),
+             ("coordination", "coordination number Z in B"))
 
 
 def compare_shear(target, *, quick: bool | None = None, lateral: int | None = None,
                   settle_strain: float | None = None, average_strain: float | None = None,
-                  point: dict | None = None, options: CouplingOptions | None = None):
-    """Conductive and convective fluxes (Eqs. 10, 12-14, over q_s of Eq. 15) of the coupled
-    Lees-Edwards bed against the coupled rough-wall LIGGGHTS bed (:class:`coupling.bed.
-    CoupledBed` through :func:`coupling.measure.measure_point`) at one point, same case, same
-    parscale model, same reduction.
+                  points=COMPARE_POINTS, options: CouplingOptions | None = None):
+    """Conductive and convective fluxes (Eqs. 10, 12-14, over q_s of Eq. 15) and the contact
+    structure of the coupled Lees-Edwards bed (:func:`measure_lees_edwards`) against the
+    coupled rough-wall LIGGGHTS bed (:class:`coupling.bed.CoupledBed` through
+    :func:`coupling.measure.measure_point`): same case, same parscale model, same reduction
+    (:func:`coupling.measure.reduce_snapshot`). The box of the Lees-Edwards bed is the wall
+    bed's interior (height H), so region B is the same slab in both.
 
     ``target``: a stage context (``directory``, ``full``, ``progress``) or a folder. Quick
-    (default without a context's full mode): lateral 6 d_p, 5 + 15 strain units; full:
-    lateral 8 d_p, 20 + 40. Writes ``lees_edwards_vs_walls.json`` and ``.md`` into the folder
-    (runs under ``runs/lees_edwards_vs_walls/``); returns (Markdown lines, data)."""
+    (default without a context's full mode): lateral 6 d_p, 10 + 40 strain units per point
+    (about 70 s of CPU for the two default points); full: lateral 8 d_p, 20 + 80. ``points``:
+    case fields per point (initial profile: fin for Bi >= 0.1, linear below, as the sweeps).
+    Writes ``lees_edwards_vs_walls.json`` and ``.md`` into the folder (runs under
+    ``runs/lees_edwards_vs_walls/``); returns (Markdown lines, data)."""
     from coupling.measure import measure_point
 
     directory = Path(getattr(target, "directory", target))
@@ -623,67 +663,95 @@ def compare_shear(target, *, quick: bool | None = None, lateral: int | None = No
     if quick is None:
         quick = not getattr(target, "full", False)
     lateral = lateral if lateral is not None else (6 if quick else 8)
-    settle = settle_strain if settle_strain is not None else (5.0 if quick else 20.0)
-    average = average_strain if average_strain is not None else (15.0 if quick else 40.0)
-    chosen = dict(COMPARE_POINT, **(point or {}))
-    case = ShearedBedCase(length_ratio=lateral, width_ratio=lateral, initial_profile="fin",
-                          **chosen)  # validates every field before a solver starts
+    settle = settle_strain if settle_strain is not None else (10.0 if quick else 20.0)
+    average = average_strain if average_strain is not None else (40.0 if quick else 80.0)
     options = options or CouplingOptions()
-    runs = directory / "runs" / "lees_edwards_vs_walls"
-    results = {}
-    for name in ("rough_walls", "lees_edwards"):
-        if progress:
-            progress(f"{name}: {case.bed_particle_count} bed spheres, {settle:g} + {average:g} "
-                     f"strain units")
-        cpu, children = time.process_time(), _children_cpu()
-        if name == "rough_walls":
-            result = measure_point(case, runs / name, settle_strain=settle,
-                                   average_strain=average, options=options)
-            result["engine"] = "LIGGGHTS 3.8 rough walls + parscale (coupling.bed.CoupledBed)"
-            result["cpu_s"] = {"parent": time.process_time() - cpu,
-                               "children": _children_cpu() - children}
-        else:
-            result = measure_lees_edwards(case, runs / name, settle_strain=settle,
-                                          average_strain=average, options=options)
-        results[name] = result
-    rows = []
-    for key, label in (("conductive_flux", "q_cond / q_s (Eq. 10)"),
-                       ("convective_flux", "q_conv / q_s (Eqs. 12-14)"),
-                       ("total_flux", "total / q_s")):
-        walls, shear = results["rough_walls"][key], results["lees_edwards"][key]
-        ratio = shear["mean"] / walls["mean"] if walls["mean"] else math.nan
-        error = abs(ratio) * math.hypot(shear["standard_error"] / shear["mean"],
-                                        walls["standard_error"] / walls["mean"]) \
-            if walls["mean"] and shear["mean"] else math.nan
-        rows.append({"quantity": key, "label": label, "rough_walls": walls,
-                     "lees_edwards": shear, "ratio": ratio, "ratio_standard_error": error})
-    cpu_s = {name: sum(result["cpu_s"].values()) for name, result in results.items()}
-    data = {"point": case.to_dict(), "quick": quick, "settle_strain": settle,
-            "average_strain": average, "options": results["lees_edwards"]["options"],
-            "rows": rows, "cpu_s": cpu_s, "results": results}
+    cases = []
+    for point in points:  # every case validated before a solver starts
+        fields = dict(point)
+        fields.setdefault("initial_profile", "fin" if fields.get("biot", 1e-4) >= 0.1
+                          else "linear")
+        cases.append(ShearedBedCase(length_ratio=lateral, width_ratio=lateral, **fields))
+    measured = []
+    for case in cases:
+        key = f"Pe{case.peclet:g}_Bi{case.biot:g}"
+        runs = directory / "runs" / "lees_edwards_vs_walls" / key
+        results = {}
+        for name in ("rough_walls", "lees_edwards"):
+            if progress:
+                progress(f"{key} {name}: {case.bed_particle_count} bed spheres, {settle:g} + "
+                         f"{average:g} strain units")
+            cpu, children = time.process_time(), _children_cpu()
+            if name == "rough_walls":
+                result = measure_point(case, runs / name, settle_strain=settle,
+                                       average_strain=average, options=options)
+                result["engine"] = "LIGGGHTS 3.8 rough walls + parscale (coupling.bed)"
+                result["cpu_s"] = {"parent": time.process_time() - cpu,
+                                   "children": _children_cpu() - children}
+            else:
+                result = measure_lees_edwards(case, runs / name, settle_strain=settle,
+                                              average_strain=average, options=options)
+            results[name] = result
+        rows = []
+        for quantity, label in _COMPARED:
+            walls, shear = results["rough_walls"][quantity], results["lees_edwards"][quantity]
+            ratio = error = math.nan
+            if walls["mean"] and shear["mean"]:
+                ratio = shear["mean"] / walls["mean"]
+                error = abs(ratio) * math.hypot(shear["standard_error"] / shear["mean"],
+                                                walls["standard_error"] / walls["mean"])
+            rows.append({"quantity": quantity, "label": label, "rough_walls": walls,
+                         "lees_edwards": shear, "ratio": ratio, "ratio_standard_error": error})
+        measured.append({"key": key, "case": case.to_dict(), "rows": rows,
+                         "cpu_s": {name: sum(result["cpu_s"].values())
+                                   for name, result in results.items()},
+                         "results": results})
+    data = {"quick": quick, "lateral": lateral, "settle_strain": settle,
+            "average_strain": average,
+            "options": {"coupling_interval": options.coupling_interval, "nodes": options.nodes,
+                        "scheme": options.scheme, "integrator": options.integrator},
+            "points": measured,
+            "cpu_s": sum(sum(point["cpu_s"].values()) for point in measured)}
     write_json_atomic(directory / "lees_edwards_vs_walls.json", data)
-    le = results["lees_edwards"]
-    lines = ["### Lees-Edwards (LAMMPS) vs rough-wall (LIGGGHTS) shear, both coupled to parscale",
-             "",
-             f"phi = {case.volume_fraction:g}, gamma_dot = {case.shear_rate_dimensionless:g}, "
-             f"Pe = {case.peclet:g}, Bi = {case.biot:g}, {lateral} x 15 x {lateral} d_p "
-             f"({case.bed_particle_count} bed spheres), {options.scheme} {options.nodes} nodes, "
-             f"coupled every {options.coupling_interval} step(s); {settle:g} strain units "
-             f"settling, {average:g} sampled (mean +- batch-means standard error).", "",
-             "| flux | rough walls | Lees-Edwards | LE / walls |", "|---|---:|---:|---:|"]
-    for row in rows:
-        walls, shear = row["rough_walls"], row["lees_edwards"]
-        lines.append(f"| {row['label']} | {walls['mean']:.4g} +- {walls['standard_error']:.2g} "
-                     f"| {shear['mean']:.4g} +- {shear['standard_error']:.2g} "
-                     f"| {row['ratio']:.3f} +- {row['ratio_standard_error']:.3f} |")
-    lines += ["",
-              f"Lees-Edwards velocity profile: slope / gamma = "
-              f"{le['velocity']['slope_over_shear_rate']:.3f}, rms deviation "
-              f"{le['velocity']['rms_deviation_over_wall_speed']:.3f} of the wall speed; energy "
-              f"residual {le['energy_ledger']['relative_residual']:.1e} (LE), "
-              f"{results['rough_walls']['energy_ledger']['relative_residual']:.1e} (walls); IPC "
-              f"{1e6 * le['ipc_per_coupling_step_s']:.0f} us per coupling step.",
-              f"CPU time: rough walls {cpu_s['rough_walls']:.0f} s, Lees-Edwards "
-              f"{cpu_s['lees_edwards']:.0f} s (parent + LAMMPS child).", ""]
+    lines = _comparison_table(data)
     write_text_atomic(directory / "lees_edwards_vs_walls.md", "\n".join(lines) + "\n")
     return lines, data
+
+
+def _comparison_table(data: dict) -> list[str]:
+    first = data["points"][0]["case"]
+    options = data["options"]
+    lines = ["### Lees-Edwards (LAMMPS) vs rough-wall (LIGGGHTS) shear, both coupled to parscale",
+             "",
+             f"phi = {first['volume_fraction']:g}, gamma_dot = "
+             f"{first['shear_rate_dimensionless']:g}, {data['lateral']} x 15 x {data['lateral']} "
+             f"d_p, {options['scheme']} {options['nodes']} nodes, coupled every "
+             f"{options['coupling_interval']} DEM step(s); {data['settle_strain']:g} strain "
+             f"units settling, {data['average_strain']:g} sampled; mean +- batch-means "
+             f"standard error (which underestimates, liggghts/README.md). Region B is the same "
+             f"slab in both beds (the Lees-Edwards box is the wall bed's interior).", "",
+             "| Pe | Bi | quantity | rough walls | Lees-Edwards | LE / walls |",
+             "|---:|---:|---|---:|---:|---:|"]
+    for point in data["points"]:
+        case = point["case"]
+        for row in point["rows"]:
+            walls, shear = row["rough_walls"], row["lees_edwards"]
+            lines.append(f"| {case['peclet']:g} | {case['biot']:g} | {row['label']} | "
+                         f"{walls['mean']:.4g} +- {walls['standard_error']:.2g} | "
+                         f"{shear['mean']:.4g} +- {shear['standard_error']:.2g} | "
+                         f"{row['ratio']:.3f} +- {row['ratio_standard_error']:.3f} |")
+    lines.append("")
+    for point in data["points"]:
+        le, walls = point["results"]["lees_edwards"], point["results"]["rough_walls"]
+        case = point["case"]
+        lines.append(
+            f"- Pe = {case['peclet']:g}, Bi = {case['biot']:g}: Lees-Edwards velocity slope / "
+            f"gamma = {le['velocity']['slope_over_shear_rate']:.3f} (rms deviation "
+            f"{le['velocity']['rms_deviation_over_wall_speed']:.3f} of the wall speed); energy "
+            f"residual {le['energy_ledger']['relative_residual']:.1e} (LE), "
+            f"{walls['energy_ledger']['relative_residual']:.1e} (walls); IPC "
+            f"{1e6 * le['ipc_per_coupling_step_s']:.0f} us per coupling step; CPU "
+            f"{point['cpu_s']['rough_walls']:.0f} s (walls), {point['cpu_s']['lees_edwards']:.0f}"
+            f" s (LE, parent + LAMMPS child)")
+    lines += ["", f"CPU time in all: {data['cpu_s']:.0f} s.", ""]
+    return lines

@@ -116,12 +116,20 @@ fix heat all heat/flow constant {case.heat_capacity!r}
 fix deform all deform 1 xy erate {case.shear_rate!r} remap v flip yes
 fix {self.FIX} all external pf/callback {self.interval} 1
 """)
-        lmp.set_fix_external_callback(self.FIX, self._on_step)
+        # a bare ctypes callback: lammps.set_fix_external_callback would wrap tag, x and f in
+        # three new numpy arrays per call (~30 us); the views below are cached instead
+        self._callback = lmp.FIX_EXTERNAL_CALLBACK_FUNC(self._on_step)
+        lmp.lib.lammps_set_fix_external_callback(lmp.lmp, self.FIX.encode(), self._callback,
+                                                 None)
         self.last_coupled = self.step  # the set-up below is no coupling step
         self.aborted = False
         self.motion = False
         self.callback_time = self.wait_time = 0.0
         self._views: dict = {}
+        # our own prototype of lammps_extract_atom (the wrapper changes its restype per call)
+        self._extract = ctypes.CDLL(lmp.lib._name).lammps_extract_atom
+        self._extract.argtypes, self._extract.restype = [ctypes.c_void_p, ctypes.c_char_p], \
+            ctypes.c_void_p
         lmp.command("run 0")
         local = self._local()
         ids = self.view("id")[:local]
@@ -140,11 +148,10 @@ fix {self.FIX} all external pf/callback {self.interval} 1
 
     def view(self, name: str) -> np.ndarray:
         """numpy view of a per-atom array (local + ghost rows), rebuilt only when LAMMPS moved
-        it (a ctypes address check, ~1 us, instead of a new view, ~10 us)."""
-        pointer = self.lmp.extract_atom(name)
-        address = ctypes.cast(pointer, ctypes.c_void_p).value
+        it (an address check, ~1 us, instead of a new view, ~10 us)."""
+        address = self._extract(self.lmp.lmp, name.encode())
         if name in ("x", "v"):  # double**: the row block can move on its own
-            address = (address, ctypes.cast(pointer, ctypes.POINTER(ctypes.c_void_p))[0])
+            address = (address, ctypes.cast(address, ctypes.POINTER(ctypes.c_void_p))[0])
         cached = self._views.get(name)
         if cached is None or cached[0] != address:
             cached = (address, self.lmp.numpy.extract_atom(name))
@@ -166,7 +173,7 @@ fix {self.FIX} all external pf/callback {self.interval} 1
         return line.decode().strip()
 
     # ------------------------------------------------------------------ the coupling step
-    def _on_step(self, caller, step, nlocal, tag, x, force) -> None:
+    def _on_step(self, caller, step, nlocal, tag_pointer, x_pointer, force_pointer) -> None:
         """post_force of every n-th step (and of a run's set-up, which is not a coupling
         step): complete the temperature update, exchange with the parent."""
         heatflow = self.view("heatflow")
@@ -185,7 +192,8 @@ fix {self.FIX} all external pf/callback {self.interval} 1
             if nlocal != self.count:
                 raise RuntimeError(f"LAMMPS holds {nlocal} of {self.count} atoms at step "
                                    f"{step}: atoms were lost")
-            rows = tag - 1
+            rows = self.view("id")[:nlocal] - 1
+            x = self.view("x")[:nlocal]
             buffer = self.buffer
             buffer.temperature[rows] = temperature
             if self.motion:
