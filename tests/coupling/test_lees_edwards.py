@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from coupling.bed import CouplingOptions
+from coupling.fluid_exchange import GunnExchange
 from coupling.lees_edwards import LammpsChildError, LeesEdwardsCoupledBed, measure_lees_edwards
 from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import lammps_available, run_lees_edwards
@@ -84,18 +85,37 @@ def test_homogeneous_shear_and_small_biot_agree_with_the_lumped_lammps_bed(tmp_p
                                    average_strain=8.0)
     lumped = run_lees_edwards(case, tmp_path / "lumped", settle_strain=2.0, average_strain=8.0)
     velocity = coupled["velocity"]
-    assert 0.9 < velocity["slope_over_shear_rate"] < 1.1  # measured 0.95
-    assert velocity["rms_deviation_over_wall_speed"] < 0.04  # measured 0.013
+    assert 0.9 < velocity["slope_over_shear_rate"] < 1.1  # measured 0.946
+    assert velocity["rms_deviation_over_wall_speed"] < 0.04  # measured 0.008
     assert abs(coupled["energy_ledger"]["relative_residual"]) < 1e-10
     theta = np.array(coupled["profile"]["mean_temperature"]) - case.fluid_temperature
     reference = np.array(lumped["profile"]["theta"])
     sigma = np.array(lumped["profile"]["standard_error"])
-    assert np.max(np.abs(theta - reference)) < 1.5  # K, of 100 K; measured 0.5 K
-    assert np.sqrt(np.mean((theta - reference) ** 2 / (2 * sigma ** 2))) < 3.0
+    assert np.max(np.abs(theta - reference)) < 1.5  # K, of 100 K; measured 0.88 K
+    assert np.sqrt(np.mean((theta - reference) ** 2 / (2 * sigma ** 2))) < 3.0  # 1.5
     conductive, expected = coupled["conductive_flux"], lumped["conductive_flux"]
     error = np.hypot(conductive["standard_error"], expected["standard_error"])
-    assert abs(conductive["mean"] - expected["mean"]) < 4 * error  # batch means underestimate
+    # measured 0.376 +- 0.003 vs 0.367 +- 0.003 (2.1 sigma; batch means underestimate sigma)
+    assert abs(conductive["mean"] - expected["mean"]) < 4 * error
     assert 0.3 < conductive["mean"] < 0.45
+
+
+@needs_lammps
+def test_a_correlation_with_positions_and_a_longer_interval(tmp_path):
+    """Gunn's Nu with the local voidage needs the particles' positions every coupling step
+    (the child sends them when the model's fields ask); coupled every 5 DEM steps."""
+    case = ShearedBedCase(peclet=1.0, biot=2.0, initial_profile="fin", **SMALL)
+    fluid = GunnExchange(fluid_conductivity=0.1, reynolds=100.0, prandtl=0.7,
+                         fluid_temperature=case.fluid_temperature)
+    options = CouplingOptions(coupling_interval=5)
+    with LeesEdwardsCoupledBed(case, tmp_path, fluid=fluid, options=options) as bed:
+        bed.advance(100)
+        ledger = bed.energy_ledger()
+        alpha = bed._alpha_rows[bed._alpha_rows > 0]
+        assert bed.step_count == 100 and bed.coupling_count == 20
+    assert abs(ledger["residual"]) < 1e-10 * abs(ledger["from_top"])
+    assert 0.2 < fluid.last_voidage.min() < 0.45 and fluid.last_voidage.max() < 0.7
+    assert alpha.max() > 1.05 * alpha.min()
 
 
 @needs_lammps
