@@ -24,7 +24,7 @@ LAMMPS (:mod:`coupling.lees_edwards_child`) and this process owns parscale. One 
 4. :meth:`~LeesEdwardsCoupledBed.particle_step`: parscale advances every radial profile (Eq. 8)
    with the surface flux alpha (T_f - T_s) + Q / (4 pi R^2) (Eq. 11 + contact heat);
 5. :meth:`~LeesEdwardsCoupledBed.hold_regions`: A and C reset to T_top and T_bot, heat booked
-   (:func:`coupling.exchange.hold_particles`);
+   (the compiled loops of :mod:`coupling.kernels`, shared with the rough-wall bed);
 6. :meth:`~LeesEdwardsCoupledBed.send_to_dem`: surface temperatures into the buffer; the child
    writes them into LAMMPS' temperature by id.
 
@@ -41,10 +41,9 @@ IPC: the per-atom arrays travel through a memory-mapped file in the run director
 (:class:`coupling.lees_edwards_child.ExchangeBuffer`), a one-line message each way per
 coupling step through the child's stdin/stdout; ``timings["ipc"]`` is what that costs
 (benchmarks/lees_edwards_ipc.py: ~100 us per coupling step at 660 particles on the shared
-2-core machine, of which an empty round trip is 7 us; the rest is the child's copies and the
-two processes waking up). A
-failure in the child raises :class:`LammpsChildError` here with the child's message; the child
-ends when this process closes the bed or dies (end of its stdin).
+2-core machine, of which an empty round trip is 7-10 us; the rest is the child's copies and
+the two processes waking up). A failure in the child raises :class:`LammpsChildError` here with
+the child's message; the child ends when this process closes the bed or dies (end of stdin).
 
 :func:`measure_lees_edwards` samples one point (fluxes Eqs. 9-15 as
 :func:`coupling.measure.measure_point` does for the rough-wall bed) and :func:`compare_shear`
