@@ -54,7 +54,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import resource
 import select
 import shutil
 import subprocess
@@ -499,129 +498,26 @@ class LeesEdwardsCoupledBed:
 
 
 # ====================================================================== one measured point
-def _children_cpu() -> float:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
-
-
 def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
                          average_strain: float, samples_per_strain: float = 2.0,
                          options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                          progress: Callable[[str], None] | None = None) -> dict:
-    """Run and reduce one Lees-Edwards point; the same sampling, reduction and keys as
-    :func:`coupling.measure.measure_point` for the rough-wall bed (per snapshot
-    :func:`coupling.measure.reduce_snapshot`: q^cond of Eq. 10 from the surface temperatures,
-    q^conv of Eqs. 9, 12-14 from the mean temperatures, Q^trans of Eq. 11; normalised with q_s
-    of Eq. 15; MSER start, batch-means errors), plus the mean velocity profile u_x(y) and its
-    slope over region B against gamma (homogeneous shear: 1), and the CPU time of both
-    processes."""
-    from coupling.measure import reduce_snapshot
+    """Run and reduce one Lees-Edwards point: :func:`coupling.measure.measure_point` (the same
+    sampling, reduction and keys as for the rough-wall bed: q^cond of Eq. 10 from the surface
+    temperatures, q^conv of Eqs. 9, 12-14 from the mean temperatures, Q^trans of Eq. 11,
+    normalised with q_s of Eq. 15, MSER start, batch-means errors) on a
+    :class:`LeesEdwardsCoupledBed`, plus the mean velocity profile u_x(y) over the box and its
+    slope over region B against gamma (homogeneous shear: 1), the CPU time of both processes
+    and the IPC cost per coupling step."""
+    from coupling.measure import measure_point
 
-    for name, value, low_open in (("settle_strain", settle_strain, False),
-                                  ("average_strain", average_strain, True),
-                                  ("samples_per_strain", samples_per_strain, True)):
-        if not (isinstance(value, (int, float)) and math.isfinite(value)
-                and (value > 0 if low_open else value >= 0)):
-            raise ValueError(f"{name} = {value!r} is outside the allowed range "
-                             f"{'(0' if low_open else '[0'}, inf)")
-    options = options or CouplingOptions()
-    n = options.coupling_interval
-    steps_per_strain = case.steps_per_strain
-    every = max(int(round(steps_per_strain / samples_per_strain / n)), 1) * n
-    samples = max(int(round(average_strain * steps_per_strain / every)), 4)
-    settle = int(round(settle_strain * steps_per_strain / n)) * n
-    started, cpu_started = time.perf_counter(), time.process_time()
-    children_started = _children_cpu()
-    low, high = case.region_b_bounds
-    edges = np.linspace(low, high, bins + 1)
-    y_low, y_high = _box(case)
-    velocity_edges = np.linspace(y_low, y_high, 16)
-    series = {key: [] for key in ("conductive", "convective", "count", "transferred", "time",
-                                  "from_top", "from_bottom", "from_fluid", "overlap",
-                                  "coordination")}
-    mean_profiles, surface_profiles, velocity_profiles = [], [], []
-    with LeesEdwardsCoupledBed(case, directory, options=options, fluid=fluid) as bed:
-        bed.advance(settle)
-        for index in range(samples):
-            bed.advance(every)
-            snap = bed.snapshot()
-            fluxes = reduce_snapshot(case, snap)
-            for key in ("conductive", "convective", "count", "transferred", "overlap",
-                        "coordination"):
-                series[key].append(fluxes[key])
-            series["time"].append(snap.time)
-            for key in ("from_top", "from_bottom", "from_fluid"):
-                series[key].append(snap.ledger[key])
-            y = snap.positions[:, 1]
-            mean_profiles.append(bf.mean_profile(y, snap.mean_temperature, edges)[1])
-            surface_profiles.append(bf.mean_profile(y, snap.surface_temperature, edges)[1])
-            velocity_profiles.append(bf.mean_profile(y, snap.velocities[:, 0],
-                                                     velocity_edges)[1])
-            if progress and index % max(samples // 4, 1) == 0:
-                progress(f"  Lees-Edwards sample {index + 1}/{samples}")
-        ledger = bed.energy_ledger()
-        timings = dict(bed.timings)
-        steps, couplings = bed.step_count, bed.coupling_count
-        particles = int(len(snap.ids))
-    wall = time.perf_counter() - started
-    cpu = {"parent": time.process_time() - cpu_started,
-           "lammps_child": _children_cpu() - children_started}
-    q_s = case.reference_flux
-    conduction = np.array(series["conductive"]) / q_s
-    convection = np.array(series["convective"]) / q_s
-    counts = np.array(series["count"], float)
-    total = conduction + convection
-    start = bf.steady_state_start(total)
-    if len(total) - start < 8:
-        start = max(len(total) - 8, 0)
-    steady = slice(start, None)
-
-    def average(values, weights=None):
-        result = bf.batch_means(np.asarray(values)[steady], batches=8,
-                                weights=None if weights is None else np.asarray(weights)[steady])
-        return {"mean": result.mean, "standard_error": result.standard_error}
-
-    times = np.array(series["time"])
-    duration = times[-1] - times[start]
-    powers = {key: (series[key][-1] - series[key][start]) / duration
-              for key in ("from_top", "from_bottom", "from_fluid")}
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    velocity = np.nanmean(np.array(velocity_profiles)[steady], axis=0)
-    velocity_centres = 0.5 * (velocity_edges[1:] + velocity_edges[:-1])
-    inside = (velocity_centres > low) & (velocity_centres < high)
-    slope, offset = np.polyfit(velocity_centres[inside], velocity[inside], 1)
-    deviation = velocity[inside] - (slope * velocity_centres[inside] + offset)
-    return {
-        "engine": "LAMMPS Lees-Edwards (fix deform xy erate remap v) + parscale",
-        "case": case.to_dict(), "derived": case.summary(),
-        "options": {"coupling_interval": n, "nodes": options.nodes, "scheme": options.scheme,
-                    "integrator": options.integrator},
-        "fluid": repr(fluid) if fluid is not None else "constant (case)",
-        "settle_strain": settle_strain, "average_strain": average_strain,
-        "samples": samples, "steady_start_sample": int(start), "steps": steps,
-        "particles": particles, "wall_time_s": wall, "cpu_s": cpu, "timings_s": timings,
-        "ipc_per_coupling_step_s": timings["ipc"] / max(couplings, 1),
-        "strain": (times * case.shear_rate).tolist(), "reference_flux": q_s,
-        "series": {"conductive": conduction.tolist(), "convective": convection.tolist(),
-                   "count": counts.tolist(), "transferred": series["transferred"]},
-        "conductive_flux": average(conduction),
-        "convective_flux": average(convection, counts),  # Eq. 14 weighting
-        "total_flux": average(total),
-        "transferred_heat_rate": average(series["transferred"]),
-        "overlap": average(series["overlap"]),  # mean delta/d_p of B's contacts
-        "coordination": average(series["coordination"]),
-        "powers_steady": powers,
-        "energy_ledger": ledger,
-        "profile": {"y_star": ((centres - low) / case.particle_diameter).tolist(),
-                    "mean_temperature": np.nanmean(np.array(mean_profiles)[steady],
-                                                   axis=0).tolist(),
-                    "surface_temperature": np.nanmean(np.array(surface_profiles)[steady],
-                                                      axis=0).tolist()},
-        "velocity": {"y": velocity_centres.tolist(), "mean": velocity.tolist(),
-                     "slope_over_shear_rate": float(slope / case.shear_rate),
-                     "rms_deviation_over_wall_speed":
-                         float(np.sqrt(np.mean(deviation ** 2)) / case.wall_speed)},
-    }
+    result = measure_point(case, directory, settle_strain=settle_strain,
+                           average_strain=average_strain, samples_per_strain=samples_per_strain,
+                           options=options, fluid=fluid, bins=bins, progress=progress,
+                           bed_type=LeesEdwardsCoupledBed,
+                           velocity_edges=np.linspace(*_box(case), 16))
+    result["engine"] = "LAMMPS Lees-Edwards (fix deform xy erate remap v) + parscale"
+    return result
 
 
 # ====================================================================== LE vs rough walls
@@ -680,13 +576,10 @@ def compare_shear(target, *, quick: bool | None = None, lateral: int | None = No
             if progress:
                 progress(f"{key} {name}: {case.bed_particle_count} bed spheres, {settle:g} + "
                          f"{average:g} strain units")
-            cpu, children = time.process_time(), _children_cpu()
             if name == "rough_walls":
                 result = measure_point(case, runs / name, settle_strain=settle,
                                        average_strain=average, options=options)
                 result["engine"] = "LIGGGHTS 3.8 rough walls + parscale (coupling.bed)"
-                result["cpu_s"] = {"parent": time.process_time() - cpu,
-                                   "children": _children_cpu() - children}
             else:
                 result = measure_lees_edwards(case, runs / name, settle_strain=settle,
                                               average_strain=average, options=options)

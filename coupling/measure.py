@@ -66,14 +66,27 @@ def contact_structure(contacts, positions, radii, region) -> dict:
             "coordination": 2.0 * overlap.size / particles if particles else 0.0}
 
 
+def _children_cpu() -> float:
+    """CPU seconds of this process's finished and waited-for children (e.g. LAMMPS)."""
+    import resource
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
                   average_strain: float, samples_per_strain: float = 2.0,
                   options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                   progress: Callable[[str], None] | None = None,
-                  keep_last: bool = False) -> dict:
+                  keep_last: bool = False, bed_type=CoupledBed,
+                  velocity_edges=None) -> dict:
     """Run and reduce one point (serial); returns a JSON-ready dict with its parameters.
 
     ``keep_last`` adds the last :class:`CoupledSnapshot` under ``"last_snapshot"`` (not JSON).
+    ``bed_type``: the coupled bed, :class:`~coupling.bed.CoupledBed` (rough walls) or
+    :class:`coupling.lees_edwards.LeesEdwardsCoupledBed`, anything built as
+    ``bed_type(case, directory, options=, fluid=)`` with advance/snapshot/energy_ledger.
+    ``velocity_edges`` [m]: also the mean u_x(y) in these bins and its slope over region B
+    against gamma (homogeneous shear: 1). ``cpu_s`` counts this process and its children.
     """
     if not (math.isfinite(settle_strain) and settle_strain >= 0):
         raise ValueError(f"settle_strain = {settle_strain!r} is outside the allowed range "
@@ -89,14 +102,16 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     every = max(int(round(steps_per_strain / samples_per_strain / n)), 1) * n
     samples = max(int(round(average_strain * steps_per_strain / every)), 4)
     settle = int(round(settle_strain * steps_per_strain / n)) * n
-    started = time.perf_counter()
+    started, cpu_started, children_started = (time.perf_counter(), time.process_time(),
+                                              _children_cpu())
     low, high = case.region_b_bounds
     edges = np.linspace(low, high, bins + 1)
+    velocity_profiles = []
     series = {"conductive": [], "convective": [], "count": [], "transferred": [], "time": [],
               "from_top": [], "from_bottom": [], "from_fluid": [], "overlap": [],
               "coordination": []}
     mean_profiles, surface_profiles = [], []
-    with CoupledBed(case, directory, options=options, fluid=fluid) as bed:
+    with bed_type(case, directory, options=options, fluid=fluid) as bed:
         bed.advance(settle)
         last = None
         for index in range(samples):
@@ -114,13 +129,19 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                                                  snap.mean_temperature[inner], edges)[1])
             surface_profiles.append(bf.mean_profile(snap.positions[inner, 1],
                                                     snap.surface_temperature[inner], edges)[1])
+            if velocity_edges is not None:
+                velocity_profiles.append(bf.mean_profile(snap.positions[:, 1],
+                                                         snap.velocities[:, 0],
+                                                         velocity_edges)[1])
             last = snap
             if progress and index % max(samples // 4, 1) == 0:
                 progress(f"  sample {index + 1}/{samples}")
         ledger = bed.energy_ledger()
         timings = dict(bed.timings)
-        steps = bed.step_count
+        steps, couplings = bed.step_count, bed.coupling_count
     wall = time.perf_counter() - started
+    cpu = {"parent": time.process_time() - cpu_started,
+           "children": _children_cpu() - children_started}
     q_s = case.reference_flux
     conduction = np.array(series["conductive"]) / q_s
     convection = np.array(series["convective"]) / q_s
@@ -149,7 +170,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
         "fluid": repr(fluid) if fluid is not None else "constant (case)",
         "settle_strain": settle_strain, "average_strain": average_strain,
         "samples": samples, "steady_start_sample": int(start), "steps": steps,
-        "particles": int(len(last.ids)), "wall_time_s": wall, "timings_s": timings,
+        "particles": int(len(last.ids)), "wall_time_s": wall, "cpu_s": cpu,
+        "timings_s": timings,
         "strain": (times * case.shear_rate).tolist(), "reference_flux": q_s,
         "series": {"conductive": conduction.tolist(), "convective": convection.tolist(),
                    "count": counts.tolist(), "transferred": series["transferred"]},
@@ -167,6 +189,26 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                     "surface_temperature": np.nanmean(np.array(surface_profiles)[steady],
                                                       axis=0).tolist()},
     }
+    if "ipc" in timings:
+        result["ipc_per_coupling_step_s"] = timings["ipc"] / max(couplings, 1)
+    if velocity_edges is not None:
+        result["velocity"] = _velocity_profile(case, np.asarray(velocity_edges),
+                                               np.nanmean(np.array(velocity_profiles)[steady],
+                                                          axis=0))
     if keep_last:
         result["last_snapshot"] = last
     return result
+
+
+def _velocity_profile(case: ShearedBedCase, edges: np.ndarray, velocity: np.ndarray) -> dict:
+    """Mean u_x(y), its slope over region B against gamma and the rms deviation from the
+    fitted line over the wall speed."""
+    low, high = case.region_b_bounds
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    inside = (centres > low) & (centres < high)
+    slope, offset = np.polyfit(centres[inside], velocity[inside], 1)
+    deviation = velocity[inside] - (slope * centres[inside] + offset)
+    return {"y": centres.tolist(), "mean": velocity.tolist(),
+            "slope_over_shear_rate": float(slope / case.shear_rate),
+            "rms_deviation_over_wall_speed":
+                float(np.sqrt(np.mean(deviation ** 2)) / case.wall_speed)}
