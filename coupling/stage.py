@@ -247,8 +247,11 @@ def lumped_versus_radial(context, *, points, strain: float) -> tuple[list[str], 
 # ------------------------------------------------------------------------------ stage
 def run(context) -> str:
     sections = ["Coupled LIGGGHTS 3.8 + parscale (compact4, 10 nodes, backward Euler), coupling "
-                "sequence of the paper's Fig. 1 (coupling/bed.py); rough-wall shear (no "
-                "Lees-Edwards in this LIGGGHTS build). Energy: parscale's stored heat of all "
+                "sequence of the paper's Fig. 1 (coupling/bed.py; LIGGGHTS calls the exchange "
+                "inside one run through fix external, liggghts/callback.py); rough-wall shear "
+                "(no Lees-Edwards in this LIGGGHTS build; the same loop on LAMMPS' Lees-Edwards "
+                "shear is coupling/lees_edwards.py, compared below). Energy: parscale's stored "
+                "heat of all "
                 "particles = heat from A + heat from C + heat from the fluid, residual below "
                 "1e-10 of the heat through A in every run (tests/coupling).", ""]
     timings = {}
@@ -274,6 +277,15 @@ def run(context) -> str:
         sections.append(f"- `recommend_bed(peclet={peclet:g}, biot={biot:g})`: "
                         f"{recommend_bed(peclet, biot, measurements=models).describe()}")
     sections.append("")
+    from liggghts.lammps_bed import lammps_available
+    if lammps_available():
+        from coupling.lees_edwards import compare_shear
+        lines, shear = compare_shear(context)
+        timings["lees_edwards_vs_walls"] = shear["cpu_s"]  # this process + LAMMPS children
+        sections += lines
+    else:
+        sections += ["Lees-Edwards vs rough walls skipped: no LAMMPS interpreter "
+                     "(LAMMPS_PYTHON, tools/setup.sh builds .venv-lammps).", ""]
     if context.full:
         from coupling.paper import paper_checks
         lines, sweep_timings = paper_checks(context)
