@@ -25,6 +25,13 @@ TABLE5 = {1e-1: (1.32e3, 2.50e-3), 1e-2: (4.18e5, 2.50e-4),
           1e-3: (1.32e8, 2.50e-5), 1e-4: (4.18e10, 2.50e-6)}
 
 
+#: worst-case contact structure for the conduction stability estimate: a dense bed's most
+#: coordinated particles (12: close packing) at the largest mean overlap measured here
+#: (gamma_dot = 0.1: delta/d_p = 0.04-0.05, coupling/lees_edwards.py comparison)
+CONTACTS_BOUND = 12
+OVERLAP_BOUND = 0.05
+
+
 def _check_range(name: str, value: Any, low: float, high: float, *, low_open: bool = False,
                  high_open: bool = False, unit: str = "") -> None:
     """Raise ValueError naming ``name`` and the allowed range unless low <= value <= high."""
@@ -124,6 +131,29 @@ class ShearedBedCase:
         _check_range("wall_roughness", self.wall_roughness, 0.0, 0.4)
         if not isinstance(self.seed, int) or self.seed < 1:
             raise ValueError(f"seed must be a positive integer, got {self.seed!r}")
+        number = self.contact_conduction_number
+        if number >= 1.0:
+            raise ValueError(
+                f"strain_per_step_over_rate = {self.strain_per_step_over_rate!r} is outside the "
+                f"allowed range for peclet = {self.peclet!r} and shear_rate_dimensionless = "
+                f"{self.shear_rate_dimensionless!r}: LIGGGHTS' explicit Temp update of contact "
+                f"conduction (Eq. 10) would be unstable, dt sum G / (m c_p) = {number:.2f} >= 1 "
+                f"(estimated for {CONTACTS_BOUND} contacts at {OVERLAP_BOUND:.0%} overlap); "
+                f"use strain_per_step_over_rate < "
+                f"{self.strain_per_step_over_rate / number:.3g} or a larger peclet")
+
+    @property
+    def contact_conduction_number(self) -> float:
+        """dt sum_j G_ij / (m c_p) of a particle with CONTACTS_BOUND contacts at
+        OVERLAP_BOUND overlap, G = 2 lambda_p sqrt(A_co), A_co = pi r delta (Eq. 10): LIGGGHTS
+        integrates Temp explicitly, stable while this is below 1 (Gershgorin). With Eq. 20,
+        lambda_p / (rho c_p d^2) = gamma / (4 Pe), so it is 3.2 gamma dt / Pe here."""
+        radius = 0.5 * self.particle_diameter
+        conductance = CONTACTS_BOUND * 2.0 * self.thermal_conductivity * math.sqrt(
+            math.pi * radius * OVERLAP_BOUND * self.particle_diameter)
+        heat_capacity = (self.particle_density * math.pi * self.particle_diameter ** 3 / 6.0
+                         * self.heat_capacity)  # m c_p [J/K], c_p from Eq. 20
+        return self.time_step * conductance / heat_capacity
 
     # ------------------------------------------------------------------ construction
     @classmethod

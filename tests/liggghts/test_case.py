@@ -118,3 +118,17 @@ def test_shipped_case_files_load_and_the_cli_rejects_a_bad_one(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[case]\nheight_ratio = 5\n")
     assert main([str(bad)]) == 2
+
+
+def test_an_unstable_contact_conduction_step_is_refused_before_any_run():
+    """LIGGGHTS integrates Temp explicitly; at Pe = 0.01 a 4x longer step than Table 5's
+    would be unstable (dt sum G / m c_p = 3.2 gamma dt / Pe = 3.2 at gamma dt = 0.01)."""
+    from liggghts.case import ShearedBedCase
+    case = ShearedBedCase(peclet=0.01, shear_rate_dimensionless=0.1)
+    assert case.contact_conduction_number == pytest.approx(
+        3.2 * case.shear_rate * case.time_step / case.peclet, rel=0.01)
+    assert case.contact_conduction_number < 1.0  # the paper's Table 5 steps pass
+    with pytest.raises(ValueError, match=r"strain_per_step_over_rate = 0.1 .*unstable.*"
+                                         r"use strain_per_step_over_rate < 0.031"):
+        ShearedBedCase(peclet=0.01, shear_rate_dimensionless=0.1, strain_per_step_over_rate=0.1)
+    ShearedBedCase(peclet=1.0, strain_per_step_over_rate=0.1)  # slow conduction: fine
