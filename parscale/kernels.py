@@ -40,15 +40,15 @@ AVAILABLE = numba is not None
 BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
 
 # the coefficient vector ``parameters``
-DT, THETA, LEAD, A1, A2, B1, C1, C2, C3, CB, M_EXTRA, K_EXTRA = range(12)
-PARAMETER_COUNT = 12
+DT, THETA, LEAD, HISTORY, C1, C2, C3, CB, M_EXTRA, K_EXTRA = range(10)
+PARAMETER_COUNT = 10
 # ``flags``
 UNIFORM = 1  # all particles share a/R^2 (kappa[0] is used)
-MULTISTEP = 2  # BDF2: the history term a2 M y^{k-1} and c3 * previous flux integral
+MULTISTEP = 2  # BDF2: the history term h M (y^k - y^{k-1}) and c3 * previous flux integral
 BOOK = 4  # on success, boundary_heat += fs * flux and extra_heat += heat * dt
 #: rows of the work arrays the caller passes (see :func:`workspace`)
 FACTOR_ROWS = 12
-SCRATCH_ROWS = 13
+SCRATCH_ROWS = 14
 # status codes (0: accepted)
 BAD_INPUT = 1  # alpha < 0 (the caller finds where)
 NOT_FINITE = 4  # the result is not finite (or an input was not: the caller checks them)
@@ -60,22 +60,30 @@ def workspace(size: int):
     return np.zeros((FACTOR_ROWS, size)), np.zeros((SCRATCH_ROWS + size, BLOCK))
 
 
+# The kernel solves for the increment d = y' - y of every particle,
+#     (lead M - theta dt kappa K_Bi) d = h M (y - y^{k-1}) + dt kappa (K y + c_b e g),
+# g = s - Bi y_s the surface flux at the start of the step, then writes y' = y + d: rounding then
+# scales with the (small) increment, not with y. (Solving for y' directly, with a rounded
+# reciprocal pivot, drifted the stored heat of a 4000-particle bed by 1e-14 relative in 200
+# steps, 25 times the numpy path's round-off.)
+
+
 def theta_parameters(time_step, theta, boundary_coefficient, mass_extra, stiffness_extra):
-    """Coefficients of a theta method: (M - theta dt kappa K_Bi) y' = (M + (1-theta) dt kappa K)
-    y + dt kappa c_b e (s - (1-theta) Bi y_s); flux integral dt ((1-theta) g + theta g')."""
+    """Coefficients of a theta method: (M - theta dt kappa K_Bi) d = dt kappa (K y + c_b e g);
+    flux integral dt ((1-theta) g + theta g')."""
     values = np.zeros(PARAMETER_COUNT)
-    values[[DT, THETA, LEAD, A1, A2, B1, C1, C2, C3, CB, M_EXTRA, K_EXTRA]] = (
-        time_step, theta, 1.0, 1.0, 0.0, 1.0 - theta, 1.0 - theta, theta, 0.0,
+    values[[DT, THETA, LEAD, HISTORY, C1, C2, C3, CB, M_EXTRA, K_EXTRA]] = (
+        time_step, theta, 1.0, 0.0, 1.0 - theta, theta, 0.0,
         boundary_coefficient, mass_extra, stiffness_extra)
     return values
 
 
 def bdf2_parameters(time_step, boundary_coefficient, mass_extra, stiffness_extra):
-    """(1.5 M - dt kappa K_Bi) y' = M (2 y - 0.5 y^{k-1}) + dt kappa c_b e s; flux integral
-    2/3 dt g' + 1/3 (previous flux integral)."""
+    """1.5 y' - 2 y + 0.5 y^{k-1} = dt f(y'): (1.5 M - dt kappa K_Bi) d = 0.5 M (y - y^{k-1})
+    + dt kappa (K y + c_b e g); flux integral 2/3 dt g' + 1/3 (previous flux integral)."""
     values = np.zeros(PARAMETER_COUNT)
-    values[[DT, THETA, LEAD, A1, A2, B1, C1, C2, C3, CB, M_EXTRA, K_EXTRA]] = (
-        time_step, 1.0, 1.5, 2.0, -0.5, 0.0, 0.0, 2.0 / 3.0, 1.0 / 3.0,
+    values[[DT, THETA, LEAD, HISTORY, C1, C2, C3, CB, M_EXTRA, K_EXTRA]] = (
+        time_step, 1.0, 1.5, 0.5, 0.0, 2.0 / 3.0, 1.0 / 3.0,
         boundary_coefficient, mass_extra, stiffness_extra)
     return values
 
@@ -129,9 +137,7 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
     dt = parameters[DT]
     theta = parameters[THETA]
     lead = parameters[LEAD]
-    a1 = parameters[A1]
-    a2 = parameters[A2]
-    b1_ = parameters[B1]
+    a2 = parameters[HISTORY]
     c1dt = parameters[C1] * dt
     c2dt = parameters[C2] * dt
     c3 = parameters[C3]
@@ -157,17 +163,17 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
         s_sub[i] = lead * m_sub[i] - theta * dk0 * k_sub[i]
         s_diag[i] = lead * m_diag[i] - theta * dk0 * k_diag[i]
         s_sup[i] = lead * m_sup[i] - theta * dk0 * k_sup[i]
-        r_sub[i] = a1 * m_sub[i] + b1_ * dk0 * k_sub[i]  # right-hand side a1 M + b1 dt kappa K
-        r_diag[i] = a1 * m_diag[i] + b1_ * dk0 * k_diag[i]
-        r_sup[i] = a1 * m_sup[i] + b1_ * dk0 * k_sup[i]
-        h_sub[i] = a2 * m_sub[i]  # history a2 M
+        r_sub[i] = dk0 * k_sub[i]  # right-hand side dt kappa K
+        r_diag[i] = dk0 * k_diag[i]
+        r_sup[i] = dk0 * k_sup[i]
+        h_sub[i] = a2 * m_sub[i]  # history h M
         h_diag[i] = a2 * m_diag[i]
         h_sup[i] = a2 * m_sup[i]
         upper[i] = 0.0
         inverse[i] = 0.0
         lower[i] = s_sub[i]
     s_extra = lead * m_extra - theta * dk0 * k_extra if has_extra else 0.0
-    r_extra = a1 * m_extra + b1_ * dk0 * k_extra if has_extra else 0.0
+    r_extra = dk0 * k_extra if has_extra else 0.0
     h_extra = a2 * m_extra if has_extra else 0.0
     if m >= 2:
         inverse[0] = 1.0 / s_diag[0]
@@ -195,6 +201,7 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
     a_min, n_sum, peak = scratch[4], scratch[5], scratch[6]
     c_alpha, c_fluid, c_heat, c_rl, c_iq, zero = (scratch[7], scratch[8], scratch[9],
                                                   scratch[10], scratch[11], scratch[12])
+    dl = scratch[13]  # the increment of the row below, in the back substitution
     up = scratch[SCRATCH_ROWS:SCRATCH_ROWS + m]  # mixed: elimination factors per particle
     for q in range(lanes):
         a_min[q] = np.inf
@@ -243,8 +250,8 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 rd = r_diag[0]
                 for q in range(nb):
                     y = y_last[q]
-                    r = rd * y + hd * hc[q] + shift0 * (src[q] - b1_ * bi[q] * y)
-                    n_last[q] = r * piv[q]
+                    r = rd * y + hd * (y - hc[q]) + shift0 * (src[q] - bi[q] * y)
+                    n_last[q] = y + r * piv[q]
             else:
                 ya = state[0, b0:b1]
                 yb = state[1, b0:b1]
@@ -255,7 +262,8 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                     hb = previous[1, b0:b1]
                     hd, hu = h_diag[0], h_sup[0]
                     for q in range(nb):
-                        nn[q] = (rd * ya[q] + ru * yb[q] + hd * ha[q] + hu * hb[q]) * inv
+                        nn[q] = (rd * ya[q] + ru * yb[q] + hd * (ya[q] - ha[q])
+                                 + hu * (yb[q] - hb[q])) * inv
                 else:
                     for q in range(nb):
                         nn[q] = (rd * ya[q] + ru * yb[q]) * inv
@@ -278,8 +286,8 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                         hc = previous[i + 1, b0:b1]
                         hs, hd, hu = h_sub[i], h_diag[i], h_sup[i]
                         for q in range(nb):
-                            r = (rs * ya[q] + rd * yb[q] + ru * yc[q]
-                                 + hs * ha[q] + hd * hb[q] + hu * hc[q])
+                            r = (rs * ya[q] + rd * yb[q] + ru * yc[q] + hs * (ya[q] - ha[q])
+                                 + hd * (yb[q] - hb[q]) + hu * (yc[q] - hc[q]))
                             nn[q] = (r - lo * np_[q]) * inv
                     else:
                         for q in range(nb):
@@ -300,27 +308,34 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                     for q in range(nb):
                         y = y_last[q]
                         r = r_extra * ye[q] + rs * ya[q] + rd * y \
-                            + h_extra * ha[q] + hs * hb[q] + hd * hc[q] \
-                            + shift0 * (src[q] - b1_ * bi[q] * y)
+                            + h_extra * (ye[q] - ha[q]) + hs * (ya[q] - hb[q]) \
+                            + hd * (y - hc[q]) + shift0 * (src[q] - bi[q] * y)
                         n_last[q] = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
                 else:
                     for q in range(nb):
                         y = y_last[q]
                         r = r_extra * ye[q] + rs * ya[q] + rd * y \
-                            + shift0 * (src[q] - b1_ * bi[q] * y)
+                            + shift0 * (src[q] - bi[q] * y)
                         n_last[q] = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
-                # ---- back substitution
-                nn = n_last
+                # ---- back substitution of the increment (kept in a lane row), y' = y + d
+                for q in range(nb):
+                    d = n_last[q]
+                    dl[q] = d
+                    n_last[q] = y_last[q] + d
                 for i in range(last - 1, -1, -1):
                     u = upper[i]
-                    nx = nn
                     nn = new[i, b0:b1]
+                    yv = state[i, b0:b1]
                     if propagates:
                         for q in range(nb):
-                            nn[q] -= u * nx[q]
+                            d = nn[q] - u * dl[q]
+                            dl[q] = d
+                            nn[q] = yv[q] + d
                     else:
                         for q in range(nb):
-                            value = nn[q] - u * nx[q]
+                            d = nn[q] - u * dl[q]
+                            dl[q] = d
+                            value = yv[q] + d
                             nn[q] = value
                             n_sum[q] += value
         else:
@@ -334,9 +349,8 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 for q in range(nb):
                     d = dk[q]
                     y = y_last[q]
-                    r = (a1 * md + b1_ * d * kd) * y + a2 * md * hc[q] \
-                        + d * cb * (src[q] - b1_ * bi[q] * y)
-                    n_last[q] = r / (lead * md - theta * d * kd + theta * d * cb * bi[q])
+                    r = d * kd * y + a2 * md * (y - hc[q]) + d * cb * (src[q] - bi[q] * y)
+                    n_last[q] = y + r / (lead * md - theta * d * kd + theta * d * cb * bi[q])
             else:
                 ya = state[0, b0:b1]
                 yb = state[1, b0:b1]
@@ -347,8 +361,8 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 md, mu, kd, ku = m_diag[0], m_sup[0], k_diag[0], k_sup[0]
                 for q in range(nb):
                     d = dk[q]
-                    r = (a1 * md + b1_ * d * kd) * ya[q] + (a1 * mu + b1_ * d * ku) * yb[q] \
-                        + a2 * (md * ha[q] + mu * hb[q])
+                    r = d * (kd * ya[q] + ku * yb[q]) \
+                        + a2 * (md * (ya[q] - ha[q]) + mu * (yb[q] - hb[q]))
                     inv = 1.0 / (lead * md - theta * d * kd)
                     u0[q] = (lead * mu - theta * d * ku) * inv
                     nn[q] = r * inv
@@ -367,9 +381,9 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                     ks, kd, ku = k_sub[i], k_diag[i], k_sup[i]
                     for q in range(nb):
                         d = dk[q]
-                        r = (a1 * ms + b1_ * d * ks) * ya[q] + (a1 * md + b1_ * d * kd) * yb[q] \
-                            + (a1 * mu + b1_ * d * ku) * yc[q] \
-                            + a2 * (ms * ha[q] + md * hb[q] + mu * hc[q])
+                        r = d * (ks * ya[q] + kd * yb[q] + ku * yc[q]) \
+                            + a2 * (ms * (ya[q] - ha[q]) + md * (yb[q] - hb[q])
+                                    + mu * (yc[q] - hc[q]))
                         lo = lead * ms - theta * d * ks
                         inv = 1.0 / (lead * md - theta * d * kd - lo * ua[q])
                         ub[q] = (lead * mu - theta * d * ku) * inv
@@ -390,20 +404,25 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 for q in range(nb):
                     d = dk[q]
                     y = y_last[q]
-                    r = (a1 * me + b1_ * d * ke) * ye[q] + (a1 * ms + b1_ * d * ks) * ya[q] \
-                        + (a1 * md + b1_ * d * kd) * y \
-                        + a2 * (me * he[q] + ms * ha[q] + md * hb[q]) \
-                        + d * cb * (src[q] - b1_ * bi[q] * y)
+                    r = d * (ke * ye[q] + ks * ya[q] + kd * y) \
+                        + a2 * (me * (ye[q] - he[q]) + ms * (ya[q] - ha[q]) + md * (y - hb[q])) \
+                        + d * cb * (src[q] - bi[q] * y)
                     se = lead * me - theta * d * ke
                     lo = lead * ms - theta * d * ks - se * ue[q]
                     n_last[q] = (r - se * ne[q] - lo * np_[q]) \
                         / (lead * md - theta * d * kd + theta * d * cb * bi[q] - lo * ua[q])
+                for q in range(nb):
+                    d = n_last[q]
+                    dl[q] = d
+                    n_last[q] = y_last[q] + d
                 for i in range(last - 1, -1, -1):
                     nn = new[i, b0:b1]
-                    nx = new[i + 1, b0:b1]
+                    yv = state[i, b0:b1]
                     ub = up[i]
                     for q in range(nb):
-                        value = nn[q] - ub[q] * nx[q]
+                        d = nn[q] - ub[q] * dl[q]
+                        dl[q] = d
+                        value = yv[q] + d
                         nn[q] = value
                         n_sum[q] += value
 

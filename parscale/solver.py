@@ -14,6 +14,7 @@ from parscale.integrators import DEFAULT_INTEGRATOR, make_integrator
 from parscale.particles import Particles, per_particle
 
 _FLOAT = np.dtype(float)
+_SCALARS = (float, int, np.float64)  # exact types: bool, np.bool_ and others take the slow path
 #: the surface inputs: name, must be >= 0
 _SURFACE = (("heat_transfer_coefficient", True), ("fluid_temperature", False),
             ("heat_rate", False))
@@ -34,7 +35,7 @@ def _surface_input(name: str, value, count: int, nonnegative: bool, buffer: np.n
             layout = value.flags
             if layout.c_contiguous and layout.writeable:
                 return value, value
-    elif type(value) is float or type(value) is int:
+    elif type(value) in _SCALARS:
         scalar = float(value)
         if math.isfinite(scalar) and (scalar >= 0.0 or not nonnegative):
             buffer[0] = scalar
