@@ -164,3 +164,22 @@ def test_numpy_fallback_without_numba():
     solver = ParticleHeatSolver(Particles.create(3, 2e-3, 0.5, 2500.0, 800.0))
     solver.step(0.1, 100.0, 300.0)
     assert float(output[2]) == pytest.approx(float(solver.surface_temperature[0]), abs=2e-6)
+
+
+@pytest.mark.parametrize("scheme", ["compact4", "fv", "lumped"])
+def test_no_heat_drift_over_many_small_steps(scheme):
+    # the coupled bed: thousands of particles, DEM-sized steps, contact heat only. The kernel
+    # solves for the increment y' - y, so the heat balance keeps round-off of the changes,
+    # not of the temperatures: measured 3e-17 of the stored heat after 400 steps (the numpy
+    # path, which solves for y', 1e-14 for compact4 and 2e-14 for fv)
+    rng = np.random.default_rng(5)
+    count = 2000
+    solver = ParticleHeatSolver(Particles.create(count, 1e-3, 1.0, 2500.0, 800.0), nodes=10,
+                                scheme=scheme, integrator="backward_euler",
+                                initial_temperature=rng.uniform(300.0, 400.0, count))
+    before = solver.stored_heat.sum()
+    for _ in range(400):
+        solver.step(1e-5, 0.0, 350.0, heat_rate=rng.normal(0.0, 1e-3, count))
+    stored = solver.stored_heat.sum()
+    assert abs(stored - before - solver.boundary_heat.sum()) < 1e-15 * stored
+    assert abs(stored - before) > 1e-10 * stored  # heat really moved
