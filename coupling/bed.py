@@ -201,7 +201,71 @@ class _Views:
         return view
 
 
-class CoupledBed:
+class ParticleSteps:
+    """Steps 3-5 of Fig. 1 and the energy ledger, the same for every coupled bed (rough walls
+    here, Lees-Edwards in coupling.lees_edwards): they see only the parscale rows. Needs
+    ``fluid``, ``solver``, ``interval``, ``case``, ``hold_heat``, ``contact_heat_total``, the
+    row arrays ``_alpha_rows``, ``_contact_rows``, ``_held_rows`` {"top", "bottom"},
+    ``_unit_state``, ``_unit_content``, ``_heat_per_content``, ``_stored_start``,
+    ``_fluid_start``, ``_exchanged`` and ``particle_view()``."""
+
+    # ------------------------------------------------------------------ 3. fluid
+    def fluid_exchange(self):
+        """alpha and T_f per particle (Eq. 11) from the fluid model; alpha = 0 for the held
+        particles of A and C (the paper cools region B only)."""
+        self._view = self.particle_view()
+        alpha, fluid_temperature = self.fluid.heat_transfer(self._view)
+        for name, value in (("heat_transfer_coefficient", alpha),
+                            ("fluid_temperature", fluid_temperature)):
+            if np.ndim(value) and np.shape(value) != self._alpha_rows.shape:
+                raise ValueError(f"the fluid model returned {name} of shape {np.shape(value)}; "
+                                 f"expected a scalar or {self._alpha_rows.size} values (one "
+                                 f"per coupled particle)")
+        top, bottom = self._held_rows["top"], self._held_rows["bottom"]
+        kernels.alpha_rows(np.atleast_1d(np.asarray(alpha, dtype=float)), top, top.size, bottom,
+                           bottom.size, self._alpha_rows)
+        return self._alpha_rows, fluid_temperature
+
+    # ------------------------------------------------------------------ 4. parscale
+    def particle_step(self, alpha, fluid_temperature) -> None:
+        """Every radial profile over n dt: surface flux alpha (T_f - T_s) + Q / (4 pi R^2)."""
+        before = self.solver.fluid_heat.copy() if self._exchanged is not None else None
+        self.solver.step(self.interval, heat_transfer_coefficient=alpha,
+                         fluid_temperature=fluid_temperature, heat_rate=self._contact_rows)
+        if self._exchanged is not None:  # two-way: the fluid receives what the particles gave
+            self._exchanged(self._view, before - self.solver.fluid_heat, self.interval)
+
+    # ------------------------------------------------------------------ 5. regions A, C
+    def _hold_particles(self) -> None:
+        """Reset the rows of A to T_top and of C to T_bot (whole profile) and book the heat:
+        stored heat at the held temperature minus stored heat before (kernels.hold)."""
+        state, weights = self.solver.state, self.solver.grid.heat_weights
+        for side, held in (("top", self.case.temperature_top),
+                           ("bottom", self.case.temperature_bottom)):
+            rows = self._held_rows[side]
+            if rows.size:
+                self.hold_heat[side] += kernels.hold(state, rows, rows.size, held, weights,
+                                                     self._unit_state, self._unit_content,
+                                                     self._heat_per_content)
+
+    def energy_ledger(self) -> dict:
+        """Heat since start [J] (rank 0; None elsewhere): stored change, from A (top), from C
+        (bottom), from the fluid, the sum of all contact heat, and the residual
+        stored - (top + bottom + fluid), which is round-off."""
+        if getattr(self, "rank", 0) != 0:
+            return None
+        stored = float(self.solver.stored_heat.sum()) - self._stored_start
+        fluid = float(self.solver.fluid_heat.sum()) - self._fluid_start
+        top, bottom = self.hold_heat["top"], self.hold_heat["bottom"]
+        scale = abs(top) + abs(bottom) + abs(fluid)
+        residual = exchange.energy_residual(stored, top, bottom, fluid)
+        return {"stored_change": stored, "from_top": top, "from_bottom": bottom,
+                "from_fluid": fluid, "contact_sum": self.contact_heat_total,
+                "residual": residual,
+                "relative_residual": residual / scale if scale > 0 else 0.0}
+
+
+class CoupledBed(ParticleSteps):
     """The sheared bed of ``case`` with a radial temperature profile in every bed particle.
 
     >>> bed = CoupledBed(ShearedBedCase(length_ratio=4, width_ratio=4), "run")  # doctest: +SKIP
@@ -320,7 +384,8 @@ class CoupledBed:
             heat_per_content = (4.0 * math.pi * particles.density * particles.heat_capacity
                                 * particles.radius ** 3)
             uniform = np.ptp(heat_per_content) <= 1e-14 * np.max(heat_per_content)
-            self._heat_per_content = float(heat_per_content[0]) if uniform else heat_per_content
+            #: H per unit heat content (kernels.hold): one value, or one per row
+            self._heat_per_content = heat_per_content[:1].copy() if uniform else heat_per_content
             self._stored_start = float(self.solver.stored_heat.sum())
             self._fluid_start = 0.0
             self._contact_rows = np.zeros(count)
@@ -328,8 +393,6 @@ class CoupledBed:
             self._held_rows = {"top": np.zeros(0, np.int64), "bottom": np.zeros(0, np.int64)}
             self._held_buffers = (np.empty(count, np.int64), np.empty(count, np.int64))
             self._capacity_rows = np.broadcast_to(self._heat_capacity_rows, (count,)).copy()
-            self._heat_per_content_array = np.atleast_1d(np.asarray(self._heat_per_content,
-                                                                    dtype=float))
             self._alpha_rows = np.zeros(count)
             self._fluid_temperature = None
             self.hold_heat = {"top": 0.0, "bottom": 0.0}
@@ -571,44 +634,11 @@ class CoupledBed:
                 getters[name] = (lambda v: (lambda: v))(values)
         return getters
 
-    def fluid_exchange(self):
-        """alpha and T_f per particle (Eq. 11) from the fluid model; alpha = 0 for the held
-        particles of A and C (the paper cools region B only)."""
-        self._view = self.particle_view()
-        alpha, fluid_temperature = self.fluid.heat_transfer(self._view)
-        for name, value in (("heat_transfer_coefficient", alpha),
-                            ("fluid_temperature", fluid_temperature)):
-            if np.ndim(value) and np.shape(value) != self._alpha_rows.shape:
-                raise ValueError(f"the fluid model returned {name} of shape {np.shape(value)}; "
-                                 f"expected a scalar or {self._alpha_rows.size} values (one "
-                                 f"per coupled particle)")
-        top, bottom = self._held_rows["top"], self._held_rows["bottom"]
-        kernels.alpha_rows(np.atleast_1d(np.asarray(alpha, dtype=float)), top, top.size, bottom,
-                           bottom.size, self._alpha_rows)
-        return self._alpha_rows, fluid_temperature
-
-    # ------------------------------------------------------------------ 4. parscale
-    def particle_step(self, alpha, fluid_temperature) -> None:
-        """Every radial profile over n dt: surface flux alpha (T_f - T_s) + Q / (4 pi R^2)."""
-        before = self.solver.fluid_heat.copy() if self._exchanged is not None else None
-        self.solver.step(self.interval, heat_transfer_coefficient=alpha,
-                         fluid_temperature=fluid_temperature, heat_rate=self._contact_rows)
-        if self._exchanged is not None:  # two-way: the fluid receives what the particles gave
-            self._exchanged(self._view, before - self.solver.fluid_heat, self.interval)
-
     # ------------------------------------------------------------------ 5. regions A, C
     def hold_regions(self) -> None:
         """Reset the particles of A to T_top and of C to T_bot (whole profile); book the heat
         this takes: stored heat at the held temperature minus stored heat before."""
-        state, grid = self.solver.state, self.solver.grid
-        for side, held in (("top", self.case.temperature_top),
-                           ("bottom", self.case.temperature_bottom)):
-            rows = self._held_rows[side]
-            if rows.size:
-                self.hold_heat[side] += kernels.hold(state, rows, rows.size, held,
-                                                     grid.heat_weights, self._unit_state,
-                                                     self._unit_content,
-                                                     self._heat_per_content_array)
+        self._hold_particles()
         if self.comm is not None or self._map is None or self._map.local_of_row is None:
             self._surface_rows = self.solver.surface_temperature  # (serial: send writes it)
 
@@ -644,22 +674,6 @@ class CoupledBed:
         if len(gathered) != count:
             raise RuntimeError(f"expected {count} atoms, LIGGGHTS has {len(gathered)}")
         return gathered
-
-    def energy_ledger(self) -> dict:
-        """Heat since start [J] (rank 0; None elsewhere): stored change, from A (top), from C
-        (bottom), from the fluid, the sum of all contact heat, and the residual
-        stored - (top + bottom + fluid), which is round-off."""
-        if self.rank != 0:
-            return None
-        stored = float(self.solver.stored_heat.sum()) - self._stored_start
-        fluid = float(self.solver.fluid_heat.sum()) - self._fluid_start
-        top, bottom = self.hold_heat["top"], self.hold_heat["bottom"]
-        scale = abs(top) + abs(bottom) + abs(fluid)
-        residual = exchange.energy_residual(stored, top, bottom, fluid)
-        return {"stored_change": stored, "from_top": top, "from_bottom": bottom,
-                "from_fluid": fluid, "contact_sum": self.contact_heat_total,
-                "residual": residual,
-                "relative_residual": residual / scale if scale > 0 else 0.0}
 
     def snapshot(self) -> CoupledSnapshot | None:
         """Everything by atom id on rank 0 (None elsewhere); call on all ranks."""

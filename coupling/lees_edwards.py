@@ -66,7 +66,7 @@ from typing import Callable
 import numpy as np
 
 from coupling import exchange, kernels
-from coupling.bed import RUN_CHUNK, CoupledSnapshot, CouplingOptions
+from coupling.bed import RUN_CHUNK, CoupledSnapshot, CouplingOptions, ParticleSteps
 from coupling.fluid_exchange import ConstantExchange, FluidExchange, ParticleView
 from coupling.lees_edwards_child import ExchangeBuffer
 from liggghts.case import ShearedBedCase
@@ -95,7 +95,7 @@ def _end_child(process: subprocess.Popen) -> None:
             process.wait()
 
 
-class LeesEdwardsCoupledBed:
+class LeesEdwardsCoupledBed(ParticleSteps):
     """The Lees-Edwards sheared bed of ``case`` with a radial temperature profile in every
     particle; the public API of :class:`coupling.bed.CoupledBed` (``options.driver``,
     ``processor_grid`` and ``sort_every`` do not apply and are ignored).
@@ -421,42 +421,11 @@ class LeesEdwardsCoupledBed:
         return ParticleView(getters, time=self.step_count * self.case.time_step,
                             interval=self.interval, geometry=self._geometry)
 
-    def fluid_exchange(self):
-        """alpha and T_f per particle (Eq. 11); alpha = 0 in A and C (B is cooled only)."""
-        self._view = self.particle_view()
-        alpha, fluid_temperature = self.fluid.heat_transfer(self._view)
-        for name, value in (("heat_transfer_coefficient", alpha),
-                            ("fluid_temperature", fluid_temperature)):
-            if np.ndim(value) and np.shape(value) != self._alpha_rows.shape:
-                raise ValueError(f"the fluid model returned {name} of shape {np.shape(value)}; "
-                                 f"expected a scalar or {self._alpha_rows.size} values (one "
-                                 f"per coupled particle)")
-        top, bottom = self._held_rows["top"], self._held_rows["bottom"]
-        kernels.alpha_rows(np.atleast_1d(np.asarray(alpha, dtype=float)), top, top.size, bottom,
-                           bottom.size, self._alpha_rows)
-        return self._alpha_rows, fluid_temperature
-
-    # ------------------------------------------------------------------ 4. parscale
-    def particle_step(self, alpha, fluid_temperature) -> None:
-        """Every radial profile over n dt: surface flux alpha (T_f - T_s) + Q / (4 pi R^2)."""
-        before = self.solver.fluid_heat.copy() if self._exchanged is not None else None
-        self.solver.step(self.interval, heat_transfer_coefficient=alpha,
-                         fluid_temperature=fluid_temperature, heat_rate=self._contact_rows)
-        if self._exchanged is not None:  # two-way: the fluid receives what the particles gave
-            self._exchanged(self._view, before - self.solver.fluid_heat, self.interval)
-
     # ------------------------------------------------------------------ 5. regions A, C
     def hold_regions(self) -> None:
         """Particles in A to T_top, in C to T_bot (whole profile); the heat it takes is booked
         as the heat from A and from C."""
-        state, weights = self.solver.state, self.solver.grid.heat_weights
-        for side, held in (("top", self.case.temperature_top),
-                           ("bottom", self.case.temperature_bottom)):
-            rows = self._held_rows[side]
-            if rows.size:
-                self.hold_heat[side] += kernels.hold(state, rows, rows.size, held, weights,
-                                                     self._unit_state, self._unit_content,
-                                                     self._heat_per_content)
+        self._hold_particles()
 
     # ------------------------------------------------------------------ 6. parscale -> DEM
     def send_to_dem(self) -> None:
@@ -467,19 +436,6 @@ class LeesEdwardsCoupledBed:
                      self.case.temperature_top, self.case.temperature_bottom)
 
     # ================================================================== measurement
-    def energy_ledger(self) -> dict:
-        """Heat since start [J]: stored change, from A (top), from C (bottom), from the fluid,
-        the sum of all contact heat, and the residual stored - (top + bottom + fluid)."""
-        stored = float(self.solver.stored_heat.sum()) - self._stored_start
-        fluid = float(self.solver.fluid_heat.sum()) - self._fluid_start
-        top, bottom = self.hold_heat["top"], self.hold_heat["bottom"]
-        scale = abs(top) + abs(bottom) + abs(fluid)
-        residual = exchange.energy_residual(stored, top, bottom, fluid)
-        return {"stored_change": stored, "from_top": top, "from_bottom": bottom,
-                "from_fluid": fluid, "contact_sum": self.contact_heat_total,
-                "residual": residual,
-                "relative_residual": residual / scale if scale > 0 else 0.0}
-
     def snapshot(self) -> CoupledSnapshot:
         """Every particle by atom id: LAMMPS' x (wrapped into [0, L_x)), v, radius, mass and
         parscale's surface, centre and mean temperatures and radial profiles."""

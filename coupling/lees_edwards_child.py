@@ -83,15 +83,14 @@ class ExchangeBuffer:
 
 
 class _Child:
-    """LAMMPS with the Lees-Edwards deck of :func:`liggghts.lammps_bed.deck`, atoms from the
+    """LAMMPS with the Lees-Edwards bed of :func:`liggghts.lammps_bed.open_lammps`, atoms from the
     buffer (positions, velocities; start temperatures in ``surface``)."""
 
     FIX = "coupling_exchange"
 
     def __init__(self, case_file: str, buffer_file: str, interval: int, protocol, commands):
-        from lammps import lammps  # only here: MPICH must never meet LIGGGHTS' OpenMPI
         from liggghts.case import ShearedBedCase
-        from liggghts.lammps_bed import deck
+        from liggghts.lammps_bed import open_lammps  # imports lammps: never with LIGGGHTS
 
         self.protocol, self.commands = protocol, commands
         case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
@@ -102,20 +101,8 @@ class _Child:
         count = os.path.getsize(buffer_file) // (8 * sum(columns for _, columns in FIELDS))
         self.count = count
         self.buffer = ExchangeBuffer(buffer_file, count)
-        self.lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
-        lmp = self.lmp
-        lmp.commands_string(deck(case))
-        lmp.create_atoms(count, list(range(1, count + 1)), [1] * count,
-                         self.buffer.position.ravel().tolist(),
-                         self.buffer.velocity.ravel().tolist())
-        lmp.commands_string(f"""
-set type 1 diameter {case.particle_diameter!r}
-set type 1 density {case.particle_density!r}
-fix integrate all nve/sphere
-fix heat all heat/flow constant {case.heat_capacity!r}
-fix deform all deform 1 xy erate {case.shear_rate!r} remap v flip yes
-fix {self.FIX} all external pf/callback {self.interval} 1
-""")
+        self.lmp = lmp = open_lammps(case, self.buffer.position, self.buffer.velocity)
+        lmp.command(f"fix {self.FIX} all external pf/callback {self.interval} 1")
         # a bare ctypes callback: lammps.set_fix_external_callback would wrap tag, x and f in
         # three new numpy arrays per call (~30 us); the views below are cached instead
         self._callback = lmp.FIX_EXTERNAL_CALLBACK_FUNC(self._on_step)

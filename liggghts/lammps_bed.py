@@ -66,16 +66,13 @@ timestep {case.time_step!r}
 """
 
 
-def _child(case_file: str, output: str, settle: float, average: float, per_strain: float):
+def open_lammps(case: ShearedBedCase, positions, velocities):
+    """A LAMMPS instance (in a process without LIGGGHTS) holding the bed spheres at
+    ``positions`` with ``velocities``, ids 1..n: the deck above, NVE for spheres, heat/flow,
+    and the Lees-Edwards shear (fix deform xy erate gamma remap v). No cooling fix."""
     from lammps import lammps  # only in the child: MPICH must not meet LIGGGHTS' OpenMPI
-    from liggghts.deck import initial_packing
 
-    case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
-    packing = initial_packing(case)
-    bed = packing.types == 1
-    positions = packing.positions[bed]
-    velocities = packing.velocities[bed]
-    temperatures = packing.temperatures[bed]
+    positions, velocities = np.asarray(positions, float), np.asarray(velocities, float)
     lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     lmp.commands_string(deck(case))
     n = len(positions)
@@ -88,6 +85,20 @@ fix integrate all nve/sphere
 fix heat all heat/flow constant {case.heat_capacity!r}
 fix deform all deform 1 xy erate {case.shear_rate!r} remap v flip yes
 """)
+    return lmp
+
+
+def _child(case_file: str, output: str, settle: float, average: float, per_strain: float):
+    from liggghts.deck import initial_packing
+
+    case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
+    packing = initial_packing(case)
+    bed = packing.types == 1
+    positions = packing.positions[bed]
+    velocities = packing.velocities[bed]
+    temperatures = packing.temperatures[bed]
+    lmp = open_lammps(case, positions, velocities)
+    n = len(positions)
     if case.biot > 0:
         conductance = case.heat_transfer_coefficient * case.particle_surface
         lmp.command(f"fix cool all add/heat linear {case.fluid_temperature!r} {conductance!r}")
