@@ -209,6 +209,22 @@ class ParticleSteps:
     ``_unit_state``, ``_unit_content``, ``_heat_per_content``, ``_stored_start``,
     ``_fluid_start``, ``_exchanged`` and ``particle_view()``."""
 
+    def _configure(self, case, fluid, options) -> None:
+        """Validate and keep the case, the fluid model and the options (ValueError names
+        the argument)."""
+        if not isinstance(case, ShearedBedCase):
+            raise ValueError(f"case must be a liggghts.case.ShearedBedCase, got {type(case)}")
+        self.case = case
+        self.options = options if options is not None else CouplingOptions()
+        if not isinstance(self.options, CouplingOptions):
+            raise ValueError("options must be a coupling.bed.CouplingOptions")
+        self.fluid = fluid if fluid is not None else ConstantExchange.from_case(case)
+        if not callable(getattr(self.fluid, "heat_transfer", None)):
+            raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
+                             "(see coupling.fluid_exchange.FluidExchange)")
+        self._exchanged = getattr(self.fluid, "exchanged", None)
+        self._fluid_fields = set(getattr(self.fluid, "fields", ParticleView.FIELDS))
+
     # ------------------------------------------------------------------ 3. fluid
     def fluid_exchange(self):
         """alpha and T_f per particle (Eq. 11) from the fluid model; alpha = 0 for the held
@@ -277,18 +293,7 @@ class CoupledBed(ParticleSteps):
     def __init__(self, case: ShearedBedCase, directory: str | Path, *,
                  fluid: FluidExchange | None = None, options: CouplingOptions | None = None,
                  comm=None, log: bool = False):
-        if not isinstance(case, ShearedBedCase):
-            raise ValueError(f"case must be a liggghts.case.ShearedBedCase, got {type(case)}")
-        self.case = case
-        self.options = options if options is not None else CouplingOptions()
-        if not isinstance(self.options, CouplingOptions):
-            raise ValueError("options must be a coupling.bed.CouplingOptions")
-        self.fluid = fluid if fluid is not None else ConstantExchange.from_case(case)
-        if not callable(getattr(self.fluid, "heat_transfer", None)):
-            raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
-                             "(see coupling.fluid_exchange.FluidExchange)")
-        self._exchanged = getattr(self.fluid, "exchanged", None)
-        self._fluid_fields = set(getattr(self.fluid, "fields", ParticleView.FIELDS))
+        self._configure(case, fluid, options)
         self.directory = Path(directory)
         self.comm = comm
         self.log = log

@@ -67,7 +67,7 @@ import numpy as np
 
 from coupling import exchange, kernels
 from coupling.bed import RUN_CHUNK, CoupledSnapshot, CouplingOptions, ParticleSteps
-from coupling.fluid_exchange import ConstantExchange, FluidExchange, ParticleView
+from coupling.fluid_exchange import FluidExchange, ParticleView
 from coupling.lees_edwards_child import ExchangeBuffer
 from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import _box, _interpreter
@@ -108,18 +108,7 @@ class LeesEdwardsCoupledBed(ParticleSteps):
 
     def __init__(self, case: ShearedBedCase, directory: str | Path, *,
                  fluid: FluidExchange | None = None, options: CouplingOptions | None = None):
-        if not isinstance(case, ShearedBedCase):
-            raise ValueError(f"case must be a liggghts.case.ShearedBedCase, got {type(case)}")
-        self.case = case
-        self.options = options if options is not None else CouplingOptions()
-        if not isinstance(self.options, CouplingOptions):
-            raise ValueError("options must be a coupling.bed.CouplingOptions")
-        self.fluid = fluid if fluid is not None else ConstantExchange.from_case(case)
-        if not callable(getattr(self.fluid, "heat_transfer", None)):
-            raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
-                             "(see coupling.fluid_exchange.FluidExchange)")
-        self._exchanged = getattr(self.fluid, "exchanged", None)
-        self._fluid_fields = set(getattr(self.fluid, "fields", ParticleView.FIELDS))
+        self._configure(case, fluid, options)
         self._motion = bool(self._fluid_fields & _MOTION_FIELDS)
         self.directory = Path(directory)
         self.solver = None
