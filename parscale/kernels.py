@@ -7,11 +7,13 @@ nodes x particles state through memory about seven times. dgemm with an inner di
 cannot be fused with the elementwise work around it, so at 1e6 particles (80 MB of state) the
 step is DRAM-bound and costs 2.5x more per particle than at 1e5. This kernel walks the
 particles in cache-sized blocks and, for each block, builds the right-hand side from the state
-(and BDF2's history), solves the tridiagonal system of every particle (Thomas, with the
-per-particle Robin coefficient folded into the last pivot), writes the new state, the flux
-integral and the heat bookkeeping, and collects the input and divergence checks: one read of
-each input array and one write of the result. Inside a block the loops run nodes outer,
-particles inner (the state keeps particles contiguous), so the inner loops vectorise.
+(and BDF2's history), solves the tridiagonal system of every particle for its increment
+(Thomas, with the per-particle Robin coefficient folded into the last pivot), writes the new
+state, the flux integral and the heat bookkeeping, and collects the input and divergence
+checks: one read of each input array and one write of the result. Inside a block the loops run
+nodes outer, particles inner (the state keeps particles contiguous), so the inner loops
+vectorise. (Measured on the 2-core Xeon: 1e5 x 10 BDF2 in about 2.5 copy passes of the state,
+was 6.5-7; at 1e6 a plain pass that reads two such arrays and writes one already costs 1.6.)
 
 One kernel serves backward Euler, Crank-Nicolson and BDF2 (a handful of runtime coefficients,
 below) and both the uniform case (all particles share a/R^2: the elimination factors are
@@ -35,8 +37,10 @@ except ImportError:  # numpy fallback (parscale.integrators keeps the reference 
 AVAILABLE = numba is not None
 
 #: particles per block: 512 x (state, history, result) x 9 rows x 8 B = 110 kB stays in L2.
-#: Measured on the 2-core Xeon (3600 x 9, backward Euler): 256 costs 15 % more (each block has
-#: a fixed cost: row views, loop set-up), 2048 25 % more (out of L1/L2)
+#: Measured on the 2-core Xeon (3600 x 9, backward Euler): 256 up to 15 % slower (each block
+#: has a fixed cost: row views, loop set-up), 2048 up to 25 % slower (out of L2); flat between
+#: 256 and 4096 at 1e5-1e6 particles
+#: (the width is the scratch array's, so PARSCALE_BLOCK only changes the default)
 BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
 
 # the coefficient vector ``parameters``
@@ -267,7 +271,9 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 else:
                     for q in range(nb):
                         nn[q] = (rd * ya[q] + ru * yb[q]) * inv
-                # rows 1 .. m-2 (the row views move along: two new views per row)
+                # rows 1 .. m-2 (the row views move along: two new views per row). (Two rows
+                # per loop, sharing loads, was 10 % slower: with seven or more arrays in a loop
+                # LLVM's runtime alias checks give up and the loop stays scalar.)
                 if multistep:
                     hb, hc = ha, hb
                 yc = yb
@@ -310,18 +316,18 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                         r = r_extra * ye[q] + rs * ya[q] + rd * y \
                             + h_extra * (ye[q] - ha[q]) + hs * (ya[q] - hb[q]) \
                             + hd * (y - hc[q]) + shift0 * (src[q] - bi[q] * y)
-                        n_last[q] = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
+                        d = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
+                        dl[q] = d
+                        n_last[q] = y + d
                 else:
                     for q in range(nb):
                         y = y_last[q]
                         r = r_extra * ye[q] + rs * ya[q] + rd * y \
                             + shift0 * (src[q] - bi[q] * y)
-                        n_last[q] = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
+                        d = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
+                        dl[q] = d
+                        n_last[q] = y + d
                 # ---- back substitution of the increment (kept in a lane row), y' = y + d
-                for q in range(nb):
-                    d = n_last[q]
-                    dl[q] = d
-                    n_last[q] = y_last[q] + d
                 for i in range(last - 1, -1, -1):
                     u = upper[i]
                     nn = new[i, b0:b1]
@@ -409,12 +415,10 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                         + d * cb * (src[q] - bi[q] * y)
                     se = lead * me - theta * d * ke
                     lo = lead * ms - theta * d * ks - se * ue[q]
-                    n_last[q] = (r - se * ne[q] - lo * np_[q]) \
+                    increment = (r - se * ne[q] - lo * np_[q]) \
                         / (lead * md - theta * d * kd + theta * d * cb * bi[q] - lo * ua[q])
-                for q in range(nb):
-                    d = n_last[q]
-                    dl[q] = d
-                    n_last[q] = y_last[q] + d
+                    dl[q] = increment
+                    n_last[q] = y + increment
                 for i in range(last - 1, -1, -1):
                     nn = new[i, b0:b1]
                     yv = state[i, b0:b1]
