@@ -173,6 +173,7 @@ class _Views:
         self._cache: dict = {}
         self._lib = getattr(engine, "_lib", None)
         self._handle = getattr(engine, "_handle", None)
+        self._token, self._trusted = None, False
 
     def _pointer(self, kind: str, name: str, encoded: bytes):
         if self._lib is None:
@@ -184,11 +185,22 @@ class _Views:
             pointer = (pointer, ctypes.c_void_p.from_address(pointer).value)
         return pointer
 
+    def trust(self, token) -> None:
+        """Inside LIGGGHTS' callback: ``token`` = (atom->nmax, nlocal). While it is unchanged
+        LIGGGHTS has reallocated no per-atom array, so cached views are returned without
+        asking the library again; a new token drops them. ``None`` ends the trust."""
+        if token is not None and token != self._token:
+            self._cache.clear()
+        self._token, self._trusted = (token if token is not None else self._token,
+                                      token is not None)
+
     def get(self, kind: str, name: str, count: int | None = None) -> np.ndarray:
         """The view of ``kind`` ("atom" or "fix") array ``name``; ``count`` = nlocal when the
         caller knows it (the callback is told), which saves a library call."""
         key = (kind, name)
         cached = self._cache.get(key)
+        if self._trusted and cached is not None:
+            return cached[2]
         encoded = cached[3] if cached is not None else name.encode()
         pointer = self._pointer(kind, name, encoded)
         if count is None:
@@ -491,11 +503,13 @@ class CoupledBed(ParticleSteps):
         self.step_count = step - self._start_step
         self._pending_flux_step = self.case.time_step
         self._nlocal = nlocal
+        self._views.trust((self._callback.atom_capacity(), nlocal))
         try:
             self.exchange()
         finally:
             self._pending_flux_step = 0.0
             self._nlocal = None
+            self._views.trust(None)
         self.timings["coupling"] += time.perf_counter() - started
 
     def _complete_heat_step(self, local: "_LocalMap") -> None:

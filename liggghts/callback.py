@@ -93,6 +93,8 @@ def shim() -> ctypes.CDLL:
         lib.coupling_set_fix_external_callback.argtypes = [
             ctypes.c_void_p, ctypes.c_char_p, CALLBACK_TYPE, ctypes.c_void_p]
         lib.coupling_set_fix_external_callback.restype = ctypes.c_int
+        lib.coupling_atom_nmax.argtypes = [ctypes.c_void_p]
+        lib.coupling_atom_nmax.restype = ctypes.c_int
         _shim = lib
     return _shim
 
@@ -122,6 +124,8 @@ class ExternalCallback:
         self._ids = (0, 0, None)  # (address, n, view)
         self._force = (0, 0, None)
         self._c_function = CALLBACK_TYPE(self._call)  # kept alive: LIGGGHTS holds the pointer
+        self._handle = engine._handle
+        self._nmax = shim().coupling_atom_nmax
         status = shim().coupling_set_fix_external_callback(engine._handle, fix_id.encode(),
                                                            self._c_function, None)
         if status != 0:
@@ -150,6 +154,11 @@ class ExternalCallback:
             self.function(int(step), int(nlocal), self._ids[2])
         except BaseException as caught:  # noqa: BLE001 - re-raised by raise_pending
             self.error = caught
+
+    def atom_capacity(self) -> int:
+        """LIGGGHTS' atom->nmax: per-atom arrays (x, v, the fixes' Temp, heatFlux ...) are
+        reallocated only when it grows, so views taken at the same value are still valid."""
+        return self._nmax(self._handle)
 
     def raise_pending(self) -> None:
         """Re-raise (once) an exception the callback caught during the last run."""

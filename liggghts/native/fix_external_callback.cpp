@@ -6,6 +6,7 @@
 // coupling layer inside one "run N" at post_force of every n-th step, instead of Python
 // driving "run 1" per step (whose setup costs ~6 % of a 4000-particle step).
 #include "lammps.h"
+#include "atom.h"
 #include "modify.h"
 #include "fix.h"
 #include "fix_external.h"
@@ -23,4 +24,13 @@ extern "C" int coupling_set_fix_external_callback(void *handle, const char *fix_
   if (!fix) return -3;  // the fix is not of style external
   fix->set_callback(callback, caller);
   return 0;
+}
+
+// atom->nmax: it grows (and LIGGGHTS reallocates every per-atom array, the fixes' included)
+// exactly when more local + ghost atoms arrive than fit, so an unchanged nmax and nlocal tell
+// the coupling that the numpy views it holds on Temp, heatFlux, x ... are still valid.
+extern "C" int coupling_atom_nmax(void *handle)
+{
+  LAMMPS *lmp = static_cast<LAMMPS *>(handle);
+  return (lmp && lmp->atom) ? lmp->atom->nmax : -1;
 }
