@@ -70,15 +70,13 @@ def test_lumped_bed_at_zero_biot_is_liggghts_own_integration(tmp_path):
         bed.advance(200)
         snap = bed.snapshot()
         ledger = bed.energy_ledger()
-        stored = float(bed.solver.stored_heat.sum())  # ~2e7 J: sets the round-off scale
     assert np.array_equal(snap.positions, expected.positions)
     # region B (A and C: issue 4's driver holds them before a step, the coupling after it)
     low, high = case.region_b_bounds
     free = (snap.positions[:, 1] > low) & (snap.positions[:, 1] < high)
     assert free.sum() > 150
     assert np.max(np.abs(snap.mean_temperature - expected.temperatures)[free]) < 1e-9
-    # round-off of the stored heat (~1e6 x the heat through A here): measured 2e-9 J = 1e-16
-    assert abs(ledger["residual"]) < 1e-10 * abs(ledger["from_top"]) + 1e-15 * stored
+    assert abs(ledger["residual"]) < 1e-10 * abs(ledger["from_top"])  # measured 8e-11 J
 
 
 def test_particles_are_tracked_by_id_through_resorting(tmp_path):
