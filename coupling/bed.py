@@ -224,6 +224,7 @@ class ParticleSteps:
     def _configure(self, case, fluid, options) -> None:
         """Validate and keep the case, the fluid model and the options (ValueError names
         the argument)."""
+        self._alpha_one = np.zeros(1)
         if not isinstance(case, ShearedBedCase):
             raise ValueError(f"case must be a liggghts.case.ShearedBedCase, got {type(case)}")
         self.case = case
@@ -245,10 +246,14 @@ class ParticleSteps:
         alpha, fluid_temperature = self.fluid.heat_transfer(self._view)
         for name, value in (("heat_transfer_coefficient", alpha),
                             ("fluid_temperature", fluid_temperature)):
-            if np.ndim(value) and np.shape(value) != self._alpha_rows.shape:
+            if type(value) is not float and np.ndim(value) \
+                    and np.shape(value) != self._alpha_rows.shape:
                 raise ValueError(f"the fluid model returned {name} of shape {np.shape(value)}; "
                                  f"expected a scalar or {self._alpha_rows.size} values (one "
                                  f"per coupled particle)")
+        if type(alpha) is float:  # a constant model: no array built per step
+            self._alpha_one[0] = alpha
+            alpha = self._alpha_one
         top, bottom = self._held_rows["top"], self._held_rows["bottom"]
         kernels.alpha_rows(np.atleast_1d(np.asarray(alpha, dtype=float)), top, top.size, bottom,
                            bottom.size, self._alpha_rows)
@@ -357,9 +362,12 @@ class CoupledBed(ParticleSteps):
                 raise RuntimeError(f"{missing}; or choose CouplingOptions(driver='run')") \
                     from None
             n = options.coupling_interval
-            self.engine.command(f"fix {CALLBACK_FIX} all external pf/callback {n} {n}")
+            # on an empty group the fix adds no force, so its force array needs no clearing
+            self.engine.command(f"group {CALLBACK_FIX} subtract all all")
+            self.engine.command(f"fix {CALLBACK_FIX} {CALLBACK_FIX} external pf/callback {n} {n}")
             self._callback = dem_callback.ExternalCallback(self.engine, CALLBACK_FIX,
-                                                           self._on_dem_callback)
+                                                           self._on_dem_callback,
+                                                           clear_force=False)
         #: the callback driver ignores calls at or before this DEM step (a run's set-up
         #: calls the fix as well)
         self._last_coupled_step = self._start_step = self.engine.timestep_number
@@ -425,6 +433,7 @@ class CoupledBed(ParticleSteps):
         self._pending_flux_step = 0.0
         self._nlocal: int | None = None  # LIGGGHTS' nlocal while inside its callback
         self._serial_getters: dict | None = None
+        self._map_current = False
         self._view = None
         self.map_rebuilds = 0
         self._geometry = {"box_lengths": (case.box_length, case.box_height, case.box_width),
@@ -509,6 +518,7 @@ class CoupledBed(ParticleSteps):
         finally:
             self._pending_flux_step = 0.0
             self._nlocal = None
+            self._map_current = False
             self._views.trust(None)
         self.timings["coupling"] += time.perf_counter() - started
 
@@ -538,7 +548,10 @@ class CoupledBed(ParticleSteps):
     def _local_map(self) -> _LocalMap:
         """The id -> row map of this rank's atoms, rebuilt whenever LIGGGHTS re-sorted or
         migrated them (the local ids differ from the last coupling step's)."""
+        if self._map_current:  # checked already in this callback: LIGGGHTS has not moved
+            return self._map
         ids = self._views.get("atom", "id", self._nlocal)
+        self._map_current = self._nlocal is not None  # valid until the callback returns
         if self._map is None or self._map.ids.shape != ids.shape \
                 or not kernels.same(self._map.ids, ids):
             self._map = _LocalMap(ids, self._table, self._types_by_id, self._bed_ids.size,
@@ -628,7 +641,8 @@ class CoupledBed(ParticleSteps):
             if self.comm is None:  # the getters read the live state: built once
                 self._serial_getters = getters
         return ParticleView(getters, time=self.step_count * self.case.time_step,
-                            interval=self.interval, geometry=self._geometry)
+                            interval=self.interval, geometry=self._geometry,
+                            checked=getters is self._serial_getters and self.coupling_count > 0)
 
     def _view_getters(self) -> dict:
         solver = self.solver

@@ -44,10 +44,12 @@ class ParticleView:
               "mean_temperature", "region")
 
     def __init__(self, getters: dict[str, Callable[[], np.ndarray]], *, time: float,
-                 interval: float, geometry: dict):
-        unknown = set(getters) - set(self.FIELDS)
-        if unknown:
-            raise ValueError(f"unknown particle field(s) {sorted(unknown)}; known: {self.FIELDS}")
+                 interval: float, geometry: dict, checked: bool = False):
+        if not checked:  # (a coupling loop passes the getters it has checked before)
+            unknown = set(getters) - set(self.FIELDS)
+            if unknown:
+                raise ValueError(f"unknown particle field(s) {sorted(unknown)}; known: "
+                                 f"{self.FIELDS}")
         self._getters = getters
         self._cache: dict[str, np.ndarray] = {}
         self.time = time

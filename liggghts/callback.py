@@ -113,12 +113,15 @@ class ExternalCallback:
 
     ``fix_id`` must name a fix of style external in ``engine``; register before the run that
     initialises it (a ``run`` with set-up). ``ids`` is a numpy view of LIGGGHTS' atom ids
-    (int32, local order, valid during the call). ``fexternal`` (the force the fix adds) is kept
-    at zero.
+    (int32, local order, valid during the call). ``fexternal`` (the force the fix adds to the
+    atoms of its group) is kept at zero; ``clear_force=False`` skips that for a fix whose group
+    is empty (``group ID subtract all all``), which adds no force at all.
     """
 
-    def __init__(self, engine, fix_id: str, function: Callable[[int, int, np.ndarray], None]):
+    def __init__(self, engine, fix_id: str, function: Callable[[int, int, np.ndarray], None],
+                 *, clear_force: bool = True):
         self.function = function
+        self.clear_force = clear_force
         self.error: BaseException | None = None
         self.calls = 0
         self._ids = (0, 0, None)  # (address, n, view)
@@ -143,13 +146,15 @@ class ExternalCallback:
             if self._ids[0] != address or self._ids[1] != nlocal:
                 self._ids = (address, nlocal, np.ctypeslib.as_array(ids, shape=(nlocal,))
                              if nlocal else np.empty(0, np.int32))
-            row = ctypes.addressof(force[0].contents) if nlocal else 0
-            if self._force[0] != row or self._force[1] != nlocal:
-                self._force = (row, nlocal, np.ctypeslib.as_array(force[0], shape=(nlocal * 3,))
-                               if nlocal else np.empty(0))
-            # the force the fix adds after the callback: kept zero (LIGGGHTS does not
-            # initialise it); its rows are one contiguous block (memory->create)
-            self._force[2][:] = 0.0
+            if self.clear_force:
+                row = ctypes.addressof(force[0].contents) if nlocal else 0
+                if self._force[0] != row or self._force[1] != nlocal:
+                    self._force = (row, nlocal,
+                                   np.ctypeslib.as_array(force[0], shape=(nlocal * 3,))
+                                   if nlocal else np.empty(0))
+                # the force the fix adds after the callback: kept zero (LIGGGHTS does not
+                # initialise it); its rows are one contiguous block (memory->create)
+                self._force[2][:] = 0.0
             self.calls += 1
             self.function(int(step), int(nlocal), self._ids[2])
         except BaseException as caught:  # noqa: BLE001 - re-raised by raise_pending
