@@ -57,6 +57,10 @@ _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
                "initial_profile", "base", "options", "grid", "points"}
 
 
+#: CouplingOptions fields that do not change a point's result (kept out of its key)
+RESULT_NEUTRAL_OPTIONS = ("driver",)
+
+
 @dataclasses.dataclass(frozen=True)
 class Point:
     """One sweep point: the case, the coupling options and the sampling plan."""
@@ -68,7 +72,11 @@ class Point:
     samples_per_strain: float
 
     def parameters(self) -> dict:
-        return {"case": self.case.to_dict(), "options": dataclasses.asdict(self.options),
+        """What makes the result (the resume key): options that cannot change it are left out
+        (the driver: callback and run give the same numbers to round-off, tested)."""
+        options = {key: value for key, value in dataclasses.asdict(self.options).items()
+                   if key not in RESULT_NEUTRAL_OPTIONS}
+        return {"case": self.case.to_dict(), "options": options,
                 "settle_strain": self.settle_strain, "average_strain": self.average_strain,
                 "samples_per_strain": self.samples_per_strain}
 
