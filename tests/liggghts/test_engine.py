@@ -115,3 +115,17 @@ def test_triclinic_box_drops_periodic_contacts_platform_fact(tmp_path):
     vx_block, ghosts_block = velocity_after("block 0 10 0 10 0 10")
     assert ghosts_prism == 0 and vx_prism == 0.0
     assert ghosts_block > 0 and vx_block > 0.1
+
+
+@pytest.mark.parametrize("shear_rate_dimensionless", [1e-1, 1e-4])
+def test_the_stiffest_and_softest_table5_decks_pass_liggghts_checks(tmp_path,
+                                                                    shear_rate_dimensionless):
+    """Table 5's Y spans 1e5 ... 1e11 Pa in these SI units; LIGGGHTS refuses Y < 5e6 without
+    soft_particles and Y > 1e9 without hard_particles (both set in the deck)."""
+    from liggghts.deck import render_deck
+    case = ShearedBedCase(length_ratio=3, width_ratio=3, peclet=1.0,
+                          shear_rate_dimensionless=shear_rate_dimensionless)
+    assert (case.youngs_modulus < 5e6) if shear_rate_dimensionless == 1e-1 \
+        else (case.youngs_modulus > 1e9)
+    deck, _ = render_deck(case, tmp_path)
+    assert "Loop time" in preflight(deck, extra_commands=("run 1",))
