@@ -48,9 +48,15 @@ def _rows(points, results):
                      "convective_error": result["convective_flux"]["standard_error"],
                      "overlap": result.get("overlap", {}).get("mean", math.nan),
                      "coordination": result.get("coordination", {}).get("mean", math.nan),
-                     "cpu_s": result.get("cpu_s", result.get("wall_time_s", math.nan)),
+                     "cpu_s": _cpu(result),
                      "residual": result["energy_ledger"]["relative_residual"]})
     return rows
+
+
+def _cpu(result) -> float:
+    """CPU seconds of a point (this process and its children), or its wall time if older."""
+    cpu = result.get("cpu_s", result.get("wall_time_s", math.nan))
+    return float(sum(cpu.values())) if isinstance(cpu, dict) else float(cpu)
 
 
 def _sweep(context, name):
@@ -74,8 +80,8 @@ def _verdict(ok: bool) -> str:
 # ------------------------------------------------------------------------------ Fig. 9
 def figure9(context, rows):
     lines = ["#### Fig. 9: conductive flux vs gamma_dot (Pe = 0.01)", "",
-             "| phi | Bi | box [d_p] | gamma_dot values | slope d log q_cond / d log gamma_dot | "
-             "paper | verdict | slope of delta/d_p | Z |",
+             "| phi | Bi | box [d_p] | gamma_dot values | slope d log q_cond / d log gamma_dot "
+             "(fit; per decade) | paper | verdict | slope of delta/d_p | Z |",
              "|---:|---:|---:|---|---:|---|---|---:|---|"]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     overlap_slopes = []
@@ -100,9 +106,10 @@ def figure9(context, rows):
                 overlap_slopes.append((phi, overlap_slope))
             coordination = ", ".join(f"{r.get('coordination', math.nan):.2f}" for r in chosen)
             boxes = "/".join(sorted({f"{r['lateral']:g}" for r in chosen}))
+            local = ", ".join(f"{_slope(x[k:k + 2], y[k:k + 2]):.2f}" for k in range(len(x) - 1))
             lines.append(f"| {phi:g} | {biot:g} | {boxes} | {', '.join(f'{g:g}' for g in x)} | "
-                         f"{slope:.2f} | {claim} | {_verdict(ok)} | {overlap_slope:.2f} | "
-                         f"{coordination} |")
+                         f"{slope:.2f} ({local}) | {claim} | {_verdict(ok)} | "
+                         f"{overlap_slope:.2f} | {coordination} |")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("gamma_dot")
@@ -111,13 +118,39 @@ def figure9(context, rows):
     axes[0].set_ylabel("q_cond / q_s")
     path = save_figure_atomic(fig, context.directory / "fig9_conductive_vs_shear_rate.png")
     plt.close(fig)
-    lines += ["", f"![Fig. 9]({context.relative(path)})", "",
-              "The paper's slope 2 comes from gamma_dot = 1e-4 ... 1e-2 and it notes the "
-              "departure at gamma_dot = 0.1 (intermediate regime); these points span only the "
-              "soft end (1e-3 ... 1e-1), where the paper itself sees the slope bend.", ""]
+    lines += ["", f"![Fig. 9]({context.relative(path)})", ""]
     if overlap_slopes:
         lines += [_overlap_reading(overlap_slopes), ""]
     return lines
+
+
+def figure9_stiffest(rows) -> list[str]:
+    """The decade 1e-4 ... 1e-3 (where the paper measures its slope 2), on 4 x 4 d_p boxes."""
+    lines = ["Fig. 9 at the stiff end, 4 x 4 d_p (gamma_dot = 1e-4 costs 4e5 DEM steps per "
+             "strain unit; the 4 x 4 box underestimates q_cond by 10-50 %, the slope over a "
+             "decade at one box size is what is compared):", "",
+             "| phi | Bi | q_cond/q_s at 1e-4 | at 1e-3 | slope 1e-4 ... 1e-3 | paper | verdict | "
+             "slope of delta/d_p | Z at 1e-4, 1e-3 | CPU s (1e-4) |",
+             "|---:|---:|---:|---:|---:|---|---|---:|---|---:|"]
+    for phi in sorted({r["phi"] for r in rows}):
+        for biot in sorted({r["biot"] for r in rows if r["phi"] == phi}):
+            pair = sorted((r for r in rows if r["phi"] == phi and r["biot"] == biot),
+                          key=lambda r: r["gamma_dot"])
+            if len(pair) != 2:
+                continue
+            x = [r["gamma_dot"] for r in pair]
+            slope = _slope(x, [r["conductive"] for r in pair])
+            overlap = _slope(x, [r["overlap"] for r in pair])
+            if phi < 0.6:
+                claim, ok = "slope ~2 (inertial)", 1.5 <= slope <= 2.5
+            else:
+                claim, ok = "flat (quasi-static)", abs(slope) <= 0.5
+            lines.append(f"| {phi:g} | {biot:g} | {pair[0]['conductive']:.3g} ± "
+                         f"{pair[0]['conductive_error']:.1g} | {pair[1]['conductive']:.3g} ± "
+                         f"{pair[1]['conductive_error']:.1g} | {slope:.2f} | {claim} | "
+                         f"{_verdict(ok)} | {overlap:.2f} | {pair[0]['coordination']:.2f}, "
+                         f"{pair[1]['coordination']:.2f} | {pair[0]['cpu_s']:.0f} |")
+    return lines + [""]
 
 
 def _overlap_reading(overlap_slopes) -> str:
@@ -128,12 +161,16 @@ def _overlap_reading(overlap_slopes) -> str:
         parts.append(f"phi = {phi:g}: d log(delta/d_p) / d log gamma_dot = "
                      f"{min(values):.2f} ... {max(values):.2f}")
     return ("Why (measured contact structure): Eq. 10 conducts through sqrt(A_co) ~ "
-            "sqrt(delta), so with enduring contacts q_cond ~ Z sqrt(delta/d_p). In the "
-            "quasi-static regime of the paper's Fig. 9b the overlap does not change with the "
-            "stiffness (slope 0, flat q_cond); with forces set by the flow's inertia "
-            "(rho d^2 (gamma d)^2) the overlap grows as gamma_dot^2 and q_cond as gamma_dot^1 "
-            "if Z stays constant (binary collisions add another gamma_dot from the contact "
-            "time: slope 2). " + "; ".join(parts) + ".")
+            "sqrt(delta), so q_cond ~ Z sqrt(delta/d_p). In the quasi-static regime of the "
+            "paper's Fig. 9b the overlap does not change with the stiffness (slope 0, flat "
+            "q_cond); with forces set by the flow's inertia (rho d^2 (gamma d)^2) the overlap "
+            "grows as gamma_dot^2, and binary collisions (Z ~ contact time ~ gamma_dot) give the "
+            "paper's slope 2. Measured here: " + "; ".join(parts) + ", i.e. between the two "
+            "limits (contact forces grow with the stiffness, but less than linearly): neither "
+            "bed is quasi-static at phi = 0.64 with these rough walls and friction 0.1, and the "
+            "phi = 0.58 bed turns collisional only towards 1e-3 (Z falls from ~4 to ~0.4), "
+            "where its per-decade slope rises; the paper's slope 2 is from 1e-4 ... 1e-2, the "
+            "decade below what this machine affords (1e-4: 4e5 DEM steps per strain unit).")
 
 
 # ------------------------------------------------------------------------------ Fig. 12, 13
@@ -331,7 +368,8 @@ def paper_checks(context) -> tuple[list[str], dict]:
              "the grid files); fluxes are time-averaged from the MSER steady-state start with "
              "batch-mean errors.", ""]
     timings, rows_by_grid = {}, {}
-    for name in ("fig12", "fig10_11", "fig15", "fig9", "fig9_stiff", "box_size"):
+    for name in ("fig12", "fig10_11", "fig15", "fig9", "fig9_stiff", "fig9_stiffest",
+                 "box_size"):
         started = time.process_time()
         rows_by_grid[name] = _sweep(context, name)
         timings[name + "_driver"] = time.process_time() - started
@@ -339,6 +377,7 @@ def paper_checks(context) -> tuple[list[str], dict]:
                                                          rows_by_grid[name]]))
     fig9_rows = rows_by_grid["fig9"] + rows_by_grid["fig9_stiff"]
     lines += figure9(context, fig9_rows)
+    lines += figure9_stiffest(rows_by_grid["fig9_stiffest"])
     lines += figure12_13(context, rows_by_grid["fig12"])
     lines += figure10_11(context, rows_by_grid["fig10_11"])
     low_biot = [r for r in rows_by_grid["fig10_11"] + rows_by_grid["fig12"]
