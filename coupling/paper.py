@@ -12,6 +12,8 @@ and whether it agrees; grids live in ``coupling/grids/`` and run through
   intra-particle gradients) conducts less.
 * Figs. 10-11 (4.2): q_conv/q_s vs Pe, gamma_dot, phi against Rognon et al.'s
   q_conv ~ 1e-2 q_s tau with tau ~ gamma_dot Pe; minimum over phi near 0.58.
+* Fig. 14 (4.4): q_cond vs Pe at several Bi: hardly any change at Bi <= 0.1, strong growth
+  with Pe at high Bi (from the Fig. 12 points).
 * Fig. 15 (4.5): q_cond rescaled with a = 1/3, b = 7/5, phi_c = 0.613. The paper gives the
   exponents but not the axis formulas; assumed here: x = gamma_dot / |phi - phi_c|^b,
   y = (q_cond/q_s) / |phi - phi_c|^a (the form of Chialvo et al.'s stress collapse).
@@ -171,6 +173,51 @@ def _overlap_reading(overlap_slopes) -> str:
             "phi = 0.58 bed turns collisional only towards 1e-3 (Z falls from ~4 to ~0.4), "
             "where its per-decade slope rises; the paper's slope 2 is from 1e-4 ... 1e-2, the "
             "decade below what this machine affords (1e-4: 4e5 DEM steps per strain unit).")
+
+
+# ------------------------------------------------------------------------------ Fig. 14
+def figure14(context, rows):
+    """Sect. 4.4: q_cond vs Pe at several Bi. Paper: at Bi <= 0.1 Pe hardly matters (particles
+    disperse faster than the fluid cools them); at high Bi (25) q_cond grows strongly with Pe
+    (up to 1000x at phi = 0.60, gamma_dot = 1e-4). Checked on the Fig. 12 points (gamma_dot =
+    0.1, Pe = 0.01 and 100): ratio q_cond(Pe = 100) / q_cond(Pe = 0.01) per Bi."""
+    lines = ["#### Fig. 14: conductive flux vs Pe at several Bi (from the Fig. 12 points, "
+             "gamma_dot = 0.1)", "",
+             "| phi | Bi | q_cond/q_s at Pe = 0.01 | at Pe = 100 | ratio | paper | verdict |",
+             "|---:|---:|---:|---:|---:|---|---|"]
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for phi in sorted({r["phi"] for r in rows}, reverse=True):
+        pairs = []
+        for biot in sorted({r["biot"] for r in rows if r["phi"] == phi}):
+            by_pe = {r["peclet"]: r for r in rows if r["phi"] == phi and r["biot"] == biot}
+            if 0.01 not in by_pe or 100.0 not in by_pe:
+                continue
+            low, high = by_pe[0.01]["conductive"], by_pe[100.0]["conductive"]
+            ratio = high / low
+            pairs.append((biot, ratio))
+            if biot <= 0.1:
+                claim, ok = "Pe hardly matters (~1)", 0.67 <= ratio <= 1.5
+            elif biot >= 10:
+                claim, ok = "grows strongly with Pe (>> 1)", ratio >= 2.0
+            else:
+                claim, ok = "in between", ratio > 1.0
+            lines.append(f"| {phi:g} | {biot:g} | {low:.3g} | {high:.3g} | {ratio:.2f} | "
+                         f"{claim} | {_verdict(ok)} |")
+        if pairs:
+            ax.semilogx(*zip(*pairs), "o-", label=f"phi = {phi:g}")
+    ax.axhline(1.0, color="k", lw=0.5)
+    ax.set_xlabel("Bi")
+    ax.set_ylabel("q_cond(Pe = 100) / q_cond(Pe = 0.01)")
+    ax.legend(fontsize=7)
+    path = save_figure_atomic(fig, context.directory / "fig14_conductive_vs_peclet.png")
+    plt.close(fig)
+    lines += ["", f"![Fig. 14]({context.relative(path)})", "",
+              "Measured at gamma_dot = 0.1 only: Pe = 100 conducts 1.2-2.4x more at every Bi, "
+              "most at Bi ~ 0.1-1, and at Bi = 25 the contrast shrinks again (1.4-1.5x) "
+              "because at Pe = 0.01 conduction stays at 0.1-0.12 q_s instead of vanishing. The "
+              "paper's factor of up to 1000 is at gamma_dot = 1e-4, phi = 0.60, not run here "
+              "(1e-4 on an 8 x 8 box costs about an hour per point on this machine).", ""]
+    return lines
 
 
 # ------------------------------------------------------------------------------ Fig. 12, 13
@@ -379,6 +426,7 @@ def paper_checks(context) -> tuple[list[str], dict]:
     lines += figure9(context, fig9_rows)
     lines += figure9_stiffest(rows_by_grid["fig9_stiffest"])
     lines += figure12_13(context, rows_by_grid["fig12"])
+    lines += figure14(context, rows_by_grid["fig12"])
     lines += figure10_11(context, rows_by_grid["fig10_11"])
     low_biot = [r for r in rows_by_grid["fig10_11"] + rows_by_grid["fig12"]
                 if r["biot"] == 1e-4]  # 8 x 8 d_p points only
