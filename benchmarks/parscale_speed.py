@@ -6,7 +6,8 @@ CVODE, at matched accuracy, 1e3 ... 1e6 particles, 10 and 25 nodes. Prints its f
     .venv/bin/python benchmarks/parscale_speed.py --quick   # 1e3 ... 1e5, 10 nodes
     .venv/bin/python benchmarks/parscale_speed.py --coupled # only the coupled-bed step
 
-Both table modes end with the coupled-bed step: ParticleHeatSolver.step as coupling/bed.py
+Both table modes then print the cost per particle-step of backward Euler and BDF2 at 1e4, 1e5
+(and, full, 1e6) particles x 10 nodes with its spread, and end with the coupled-bed step: ParticleHeatSolver.step as coupling/bed.py
 calls it every DEM step (3600 particles x 10 nodes, compact4, backward Euler, alpha and Q per
 particle), compiled kernel and numpy path measured in the same run.
 """
@@ -36,10 +37,11 @@ def main() -> int:
         rows = benchmark.run()
     print()
     print(benchmark.markdown_table(rows))
-    flat = [row["bdf2_ns_per_particle_step"] for row in rows
-            if row["particles"] >= 10_000 and row["nodes"] == 10]
-    print(f"\ncost per particle-step from 1e4 up, 10 nodes: {min(flat):.0f} ... {max(flat):.0f} ns"
-          f" (spread {100 * (max(flat) / min(flat) - 1):.0f} %)")
+    counts = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
+    flat = benchmark.flatness(counts=counts)
+    print(f"\ncost per particle-step, 10 nodes, solver.step (fastest of 7 steps, minimum of 5 "
+          f"rounds; spread: the largest deviation from the mean of the counts, target 20 %):")
+    print(benchmark.format_flatness(flat))
     print_coupled()
     return 0
 

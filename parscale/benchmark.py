@@ -67,20 +67,67 @@ def time_per_step(count, nodes, integrator, repeats=7, warmup=2, compiled=True, 
 
 
 def integrator_only_time(count, nodes, integrator="bdf2", repeats=20):
-    """Median time of the integrator's step alone (no input validation or outputs)."""
+    """Fastest time of the integrator's step alone (no input validation or outputs): the
+    compiled in-place step the solver runs (``surface_step``), else ``Integrator.step``."""
     solver = _solver(count, nodes, integrator)
     kappa = solver._kappa
-    biot_radius = np.full(count, ALPHA * RADIUS / CONDUCTIVITY)
-    source = biot_radius * TF
-    state = solver.state
+    alpha = np.full(count, ALPHA)
+    fluid = np.full(count, TF)
+    if solver.compiled:
+        def step():
+            solver.state, status = solver.integrator.surface_step(
+                solver.state, COUPLING_STEP, kappa, solver._rl, solver._iq, solver._fs, alpha,
+                fluid, solver._scalars[2], solver.boundary_heat, solver._extra_heat,
+                solver._bound)
+            assert status == 0
+    else:
+        biot_radius = alpha * RADIUS / CONDUCTIVITY
+        source = biot_radius * TF
+
+        def step():
+            solver.state, _ = solver.integrator.step(solver.state, COUPLING_STEP, kappa,
+                                                     biot_radius, source)
     for _ in range(3):
-        state, _ = solver.integrator.step(state, COUPLING_STEP, kappa, biot_radius, source)
+        step()
     samples = []
     for _ in range(repeats):
         started = time.perf_counter()
-        state, _ = solver.integrator.step(state, COUPLING_STEP, kappa, biot_radius, source)
+        step()
         samples.append(time.perf_counter() - started)
-    return min(samples), state
+    return min(samples), solver.state
+
+
+def flatness(counts=(10_000, 100_000, 1_000_000), nodes=10,
+             integrators=("backward_euler", "bdf2"), rounds=5, progress=None):
+    """ns per particle-step of ``solver.step`` (:func:`time_per_step`, the fastest of 7 steps)
+    per integrator and particle count, the minimum over ``rounds`` rounds that visit every
+    count in turn (so a disturbance by other jobs hits the counts alike), and the spread:
+    the largest deviation of the counts' figures from their mean, relative to the mean
+    (issue 2 asks for at most 20 %)."""
+    samples = {(name, count): [] for name in integrators for count in counts}
+    for round_ in range(rounds):
+        for name in integrators:
+            for count in counts:
+                samples[name, count].append(1e9 * time_per_step(count, nodes, name) / count)
+        if progress:
+            progress(f"flatness round {round_ + 1}/{rounds}")
+    result = {}
+    for name in integrators:
+        figures = [min(samples[name, count]) for count in counts]
+        mean = sum(figures) / len(figures)
+        result[name] = dict(counts=list(counts), ns_per_particle_step=figures, mean=mean,
+                            spread=max(max(figures) - mean, mean - min(figures)) / mean)
+    return result
+
+
+def format_flatness(result) -> str:
+    lines = []
+    for name, row in result.items():
+        figures = " / ".join(f"{value:.1f}" for value in row["ns_per_particle_step"])
+        counts = " / ".join(f"{count:.0e}" for count in row["counts"])
+        lines.append(f"  {name:<15s} {figures} ns per particle-step at {counts} particles: mean "
+                     f"{row['mean']:.1f}, max/min within {100 * row['spread']:.0f} % of it")
+    return "\n".join(lines)
 
 
 def coupled_step_time(count=3600, nodes=10, scheme="compact4", integrator="backward_euler",

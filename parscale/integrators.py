@@ -30,7 +30,9 @@ kernel of :mod:`parscale.kernels` instead (the numpy code above stays as the ref
 fallback; ``integrator.compiled = False`` selects it for one integrator). Both agree to
 round-off (tests/parscale/test_kernels.py). The solver calls :meth:`_Implicit.surface_step`,
 which also assembles the surface source from alpha, T_f and Q, books the boundary heat and
-checks inputs and result inside the same pass.
+checks inputs and result inside the same pass, and updates in place (backward Euler,
+Crank-Nicolson: the state array; BDF2: the buffer of y^{k-1}, so its two buffers take turns).
+:meth:`Integrator.step` leaves its input alone and returns a ring buffer on both paths.
 """
 from __future__ import annotations
 
@@ -52,8 +54,8 @@ def _uniform(values: np.ndarray) -> bool:
 
 
 class _Workspace:
-    """Reused n x P buffers: fresh multi-megabyte arrays every step cost page faults, so the
-    hot path writes into a small ring of preallocated arrays (a result stays valid for two
+    """Reused n x P buffers: fresh multi-megabyte arrays every step cost page faults, so
+    :meth:`Integrator.step` writes into a small ring of preallocated arrays (a result stays valid for two
     further steps, which BDF2's history needs)."""
 
     def __init__(self, ring: int = 3):
@@ -84,6 +86,14 @@ class _Workspace:
 _ONE = np.ones(1)
 _ZERO = np.zeros(1)
 _NOTHING = np.zeros(0)
+
+
+def _kernel_state(state: np.ndarray) -> np.ndarray:
+    """The state as the kernel takes it (float64, C-contiguous, writeable): itself or a copy."""
+    layout = state.flags
+    if not (layout.c_contiguous and layout.writeable) or state.dtype != np.float64:
+        state = np.array(state, dtype=float, order="C")
+    return state
 
 
 def _vector(values, count: int, name: str) -> np.ndarray:
@@ -153,8 +163,9 @@ class _Implicit(Integrator):
         self._extras = (float(m_extra), float(k_extra))
         self._parameter_key = None
         self._parameters = None
-        #: [peak |T| of the centre and surface rows, bound it was held to] of the last kernel step
-        self.kernel_stats = np.zeros(2)
+        #: of the last kernel step: [peak |T| of the centre and surface rows, bound it was held
+        #: to, particles advanced]
+        self.kernel_stats = np.zeros(3)
         self._factors, self._scratch = kernels.workspace(self.size)
         self.compiled = kernels.AVAILABLE
 
@@ -168,52 +179,56 @@ class _Implicit(Integrator):
             self._parameter_key = time_step
         return self._parameters
 
-    def _run_kernel(self, state, previous, previous_flux, time_step, kappa, rl, iq, fs, alpha,
-                    fluid, heat, boundary_heat, extra_heat, bound, book):
-        """One pass of :func:`parscale.kernels.implicit_step`: (new, flux integral, status).
-        A rejected step (status != 0) gives its buffers back."""
-        layout = state.flags
-        if not (layout.c_contiguous and layout.writeable) or state.dtype != np.float64:
-            state = np.array(state, dtype=float, order="C")
-        flags = kernels.UNIFORM if self._is_uniform(kappa) else 0
+    def _run_kernel(self, state, previous, previous_flux, new, flux, time_step, kappa, rl, iq,
+                    fs, alpha, fluid, heat, boundary_heat, extra_heat, bound, flags):
+        """One pass of :func:`parscale.kernels.implicit_step` into ``new`` (which may be
+        ``state`` or ``previous``: the kernel writes a block back after its last read) and
+        ``flux`` (None: not stored); returns the status."""
+        flags |= kernels.UNIFORM if self._is_uniform(kappa) else 0
         if previous is not None:
             flags |= kernels.MULTISTEP
-        if book:
-            flags |= kernels.BOOK
-        new, flux = self._workspace.pair(state.shape)
-        status = kernels.implicit_step(
-            state, state if previous is None else previous, new, flux,
-            flux if previous_flux is None else previous_flux, self._parameters_for(time_step),
-            self._kernel_bands, kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat,
-            extra_heat, self.kernel_stats, self._factors, self._scratch, bound, flags)
-        if status:
-            self._workspace.release()
-        return new, flux, status
+        if flux is not None:
+            flags |= kernels.STORE_FLUX
+        return kernels.implicit_step(
+            state, state if previous is None else previous, new,
+            _NOTHING if flux is None else flux,
+            _NOTHING if previous_flux is None else previous_flux,
+            self._parameters_for(time_step), self._kernel_bands, kappa, rl, iq, fs, alpha, fluid,
+            heat, boundary_heat, extra_heat, self.kernel_stats, self._factors, self._scratch,
+            bound, flags)
 
     def _compiled_step(self, state, time_step, kappa, biot_radius, source, previous=None,
                        previous_flux=None):
-        """:meth:`step` through the kernel: Bi = biot_radius, source as given."""
+        """:meth:`step` through the kernel: Bi = biot_radius, source as given; the result goes
+        into a ring buffer (``state`` is left as it is), no checks (as on the numpy path)."""
         count = state.shape[1]
         kappa = _vector(kappa, count, "kappa")
         if kappa.shape[0] != count and not self._is_uniform(kappa):
             raise InputError("kappa", f"needs {count} values")
-        new, flux, _ = self._run_kernel(
-            state, previous, previous_flux, time_step, kappa, _ONE, _ONE, _ONE,
-            _vector(biot_radius, count, "biot_radius"), _ZERO,
-            _vector(source, count, "source"), _NOTHING, _NOTHING, np.inf, False)
+        state = _kernel_state(state)
+        new, flux = self._workspace.pair(state.shape)
+        self._run_kernel(state, previous, previous_flux, new, flux, time_step, kappa, _ONE, _ONE,
+                         _ONE, _vector(biot_radius, count, "biot_radius"), _ZERO,
+                         _vector(source, count, "source"), _NOTHING, _NOTHING, np.inf, 0)
         return new, flux
 
     def surface_step(self, state, time_step, kappa, rl, iq, fs, alpha, fluid, heat,
                      boundary_heat, extra_heat, bound):
-        """The solver's fused step (compiled integrators only): Bi = alpha rl, source
+        """The solver's fused step (compiled integrators only), in place: Bi = alpha rl, source
         Bi T_f + Q iq, all per particle or length 1 (float64, contiguous; length-1 inputs
-        already validated). Returns (new state, status); with status 0 the step is taken and
-        boundary_heat += fs * flux integral, extra_heat += Q dt; otherwise nothing changed
-        (status: :mod:`parscale.kernels` codes, :attr:`kernel_stats` the guard's values)."""
-        new, _, status = self._run_kernel(state, None, None, time_step, kappa, rl, iq, fs,
-                                          alpha, fluid, heat, boundary_heat, extra_heat, bound,
-                                          True)
-        return new, status
+        already validated). Returns (new state, status); the new state is ``state`` itself
+        (backward Euler, Crank-Nicolson) or BDF2's y^{k-1} buffer, each particle's values
+        written over the ones read in the same pass. Status 0: the step is taken and
+        boundary_heat += fs * flux integral, extra_heat += Q dt. Otherwise (status:
+        :mod:`parscale.kernels` codes, :attr:`kernel_stats` the guard's values and in [2] the
+        number of particles advanced): a bad input changes nothing; a divergence stops at the
+        first failing block of :data:`parscale.kernels.BLOCK` particles, the particles before
+        it advanced and booked, the others not (the returned state then holds both)."""
+        state = _kernel_state(state)
+        status = self._run_kernel(state, None, None, state, None, time_step, kappa, rl, iq, fs,
+                                  alpha, fluid, heat, boundary_heat, extra_heat, bound,
+                                  kernels.GUARD | kernels.BOOK)
+        return state, status
 
     def _is_uniform(self, kappa: np.ndarray) -> bool:
         """Whether all particles share a/R^2; cached for the solver's (fixed) kappa array."""
@@ -336,6 +351,7 @@ class BDF2(_Implicit):
         self._previous = None
         self._previous_step = None
         self._previous_flux_integral = None
+        self._owned = False  # whether the history buffers may take the next result
 
     def _rhs_matrix(self, dt_kappa):
         return 2.0 * self.mass
@@ -349,10 +365,11 @@ class BDF2(_Implicit):
     def restore_history(self, history):
         self.reset()
         if "previous" in history:
-            self._previous = np.array(history["previous"], dtype=float)
+            self._previous = np.array(history["previous"], dtype=float, order="C")
             self._previous_step = float(history["previous_step"])
             self._previous_flux_integral = np.array(history["previous_flux_integral"],
                                                     dtype=float)
+            self._owned = True
 
     def _kernel_parameters(self, time_step):
         return kernels.bdf2_parameters(time_step, self.grid.boundary_coefficient, *self._extras)
@@ -362,23 +379,51 @@ class BDF2(_Implicit):
             or self._previous.shape != state.shape \
             or self._previous_flux_integral.shape != (state.shape[1],)
 
-    def _remember(self, state, time_step, flux_integral):
+    def _remember(self, state, time_step, flux_integral, owned=False):
         self._previous = state
         self._previous_step = time_step
         self._previous_flux_integral = flux_integral
+        self._owned = owned
+
+    def _targets(self, state):
+        """Buffers for y^{k+1} and its flux integral in the solver's step: those of y^{k-1}
+        and its flux integral, which this pass reads and then no longer needs (so every write
+        goes to a line just read), when they are this integrator's own; else new ones (the
+        first step, or a history given by :meth:`step`'s caller)."""
+        count = state.shape[1]
+        previous, flux = self._previous, self._previous_flux_integral
+        if self._owned and previous is not None and previous.shape == state.shape \
+                and not np.may_share_memory(previous, state):
+            if flux is None or flux.shape != (count,) or not flux.flags.c_contiguous:
+                flux = np.empty(count)
+            return previous, flux
+        return np.empty_like(state, order="C"), np.empty(count)
 
     def surface_step(self, state, time_step, kappa, rl, iq, fs, alpha, fluid, heat,
                      boundary_heat, extra_heat, bound):
+        """As :meth:`_Implicit.surface_step`; y^{k+1} goes into the buffer of y^{k-1} (two
+        buffers take turns: the new state and the history), and the state passed in becomes
+        the history. A restart (first step, new step size) runs backward Euler into it."""
+        state = _kernel_state(state)
         restart = self._restarts(state, time_step)
         integrator = self._starter if restart else self
-        new, flux, status = integrator._run_kernel(
+        new, flux = self._targets(state)
+        status = integrator._run_kernel(
             state, None if restart else self._previous,
-            None if restart else self._previous_flux_integral, time_step, kappa, rl, iq, fs,
-            alpha, fluid, heat, boundary_heat, extra_heat, bound, True)
+            None if restart else self._previous_flux_integral, new, flux, time_step, kappa, rl,
+            iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, bound,
+            kernels.GUARD | kernels.BOOK)
         if status == 0:
-            self._remember(state, time_step, flux)
-        else:
+            self._remember(state, time_step, flux, owned=True)
+            return new, 0
+        if integrator is not self:
             self.kernel_stats[:] = integrator.kernel_stats
+        advanced = int(self.kernel_stats[2])
+        if advanced == 0:
+            return state, status  # nothing written
+        # partly advanced: the first particles in new, the others as they were
+        new[:, advanced:] = state[:, advanced:]
+        self.reset()  # the history buffer now holds parts of y^{k+1}
         return new, status
 
     def step(self, state, time_step, kappa, biot_radius, source):

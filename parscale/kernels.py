@@ -8,12 +8,22 @@ cannot be fused with the elementwise work around it, so at 1e6 particles (80 MB 
 step is DRAM-bound and costs 2.5x more per particle than at 1e5. This kernel walks the
 particles in cache-sized blocks and, for each block, builds the right-hand side from the state
 (and BDF2's history), solves the tridiagonal system of every particle for its increment
-(Thomas, with the per-particle Robin coefficient folded into the last pivot), writes the new
-state, the flux integral and the heat bookkeeping, and collects the input and divergence
-checks: one read of each input array and one write of the result. Inside a block the loops run
-nodes outer, particles inner (the state keeps particles contiguous), so the inner loops
-vectorise. (Measured on the 2-core Xeon: 1e5 x 10 BDF2 in about 2.5 copy passes of the state,
-was 6.5-7; at 1e6 a plain pass that reads two such arrays and writes one already costs 1.6.)
+(Thomas, with the per-particle Robin coefficient folded into the last pivot) into a block of
+scratch, checks it, then writes it back, with the flux integral and the heat bookkeeping: one
+read of each input array and one write of the result. Inside a block the loops run nodes
+outer, particles inner (the state keeps particles contiguous), so the inner loops vectorise.
+
+The solver's step runs in place: the result goes over the array read in the same pass (the
+state for backward Euler and Crank-Nicolson, y^{k-1} for BDF2), so no write misses the cache
+(a separate output costs a read-for-ownership of every written line as well: at 1e6 particles
+that was a third of the memory traffic). Because a block is written back only after its
+checks, a step that fails is either atomic or stops at a block boundary: a pre-pass over the
+surface inputs (alpha >= 0 and finite, T_f, Q finite) comes before any write, so a bad input
+changes nothing; a divergence (non-finite, or beyond the bound) is found per block, before
+its write-back, and stops the step there (the blocks before it are advanced and booked; the
+solver then refuses to go on until it is restored from a checkpoint). While a block is
+computed, the next block's columns are prefetched row by row (a block's row is a 4 kB page,
+where the hardware prefetcher stops).
 
 One kernel serves backward Euler, Crank-Nicolson and BDF2 (a handful of runtime coefficients,
 below) and both the uniform case (all particles share a/R^2: the elimination factors are
@@ -36,7 +46,8 @@ except ImportError:  # numpy fallback (parscale.integrators keeps the reference 
 
 AVAILABLE = numba is not None
 
-#: particles per block: 512 x (state, history, result) x 9 rows x 8 B = 110 kB stays in L2.
+#: particles per block: 512 x (state, history, scratch result) x 10 rows x 8 B = 120 kB stays in
+#: L2 (and a block's row is one 4 kB page).
 #: Measured on the 2-core Xeon (3600 x 9, backward Euler): 256 up to 15 % slower (each block
 #: has a fixed cost: row views, loop set-up), 2048 up to 25 % slower (out of L2); flat between
 #: 256 and 4096 at 1e5-1e6 particles
@@ -49,19 +60,23 @@ PARAMETER_COUNT = 10
 # ``flags``
 UNIFORM = 1  # all particles share a/R^2 (kappa[0] is used)
 MULTISTEP = 2  # BDF2: the history term h M (y^k - y^{k-1}) and c3 * previous flux integral
-BOOK = 4  # on success, boundary_heat += fs * flux and extra_heat += heat * dt
+BOOK = 4  # per written block, boundary_heat += fs * flux and extra_heat += heat * dt
+GUARD = 8  # check the inputs first, then each block before its write-back; stop at a failure
+STORE_FLUX = 16  # write the flux integral into ``flux``
 #: rows of the work arrays the caller passes (see :func:`workspace`)
 FACTOR_ROWS = 12
 SCRATCH_ROWS = 14
 # status codes (0: accepted)
-BAD_INPUT = 1  # alpha < 0 (the caller finds where)
-NOT_FINITE = 4  # the result is not finite (or an input was not: the caller checks them)
-BEYOND_BOUND = 5  # |T| at the surface or centre beyond the bound (only checked without Q)
+BAD_INPUT = 1  # alpha < 0 (the caller finds where); nothing written
+INPUT_NOT_FINITE = 2  # alpha, T_f or Q not finite (the caller finds which); nothing written
+NOT_FINITE = 4  # a block's result is not finite: stats[2] particles were advanced
+BEYOND_BOUND = 5  # |T| at a block's surface or centre beyond the bound (only checked without Q)
 
 
 def workspace(size: int):
-    """(factors, scratch) work arrays of :func:`implicit_step` for a state of ``size`` rows."""
-    return np.zeros((FACTOR_ROWS, size)), np.zeros((SCRATCH_ROWS + size, BLOCK))
+    """(factors, scratch) work arrays of :func:`implicit_step` for a state of ``size`` rows
+    (scratch: lane rows, the mixed case's elimination factors, a block of new values)."""
+    return np.zeros((FACTOR_ROWS, size)), np.zeros((SCRATCH_ROWS + 2 * size, BLOCK))
 
 
 # The kernel solves for the increment d = y' - y of every particle,
@@ -90,6 +105,26 @@ def bdf2_parameters(time_step, boundary_coefficient, mass_extra, stiffness_extra
         time_step, 1.0, 1.5, 0.5, 0.0, 2.0 / 3.0, 1.0 / 3.0,
         boundary_coefficient, mass_extra, stiffness_extra)
     return values
+
+
+def _prefetch(array, index):
+    """Hint: array[index] will be read soon (compiled: LLVM's prefetch into L2)."""
+
+
+def _ahead(array, row, start, stop):
+    """Prefetch array[row, start:stop], one hint per 64-byte line (the next block's row)."""
+    if start < stop:
+        view = array[row, start:stop]
+        for q in range(0, stop - start, 8):
+            _prefetch(view, q)
+
+
+def _ahead1(array, start, stop):
+    """Prefetch array[start:stop] of a per-particle array (nothing for a shared value)."""
+    if array.shape[0] > 1 and start < stop:
+        view = array[start:stop]
+        for q in range(0, stop - start, 8):
+            _prefetch(view, q)
 
 
 def _fold_sum(values, count):
@@ -123,20 +158,64 @@ def _fold_min(values, count):
     return values[0]
 
 
+def _check_inputs(alpha, fluid, heat, lanes, a_min, z_sum, f_peak, h_peak):
+    """The pre-pass of a guarded step, over the surface inputs only (the state is not touched):
+    (status, max |T_f|, whether any Q != 0). status BAD_INPUT: alpha < 0; INPUT_NOT_FINITE:
+    alpha, T_f or Q not finite (the caller finds which). Lane rows: vectorised reductions."""
+    for q in range(lanes):
+        a_min[q] = np.inf
+        z_sum[q] = 0.0
+        f_peak[q] = 0.0
+        h_peak[q] = 0.0
+    for b0 in range(0, alpha.shape[0], lanes):  # x * 0 is NaN exactly for a NaN or inf x
+        v = alpha[b0:b0 + lanes]
+        for q in range(v.shape[0]):
+            a = v[q]
+            z_sum[q] += a * 0.0
+            a_min[q] = min(a_min[q], a)
+    for b0 in range(0, fluid.shape[0], lanes):
+        v = fluid[b0:b0 + lanes]
+        for q in range(v.shape[0]):
+            f = v[q]
+            z_sum[q] += f * 0.0
+            f_peak[q] = max(f_peak[q], abs(f))
+    for b0 in range(0, heat.shape[0], lanes):
+        v = heat[b0:b0 + lanes]
+        for q in range(v.shape[0]):
+            h = v[q]
+            z_sum[q] += h * 0.0
+            h_peak[q] = max(h_peak[q], abs(h))
+    status = 0
+    if not np.isfinite(_fold_sum(z_sum, lanes)):
+        status = INPUT_NOT_FINITE
+    elif _fold_min(a_min, lanes) < 0.0:
+        status = BAD_INPUT
+    return status, _fold_max(f_peak, lanes), _fold_max(h_peak, lanes) > 0.0
+
+
 def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                    kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, stats,
                    factors, scratch, bound, flags):
     """One implicit step of every particle; returns a status (0 accepted, else the code of the
-    first failed check) and writes stats = [peak |T| of centre/surface rows, bound used].
+    first failed check) and writes stats = [peak |T| of centre/surface rows, bound used,
+    particles advanced].
 
-    state, previous, new: m x P (previous is read only with MULTISTEP); flux, previous_flux: P;
+    state, previous, new: m x P (previous is read only with MULTISTEP). ``new`` may be
+    ``state`` or ``previous`` (an update in place): a block's new values are assembled in
+    scratch and written back only after every read of that block's columns and its checks.
+    flux (written with STORE_FLUX; may be ``previous_flux``), previous_flux: P;
     bands: rows m_sub, m_diag, m_sup, k_sub, k_diag, k_sup of M and K (m each);
     kappa: a/R^2 (P, or only kappa[0] with UNIFORM); per particle or length 1: rl = R/lambda,
     iq = 1/(4 pi R lambda), fs = 4 pi R lambda, alpha, fluid (T_f), heat (Q).
     Bi = alpha rl, source s = Bi T_f + Q iq, surface flux g = s - Bi y_s.
-    Checks: alpha >= 0; the result finite (so alpha, T_f, Q too) and, when no Q acts, within
-    max(bound, 10 max |T_f|) at the surface and centre rows. Nothing in boundary_heat or
-    extra_heat changes unless every check passes. factors, scratch: :func:`workspace`."""
+
+    With GUARD: a pre-pass over alpha, T_f and Q (alpha >= 0, all finite) before any output
+    is written (a bad input changes nothing), then per block, before its write-back: the new
+    values finite and, when no Q acts, within max(bound, 10 max |T_f|) at the surface and
+    centre rows. A failing block stops the step: the blocks before it are written (and booked,
+    with BOOK), it and the rest are not; stats[2] says how many particles were advanced.
+    With BOOK, per written block: boundary_heat += fs * flux, extra_heat += Q dt.
+    factors, scratch: :func:`workspace`."""
     m, count = state.shape
     dt = parameters[DT]
     theta = parameters[THETA]
@@ -151,10 +230,36 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
     uniform = (flags & UNIFORM) != 0
     multistep = (flags & MULTISTEP) != 0
     book = (flags & BOOK) != 0
+    guard = (flags & GUARD) != 0
+    store_flux = (flags & STORE_FLUX) != 0
     m_sub, m_diag, m_sup = bands[0], bands[1], bands[2]
     k_sub, k_diag, k_sup = bands[3], bands[4], bands[5]
     last = m - 1
     has_extra = m >= 3
+
+    block = scratch.shape[1]
+    lanes = min(block, count)
+    bi, src, dk, piv = scratch[0], scratch[1], scratch[2], scratch[3]
+    fx, n_sum, peak = scratch[4], scratch[5], scratch[6]
+    c_alpha, c_fluid, c_heat, c_rl, c_iq, zero = (scratch[7], scratch[8], scratch[9],
+                                                  scratch[10], scratch[11], scratch[12])
+    dl = scratch[13]  # the increment of the row below, in the back substitution
+    up = scratch[SCRATCH_ROWS:SCRATCH_ROWS + m]  # mixed: elimination factors per particle
+    work = scratch[SCRATCH_ROWS + m:SCRATCH_ROWS + 2 * m]  # the block's new values
+
+    stats[0] = 0.0
+    stats[1] = bound
+    stats[2] = 0.0
+    limit = bound
+    check_bound = False
+    if guard:
+        status, fluid_peak, heat_acts = _check_inputs(alpha, fluid, heat, lanes, bi, src, dk,
+                                                      piv)
+        if status != 0:
+            return status
+        limit = max(bound, 10.0 * fluid_peak)
+        check_bound = not heat_acts
+        stats[1] = limit
 
     # uniform: scalar elimination factors (rows 0 .. m-2 do not depend on the surface term),
     # written into the caller's arrays: no allocation in the kernel
@@ -199,18 +304,7 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
         if not (upper[i] != 0.0 and np.isfinite(upper[i])):
             propagates = False
 
-    block = scratch.shape[1]
-    lanes = min(block, count)
-    bi, src, dk, piv = scratch[0], scratch[1], scratch[2], scratch[3]
-    a_min, n_sum, peak = scratch[4], scratch[5], scratch[6]
-    c_alpha, c_fluid, c_heat, c_rl, c_iq, zero = (scratch[7], scratch[8], scratch[9],
-                                                  scratch[10], scratch[11], scratch[12])
-    dl = scratch[13]  # the increment of the row below, in the back substitution
-    up = scratch[SCRATCH_ROWS:SCRATCH_ROWS + m]  # mixed: elimination factors per particle
     for q in range(lanes):
-        a_min[q] = np.inf
-        n_sum[q] = 0.0
-        peak[q] = 0.0
         zero[q] = 0.0
         c_alpha[q] = alpha[0]  # shared values fill a lane row once; arrays are read in place
         c_fluid[q] = fluid[0]
@@ -222,33 +316,45 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
     many_heat = heat.shape[0] > 1
     many_rl = rl.shape[0] > 1
     many_iq = iq.shape[0] > 1
+    largest = 0.0
 
     for b0 in range(0, count, block):
         b1 = min(b0 + block, count)
         nb = b1 - b0
-        # ---- per-particle surface data: Bi, source, last pivot; alpha >= 0. (A NaN or inf
-        # in alpha, T_f or Q makes the source and so the result non-finite: NOT_FINITE, after
-        # which the caller checks the inputs to name the field.)
+        # the next block's columns are prefetched row by row while this one is computed:
+        # a block's row is one 4 kB page, where the hardware prefetcher stops, so without the
+        # hints a large state waits for memory at every row instead of streaming
+        e1 = min(b1 + block, count)
+        _ahead1(alpha, b1, e1)
+        _ahead1(fluid, b1, e1)
+        _ahead1(heat, b1, e1)
+        if book:
+            _ahead1(boundary_heat, b1, e1)
+        if multistep:
+            _ahead1(previous_flux, b1, e1)
+        if not uniform:
+            _ahead1(kappa, b1, e1)
+        # ---- per-particle surface data: Bi, source, last pivot
         av = alpha[b0:b1] if many_alpha else c_alpha[:nb]
         fv = fluid[b0:b1] if many_fluid else c_fluid[:nb]
         hv = heat[b0:b1] if many_heat else c_heat[:nb]
         rv = rl[b0:b1] if many_rl else c_rl[:nb]
         iv = iq[b0:b1] if many_iq else c_iq[:nb]
         for q in range(nb):
-            a = av[q]
-            f = fv[q]
-            h = hv[q]
-            b = a * rv[q]
+            b = av[q] * rv[q]
             bi[q] = b
-            src[q] = b * f + h * iv[q]
+            src[q] = b * fv[q] + hv[q] * iv[q]
             piv[q] = 1.0 / (pivot_base + delta0 * b)
-            a_min[q] = min(a_min[q], a)
+            n_sum[q] = 0.0
 
         y_last = state[last, b0:b1]
-        n_last = new[last, b0:b1]
+        n_last = work[last, :nb]
         if uniform:
             # ---- forward sweep with scalar factors; the last pivot carries Bi per particle
             if m == 1:
+                _ahead(state, 0, b1, e1)
+                if multistep:
+                    _ahead(previous, 0, b1, e1)
                 hc = previous[last, b0:b1] if multistep else zero[:nb]
                 hd = h_diag[0]
                 rd = r_diag[0]
@@ -259,9 +365,11 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
             else:
                 ya = state[0, b0:b1]
                 yb = state[1, b0:b1]
-                nn = new[0, b0:b1]
+                nn = work[0, :nb]
                 rd, ru, inv = r_diag[0], r_sup[0], inverse[0]
+                _ahead(state, 0, b1, e1)
                 if multistep:
+                    _ahead(previous, 0, b1, e1)
                     ha = previous[0, b0:b1]
                     hb = previous[1, b0:b1]
                     hd, hu = h_diag[0], h_sup[0]
@@ -283,10 +391,12 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                     yb = yc
                     yc = state[i + 1, b0:b1]
                     np_ = nn
-                    nn = new[i, b0:b1]
+                    nn = work[i, :nb]
                     rs, rd, ru = r_sub[i], r_diag[i], r_sup[i]
                     lo, inv = lower[i], inverse[i]
+                    _ahead(state, i, b1, e1)
                     if multistep:
+                        _ahead(previous, i, b1, e1)
                         ha = hb
                         hb = hc
                         hc = previous[i + 1, b0:b1]
@@ -303,10 +413,12 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 j = last - 2 if has_extra else 0  # (its coefficients are 0 without it)
                 ye = state[j, b0:b1]
                 ya = state[last - 1, b0:b1]
-                ne = new[j, b0:b1]
-                np_ = new[last - 1, b0:b1]
+                ne = work[j, :nb]
+                np_ = work[last - 1, :nb]
                 rs, rd, lo = r_sub[last], r_diag[last], lower[last]
+                _ahead(state, last, b1, e1)
                 if multistep:
+                    _ahead(previous, last, b1, e1)
                     ha = previous[j, b0:b1]
                     hb = previous[last - 1, b0:b1]
                     hc = previous[last, b0:b1]
@@ -330,7 +442,7 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 # ---- back substitution of the increment (kept in a lane row), y' = y + d
                 for i in range(last - 1, -1, -1):
                     u = upper[i]
-                    nn = new[i, b0:b1]
+                    nn = work[i, :nb]
                     yv = state[i, b0:b1]
                     if propagates:
                         for q in range(nb):
@@ -350,6 +462,8 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
             for q in range(nb):
                 dk[q] = dt * kv[q]
             if m == 1:
+                _ahead(state, 0, b1, e1)
+                _ahead(previous, 0, b1, e1)
                 hc = previous[last, b0:b1]
                 md, kd = m_diag[0], k_diag[0]
                 for q in range(nb):
@@ -362,9 +476,12 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 yb = state[1, b0:b1]
                 ha = previous[0, b0:b1]
                 hb = previous[1, b0:b1]
-                nn = new[0, b0:b1]
+                nn = work[0, :nb]
                 u0 = up[0]
                 md, mu, kd, ku = m_diag[0], m_sup[0], k_diag[0], k_sup[0]
+                _ahead(state, 0, b1, e1)
+                if multistep:
+                    _ahead(previous, 0, b1, e1)
                 for q in range(nb):
                     d = dk[q]
                     r = d * (kd * ya[q] + ku * yb[q]) \
@@ -379,12 +496,15 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                     ha = previous[i - 1, b0:b1]
                     hb = previous[i, b0:b1]
                     hc = previous[i + 1, b0:b1]
-                    np_ = new[i - 1, b0:b1]
-                    nn = new[i, b0:b1]
+                    np_ = work[i - 1, :nb]
+                    nn = work[i, :nb]
                     ua = up[i - 1]
                     ub = up[i]
                     ms, md, mu = m_sub[i], m_diag[i], m_sup[i]
                     ks, kd, ku = k_sub[i], k_diag[i], k_sup[i]
+                    _ahead(state, i, b1, e1)
+                    if multistep:
+                        _ahead(previous, i, b1, e1)
                     for q in range(nb):
                         d = dk[q]
                         r = d * (ks * ya[q] + kd * yb[q] + ku * yc[q]) \
@@ -400,11 +520,14 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 he = previous[j, b0:b1]
                 ha = previous[last - 1, b0:b1]
                 hb = previous[last, b0:b1]
-                ne = new[j, b0:b1]
-                np_ = new[last - 1, b0:b1]
+                ne = work[j, :nb]
+                np_ = work[last - 1, :nb]
                 ue = up[j]
                 ua = up[last - 1]
                 ms, md, ks, kd = m_sub[last], m_diag[last], k_sub[last], k_diag[last]
+                _ahead(state, last, b1, e1)
+                if multistep:
+                    _ahead(previous, last, b1, e1)
                 me = m_extra if has_extra else 0.0
                 ke = k_extra if has_extra else 0.0
                 for q in range(nb):
@@ -420,7 +543,7 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                     dl[q] = increment
                     n_last[q] = y + increment
                 for i in range(last - 1, -1, -1):
-                    nn = new[i, b0:b1]
+                    nn = work[i, :nb]
                     yv = state[i, b0:b1]
                     ub = up[i]
                     for q in range(nb):
@@ -432,62 +555,97 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
 
         # ---- flux integral with the integrator's quadrature (c1 = 0 but for Crank-Nicolson,
         # c3 = 0 but for BDF2); guard values
-        out = flux[b0:b1]
         before = previous_flux[b0:b1] if multistep else zero[:nb]
-        n_first = new[0, b0:b1]
+        n_first = work[0, :nb]
         for q in range(nb):
             b = bi[q]
             s = src[q]
             v = n_last[q]
             w = n_first[q]
-            out[q] = c1dt * (s - b * y_last[q]) + c2dt * (s - b * v) + c3 * before[q]
+            fx[q] = c1dt * (s - b * y_last[q]) + c2dt * (s - b * v) + c3 * before[q]
             n_sum[q] += v + w
-            peak[q] = max(peak[q], max(abs(w), abs(v)))
+            peak[q] = max(abs(w), abs(v))
 
-    # ---- checks, then the bookkeeping
-    status = 0
-    if not np.isfinite(_fold_sum(n_sum, lanes)):
-        status = NOT_FINITE
-    elif _fold_min(a_min, lanes) < 0.0:
-        status = BAD_INPUT
-    largest = _fold_max(peak, lanes)
-    limit = bound
-    if status == 0 and largest > bound:  # rare: then the bound of the fluid, and whether Q acts
-        fluid_peak = 0.0
-        for p in range(fluid.shape[0]):
-            fluid_peak = max(fluid_peak, abs(fluid[p]))
-        limit = max(bound, 10.0 * fluid_peak)
-        heat_acts = False
-        for p in range(heat.shape[0]):
-            if heat[p] != 0.0:
-                heat_acts = True
-        if largest > limit and not heat_acts:
-            status = BEYOND_BOUND
+        # ---- this block's checks, then its write-back (after the last read of its columns
+        # of state, previous and previous_flux: new and flux may be those arrays) and books
+        if guard:
+            high = _fold_max(peak, nb)
+            largest = max(largest, high)
+            status = 0
+            if not np.isfinite(_fold_sum(n_sum, nb)):
+                status = NOT_FINITE
+            elif check_bound and high > limit:
+                status = BEYOND_BOUND
+            if status != 0:
+                stats[0] = largest
+                stats[2] = b0
+                return status
+        for i in range(m):
+            source_row = work[i, :nb]
+            target_row = new[i, b0:b1]
+            for q in range(nb):
+                target_row[q] = source_row[q]
+        if store_flux:
+            out = flux[b0:b1]
+            for q in range(nb):
+                out[q] = fx[q]
+        if book:
+            booked = boundary_heat[b0:b1]
+            if fs.shape[0] > 1:
+                fv = fs[b0:b1]
+                for q in range(nb):
+                    booked[q] += fv[q] * fx[q]
+            else:
+                scale = fs[0]
+                for q in range(nb):
+                    booked[q] += scale * fx[q]
+            if many_heat:
+                extra = extra_heat[b0:b1]
+                for q in range(nb):
+                    extra[q] += hv[q] * dt
+            elif heat[0] != 0.0:
+                extra = extra_heat[b0:b1]
+                scale = heat[0] * dt
+                for q in range(nb):
+                    extra[q] += scale
     stats[0] = largest
-    stats[1] = limit
-    if status == 0 and book:
-        if fs.shape[0] > 1:
-            for p in range(count):
-                boundary_heat[p] += fs[p] * flux[p]
-        else:
-            scale = fs[0]
-            for p in range(count):
-                boundary_heat[p] += scale * flux[p]
-        if many_heat:
-            for p in range(count):
-                extra_heat[p] += heat[p] * dt
-        elif heat[0] != 0.0:
-            scale = heat[0] * dt
-            for p in range(count):
-                extra_heat[p] += scale
-    return status
+    stats[2] = count
+    return 0
 
 
 if AVAILABLE:
+    from llvmlite import ir
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def _prefetch(typingctx, array, index):  # noqa: F811 (the compiled form)
+        if not isinstance(array, types.Array) or not isinstance(index, types.Integer):
+            return None
+
+        def codegen(context, builder, signature, args):
+            array_type = signature.args[0]
+            view = context.make_array(array_type)(context, builder, args[0])
+            pointer = cgutils.get_item_pointer(context, builder, array_type, view, [args[1]],
+                                               wraparound=False)
+            byte_pointer = ir.IntType(8).as_pointer()
+            word = ir.IntType(32)
+            function = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(ir.VoidType(), [byte_pointer, word, word, word]),
+                "llvm.prefetch.p0i8")
+            # read, locality 2 (prefetcht1: into L2), data cache
+            builder.call(function, [builder.bitcast(pointer, byte_pointer), word(0), word(2),
+                                    word(1)])
+            return context.get_dummy_value()
+
+        return types.void(array, index), codegen
+
     # error_model="numpy": x / 0 gives inf instead of a ZeroDivisionError branch, which would
     # stop the loops from vectorising; "contract" lets a * b + c become one FMA
     _jit = numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
     _fold_sum, _fold_max, _fold_min = _jit(_fold_sum), _jit(_fold_max), _jit(_fold_min)
+    _check_inputs = _jit(_check_inputs)
+    _ahead, _ahead1 = _jit(_ahead), _jit(_ahead1)
     implicit_step = _jit(_implicit_step)
 else:
     implicit_step = None

@@ -55,8 +55,14 @@ class ParticleHeatSolver:
     """Radial temperature profiles of many particles, advanced together.
 
     The state is one array, nodes x particles (particles contiguous); :attr:`state` is the
-    solver's live buffer (reused by later steps: copy it to keep it), the output properties
-    return new arrays. Each :meth:`step` takes
+    solver's live buffer, which may be written in place between steps (the coupling resets
+    held particles this way) and which later steps overwrite: the compiled step updates it in
+    place (BDF2: the new state goes into the buffer of the one before, two buffers take turns,
+    so read :attr:`state` again after each step); copy it to keep it. The output properties
+    return new arrays. A step that stops at a bad input changes nothing; one whose result
+    diverges (non-finite, or beyond ten times any initial or fluid temperature) raises
+    :class:`DivergenceError`, and if the compiled step had already written some blocks of
+    particles the solver refuses further steps until :meth:`restore` gives it a checkpoint. Each :meth:`step` takes
     the surface data of the coming step, per particle or shared:
 
     * ``heat_transfer_coefficient`` alpha [W/m^2/K] >= 0,
@@ -110,6 +116,9 @@ class ParticleHeatSolver:
         self._iq = _shared(self._inverse_flux_scale)
         self._fs = _shared(self._flux_scale)
         self._scalars = np.zeros((3, 1))  # scalar alpha, T_f, Q as the kernel takes them
+        #: (step, particles advanced, count) after a diverging compiled step that stopped
+        #: part-way; None while the state is whole
+        self._partial = None
 
     @property
     def compiled(self) -> bool:
@@ -123,6 +132,8 @@ class ParticleHeatSolver:
         if not (isinstance(time_step, (int, float, np.floating)) and math.isfinite(time_step)
                 and time_step > 0):
             raise InputError("time_step", f"must be a finite number > 0 s, got {time_step!r}")
+        if self._partial is not None:
+            self._raise_partial()
         count = self.particles.count
         if self.compiled:
             self._compiled_step(float(time_step), heat_transfer_coefficient, fluid_temperature,
@@ -149,8 +160,9 @@ class ParticleHeatSolver:
         self._last_surface = (alpha, fluid)
 
     def _compiled_step(self, time_step, alpha_in, fluid_in, heat_in, count) -> None:
-        """:meth:`step` in one pass (parscale.kernels): source, step, flux bookkeeping and
-        the checks of inputs and result; nothing changes when a check fails."""
+        """:meth:`step` in one pass (parscale.kernels), updating the state in place: source,
+        step, flux bookkeeping and the checks of inputs (before anything is written: a bad
+        input changes nothing) and result (per block of particles, before it is written)."""
         scalars = self._scalars
         alpha, alpha_kept = _surface_input("heat_transfer_coefficient", alpha_in, count, True,
                                            scalars[0])
@@ -162,33 +174,52 @@ class ParticleHeatSolver:
                                                    self.boundary_heat, self._extra_heat,
                                                    self._bound)
         if status:
-            self._reject(status, (alpha_in, fluid_in, heat_in), count)
+            self._reject(status, (alpha_in, fluid_in, heat_in), count, new)
         self.state = new
         self.time += time_step
         self.steps += 1
         self._last_surface = (alpha_kept, fluid_kept)
 
-    def _reject(self, status: int, surface, count: int):
-        """Raise the error a kernel status stands for (the messages of the numpy path)."""
-        if status in (kernels.BAD_INPUT, kernels.NOT_FINITE):
+    def _reject(self, status: int, surface, count: int, new: np.ndarray):
+        """Raise the error a kernel status stands for (the messages of the numpy path). A
+        divergence found after the first block of particles was written leaves the solver
+        partly advanced: it keeps that state and refuses further steps until :meth:`restore`."""
+        if status in (kernels.BAD_INPUT, kernels.INPUT_NOT_FINITE):
             for (name, nonnegative), value in zip(_SURFACE, surface):  # names a bad input
                 per_particle(name, value, count, positive=nonnegative, allow_zero=True)
-        if status == kernels.BAD_INPUT:
-            raise InputError("heat_transfer_coefficient", "must be >= 0")
+            if status == kernels.BAD_INPUT:
+                raise InputError("heat_transfer_coefficient", "must be >= 0")
+            raise InputError("heat_transfer_coefficient, fluid_temperature, heat_rate",
+                             "must be finite")
+        advanced = int(self.integrator.kernel_stats[2])
+        note = ""
+        if advanced > 0:
+            self.state = new
+            self._partial = (self.steps + 1, advanced, count)
+            note = (f"; the step stopped at particle {advanced} of {count}: {self._partial_text()}")
         if status == kernels.NOT_FINITE:
-            self._raise_non_finite()
-        self._raise_beyond(float(self.integrator.kernel_stats[0]))
+            self._raise_non_finite(note)
+        self._raise_beyond(float(self.integrator.kernel_stats[0]), note)
 
-    def _raise_non_finite(self):
+    def _partial_text(self) -> str:
+        step, advanced, count = self._partial
+        return (f"the state was partially advanced at step {step} (particles 0-{advanced - 1} "
+                f"took it, {advanced}-{count - 1} did not; heat booked likewise) and must be "
+                f"restored from a checkpoint with restore() before stepping on")
+
+    def _raise_partial(self):
+        raise DivergenceError(f"{self.integrator.name}: {self._partial_text()}")
+
+    def _raise_non_finite(self, note=""):
         raise DivergenceError(f"{self.integrator.name}: non-finite temperature after step "
                               f"{self.steps + 1} (t = {self.time:.6g} s); the integrator is "
-                              f"unstable for this time step")
+                              f"unstable for this time step{note}")
 
-    def _raise_beyond(self, peak):
+    def _raise_beyond(self, peak, note=""):
         raise DivergenceError(f"{self.integrator.name}: temperature {peak:.4g} K beyond "
                               f"ten times any initial or fluid temperature after step "
                               f"{self.steps + 1} (t = {self.time:.6g} s); the time step "
-                              f"is past the integrator's stability limit")
+                              f"is past the integrator's stability limit{note}")
 
     def advance(self, duration: float, time_step: float, **surface) -> None:
         """Advance by ``duration`` in equal steps no longer than ``time_step`` (surface data
@@ -230,6 +261,7 @@ class ParticleHeatSolver:
             raise InputError("checkpoint", f"state of shape {state.shape} does not fit this "
                                            f"solver ({self.state.shape})")
         self.state = np.ascontiguousarray(state)
+        self._partial = None
         self.time = float(data["time"])
         self.steps = int(data["steps"])
         self.boundary_heat = np.array(data["boundary_heat"], dtype=float)

@@ -183,3 +183,112 @@ def test_no_heat_drift_over_many_small_steps(scheme):
     stored = solver.stored_heat.sum()
     assert abs(stored - before - solver.boundary_heat.sum()) < 1e-15 * stored
     assert abs(stored - before) > 1e-10 * stored  # heat really moved
+
+
+def _diverging_surface(count, bad):
+    """Finite inputs (they pass the pre-pass) whose source overflows at particle ``bad``."""
+    alpha = np.full(count, 100.0)
+    fluid = np.full(count, 400.0)
+    if bad is not None:
+        fluid[bad] = 1e308
+        alpha[bad] = 1e5
+    return alpha, fluid
+
+
+@pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
+def test_divergence_in_a_later_block_stops_there_and_needs_a_restore(integrator):
+    # the compiled step updates the state in place, block by block: a divergence found in
+    # the third block leaves the first two advanced (state and heat), the rest as they were,
+    # and the solver refuses to go on until restore() gives it a checkpoint
+    compiled, _, rng = _pair("compact4", integrator, True)
+    twin, _, _ = _pair("compact4", integrator, True)
+    surfaces = [_surface(rng, COUNT, step) for step in range(6)]
+    for surface in surfaces[:3]:
+        compiled.step(0.01, *surface)
+        twin.step(0.01, *surface)
+    saved = compiled.checkpoint()
+    before, booked = compiled.state.copy(), compiled.boundary_heat.copy()
+    bad = 2 * kernels.BLOCK + 40
+    done = 2 * kernels.BLOCK  # particles of the blocks before the failing one
+    with pytest.raises(DivergenceError, match=f"non-finite.*partially advanced at step 4 "
+                                              f"\\(particles 0-{done - 1} took it"), \
+            np.errstate(over="ignore", invalid="ignore"):
+        compiled.step(0.01, *_diverging_surface(COUNT, bad))
+    reference = ParticleHeatSolver(compiled.particles, nodes=10, scheme="compact4",
+                                   integrator=integrator)
+    reference.restore(saved)
+    reference.step(0.01, *_diverging_surface(COUNT, None))  # the others as there
+    np.testing.assert_array_equal(compiled.state[:, :done], reference.state[:, :done])
+    np.testing.assert_array_equal(compiled.state[:, done:], before[:, done:])
+    np.testing.assert_array_equal(compiled.boundary_heat[:done], reference.boundary_heat[:done])
+    np.testing.assert_array_equal(compiled.boundary_heat[done:], booked[done:])
+    assert compiled.steps == 3
+    with pytest.raises(DivergenceError, match="restore"):
+        compiled.step(0.01, *surfaces[3])
+    compiled.restore(saved)
+    for surface in surfaces[3:]:
+        compiled.step(0.01, *surface)
+        twin.step(0.01, *surface)
+    np.testing.assert_array_equal(compiled.state, twin.state)
+    np.testing.assert_array_equal(compiled.boundary_heat, twin.boundary_heat)
+    assert compiled.steps == twin.steps == 6
+
+
+@pytest.mark.parametrize("integrator", ["bdf2", "backward_euler"])
+def test_divergence_in_the_first_block_changes_nothing(integrator):
+    compiled, _, rng = _pair("compact4", integrator, True)
+    twin, _, _ = _pair("compact4", integrator, True)
+    surfaces = [_surface(rng, COUNT, step) for step in range(5)]
+    for surface in surfaces[:2]:
+        compiled.step(0.01, *surface)
+        twin.step(0.01, *surface)
+    with pytest.raises(DivergenceError, match="non-finite") as raised, \
+            np.errstate(over="ignore", invalid="ignore"):
+        compiled.step(0.01, *_diverging_surface(COUNT, 7))
+    assert "restore" not in str(raised.value)
+    for surface in surfaces[2:]:  # no restore needed
+        compiled.step(0.01, *surface)
+        twin.step(0.01, *surface)
+    np.testing.assert_array_equal(compiled.state, twin.state)
+    np.testing.assert_array_equal(compiled.boundary_heat, twin.boundary_heat)
+
+
+@pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
+def test_step_updates_in_place_and_state_stays_writable_between_steps(integrator):
+    # backward Euler / Crank-Nicolson: one buffer; BDF2: y^{k+1} over y^{k-1}, two buffers take
+    # turns. Writing state columns between steps (the coupled bed resets held particles so)
+    # acts as on the numpy path
+    compiled, reference, rng = _pair("compact4", integrator, False)
+    buffers = set()
+    held = np.arange(0, COUNT, 97)
+    for step in range(8):
+        surface = _surface(rng, COUNT, step)
+        for solver in (compiled, reference):
+            solver.state[:, held] = 0.5 * solver.state[:, held] + 150.0
+            solver.step(0.01, *surface)
+        buffers.add(id(compiled.state))
+        if integrator != "bdf2":
+            assert len(buffers) == 1
+    if integrator == "bdf2":
+        assert len(buffers) == 2
+    np.testing.assert_allclose(compiled.state, reference.state, rtol=0,
+                               atol=1e-12 * np.max(np.abs(reference.state)))
+    np.testing.assert_allclose(compiled.boundary_heat, reference.boundary_heat, rtol=0,
+                               atol=1e-12 * np.max(np.abs(reference.boundary_heat)))
+
+
+@pytest.mark.parametrize("integrator", ["bdf2", "backward_euler"])
+def test_checkpoint_continues_bit_identically(integrator):
+    compiled, _, rng = _pair("compact4", integrator, True)
+    surfaces = [_surface(rng, COUNT, step) for step in range(7)]
+    for surface in surfaces[:3]:
+        compiled.step(0.01, *surface)
+    saved = compiled.checkpoint()
+    resumed = ParticleHeatSolver(compiled.particles, nodes=10, scheme="compact4",
+                                 integrator=integrator)
+    resumed.restore(saved)
+    for surface in surfaces[3:]:
+        compiled.step(0.01, *surface)
+        resumed.step(0.01, *surface)
+    np.testing.assert_array_equal(compiled.state, resumed.state)
+    np.testing.assert_array_equal(compiled.boundary_heat, resumed.boundary_heat)
