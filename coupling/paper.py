@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import matplotlib
 
@@ -126,7 +127,29 @@ def figure9(context, rows):
     return lines
 
 
-def figure9_stiffest(rows) -> list[str]:
+def _box_slopes(sweeps) -> dict:
+    """{(phi, lateral): slope of q_cond from gamma_dot = 1e-3 to 1e-2} at Pe = 0.01, Bi = 1e-4
+    from every stored Fig. 9 point (grids fig9, fig9_stiff, at 4 x 4 and 8 x 8 d_p): how far a
+    slope measured on the small box can be trusted."""
+    import json
+
+    flux = {}
+    for folder in ("fig9", "fig9_stiff"):
+        for path in sorted((Path(sweeps) / folder / "points").glob("*.json")):
+            stored = json.loads(path.read_text())
+            case = stored["parameters"]["case"]
+            if case["peclet"] == 0.01 and case["biot"] == 1e-4:
+                flux[(case["volume_fraction"], case["length_ratio"],
+                      case["shear_rate_dimensionless"])] = \
+                    stored["result"]["conductive_flux"]["mean"]
+    slopes = {}
+    for (phi, lateral, gamma_dot), value in flux.items():
+        if gamma_dot == 1e-3 and (phi, lateral, 1e-2) in flux:
+            slopes[(phi, lateral)] = _slope([1e-3, 1e-2], [value, flux[(phi, lateral, 1e-2)]])
+    return slopes
+
+
+def figure9_stiffest(rows, box_slopes=None) -> list[str]:
     """The decade 1e-4 ... 1e-3 (where the paper measures its slope 2), on 4 x 4 d_p boxes."""
     lines = ["Fig. 9 at the stiff end, 4 x 4 d_p (gamma_dot = 1e-4 costs 4e5 DEM steps per "
              "strain unit; the 4 x 4 box underestimates q_cond by 10-50 %, the slope over a "
@@ -152,6 +175,13 @@ def figure9_stiffest(rows) -> list[str]:
                          f"{pair[1]['conductive_error']:.1g} | {slope:.2f} | {claim} | "
                          f"{_verdict(ok)} | {overlap:.2f} | {pair[0]['coordination']:.2f}, "
                          f"{pair[1]['coordination']:.2f} | {pair[0]['cpu_s']:.0f} |")
+    trust = [f"phi = {phi:g}: {slope:.2f} on 4 x 4 vs {box_slopes[(phi, 8)]:.2f} on 8 x 8"
+             for (phi, lateral), slope in sorted((box_slopes or {}).items())
+             if lateral == 4 and (phi, 8) in box_slopes]
+    if trust:
+        lines += ["", "How far a 4 x 4 slope holds, measured over 1e-3 ... 1e-2 (Bi = 1e-4): "
+                  + "; ".join(trust) + ". Read the 4 x 4 slope above to within that "
+                  "difference."]
     return lines + [""]
 
 
@@ -424,7 +454,8 @@ def paper_checks(context) -> tuple[list[str], dict]:
                                                          rows_by_grid[name]]))
     fig9_rows = rows_by_grid["fig9"] + rows_by_grid["fig9_stiff"]
     lines += figure9(context, fig9_rows)
-    lines += figure9_stiffest(rows_by_grid["fig9_stiffest"])
+    lines += figure9_stiffest(rows_by_grid["fig9_stiffest"],
+                              _box_slopes(context.directory / "sweeps"))
     lines += figure12_13(context, rows_by_grid["fig12"])
     lines += figure14(context, rows_by_grid["fig12"])
     lines += figure10_11(context, rows_by_grid["fig10_11"])
