@@ -189,6 +189,8 @@ class _Implicit(Integrator):
             flags |= kernels.MULTISTEP
         if flux is not None:
             flags |= kernels.STORE_FLUX
+        if new is state:
+            flags |= kernels.IN_PLACE
         return kernels.implicit_step(
             state, state if previous is None else previous, new,
             _NOTHING if flux is None else flux,

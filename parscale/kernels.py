@@ -51,7 +51,7 @@ AVAILABLE = numba is not None
 #: Measured on the 2-core Xeon (3600 x 9, backward Euler): 256 up to 15 % slower (each block
 #: has a fixed cost: row views, loop set-up), 2048 up to 25 % slower (out of L2); flat between
 #: 256 and 4096 at 1e5-1e6 particles
-#: (the width is the scratch array's, so PARSCALE_BLOCK only changes the default)
+#: (the width is the scratch array's less PAD, so PARSCALE_BLOCK only changes the default)
 BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
 
 # the coefficient vector ``parameters``
@@ -63,6 +63,10 @@ MULTISTEP = 2  # BDF2: the history term h M (y^k - y^{k-1}) and c3 * previous fl
 BOOK = 4  # per written block, boundary_heat += fs * flux and extra_heat += heat * dt
 GUARD = 8  # check the inputs first, then each block before its write-back; stop at a failure
 STORE_FLUX = 16  # write the flux integral into ``flux``
+IN_PLACE = 32  # ``new`` is ``state`` (else it is ``previous`` or an array of its own)
+#: scratch rows are BLOCK + PAD wide: 4 kB apart, every row's element q would fall into the
+#: same L1 set and a store to one row would falsely wait for loads from another (4K aliasing)
+PAD = 24
 #: rows of the work arrays the caller passes (see :func:`workspace`)
 FACTOR_ROWS = 12
 SCRATCH_ROWS = 14
@@ -76,7 +80,7 @@ BEYOND_BOUND = 5  # |T| at a block's surface or centre beyond the bound (only ch
 def workspace(size: int):
     """(factors, scratch) work arrays of :func:`implicit_step` for a state of ``size`` rows
     (scratch: lane rows, the mixed case's elimination factors, a block of new values)."""
-    return np.zeros((FACTOR_ROWS, size)), np.zeros((SCRATCH_ROWS + 2 * size, BLOCK))
+    return np.zeros((FACTOR_ROWS, size)), np.zeros((SCRATCH_ROWS + 2 * size, BLOCK + PAD))
 
 
 # The kernel solves for the increment d = y' - y of every particle,
@@ -127,6 +131,24 @@ def _ahead1(array, start, stop):
             _prefetch(view, q)
 
 
+def _lane_sum(values, count):
+    """values[:count].sum() (compiled with reassociation only here, so that it vectorises; a
+    NaN or inf still makes it non-finite)."""
+    total = 0.0
+    for q in range(count):
+        total += values[q]
+    return total
+
+
+def _count_above(values, count, limit):
+    """How many of values[:count] exceed limit (an integer sum: vectorises as it is)."""
+    above = 0
+    for q in range(count):
+        if values[q] > limit:
+            above += 1
+    return above
+
+
 def _fold_sum(values, count):
     """Sum of values[:count] by halving (vectorises; destroys the lanes)."""
     while count > 1:
@@ -158,39 +180,41 @@ def _fold_min(values, count):
     return values[0]
 
 
-def _check_inputs(alpha, fluid, heat, lanes, a_min, z_sum, f_peak, h_peak):
+def _check_inputs(alpha, fluid, heat, lanes, f_peak):
     """The pre-pass of a guarded step, over the surface inputs only (the state is not touched):
     (status, max |T_f|, whether any Q != 0). status BAD_INPUT: alpha < 0; INPUT_NOT_FINITE:
-    alpha, T_f or Q not finite (the caller finds which). Lane rows: vectorised reductions."""
+    alpha, T_f or Q not finite (the caller finds which). Integer counts (they vectorise) and
+    a lane row for the peak."""
+    bad = 0
+    negative = 0
+    for p in range(alpha.shape[0]):
+        a = alpha[p]
+        if not abs(a) < np.inf:  # NaN or inf
+            bad += 1
+        if a < 0.0:
+            negative += 1
+    nonzero = 0
+    for p in range(heat.shape[0]):
+        h = heat[p]
+        if not abs(h) < np.inf:
+            bad += 1
+        if h != 0.0:
+            nonzero += 1
     for q in range(lanes):
-        a_min[q] = np.inf
-        z_sum[q] = 0.0
         f_peak[q] = 0.0
-        h_peak[q] = 0.0
-    for b0 in range(0, alpha.shape[0], lanes):  # x * 0 is NaN exactly for a NaN or inf x
-        v = alpha[b0:b0 + lanes]
-        for q in range(v.shape[0]):
-            a = v[q]
-            z_sum[q] += a * 0.0
-            a_min[q] = min(a_min[q], a)
     for b0 in range(0, fluid.shape[0], lanes):
         v = fluid[b0:b0 + lanes]
         for q in range(v.shape[0]):
-            f = v[q]
-            z_sum[q] += f * 0.0
-            f_peak[q] = max(f_peak[q], abs(f))
-    for b0 in range(0, heat.shape[0], lanes):
-        v = heat[b0:b0 + lanes]
-        for q in range(v.shape[0]):
-            h = v[q]
-            z_sum[q] += h * 0.0
-            h_peak[q] = max(h_peak[q], abs(h))
+            f = abs(v[q])
+            if not f < np.inf:
+                bad += 1
+            f_peak[q] = max(f_peak[q], f)
     status = 0
-    if not np.isfinite(_fold_sum(z_sum, lanes)):
+    if bad:
         status = INPUT_NOT_FINITE
-    elif _fold_min(a_min, lanes) < 0.0:
+    elif negative:
         status = BAD_INPUT
-    return status, _fold_max(f_peak, lanes), _fold_max(h_peak, lanes) > 0.0
+    return status, _fold_max(f_peak, lanes), nonzero > 0
 
 
 def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
@@ -232,12 +256,13 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
     book = (flags & BOOK) != 0
     guard = (flags & GUARD) != 0
     store_flux = (flags & STORE_FLUX) != 0
+    in_place = (flags & IN_PLACE) != 0
     m_sub, m_diag, m_sup = bands[0], bands[1], bands[2]
     k_sub, k_diag, k_sup = bands[3], bands[4], bands[5]
     last = m - 1
     has_extra = m >= 3
 
-    block = scratch.shape[1]
+    block = scratch.shape[1] - PAD
     lanes = min(block, count)
     bi, src, dk, piv = scratch[0], scratch[1], scratch[2], scratch[3]
     fx, n_sum, peak = scratch[4], scratch[5], scratch[6]
@@ -253,8 +278,7 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
     limit = bound
     check_bound = False
     if guard:
-        status, fluid_peak, heat_acts = _check_inputs(alpha, fluid, heat, lanes, bi, src, dk,
-                                                      piv)
+        status, fluid_peak, heat_acts = _check_inputs(alpha, fluid, heat, lanes, bi)
         if status != 0:
             return status
         limit = max(bound, 10.0 * fluid_peak)
@@ -316,7 +340,7 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
     many_heat = heat.shape[0] > 1
     many_rl = rl.shape[0] > 1
     many_iq = iq.shape[0] > 1
-    largest = 0.0
+    largest = 0.0  # the peak, found only when a block fails
 
     for b0 in range(0, count, block):
         b1 = min(b0 + block, count)
@@ -440,22 +464,47 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                         dl[q] = d
                         n_last[q] = y + d
                 # ---- back substitution of the increment (kept in a lane row), y' = y + d
+                # written to new at once, the value it replaces kept in the block's scratch
+                # row (to put back if the block fails its checks). In place, the store goes
+                # through the view the load came from: LLVM then sees one array and still
+                # vectorises (two views of one array fail its runtime overlap check).
                 for i in range(last - 1, -1, -1):
                     u = upper[i]
                     nn = work[i, :nb]
                     yv = state[i, b0:b1]
-                    if propagates:
-                        for q in range(nb):
-                            d = nn[q] - u * dl[q]
-                            dl[q] = d
-                            nn[q] = yv[q] + d
+                    if in_place:
+                        if propagates:
+                            for q in range(nb):
+                                d = nn[q] - u * dl[q]
+                                dl[q] = d
+                                y = yv[q]
+                                nn[q] = y
+                                yv[q] = y + d
+                        else:
+                            for q in range(nb):
+                                d = nn[q] - u * dl[q]
+                                dl[q] = d
+                                y = yv[q]
+                                nn[q] = y
+                                value = y + d
+                                yv[q] = value
+                                n_sum[q] += value
                     else:
-                        for q in range(nb):
-                            d = nn[q] - u * dl[q]
-                            dl[q] = d
-                            value = yv[q] + d
-                            nn[q] = value
-                            n_sum[q] += value
+                        tv = new[i, b0:b1]
+                        if propagates:
+                            for q in range(nb):
+                                d = nn[q] - u * dl[q]
+                                dl[q] = d
+                                nn[q] = tv[q]
+                                tv[q] = yv[q] + d
+                        else:
+                            for q in range(nb):
+                                d = nn[q] - u * dl[q]
+                                dl[q] = d
+                                nn[q] = tv[q]
+                                value = yv[q] + d
+                                tv[q] = value
+                                n_sum[q] += value
         else:
             # ---- mixed a/R^2: factors per particle, on the fly
             kv = kappa[b0:b1]
@@ -542,21 +591,35 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                         / (lead * md - theta * d * kd + theta * d * cb * bi[q] - lo * ua[q])
                     dl[q] = increment
                     n_last[q] = y + increment
-                for i in range(last - 1, -1, -1):
+                for i in range(last - 1, -1, -1):  # as in the uniform case
                     nn = work[i, :nb]
                     yv = state[i, b0:b1]
                     ub = up[i]
-                    for q in range(nb):
-                        d = nn[q] - ub[q] * dl[q]
-                        dl[q] = d
-                        value = yv[q] + d
-                        nn[q] = value
-                        n_sum[q] += value
+                    if in_place:
+                        for q in range(nb):
+                            d = nn[q] - ub[q] * dl[q]
+                            dl[q] = d
+                            y = yv[q]
+                            nn[q] = y
+                            value = y + d
+                            yv[q] = value
+                            n_sum[q] += value
+                    else:
+                        tv = new[i, b0:b1]
+                        for q in range(nb):
+                            d = nn[q] - ub[q] * dl[q]
+                            dl[q] = d
+                            nn[q] = tv[q]
+                            value = yv[q] + d
+                            tv[q] = value
+                            n_sum[q] += value
 
         # ---- flux integral with the integrator's quadrature (c1 = 0 but for Crank-Nicolson,
         # c3 = 0 but for BDF2); guard values
+        # (rows 0 .. m-2 are in new, their old values in work; the last row is still in work,
+        # state's last row still y_s)
         before = previous_flux[b0:b1] if multistep else zero[:nb]
-        n_first = work[0, :nb]
+        n_first = new[0, b0:b1] if m > 1 else n_last
         for q in range(nb):
             b = bi[q]
             s = src[q]
@@ -566,25 +629,29 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
             n_sum[q] += v + w
             peak[q] = max(abs(w), abs(v))
 
-        # ---- this block's checks, then its write-back (after the last read of its columns
-        # of state, previous and previous_flux: new and flux may be those arrays) and books
+        # ---- this block's checks: a failing block gets its old values back and stops the
+        # step; else its last row is written (after the last read of the block's columns of
+        # state, previous and previous_flux: new and flux may be those arrays) and booked
         if guard:
-            high = _fold_max(peak, nb)
-            largest = max(largest, high)
             status = 0
-            if not np.isfinite(_fold_sum(n_sum, nb)):
+            if not np.isfinite(_lane_sum(n_sum, nb)):
                 status = NOT_FINITE
-            elif check_bound and high > limit:
+            elif check_bound and _count_above(peak, nb, limit) > 0:
                 status = BEYOND_BOUND
             if status != 0:
+                for q in range(nb):
+                    largest = max(largest, peak[q])
+                for i in range(last):
+                    kept = work[i, :nb]
+                    target = new[i, b0:b1]
+                    for q in range(nb):
+                        target[q] = kept[q]
                 stats[0] = largest
                 stats[2] = b0
                 return status
-        for i in range(m):
-            source_row = work[i, :nb]
-            target_row = new[i, b0:b1]
-            for q in range(nb):
-                target_row[q] = source_row[q]
+        target = new[last, b0:b1]
+        for q in range(nb):
+            target[q] = n_last[q]
         if store_flux:
             out = flux[b0:b1]
             for q in range(nb):
@@ -608,7 +675,6 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
                 scale = heat[0] * dt
                 for q in range(nb):
                     extra[q] += scale
-    stats[0] = largest
     stats[2] = count
     return 0
 
@@ -646,6 +712,9 @@ if AVAILABLE:
     _fold_sum, _fold_max, _fold_min = _jit(_fold_sum), _jit(_fold_max), _jit(_fold_min)
     _check_inputs = _jit(_check_inputs)
     _ahead, _ahead1 = _jit(_ahead), _jit(_ahead1)
+    _count_above = _jit(_count_above)
+    _lane_sum = numba.njit(cache=True, nogil=True, error_model="numpy",
+                           fastmath={"contract", "reassoc"})(_lane_sum)
     implicit_step = _jit(_implicit_step)
 else:
     implicit_step = None
