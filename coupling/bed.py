@@ -367,7 +367,7 @@ class CoupledBed(ParticleSteps):
             self.engine.command(f"fix {CALLBACK_FIX} {CALLBACK_FIX} external pf/callback {n} {n}")
             self._callback = dem_callback.ExternalCallback(self.engine, CALLBACK_FIX,
                                                            self._on_dem_callback,
-                                                           clear_force=False)
+                                                           clear_force=False, pass_ids=False)
         #: the callback driver ignores calls at or before this DEM step (a run's set-up
         #: calls the fix as well)
         self._last_coupled_step = self._start_step = self.engine.timestep_number

@@ -36,11 +36,10 @@ INCLUDE = "/usr/include/liggghts"
 #: OpenMPI's C++ bindings would need libmpi_cxx; the shim uses none of them
 FLAGS = ("-O2", "-shared", "-fPIC", "-DOMPI_SKIP_MPICXX", "-DMPICH_SKIP_MPICXX")
 
-#: void (*)(void *caller, bigint step, int nlocal, int *ids, double **x, double **f)
+#: void (*)(void *caller, bigint step, int nlocal, int *ids, double **x, double **f); the
+#: pointers arrive as plain addresses (c_void_p: no ctypes objects built per call)
 CALLBACK_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int64, ctypes.c_int,
-                                 ctypes.POINTER(ctypes.c_int),
-                                 ctypes.POINTER(ctypes.POINTER(ctypes.c_double)),
-                                 ctypes.POINTER(ctypes.POINTER(ctypes.c_double)))
+                                 ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
 
 _shim: ctypes.CDLL | None = None
 
@@ -108,6 +107,13 @@ def available() -> bool:
     return True
 
 
+def _view(address: int, count: int, ctype) -> np.ndarray:
+    """A numpy view of ``count`` C values at ``address`` (empty for none)."""
+    if not count or not address:
+        return np.empty(0, dtype=np.int32 if ctype is ctypes.c_int else np.float64)
+    return np.ctypeslib.as_array(ctypes.cast(address, ctypes.POINTER(ctype)), shape=(count,))
+
+
 class ExternalCallback:
     """``function(step, nlocal, ids)`` called by LIGGGHTS from ``fix external pf/callback``.
 
@@ -115,13 +121,15 @@ class ExternalCallback:
     initialises it (a ``run`` with set-up). ``ids`` is a numpy view of LIGGGHTS' atom ids
     (int32, local order, valid during the call). ``fexternal`` (the force the fix adds to the
     atoms of its group) is kept at zero; ``clear_force=False`` skips that for a fix whose group
-    is empty (``group ID subtract all all``), which adds no force at all.
+    is empty (``group ID subtract all all``), which adds no force at all; ``pass_ids=False``
+    passes None instead of the ids view (a caller with its own id map saves the check).
     """
 
     def __init__(self, engine, fix_id: str, function: Callable[[int, int, np.ndarray], None],
-                 *, clear_force: bool = True):
+                 *, clear_force: bool = True, pass_ids: bool = True):
         self.function = function
         self.clear_force = clear_force
+        self.pass_ids = pass_ids
         self.error: BaseException | None = None
         self.calls = 0
         self._ids = (0, 0, None)  # (address, n, view)
@@ -141,22 +149,21 @@ class ExternalCallback:
             return
         try:
             # numpy views over LIGGGHTS memory, rebuilt only when it moved (a view built
-            # through ctypes costs ~10 us, the address check ~1 us)
-            address = ctypes.addressof(ids.contents) if nlocal else 0
-            if self._ids[0] != address or self._ids[1] != nlocal:
-                self._ids = (address, nlocal, np.ctypeslib.as_array(ids, shape=(nlocal,))
-                             if nlocal else np.empty(0, np.int32))
+            # through ctypes costs ~10 us, the address check well under 1 us)
+            view = None
+            if self.pass_ids:
+                if self._ids[0] != ids or self._ids[1] != nlocal:
+                    self._ids = (ids, nlocal, _view(ids, nlocal, ctypes.c_int))
+                view = self._ids[2]
             if self.clear_force:
-                row = ctypes.addressof(force[0].contents) if nlocal else 0
+                row = ctypes.c_void_p.from_address(force).value if nlocal else 0
                 if self._force[0] != row or self._force[1] != nlocal:
-                    self._force = (row, nlocal,
-                                   np.ctypeslib.as_array(force[0], shape=(nlocal * 3,))
-                                   if nlocal else np.empty(0))
+                    self._force = (row, nlocal, _view(row, nlocal * 3, ctypes.c_double))
                 # the force the fix adds after the callback: kept zero (LIGGGHTS does not
                 # initialise it); its rows are one contiguous block (memory->create)
                 self._force[2][:] = 0.0
             self.calls += 1
-            self.function(int(step), int(nlocal), self._ids[2])
+            self.function(int(step), int(nlocal), view)
         except BaseException as caught:  # noqa: BLE001 - re-raised by raise_pending
             self.error = caught
 
