@@ -7,7 +7,8 @@ CVODE, at matched accuracy, 1e3 ... 1e6 particles, 10 and 25 nodes. Prints its f
     .venv/bin/python benchmarks/parscale_speed.py --coupled # only the coupled-bed step
 
 Both table modes then print the cost per particle-step of backward Euler and BDF2 at 1e4, 1e5
-(and, full, 1e6) particles x 10 nodes with its spread, and end with the coupled-bed step: ParticleHeatSolver.step as coupling/bed.py
+(and, full, 1e6) particles x 10 nodes with its spread (wall time: above
+parscale.kernels.PARALLEL_BYTES of state the step runs on all of numba's threads), and end with the coupled-bed step: ParticleHeatSolver.step as coupling/bed.py
 calls it every DEM step (3600 particles x 10 nodes, compact4, backward Euler, alpha and Q per
 particle), compiled kernel and numpy path measured in the same run.
 """
@@ -20,7 +21,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from parscale import benchmark  # noqa: E402
+from parscale import benchmark, kernels  # noqa: E402
 
 
 def main() -> int:
@@ -39,8 +40,10 @@ def main() -> int:
     print(benchmark.markdown_table(rows))
     counts = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
     flat = benchmark.flatness(counts=counts)
-    print(f"\ncost per particle-step, 10 nodes, solver.step (fastest of 7 steps, minimum of 5 "
-          f"rounds; spread: the largest deviation from the mean of the counts, target 20 %):")
+    print(f"\ncost per particle-step, 10 nodes, solver.step (wall time: states above "
+          f"{kernels.PARALLEL_BYTES / 1e6:g} MB step on {kernels.CHUNKS} threads; fastest of 7 "
+          f"steps, minimum of 5 rounds; spread: the largest deviation from the mean of the "
+          f"counts, target 20 %):")
     print(benchmark.format_flatness(flat))
     print_coupled()
     return 0

@@ -167,6 +167,9 @@ class _Implicit(Integrator):
         #: to, particles advanced]
         self.kernel_stats = np.zeros(3)
         self._factors, self._scratch = kernels.workspace(self.size)
+        #: of the last kernel step, per block of :data:`parscale.kernels.BLOCK` particles:
+        #: 1 advanced, < 0 failed (minus its status), 0 not run
+        self.kernel_blocks, self._kernel_peaks = kernels.block_slots(1)
         self.compiled = kernels.AVAILABLE
 
     def _kernel_parameters(self, time_step: float) -> np.ndarray:
@@ -191,13 +194,31 @@ class _Implicit(Integrator):
             flags |= kernels.STORE_FLUX
         if new is state:
             flags |= kernels.IN_PLACE
-        return kernels.implicit_step(
+        count = state.shape[1]
+        if self.kernel_blocks.shape[0] * kernels.BLOCK < count:
+            self.kernel_blocks, self._kernel_peaks = kernels.block_slots(count)
+        # a state beyond the caches: the block loop on all threads (DRAM bandwidth one core
+        # cannot draw); below, single-threaded (the fork/join would cost more than it saves)
+        kernel = kernels.parallel_step if kernels.uses_parallel(state) else kernels.implicit_step
+        return kernel(
             state, state if previous is None else previous, new,
             _NOTHING if flux is None else flux,
             _NOTHING if previous_flux is None else previous_flux,
             self._parameters_for(time_step), self._kernel_bands, kappa, rl, iq, fs, alpha, fluid,
             heat, boundary_heat, extra_heat, self.kernel_stats, self._factors, self._scratch,
-            bound, flags)
+            self.kernel_blocks, self._kernel_peaks, bound, flags)
+
+    def advanced_blocks(self, count: int):
+        """(start, stop) particle ranges the last kernel step advanced (ascending, merged)."""
+        ranges = []
+        block = kernels.BLOCK
+        for k in np.flatnonzero(self.kernel_blocks[:-(-count // block)] == 1):
+            start, stop = int(k) * block, min(int(k + 1) * block, count)
+            if ranges and ranges[-1][1] == start:
+                ranges[-1] = (ranges[-1][0], stop)
+            else:
+                ranges.append((start, stop))
+        return ranges
 
     def _compiled_step(self, state, time_step, kappa, biot_radius, source, previous=None,
                        previous_flux=None):
@@ -223,9 +244,12 @@ class _Implicit(Integrator):
         written over the ones read in the same pass. Status 0: the step is taken and
         boundary_heat += fs * flux integral, extra_heat += Q dt. Otherwise (status:
         :mod:`parscale.kernels` codes, :attr:`kernel_stats` the guard's values and in [2] the
-        number of particles advanced): a bad input changes nothing; a divergence stops at the
-        first failing block of :data:`parscale.kernels.BLOCK` particles, the particles before
-        it advanced and booked, the others not (the returned state then holds both)."""
+        number of particles advanced, :attr:`kernel_blocks` which blocks): a bad input changes
+        nothing; a divergence is found per block of :data:`parscale.kernels.BLOCK` particles
+        before its write-back: that block keeps its old values and its thread's later blocks
+        are not run; the blocks that completed are advanced and booked (single-threaded: the
+        blocks before the first failing one; above :data:`parscale.kernels.PARALLEL_BYTES`,
+        also blocks of other threads after it). The returned state then holds both."""
         state = _kernel_state(state)
         status = self._run_kernel(state, None, None, state, None, time_step, kappa, rl, iq, fs,
                                   alpha, fluid, heat, boundary_heat, extra_heat, bound,
@@ -420,11 +444,16 @@ class BDF2(_Implicit):
             return new, 0
         if integrator is not self:
             self.kernel_stats[:] = integrator.kernel_stats
+            self.kernel_blocks = integrator.kernel_blocks
         advanced = int(self.kernel_stats[2])
         if advanced == 0:
             return state, status  # nothing written
-        # partly advanced: the first particles in new, the others as they were
-        new[:, advanced:] = state[:, advanced:]
+        # partly advanced: the advanced blocks' particles in new, the others as they were
+        block = kernels.BLOCK
+        count = state.shape[1]
+        for k in np.flatnonzero(self.kernel_blocks[:-(-count // block)] != 1):
+            columns = slice(int(k) * block, min(int(k + 1) * block, count))
+            new[:, columns] = state[:, columns]
         self.reset()  # the history buffer now holds parts of y^{k+1}
         return new, status
 

@@ -30,6 +30,17 @@ below) and both the uniform case (all particles share a/R^2: the elimination fac
 scalars, one division per particle for the last pivot) and the mixed case (per-particle
 factors, computed on the fly), so there is one compiled specialisation; ``cache=True`` keeps it
 on disk between processes. Set ``PARSCALE_NUMBA=0`` to use the numpy path everywhere.
+
+Two drivers run the same block body (:func:`_block`, through :func:`_chunk`): the
+single-threaded :func:`implicit_step`, and :func:`parallel_step`, which splits the blocks into
+one contiguous chunk per numba thread (``prange``, each chunk with its own scratch; the input
+pre-pass is split likewise). The solver's integrators take the parallel one for states above
+:data:`PARALLEL_BYTES` (1 MB: 12,500 particles x 10 nodes), where one core cannot draw the
+memory bandwidth the step needs; below, the fork/join costs more than the second core saves
+(the coupled bed, 3600 x 10, stays single-threaded). Every per-block result goes to a slot of
+its own (``blocks``, ``peaks``; the heat and flux per particle), reduced after the loop, so
+the drivers agree bit for bit. A failing block restores itself and stops its chunk: in
+parallel the other chunks' blocks are advanced (not only those before it).
 """
 from __future__ import annotations
 
@@ -53,6 +64,17 @@ AVAILABLE = numba is not None
 #: 256 and 4096 at 1e5-1e6 particles
 #: (the width is the scratch array's less PAD, so PARSCALE_BLOCK only changes the default)
 BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
+
+#: states larger than this [bytes] are stepped by :func:`parallel_step` (the block loop on all
+#: of numba's threads), smaller ones by the single-threaded :func:`implicit_step`. Read at each
+#: step (a test may lower it); PARSCALE_PARALLEL_BYTES sets the default. Measured on the
+#: 2-core Xeon (2 MB of L2 per core), 10 nodes, both integrators: 2 threads lose or break even
+#: up to 5000-7000 particles (0.4-0.56 MB: the fork/join costs what the second core saves),
+#: are mixed at 1e4 (0.8 MB) and win from 1.5e4 (1.2 MB: 10-40 % faster) on; at 1e5-1e6 the
+#: step takes about half the time. The coupled bed (3600 x 10, 0.29 MB) stays serial.
+PARALLEL_BYTES = int(float(os.environ.get("PARSCALE_PARALLEL_BYTES", "1e6")))
+#: scratch chunks: the most threads :func:`parallel_step` splits the blocks among
+CHUNKS = numba.config.NUMBA_NUM_THREADS if numba is not None else 1
 
 # the coefficient vector ``parameters``
 DT, THETA, LEAD, HISTORY, C1, C2, C3, CB, M_EXTRA, K_EXTRA = range(10)
@@ -79,8 +101,22 @@ BEYOND_BOUND = 5  # |T| at a block's surface or centre beyond the bound (only ch
 
 def workspace(size: int):
     """(factors, scratch) work arrays of :func:`implicit_step` for a state of ``size`` rows
-    (scratch: lane rows, the mixed case's elimination factors, a block of new values)."""
-    return np.zeros((FACTOR_ROWS, size)), np.zeros((SCRATCH_ROWS + 2 * size, BLOCK + PAD))
+    (scratch: one chunk per thread :func:`parallel_step` may use, each with lane rows, the mixed
+    case's elimination factors, a block of new values)."""
+    return (np.zeros((FACTOR_ROWS, size)),
+            np.zeros((CHUNKS, SCRATCH_ROWS + 2 * size, BLOCK + PAD)))
+
+
+def block_slots(count: int):
+    """(blocks, peaks): one slot per block of ``count`` particles (see :func:`_chunk`)."""
+    total = max(1, -(-count // BLOCK))
+    return np.zeros(total, dtype=np.int64), np.zeros(total)
+
+
+def uses_parallel(state) -> bool:
+    """Whether a step of this state runs :func:`parallel_step` (above :data:`PARALLEL_BYTES`
+    of state, on more than one thread)."""
+    return parallel_step is not None and CHUNKS > 1 and state.nbytes > PARALLEL_BYTES
 
 
 # The kernel solves for the increment d = y' - y of every particle,
@@ -217,76 +253,21 @@ def _check_inputs(alpha, fluid, heat, lanes, f_peak):
     return status, _fold_max(f_peak, lanes), nonzero > 0
 
 
-def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
-                   kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, stats,
-                   factors, scratch, bound, flags):
-    """One implicit step of every particle; returns a status (0 accepted, else the code of the
-    first failed check) and writes stats = [peak |T| of centre/surface rows, bound used,
-    particles advanced].
-
-    state, previous, new: m x P (previous is read only with MULTISTEP). ``new`` may be
-    ``state`` or ``previous`` (an update in place): a block's new values are assembled in
-    scratch and written back only after every read of that block's columns and its checks.
-    flux (written with STORE_FLUX; may be ``previous_flux``), previous_flux: P;
-    bands: rows m_sub, m_diag, m_sup, k_sub, k_diag, k_sup of M and K (m each);
-    kappa: a/R^2 (P, or only kappa[0] with UNIFORM); per particle or length 1: rl = R/lambda,
-    iq = 1/(4 pi R lambda), fs = 4 pi R lambda, alpha, fluid (T_f), heat (Q).
-    Bi = alpha rl, source s = Bi T_f + Q iq, surface flux g = s - Bi y_s.
-
-    With GUARD: a pre-pass over alpha, T_f and Q (alpha >= 0, all finite) before any output
-    is written (a bad input changes nothing), then per block, before its write-back: the new
-    values finite and, when no Q acts, within max(bound, 10 max |T_f|) at the surface and
-    centre rows. A failing block stops the step: the blocks before it are written (and booked,
-    with BOOK), it and the rest are not; stats[2] says how many particles were advanced.
-    With BOOK, per written block: boundary_heat += fs * flux, extra_heat += Q dt.
-    factors, scratch: :func:`workspace`."""
-    m, count = state.shape
+def _prepare(parameters, bands, kappa, factors, m):
+    """The uniform case's scalar elimination factors (rows 0 .. m-2 do not depend on the
+    surface term), written into ``factors`` (no allocation in the kernel), and the scalars
+    every block shares: (s_extra, r_extra, h_extra, pivot_base, delta0, shift0, propagates)."""
     dt = parameters[DT]
     theta = parameters[THETA]
     lead = parameters[LEAD]
     a2 = parameters[HISTORY]
-    c1dt = parameters[C1] * dt
-    c2dt = parameters[C2] * dt
-    c3 = parameters[C3]
     cb = parameters[CB]
     m_extra = parameters[M_EXTRA]
     k_extra = parameters[K_EXTRA]
-    uniform = (flags & UNIFORM) != 0
-    multistep = (flags & MULTISTEP) != 0
-    book = (flags & BOOK) != 0
-    guard = (flags & GUARD) != 0
-    store_flux = (flags & STORE_FLUX) != 0
-    in_place = (flags & IN_PLACE) != 0
     m_sub, m_diag, m_sup = bands[0], bands[1], bands[2]
     k_sub, k_diag, k_sup = bands[3], bands[4], bands[5]
     last = m - 1
     has_extra = m >= 3
-
-    block = scratch.shape[1] - PAD
-    lanes = min(block, count)
-    bi, src, dk, piv = scratch[0], scratch[1], scratch[2], scratch[3]
-    fx, n_sum, peak = scratch[4], scratch[5], scratch[6]
-    c_alpha, c_fluid, c_heat, c_rl, c_iq, zero = (scratch[7], scratch[8], scratch[9],
-                                                  scratch[10], scratch[11], scratch[12])
-    dl = scratch[13]  # the increment of the row below, in the back substitution
-    up = scratch[SCRATCH_ROWS:SCRATCH_ROWS + m]  # mixed: elimination factors per particle
-    work = scratch[SCRATCH_ROWS + m:SCRATCH_ROWS + 2 * m]  # the block's new values
-
-    stats[0] = 0.0
-    stats[1] = bound
-    stats[2] = 0.0
-    limit = bound
-    check_bound = False
-    if guard:
-        status, fluid_peak, heat_acts = _check_inputs(alpha, fluid, heat, lanes, bi)
-        if status != 0:
-            return status
-        limit = max(bound, 10.0 * fluid_peak)
-        check_bound = not heat_acts
-        stats[1] = limit
-
-    # uniform: scalar elimination factors (rows 0 .. m-2 do not depend on the surface term),
-    # written into the caller's arrays: no allocation in the kernel
     dk0 = dt * kappa[0]
     s_sub, s_diag, s_sup = factors[0], factors[1], factors[2]
     r_sub, r_diag, r_sup = factors[3], factors[4], factors[5]
@@ -327,356 +308,559 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
     for i in range(last):
         if not (upper[i] != 0.0 and np.isfinite(upper[i])):
             propagates = False
+    return s_extra, r_extra, h_extra, pivot_base, delta0, shift0, propagates
 
-    for q in range(lanes):
-        zero[q] = 0.0
-        c_alpha[q] = alpha[0]  # shared values fill a lane row once; arrays are read in place
-        c_fluid[q] = fluid[0]
-        c_heat[q] = heat[0]
-        c_rl[q] = rl[0]
-        c_iq[q] = iq[0]
+
+def _block(b0, b1, state, previous, new, flux, previous_flux, parameters, bands, kappa, rl,
+           iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, factors, scratch, limit,
+           check_bound, flags, s_extra, r_extra, h_extra, pivot_base, delta0, shift0,
+           propagates):
+    """One block of particles b0:b1 (the loop body of :func:`_implicit_step`, shared by its
+    serial and parallel drivers); returns (status, peak |T| of a failing block). ``scratch``:
+    this block's chunk of the workspace (its lane rows filled by :func:`_lanes`). A failing
+    block puts its old values back and is neither written nor booked."""
+    m, count = state.shape
+    dt = parameters[DT]
+    theta = parameters[THETA]
+    lead = parameters[LEAD]
+    a2 = parameters[HISTORY]
+    c1dt = parameters[C1] * dt
+    c2dt = parameters[C2] * dt
+    c3 = parameters[C3]
+    cb = parameters[CB]
+    m_extra = parameters[M_EXTRA]
+    k_extra = parameters[K_EXTRA]
+    uniform = (flags & UNIFORM) != 0
+    multistep = (flags & MULTISTEP) != 0
+    book = (flags & BOOK) != 0
+    guard = (flags & GUARD) != 0
+    store_flux = (flags & STORE_FLUX) != 0
+    in_place = (flags & IN_PLACE) != 0
+    m_sub, m_diag, m_sup = bands[0], bands[1], bands[2]
+    k_sub, k_diag, k_sup = bands[3], bands[4], bands[5]
+    last = m - 1
+    has_extra = m >= 3
+    block = scratch.shape[1] - PAD
+    bi, src, dk, piv = scratch[0], scratch[1], scratch[2], scratch[3]
+    fx, n_sum, peak = scratch[4], scratch[5], scratch[6]
+    c_alpha, c_fluid, c_heat, c_rl, c_iq, zero = (scratch[7], scratch[8], scratch[9],
+                                                  scratch[10], scratch[11], scratch[12])
+    dl = scratch[13]  # the increment of the row below, in the back substitution
+    up = scratch[SCRATCH_ROWS:SCRATCH_ROWS + m]  # mixed: elimination factors per particle
+    work = scratch[SCRATCH_ROWS + m:SCRATCH_ROWS + 2 * m]  # the block's new values
+    s_sub, s_diag, s_sup = factors[0], factors[1], factors[2]
+    r_sub, r_diag, r_sup = factors[3], factors[4], factors[5]
+    h_sub, h_diag, h_sup = factors[6], factors[7], factors[8]
+    upper, inverse, lower = factors[9], factors[10], factors[11]
     many_alpha = alpha.shape[0] > 1
     many_fluid = fluid.shape[0] > 1
     many_heat = heat.shape[0] > 1
     many_rl = rl.shape[0] > 1
     many_iq = iq.shape[0] > 1
-    largest = 0.0  # the peak, found only when a block fails
+    nb = b1 - b0
+    # the next block's columns are prefetched row by row while this one is computed:
+    # a block's row is one 4 kB page, where the hardware prefetcher stops, so without the
+    # hints a large state waits for memory at every row instead of streaming
+    e1 = min(b1 + block, count)
+    _ahead1(alpha, b1, e1)
+    _ahead1(fluid, b1, e1)
+    _ahead1(heat, b1, e1)
+    if book:
+        _ahead1(boundary_heat, b1, e1)
+    if multistep:
+        _ahead1(previous_flux, b1, e1)
+    if not uniform:
+        _ahead1(kappa, b1, e1)
+    # ---- per-particle surface data: Bi, source, last pivot
+    av = alpha[b0:b1] if many_alpha else c_alpha[:nb]
+    fv = fluid[b0:b1] if many_fluid else c_fluid[:nb]
+    hv = heat[b0:b1] if many_heat else c_heat[:nb]
+    rv = rl[b0:b1] if many_rl else c_rl[:nb]
+    iv = iq[b0:b1] if many_iq else c_iq[:nb]
+    for q in range(nb):
+        b = av[q] * rv[q]
+        bi[q] = b
+        src[q] = b * fv[q] + hv[q] * iv[q]
+        piv[q] = 1.0 / (pivot_base + delta0 * b)
+        n_sum[q] = 0.0
 
-    for b0 in range(0, count, block):
-        b1 = min(b0 + block, count)
-        nb = b1 - b0
-        # the next block's columns are prefetched row by row while this one is computed:
-        # a block's row is one 4 kB page, where the hardware prefetcher stops, so without the
-        # hints a large state waits for memory at every row instead of streaming
-        e1 = min(b1 + block, count)
-        _ahead1(alpha, b1, e1)
-        _ahead1(fluid, b1, e1)
-        _ahead1(heat, b1, e1)
-        if book:
-            _ahead1(boundary_heat, b1, e1)
-        if multistep:
-            _ahead1(previous_flux, b1, e1)
-        if not uniform:
-            _ahead1(kappa, b1, e1)
-        # ---- per-particle surface data: Bi, source, last pivot
-        av = alpha[b0:b1] if many_alpha else c_alpha[:nb]
-        fv = fluid[b0:b1] if many_fluid else c_fluid[:nb]
-        hv = heat[b0:b1] if many_heat else c_heat[:nb]
-        rv = rl[b0:b1] if many_rl else c_rl[:nb]
-        iv = iq[b0:b1] if many_iq else c_iq[:nb]
-        for q in range(nb):
-            b = av[q] * rv[q]
-            bi[q] = b
-            src[q] = b * fv[q] + hv[q] * iv[q]
-            piv[q] = 1.0 / (pivot_base + delta0 * b)
-            n_sum[q] = 0.0
-
-        y_last = state[last, b0:b1]
-        n_last = work[last, :nb]
-        if uniform:
-            # ---- forward sweep with scalar factors; the last pivot carries Bi per particle
-            if m == 1:
-                _ahead(state, 0, b1, e1)
-                if multistep:
-                    _ahead(previous, 0, b1, e1)
-                hc = previous[last, b0:b1] if multistep else zero[:nb]
-                hd = h_diag[0]
-                rd = r_diag[0]
-                for q in range(nb):
-                    y = y_last[q]
-                    r = rd * y + hd * (y - hc[q]) + shift0 * (src[q] - bi[q] * y)
-                    n_last[q] = y + r * piv[q]
-            else:
-                ya = state[0, b0:b1]
-                yb = state[1, b0:b1]
-                nn = work[0, :nb]
-                rd, ru, inv = r_diag[0], r_sup[0], inverse[0]
-                _ahead(state, 0, b1, e1)
-                if multistep:
-                    _ahead(previous, 0, b1, e1)
-                    ha = previous[0, b0:b1]
-                    hb = previous[1, b0:b1]
-                    hd, hu = h_diag[0], h_sup[0]
-                    for q in range(nb):
-                        nn[q] = (rd * ya[q] + ru * yb[q] + hd * (ya[q] - ha[q])
-                                 + hu * (yb[q] - hb[q])) * inv
-                else:
-                    for q in range(nb):
-                        nn[q] = (rd * ya[q] + ru * yb[q]) * inv
-                # rows 1 .. m-2 (the row views move along: two new views per row). (Two rows
-                # per loop, sharing loads, was 10 % slower: with seven or more arrays in a loop
-                # LLVM's runtime alias checks give up and the loop stays scalar.)
-                if multistep:
-                    hb, hc = ha, hb
-                yc = yb
-                yb = ya
-                for i in range(1, last):
-                    ya = yb
-                    yb = yc
-                    yc = state[i + 1, b0:b1]
-                    np_ = nn
-                    nn = work[i, :nb]
-                    rs, rd, ru = r_sub[i], r_diag[i], r_sup[i]
-                    lo, inv = lower[i], inverse[i]
-                    _ahead(state, i, b1, e1)
-                    if multistep:
-                        _ahead(previous, i, b1, e1)
-                        ha = hb
-                        hb = hc
-                        hc = previous[i + 1, b0:b1]
-                        hs, hd, hu = h_sub[i], h_diag[i], h_sup[i]
-                        for q in range(nb):
-                            r = (rs * ya[q] + rd * yb[q] + ru * yc[q] + hs * (ya[q] - ha[q])
-                                 + hd * (yb[q] - hb[q]) + hu * (yc[q] - hc[q]))
-                            nn[q] = (r - lo * np_[q]) * inv
-                    else:
-                        for q in range(nb):
-                            r = rs * ya[q] + rd * yb[q] + ru * yc[q]
-                            nn[q] = (r - lo * np_[q]) * inv
-                # last row: two-left entry (compact4), Robin source, per-particle pivot
-                j = last - 2 if has_extra else 0  # (its coefficients are 0 without it)
-                ye = state[j, b0:b1]
-                ya = state[last - 1, b0:b1]
-                ne = work[j, :nb]
-                np_ = work[last - 1, :nb]
-                rs, rd, lo = r_sub[last], r_diag[last], lower[last]
-                _ahead(state, last, b1, e1)
-                if multistep:
-                    _ahead(previous, last, b1, e1)
-                    ha = previous[j, b0:b1]
-                    hb = previous[last - 1, b0:b1]
-                    hc = previous[last, b0:b1]
-                    hs, hd = h_sub[last], h_diag[last]
-                    for q in range(nb):
-                        y = y_last[q]
-                        r = r_extra * ye[q] + rs * ya[q] + rd * y \
-                            + h_extra * (ye[q] - ha[q]) + hs * (ya[q] - hb[q]) \
-                            + hd * (y - hc[q]) + shift0 * (src[q] - bi[q] * y)
-                        d = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
-                        dl[q] = d
-                        n_last[q] = y + d
-                else:
-                    for q in range(nb):
-                        y = y_last[q]
-                        r = r_extra * ye[q] + rs * ya[q] + rd * y \
-                            + shift0 * (src[q] - bi[q] * y)
-                        d = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
-                        dl[q] = d
-                        n_last[q] = y + d
-                # ---- back substitution of the increment (kept in a lane row), y' = y + d
-                # written to new at once, the value it replaces kept in the block's scratch
-                # row (to put back if the block fails its checks). In place, the store goes
-                # through the view the load came from: LLVM then sees one array and still
-                # vectorises (two views of one array fail its runtime overlap check).
-                for i in range(last - 1, -1, -1):
-                    u = upper[i]
-                    nn = work[i, :nb]
-                    yv = state[i, b0:b1]
-                    if in_place:
-                        if propagates:
-                            for q in range(nb):
-                                d = nn[q] - u * dl[q]
-                                dl[q] = d
-                                y = yv[q]
-                                nn[q] = y
-                                yv[q] = y + d
-                        else:
-                            for q in range(nb):
-                                d = nn[q] - u * dl[q]
-                                dl[q] = d
-                                y = yv[q]
-                                nn[q] = y
-                                value = y + d
-                                yv[q] = value
-                                n_sum[q] += value
-                    else:
-                        tv = new[i, b0:b1]
-                        if propagates:
-                            for q in range(nb):
-                                d = nn[q] - u * dl[q]
-                                dl[q] = d
-                                nn[q] = tv[q]
-                                tv[q] = yv[q] + d
-                        else:
-                            for q in range(nb):
-                                d = nn[q] - u * dl[q]
-                                dl[q] = d
-                                nn[q] = tv[q]
-                                value = yv[q] + d
-                                tv[q] = value
-                                n_sum[q] += value
-        else:
-            # ---- mixed a/R^2: factors per particle, on the fly
-            kv = kappa[b0:b1]
-            for q in range(nb):
-                dk[q] = dt * kv[q]
-            if m == 1:
-                _ahead(state, 0, b1, e1)
+    y_last = state[last, b0:b1]
+    n_last = work[last, :nb]
+    if uniform:
+        # ---- forward sweep with scalar factors; the last pivot carries Bi per particle
+        if m == 1:
+            _ahead(state, 0, b1, e1)
+            if multistep:
                 _ahead(previous, 0, b1, e1)
-                hc = previous[last, b0:b1]
-                md, kd = m_diag[0], k_diag[0]
-                for q in range(nb):
-                    d = dk[q]
-                    y = y_last[q]
-                    r = d * kd * y + a2 * md * (y - hc[q]) + d * cb * (src[q] - bi[q] * y)
-                    n_last[q] = y + r / (lead * md - theta * d * kd + theta * d * cb * bi[q])
-            else:
-                ya = state[0, b0:b1]
-                yb = state[1, b0:b1]
+            hc = previous[last, b0:b1] if multistep else zero[:nb]
+            hd = h_diag[0]
+            rd = r_diag[0]
+            for q in range(nb):
+                y = y_last[q]
+                r = rd * y + hd * (y - hc[q]) + shift0 * (src[q] - bi[q] * y)
+                n_last[q] = y + r * piv[q]
+        else:
+            ya = state[0, b0:b1]
+            yb = state[1, b0:b1]
+            nn = work[0, :nb]
+            rd, ru, inv = r_diag[0], r_sup[0], inverse[0]
+            _ahead(state, 0, b1, e1)
+            if multistep:
+                _ahead(previous, 0, b1, e1)
                 ha = previous[0, b0:b1]
                 hb = previous[1, b0:b1]
-                nn = work[0, :nb]
-                u0 = up[0]
-                md, mu, kd, ku = m_diag[0], m_sup[0], k_diag[0], k_sup[0]
-                _ahead(state, 0, b1, e1)
-                if multistep:
-                    _ahead(previous, 0, b1, e1)
+                hd, hu = h_diag[0], h_sup[0]
                 for q in range(nb):
-                    d = dk[q]
-                    r = d * (kd * ya[q] + ku * yb[q]) \
-                        + a2 * (md * (ya[q] - ha[q]) + mu * (yb[q] - hb[q]))
-                    inv = 1.0 / (lead * md - theta * d * kd)
-                    u0[q] = (lead * mu - theta * d * ku) * inv
-                    nn[q] = r * inv
-                for i in range(1, last):
-                    ya = state[i - 1, b0:b1]
-                    yb = state[i, b0:b1]
-                    yc = state[i + 1, b0:b1]
-                    ha = previous[i - 1, b0:b1]
-                    hb = previous[i, b0:b1]
+                    nn[q] = (rd * ya[q] + ru * yb[q] + hd * (ya[q] - ha[q])
+                             + hu * (yb[q] - hb[q])) * inv
+            else:
+                for q in range(nb):
+                    nn[q] = (rd * ya[q] + ru * yb[q]) * inv
+            # rows 1 .. m-2 (the row views move along: two new views per row). (Two rows
+            # per loop, sharing loads, was 10 % slower: with seven or more arrays in a loop
+            # LLVM's runtime alias checks give up and the loop stays scalar.)
+            if multistep:
+                hb, hc = ha, hb
+            yc = yb
+            yb = ya
+            for i in range(1, last):
+                ya = yb
+                yb = yc
+                yc = state[i + 1, b0:b1]
+                np_ = nn
+                nn = work[i, :nb]
+                rs, rd, ru = r_sub[i], r_diag[i], r_sup[i]
+                lo, inv = lower[i], inverse[i]
+                _ahead(state, i, b1, e1)
+                if multistep:
+                    _ahead(previous, i, b1, e1)
+                    ha = hb
+                    hb = hc
                     hc = previous[i + 1, b0:b1]
-                    np_ = work[i - 1, :nb]
-                    nn = work[i, :nb]
-                    ua = up[i - 1]
-                    ub = up[i]
-                    ms, md, mu = m_sub[i], m_diag[i], m_sup[i]
-                    ks, kd, ku = k_sub[i], k_diag[i], k_sup[i]
-                    _ahead(state, i, b1, e1)
-                    if multistep:
-                        _ahead(previous, i, b1, e1)
+                    hs, hd, hu = h_sub[i], h_diag[i], h_sup[i]
                     for q in range(nb):
-                        d = dk[q]
-                        r = d * (ks * ya[q] + kd * yb[q] + ku * yc[q]) \
-                            + a2 * (ms * (ya[q] - ha[q]) + md * (yb[q] - hb[q])
-                                    + mu * (yc[q] - hc[q]))
-                        lo = lead * ms - theta * d * ks
-                        inv = 1.0 / (lead * md - theta * d * kd - lo * ua[q])
-                        ub[q] = (lead * mu - theta * d * ku) * inv
+                        r = (rs * ya[q] + rd * yb[q] + ru * yc[q] + hs * (ya[q] - ha[q])
+                             + hd * (yb[q] - hb[q]) + hu * (yc[q] - hc[q]))
                         nn[q] = (r - lo * np_[q]) * inv
-                j = last - 2 if has_extra else 0
-                ye = state[j, b0:b1]
-                ya = state[last - 1, b0:b1]
-                he = previous[j, b0:b1]
-                ha = previous[last - 1, b0:b1]
-                hb = previous[last, b0:b1]
-                ne = work[j, :nb]
-                np_ = work[last - 1, :nb]
-                ue = up[j]
-                ua = up[last - 1]
-                ms, md, ks, kd = m_sub[last], m_diag[last], k_sub[last], k_diag[last]
-                _ahead(state, last, b1, e1)
-                if multistep:
-                    _ahead(previous, last, b1, e1)
-                me = m_extra if has_extra else 0.0
-                ke = k_extra if has_extra else 0.0
+                else:
+                    for q in range(nb):
+                        r = rs * ya[q] + rd * yb[q] + ru * yc[q]
+                        nn[q] = (r - lo * np_[q]) * inv
+            # last row: two-left entry (compact4), Robin source, per-particle pivot
+            j = last - 2 if has_extra else 0  # (its coefficients are 0 without it)
+            ye = state[j, b0:b1]
+            ya = state[last - 1, b0:b1]
+            ne = work[j, :nb]
+            np_ = work[last - 1, :nb]
+            rs, rd, lo = r_sub[last], r_diag[last], lower[last]
+            _ahead(state, last, b1, e1)
+            if multistep:
+                _ahead(previous, last, b1, e1)
+                ha = previous[j, b0:b1]
+                hb = previous[last - 1, b0:b1]
+                hc = previous[last, b0:b1]
+                hs, hd = h_sub[last], h_diag[last]
                 for q in range(nb):
-                    d = dk[q]
                     y = y_last[q]
-                    r = d * (ke * ye[q] + ks * ya[q] + kd * y) \
-                        + a2 * (me * (ye[q] - he[q]) + ms * (ya[q] - ha[q]) + md * (y - hb[q])) \
-                        + d * cb * (src[q] - bi[q] * y)
-                    se = lead * me - theta * d * ke
-                    lo = lead * ms - theta * d * ks - se * ue[q]
-                    increment = (r - se * ne[q] - lo * np_[q]) \
-                        / (lead * md - theta * d * kd + theta * d * cb * bi[q] - lo * ua[q])
-                    dl[q] = increment
-                    n_last[q] = y + increment
-                for i in range(last - 1, -1, -1):  # as in the uniform case
-                    nn = work[i, :nb]
-                    yv = state[i, b0:b1]
-                    ub = up[i]
-                    if in_place:
+                    r = r_extra * ye[q] + rs * ya[q] + rd * y \
+                        + h_extra * (ye[q] - ha[q]) + hs * (ya[q] - hb[q]) \
+                        + hd * (y - hc[q]) + shift0 * (src[q] - bi[q] * y)
+                    d = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
+                    dl[q] = d
+                    n_last[q] = y + d
+            else:
+                for q in range(nb):
+                    y = y_last[q]
+                    r = r_extra * ye[q] + rs * ya[q] + rd * y \
+                        + shift0 * (src[q] - bi[q] * y)
+                    d = (r - s_extra * ne[q] - lo * np_[q]) * piv[q]
+                    dl[q] = d
+                    n_last[q] = y + d
+            # ---- back substitution of the increment (kept in a lane row), y' = y + d
+            # written to new at once, the value it replaces kept in the block's scratch
+            # row (to put back if the block fails its checks). In place, the store goes
+            # through the view the load came from: LLVM then sees one array and still
+            # vectorises (two views of one array fail its runtime overlap check).
+            for i in range(last - 1, -1, -1):
+                u = upper[i]
+                nn = work[i, :nb]
+                yv = state[i, b0:b1]
+                if in_place:
+                    if propagates:
                         for q in range(nb):
-                            d = nn[q] - ub[q] * dl[q]
+                            d = nn[q] - u * dl[q]
+                            dl[q] = d
+                            y = yv[q]
+                            nn[q] = y
+                            yv[q] = y + d
+                    else:
+                        for q in range(nb):
+                            d = nn[q] - u * dl[q]
                             dl[q] = d
                             y = yv[q]
                             nn[q] = y
                             value = y + d
                             yv[q] = value
                             n_sum[q] += value
-                    else:
-                        tv = new[i, b0:b1]
+                else:
+                    tv = new[i, b0:b1]
+                    if propagates:
                         for q in range(nb):
-                            d = nn[q] - ub[q] * dl[q]
+                            d = nn[q] - u * dl[q]
+                            dl[q] = d
+                            nn[q] = tv[q]
+                            tv[q] = yv[q] + d
+                    else:
+                        for q in range(nb):
+                            d = nn[q] - u * dl[q]
                             dl[q] = d
                             nn[q] = tv[q]
                             value = yv[q] + d
                             tv[q] = value
                             n_sum[q] += value
-
-        # ---- flux integral with the integrator's quadrature (c1 = 0 but for Crank-Nicolson,
-        # c3 = 0 but for BDF2); guard values
-        # (rows 0 .. m-2 are in new, their old values in work; the last row is still in work,
-        # state's last row still y_s)
-        before = previous_flux[b0:b1] if multistep else zero[:nb]
-        n_first = new[0, b0:b1] if m > 1 else n_last
+    else:
+        # ---- mixed a/R^2: factors per particle, on the fly
+        kv = kappa[b0:b1]
         for q in range(nb):
-            b = bi[q]
-            s = src[q]
-            v = n_last[q]
-            w = n_first[q]
-            fx[q] = c1dt * (s - b * y_last[q]) + c2dt * (s - b * v) + c3 * before[q]
-            n_sum[q] += v + w
-            peak[q] = max(abs(w), abs(v))
-
-        # ---- this block's checks: a failing block gets its old values back and stops the
-        # step; else its last row is written (after the last read of the block's columns of
-        # state, previous and previous_flux: new and flux may be those arrays) and booked
-        if guard:
-            status = 0
-            if not np.isfinite(_lane_sum(n_sum, nb)):
-                status = NOT_FINITE
-            elif check_bound and _count_above(peak, nb, limit) > 0:
-                status = BEYOND_BOUND
-            if status != 0:
-                for q in range(nb):
-                    largest = max(largest, peak[q])
-                for i in range(last):
-                    kept = work[i, :nb]
-                    target = new[i, b0:b1]
-                    for q in range(nb):
-                        target[q] = kept[q]
-                stats[0] = largest
-                stats[2] = b0
-                return status
-        target = new[last, b0:b1]
-        for q in range(nb):
-            target[q] = n_last[q]
-        if store_flux:
-            out = flux[b0:b1]
+            dk[q] = dt * kv[q]
+        if m == 1:
+            _ahead(state, 0, b1, e1)
+            _ahead(previous, 0, b1, e1)
+            hc = previous[last, b0:b1]
+            md, kd = m_diag[0], k_diag[0]
             for q in range(nb):
-                out[q] = fx[q]
-        if book:
-            booked = boundary_heat[b0:b1]
-            if fs.shape[0] > 1:
-                fv = fs[b0:b1]
+                d = dk[q]
+                y = y_last[q]
+                r = d * kd * y + a2 * md * (y - hc[q]) + d * cb * (src[q] - bi[q] * y)
+                n_last[q] = y + r / (lead * md - theta * d * kd + theta * d * cb * bi[q])
+        else:
+            ya = state[0, b0:b1]
+            yb = state[1, b0:b1]
+            ha = previous[0, b0:b1]
+            hb = previous[1, b0:b1]
+            nn = work[0, :nb]
+            u0 = up[0]
+            md, mu, kd, ku = m_diag[0], m_sup[0], k_diag[0], k_sup[0]
+            _ahead(state, 0, b1, e1)
+            if multistep:
+                _ahead(previous, 0, b1, e1)
+            for q in range(nb):
+                d = dk[q]
+                r = d * (kd * ya[q] + ku * yb[q]) \
+                    + a2 * (md * (ya[q] - ha[q]) + mu * (yb[q] - hb[q]))
+                inv = 1.0 / (lead * md - theta * d * kd)
+                u0[q] = (lead * mu - theta * d * ku) * inv
+                nn[q] = r * inv
+            for i in range(1, last):
+                ya = state[i - 1, b0:b1]
+                yb = state[i, b0:b1]
+                yc = state[i + 1, b0:b1]
+                ha = previous[i - 1, b0:b1]
+                hb = previous[i, b0:b1]
+                hc = previous[i + 1, b0:b1]
+                np_ = work[i - 1, :nb]
+                nn = work[i, :nb]
+                ua = up[i - 1]
+                ub = up[i]
+                ms, md, mu = m_sub[i], m_diag[i], m_sup[i]
+                ks, kd, ku = k_sub[i], k_diag[i], k_sup[i]
+                _ahead(state, i, b1, e1)
+                if multistep:
+                    _ahead(previous, i, b1, e1)
                 for q in range(nb):
-                    booked[q] += fv[q] * fx[q]
-            else:
-                scale = fs[0]
+                    d = dk[q]
+                    r = d * (ks * ya[q] + kd * yb[q] + ku * yc[q]) \
+                        + a2 * (ms * (ya[q] - ha[q]) + md * (yb[q] - hb[q])
+                                + mu * (yc[q] - hc[q]))
+                    lo = lead * ms - theta * d * ks
+                    inv = 1.0 / (lead * md - theta * d * kd - lo * ua[q])
+                    ub[q] = (lead * mu - theta * d * ku) * inv
+                    nn[q] = (r - lo * np_[q]) * inv
+            j = last - 2 if has_extra else 0
+            ye = state[j, b0:b1]
+            ya = state[last - 1, b0:b1]
+            he = previous[j, b0:b1]
+            ha = previous[last - 1, b0:b1]
+            hb = previous[last, b0:b1]
+            ne = work[j, :nb]
+            np_ = work[last - 1, :nb]
+            ue = up[j]
+            ua = up[last - 1]
+            ms, md, ks, kd = m_sub[last], m_diag[last], k_sub[last], k_diag[last]
+            _ahead(state, last, b1, e1)
+            if multistep:
+                _ahead(previous, last, b1, e1)
+            me = m_extra if has_extra else 0.0
+            ke = k_extra if has_extra else 0.0
+            for q in range(nb):
+                d = dk[q]
+                y = y_last[q]
+                r = d * (ke * ye[q] + ks * ya[q] + kd * y) \
+                    + a2 * (me * (ye[q] - he[q]) + ms * (ya[q] - ha[q]) + md * (y - hb[q])) \
+                    + d * cb * (src[q] - bi[q] * y)
+                se = lead * me - theta * d * ke
+                lo = lead * ms - theta * d * ks - se * ue[q]
+                increment = (r - se * ne[q] - lo * np_[q]) \
+                    / (lead * md - theta * d * kd + theta * d * cb * bi[q] - lo * ua[q])
+                dl[q] = increment
+                n_last[q] = y + increment
+            for i in range(last - 1, -1, -1):  # as in the uniform case
+                nn = work[i, :nb]
+                yv = state[i, b0:b1]
+                ub = up[i]
+                if in_place:
+                    for q in range(nb):
+                        d = nn[q] - ub[q] * dl[q]
+                        dl[q] = d
+                        y = yv[q]
+                        nn[q] = y
+                        value = y + d
+                        yv[q] = value
+                        n_sum[q] += value
+                else:
+                    tv = new[i, b0:b1]
+                    for q in range(nb):
+                        d = nn[q] - ub[q] * dl[q]
+                        dl[q] = d
+                        nn[q] = tv[q]
+                        value = yv[q] + d
+                        tv[q] = value
+                        n_sum[q] += value
+
+    # ---- flux integral with the integrator's quadrature (c1 = 0 but for Crank-Nicolson,
+    # c3 = 0 but for BDF2); guard values
+    # (rows 0 .. m-2 are in new, their old values in work; the last row is still in work,
+    # state's last row still y_s)
+    before = previous_flux[b0:b1] if multistep else zero[:nb]
+    n_first = new[0, b0:b1] if m > 1 else n_last
+    for q in range(nb):
+        b = bi[q]
+        s = src[q]
+        v = n_last[q]
+        w = n_first[q]
+        fx[q] = c1dt * (s - b * y_last[q]) + c2dt * (s - b * v) + c3 * before[q]
+        n_sum[q] += v + w
+        peak[q] = max(abs(w), abs(v))
+
+    # ---- this block's checks: a failing block gets its old values back and stops the
+    # step; else its last row is written (after the last read of the block's columns of
+    # state, previous and previous_flux: new and flux may be those arrays) and booked
+    if guard:
+        status = 0
+        if not np.isfinite(_lane_sum(n_sum, nb)):
+            status = NOT_FINITE
+        elif check_bound and _count_above(peak, nb, limit) > 0:
+            status = BEYOND_BOUND
+        if status != 0:
+            largest = 0.0
+            for q in range(nb):
+                largest = max(largest, peak[q])
+            for i in range(last):
+                kept = work[i, :nb]
+                target = new[i, b0:b1]
                 for q in range(nb):
-                    booked[q] += scale * fx[q]
-            if many_heat:
-                extra = extra_heat[b0:b1]
-                for q in range(nb):
-                    extra[q] += hv[q] * dt
-            elif heat[0] != 0.0:
-                extra = extra_heat[b0:b1]
-                scale = heat[0] * dt
-                for q in range(nb):
-                    extra[q] += scale
-    stats[2] = count
-    return 0
+                    target[q] = kept[q]
+            return status, largest
+    target = new[last, b0:b1]
+    for q in range(nb):
+        target[q] = n_last[q]
+    if store_flux:
+        out = flux[b0:b1]
+        for q in range(nb):
+            out[q] = fx[q]
+    if book:
+        booked = boundary_heat[b0:b1]
+        if fs.shape[0] > 1:
+            fv = fs[b0:b1]
+            for q in range(nb):
+                booked[q] += fv[q] * fx[q]
+        else:
+            scale = fs[0]
+            for q in range(nb):
+                booked[q] += scale * fx[q]
+        if many_heat:
+            extra = extra_heat[b0:b1]
+            for q in range(nb):
+                extra[q] += hv[q] * dt
+        elif heat[0] != 0.0:
+            extra = extra_heat[b0:b1]
+            scale = heat[0] * dt
+            for q in range(nb):
+                extra[q] += scale
+    return 0, 0.0
+
+def _lanes(scratch, lanes, alpha, fluid, heat, rl, iq):
+    """Fill a chunk's lane rows: shared values once (arrays are read in place)."""
+    c_alpha, c_fluid, c_heat, c_rl, c_iq, zero = (scratch[7], scratch[8], scratch[9],
+                                                  scratch[10], scratch[11], scratch[12])
+    for q in range(lanes):
+        zero[q] = 0.0
+        c_alpha[q] = alpha[0]
+        c_fluid[q] = fluid[0]
+        c_heat[q] = heat[0]
+        c_rl[q] = rl[0]
+        c_iq[q] = iq[0]
+
+
+def _chunk(first, stop, state, previous, new, flux, previous_flux, parameters, bands, kappa,
+           rl, iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, factors, scratch, limit,
+           check_bound, flags, blocks, peaks, s_extra, r_extra, h_extra, pivot_base, delta0,
+           shift0, propagates):
+    """Blocks first .. stop-1 in turn with one chunk of scratch, stopping at the first that
+    fails: blocks[k] = 1 advanced, -status failed, 0 not run; peaks[k] the failing block's
+    peak (each block its own slot: the parallel driver's chunks never share one)."""
+    count = state.shape[1]
+    block = scratch.shape[1] - PAD
+    _lanes(scratch, min(block, count), alpha, fluid, heat, rl, iq)
+    for k in range(first, stop):
+        b0 = k * block
+        status, peak = _block(b0, min(b0 + block, count), state, previous, new, flux,
+                              previous_flux, parameters, bands, kappa, rl, iq, fs, alpha, fluid,
+                              heat, boundary_heat, extra_heat, factors, scratch, limit,
+                              check_bound, flags, s_extra, r_extra, h_extra, pivot_base, delta0,
+                              shift0, propagates)
+        if status != 0:
+            blocks[k] = -status
+            peaks[k] = peak
+            return
+        blocks[k] = 1
+
+
+def _check_part(alpha, fluid, heat, start, stop, lanes, buffer):
+    """:func:`_check_inputs` over particles start:stop (shared values: the one value)."""
+    a = alpha[start:stop] if alpha.shape[0] > 1 else alpha
+    f = fluid[start:stop] if fluid.shape[0] > 1 else fluid
+    h = heat[start:stop] if heat.shape[0] > 1 else heat
+    return _check_inputs(a, f, h, min(lanes, stop - start), buffer)
+
+
+def _begin(stats, blocks, bound, flags, status, fluid_peak, heat_acts):
+    """The drivers' common start, after the guard's input pre-pass (its status, max |T_f|,
+    whether any Q acts): stats reset, (limit, whether the bound is checked), the block slots
+    cleared."""
+    stats[0] = 0.0
+    stats[1] = bound
+    stats[2] = 0.0
+    limit = bound
+    check_bound = False
+    if (flags & GUARD) != 0:
+        limit = max(bound, 10.0 * fluid_peak)
+        check_bound = not heat_acts
+        stats[1] = limit
+    for k in range(blocks.shape[0]):
+        blocks[k] = 0
+    return limit, check_bound
+
+
+def _finish(count, block, blocks, peaks, stats):
+    """Reduce the block slots: the status of the first failing block (0: none), stats[0] the
+    largest peak of the failing blocks, stats[2] the particles advanced."""
+    status = 0
+    largest = 0.0
+    advanced = 0
+    for k in range((count + block - 1) // block):
+        if blocks[k] == 1:
+            advanced += min(block, count - k * block)
+        elif blocks[k] < 0:
+            if status == 0:
+                status = -blocks[k]
+            largest = max(largest, peaks[k])
+    stats[0] = largest
+    stats[2] = advanced
+    return status
+
+
+def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
+                   kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, stats,
+                   factors, scratch, blocks, peaks, bound, flags):
+    """One implicit step of every particle; returns a status (0 accepted, else the code of the
+    first failed check) and writes stats = [peak |T| of centre/surface rows, bound used,
+    particles advanced].
+
+    state, previous, new: m x P (previous is read only with MULTISTEP). ``new`` may be
+    ``state`` or ``previous`` (an update in place): a block's new values are assembled in
+    scratch and written back only after every read of that block's columns and its checks.
+    flux (written with STORE_FLUX; may be ``previous_flux``), previous_flux: P;
+    bands: rows m_sub, m_diag, m_sup, k_sub, k_diag, k_sup of M and K (m each);
+    kappa: a/R^2 (P, or only kappa[0] with UNIFORM); per particle or length 1: rl = R/lambda,
+    iq = 1/(4 pi R lambda), fs = 4 pi R lambda, alpha, fluid (T_f), heat (Q).
+    Bi = alpha rl, source s = Bi T_f + Q iq, surface flux g = s - Bi y_s.
+
+    With GUARD: a pre-pass over alpha, T_f and Q (alpha >= 0, all finite) before any output
+    is written (a bad input changes nothing), then per block, before its write-back: the new
+    values finite and, when no Q acts, within max(bound, 10 max |T_f|) at the surface and
+    centre rows. A failing block stops the step: the blocks before it are written (and booked,
+    with BOOK), it and the rest are not; stats[2] says how many particles were advanced.
+    With BOOK, per written block: boundary_heat += fs * flux, extra_heat += Q dt.
+    factors, scratch (chunks x rows x BLOCK + PAD; this driver uses chunk 0), blocks, peaks
+    (one slot per block, see :func:`_chunk`): :func:`workspace`. Single-threaded; the block
+    loop of :func:`parallel_step` splits the blocks among threads."""
+    m, count = state.shape
+    block = scratch.shape[2] - PAD
+    total = (count + block - 1) // block
+    status, fluid_peak, heat_acts = 0, 0.0, False
+    if (flags & GUARD) != 0:
+        status, fluid_peak, heat_acts = _check_part(alpha, fluid, heat, 0, count, block,
+                                                    scratch[0, 0])
+    limit, check_bound = _begin(stats, blocks, bound, flags, status, fluid_peak, heat_acts)
+    if status != 0:
+        return status
+    s_extra, r_extra, h_extra, pivot_base, delta0, shift0, propagates = _prepare(
+        parameters, bands, kappa, factors, m)
+    _chunk(0, total, state, previous, new, flux, previous_flux, parameters, bands, kappa, rl,
+           iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, factors, scratch[0], limit,
+           check_bound, flags, blocks, peaks, s_extra, r_extra, h_extra, pivot_base, delta0,
+           shift0, propagates)
+    return _finish(count, block, blocks, peaks, stats)
+
+
+def _parallel_step(state, previous, new, flux, previous_flux, parameters, bands,
+                   kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, stats,
+                   factors, scratch, blocks, peaks, bound, flags):
+    """:func:`_implicit_step` with the blocks split into one contiguous chunk per thread
+    (``numba.prange``; ``scratch.shape[0]`` chunks, :data:`CHUNKS`: numba's thread count when
+    it loaded), each with its own scratch. (numba.get_num_threads() in the kernel would keep
+    it from being cached on disk.) The guard's input pre-pass runs in chunks as well. A
+    failing block restores itself and stops its own chunk only: the chunks that ran beside
+    it stay advanced, so the advanced particles need not be a prefix (``blocks`` says which;
+    stats[2] counts them)."""
+    m, count = state.shape
+    block = scratch.shape[2] - PAD
+    total = (count + block - 1) // block
+    chunks = min(scratch.shape[0], total)
+    status, fluid_peak, heat_acts = 0, 0.0, False
+    if (flags & GUARD) != 0:  # the pre-pass in chunks too, reduced from per-chunk slots
+        codes = np.zeros(chunks, dtype=np.int64)
+        fluid_peaks = np.zeros(chunks)
+        acting = np.zeros(chunks, dtype=np.int64)
+        for c in _range(chunks):
+            code, peak, acts = _check_part(alpha, fluid, heat, c * count // chunks,
+                                           (c + 1) * count // chunks, block, scratch[c, 0])
+            codes[c] = code
+            fluid_peaks[c] = peak
+            acting[c] = 1 if acts else 0
+        for c in range(chunks):  # not finite before alpha < 0, as in one pass
+            if codes[c] == INPUT_NOT_FINITE or (codes[c] == BAD_INPUT and status == 0):
+                status = codes[c]
+            fluid_peak = max(fluid_peak, fluid_peaks[c])
+            heat_acts = heat_acts or acting[c] != 0
+    limit, check_bound = _begin(stats, blocks, bound, flags, status, fluid_peak, heat_acts)
+    if status != 0:
+        return status
+    s_extra, r_extra, h_extra, pivot_base, delta0, shift0, propagates = _prepare(
+        parameters, bands, kappa, factors, m)
+    for c in _range(chunks):
+        _chunk(c * total // chunks, (c + 1) * total // chunks, state, previous, new, flux,
+               previous_flux, parameters, bands, kappa, rl, iq, fs, alpha, fluid, heat,
+               boundary_heat, extra_heat, factors, scratch[c], limit, check_bound, flags,
+               blocks, peaks, s_extra, r_extra, h_extra, pivot_base, delta0, shift0,
+               propagates)
+    return _finish(count, block, blocks, peaks, stats)
+
+
+_range = range
+
+
 
 
 if AVAILABLE:
@@ -715,6 +899,12 @@ if AVAILABLE:
     _count_above = _jit(_count_above)
     _lane_sum = numba.njit(cache=True, nogil=True, error_model="numpy",
                            fastmath={"contract", "reassoc"})(_lane_sum)
+    _prepare, _block, _lanes = _jit(_prepare), _jit(_block), _jit(_lanes)
+    _chunk, _begin, _finish = _jit(_chunk), _jit(_begin), _jit(_finish)
+    _check_part = _jit(_check_part)
     implicit_step = _jit(_implicit_step)
+    _range = numba.prange
+    parallel_step = numba.njit(cache=True, nogil=True, parallel=True, error_model="numpy",
+                               fastmath={"contract"})(_parallel_step)
 else:
-    implicit_step = None
+    implicit_step = parallel_step = None

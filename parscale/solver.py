@@ -116,8 +116,8 @@ class ParticleHeatSolver:
         self._iq = _shared(self._inverse_flux_scale)
         self._fs = _shared(self._flux_scale)
         self._scalars = np.zeros((3, 1))  # scalar alpha, T_f, Q as the kernel takes them
-        #: (step, particles advanced, count) after a diverging compiled step that stopped
-        #: part-way; None while the state is whole
+        #: (step, advanced (start, stop) particle ranges, count) after a diverging compiled
+        #: step that advanced some blocks of particles; None while the state is whole
         self._partial = None
 
     @property
@@ -195,16 +195,25 @@ class ParticleHeatSolver:
         note = ""
         if advanced > 0:
             self.state = new
-            self._partial = (self.steps + 1, advanced, count)
-            note = (f"; the step stopped at particle {advanced} of {count}: {self._partial_text()}")
+            self._partial = (self.steps + 1, self.integrator.advanced_blocks(count), count)
+            ranges = self._partial[1]
+            where = (f"stopped at particle {advanced}" if ranges == [(0, advanced)]
+                     else f"advanced {advanced}")
+            note = f"; the step {where} of {count}: {self._partial_text()}"
         if status == kernels.NOT_FINITE:
             self._raise_non_finite(note)
         self._raise_beyond(float(self.integrator.kernel_stats[0]), note)
 
     def _partial_text(self) -> str:
-        step, advanced, count = self._partial
-        return (f"the state was partially advanced at step {step} (particles 0-{advanced - 1} "
-                f"took it, {advanced}-{count - 1} did not; heat booked likewise) and must be "
+        step, ranges, count = self._partial
+        if len(ranges) == 1 and ranges[0][0] == 0:  # the blocks before the failing one
+            advanced = ranges[0][1]
+            which = f"particles 0-{advanced - 1} took it, {advanced}-{count - 1} did not"
+        else:  # the parallel step: threads beside a failing block went on
+            took = ", ".join(f"{start}-{stop - 1}" for start, stop in ranges)
+            which = f"particles {took} took it, the others did not"
+        return (f"the state was partially advanced at step {step} ({which}; heat booked "
+                f"likewise) and must be "
                 f"restored from a checkpoint with restore() before stepping on")
 
     def _raise_partial(self):

@@ -9,6 +9,34 @@ pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not inst
 COUNT = 1300  # not a multiple of the block: a partial last block
 
 
+@pytest.fixture(params=[False, True], ids=["serial", "parallel"])
+def parallel(request, monkeypatch):
+    """Run a test on the single-threaded kernel and on the parallel one (threshold 0: every
+    state takes the prange block loop, as states above kernels.PARALLEL_BYTES do)."""
+    monkeypatch.setattr(kernels, "PARALLEL_BYTES", 0 if request.param else 10**18)
+    return request.param
+
+
+def _advanced_blocks(count, failing, parallel):
+    """Blocks a step advances when block ``failing`` diverges: single-threaded the blocks
+    before it; parallel (kernels.CHUNKS contiguous chunks of blocks, one per thread) every
+    block but the failing one and the later blocks of its own chunk."""
+    total = -(-count // kernels.BLOCK)
+    chunks = min(kernels.CHUNKS, total) if parallel and kernels.CHUNKS > 1 else 1
+    advanced = []
+    for c in range(chunks):
+        first, stop = c * total // chunks, (c + 1) * total // chunks
+        advanced += range(first, min(stop, failing) if first <= failing < stop else stop)
+    return advanced
+
+
+def _columns(blocks, count):
+    mask = np.zeros(count, dtype=bool)
+    for k in blocks:
+        mask[k * kernels.BLOCK:(k + 1) * kernels.BLOCK] = True
+    return mask
+
+
 def _pair(scheme, integrator, uniform, nodes=10, count=COUNT, seed=11):
     rng = np.random.default_rng(seed)
     radius = 2e-3 if uniform else rng.uniform(1e-3, 4e-3, count)
@@ -83,7 +111,7 @@ def test_integrator_interface_matches_numpy_path(integrator, uniform):
                                    atol=1e-12 * np.max(np.abs(0.05 * source)))
 
 
-def test_a_rejected_step_changes_nothing():
+def test_a_rejected_step_changes_nothing(parallel):
     # bad input found inside the kernel: the state, the heat and BDF2's history stay as they
     # were, so the run continues exactly as if the call had not been made
     compiled, _, rng = _pair("compact4", "bdf2", True)
@@ -123,7 +151,7 @@ def test_a_rejected_step_changes_nothing():
 
 
 @pytest.mark.parametrize("compiled_path", [True, False])
-def test_divergence_guard_in_both_paths(compiled_path):
+def test_divergence_guard_in_both_paths(compiled_path, parallel):
     particles = Particles.create(50, 2e-3, 0.5, 2500.0, 800.0)
     solver = ParticleHeatSolver(particles, nodes=8, integrator="backward_euler",
                                 initial_temperature=500.0)
@@ -145,6 +173,7 @@ def test_kernel_uses_one_compiled_specialisation():
     compiled.step(0.01, [50.0] * 20, np.full(20, 400, dtype=int), heat_rate=np.zeros(20))
     compiled.step(0.01, rng.uniform(0, 100, 20), 400.0, heat_rate=0.1)
     assert len(kernels.implicit_step.signatures) == 1
+    assert len(kernels.parallel_step.signatures) <= 1  # the same arguments, when it has run
 
 
 def test_numpy_fallback_without_numba():
@@ -196,10 +225,12 @@ def _diverging_surface(count, bad):
 
 
 @pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
-def test_divergence_in_a_later_block_stops_there_and_needs_a_restore(integrator):
+def test_divergence_in_a_later_block_stops_there_and_needs_a_restore(integrator, parallel):
     # the compiled step updates the state in place, block by block: a divergence found in
     # the third block leaves the first two advanced (state and heat), the rest as they were,
-    # and the solver refuses to go on until restore() gives it a checkpoint
+    # and the solver refuses to go on until restore() gives it a checkpoint. (Parallel, two
+    # chunks: blocks 0 | 1, 2; the second thread advances block 1 and stops at block 2.)
+    assert _advanced_blocks(COUNT, 2, parallel) == [0, 1]
     compiled, _, rng = _pair("compact4", integrator, True)
     twin, _, _ = _pair("compact4", integrator, True)
     surfaces = [_surface(rng, COUNT, step) for step in range(6)]
@@ -235,7 +266,8 @@ def test_divergence_in_a_later_block_stops_there_and_needs_a_restore(integrator)
 
 
 @pytest.mark.parametrize("integrator", ["bdf2", "backward_euler"])
-def test_divergence_in_the_first_block_changes_nothing(integrator):
+def test_divergence_in_the_first_block_changes_nothing(integrator, monkeypatch):
+    monkeypatch.setattr(kernels, "PARALLEL_BYTES", 10**18)  # single-threaded
     compiled, _, rng = _pair("compact4", integrator, True)
     twin, _, _ = _pair("compact4", integrator, True)
     surfaces = [_surface(rng, COUNT, step) for step in range(5)]
@@ -292,3 +324,72 @@ def test_checkpoint_continues_bit_identically(integrator):
         resumed.step(0.01, *surface)
     np.testing.assert_array_equal(compiled.state, resumed.state)
     np.testing.assert_array_equal(compiled.boundary_heat, resumed.boundary_heat)
+
+
+@pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
+@pytest.mark.parametrize("uniform", [True, False])
+@pytest.mark.parametrize("scheme", ["compact4", "lumped"])
+def test_parallel_step_matches_serial_bit_for_bit(integrator, uniform, scheme, monkeypatch):
+    # a few thousand particles (7 blocks, the last one partial) through the prange block
+    # loop (threshold 0) and the single-threaded one: every block runs the same code on the
+    # same columns, so state, heat and BDF2's history agree exactly
+    count = 3300
+    serial, _, rng = _pair(scheme, integrator, uniform, count=count, seed=3)
+    threaded, _, _ = _pair(scheme, integrator, uniform, count=count, seed=3)
+    for step in range(10):
+        time_step = 0.01 if step < 6 else 0.02
+        surface = _surface(rng, count, step)
+        monkeypatch.setattr(kernels, "PARALLEL_BYTES", 10**18)
+        assert not kernels.uses_parallel(serial.state)
+        serial.step(time_step, *surface)
+        monkeypatch.setattr(kernels, "PARALLEL_BYTES", 0)
+        assert kernels.uses_parallel(threaded.state) == (kernels.CHUNKS > 1)
+        threaded.step(time_step, *surface)
+    np.testing.assert_array_equal(threaded.state, serial.state)
+    np.testing.assert_array_equal(threaded.boundary_heat, serial.boundary_heat)
+    np.testing.assert_array_equal(threaded.fluid_heat, serial.fluid_heat)
+    np.testing.assert_array_equal(threaded.surface_heat_rate, serial.surface_heat_rate)
+
+
+@pytest.mark.parametrize("integrator", ["bdf2", "backward_euler"])
+def test_parallel_divergence_in_the_first_block_leaves_the_other_threads_advanced(
+        integrator, parallel):
+    # single-threaded, a divergence in block 0 stops the step before anything is written:
+    # the solver carries on. In parallel the other chunks' blocks run beside it and stay
+    # advanced (state and heat): then the solver refuses to go on until restore()
+    compiled, _, rng = _pair("compact4", integrator, True)
+    twin, _, _ = _pair("compact4", integrator, True)
+    surfaces = [_surface(rng, COUNT, step) for step in range(5)]
+    for surface in surfaces[:2]:
+        compiled.step(0.01, *surface)
+        twin.step(0.01, *surface)
+    saved = compiled.checkpoint()
+    before, booked = compiled.state.copy(), compiled.boundary_heat.copy()
+    advanced = _columns(_advanced_blocks(COUNT, 0, parallel), COUNT)
+    with pytest.raises(DivergenceError, match="non-finite") as raised, \
+            np.errstate(over="ignore", invalid="ignore"):
+        compiled.step(0.01, *_diverging_surface(COUNT, 7))
+    reference = ParticleHeatSolver(compiled.particles, nodes=10, scheme="compact4",
+                                   integrator=integrator)
+    reference.restore(saved)
+    reference.step(0.01, *_diverging_surface(COUNT, None))
+    np.testing.assert_array_equal(compiled.state[:, advanced], reference.state[:, advanced])
+    np.testing.assert_array_equal(compiled.state[:, ~advanced], before[:, ~advanced])
+    np.testing.assert_array_equal(compiled.boundary_heat[advanced],
+                                  reference.boundary_heat[advanced])
+    np.testing.assert_array_equal(compiled.boundary_heat[~advanced], booked[~advanced])
+    assert compiled.steps == 2
+    if not advanced.any():
+        assert "restore" not in str(raised.value)
+    else:
+        first = int(np.flatnonzero(advanced)[0])
+        assert f"particles {first}-{COUNT - 1} took it, the others did not" in str(raised.value)
+        with pytest.raises(DivergenceError, match="restore"):
+            compiled.step(0.01, *surfaces[2])
+        compiled.restore(saved)
+    for surface in surfaces[2:]:
+        compiled.step(0.01, *surface)
+        twin.step(0.01, *surface)
+    np.testing.assert_array_equal(compiled.state, twin.state)
+    np.testing.assert_array_equal(compiled.boundary_heat, twin.boundary_heat)
+    assert compiled.steps == twin.steps == 5
