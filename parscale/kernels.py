@@ -35,7 +35,7 @@ Two drivers run the same block body (:func:`_block`, through :func:`_chunk`): th
 single-threaded :func:`implicit_step`, and :func:`parallel_step`, which splits the blocks into
 one contiguous chunk per numba thread (``prange``, each chunk with its own scratch; the input
 pre-pass is split likewise). The solver's integrators take the parallel one for states above
-:data:`PARALLEL_BYTES` (1 MB: 12,500 particles x 10 nodes), where one core cannot draw the
+:data:`PARALLEL_BYTES` (0.4 MB: 5,000 particles x 10 nodes), where one core cannot draw the
 memory bandwidth the step needs; below, the fork/join costs more than the second core saves
 (the coupled bed, 3600 x 10, stays single-threaded). Every per-block result goes to a slot of
 its own (``blocks``, ``peaks``; the heat and flux per particle), reduced after the loop, so
@@ -55,6 +55,14 @@ try:
 except ImportError:  # numpy fallback (parscale.integrators keeps the reference path)
     numba = None
 
+if numba is not None and "NUMBA_THREADING_LAYER" not in os.environ \
+        and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+    # GNU OpenMP first: its fork/join is cheap enough that two threads pay from ~5000
+    # particles x 10 nodes (TBB's only from ~1.5e4), which is what makes 1e4 ... 1e6 flat.
+    # OpenMP does not survive a fork() without exec: the project's process pools use spawn
+    # (coupling.sweep); set NUMBA_THREADING_LAYER=workqueue for fork-based pools.
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
 AVAILABLE = numba is not None
 
 #: particles per block: 512 x (state, history, scratch result) x 10 rows x 8 B = 120 kB stays in
@@ -68,11 +76,12 @@ BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
 #: states larger than this [bytes] are stepped by :func:`parallel_step` (the block loop on all
 #: of numba's threads), smaller ones by the single-threaded :func:`implicit_step`. Read at each
 #: step (a test may lower it); PARSCALE_PARALLEL_BYTES sets the default. Measured on the
-#: 2-core Xeon (2 MB of L2 per core), 10 nodes, both integrators: 2 threads lose or break even
-#: up to 5000-7000 particles (0.4-0.56 MB: the fork/join costs what the second core saves),
-#: are mixed at 1e4 (0.8 MB) and win from 1.5e4 (1.2 MB: 10-40 % faster) on; at 1e5-1e6 the
-#: step takes about half the time. The coupled bed (3600 x 10, 0.29 MB) stays serial.
-PARALLEL_BYTES = int(float(os.environ.get("PARSCALE_PARALLEL_BYTES", "1e6")))
+#: 2-core Xeon (2 MB of L2 per core), 10 nodes, both integrators, with numba's TBB layer:
+#: 2 threads lose or break even up to 5000-7000 particles, are mixed at 1e4 (0.8 MB) and win
+#: from 1.5e4 (1.2 MB: 10-40 % faster); with the OpenMP layer (the default set above) they pay
+#: from about 5000 particles (0.4 MB), and at 1e4 backward Euler takes 7 instead of 10 ns per
+#: particle-step. The coupled bed (3600 x 10, 0.29 MB) stays serial.
+PARALLEL_BYTES = int(float(os.environ.get("PARSCALE_PARALLEL_BYTES", "4e5")))
 #: scratch chunks: the most threads :func:`parallel_step` splits the blocks among
 CHUNKS = numba.config.NUMBA_NUM_THREADS if numba is not None else 1
 
