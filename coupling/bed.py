@@ -219,7 +219,14 @@ class ParticleSteps:
     ``fluid``, ``solver``, ``interval``, ``case``, ``hold_heat``, ``contact_heat_total``, the
     row arrays ``_alpha_rows``, ``_contact_rows``, ``_held_rows`` {"top", "bottom"},
     ``_unit_state``, ``_unit_content``, ``_heat_per_content``, ``_stored_start``,
-    ``_fluid_start``, ``_exchanged`` and ``particle_view()``."""
+    ``_fluid_start``, ``_exchanged``, ``particle_view()`` and start()/close() (a context
+    manager: ``with Bed(...) as bed`` starts and closes it)."""
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def _configure(self, case, fluid, options) -> None:
         """Validate and keep the case, the fluid model and the options (ValueError names
@@ -448,12 +455,6 @@ class CoupledBed(ParticleSteps):
         if self.engine is not None:
             self.engine.close()
             self.engine = None
-
-    def __enter__(self) -> "CoupledBed":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     # ================================================================== the coupling loop
     def advance(self, steps: int) -> None:

@@ -244,12 +244,6 @@ class LeesEdwardsCoupledBed(ParticleSteps):
             self._buffer.path.unlink(missing_ok=True)
             self._buffer = None
 
-    def __enter__(self) -> "LeesEdwardsCoupledBed":
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
     # ================================================================== the child
     def _send(self, line: str) -> None:
         if self._process is None:
