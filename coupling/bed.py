@@ -228,6 +228,15 @@ class ParticleSteps:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    def _check_steps(self, steps) -> int:
+        """The coupling interval n, after checking that ``steps`` is a multiple of it."""
+        n = self.options.coupling_interval
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
+                or steps % n:
+            raise ValueError(f"steps = {steps!r} must be a non-negative multiple of "
+                             f"coupling_interval = {n}")
+        return n
+
     def _configure(self, case, fluid, options) -> None:
         """Validate and keep the case, the fluid model and the options (ValueError names
         the argument)."""
@@ -459,11 +468,7 @@ class CoupledBed(ParticleSteps):
     # ================================================================== the coupling loop
     def advance(self, steps: int) -> None:
         """``steps`` DEM steps (a multiple of the coupling interval n), coupling every n."""
-        n = self.options.coupling_interval
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
-                or steps % n:
-            raise ValueError(f"steps = {steps!r} must be a non-negative multiple of "
-                             f"coupling_interval = {n}")
+        n = self._check_steps(steps)
         if self._callback is None:
             for _ in range(int(steps) // n):
                 self.couple()

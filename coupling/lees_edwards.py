@@ -305,11 +305,7 @@ class LeesEdwardsCoupledBed(ParticleSteps):
     # ================================================================== the coupling loop
     def advance(self, steps: int) -> None:
         """``steps`` DEM steps (a multiple of the coupling interval n), coupling every n."""
-        n = self.options.coupling_interval
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
-                or steps % n:
-            raise ValueError(f"steps = {steps!r} must be a non-negative multiple of "
-                             f"coupling_interval = {n}")
+        n = self._check_steps(steps)
         chunk = max(RUN_CHUNK - RUN_CHUNK % n, n)
         done = 0
         while done < steps:
