@@ -299,14 +299,19 @@ def _graded_count(length: float, first: float, growth: float) -> tuple[int, floa
         return 1, 1.0
     count = math.ceil(math.log(1.0 + length * (growth - 1.0) / first) / math.log(growth))
     # the ratio r that makes `count` cells starting at `first` fill `length` exactly
-    low, high = 1.0 + 1e-12, growth
+    return count, _fill_ratio(first, count, length, 1.0 + 1e-12, growth) ** (count - 1)
+
+
+def _fill_ratio(first: float, count: int, length: float, low: float, high: float) -> float:
+    """Cell-to-cell ratio r in [low, high] (bisection) with which ``count`` geometric cells,
+    the first ``first`` long, fill ``length``: first (r^count - 1) / (r - 1) = length."""
     for _ in range(200):
         middle = 0.5 * (low + high)
         if first * (middle**count - 1.0) / (middle - 1.0) > length:
             high = middle
         else:
             low = middle
-    return count, float(low ** (count - 1))
+    return float(low)
 
 
 def mesh_counts(parameters: SphereChtParameters) -> dict:
@@ -430,14 +435,7 @@ def _expansion(first: float, count: int, length: float) -> float:
     with the first one ``first`` long (1 when uniform cells are already finer)."""
     if count < 2 or first * count >= length:
         return 1.0
-    low, high = 1.0, 10.0
-    for _ in range(200):
-        middle = 0.5 * (low + high)
-        if first * (middle**count - 1.0) / (middle - 1.0) > length:
-            high = middle
-        else:
-            low = middle
-    return float(low ** (count - 1))
+    return float(_fill_ratio(first, count, length, 1.0, 10.0) ** (count - 1))
 
 
 #: half width of the solid's inner cube in the 3-D O-grid (sphere radius 0.5)
