@@ -194,33 +194,13 @@ def _count_above(values, count, limit):
     return above
 
 
-def _fold_sum(values, count):
-    """Sum of values[:count] by halving (vectorises; destroys the lanes)."""
-    while count > 1:
-        half = count // 2
-        rest = count - half
-        for q in range(half):
-            values[q] += values[q + rest]
-        count = rest
-    return values[0]
-
-
 def _fold_max(values, count):
+    """Max of values[:count] by halving (vectorises; destroys the lanes)."""
     while count > 1:
         half = count // 2
         rest = count - half
         for q in range(half):
             values[q] = max(values[q], values[q + rest])
-        count = rest
-    return values[0]
-
-
-def _fold_min(values, count):
-    while count > 1:
-        half = count // 2
-        rest = count - half
-        for q in range(half):
-            values[q] = min(values[q], values[q + rest])
         count = rest
     return values[0]
 
@@ -902,7 +882,7 @@ if AVAILABLE:
     # error_model="numpy": x / 0 gives inf instead of a ZeroDivisionError branch, which would
     # stop the loops from vectorising; "contract" lets a * b + c become one FMA
     _jit = numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
-    _fold_sum, _fold_max, _fold_min = _jit(_fold_sum), _jit(_fold_max), _jit(_fold_min)
+    _fold_max = _jit(_fold_max)
     _check_inputs = _jit(_check_inputs)
     _ahead, _ahead1 = _jit(_ahead), _jit(_ahead1)
     _count_above = _jit(_count_above)
