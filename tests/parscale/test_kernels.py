@@ -117,9 +117,7 @@ def test_a_rejected_step_changes_nothing(parallel):
     compiled, _, rng = _pair("compact4", "bdf2", True)
     twin, _, _ = _pair("compact4", "bdf2", True)
     surfaces = [_surface(rng, COUNT, step) for step in range(6)]
-    for surface in surfaces[:3]:
-        compiled.step(0.01, *surface)
-        twin.step(0.01, *surface)
+    _step_alike(surfaces[:3], compiled, twin)
     state, booked = compiled.state.copy(), compiled.boundary_heat.copy()
     bad = surfaces[3][0].copy()
     bad[5] = np.nan
@@ -142,11 +140,8 @@ def test_a_rejected_step_changes_nothing(parallel):
         compiled.step(0.01, surfaces[3][0], float("nan"))
     np.testing.assert_array_equal(compiled.state, state)
     np.testing.assert_array_equal(compiled.boundary_heat, booked)
-    for surface in surfaces[3:]:
-        compiled.step(0.01, *surface)
-        twin.step(0.01, *surface)
-    np.testing.assert_array_equal(compiled.state, twin.state)
-    np.testing.assert_array_equal(compiled.boundary_heat, twin.boundary_heat)
+    _step_alike(surfaces[3:], compiled, twin)
+    _assert_identical(compiled, twin)
     assert compiled.steps == twin.steps == 6
 
 
@@ -224,6 +219,32 @@ def _diverging_surface(count, bad):
     return alpha, fluid
 
 
+def _step_alike(surfaces, *solvers):
+    """The same surface data, step by step (0.01 s), into every solver."""
+    for surface in surfaces:
+        for solver in solvers:
+            solver.step(0.01, *surface)
+
+
+def _assert_identical(first, second):
+    np.testing.assert_array_equal(first.state, second.state)
+    np.testing.assert_array_equal(first.boundary_heat, second.boundary_heat)
+
+
+def _assert_partly_advanced(compiled, saved, before, booked, advanced, integrator):
+    """After a failed step: the ``advanced`` columns hold what a clean step from ``saved``
+    gives (state and heat), the others what they held ``before`` (and had ``booked``)."""
+    reference = ParticleHeatSolver(compiled.particles, nodes=10, scheme="compact4",
+                                   integrator=integrator)
+    reference.restore(saved)
+    reference.step(0.01, *_diverging_surface(COUNT, None))  # the others as there
+    np.testing.assert_array_equal(compiled.state[:, advanced], reference.state[:, advanced])
+    np.testing.assert_array_equal(compiled.state[:, ~advanced], before[:, ~advanced])
+    np.testing.assert_array_equal(compiled.boundary_heat[advanced],
+                                  reference.boundary_heat[advanced])
+    np.testing.assert_array_equal(compiled.boundary_heat[~advanced], booked[~advanced])
+
+
 @pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
 def test_divergence_in_a_later_block_stops_there_and_needs_a_restore(integrator, parallel):
     # the compiled step updates the state in place, block by block: a divergence found in
@@ -234,9 +255,7 @@ def test_divergence_in_a_later_block_stops_there_and_needs_a_restore(integrator,
     compiled, _, rng = _pair("compact4", integrator, True)
     twin, _, _ = _pair("compact4", integrator, True)
     surfaces = [_surface(rng, COUNT, step) for step in range(6)]
-    for surface in surfaces[:3]:
-        compiled.step(0.01, *surface)
-        twin.step(0.01, *surface)
+    _step_alike(surfaces[:3], compiled, twin)
     saved = compiled.checkpoint()
     before, booked = compiled.state.copy(), compiled.boundary_heat.copy()
     bad = 2 * kernels.BLOCK + 40
@@ -245,23 +264,14 @@ def test_divergence_in_a_later_block_stops_there_and_needs_a_restore(integrator,
                                               f"\\(particles 0-{done - 1} took it"), \
             np.errstate(over="ignore", invalid="ignore"):
         compiled.step(0.01, *_diverging_surface(COUNT, bad))
-    reference = ParticleHeatSolver(compiled.particles, nodes=10, scheme="compact4",
-                                   integrator=integrator)
-    reference.restore(saved)
-    reference.step(0.01, *_diverging_surface(COUNT, None))  # the others as there
-    np.testing.assert_array_equal(compiled.state[:, :done], reference.state[:, :done])
-    np.testing.assert_array_equal(compiled.state[:, done:], before[:, done:])
-    np.testing.assert_array_equal(compiled.boundary_heat[:done], reference.boundary_heat[:done])
-    np.testing.assert_array_equal(compiled.boundary_heat[done:], booked[done:])
+    _assert_partly_advanced(compiled, saved, before, booked, np.arange(COUNT) < done,
+                            integrator)
     assert compiled.steps == 3
     with pytest.raises(DivergenceError, match="restore"):
         compiled.step(0.01, *surfaces[3])
     compiled.restore(saved)
-    for surface in surfaces[3:]:
-        compiled.step(0.01, *surface)
-        twin.step(0.01, *surface)
-    np.testing.assert_array_equal(compiled.state, twin.state)
-    np.testing.assert_array_equal(compiled.boundary_heat, twin.boundary_heat)
+    _step_alike(surfaces[3:], compiled, twin)
+    _assert_identical(compiled, twin)
     assert compiled.steps == twin.steps == 6
 
 
@@ -271,18 +281,13 @@ def test_divergence_in_the_first_block_changes_nothing(integrator, monkeypatch):
     compiled, _, rng = _pair("compact4", integrator, True)
     twin, _, _ = _pair("compact4", integrator, True)
     surfaces = [_surface(rng, COUNT, step) for step in range(5)]
-    for surface in surfaces[:2]:
-        compiled.step(0.01, *surface)
-        twin.step(0.01, *surface)
+    _step_alike(surfaces[:2], compiled, twin)
     with pytest.raises(DivergenceError, match="non-finite") as raised, \
             np.errstate(over="ignore", invalid="ignore"):
         compiled.step(0.01, *_diverging_surface(COUNT, 7))
     assert "restore" not in str(raised.value)
-    for surface in surfaces[2:]:  # no restore needed
-        compiled.step(0.01, *surface)
-        twin.step(0.01, *surface)
-    np.testing.assert_array_equal(compiled.state, twin.state)
-    np.testing.assert_array_equal(compiled.boundary_heat, twin.boundary_heat)
+    _step_alike(surfaces[2:], compiled, twin)  # no restore needed
+    _assert_identical(compiled, twin)
 
 
 @pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
@@ -319,11 +324,8 @@ def test_checkpoint_continues_bit_identically(integrator):
     resumed = ParticleHeatSolver(compiled.particles, nodes=10, scheme="compact4",
                                  integrator=integrator)
     resumed.restore(saved)
-    for surface in surfaces[3:]:
-        compiled.step(0.01, *surface)
-        resumed.step(0.01, *surface)
-    np.testing.assert_array_equal(compiled.state, resumed.state)
-    np.testing.assert_array_equal(compiled.boundary_heat, resumed.boundary_heat)
+    _step_alike(surfaces[3:], compiled, resumed)
+    _assert_identical(compiled, resumed)
 
 
 @pytest.mark.parametrize("integrator", ["bdf2", "backward_euler", "crank_nicolson"])
@@ -360,24 +362,14 @@ def test_parallel_divergence_in_the_first_block_leaves_the_other_threads_advance
     compiled, _, rng = _pair("compact4", integrator, True)
     twin, _, _ = _pair("compact4", integrator, True)
     surfaces = [_surface(rng, COUNT, step) for step in range(5)]
-    for surface in surfaces[:2]:
-        compiled.step(0.01, *surface)
-        twin.step(0.01, *surface)
+    _step_alike(surfaces[:2], compiled, twin)
     saved = compiled.checkpoint()
     before, booked = compiled.state.copy(), compiled.boundary_heat.copy()
     advanced = _columns(_advanced_blocks(COUNT, 0, parallel), COUNT)
     with pytest.raises(DivergenceError, match="non-finite") as raised, \
             np.errstate(over="ignore", invalid="ignore"):
         compiled.step(0.01, *_diverging_surface(COUNT, 7))
-    reference = ParticleHeatSolver(compiled.particles, nodes=10, scheme="compact4",
-                                   integrator=integrator)
-    reference.restore(saved)
-    reference.step(0.01, *_diverging_surface(COUNT, None))
-    np.testing.assert_array_equal(compiled.state[:, advanced], reference.state[:, advanced])
-    np.testing.assert_array_equal(compiled.state[:, ~advanced], before[:, ~advanced])
-    np.testing.assert_array_equal(compiled.boundary_heat[advanced],
-                                  reference.boundary_heat[advanced])
-    np.testing.assert_array_equal(compiled.boundary_heat[~advanced], booked[~advanced])
+    _assert_partly_advanced(compiled, saved, before, booked, advanced, integrator)
     assert compiled.steps == 2
     if not advanced.any():
         assert "restore" not in str(raised.value)
@@ -387,9 +379,6 @@ def test_parallel_divergence_in_the_first_block_leaves_the_other_threads_advance
         with pytest.raises(DivergenceError, match="restore"):
             compiled.step(0.01, *surfaces[2])
         compiled.restore(saved)
-    for surface in surfaces[2:]:
-        compiled.step(0.01, *surface)
-        twin.step(0.01, *surface)
-    np.testing.assert_array_equal(compiled.state, twin.state)
-    np.testing.assert_array_equal(compiled.boundary_heat, twin.boundary_heat)
+    _step_alike(surfaces[2:], compiled, twin)
+    _assert_identical(compiled, twin)
     assert compiled.steps == twin.steps == 5
