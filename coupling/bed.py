@@ -565,11 +565,15 @@ class CoupledBed(ParticleSteps):
             self.map_rebuilds += 1
         return self._map
 
+    def _serial(self, local: "_LocalMap | None") -> bool:
+        """The compiled serial path (coupling.kernels) applies: one rank holds every atom."""
+        return self.comm is None and local is not None and local.local_of_row is not None
+
     def receive_from_dem(self) -> None:
         """Contact heat rate Q and height y of every bed particle, by atom id (solver rows),
         and the holding heat of the wall layers (their contact heat, booked to A and C)."""
         local = self._local_map()
-        if local.local_of_row is not None and self.comm is None:
+        if self._serial(local):
             self._receive_serial(local)
             return
         if self._pending_flux_step:
@@ -678,7 +682,7 @@ class CoupledBed(ParticleSteps):
         """Reset the particles of A to T_top and of C to T_bot (whole profile); book the heat
         this takes: stored heat at the held temperature minus stored heat before."""
         self._hold_particles()
-        if self.comm is not None or self._map is None or self._map.local_of_row is None:
+        if not self._serial(self._map):
             self._surface_rows = self.solver.surface_temperature  # (serial: send writes it)
 
     # ------------------------------------------------------------------ 6. parscale -> DEM
@@ -689,7 +693,7 @@ class CoupledBed(ParticleSteps):
                                                  root=0)
         local = self._local_map()
         temperature = self._views.get("fix", "Temp", self._nlocal)
-        if local.local_of_row is not None and self.comm is None:
+        if self._serial(local):
             kernels.send(self.solver.state, local.local_of_row, temperature, self._surface_rows,
                          local.wall_top, local.wall_bottom, self.case.temperature_top,
                          self.case.temperature_bottom)
