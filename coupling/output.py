@@ -5,7 +5,7 @@ vertex per particle and the point data ParaView needs to draw spheres (Glyph by 
 coloured by any of the temperatures: ``surface_temperature``, ``centre_temperature``,
 ``mean_temperature`` [K], plus ``id``, ``type`` (1 bed, 2/3 walls), ``velocity`` [m s-1].
 :func:`save_snapshot` keeps positions, radii and the radial profiles of a snapshot in an
-``.npz`` file, which :mod:`coupling.render` draws in a separate process (Debian's LIGGGHTS and
+``.npz`` file, which :mod:`stages.render` draws in a separate process (Debian's LIGGGHTS and
 pyvista link different VTK versions).
 """
 from __future__ import annotations

@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Callable
 
 from coupling.bed import CouplingOptions
+from coupling.measure import measure_point
 from liggghts.case import ShearedBedCase
 from pyutils.io import write_json_atomic
 
@@ -155,8 +156,6 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
 
 def run_point(point: Point, directory: str | Path) -> dict:
     """Run one point (in this process) and return its JSON-ready result."""
-    from coupling.measure import measure_point
-
     started = time.process_time()
     result = measure_point(point.case, directory, settle_strain=point.settle_strain,
                            average_strain=point.average_strain,

@@ -34,11 +34,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     out = args.out or args.case.with_suffix("")
     if args.engine == "liggghts":
-        from liggghts.measure import measure_point
+        from liggghts.measure import measure_point  # why: loads LIGGGHTS, never with LAMMPS
         result = measure_point(case, out / "run", settle_strain=args.settle,
                                average_strain=args.average, progress=print)
     else:
-        from liggghts.lammps_bed import run_lees_edwards
+        from liggghts.lammps_bed import run_lees_edwards  # why: LAMMPS engine, not LIGGGHTS
         result = run_lees_edwards(case, out / "run", settle_strain=args.settle,
                                   average_strain=args.average)
     write_json_atomic(out / "result.json", result)

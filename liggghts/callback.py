@@ -30,6 +30,8 @@ from typing import Callable
 
 import numpy as np
 
+from liggghts.engine import _library
+
 SOURCE = Path(__file__).with_name("native") / "fix_external_callback.cpp"
 BUILD = SOURCE.parent / "build"
 INCLUDE = "/usr/include/liggghts"
@@ -86,7 +88,6 @@ def shim() -> ctypes.CDLL:
     """The loaded shim (after LIGGGHTS itself: it resolves against the loaded library)."""
     global _shim
     if _shim is None:
-        from liggghts.engine import _library
         _library()
         lib = ctypes.CDLL(str(library_path()), mode=ctypes.RTLD_LOCAL)
         lib.coupling_set_fix_external_callback.argtypes = [

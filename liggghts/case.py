@@ -384,3 +384,27 @@ class ShearedBedCase:
                  "bed_particle_count", "wall_particle_count", "wall_speed", "region_b_height",
                  "reference_flux")
         return {name: getattr(self, name) for name in names}
+
+
+# ---------------------------------------------------------------------- the paper's bed figures
+#: case files of the paper's bed figures: ``[case]`` fields and ``[paper]`` (g*, source)
+CASES = Path(__file__).resolve().parent / "cases"
+#: the fields of a figure's case file that the sheared_bed stage and the rate study take over
+FIGURE_FIELDS = ("peclet", "biot", "initial_profile")
+
+
+def figure_spec(figure: str) -> dict[str, Any]:
+    """The fields :data:`FIGURE_FIELDS` of ``liggghts/cases/<figure>.toml`` plus ``paper_g``
+    (the paper's g*, its ``[paper] morphology``).
+
+    >>> figure_spec("fig5_low_biot")
+    {'peclet': 0.01, 'biot': 0.0001, 'initial_profile': 'linear', 'paper_g': 1500.0}
+    """
+    path = CASES / f"{figure}.toml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in CASES.glob("*.toml")))
+        raise ValueError(f"figure = {figure!r} has no case file in {CASES}; known: {known}")
+    data = tomllib.loads(path.read_text())
+    spec = {name: data["case"][name] for name in FIGURE_FIELDS}
+    spec["paper_g"] = float(data["paper"]["morphology"])
+    return spec

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from liggghts.bed import ShearedBed
-from liggghts.case import ShearedBedCase
-from liggghts.measure import reduce_snapshots
+from liggghts.case import ShearedBedCase, figure_spec
+from liggghts.measure import morphology_fits, reduce_snapshots
 from pyutils import bed_fluxes as bf
 from pyutils.io import write_json_atomic
 
@@ -125,8 +125,6 @@ def continued(first: dict, second: dict) -> dict:
 def settled(result: dict) -> dict:
     """A copy of ``result`` whose profile, conductive flux and fits are averaged over the
     second half of the run only (from profile_series and the flux series), 8 batch means."""
-    from liggghts.measure import morphology_fits
-
     out = json.loads(json.dumps(result))
     series = np.asarray(result["profile_series"])
     half = len(series) // 2
@@ -201,9 +199,7 @@ def relaxation_fit(result: dict, block: int = 4, skip_strain: float = 2.0) -> di
 
 def main(argv):
     figure, start_json, out_json, strain, budget = argv[:5]
-    from liggghts.stage import FIGURES
-
-    spec = dict(FIGURES[figure])
+    spec = figure_spec(figure)
     paper_g = spec.pop("paper_g")
     case = ShearedBedCase(volume_fraction=0.64, shear_rate_dimensionless=1e-3, length_ratio=6,
                           width_ratio=6, **spec)

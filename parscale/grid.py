@@ -20,7 +20,7 @@ Schemes
 ``fv``
     Vertex-centred finite volumes: control volumes [r_{i-1/2}, r_{i+1/2}], exact spherical
     volumes and face areas. Exactly conservative; second order; about 3.5x the error of ``cds``
-    per node in the Table 6 case (measured in ``parscale.stage``).
+    per node in the Table 6 case (measured in ``stages.parscale``).
 ``lumped``
     One uniform temperature per particle (valid for small Bi): (1/3) dT/dt = (a/R^2) g, i.e.
     m c_p dT/dt = 4 pi R^2 q. Always one node; any integrator applies.

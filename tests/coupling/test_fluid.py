@@ -412,7 +412,7 @@ def test_openfoam_fluid_agrees_with_the_embedded_column(tmp_path, boundary):
 
 # ---------------------------------------------------------------------------- the stage
 def test_stage_stability_map_agrees_with_theory_and_writes_its_chart(tmp_path):
-    from coupling.fluid_stage import exchange_stability
+    from stages.fluid_bed import exchange_stability
 
     data = exchange_stability(tmp_path, points=5, intervals=20)
     assert (tmp_path / "exchange_stability.png").stat().st_size > 10_000

@@ -62,7 +62,8 @@ def test_coupled_bed_with_openfoam_fluid_agrees_with_embedded_column(tmp_path):
     energy across fluid, particles, A/C and the renewal within 1e-9 of the heat through A and C
     (measured 1.5e-12) in both runs; OpenFOAM ran once per interval and its field is the
     column's state."""
-    from coupling.openfoam_column import compare_coupled_runs, fluid_options_for
+    from stages.fluid_bed import fluid_options_for
+    from stages.fluid_bed_openfoam import compare_coupled_runs
     from coupling.openfoam_fluid import read_temperature
     from liggghts.case import ShearedBedCase
 

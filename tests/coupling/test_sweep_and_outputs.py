@@ -9,7 +9,7 @@ from coupling_helpers import SMALL, needs_liggghts
 from coupling.bed import CoupledBed
 from coupling.output import save_snapshot, write_particles_vtk
 from coupling.recommend import measured_lumped_error, recommend_bed
-from coupling.render import render_in_child
+from stages.render import render_in_child
 from coupling.sweep import load_grid, run_sweep
 from liggghts.case import ShearedBedCase
 

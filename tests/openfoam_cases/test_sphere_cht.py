@@ -265,7 +265,7 @@ def test_3d_quarter_mesh(tmp_path):
 
 
 def test_compare_geometries_arithmetic():
-    from pyutils.stages.sphere_cht import compare_geometries
+    from stages.sphere_cht import compare_geometries
 
     fourier = np.linspace(0.0025, 1.0, 400)
 

@@ -14,7 +14,7 @@ lambda_p/lambda_f = 1.37; Re = 1, 100), mesh levels 1-3 each, a domain study at 
 Fig. 3-like pictures and the surface-temperature profiles that show the Re = 1 asymmetry, and
 the geometry study: one 3-D case (quarter domain, two symmetry planes) at Re = 10 against the
 wedge's mesh levels, its Nu and theta(Fo) error and its cost ratio
-(``python -m pyutils.stages.sphere_cht --geometry-study DIR`` runs that part alone).
+(``python -m stages.sphere_cht --geometry-study DIR`` runs that part alone).
 
 Deviations are |theta_1D - theta_CFD| in units of the initial difference (theta_0 = 1), the
 measure of the paper's "2 %-5 %".
@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+import parscale
+from parscale import Particles, ParticleHeatSolver
 from pyutils import sphere_cht
 from pyutils.correlations import CORRELATIONS
 from pyutils.io import save_figure_atomic, write_json_atomic
@@ -87,8 +89,6 @@ def richardson(values: list[float], ratio: float = REFINEMENT) -> dict:
 
 def one_d_curve(biot: float, fourier: np.ndarray) -> np.ndarray:
     """parscale's 1-D model (paper Eq. 8, Robin surface) at the CFD's Fourier numbers."""
-    import parscale
-
     return parscale.cooling_curve(float(biot), np.asarray(fourier, float), nodes=25)
 
 
@@ -96,8 +96,6 @@ def one_d_transient(fourier: np.ndarray, biot: np.ndarray) -> np.ndarray:
     """The 1-D model driven by the CFD's own Bi(t) = Nu(t)/(lambda_p/lambda_f) step by step:
     what a spherically symmetric particle does with the true, time-dependent surface exchange.
     Its remaining difference from the CFD is the effect of the non-uniform surface temperature."""
-    from parscale import Particles, ParticleHeatSolver
-
     particles = Particles.create(1, radius=1.0, conductivity=1.0, density=1.0, heat_capacity=1.0)
     solver = ParticleHeatSolver(particles, nodes=25, integrator="exponential",
                                 initial_temperature=2.0)
@@ -588,12 +586,12 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pyutils.stages.sphere_cht --geometry-study DIR [--reuse]``: the 3-D vs wedge
+    """``python -m stages.sphere_cht --geometry-study DIR [--reuse]``: the 3-D vs wedge
     part of the full mode alone (Re = 10: wedge levels 1-3 and the 3-D case), written to
     DIR/geometry_study.json and DIR/wall_time_vs_error_geometry.png."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m pyutils.stages.sphere_cht")
+    parser = argparse.ArgumentParser(prog="python -m stages.sphere_cht")
     parser.add_argument("--geometry-study", metavar="DIR", required=True, type=Path)
     parser.add_argument("--reuse", action="store_true",
                         help="reuse cases whose results.json has the requested parameters")

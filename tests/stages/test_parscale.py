@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from parscale import stage
-from pyutils.allrun import StageContext
+from stages import parscale as stage
+from stages.allrun import StageContext
 
 
 @pytest.fixture

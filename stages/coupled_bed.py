@@ -30,10 +30,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from coupling.bed import CoupledBed, CouplingOptions  # noqa: E402
+from coupling.measure import reduce_snapshot  # noqa: E402
 from coupling.output import save_snapshot, write_particles_vtk  # noqa: E402
-from coupling.render import render_in_child  # noqa: E402
+from coupling.recommend import describe_table, recommend_bed  # noqa: E402
 from liggghts.case import ShearedBedCase  # noqa: E402
+from liggghts.lammps_bed import lammps_available  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
+from stages.lees_edwards_vs_walls import compare_shear  # noqa: E402
+from stages.paper import paper_checks  # noqa: E402
+from stages.render import render_in_child  # noqa: E402
 
 FIGURE8_POINTS = ((0.01, 1e-5), (0.01, 25.0), (100.0, 1e-5), (100.0, 25.0))
 COUPLING_INTERVALS = (1, 2, 5, 10, 20, 50)
@@ -196,7 +201,6 @@ def lumped_versus_radial(context, *, points, strain: float) -> tuple[list[str], 
                 bed.advance(steps // 2)
                 start = bed.energy_ledger()
                 fluxes = []
-                from coupling.measure import reduce_snapshot
                 for _ in range(10):
                     bed.advance(int(math.ceil(steps / 20)))
                     fluxes.append(reduce_snapshot(case, bed.snapshot()))
@@ -271,15 +275,12 @@ def run(context) -> str:
                                          strain=20.0 if context.full else 6.0)
     timings["lumped_vs_1d"] = time.process_time() - started
     sections += lines
-    from coupling.recommend import describe_table, recommend_bed
     sections += ["### Bed-level model choice", "", describe_table(models), ""]
     for peclet, biot in ((0.01, 1e-3), (100.0, 25.0), (1.0, 2.0)):
         sections.append(f"- `recommend_bed(peclet={peclet:g}, biot={biot:g})`: "
                         f"{recommend_bed(peclet, biot, measurements=models).describe()}")
     sections.append("")
-    from liggghts.lammps_bed import lammps_available
     if lammps_available():
-        from coupling.lees_edwards import compare_shear
         lines, shear = compare_shear(context)
         timings["lees_edwards_vs_walls"] = shear["cpu_s"]  # this process + LAMMPS children
         sections += lines
@@ -287,7 +288,6 @@ def run(context) -> str:
         sections += ["Lees-Edwards vs rough walls skipped: no LAMMPS interpreter "
                      "(LAMMPS_PYTHON, tools/setup.sh builds .venv-lammps).", ""]
     if context.full:
-        from coupling.paper import paper_checks
         lines, sweep_timings = paper_checks(context)
         sections += lines
         timings.update(sweep_timings)

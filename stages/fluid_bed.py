@@ -19,10 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.bed import CoupledBed, CouplingOptions
 from coupling.fluid import (FluidColumn, amplification_factor, couple_interval,
                             explicit_stability_limit)
+from coupling.fluid_exchange import ConstantExchange
+from coupling.openfoam_fluid import cell_sources, compare
+from liggghts.case import ShearedBedCase
 from parscale import DivergenceError, Particles, ParticleHeatSolver
+from pyutils import bed_fluxes, openfoam
+from pyutils.correlations import Nu_packed_bed_Gunn
 from pyutils.io import save_figure_atomic, write_json_atomic
+from stages.fluid_bed_openfoam import _live_chart, compare_coupled_runs, report_lines
 
 # ---------------------------------------------------------------------------- 1. stability
 #: the configurations charted: (label, exchange scheme, parscale scheme, integrator, Bi)
@@ -186,9 +193,6 @@ def fluid_for_case(case, variant: str, *, renewal_number: float | None = None):
     column that warms; gas renewal N_r at T_f), "warming_gunn" (alpha from Gunn with local
     voidage and slip). The fluid conductivity is the one for which Gunn's Nu at Re = 0 and the
     bed's mean voidage gives the case's alpha (Bi = Nu lambda_f / lambda_p, Eq. 21)."""
-    from coupling.fluid_exchange import ConstantExchange
-    from pyutils.correlations import Nu_packed_bed_Gunn
-
     if variant == "fixed":
         return ConstantExchange.from_case(case)
     if variant not in VARIANTS:
@@ -219,9 +223,6 @@ def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float
     flux (Eq. 10, from the surface temperatures the contacts see) and transferred heat rate
     (particles to fluid, Eq. 11, from parscale's exact fluid ledger), normalised by q_s (Eq. 15)
     and q_s A_xz; time averages over the last ``average_strain`` strain units."""
-    from coupling.bed import CoupledBed, CouplingOptions
-    from pyutils import bed_fluxes
-
     started = time.perf_counter()
     fluid = fluid_for_case(case, variant)
     low, high = case.region_b_bounds
@@ -323,8 +324,6 @@ def strains_for(case) -> tuple[float, float]:
 
 def fluid_bed_comparison(directory: Path, *, full: bool, progress=None) -> dict:
     """Every (Bi, Pe) point with the three variants; JSON and chart."""
-    from liggghts.case import ShearedBedCase
-
     points = FULL_POINTS if full else QUICK_POINTS
     side = 5 if full else 4
     results = []
@@ -346,10 +345,49 @@ def fluid_bed_comparison(directory: Path, *, full: bool, progress=None) -> dict:
                                                      biot=results[first]["biot"],
                                                      peclet=results[first]["peclet"]),
                                       progress=progress)
-    from coupling.openfoam_column import stage_check  # OpenFOAM in the coupling loop
     data["openfoam_live"] = stage_check(directory, full=full, progress=progress)
     _bed_chart(directory / "fluid_bed_fluxes.png", data)
     return data
+
+
+def fluid_options_for(case, variant: str = "warming_gunn", *,
+                      renewal_number: float | None = None) -> dict:
+    """The fluid of the fluid_bed stage's ``variant`` (:func:`stages.fluid_bed.
+    fluid_for_case`: same properties, renewal, correlation) as keyword arguments for
+    :meth:`FluidColumn.for_sheared_bed` / :meth:`OpenFOAMFluidColumn.for_sheared_bed`."""
+    fluid = fluid_for_case(case, variant, renewal_number=renewal_number)
+    options = dict(density=fluid.density, heat_capacity=fluid.heat_capacity,
+                   conductivity=fluid.conductivity, viscosity=fluid.viscosity,
+                   renewal_rate=fluid.renewal_rate,
+                   renewal_temperature=fluid.renewal_temperature,
+                   extrapolate=fluid.extrapolate, correlation=fluid.correlation)
+    if fluid.correlation == "constant":
+        options["heat_transfer_coefficient"] = fluid.heat_transfer_coefficient
+    return options
+
+
+def stage_check(directory, *, full: bool, progress=None) -> dict:
+    """The fluid_bed stage's live OpenFOAM run (issue 6, item 5): :func:`compare_coupled_runs`
+    on the 4 x 15 x 4 d_p bed at Bi = Pe = 1 with the stage's Gunn fluid (renewal N_r = 1),
+    coupled every 100 DEM steps, 10 intervals (quick, ~6 s) or 40 (full, 10 strain units);
+    JSON ``openfoam_live.json`` and chart ``openfoam_live.png`` in ``directory``."""
+    directory = Path(directory)
+    if not openfoam.available():
+        return {"skipped": "OpenFOAM not installed"}
+    case = ShearedBedCase(length_ratio=4, width_ratio=4, biot=1.0, peclet=1.0)
+    result = compare_coupled_runs(case, directory / "openfoam_live", interval=100,
+                                  intervals=40 if full else 10,
+                                  fluid_options=fluid_options_for(case))
+    result["biot"], result["peclet"], result["box"] = 1.0, 1.0, [4, 15, 4]
+    result["chart"] = str(_live_chart(directory / "openfoam_live.png", result))
+    write_json_atomic(directory / "openfoam_live.json", result)
+    if progress:
+        progress(f"  OpenFOAM fluid in the loop: |dT_f| "
+                 f"{result['max_abs_profile_difference_K']:.2g} K (fluid change "
+                 f"{result['max_abs_fluid_change_K']:.3g} K), OpenFOAM "
+                 f"{result['openfoam_s_per_call']:.2f} s per interval, runs "
+                 f"{result['wall_s_openfoam']:.1f} s vs {result['wall_s_embedded']:.1f} s")
+    return result
 
 
 def openfoam_check(directory: Path, result: dict, state: dict, case, *, intervals: int = 50,
@@ -359,9 +397,6 @@ def openfoam_check(directory: Path, result: dict, state: dict, case, *, interval
     (:func:`coupling.openfoam_fluid.compare`) with the voidage set to its bed mean (the
     OpenFOAM case's one DT). The time step is the explicit limit's quarter: OpenFOAM v1912
     treats the exchange sink explicitly (dt |Sp| < 2), the embedded column does not need it."""
-    from coupling.openfoam_fluid import cell_sources, compare
-    from pyutils import openfoam
-
     if not openfoam.available():
         return {"skipped": "OpenFOAM not installed"}
     fluid = fluid_for_case(case, "warming")
@@ -441,7 +476,7 @@ def _bed_chart(path: Path, data: dict) -> Path:
 
 # ---------------------------------------------------------------------------- the stage
 def run(context) -> str:
-    """The ``fluid_bed`` stage of ``./Allrun`` (see :mod:`pyutils.allrun`)."""
+    """The ``fluid_bed`` stage of ``./Allrun`` (see :mod:`stages.allrun`)."""
     directory = context.directory
     points = 25 if context.full else 13
     context.progress(f"exchange stability map, {points} x {points} (x, r) per configuration")
@@ -494,7 +529,5 @@ def run(context) -> str:
                   f"{check['explicit_limit_time_step_s']:.2g} s, the DEM step "
                   f"{check['dem_time_step_s']:.2g} s is {check['dem_step_over_explicit_limit']:.1f}"
                   f" times that; the embedded semi-implicit exchange has no limit."]
-    from coupling.openfoam_column import report_lines
-
     lines += report_lines(bed.get("openfoam_live", {}), context.relative)
     return "\n".join(lines) + "\n"

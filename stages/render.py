@@ -6,7 +6,7 @@ particle's radial temperature profile T(r) (from parscale) interpolated to each 
 section: intra-particle gradients appear as rings (Forgber et al. 2017, Fig. 8).
 
 Debian's LIGGGHTS and pyvista link different VTK libraries, so :func:`render_in_child` runs
-this module as ``python -m coupling.render SNAPSHOT.npz OUT.png`` in its own process.
+this module as ``python -m stages.render SNAPSHOT.npz OUT.png`` in its own process.
 """
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ def render_bed(snapshot_path: str | os.PathLike, image_path: str | os.PathLike, 
 def render_in_child(snapshot_path, image_path, *, title: str = "",
                     temperature_range=None, timeout: float = 300.0) -> Path:
     """:func:`render_bed` in a separate Python process (raises RuntimeError with its output)."""
-    command = [sys.executable, "-m", "coupling.render", str(snapshot_path), str(image_path),
+    command = [sys.executable, "-m", "stages.render", str(snapshot_path), str(image_path),
                "--title", title]
     if temperature_range is not None:
         command += ["--range", repr(float(temperature_range[0])),

@@ -28,15 +28,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from liggghts.case import ShearedBedCase  # noqa: E402
+from liggghts.case import ShearedBedCase, figure_spec  # noqa: E402
 from liggghts.lammps_bed import lammps_available, run_lees_edwards  # noqa: E402
 from liggghts.measure import analytic_curve, measure_point, morphology_fits  # noqa: E402
+from liggghts.rate_study import (continued, cooling_ratio, relaxation_fit,  # noqa: E402
+                                 run_from_profile, settled, window_profiles)
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
+from stages.allrun import StageContext  # noqa: E402
 
-FIGURES = {
-    "fig5_low_biot": dict(peclet=0.01, biot=1e-4, initial_profile="linear", paper_g=1500.0),
-    "fig6_high_biot": dict(peclet=100.0, biot=2.0, initial_profile="fin", paper_g=0.5),
-}
+#: the paper's Figs. 5 and 6 (Pe, Bi, initial profile, paper g*) from liggghts/cases/*.toml
+FIGURES = {name: figure_spec(name) for name in ("fig5_low_biot", "fig6_high_biot")}
 
 
 def _plan(full: bool):
@@ -105,7 +106,7 @@ RATE_STUDY_STRAIN = {"fig5_low_biot": 60.0, "fig6_high_biot": 120.0}
 #: the gamma_dot study's full-mode results (1e-1, 1e-2, 1e-3; Fig. 6 at 1e-3 continued once),
 #: stored with the code so that quick mode can report them from a fresh checkout; a full run
 #: writes its own into results/sheared_bed/rate_study/, which quick mode then prefers
-REFERENCE_RUNS = Path(__file__).with_name("reference_runs")
+REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "liggghts" / "reference_runs"
 
 
 def _rate_study(context, results) -> dict:
@@ -116,8 +117,6 @@ def _rate_study(context, results) -> dict:
     (a few s; the section says so), so it stays a few minutes.
     """
     import json
-
-    from liggghts.rate_study import run_from_profile
 
     folder = context.directory / "rate_study"
     if not context.full and not any(folder.glob("*.json")):
@@ -148,8 +147,6 @@ def _rate_study(context, results) -> dict:
                                              extra={"paper_morphology": paper_g})
                 stored[1e-3] = reuse
         else:
-            from liggghts.rate_study import continued
-
             for path in sorted(folder.glob(f"{figure}_liggghts_gd*.json")):
                 if path.stem.endswith("_cont"):
                     continue
@@ -188,7 +185,6 @@ def _profile_difference(a: dict, b: dict) -> tuple[float, float, float, float]:
 
 
 def _rate_report(context, study) -> list[str]:
-    from liggghts.rate_study import window_profiles
 
     if not study:
         return ["", "gamma_dot study: no stored 6 x 6 runs in rate_study/ (run "
@@ -210,7 +206,6 @@ def _rate_report(context, study) -> list[str]:
              "upper-half cooling / flux | velocity slope / gamma | centre v_x / wall speed | "
              "g* paper conv. | g* free ends | g* in paper |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    from liggghts.rate_study import cooling_ratio, relaxation_fit, settled
 
     study = {figure: {gamma_dot: (settled(r) if "profile_series" in r else r)
                       for gamma_dot, r in runs.items()} for figure, runs in study.items()}
@@ -417,7 +412,6 @@ def rerender(directory) -> str:
     import json
     from pathlib import Path
 
-    from pyutils.allrun import StageContext
 
     directory = Path(directory)
     results = {path.stem: json.loads(path.read_text())

@@ -3,8 +3,8 @@ import json
 
 import pytest
 
-from liggghts import stage
-from pyutils.allrun import StageContext
+from stages import sheared_bed as stage
+from stages.allrun import StageContext
 
 from liggghts_decks import needs_liggghts
 

@@ -4,8 +4,8 @@ import json
 import pytest
 
 from coupling_helpers import needs_liggghts
-from coupling import stage
-from pyutils.allrun import STAGES, StageContext
+from stages import coupled_bed as stage
+from stages.allrun import STAGES, StageContext
 
 pytestmark = [pytest.mark.liggghts, needs_liggghts]
 
@@ -18,7 +18,7 @@ def context(tmp_path):
 
 
 def test_stage_is_registered():
-    assert STAGES["coupled_bed"] == "coupling.stage"
+    assert STAGES["coupled_bed"] == "stages.coupled_bed"
 
 
 def test_figure8_pictures_and_vtk(context, monkeypatch):

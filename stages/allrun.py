@@ -20,11 +20,11 @@ from pyutils.io import write_text_atomic
 
 #: stage name -> module holding ``run(context)``; run in this order.
 STAGES: dict[str, str] = {
-    "parscale": "parscale.stage",
-    "sphere_cht": "pyutils.stages.sphere_cht",
-    "sheared_bed": "liggghts.stage",
-    "coupled_bed": "coupling.stage",
-    "fluid_bed": "coupling.fluid_stage",
+    "parscale": "stages.parscale",
+    "sphere_cht": "stages.sphere_cht",
+    "sheared_bed": "stages.sheared_bed",
+    "coupled_bed": "stages.coupled_bed",
+    "fluid_bed": "stages.fluid_bed",
 }
 
 
@@ -92,7 +92,7 @@ def _run_each_in_a_child(chosen: list[str], args, results: Path) -> int:
     meet."""
     failures = []
     for name in chosen:
-        command = [sys.executable, "-m", "pyutils.allrun", "--in-process", "--results",
+        command = [sys.executable, "-m", "stages.allrun", "--in-process", "--results",
                    str(results), name] + (["--full"] if args.full else [])
         if subprocess.run(command).returncode != 0:
             failures.append(name)

@@ -2,9 +2,13 @@
 
 Separates the two causes of the gamma_dot dependence in liggghts/README.md: the same 6 x 6 bed
 and seed as the stage's Fig. 5 runs with biot = 0. 1e-2: 20 settle + 40 averaged strain units
-from the linear start; 1e-3: ``python -m liggghts.rate_study_bi0 STRAIN WALL_BUDGET_S`` strain
+from the linear start; 1e-3: ``python -m stages.rate_study_bi0 STRAIN WALL_BUDGET_S`` strain
 units from the 1e-2 Bi = 0 profile (run here: 40, 660). Results in
 results/sheared_bed/rate_study_bi0/ (the stage does not read them).
+
+A one-off experiment run by hand, not a stage of ./Allrun (not in stages.allrun.STAGES): its
+finding is quoted in liggghts/README.md ("Which of the two, measured"). Moved here from
+liggghts/ (issue 11) because it writes results/, which library packages never do.
 """
 import json
 import sys

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pyutils import sphere_cht
-from pyutils.stages import sphere_cht as stage
+from stages import sphere_cht as stage
 
 
 def test_richardson_recovers_a_second_order_limit():

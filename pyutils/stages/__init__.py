@@ -1,1 +1,0 @@
-"""Stages of ./Allrun: one module per stage, each with run(context) -> str (see pyutils.allrun)."""
