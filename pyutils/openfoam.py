@@ -17,6 +17,8 @@ from pathlib import Path
 
 #: Where the Debian package keeps etc/controlDict.
 DEFAULT_PROJECT_DIR = "/usr/share/openfoam"
+#: The OpenFOAM case templates under version control (openfoam_cases/ beside the packages).
+CASES = Path(__file__).resolve().parent.parent / "openfoam_cases"
 
 _TIME_LINE = re.compile(r"^Time = (\S+)\s*$", re.MULTILINE)
 _RESIDUAL_LINE = re.compile(

@@ -1,0 +1,43 @@
+"""``python -m pyutils.sphere_cht``: generate (and optionally run) one case."""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+from pyutils import openfoam
+from pyutils.sphere_cht.case import generate_case
+from pyutils.sphere_cht.parameters import SphereChtParameters
+from pyutils.sphere_cht.run import run_case
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pyutils.sphere_cht DIR [--reynolds ...] [--run [-np N]]``: generate a case
+    (and optionally run and check it, printing the steady Nu, Bi and energy balance)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m pyutils.sphere_cht",
+                                     description=main.__doc__.splitlines()[0])
+    parser.add_argument("directory")
+    for field in dataclasses.fields(SphereChtParameters):
+        kind = (int if field.name in ("mesh_level", "outer_correctors")
+                else str if field.name == "geometry" else float)
+        parser.add_argument("--" + field.name.replace("_", "-"), type=kind, default=None)
+    parser.add_argument("--run", action="store_true", help="run and check the case")
+    parser.add_argument("-np", type=int, default=1, help="processes for --run")
+    args = parser.parse_args(argv)
+    chosen = {field.name: getattr(args, field.name) for field in dataclasses.fields(SphereChtParameters)
+              if getattr(args, field.name) is not None}
+    try:
+        parameters = SphereChtParameters(**chosen)
+        if not args.run:
+            print(generate_case(parameters, args.directory))
+            return 0
+        results = run_case(parameters, args.directory, nprocs=args.np)
+    except (ValueError, openfoam.OpenFOAMError) as error:
+        print(f"error: {error}", file=__import__("sys").stderr)
+        return 1
+    print(json.dumps({"label": results["label"], "steady_nusselt": results["steady_nusselt"],
+                      "biot": results["biot"], "deviation": results["deviation_cfd_nusselt"],
+                      "energy_balance": results["energy_balance"],
+                      "wall_time": results["wall_time"]}, indent=1))
+    return 0
