@@ -76,8 +76,6 @@ def test_rate_study_starts_from_a_stored_profile_and_reports(tmp_path):
 def test_full_mode_runs_the_rate_study_from_the_softer_profile(tmp_path, monkeypatch):
     """Full mode: the 1e-3 run is started from this run's 1e-2 result and all three gamma_dots
     land in rate_study/ (the 1e-3 run itself is replaced by a stand-in here: 2.4e6 steps)."""
-    import liggghts.rate_study as rate_study
-
     monkeypatch.setattr(stage, "_plan", lambda full: (4, [
         ("fig5_low_biot", "liggghts", 1e-1, 1.0, 4.0),
         ("fig5_low_biot", "liggghts", 1e-2, 0.5, 4.0)]))
@@ -92,7 +90,7 @@ def test_full_mode_runs_the_rate_study_from_the_softer_profile(tmp_path, monkeyp
         out_json.write_text(json.dumps(result))
         return result
 
-    monkeypatch.setattr(rate_study, "run_from_profile", stand_in)
+    monkeypatch.setattr(stage, "run_from_profile", stand_in)  # the stage's name for it
     context = StageContext("sheared_bed", tmp_path / "sheared_bed", tmp_path, True)
     context.directory.mkdir()
     section = stage.run(context)
