@@ -317,10 +317,15 @@ class ParticleSteps:
 class CoupledBed(ParticleSteps):
     """The sheared bed of ``case`` with a radial temperature profile in every bed particle.
 
-    >>> bed = CoupledBed(ShearedBedCase(length_ratio=4, width_ratio=4), "run")  # doctest: +SKIP
+    >>> import tempfile
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> bed = CoupledBed(ShearedBedCase(length_ratio=4, width_ratio=4), folder.name)
     >>> with bed:
     ...     bed.advance(400)             # 400 DEM steps, coupled every options.coupling_interval
-    ...     print(bed.energy_ledger())
+    ...     ledger = bed.energy_ledger()
+    >>> abs(ledger["relative_residual"]) < 1e-10   # stored heat = from A + from C + from fluid
+    True
+    >>> folder.cleanup()
     """
 
     def __init__(self, case: ShearedBedCase, directory: str | Path, *,

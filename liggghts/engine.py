@@ -168,10 +168,19 @@ _ATOM_ARRAYS = {"x": (ctypes.c_double, 3), "v": (ctypes.c_double, 3),
 class Liggghts:
     """One in-process LIGGGHTS instance, serial or on an mpi4py communicator.
 
-    >>> engine = Liggghts()                  # doctest: +SKIP
-    >>> engine.open_deck("in.sheared_bed")   # pre-flighted in a child first
-    >>> engine.run(100)
+    >>> import tempfile
+    >>> from liggghts.case import ShearedBedCase
+    >>> from liggghts.deck import render_deck
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> deck, packing = render_deck(ShearedBedCase(length_ratio=4, width_ratio=4), folder.name)
+    >>> engine = Liggghts()
+    >>> engine.open_deck(deck)               # pre-flighted in a child first
+    >>> engine.run(100, setup=True)          # the first run after new commands sets up
     >>> T = engine.fix_vector("Temp")        # writable view over local atoms
+    >>> T.size == engine.atom("id").size
+    True
+    >>> engine.close()
+    >>> folder.cleanup()
     """
 
     def __init__(self, comm=None, *, log: str | os.PathLike | None = None,

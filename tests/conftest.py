@@ -22,3 +22,11 @@ def _numpy_errors_raise_and_seed():
     np.random.seed(20170101)
     with np.errstate(all="raise", under="ignore"):
         yield
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_collect_file(file_path, parent):
+    """``--doctest-modules`` (pyproject) is for the packages, which ./Alltest names: the helper
+    scripts beside the tests (``mpi_*.py`` run at import) are not doctest modules."""
+    collected = yield
+    return [item for item in collected if type(item).__name__ != "DoctestModule"]
