@@ -10,54 +10,140 @@ float out). Arguments outside their physical domain (negative Re, Pr <= 0, voida
 The Nusselt number is Nu = alpha d_p / lambda_f; the paper's Biot number (Eq. 21) follows as
 Bi = alpha d_p / lambda_p = Nu lambda_f / lambda_p (:func:`biot_from_nusselt`).
 
+Each correlation is registered once (:func:`register`: name, function, fitted ranges,
+reference) in :data:`REGISTRY`; the sphere CHT comparison (:data:`CORRELATIONS`) and the fluid
+models (``correlation="gunn"``, ...) look it up there (:func:`correlation`). Adding one is one
+decorated function with its docstring example and a hand-computed test.
+
+    >>> correlation("gunn").label, names()
+    ('Gunn (1978)', ('gunn', 'ranz_marshall', 'whitaker'))
+
 Neither ``ht`` (1.2) nor ``fluids`` has Gunn's bed correlation or a single-sphere forced
 convection correlation (checked), hence this module; ``fluids`` supplies the dimensionless
 groups.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Callable, Mapping
 
 import fluids
 import numpy as np
 
+from pyutils.validation import ValidationError, choice, in_range, interval, per_particle, plain
+
 __all__ = ["Nu_packed_bed_Gunn", "Nu_sphere_Ranz_Marshall", "Nu_sphere_Whitaker",
-           "biot_from_nusselt", "CORRELATIONS"]
+           "biot_from_nusselt", "Correlation", "register", "correlation", "names",
+           "REGISTRY", "CORRELATIONS"]
 
 
-def _number(name: str, value):
-    """``value`` as a float, or as a float array when an array is given (the correlations are
-    evaluated for every particle of a bed at once)."""
-    try:
-        number = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not np.all(np.isfinite(number)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return float(number) if number.ndim == 0 else number
+# ---------------------------------------------------------------------------- the registry
+@dataclasses.dataclass(frozen=True)
+class Correlation:
+    """One registered Nusselt correlation: what the sphere CHT comparison and the fluid models
+    (:class:`coupling.fluid.FluidColumn`, :class:`coupling.fluid_exchange.CorrelationExchange`)
+    look up by ``name``.
+
+    ``ranges`` is the fitted range of each argument (``Re``, ``Pr``, and ``voidage`` for a bed
+    correlation): outside it the function raises unless ``extrapolate=True``
+    (tests/pyutils/test_correlations.py checks that each function enforces exactly these).
+    ``voidage``: the function takes the bed voidage as its third argument; a single-sphere
+    correlation ignores the voidage it is given by a bed model.
+    """
+
+    name: str
+    function: Callable
+    author: str
+    year: int
+    reference: str
+    ranges: Mapping[str, tuple[float, float]]
+    voidage: bool = False
+
+    @property
+    def label(self) -> str:
+        """``Author (year)``, e.g. ``Gunn (1978)``."""
+        return f"{self.author} ({self.year})"
+
+    @property
+    def sphere_label(self) -> str:
+        """The label of its single-sphere form (voidage 1 for a bed correlation)."""
+        return self.label + (", voidage 1" if self.voidage else "")
+
+    def nusselt(self, reynolds, prandtl, voidage=1.0, *, extrapolate: bool = False):
+        """Nu at (Re, Pr, voidage), each a scalar or one value per particle."""
+        if self.voidage:
+            return self.function(reynolds, prandtl, voidage, extrapolate=extrapolate)
+        return self.function(reynolds, prandtl, extrapolate=extrapolate)
+
+    def single_sphere(self, reynolds, prandtl):
+        """Nu of one sphere (voidage 1), extrapolating where needed: the sphere CHT comparison."""
+        return self.nusselt(reynolds, prandtl, 1.0, extrapolate=True)
+
+    def check_prandtl(self, prandtl: float, extrapolate: bool = False) -> None:
+        """ValueError unless Pr lies in the fitted range (or ``extrapolate``): a fluid model
+        checks its fixed Pr once, when it is built."""
+        low, high = self.ranges["Pr"]
+        if not extrapolate and not low <= prandtl <= high:
+            raise ValidationError("prandtl", f"Prandtl number c_f mu_f / lambda_f = "
+                                             f"{prandtl:g} is outside {self.author}'s range "
+                                             f"{interval(low, high)} (pass extrapolate=True)")
 
 
+#: name -> :class:`Correlation`, in the order registered
+REGISTRY: dict[str, Correlation] = {}
+
+
+def register(name: str, *, author: str, year: int, reference: str,
+             ranges: Mapping[str, tuple[float, float]], voidage: bool = False):
+    """Decorator: register a Nusselt correlation ``f(Re, Pr[, voidage], extrapolate=False)``
+    once under ``name``; the function itself is returned unchanged."""
+    def add(function: Callable) -> Callable:
+        if name in REGISTRY:
+            raise ValueError(f"correlation {name!r} is already registered")
+        missing = {"Re", "Pr"} | ({"voidage"} if voidage else set())
+        if not missing <= set(ranges):
+            raise ValueError(f"correlation {name!r} needs fitted ranges for "
+                             f"{sorted(missing)}")
+        REGISTRY[name] = Correlation(name, function, author, year, reference, dict(ranges),
+                                     voidage)
+        return function
+    return add
+
+
+def names() -> tuple[str, ...]:
+    """The registered correlation names."""
+    return tuple(REGISTRY)
+
+
+def correlation(name: str) -> Correlation:
+    """The registered correlation ``name`` (ValidationError naming the registered ones)."""
+    return REGISTRY[choice("correlation", name, REGISTRY)]
+
+
+# ---------------------------------------------------------------------------- checks
 def _check(name: str, value, low: float, high: float, extrapolate: bool,
            physical: tuple[float, float, bool] = (0.0, math.inf, True)):
     """Check the physical domain (always) and the fitted range [low, high] (unless extrapolating).
 
-    ``physical`` = (lowest, highest, lowest included). Arrays are checked element by element;
-    the message names the first offending value."""
-    number = _number(name, value)
+    ``physical`` = (lowest, highest, lowest included). Scalars and arrays (one value per
+    particle) alike, with :mod:`pyutils.validation`'s wording; the fitted-range message names
+    the first value outside it."""
     lowest, highest, closed = physical
-    values = np.atleast_1d(number)
-    bad = (values < lowest) | (values > highest)
-    if not closed:
-        bad |= values == lowest
-    if np.any(bad):
-        bracket = "[" if closed else "("
-        shown = value if np.ndim(value) == 0 else values[np.argmax(bad)]
-        raise ValueError(f"{name} must be in {bracket}{lowest:g}, {highest:g}], got {shown!r}")
+    if np.ndim(value) == 0 and not isinstance(value, np.ndarray):
+        number = in_range(name, value, lowest, highest, low_open=not closed)
+        values = np.atleast_1d(number)
+    else:
+        array = value if isinstance(value, np.ndarray) else np.asarray(value)
+        values = per_particle(name, array.ravel() if array.ndim else array, max(array.size, 1),
+                              lowest, highest, low_open=not closed)
+        number = values.reshape(array.shape) if array.ndim else float(values[0])
     outside = (values < low) | (values > high)
     if not extrapolate and np.any(outside):
         first = float(values[np.argmax(outside)])
-        raise ValueError(f"{name} = {first:g} is outside the correlation's range "
-                         f"[{low:g}, {high:g}] (pass extrapolate=True to use it anyway)")
+        raise ValidationError(name, f"{name} = {plain(first)} is outside the correlation's "
+                                    f"range {interval(low, high)} (pass extrapolate=True to use "
+                                    f"it anyway)")
     return number
 
 
@@ -66,6 +152,10 @@ def _result(value):
     return float(value) if np.ndim(value) == 0 else value
 
 
+@register("gunn", author="Gunn", year=1978, voidage=True,
+          ranges={"Re": (0.0, 1e5), "Pr": (0.0, math.inf), "voidage": (0.35, 1.0)},
+          reference="Gunn, D. J.: Transfer of heat or mass to particles in fixed and fluidised "
+                    "beds. Int. J. Heat Mass Transfer 21 (1978) 467-476.")
 def Nu_packed_bed_Gunn(Re, Pr, voidage, extrapolate: bool = False) -> float:
     r"""Particle-fluid Nusselt number in fixed and fluidised beds of spheres (Gunn 1978).
 
@@ -116,6 +206,10 @@ def Nu_packed_bed_Gunn(Re, Pr, voidage, extrapolate: bool = False) -> float:
             + (1.33 - 2.4 * voidage + 1.2 * voidage**2) * Re**0.7 * pr_third)
 
 
+@register("ranz_marshall", author="Ranz-Marshall", year=1952,
+          ranges={"Re": (0.0, 200.0), "Pr": (0.6, 2.7)},
+          reference="Ranz, W. E., Marshall, W. R.: Evaporation from drops. Chem. Eng. Prog. 48 "
+                    "(1952) 141-146 and 173-180.")
 def Nu_sphere_Ranz_Marshall(Re, Pr, extrapolate: bool = False) -> float:
     r"""Nusselt number of a single sphere in forced convection (Ranz and Marshall 1952).
 
@@ -144,7 +238,7 @@ def Nu_sphere_Ranz_Marshall(Re, Pr, extrapolate: bool = False) -> float:
     >>> Nu_sphere_Ranz_Marshall(10.0, 4.3)
     Traceback (most recent call last):
     ...
-    ValueError: Pr = 4.3 is outside the correlation's range [0.6, 2.7] (pass extrapolate=True to use it anyway)
+    pyutils.validation.ValidationError: Pr = 4.3 is outside the correlation's range [0.6, 2.7] (pass extrapolate=True to use it anyway)
 
     References
     ----------
@@ -156,6 +250,11 @@ def Nu_sphere_Ranz_Marshall(Re, Pr, extrapolate: bool = False) -> float:
     return _result(2.0 + 0.6 * np.sqrt(Re) * Pr ** (1.0 / 3.0))
 
 
+@register("whitaker", author="Whitaker", year=1972,
+          ranges={"Re": (3.5, 7.6e4), "Pr": (0.71, 380.0)},
+          reference="Whitaker, S.: Forced convection heat transfer correlations for flow in "
+                    "pipes, past flat plates, single cylinders, single spheres, and for flow in "
+                    "packed beds and tube bundles. AIChE J. 18 (1972) 361-371.")
 def Nu_sphere_Whitaker(Re, Pr, mu=None, muw=None, extrapolate: bool = False) -> float:
     r"""Nusselt number of a single sphere in forced convection (Whitaker 1972).
 
@@ -224,10 +323,6 @@ def biot_from_nusselt(nusselt, conductivity_ratio) -> float:
     return fluids.core.Biot(heat_transfer_coefficient, diameter, ratio * fluid_conductivity)
 
 
-#: name -> Nu(Re, Pr) of a single sphere (voidage 1 for Gunn), extrapolating where needed:
-#: the comparison of the sphere_cht stage uses these.
-CORRELATIONS = {
-    "Gunn (1978), voidage 1": lambda Re, Pr: Nu_packed_bed_Gunn(Re, Pr, 1.0, extrapolate=True),
-    "Ranz-Marshall (1952)": lambda Re, Pr: Nu_sphere_Ranz_Marshall(Re, Pr, extrapolate=True),
-    "Whitaker (1972)": lambda Re, Pr: Nu_sphere_Whitaker(Re, Pr, extrapolate=True),
-}
+#: label -> Nu(Re, Pr) of a single sphere (voidage 1 for a bed correlation), extrapolating
+#: where needed, for every registered correlation: the comparison of the sphere_cht stage
+CORRELATIONS = {entry.sphere_label: entry.single_sphere for entry in REGISTRY.values()}

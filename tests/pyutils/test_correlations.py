@@ -1,10 +1,13 @@
 """Sphere and bed Nusselt correlations (pyutils.correlations) against hand-computed values."""
+import doctest
 import math
 
 import pytest
 
-from pyutils.correlations import (CORRELATIONS, Nu_packed_bed_Gunn, Nu_sphere_Ranz_Marshall,
-                                  Nu_sphere_Whitaker, biot_from_nusselt)
+from pyutils import correlations as correlations_module
+from pyutils.correlations import (CORRELATIONS, REGISTRY, Nu_packed_bed_Gunn,
+                                  Nu_sphere_Ranz_Marshall, Nu_sphere_Whitaker,
+                                  biot_from_nusselt, correlation, register)
 
 
 def test_gunn_against_hand_computed_value():
@@ -48,18 +51,18 @@ def test_biot_from_nusselt_is_eq_21():
 
 
 @pytest.mark.parametrize("call, message", [
-    (lambda: Nu_packed_bed_Gunn(-1.0, 0.7, 0.4), r"Re must be in \[0, inf\]"),
-    (lambda: Nu_packed_bed_Gunn(10.0, 0.0, 0.4), r"Pr must be in \(0, inf\]"),
-    (lambda: Nu_packed_bed_Gunn(10.0, 0.7, 1.2), r"voidage must be in \(0, 1\]"),
+    (lambda: Nu_packed_bed_Gunn(-1.0, 0.7, 0.4), r"Re = -1 is outside the allowed range \[0, inf\)"),
+    (lambda: Nu_packed_bed_Gunn(10.0, 0.0, 0.4), r"Pr = 0 is outside the allowed range \(0, inf\)"),
+    (lambda: Nu_packed_bed_Gunn(10.0, 0.7, 1.2), r"voidage = 1.2 is outside the allowed range \(0, 1\]"),
     (lambda: Nu_packed_bed_Gunn(10.0, 0.7, 0.2), r"voidage = 0.2 is outside .* \[0.35, 1\]"),
     (lambda: Nu_packed_bed_Gunn(2e5, 0.7, 0.5), r"Re = 200000 is outside .* \[0, 100000\]"),
     (lambda: Nu_sphere_Ranz_Marshall(500.0, 0.7), r"Re = 500 is outside .* \[0, 200\]"),
-    (lambda: Nu_sphere_Ranz_Marshall(float("nan"), 0.7), r"Re must be finite"),
+    (lambda: Nu_sphere_Ranz_Marshall(float("nan"), 0.7), r"Re = nan is not finite: the allowed range is \[0, inf\)"),
     (lambda: Nu_sphere_Whitaker(1.0, 0.7), r"Re = 1 is outside .* \[3.5, 76000\]"),
     (lambda: Nu_sphere_Whitaker(10.0, 0.71, mu=1.0), r"mu and muw must be given together"),
     (lambda: Nu_sphere_Whitaker(10.0, 0.71, mu=1.0, muw=0.1), r"mu/muw = 10 is outside"),
-    (lambda: Nu_sphere_Whitaker("ten", 0.71), r"Re must be a real number"),
-    (lambda: biot_from_nusselt(3.0, 0.0), r"conductivity_ratio must be in \(0, inf\]"),
+    (lambda: Nu_sphere_Whitaker("ten", 0.71), r"Re = 'ten' is not a number \(a string\)"),
+    (lambda: biot_from_nusselt(3.0, 0.0), r"conductivity_ratio = 0 is outside the allowed range \(0, inf\)"),
 ])
 def test_invalid_input_names_the_argument_and_range(call, message):
     with pytest.raises(ValueError, match=message):
@@ -88,3 +91,63 @@ def test_correlations_take_one_value_per_particle():
 
     with pytest.raises(ValueError, match="voidage"):
         Nu_packed_bed_Gunn(reynolds, 0.7, np.array([1.0, 0.8, 1.2, 0.5]))
+
+
+# ---------------------------------------------------------------------------- the registry
+REGISTERED = sorted(REGISTRY)
+
+
+def test_the_registry_holds_every_correlation_once():
+    assert REGISTERED == ["gunn", "ranz_marshall", "whitaker"]
+    assert correlation("gunn").function is Nu_packed_bed_Gunn
+    assert correlation("ranz_marshall").function is Nu_sphere_Ranz_Marshall
+    assert correlation("whitaker").function is Nu_sphere_Whitaker
+    # the sphere CHT comparison's labels (keys of its result JSON) come from the registry
+    assert list(CORRELATIONS) == ["Gunn (1978), voidage 1", "Ranz-Marshall (1952)",
+                                  "Whitaker (1972)"]
+    with pytest.raises(ValueError, match="correlation = 'wakao' is not one of the allowed "
+                                         "values 'gunn', 'ranz_marshall', 'whitaker'"):
+        correlation("wakao")
+    with pytest.raises(ValueError, match="already registered"):
+        register("gunn", author="x", year=1, reference="x",
+                 ranges={"Re": (0, 1), "Pr": (0, 1)})(lambda Re, Pr, extrapolate=False: 2.0)
+
+
+@pytest.mark.parametrize("name", REGISTERED)
+def test_every_correlation_has_a_reference_a_running_example_and_ranges(name):
+    entry = correlation(name)
+    assert entry.reference in " ".join(entry.function.__doc__.split())  # cited where defined
+    assert str(entry.year) in entry.reference and entry.author.split("-")[0] in entry.reference
+    finder = doctest.DocTestFinder()
+    examples = [test for test in finder.find(entry.function, name) if test.examples]
+    assert examples, f"{name}: no >>> example in its docstring"
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
+    for test in examples:
+        test.globs = vars(correlations_module).copy()
+        runner.run(test)
+    assert runner.failures == 0
+    assert set(entry.ranges) == {"Re", "Pr"} | ({"voidage"} if entry.voidage else set())
+    # the function accepts its whole fitted range and refuses just outside it (unless
+    # extrapolating): the registered ranges are the ones the function enforces
+    base = {argument: low if high == math.inf else 0.5 * (low + high)
+            for argument, (low, high) in entry.ranges.items()}
+    base["Pr"] = max(base["Pr"], 0.7)
+
+    def call(extrapolate=False, **changed):
+        values = {**base, **changed}
+        return entry.nusselt(values["Re"], values["Pr"], values.get("voidage", 1.0),
+                             extrapolate=extrapolate)
+
+    assert math.isfinite(call())
+    for argument, (low, high) in entry.ranges.items():
+        for edge in (low, high):
+            if math.isfinite(edge) and (edge > 0 or argument != "Pr"):
+                assert math.isfinite(call(**{argument: edge})), (argument, edge)
+        for outside in (low * 0.9 if low > 0 else None, high * 1.1 if high < 1.0 else
+                        high * 1.1 if math.isfinite(high) else None):
+            if outside is None or (argument == "voidage" and outside > 1.0):
+                continue
+            with pytest.raises(ValueError, match=f"{argument} = .* is outside the "
+                                                 f"correlation's range"):
+                call(**{argument: outside})
+            assert math.isfinite(call(extrapolate=True, **{argument: outside}))
