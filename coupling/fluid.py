@@ -108,59 +108,21 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_banded
 
-from pyutils.correlations import Nu_packed_bed_Gunn, Nu_sphere_Ranz_Marshall
+from pyutils import correlations
+from pyutils.validation import (ValidationError, choice, in_range, integer, per_particle,
+                                positive, real)
 
-__all__ = ["FluidColumn", "MINIMUM_CELLS_ACROSS_BED", "CORRELATIONS", "EXCHANGES",
-           "BOUNDARIES", "amplification_factor", "explicit_stability_limit",
-           "sphere_split"]
+__all__ = ["FluidColumn", "MINIMUM_CELLS_ACROSS_BED", "EXCHANGES", "BOUNDARIES",
+           "amplification_factor", "explicit_stability_limit", "sphere_split"]
 
 #: the grid rule: no fewer cells across the bed height
 MINIMUM_CELLS_ACROSS_BED = 3
 #: a computed cell voidage below this means overlapping particle data, not a bed
 MINIMUM_VOIDAGE = 0.05
-CORRELATIONS = ("gunn", "ranz_marshall", "constant")
+#: besides the registered correlations (pyutils.correlations.names()): a fixed alpha
+CONSTANT = "constant"
 EXCHANGES = ("semi_implicit", "explicit")
 BOUNDARIES = ("adiabatic", "fixed", "periodic")
-
-
-# ---------------------------------------------------------------------------- validation
-def _real(name: str, value: Any, low: float, high: float, *, low_open: bool = False,
-          high_open: bool = False, unit: str = "") -> float:
-    """``value`` as a float, or ValueError naming ``name`` and the allowed range."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    ok = math.isfinite(number) or (high == math.inf and number == math.inf and not high_open)
-    ok = ok and (number > low if low_open else number >= low)
-    ok = ok and (number < high if high_open else number <= high)
-    if not ok:
-        suffix = f" {unit}" if unit else ""
-        raise ValueError(f"{name} = {value!r} is outside the allowed range "
-                         f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
-                         f"{suffix}")
-    return number
-
-
-def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ValueError(f"{name} = {value!r} is not one of {', '.join(map(repr, allowed))}")
-    return value
-
-
-def _voidage_array(name: str, value: Any, cells: int) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 0:
-        array = np.full(cells, float(array))
-    if array.shape != (cells,):
-        raise ValueError(f"{name} needs one value or {cells} values (one per cell), got shape "
-                         f"{array.shape}")
-    bad = ~(np.isfinite(array) & (array > 0.0) & (array <= 1.0))
-    if np.any(bad):
-        k = int(np.argmax(bad))
-        raise ValueError(f"{name} = {float(array[k])!r} (cell {k}) is outside the allowed range "
-                         f"(0, 1]")
-    return array
 
 
 # ---------------------------------------------------------------------------- pure parts
@@ -305,8 +267,9 @@ class FluidColumn:
     fixed_solid_volume : float or array (cells,)
         Volume of solids that do not exchange and do not move in y (e.g. the rough wall
         layers' halves inside the domain) [m3], in [0, cell volume); counted in the voidage.
-    correlation : "gunn" | "ranz_marshall" | "constant"
-        Nusselt correlation from pyutils.correlations, or "constant": the paper's fixed alpha
+    correlation : "gunn" | "ranz_marshall" | "whitaker" | ... | "constant"
+        A correlation registered in pyutils.correlations (``names()``), or "constant": the
+        paper's fixed alpha
         (``heat_transfer_coefficient`` [W m-2 K-1] >= 0) with a fluid that warms.
     extrapolate : bool
         Passed to the correlation: allow Re and voidage outside its fitted range.
@@ -323,17 +286,16 @@ class FluidColumn:
                  fixed_solid_volume=0.0,
                  correlation: str = "gunn", extrapolate: bool = False,
                  exchange: str = "semi_implicit", heat_transfer_coefficient=None):
-        self.bottom = _real("bottom", bottom, -math.inf, math.inf, low_open=True,
-                            high_open=True, unit="m")
-        self.top = _real("top", top, self.bottom, math.inf, low_open=True, high_open=True,
-                         unit="m (above bottom)")
+        self.bottom = real("bottom", bottom, unit="m")
+        self.top = in_range("top", top, self.bottom, low_open=True, unit="m (above bottom)")
         self.height = self.top - self.bottom
+        self.particle_diameter = positive("particle_diameter", particle_diameter, unit="m")
         if isinstance(cells, bool) or not isinstance(cells, (int, np.integer)):
-            raise ValueError(f"cells must be an integer, got {cells!r}")
-        self.particle_diameter = _real("particle_diameter", particle_diameter, 0.0, math.inf,
-                                       low_open=True, high_open=True, unit="m")
+            integer("cells", cells, MINIMUM_CELLS_ACROSS_BED,
+                    max(int(self.height // self.particle_diameter + 1e-9),
+                        MINIMUM_CELLS_ACROSS_BED))  # raises: not an integer
         if cells < MINIMUM_CELLS_ACROSS_BED:
-            raise ValueError(
+            raise ValidationError("cells",
                 f"cells = {cells} is outside the allowed range [{MINIMUM_CELLS_ACROSS_BED}, "
                 f"{int(self.height // self.particle_diameter)}]: the fluid grid is coarser than "
                 f"the bed (cell size {self.height / max(cells, 1):g} m > H/"
@@ -343,80 +305,70 @@ class FluidColumn:
         self.cells = int(cells)
         self.cell_size = self.height / self.cells
         if self.cell_size < self.particle_diameter * (1.0 - 1e-12):
-            raise ValueError(
+            raise ValidationError("cells",
                 f"cells = {cells} is outside the allowed range [{MINIMUM_CELLS_ACROSS_BED}, "
                 f"{int(self.height // self.particle_diameter + 1e-9)}]: cell size "
                 f"{self.cell_size:g} m is finer than the particle diameter "
                 f"{self.particle_diameter:g} m (unresolved cells must hold at least one "
                 f"particle diameter)")
-        self.cross_section = _real("cross_section", cross_section, 0.0, math.inf,
-                                   low_open=True, high_open=True, unit="m2")
-        self.density = _real("density (fluid rho_f)", density, 0.0, math.inf, low_open=True,
-                             high_open=True, unit="kg m-3")
-        self.heat_capacity = _real("heat_capacity (fluid c_f)", heat_capacity, 0.0, math.inf,
-                                   low_open=True, high_open=True, unit="J kg-1 K-1")
-        self.conductivity = _real("conductivity (fluid lambda_f)", conductivity, 0.0,
-                                  math.inf, high_open=True, unit="W m-1 K-1")
-        self.viscosity = _real("viscosity (fluid mu_f)", viscosity, 0.0, math.inf,
-                               low_open=True, high_open=True, unit="Pa s")
-        self.boundary = _choice("boundary", boundary, BOUNDARIES)
-        self.correlation = _choice("correlation", correlation, CORRELATIONS)
-        self.exchange_scheme = _choice("exchange", exchange, EXCHANGES)
+        self.cross_section = positive("cross_section", cross_section, unit="m2")
+        self.density = positive("density (fluid rho_f)", density, unit="kg m-3")
+        self.heat_capacity = positive("heat_capacity (fluid c_f)", heat_capacity,
+                                      unit="J kg-1 K-1")
+        self.conductivity = positive("conductivity (fluid lambda_f)", conductivity,
+                                     allow_zero=True, unit="W m-1 K-1")
+        self.viscosity = positive("viscosity (fluid mu_f)", viscosity, unit="Pa s")
+        self.boundary = choice("boundary", boundary, BOUNDARIES)
+        self.correlation = choice("correlation", correlation,
+                                  (*correlations.names(), CONSTANT))
+        self.exchange_scheme = choice("exchange", exchange, EXCHANGES)
         self.extrapolate = bool(extrapolate)
-        if self.correlation == "constant":
+        if self.correlation == CONSTANT:
             if heat_transfer_coefficient is None:
-                raise ValueError("correlation = 'constant' needs heat_transfer_coefficient in "
-                                 "[0, inf) W m-2 K-1")
-            self.heat_transfer_coefficient = _real("heat_transfer_coefficient",
-                                                   heat_transfer_coefficient, 0.0, math.inf,
-                                                   high_open=True, unit="W m-2 K-1")
+                raise ValidationError("heat_transfer_coefficient",
+                                      "correlation = 'constant' needs heat_transfer_coefficient "
+                                      "in [0, inf) W m-2 K-1")
+            self.heat_transfer_coefficient = positive("heat_transfer_coefficient",
+                                                      heat_transfer_coefficient,
+                                                      allow_zero=True, unit="W m-2 K-1")
         elif heat_transfer_coefficient is not None:
-            raise ValueError(f"heat_transfer_coefficient is only used with correlation = "
-                             f"'constant' (got correlation = {self.correlation!r})")
+            raise ValidationError("heat_transfer_coefficient",
+                                  f"heat_transfer_coefficient is only used with correlation = "
+                                  f"'constant' (got correlation = {self.correlation!r})")
         else:
             self.heat_transfer_coefficient = None
-        initial = np.asarray(initial_temperature, dtype=float)
-        if initial.ndim == 0:
-            initial = np.full(self.cells, float(initial))
-        if initial.shape != (self.cells,) or not np.all(np.isfinite(initial) & (initial > 0)):
-            raise ValueError(f"initial_temperature must be one value or {self.cells} values, "
-                             f"each in (0, inf) K, got {initial_temperature!r}")
+        initial = per_particle("initial_temperature", initial_temperature, self.cells,
+                               unit="K", item="cell")
         self.temperature = initial.copy()
         if self.boundary == "fixed":
             if bottom_temperature is None or top_temperature is None:
-                raise ValueError("boundary = 'fixed' needs bottom_temperature and "
-                                 "top_temperature, each in (0, inf) K")
-            self.bottom_temperature = _real("bottom_temperature", bottom_temperature, 0.0,
-                                            math.inf, low_open=True, high_open=True, unit="K")
-            self.top_temperature = _real("top_temperature", top_temperature, 0.0, math.inf,
-                                         low_open=True, high_open=True, unit="K")
+                raise ValidationError("bottom_temperature",
+                                      "boundary = 'fixed' needs bottom_temperature and "
+                                      "top_temperature, each in (0, inf) K")
+            self.bottom_temperature = positive("bottom_temperature", bottom_temperature,
+                                               unit="K")
+            self.top_temperature = positive("top_temperature", top_temperature, unit="K")
         else:
             self.bottom_temperature = self.top_temperature = None
-        self.through_flow_velocity = _real("through_flow_velocity", through_flow_velocity,
-                                           -math.inf, math.inf, low_open=True, high_open=True,
-                                           unit="m s-1")
+        self.through_flow_velocity = real("through_flow_velocity", through_flow_velocity,
+                                          unit="m s-1")
         default_inlet = float(np.mean(initial))
-        self.inlet_temperature = _real("inlet_temperature", default_inlet
-                                       if inlet_temperature is None else inlet_temperature,
-                                       0.0, math.inf, low_open=True, high_open=True, unit="K")
-        self.renewal_rate = _real("renewal_rate", renewal_rate, 0.0, math.inf, high_open=True,
-                                  unit="s-1")
-        self.renewal_temperature = _real("renewal_temperature", default_inlet
-                                         if renewal_temperature is None else renewal_temperature,
-                                         0.0, math.inf, low_open=True, high_open=True, unit="K")
-        self.imposed_voidage = (None if voidage is None
-                                else _voidage_array("voidage", voidage, self.cells))
-        fixed = np.asarray(fixed_solid_volume, dtype=float)
-        fixed = np.full(self.cells, float(fixed)) if fixed.ndim == 0 else fixed
-        cell_volume = self.cell_size * self.cross_section
-        if fixed.shape != (self.cells,) or not np.all(np.isfinite(fixed) & (fixed >= 0)
-                                                      & (fixed < cell_volume)):
-            raise ValueError(f"fixed_solid_volume must be one value or {self.cells} values, "
-                             f"each in [0, {cell_volume:g}) m3 (the cell volume), got "
-                             f"{fixed_solid_volume!r}")
-        self.fixed_solid_volume = fixed
+        self.inlet_temperature = positive("inlet_temperature", default_inlet
+                                          if inlet_temperature is None else inlet_temperature,
+                                          unit="K")
+        self.renewal_rate = positive("renewal_rate", renewal_rate, allow_zero=True, unit="s-1")
+        self.renewal_temperature = positive("renewal_temperature", default_inlet
+                                            if renewal_temperature is None
+                                            else renewal_temperature, unit="K")
+        self.imposed_voidage = (None if voidage is None else
+                                per_particle("voidage", voidage, self.cells, 0.0, 1.0,
+                                             item="cell"))
+        self.fixed_solid_volume = per_particle(
+            "fixed_solid_volume", fixed_solid_volume, self.cells, 0.0,
+            self.cell_size * self.cross_section, low_open=False, high_open=True,
+            unit="m3 (below the cell volume)", item="cell")
         self.prandtl = self.heat_capacity * self.viscosity / max(self.conductivity, 1e-300)
-        if self.correlation != "constant":
+        if self.correlation != CONSTANT:
             self._check_prandtl()
         # state
         self.cell_volume = self.cell_size * self.cross_section
@@ -438,10 +390,7 @@ class FluidColumn:
         if self.conductivity <= 0:
             raise ValueError("conductivity (fluid lambda_f) = 0 gives no heat transfer "
                              "coefficient (alpha = Nu lambda_f / d_p): use > 0 W m-1 K-1")
-        if self.correlation == "ranz_marshall" and not self.extrapolate \
-                and not (0.6 <= self.prandtl <= 2.7):
-            raise ValueError(f"Prandtl number c_f mu_f / lambda_f = {self.prandtl:g} is outside "
-                             f"Ranz-Marshall's range [0.6, 2.7] (pass extrapolate=True)")
+        correlations.correlation(self.correlation).check_prandtl(self.prandtl, self.extrapolate)
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
@@ -512,8 +461,7 @@ class FluidColumn:
             if surface_temperature is None or time_step is None:
                 raise ValueError("the semi-implicit exchange needs surface_temperature (n,) [K] "
                                  "and time_step [s] in surface_conditions")
-            dt = _real("time_step", time_step, 0.0, math.inf, low_open=True, high_open=True,
-                       unit="s")
+            dt = positive("time_step", time_step, unit="s")
             surface = np.broadcast_to(np.asarray(surface_temperature, dtype=float), (count,))
             if not np.all(np.isfinite(surface)):
                 raise ValueError("surface_temperature must be finite")
@@ -554,7 +502,7 @@ class FluidColumn:
             nusselt[exchanging] = self._nusselt(reynolds[exchanging],
                                                 particle_voidage[exchanging])
         alpha = nusselt * self.conductivity / diameter
-        if self.correlation == "constant":
+        if self.correlation == CONSTANT:
             alpha = np.full(count, self.heat_transfer_coefficient)
             if exchanging is not None:
                 alpha[~exchanging] = 0.0
@@ -581,8 +529,7 @@ class FluidColumn:
         if self._pending is None:
             raise RuntimeError("exchange() needs surface_conditions() first (it bins the "
                                "particles)")
-        dt = _real("time_step", time_step, 0.0, math.inf, low_open=True, high_open=True,
-                   unit="s")
+        dt = positive("time_step", time_step, unit="s")
         pending = self._pending
         heat = np.broadcast_to(np.asarray(particle_heat_to_fluid, dtype=float),
                                (pending["count"],))
@@ -619,8 +566,7 @@ class FluidColumn:
         :mod:`coupling.openfoam_fluid` compares against; ``implicit=False`` evaluates the
         sources at the start of the interval (what OpenFOAM v1912 does with Sp < 0). Booked as
         "particles"."""
-        dt = _real("time_step", time_step, 0.0, math.inf, low_open=True, high_open=True,
-                   unit="s")
+        dt = positive("time_step", time_step, unit="s")
         constant = np.broadcast_to(np.asarray(constant, dtype=float), (self.cells,))
         coefficient = np.broadcast_to(np.asarray(coefficient, dtype=float), (self.cells,))
         if not (np.all(np.isfinite(constant)) and np.all(np.isfinite(coefficient))
@@ -682,17 +628,12 @@ class FluidColumn:
 
     # ------------------------------------------------------------------ internals
     def _nusselt(self, reynolds: np.ndarray, voidage: np.ndarray) -> np.ndarray:
-        """Nu per particle through pyutils.correlations (evaluated on the arrays at once)."""
-        prandtl, extrapolate = self.prandtl, self.extrapolate
-        if self.correlation == "constant":  # alpha is set directly; Nu reported for reference
+        """Nu per particle from the registered correlation (evaluated on the arrays at once)."""
+        if self.correlation == CONSTANT:  # alpha is set directly; Nu reported for reference
             return np.full(reynolds.size, math.nan)
-        if self.correlation == "gunn":
-            return np.broadcast_to(Nu_packed_bed_Gunn(reynolds, prandtl, voidage,
-                                                      extrapolate=extrapolate),
-                                   reynolds.shape).astype(float)
-        return np.broadcast_to(Nu_sphere_Ranz_Marshall(reynolds, prandtl,
-                                                       extrapolate=extrapolate),
-                               reynolds.shape).astype(float)
+        nusselt = correlations.correlation(self.correlation).nusselt(
+            reynolds, self.prandtl, voidage, extrapolate=self.extrapolate)
+        return np.broadcast_to(nusselt, reynolds.shape).astype(float)
 
     def _face_fluxes(self, dt: float) -> np.ndarray:
         """Gas volume flux through the faces [m3 s-1], (cells + 1,) bottom to top (periodic:

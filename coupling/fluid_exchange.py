@@ -7,13 +7,14 @@ how they were obtained. Three kinds plug in the same way:
 
 * :class:`ConstantExchange`: fixed alpha and T_f (the paper's sheared bed, Sect. 2 and 4:
   alpha = Bi lambda_p / d_p from Eq. 21, T_f = (T_top + T_bot)/2);
-* :class:`GunnExchange`: a correlation, Gunn's Nu(Re, Pr, voidage)
-  (:func:`pyutils.correlations.Nu_packed_bed_Gunn`) with the *local* voidage of the slab of
-  the bed that holds each particle (:func:`slab_voidage`);
-* a fluid model with its own temperature field, e.g. :class:`coupling.fluid.FluidColumn`
-  through :class:`FluidColumnExchange`: it implements ``heat_transfer`` and, for two-way
-  coupling, ``exchanged(particles, heat_to_fluid, interval)``, which the loop calls after the
-  particle step with the heat [J] each particle gave the fluid.
+* :class:`CorrelationExchange`: a registered Nusselt correlation
+  (:mod:`pyutils.correlations`, e.g. ``correlation="gunn"``: Gunn's Nu(Re, Pr, voidage)) with
+  the *local* voidage of the slab of the bed that holds each particle (:func:`slab_voidage`);
+  :class:`GunnExchange` is the Gunn one;
+* a fluid model with its own temperature field, e.g. :class:`coupling.fluid.FluidColumn`,
+  which implements the interface itself: ``heat_transfer`` and, for two-way coupling,
+  ``exchanged(particles, heat_to_fluid, interval)``, which the loop calls after the particle
+  step with the heat [J] each particle gave the fluid.
 
 ``particles`` is a :class:`ParticleView`: its fields are computed only when a model reads
 them, so a constant model costs nothing per step. Under MPI only the fields a model lists in
@@ -26,10 +27,11 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from pyutils.correlations import Nu_packed_bed_Gunn
+from pyutils import correlations
+from pyutils.validation import in_range, positive
 
-__all__ = ["ParticleView", "FluidExchange", "ConstantExchange", "GunnExchange",
-           "FluidColumnExchange", "slab_voidage"]
+__all__ = ["ParticleView", "FluidExchange", "ConstantExchange", "CorrelationExchange",
+           "GunnExchange", "slab_voidage"]
 
 
 class ParticleView:
@@ -81,28 +83,16 @@ class FluidExchange(Protocol):
         ...
 
 
-def _positive(name: str, value, *, allow_zero: bool = False, unit: str = "") -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(number) and (number >= 0 if allow_zero else number > 0)):
-        bound = "[0, inf)" if allow_zero else "(0, inf)"
-        raise ValueError(f"{name} = {value!r} is outside the allowed range {bound} {unit}"
-                         .rstrip())
-    return number
-
-
 class ConstantExchange:
     """The same alpha and T_f for every particle (paper Sect. 4)."""
 
     fields: tuple[str, ...] = ()
 
     def __init__(self, heat_transfer_coefficient: float, fluid_temperature: float):
-        self.heat_transfer_coefficient = _positive("heat_transfer_coefficient",
-                                                   heat_transfer_coefficient, allow_zero=True,
-                                                   unit="W m-2 K-1")
-        self.fluid_temperature = _positive("fluid_temperature", fluid_temperature, unit="K")
+        self.heat_transfer_coefficient = positive("heat_transfer_coefficient",
+                                                  heat_transfer_coefficient, allow_zero=True,
+                                                  unit="W m-2 K-1")
+        self.fluid_temperature = positive("fluid_temperature", fluid_temperature, unit="K")
 
     @classmethod
     def from_case(cls, case) -> "ConstantExchange":
@@ -144,43 +134,50 @@ def slab_voidage(y, radii, edges, cross_section: float) -> np.ndarray:
     return np.clip(1.0 - solid / (cross_section * np.diff(edges)), 0.0, 1.0)
 
 
-class GunnExchange:
-    """alpha_i = Nu_Gunn(Re, Pr, epsilon_i) lambda_f / d_i (Gunn 1978; Nu = alpha d / lambda_f,
-    so Bi = Nu lambda_f / lambda_p, Eq. 21) with the local voidage epsilon_i of the slab
-    (``slab_diameters`` mean diameters thick, across the periodic box) holding particle i, and a
-    fixed fluid temperature.
+class CorrelationExchange:
+    """alpha_i = Nu(Re, Pr, epsilon_i) lambda_f / d_i with a registered correlation
+    (:func:`pyutils.correlations.correlation`; Nu = alpha d / lambda_f, so Bi = Nu lambda_f /
+    lambda_p, Eq. 21), the local voidage epsilon_i of the slab (``slab_diameters`` mean
+    diameters thick, across the periodic box) holding particle i, and a fixed fluid
+    temperature. Re and Pr are fixed (the correlation's fitted range is checked here).
 
-    Gunn's correlation was fitted for 0.35 <= epsilon <= 1; slabs of a dense bed can fall below
-    0.35, so epsilon is clipped to [``lowest_voidage``, 1] (a stated choice, not extrapolation).
+    A bed correlation is fitted down to some voidage (Gunn: 0.35); slabs of a dense bed can fall
+    below it, so epsilon is clipped to [``lowest_voidage``, 1] (default: the fitted lower end; a
+    stated choice, not extrapolation). A single-sphere correlation ignores the voidage.
     """
 
     fields = ("positions", "radii")
 
     def __init__(self, fluid_conductivity: float, reynolds: float, prandtl: float,
-                 fluid_temperature: float, *, slab_diameters: float = 2.0,
-                 lowest_voidage: float = 0.35):
-        self.fluid_conductivity = _positive("fluid_conductivity", fluid_conductivity,
-                                            unit="W m-1 K-1")
-        self.reynolds = _positive("reynolds", reynolds, allow_zero=True)
-        self.prandtl = _positive("prandtl", prandtl)
-        self.fluid_temperature = _positive("fluid_temperature", fluid_temperature, unit="K")
-        self.slab_diameters = _positive("slab_diameters", slab_diameters)
+                 fluid_temperature: float, *, correlation: str = "gunn",
+                 slab_diameters: float = 2.0, lowest_voidage: float | None = None):
+        self.correlation = correlations.correlation(correlation)
+        self.fluid_conductivity = positive("fluid_conductivity", fluid_conductivity,
+                                           unit="W m-1 K-1")
+        self.reynolds = positive("reynolds", reynolds, allow_zero=True)
+        self.prandtl = positive("prandtl", prandtl)
+        self.fluid_temperature = positive("fluid_temperature", fluid_temperature, unit="K")
+        self.slab_diameters = positive("slab_diameters", slab_diameters)
+        fitted = self.correlation.ranges.get("voidage", (0.0, 1.0))[0]
+        if lowest_voidage is None:
+            lowest_voidage = fitted
         try:
-            lowest = float(lowest_voidage)
-        except (TypeError, ValueError):
-            lowest = math.nan
-        if not 0.35 <= lowest < 1.0:
-            raise ValueError(f"lowest_voidage = {lowest_voidage!r} is outside the allowed range "
-                             f"[0.35, 1) (Gunn's fitted range starts at 0.35)")
-        self.lowest_voidage = lowest
-        Nu_packed_bed_Gunn(self.reynolds, self.prandtl, 0.5)  # Re and Pr checked now
+            self.lowest_voidage = in_range("lowest_voidage", lowest_voidage, fitted, 1.0,
+                                           high_open=True)
+        except ValueError as error:
+            if not self.correlation.voidage:
+                raise
+            raise type(error)(error.field, f"{error} ({self.correlation.author}'s fitted range "
+                                           f"starts at {fitted:g})") from None
+        self.correlation.nusselt(self.reynolds, self.prandtl, self.lowest_voidage)  # Re, Pr
         self.last_voidage: np.ndarray | None = None
 
     def nusselt(self, voidage) -> np.ndarray:
-        """Gunn's Nu at each voidage (evaluated once per distinct slab value)."""
+        """Nu at each voidage (evaluated once per distinct slab value)."""
         voidage = np.clip(np.asarray(voidage, float), self.lowest_voidage, 1.0)
         unique, inverse = np.unique(voidage, return_inverse=True)
-        values = np.array([Nu_packed_bed_Gunn(self.reynolds, self.prandtl, e) for e in unique])
+        values = np.array([self.correlation.nusselt(self.reynolds, self.prandtl, e)
+                           for e in unique])
         return values[inverse].reshape(voidage.shape)
 
     def heat_transfer(self, particles: ParticleView):
@@ -198,26 +195,12 @@ class GunnExchange:
                 self.fluid_temperature)
 
 
-class FluidColumnExchange:
-    """Two-way coupling with a fluid that has its own temperature field, e.g.
-    :class:`coupling.fluid.FluidColumn` (issue 6): ``heat_transfer`` asks it for alpha_i and
-    T_f,i (``surface_conditions``), ``exchanged`` hands it the heat every particle gave it
-    (``exchange``), so the fluid warms and cools with the bed."""
+class GunnExchange(CorrelationExchange):
+    """:class:`CorrelationExchange` with Gunn's correlation (Gunn 1978), the default."""
 
-    fields = ("positions", "velocities", "radii", "surface_temperature")
-
-    def __init__(self, column):
-        for method in ("surface_conditions", "exchange"):
-            if not callable(getattr(column, method, None)):
-                raise ValueError(f"column must provide {method}() (coupling.fluid.FluidColumn)")
-        self.column = column
-
-    def heat_transfer(self, particles: ParticleView):
-        return self.column.surface_conditions(particles.positions, particles.velocities,
-                                              particles.radii,
-                                              surface_temperature=particles.surface_temperature,
-                                              time_step=particles.interval)
-
-    def exchanged(self, particles: ParticleView, heat_to_fluid: np.ndarray,
-                  interval: float) -> None:
-        self.column.exchange(heat_to_fluid, interval)
+    def __init__(self, fluid_conductivity: float, reynolds: float, prandtl: float,
+                 fluid_temperature: float, *, slab_diameters: float = 2.0,
+                 lowest_voidage: float = 0.35):
+        super().__init__(fluid_conductivity, reynolds, prandtl, fluid_temperature,
+                         correlation="gunn", slab_diameters=slab_diameters,
+                         lowest_voidage=lowest_voidage)

@@ -69,9 +69,10 @@ from pathlib import Path
 
 import numpy as np
 
-from coupling.fluid import FluidColumn, _real
+from coupling.fluid import FluidColumn
 from coupling.openfoam_fluid import CASE_TOOLS, TEMPLATE, _dictionary, read_temperature
 from pyutils.io import write_text_atomic
+from pyutils.validation import positive
 
 __all__ = ["OpenFOAMFluidColumn", "compare_coupled_runs"]
 
@@ -92,7 +93,7 @@ class OpenFOAMFluidColumn(FluidColumn):
                              "'adiabatic' or 'fixed')")
         if self.through_flow_velocity != 0.0:
             raise ValueError("through_flow_velocity must be 0 for the OpenFOAM column")
-        self.timeout = _real("timeout", timeout, 0.0, math.inf, low_open=True, unit="s")
+        self.timeout = positive("timeout", timeout, unit="s")
         self.shadow = bool(shadow)
         self.directory = Path(directory)
         self.openfoam_calls = 0

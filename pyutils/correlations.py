@@ -85,9 +85,9 @@ class Correlation:
         checks its fixed Pr once, when it is built."""
         low, high = self.ranges["Pr"]
         if not extrapolate and not low <= prandtl <= high:
-            raise ValidationError("prandtl", f"Prandtl number c_f mu_f / lambda_f = "
-                                             f"{prandtl:g} is outside {self.author}'s range "
-                                             f"{interval(low, high)} (pass extrapolate=True)")
+            field = "Prandtl number c_f mu_f / lambda_f"
+            raise ValidationError(field, f"{field} = {prandtl:g} is outside {self.author}'s "
+                                         f"range {interval(low, high)} (pass extrapolate=True)")
 
 
 #: name -> :class:`Correlation`, in the order registered
@@ -135,7 +135,7 @@ def _check(name: str, value, low: float, high: float, extrapolate: bool,
         values = np.atleast_1d(number)
     else:
         array = value if isinstance(value, np.ndarray) else np.asarray(value)
-        values = per_particle(name, array.ravel() if array.ndim else array, max(array.size, 1),
+        values = per_particle(name, array.ravel() if array.ndim else array, array.size,
                               lowest, highest, low_open=not closed)
         number = values.reshape(array.shape) if array.ndim else float(values[0])
     outside = (values < low) | (values > high)

@@ -6,8 +6,9 @@ import pytest
 
 from coupling import exchange
 from coupling.bed import CouplingOptions, _LocalMap
-from coupling.fluid_exchange import ConstantExchange, GunnExchange, ParticleView, slab_voidage
-from pyutils.correlations import Nu_packed_bed_Gunn
+from coupling.fluid_exchange import (ConstantExchange, CorrelationExchange, GunnExchange,
+                                     ParticleView, slab_voidage)
+from pyutils.correlations import Nu_packed_bed_Gunn, Nu_sphere_Ranz_Marshall
 
 
 def test_row_lookup_and_rows_for_ids_follow_ids_not_positions():
@@ -122,6 +123,28 @@ def test_gunn_exchange_uses_the_local_voidage():
         GunnExchange(0.026, 50.0, 0.7, 350.0, lowest_voidage=0.2)
     with pytest.raises(ValueError, match="Re"):
         GunnExchange(0.026, 1e7, 0.7, 350.0)
+
+
+def test_correlation_exchange_takes_any_registered_correlation():
+    y = np.concatenate([np.full(20, 1.0), np.full(2, 7.0)])
+    radii = np.full(y.size, 0.5)
+    gunn = GunnExchange(0.026, 50.0, 0.7, 350.0)
+    generic = CorrelationExchange(0.026, 50.0, 0.7, 350.0, correlation="gunn")
+    assert isinstance(gunn, CorrelationExchange) and generic.lowest_voidage == 0.35
+    np.testing.assert_array_equal(gunn.heat_transfer(_view(y, radii))[0],
+                                  generic.heat_transfer(_view(y, radii))[0])
+    # a single-sphere correlation ignores the slab voidage: one alpha for all
+    sphere = CorrelationExchange(0.026, 50.0, 0.7, 350.0, correlation="ranz_marshall")
+    alpha, _ = sphere.heat_transfer(_view(y, radii))
+    assert alpha == pytest.approx(np.full(y.size, Nu_sphere_Ranz_Marshall(50.0, 0.7) * 0.026),
+                                  rel=1e-14)
+    with pytest.raises(ValueError, match="correlation = 'wakao' is not one of the allowed "
+                                         "values 'gunn'"):
+        CorrelationExchange(0.026, 50.0, 0.7, 350.0, correlation="wakao")
+    with pytest.raises(ValueError, match=r"Re = 500 is outside the correlation's range"):
+        CorrelationExchange(0.026, 500.0, 0.7, 350.0, correlation="ranz_marshall")
+    with pytest.raises(ValueError, match="fluid_conductivity = '0.026' is not a number"):
+        CorrelationExchange("0.026", 50.0, 0.7, 350.0)
 
 
 def test_constant_exchange_and_lazy_view():

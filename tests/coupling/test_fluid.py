@@ -11,6 +11,7 @@ import pytest
 from coupling.fluid import (MINIMUM_CELLS_ACROSS_BED, FluidColumn, amplification_factor,
                             couple_interval, explicit_stability_limit, sphere_split)
 from parscale import Particles, ParticleHeatSolver
+from pyutils import correlations
 from pyutils.correlations import Nu_packed_bed_Gunn, Nu_sphere_Ranz_Marshall
 
 # a gas-like fluid in the paper's units (d_p = rho_p = gamma = 1): Pr = 0.7
@@ -253,26 +254,32 @@ def test_energy_of_fluid_particles_and_boundaries_is_conserved(scheme, boundary)
 
 # ---------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize("changes, message", [
-    (dict(heat_capacity=-1.0), r"heat_capacity \(fluid c_f\) = -1.0 is outside the allowed "
+    (dict(heat_capacity=-1.0), r"heat_capacity \(fluid c_f\) = -1 is outside the allowed "
                                r"range \(0, inf\) J kg-1 K-1"),
-    (dict(density=0.0), r"density \(fluid rho_f\) = 0.0 is outside .*\(0, inf\)"),
-    (dict(voidage=0.0), r"voidage = 0.0 \(cell 0\) is outside the allowed range \(0, 1\]"),
-    (dict(voidage=1.2), r"voidage = 1.2 \(cell 0\) is outside the allowed range \(0, 1\]"),
+    (dict(density=0.0), r"density \(fluid rho_f\) = 0 is outside .*\(0, inf\)"),
+    (dict(voidage=0.0), r"voidage = 0 is outside the allowed range \(0, 1\]"),
+    (dict(voidage=1.2), r"voidage = 1.2 is outside the allowed range \(0, 1\]"),
     (dict(voidage=[0.5] * 5), r"voidage needs one value or 6 values"),
     (dict(cells=2), r"cells = 2 is outside the allowed range \[3, 6\]: the fluid grid is "
                     r"coarser than the bed"),
     (dict(cells=1), r"fluid grid is coarser than the bed"),
     (dict(cells=12), r"cells = 12 is outside the allowed range \[3, 6\]: cell size 0.5 m is "
                      r"finer than the particle diameter 1 m"),
-    (dict(cells=4.0), r"cells must be an integer"),
-    (dict(top=-1.0), r"top = -1.0 is outside"),
+    (dict(cells=4.0), r"cells = 4.0 is not an integer: the allowed range is an integer in \[3, 6\]"),
+    (dict(top=-1.0), r"top = -1 is outside the allowed range \(0, inf\) m \(above bottom\)"),
     (dict(boundary="fixed"), r"boundary = 'fixed' needs bottom_temperature"),
     (dict(boundary="open"), r"boundary = 'open' is not one of"),
     (dict(correlation="wakao"), r"correlation = 'wakao' is not one of"),
     (dict(exchange="implicit"), r"exchange = 'implicit' is not one of"),
-    (dict(renewal_rate=-1.0), r"renewal_rate = -1.0 is outside the allowed range \[0, inf\)"),
+    (dict(renewal_rate=-1.0), r"renewal_rate = -1 is outside the allowed range \[0, inf\)"),
     (dict(initial_temperature=-5.0), r"initial_temperature .* \(0, inf\) K"),
-    (dict(viscosity=float("nan")), r"viscosity \(fluid mu_f\) = nan is outside"),
+    (dict(viscosity=float("nan")), r"viscosity \(fluid mu_f\) = nan is not finite: the allowed range is "
+                                        r"\(0, inf\) Pa s"),
+    (dict(conductivity="0.5"), r"conductivity \(fluid lambda_f\) = '0.5' is not a number"),
+    (dict(fixed_solid_volume=[0.0] * 5 + [10.0]), r"fixed_solid_volume = 10 \(cell 5\) is "
+                                                  r"outside the allowed range \[0, 9\) m3"),
+    (dict(correlation="whitaker", extrapolate=False, viscosity=2000.0),
+     r"Prandtl number .* outside Whitaker's range \[0.71, 380\]"),
     (dict(correlation="ranz_marshall", extrapolate=False, viscosity=35.0),
      r"Prandtl number .* outside Ranz-Marshall's range"),
 ])
@@ -421,3 +428,19 @@ def test_stage_stability_map_agrees_with_theory_and_writes_its_chart(tmp_path):
     assert len(lumped) == 2 and all(case["agreement"] == 1.0 for case in lumped)
     explicit, semi_implicit = data["cases"][0], data["cases"][-1]
     assert explicit["unstable_points"] > 0 and semi_implicit["unstable_points"] == 0
+
+
+@pytest.mark.parametrize("name", correlations.names())
+def test_the_column_takes_every_registered_correlation(name):
+    """alpha_i = Nu lambda_f / d_p with Nu from the registry, whatever the correlation."""
+    positions = lattice()
+    velocities = np.zeros_like(positions)
+    velocities[:, 0] = np.where(np.arange(len(positions)) % 2 == 0, 0.1, -0.1)
+    radii = np.full(len(positions), 0.5)
+    fluid = column(correlation=name, exchange="explicit")
+    alpha, _ = fluid.surface_conditions(positions, velocities, radii)
+    expected = correlations.correlation(name).nusselt(
+        fluid.last_reynolds, fluid.prandtl, np.full(len(radii), fluid.voidage[0]),
+        extrapolate=True) * fluid.conductivity / (2.0 * radii)
+    np.testing.assert_allclose(alpha, expected, rtol=1e-14)
+    assert np.all(fluid.last_reynolds > 0)
