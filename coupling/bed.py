@@ -52,11 +52,9 @@ from liggghts import callback as dem_callback
 from liggghts.engine import Liggghts
 from parscale import ParticleHeatSolver, Particles
 from parscale.grid import SCHEMES
+from parscale.integrators import one_step_integrators
 from pyutils.io import write_text_atomic
 
-#: one-step integrators: resetting held particles keeps their heat balance exact (a multistep
-#: method such as BDF2 would carry the pre-reset state in its history for one step)
-ONE_STEP_INTEGRATORS = ("backward_euler", "crank_nicolson", "exponential")
 #: see CouplingOptions.driver
 DRIVERS = ("callback", "run")
 #: callback driver: DEM steps per LIGGGHTS run at most, so that an error raised inside the
@@ -111,9 +109,12 @@ class CouplingOptions:
                              f"each '*' or an integer >= 1 (e.g. '* 1 1')")
         if self.driver not in DRIVERS:
             raise ValueError(f"driver = {self.driver!r} is not one of {', '.join(DRIVERS)}")
-        if self.integrator not in ONE_STEP_INTEGRATORS:
+        # one-step integrators (parscale's registry): resetting held particles keeps their heat
+        # balance exact (a multistep method such as BDF2 would carry the pre-reset state in its
+        # history for one step)
+        if self.integrator not in one_step_integrators():
             raise ValueError(f"integrator = {self.integrator!r} is not one of "
-                             f"{', '.join(ONE_STEP_INTEGRATORS)} (one-step methods keep the "
+                             f"{', '.join(one_step_integrators())} (one-step methods keep the "
                              f"heat of held particles exact)")
 
 

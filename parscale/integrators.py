@@ -20,6 +20,11 @@ name                   order  notes
 ``cvode_banded``       var.   SUNDIALS CVODE BDF, all particles as one banded system
 =====================  =====  ===========================================================
 
+Each class registers itself by defining ``name`` (:class:`Integrator`, :data:`REGISTRY`): the
+solver, the case file, the CLI (:data:`INTEGRATORS`), the coupled bed (``one_step``) and the
+speed/accuracy chart (``marker``) read the registry, so adding an integrator is one class and its
+tests (tests/parscale/test_integrator_registry.py registers one).
+
 Fast path: when all particles share a/R^2 (same radius and material) the implicit operator is
 inverted once per time step size and reused: the per-particle surface condition changes only
 the last diagonal entry, which a Sherman-Morrison (rank-one) correction applies, so a step costs
@@ -36,6 +41,8 @@ Crank-Nicolson: the state array; BDF2: the buffer of y^{k-1}, so its two buffers
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from scipy.linalg import expm
 from scipy.linalg.blas import dgemm
@@ -44,9 +51,60 @@ from parscale import kernels
 from parscale.errors import InputError, StabilityError
 from parscale.grid import Discretisation
 
-INTEGRATORS = ("bdf2", "backward_euler", "crank_nicolson", "exponential", "explicit_euler",
-               "cvode_per_particle", "cvode_banded")
 DEFAULT_INTEGRATOR = "bdf2"
+
+#: name -> integrator class, filled by :class:`Integrator` subclasses as they are defined
+REGISTRY: dict[str, type] = {}
+
+
+class _Names(Sequence):
+    """The registered integrator names, the default first, then in the order defined: a live
+    view, so an integrator registered later (a plug-in, a test) is listed everywhere."""
+
+    def _names(self) -> tuple[str, ...]:
+        names = tuple(REGISTRY)
+        return tuple(sorted(names, key=lambda name: name != DEFAULT_INTEGRATOR))
+
+    def __getitem__(self, index):
+        return self._names()[index]
+
+    def __len__(self) -> int:
+        return len(REGISTRY)
+
+    def __contains__(self, name) -> bool:
+        return name in REGISTRY
+
+    def __eq__(self, other) -> bool:
+        return tuple(self) == tuple(other) if isinstance(other, (tuple, list, _Names)) \
+            else NotImplemented
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return repr(self._names())
+
+
+#: the registered integrator names (``bdf2``, ``backward_euler``, ...), a live sequence
+INTEGRATORS = _Names()
+
+
+def integrator_class(name: str) -> type:
+    """The class registered as ``name`` (InputError naming the registered ones)."""
+    if name not in REGISTRY:
+        raise InputError("integrator", f"unknown integrator {name!r}; allowed: "
+                                       f"{', '.join(INTEGRATORS)}")
+    return REGISTRY[name]
+
+
+def one_step_integrators() -> tuple[str, ...]:
+    """Names of the integrators marked ``one_step`` (what :class:`coupling.bed.CoupledBed`
+    accepts), in the order defined."""
+    return tuple(name for name, cls in REGISTRY.items() if cls.one_step)
+
+
+def chart_markers() -> dict[str, str]:
+    """name -> matplotlib marker of each integrator's series in the speed/accuracy chart."""
+    return {name: cls.marker for name, cls in REGISTRY.items()}
 
 
 def _uniform(values: np.ndarray) -> bool:
@@ -110,10 +168,32 @@ def _vector(values, count: int, name: str) -> np.ndarray:
 
 
 class Integrator:
-    """Base: holds the discretisation and its derived matrices."""
+    """Base: holds the discretisation and its derived matrices.
+
+    A subclass that sets ``name`` in its body registers itself (:data:`REGISTRY`): it is then
+    offered by :class:`parscale.ParticleHeatSolver`, the case file, the CLI and, if
+    ``one_step``, by :class:`coupling.bed.CoupledBed`; adding an integrator is one class (and
+    its tests). Class attributes: ``name``, ``order`` (of accuracy in time), ``one_step`` (True:
+    the step starts from the current state alone and is unconditionally stable, so resetting
+    held particles keeps their heat balance exact at any coupling interval: what the coupled
+    bed needs; multistep methods (BDF2), the conditionally stable explicit Euler and the
+    adaptive CVODE runs are not offered there) and ``marker`` (its series in the
+    speed/accuracy chart).
+    """
 
     name = "base"
     order = 0
+    one_step = False
+    marker = "."
+
+    def __init_subclass__(cls, **options):
+        super().__init_subclass__(**options)
+        if "name" not in cls.__dict__:  # an abstract family (_Implicit, _Cvode, ...)
+            return
+        if cls.name in REGISTRY:
+            raise ValueError(f"integrator {cls.name!r} is already registered "
+                             f"({REGISTRY[cls.name].__qualname__})")
+        REGISTRY[cls.name] = cls
 
     def __init__(self, grid: Discretisation):
         self.grid = grid
@@ -354,10 +434,12 @@ class _ThetaMethod(_Implicit):
 
 class BackwardEuler(_ThetaMethod):
     name, order, theta = "backward_euler", 1, 1.0
+    one_step, marker = True, "v"
 
 
 class CrankNicolson(_ThetaMethod):
     name, order, theta = "crank_nicolson", 2, 0.5
+    one_step, marker = True, "s"
 
 
 class BDF2(_Implicit):
@@ -366,6 +448,7 @@ class BDF2(_Implicit):
     dQ_k = 2/3 dt g^{k+1} + 1/3 dQ_{k-1}, which it returns."""
 
     name, order, theta, leading = "bdf2", 2, 1.0, 1.5
+    marker = "o"
 
     def __init__(self, grid):
         super().__init__(grid)
@@ -510,6 +593,7 @@ class ExplicitEuler(Integrator):
     the solver's divergence guard then stops."""
 
     name, order = "explicit_euler", 1
+    marker = "x"
 
     def __init__(self, grid, check_stability: bool = True):
         super().__init__(grid)
@@ -542,6 +626,7 @@ class Exponential(Integrator):
     (dt a/R^2, Bi_R) pair, cached; meant for batches with few distinct pairs."""
 
     name, order = "exponential", np.inf
+    one_step, marker = True, "*"
     max_groups = 256
 
     def __init__(self, grid):
@@ -606,6 +691,7 @@ class CvodePerParticle(_Cvode):
     ParScale integrates (the performance baseline)."""
 
     name, order = "cvode_per_particle", 5
+    marker = "P"
 
     def step(self, state, time_step, kappa, biot_radius, source):
         from sksundae.cvode import CVODE
@@ -640,6 +726,7 @@ class CvodeBanded(_Cvode):
     """All particles as one CVODE system (particle-major unknowns), banded Jacobian."""
 
     name, order = "cvode_banded", 5
+    marker = "D"
 
     def step(self, state, time_step, kappa, biot_radius, source):
         from sksundae.cvode import CVODE
@@ -664,15 +751,9 @@ class CvodeBanded(_Cvode):
         return new, self._flux_integral(state, new, time_step, kappa)
 
 
-_CLASSES = {cls.name: cls for cls in (BackwardEuler, CrankNicolson, BDF2, Exponential,
-                                      ExplicitEuler, CvodePerParticle, CvodeBanded)}
-
-
 def make_integrator(name: str, grid: Discretisation, **options) -> Integrator:
-    if name not in _CLASSES:
-        raise InputError("integrator", f"unknown integrator {name!r}; allowed: "
-                                       f"{', '.join(INTEGRATORS)}")
-    return _CLASSES[name](grid, **options)
+    """An instance of the integrator registered as ``name`` on ``grid``."""
+    return integrator_class(name)(grid, **options)
 
 
 def _bands(matrix: np.ndarray):

@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 
 from parscale import benchmark, cooling_curve  # noqa: E402
 from parscale.grid import discretisation  # noqa: E402
-from parscale.integrators import ExplicitEuler  # noqa: E402
+from parscale.integrators import ExplicitEuler, chart_markers  # noqa: E402
 from parscale.particles import Particles  # noqa: E402
 from parscale.recommend import recommend  # noqa: E402
 from parscale.solver import ParticleHeatSolver  # noqa: E402
@@ -152,9 +152,7 @@ def speed_accuracy(context):
                            scheme="compact4 unless named", coupling_step_s="as in 'setting'",
                            points=points))
     figure, axis = plt.subplots(figsize=(7, 5))
-    markers = {"backward_euler": "v", "crank_nicolson": "s", "bdf2": "o", "exponential": "*",
-               "explicit_euler": "x", "cvode_banded": "D", "cvode_per_particle (compact4)": "P",
-               "cvode_per_particle (cds)": "p"}
+    markers = {**chart_markers(), "cvode_per_particle (compact4)": "P", "cvode_per_particle (cds)": "p"}
     for integrator, marker in markers.items():
         chosen = [p for p in points if p["integrator"] == integrator]
         if chosen:

@@ -137,3 +137,35 @@ def test_a_fluid_model_with_the_wrong_number_of_values_is_refused(tmp_path):
     with CoupledBed(case, tmp_path, fluid=Broken()) as bed:
         with pytest.raises(ValueError, match=r"heat_transfer_coefficient of shape \(3,\)"):
             bed.advance(1)
+
+
+def test_a_registered_integrator_runs_the_coupled_bed_without_other_edits(tmp_path):
+    """A test-only one-step integrator (registered by defining it) is accepted by
+    CouplingOptions and steps the real coupled bed: same numbers as the class it wraps."""
+    from parscale.integrators import REGISTRY, CrankNicolson
+
+    class PlainCrankNicolson(CrankNicolson):
+        name = "test_plain_crank_nicolson"
+
+        def __init__(self, grid):
+            super().__init__(grid)
+            self.compiled = False  # the numpy path
+
+    try:
+        case = ShearedBedCase(peclet=1.0, biot=2.0, initial_profile="fin", **SMALL)
+        surfaces = {}
+        for integrator in ("crank_nicolson", PlainCrankNicolson.name):
+            options = CouplingOptions(integrator=integrator, coupling_interval=2)
+            with CoupledBed(case, tmp_path / integrator, options=options) as bed:
+                bed.advance(40)
+                assert bed.solver.integrator.name == integrator
+                surfaces[integrator] = bed.snapshot().surface_temperature
+                assert abs(bed.energy_ledger()["residual"]) < 1e-10 * abs(
+                    bed.energy_ledger()["from_top"])
+        reference, new = surfaces.values()
+        assert np.ptp(reference) > 10.0
+        np.testing.assert_allclose(new, reference, rtol=0, atol=1e-9)  # compiled vs numpy
+    finally:
+        REGISTRY.pop(PlainCrankNicolson.name)
+    with pytest.raises(ValueError, match="integrator = 'test_plain_crank_nicolson' is not one"):
+        CouplingOptions(integrator=PlainCrankNicolson.name)
