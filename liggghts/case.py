@@ -20,6 +20,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from pyutils.validation import choice, in_range, integer
+
 #: Table 5 of the paper: gamma_dot -> (Y_eff [Pa], time step [s]) for d_p = rho_p = gamma = 1.
 TABLE5 = {1e-1: (1.32e3, 2.50e-3), 1e-2: (4.18e5, 2.50e-4),
           1e-3: (1.32e8, 2.50e-5), 1e-4: (4.18e10, 2.50e-6)}
@@ -30,24 +32,6 @@ TABLE5 = {1e-1: (1.32e3, 2.50e-3), 1e-2: (4.18e5, 2.50e-4),
 #: (gamma_dot = 0.1: delta/d_p = 0.04-0.05, coupling/lees_edwards.py comparison)
 CONTACTS_BOUND = 12
 OVERLAP_BOUND = 0.05
-
-
-def _check_range(name: str, value: Any, low: float, high: float, *, low_open: bool = False,
-                 high_open: bool = False, unit: str = "") -> None:
-    """Raise ValueError naming ``name`` and the allowed range unless low <= value <= high."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    ok = math.isfinite(number)
-    ok = ok and (number > low if low_open else number >= low)
-    ok = ok and (number < high if high_open else number <= high)
-    if not ok:
-        left = "(" if low_open else "["
-        right = ")" if high_open else "]"
-        suffix = f" {unit}" if unit else ""
-        raise ValueError(f"{name} = {value!r} is outside the allowed range "
-                         f"{left}{low:g}, {high:g}{right}{suffix}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,38 +83,31 @@ class ShearedBedCase:
     strain_per_step_over_rate: float = 1.0 / 40.0
 
     def __post_init__(self) -> None:
-        _check_range("volume_fraction", self.volume_fraction, 0.30, 0.64)
-        _check_range("shear_rate_dimensionless", self.shear_rate_dimensionless, 1e-4, 1e-1)
-        _check_range("peclet", self.peclet, 1e-2, 1e2)
-        _check_range("biot", self.biot, 0.0, 25.0)
-        _check_range("restitution", self.restitution, 0.0, 1.0, low_open=True)
-        _check_range("friction", self.friction, 0.0, 1.0)
-        _check_range("height_ratio", self.height_ratio, 15.0, 60.0)
+        in_range("volume_fraction", self.volume_fraction, 0.30, 0.64)
+        in_range("shear_rate_dimensionless", self.shear_rate_dimensionless, 1e-4, 1e-1)
+        in_range("peclet", self.peclet, 1e-2, 1e2)
+        in_range("biot", self.biot, 0.0, 25.0)
+        in_range("restitution", self.restitution, 0.0, 1.0, low_open=True)
+        in_range("friction", self.friction, 0.0, 1.0)
+        in_range("height_ratio", self.height_ratio, 15.0, 60.0)
         for name in ("length_ratio", "width_ratio"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool):
-                raise ValueError(f"{name} must be an integer number of diameters in [3, 60], "
-                                 f"got {value!r}")
-            _check_range(name, value, 3, 60)
-        _check_range("thermal_layer_ratio", self.thermal_layer_ratio, 0.5, 3.0)
+            integer(name, getattr(self, name), 3, 60)  # whole diameters (periodic box)
+        in_range("thermal_layer_ratio", self.thermal_layer_ratio, 0.5, 3.0)
         for name, unit in (("particle_diameter", "m"), ("particle_density", "kg m-3"),
                            ("thermal_conductivity", "W m-1 K-1"), ("shear_rate", "s-1")):
-            _check_range(name, getattr(self, name), 0.0, math.inf, low_open=True,
+            in_range(name, getattr(self, name), 0.0, math.inf, low_open=True,
                          high_open=True, unit=unit)
-        _check_range("poisson_ratio", self.poisson_ratio, 0.0, 0.5, high_open=True)
-        _check_range("temperature_bottom", self.temperature_bottom, 0.0, math.inf,
+        in_range("poisson_ratio", self.poisson_ratio, 0.0, 0.5, high_open=True)
+        in_range("temperature_bottom", self.temperature_bottom, 0.0, math.inf,
                      low_open=True, high_open=True, unit="K")
-        _check_range("temperature_top", self.temperature_top, float(self.temperature_bottom),
+        in_range("temperature_top", self.temperature_top, float(self.temperature_bottom),
                      math.inf, low_open=True, high_open=True, unit="K (above temperature_bottom)")
-        if self.initial_profile not in ("linear", "fin", "uniform"):
-            raise ValueError(f"initial_profile = {self.initial_profile!r} is not one of "
-                             "'linear', 'fin', 'uniform'")
-        _check_range("initial_morphology", self.initial_morphology, 0.0, 1e6, low_open=True)
-        _check_range("strain_per_step_over_rate", self.strain_per_step_over_rate, 1e-3, 0.1)
-        _check_range("wall_spacing_ratio", self.wall_spacing_ratio, 0.5, 1.0)
-        _check_range("wall_roughness", self.wall_roughness, 0.0, 0.4)
-        if not isinstance(self.seed, int) or self.seed < 1:
-            raise ValueError(f"seed must be a positive integer, got {self.seed!r}")
+        choice("initial_profile", self.initial_profile, ("linear", "fin", "uniform"))
+        in_range("initial_morphology", self.initial_morphology, 0.0, 1e6, low_open=True)
+        in_range("strain_per_step_over_rate", self.strain_per_step_over_rate, 1e-3, 0.1)
+        in_range("wall_spacing_ratio", self.wall_spacing_ratio, 0.5, 1.0)
+        in_range("wall_roughness", self.wall_roughness, 0.0, 0.4)
+        integer("seed", self.seed, 1)
         number = self.contact_conduction_number
         if number >= 1.0:
             raise ValueError(

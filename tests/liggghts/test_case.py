@@ -81,6 +81,9 @@ def test_packing_has_the_requested_volume_fraction_and_no_overlaps():
     ("particle_diameter", 0.0, "(0, inf)"),
     ("temperature_top", 250.0, "above temperature_bottom"),
     ("initial_profile", "parabolic", "'linear'"),
+    ("peclet", "1.0", "peclet = '1.0' is not a number (a string)"),
+    ("biot", np.float64(-0.5), "biot = -0.5 is outside the allowed range [0, 25]"),
+    ("seed", 0, "seed = 0 is outside the allowed range: an integer in [1, inf)"),
 ])
 def test_bad_values_name_the_field_and_the_range(field, value, words):
     with pytest.raises(ValueError) as caught:
