@@ -54,6 +54,7 @@ from parscale import ParticleHeatSolver, Particles
 from parscale.grid import SCHEMES
 from parscale.integrators import one_step_integrators
 from pyutils.io import write_text_atomic
+from pyutils.validation import ValidationError, choice, integer
 
 #: see CouplingOptions.driver
 DRIVERS = ("callback", "run")
@@ -95,27 +96,22 @@ class CouplingOptions:
     def __post_init__(self):
         for name, low, high in (("coupling_interval", 1, 10000), ("nodes", 3, 100),
                                 ("sort_every", 0, 1_000_000)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-                    or not low <= value <= high:
-                raise ValueError(f"{name} = {value!r} is outside the allowed range: an integer "
-                                 f"in [{low}, {high}]")
-        if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme = {self.scheme!r} is not one of {', '.join(SCHEMES)}")
+            integer(name, getattr(self, name), low, high)
+        choice("scheme", self.scheme, SCHEMES)
         entries = str(self.processor_grid).split()
         if self.processor_grid and (len(entries) != 3 or not all(
                 entry == "*" or (entry.isdigit() and int(entry) >= 1) for entry in entries)):
             raise ValueError(f"processor_grid = {self.processor_grid!r} must be three entries, "
                              f"each '*' or an integer >= 1 (e.g. '* 1 1')")
-        if self.driver not in DRIVERS:
-            raise ValueError(f"driver = {self.driver!r} is not one of {', '.join(DRIVERS)}")
+        choice("driver", self.driver, DRIVERS)
         # one-step integrators (parscale's registry): resetting held particles keeps their heat
         # balance exact (a multistep method such as BDF2 would carry the pre-reset state in its
         # history for one step)
-        if self.integrator not in one_step_integrators():
-            raise ValueError(f"integrator = {self.integrator!r} is not one of "
-                             f"{', '.join(one_step_integrators())} (one-step methods keep the "
-                             f"heat of held particles exact)")
+        try:
+            choice("integrator", self.integrator, one_step_integrators())
+        except ValidationError as error:
+            raise ValidationError("integrator", f"{error} (one-step methods keep the heat of "
+                                                f"held particles exact)") from None
 
 
 @dataclasses.dataclass

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from parscale.recommend import recommend
+from pyutils.validation import in_range
 
 REFERENCE = Path(__file__).resolve().parent / "lumped_vs_1d_reference.json"
 #: the paper's bound for the uniform-temperature model in its beds (abstract, Sect. 5)
@@ -103,13 +104,9 @@ def recommend_bed(peclet: float, biot: float, tolerance: float = 0.05, *,
     >>> recommend_bed(1.0, 1e-4).model
     'lumped'
     """
-    for name, value, low, high in (("peclet", peclet, 0.0, 1e4), ("biot", biot, 0.0, 1e3)):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value <= high
-                and (value > 0 or name == "biot")):
-            raise ValueError(f"{name} = {value!r} is outside the allowed range "
-                             f"{'(' if name == 'peclet' else '['}{low:g}, {high:g}]")
-    if not (isinstance(tolerance, (int, float)) and 1e-4 <= tolerance < 1):
-        raise ValueError(f"tolerance = {tolerance!r} is outside the allowed range [1e-4, 1)")
+    in_range("peclet", peclet, 0.0, 1e4, low_open=True)
+    in_range("biot", biot, 0.0, 1e3)
+    in_range("tolerance", tolerance, 1e-4, 1.0, high_open=True)
     if biot == 0:
         return BedRecommendation("lumped", 1, 0.0, "no fluid exchange (Bi = 0)", 0.0)
     single = recommend(min(biot, 1e3), tolerance=max(tolerance, 1e-3))

@@ -51,6 +51,7 @@ from typing import Callable
 from coupling.bed import CouplingOptions
 from liggghts.case import ShearedBedCase
 from pyutils.io import write_json_atomic
+from pyutils.validation import integer, positive
 
 GRIDS = Path(__file__).resolve().parent / "grids"
 _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
@@ -92,16 +93,6 @@ class Point:
         return particles * (self.settle_strain + self.average_strain) * self.case.steps_per_strain
 
 
-def _positive(name, value):
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"sweep.{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(number) and number >= 0):
-        raise ValueError(f"sweep.{name} = {value!r} is outside the allowed range [0, inf)")
-    return number
-
-
 def load_grid(path: str | Path) -> tuple[str, list[Point]]:
     """(name, points) of a grid file; ValueError naming the field for any bad entry."""
     path = Path(path)
@@ -116,11 +107,9 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
     if unknown:
         raise ValueError(f"grid file {path}: unknown sweep field(s) {', '.join(unknown)}; "
                          f"known: {', '.join(sorted(_SWEEP_KEYS))}")
-    settle = _positive("settle_strain", sweep.get("settle_strain", 10.0))
-    average = _positive("average_strain", sweep.get("average_strain", 20.0))
-    samples = _positive("samples_per_strain", sweep.get("samples_per_strain", 2.0))
-    if average <= 0 or samples <= 0:
-        raise ValueError("sweep.average_strain and sweep.samples_per_strain must be > 0")
+    settle = positive("sweep.settle_strain", sweep.get("settle_strain", 10.0), allow_zero=True)
+    average = positive("sweep.average_strain", sweep.get("average_strain", 20.0))
+    samples = positive("sweep.samples_per_strain", sweep.get("samples_per_strain", 2.0))
     profile = sweep.get("initial_profile", "auto")
     base = dict(sweep.get("base", {}))
     try:
@@ -192,8 +181,7 @@ def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
               runner: Callable[[Point, Path], dict] = run_point,
               progress: Callable[[str], None] | None = None) -> dict[str, dict]:
     """Run every point not finished yet; returns {key: result} for all points."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 64:
-        raise ValueError(f"workers = {workers!r} is outside the allowed range [1, 64]")
+    integer("workers", workers, 1, 64)
     out = Path(out)
     (out / "points").mkdir(parents=True, exist_ok=True)
     say = progress or (lambda message: print(message, file=sys.stderr, flush=True))

@@ -39,10 +39,11 @@ def test_grid_file_expands_and_rejects_bad_fields(tmp_path):
     assert [p.case.initial_profile for p in points] == ["linear", "fin"]
     assert len({p.key for p in points}) == 2
     path.write_text(GRID.replace("biot = [1e-4, 2.0]", "biot = [1e-4, 30.0]"))
-    with pytest.raises(ValueError, match=r"biot = 30.0 is outside the allowed range \[0, 25\]"):
+    with pytest.raises(ValueError, match=r"biot = 30 is outside the allowed range \[0, 25\]"):
         load_grid(path)
     path.write_text(GRID.replace("settle_strain = 0.0", "settle_strain = -1.0"))
-    with pytest.raises(ValueError, match="settle_strain = -1.0 is outside"):
+    with pytest.raises(ValueError, match=r"sweep.settle_strain = -1 is outside the allowed "
+                                         r"range \[0, inf\)"):
         load_grid(path)
     path.write_text(GRID.replace('name = "tiny"', 'name = "tiny"\nspeed = 2'))
     with pytest.raises(ValueError, match="unknown sweep field"):
