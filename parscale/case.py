@@ -57,6 +57,7 @@ from parscale.errors import InputError
 from parscale.grid import DEFAULT_SCHEME, SCHEMES
 from parscale.integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 from parscale.particles import Particles, per_particle
+from pyutils.validation import choice, integer, positive, real
 
 BOUNDARIES = ("convective", "neumann")
 PROPERTIES = ("radius", "conductivity", "density", "heat_capacity")
@@ -80,54 +81,33 @@ _TOP_OPTIONAL = ("title",)
 
 
 # ---------------------------------------------------------------------- value helpers
-def _reject_bools(value, field: str) -> None:
-    if isinstance(value, (bool, np.bool_)):
-        raise InputError(field, f"must be a number, got the boolean {value!r}")
+def _reject_non_numbers(value, field: str) -> None:
+    """Booleans and strings, also inside (nested) lists, are not numbers (``"1.0"`` is refused,
+    not converted)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        real(field, value)  # raises: not a number
     if isinstance(value, (list, tuple)):
         for item in value:
-            _reject_bools(item, field)
-    elif isinstance(value, np.ndarray) and value.dtype.kind == "b":
-        raise InputError(field, "must be numbers, got booleans")
+            _reject_non_numbers(item, field)
+    elif isinstance(value, np.ndarray) and value.dtype.kind not in "fiu":
+        raise InputError(field, f"must be numbers, got an array of {value.dtype} values")
+
+
+def _given(value, field: str):
+    if value is None:
+        raise InputError(field, "is required (got nothing)")
+    return value
 
 
 def _float_array(value, field: str) -> np.ndarray:
     """``value`` as a float array; strings, ragged lists, booleans and None are InputErrors."""
-    if value is None:
-        raise InputError(field, "is required (got nothing)")
-    _reject_bools(value, field)
+    _reject_non_numbers(_given(value, field), field)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise InputError(field, f"must be a number or a (nested) list of numbers, got "
                                 f"{_preview(value)}") from None
     return array
-
-
-def _number(value, field: str, *, minimum: float | None = None, strict: bool = True) -> float:
-    """A finite real number, optionally > minimum (``strict``) or >= minimum."""
-    array = _float_array(value, field)
-    if array.ndim != 0:
-        raise InputError(field, f"must be a single number, got an array of shape {array.shape}")
-    number = float(array)
-    if not math.isfinite(number):
-        raise InputError(field, f"must be finite, got {number!r}")
-    if minimum is not None and (number <= minimum if strict else number < minimum):
-        raise InputError(field, f"must be {'>' if strict else '>='} {minimum:g}, got {number!r}")
-    return number
-
-
-def _integer(value, field: str, minimum: int) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise InputError(field, f"must be an integer >= {minimum}, got {_preview(value)}")
-    if value < minimum:
-        raise InputError(field, f"must be an integer >= {minimum}, got {int(value)}")
-    return int(value)
-
-
-def _choice(value, field: str, allowed: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in allowed:
-        raise InputError(field, f"unknown value {_preview(value)}; allowed: {', '.join(allowed)}")
-    return value
 
 
 def _per_particle(value, field: str, count: int, **limits) -> np.ndarray:
@@ -181,21 +161,23 @@ class Case:
 
     def __post_init__(self):
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
-        count = _integer(self.count, "particles.count", 1)
+        count = integer("particles.count", self.count, 1)
         put("count", count)
         put("radius", _per_particle(self.radius, "particles.radius", count))
         put("conductivity", _per_particle(self.conductivity, "particles.conductivity", count))
         put("density", _per_particle(self.density, "particles.density", count))
         put("heat_capacity", _per_particle(self.heat_capacity, "particles.heat_capacity", count))
-        put("nodes", _integer(self.nodes, "grid.nodes", 3))
-        put("scheme", _choice(self.scheme, "grid.scheme", SCHEMES))
-        put("integrator", _choice(self.integrator, "integrator.name", INTEGRATORS))
-        put("time_step", _number(self.time_step, "integrator.time_step", minimum=0.0))
+        put("nodes", integer("grid.nodes", self.nodes, 3))
+        put("scheme", choice("grid.scheme", self.scheme, SCHEMES))
+        put("integrator", choice("integrator.name", self.integrator, INTEGRATORS))
+        put("time_step", positive("integrator.time_step", _given(self.time_step,
+                                                                 "integrator.time_step"),
+                                  unit="s"))
         if not isinstance(self.title, str):
             raise InputError("title", f"must be a string, got {_preview(self.title)}")
         self._check_initial_temperature()
         self._check_surface()
-        end_time = _number(self.end_time, "end_time", minimum=0.0)
+        end_time = positive("end_time", _given(self.end_time, "end_time"), unit="s")
         put("end_time", end_time)
         times = _float_array(self.output_times, "output_times")
         if times.ndim != 1 or times.size == 0:
@@ -241,8 +223,9 @@ class Case:
         if isinstance(self.boundary, str) and self.boundary.lower() in _UNSUPPORTED_BOUNDARIES:
             raise InputError("surface.boundary", f"{self.boundary!r}: "
                                                  f"{_UNSUPPORTED_BOUNDARIES[self.boundary.lower()]}"
-                                                 f"; allowed: {', '.join(BOUNDARIES)}")
-        boundary = _choice(self.boundary, "surface.boundary", BOUNDARIES)
+                                                 f"; allowed values "
+                                                 f"{', '.join(map(repr, BOUNDARIES))}")
+        boundary = choice("surface.boundary", self.boundary, BOUNDARIES)
         count = self.count
         if boundary == "convective":
             for name in ("heat_transfer_coefficient", "fluid_temperature"):

@@ -1,12 +1,14 @@
 """The errors parscale raises: each names what went wrong and what is allowed."""
 
 
-class InputError(ValueError):
-    """Bad input (a case, a property, an array): names the field and the allowed values."""
+from pyutils.validation import ValidationError
 
-    def __init__(self, field: str, message: str):
-        self.field = field
-        super().__init__(f"{field}: {message}")
+#: Bad input (a case, a property, an array): names the field (``.field``) and the allowed
+#: values. The project's one validation error (:class:`pyutils.validation.ValidationError`, a
+#: ValueError) under parscale's name: ``InputError(field, message)`` reads "field: message"
+#: unless the message already starts with the field, and the checks of pyutils.validation that
+#: parscale uses raise it directly.
+InputError = ValidationError
 
 
 class StabilityError(RuntimeError):

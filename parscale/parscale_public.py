@@ -212,7 +212,8 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
         source = sources.get(error.field)
         if source is None:
             raise
-        raise InputError(f"{source} ({error.field})", str(error).split(": ", 1)[1]) from None
+        field = f"{source} ({error.field})"  # the message starts with error.field
+        raise InputError(field, field + str(error)[len(error.field):]) from None
     return ParScaleCase(folder=folder, case=case, equation=equation, particle_ids=ids,
                         boundary_values=boundary, boundary_code=code,
                         write_volume_average=commands["write_volume_average"],

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from parscale.errors import InputError
+from pyutils import validation
 
 
 def per_particle(name: str, value, count: int, *, positive: bool = True,
@@ -14,31 +14,13 @@ def per_particle(name: str, value, count: int, *, positive: bool = True,
     """``value`` (a scalar or ``count`` numbers) as a float array of length ``count``.
 
     Raises :class:`InputError` naming ``name`` for a wrong length, NaN/inf, or a value outside
-    the allowed range (> 0, or >= 0 with ``allow_zero``). Arrays are checked in one or two
-    passes without temporaries (a sum for NaN/inf, a minimum for the range): this runs on every
-    coupling step for every particle.
+    the allowed range (> 0, or >= 0 with ``allow_zero``; any finite value unless ``positive``):
+    :func:`pyutils.validation.per_particle`, which checks arrays in one or two passes without
+    temporaries (this runs on every coupling step for every particle).
     """
-    allowed = ">= 0" if allow_zero else "> 0"
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 0:
-        scalar = float(array)
-        if not math.isfinite(scalar):
-            raise InputError(name, "must be finite (found NaN or inf)")
-        if positive and (scalar < 0 or (scalar == 0 and not allow_zero)):
-            raise InputError(name, f"must be {allowed}; got {scalar!r}")
-        return np.full(count, scalar)
-    if array.shape != (count,):
-        raise InputError(name, f"needs one value or {count} values (one per particle), "
-                               f"got shape {array.shape}")
-    if not math.isfinite(float(np.add.reduce(array))) and not np.all(np.isfinite(array)):
-        raise InputError(name, f"must be finite (found NaN or inf at particle "
-                               f"{int(np.argmin(np.isfinite(array)))})")
     if positive:
-        lowest = float(array.min())
-        if lowest < 0 or (lowest == 0 and not allow_zero):
-            raise InputError(name, f"must be {allowed}; particle {int(np.argmin(array))} has "
-                                   f"{lowest!r}")
-    return array
+        return validation.per_particle(name, value, count, 0.0, low_open=not allow_zero)
+    return validation.per_particle(name, value, count, -math.inf)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,8 +35,7 @@ class Particles:
 
     @classmethod
     def create(cls, count: int, radius, conductivity, density, heat_capacity) -> "Particles":
-        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
-            raise InputError("count", f"number of particles must be an integer >= 1, got {count!r}")
+        validation.integer("count", count, 1)  # number of particles
         return cls(per_particle("radius", radius, count),
                    per_particle("conductivity", conductivity, count),
                    per_particle("density", density, count),

@@ -86,6 +86,10 @@ def _suffix(unit: str) -> str:
     return f" {unit}" if unit else ""
 
 
+def _allowed(low: float, high: float, low_open: bool, high_open: bool, unit: str) -> str:
+    return interval(low, high, low_open=low_open, high_open=high_open) + _suffix(unit)
+
+
 def _not_a_number(field: str, value: Any) -> ValidationError:
     kind = ("a boolean" if isinstance(value, (bool, np.bool_)) else
             "a string" if isinstance(value, (str, bytes)) else type(value).__name__)
@@ -121,14 +125,13 @@ def in_range(field: str, value: Any, low: float = -inf, high: float = inf, *,
              low_open: bool = False, high_open: bool = False, unit: str = "") -> float:
     """A finite real number in [low, high] (``low_open``/``high_open``: open ends) as a float."""
     number = _scalar(field, value)
-    allowed = interval(low, high, low_open=low_open, high_open=high_open)
     if not math.isfinite(number):
         raise ValidationError(field, f"{field} = {plain(number)} is not finite: the allowed "
-                                     f"range is {allowed}{_suffix(unit)}")
+                                     f"range is {_allowed(low, high, low_open, high_open, unit)}")
     if (number <= low if low_open else number < low) or \
             (number >= high if high_open else number > high):
         raise ValidationError(field, f"{field} = {plain(number)} is outside the allowed range "
-                                     f"{allowed}{_suffix(unit)}")
+                                     f"{_allowed(low, high, low_open, high_open, unit)}")
     return number
 
 
@@ -195,7 +198,6 @@ def per_particle(field: str, value: Any, count: int, low: float = 0.0, high: flo
             raise ValidationError(field, f"{field} must be one number or a list of numbers, got "
                                          f"{_preview(value)}")
         array = array.astype(float)
-    allowed = interval(low, high, low_open=low_open, high_open=high_open) + _suffix(unit)
     if array.ndim == 0:
         in_range(field, float(array), low, high, low_open=low_open, high_open=high_open,
                  unit=unit)
@@ -208,17 +210,20 @@ def per_particle(field: str, value: Any, count: int, low: float = 0.0, high: flo
     if not math.isfinite(float(np.add.reduce(array))) and not np.all(np.isfinite(array)):
         k = int(np.argmin(np.isfinite(array)))
         raise ValidationError(field, f"{field} = {plain(array[k])} ({item} {k}) is not finite: "
-                                     f"the allowed range is {allowed}")
+                                     f"the allowed range is "
+                                     f"{_allowed(low, high, low_open, high_open, unit)}")
     if low != -inf:
         lowest = float(array.min())
         if lowest < low or (low_open and lowest == low):
             k = int(np.argmin(array))
             raise ValidationError(field, f"{field} = {plain(lowest)} ({item} {k}) is outside "
-                                         f"the allowed range {allowed}")
+                                         f"the allowed range "
+                                         f"{_allowed(low, high, low_open, high_open, unit)}")
     if high != inf:
         highest = float(array.max())
         if highest > high or (high_open and highest == high):
             k = int(np.argmax(array))
             raise ValidationError(field, f"{field} = {plain(highest)} ({item} {k}) is outside "
-                                         f"the allowed range {allowed}")
+                                         f"the allowed range "
+                                         f"{_allowed(low, high, low_open, high_open, unit)}")
     return array
