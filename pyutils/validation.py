@@ -181,13 +181,22 @@ def per_particle(field: str, value: Any, count: int, low: float = 0.0, high: flo
     ...
     pyutils.validation.ValidationError: voidage = 1.2 (cell 1) is outside the allowed range (0, 1]
     """
-    if isinstance(value, np.ndarray):
+    if type(value) is float or type(value) is int:  # the common scalar: no array until the end
+        number = float(value)
+        if not (number > low if low_open else number >= low) or \
+                not (number < high if high_open else number <= high) or \
+                not math.isfinite(number):
+            in_range(field, number, low, high, low_open=low_open, high_open=high_open,
+                     unit=unit)  # raises, with the message
+        return np.full(count, number)
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        array = value
+    elif isinstance(value, np.ndarray):
         array = value
         if array.dtype.kind not in "fiu":
             raise ValidationError(field, f"{field} must be numbers, got an array of "
                                          f"{array.dtype} values")
-        if array.dtype != np.float64:
-            array = array.astype(float)
+        array = array.astype(float)
     elif isinstance(value, (Real, np.number)) and not isinstance(value, (bool, np.bool_)):
         array = np.asarray(float(value))
     else:
