@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pyutils.validation import positive
+
 
 def row_lookup(ids_in_solver_order: np.ndarray, largest_id: int | None = None) -> np.ndarray:
     """Lookup table ``table[id] = solver row`` (-1 for ids the solver does not hold).
@@ -92,8 +94,7 @@ def contact_heat_rate(accumulated_temperature, written_temperature, heat_capacit
     >>> contact_heat_rate(np.array([301.0]), np.array([300.0]), np.array([2.0]), 0.5).tolist()
     [4.0]
     """
-    if not interval > 0:
-        raise ValueError(f"interval must be > 0 s, got {interval!r}")
+    positive("interval", interval, unit="s")
     return (np.asarray(accumulated_temperature, float) - written_temperature) * (
         np.asarray(heat_capacity_total, float) / interval)
 

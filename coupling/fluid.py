@@ -103,7 +103,6 @@ the same order.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from scipy.linalg import solve_banded

@@ -31,6 +31,7 @@ import numpy as np
 from coupling.fluid import FluidColumn, sphere_split
 from pyutils.io import write_text_atomic
 from pyutils.openfoam import run_allrun
+from pyutils.validation import integer
 
 TEMPLATE = Path(__file__).resolve().parent.parent / "openfoam_cases" / "fluid_column"
 CASE_TOOLS = TEMPLATE.parent / "tools"
@@ -81,8 +82,7 @@ def write_case(column: FluidColumn, constant, coefficient, directory: str | Path
     if np.ptp(column.voidage) > 1e-12 * float(np.max(column.voidage)):
         raise ValueError("the OpenFOAM case needs a uniform voidage (scalarTransportFoam has one "
                          "constant DT): build the column with voidage=<one value>")
-    if not (isinstance(intervals, int) and intervals >= 1):
-        raise ValueError(f"intervals must be an integer >= 1, got {intervals!r}")
+    integer("intervals", intervals, 1)
     directory = Path(directory)
     if directory.exists():
         shutil.rmtree(directory)

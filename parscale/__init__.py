@@ -9,6 +9,7 @@ from parscale.grid import DEFAULT_SCHEME, SCHEMES, discretisation
 from parscale.integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 from parscale.particles import Particles
 from parscale.solver import ParticleHeatSolver
+from pyutils.validation import positive
 
 __all__ = ["Case", "simulate", "DivergenceError", "InputError", "StabilityError", "DEFAULT_SCHEME", "SCHEMES",
            "discretisation", "DEFAULT_INTEGRATOR", "INTEGRATORS", "Particles",
@@ -29,8 +30,7 @@ def cooling_curve(biot: float, fourier, nodes: int = 25, scheme: str = DEFAULT_S
     fourier = np.asarray(fourier, dtype=float)
     if fourier.ndim != 1 or np.any(np.diff(fourier) < 0) or np.any(fourier < 0):
         raise InputError("fourier", "must be a 1-D increasing array of values >= 0")
-    if not (np.isfinite(biot) and biot >= 0):
-        raise InputError("biot", f"must be finite and >= 0, got {biot!r}")
+    positive("biot", biot, allow_zero=True)
     particles = Particles.create(1, radius=1.0, conductivity=1.0, density=1.0, heat_capacity=1.0)
     solver = ParticleHeatSolver(particles, nodes=nodes, scheme=scheme, integrator=integrator,
                                 initial_temperature=2.0)

@@ -39,6 +39,7 @@ import functools
 import numpy as np
 
 from parscale.errors import InputError
+from pyutils.validation import integer
 
 SCHEMES = ("compact4", "cds", "fv", "lumped")
 DEFAULT_SCHEME = "compact4"
@@ -200,8 +201,7 @@ def discretisation(scheme: str = DEFAULT_SCHEME, nodes: int = 10) -> Discretisat
         for array in (built.mass, built.stiffness, built.node_radius, built.heat_weights):
             array.setflags(write=False)
         return built
-    if isinstance(nodes, bool) or not isinstance(nodes, (int, np.integer)) or nodes < 3:
-        raise InputError("nodes", f"must be an integer >= 3, got {nodes!r}")
+    integer("nodes", nodes, 3)
     built = {"cds": _cds, "fv": _fv, "compact4": _compact4}[scheme](int(nodes))
     for array in (built.mass, built.stiffness, built.node_radius, built.heat_weights):
         array.setflags(write=False)

@@ -28,6 +28,7 @@ from parscale.errors import InputError
 from parscale.particles import Particles
 from parscale.solver import ParticleHeatSolver
 from pyutils.analytical import sphere_cooling_mean_theta, sphere_cooling_theta
+from pyutils.validation import in_range, positive
 
 NODE_LADDER = (3, 4, 5, 6, 8, 10, 13, 17, 25, 33, 49)
 
@@ -91,12 +92,10 @@ def recommend(biot: float, tolerance: float = 1e-3, fourier_end: float | None = 
     >>> r.model, r.nodes
     ('1-D', 8)
     """
-    if not (isinstance(biot, (int, float)) and math.isfinite(biot) and 0 < biot <= 1e3):
-        raise InputError("biot", f"must be in (0, 1000], got {biot!r}")
-    if not (isinstance(tolerance, (int, float)) and 1e-9 <= tolerance < 1):
-        raise InputError("tolerance", f"must be in [1e-9, 1), got {tolerance!r}")
-    if fourier_end is not None and not (math.isfinite(fourier_end) and fourier_end > 0):
-        raise InputError("fourier_end", f"must be > 0, got {fourier_end!r}")
+    in_range("biot", biot, 0.0, 1e3, low_open=True)
+    in_range("tolerance", tolerance, 1e-9, 1.0, high_open=True)
+    if fourier_end is not None:
+        positive("fourier_end", fourier_end)
     fourier = _fourier_samples(biot, fourier_end)
     lumped_error = _model_error(biot, fourier, "lumped", 1)
     if lumped_error <= tolerance:

@@ -22,6 +22,8 @@ import functools
 import numpy as np
 from scipy.optimize import brentq
 
+from pyutils.validation import positive
+
 
 @functools.lru_cache(maxsize=64)
 def _eigenvalues(biot_radius: float, count: int) -> np.ndarray:
@@ -46,8 +48,7 @@ def sphere_robin_eigenvalues(biot: float, count: int = 400) -> np.ndarray:
     >>> round(float(sphere_robin_eigenvalues(1.0, 1)[0]), 6)  # Bi_R = 0.5
     1.165561
     """
-    if not biot > 0:
-        raise ValueError(f"biot must be > 0, got {biot}")
+    positive("biot", biot)
     return _eigenvalues(float(biot) / 2.0, int(count))
 
 

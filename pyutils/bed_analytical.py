@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 
+from pyutils.validation import positive
+
 
 def decay_rate(biot: float, morphology: float, exponent: str = "paper") -> float:
     """m in theta ~ exp(+-m y*): Bi g* (Eq. 31 as printed) or sqrt(Bi g*) (exact, Eq. 30)."""
@@ -37,8 +39,7 @@ def fin_profile(y_star, biot: float, morphology: float, height_star: float, thet
     Eq. 36 rearranged, evaluated without overflow for large m H* and with the linear limit
     theta_0 + (theta_H - theta_0) y*/H* as m -> 0.
     """
-    if height_star <= 0:
-        raise ValueError(f"height_star = {height_star} must be > 0")
+    positive("height_star", height_star)
     y = np.asarray(y_star, dtype=float)
     m = decay_rate(biot, morphology, exponent)
     a = m * height_star

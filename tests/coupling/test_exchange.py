@@ -62,7 +62,7 @@ def test_contact_heat_rate_inverts_liggghts_explicit_update():
         temperature = temperature + step_flux * dt / heat_capacity_total
     rate = exchange.contact_heat_rate(temperature, written, heat_capacity_total, 3 * dt)
     assert rate == pytest.approx(flux.mean(axis=0), rel=1e-9)
-    with pytest.raises(ValueError, match="interval must be > 0"):
+    with pytest.raises(ValueError, match=r"interval = 0 is outside the allowed range \(0, inf\) s"):
         exchange.contact_heat_rate(temperature, written, heat_capacity_total, 0.0)
 
 
