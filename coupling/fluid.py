@@ -1,6 +1,7 @@
 """A fluid that warms and cools: the 1-D fluid temperature of the sheared periodic box, with
-Gunn (or Ranz-Marshall) heat transfer coefficients per particle and a stable particle-fluid
-heat exchange (issue 6; the fluid model the paper names as future work, Sect. 2, 3.3, 5).
+heat transfer coefficients per particle from a registered Nusselt correlation (Gunn by
+default) and a stable particle-fluid heat exchange (issue 6; the fluid model the paper names
+as future work, Sect. 2, 3.3, 5).
 
 Why one dimension is enough here
 --------------------------------
@@ -38,7 +39,8 @@ heat over the cells: what one particle gives, the cells receive, exactly.
 Heat transfer coefficient (paper Eq. 21 with Nu from pyutils.correlations)::
 
     alpha_i = Nu_i lambda_f / d_p,i,  Nu_i = Nu_Gunn(Re_i, Pr, eps_i) (default)
-                                        or Nu_Ranz_Marshall(Re_i, Pr)
+                                        or any correlation registered in
+                                        pyutils.correlations (Ranz-Marshall, Whitaker, ...)
                                         (or a fixed alpha: correlation = "constant")
     Re_i = eps_i rho_f |v_i - u_f,i| d_p,i / mu_f                                        (F3)
 

@@ -122,8 +122,7 @@ def slab_voidage(y, radii, edges, cross_section: float) -> np.ndarray:
     edges = np.asarray(edges, float)
     if edges.ndim != 1 or edges.size < 2 or np.any(np.diff(edges) <= 0):
         raise ValueError("edges must be an increasing 1-D array of at least two slab limits")
-    if not cross_section > 0:
-        raise ValueError(f"cross_section must be > 0 m2, got {cross_section!r}")
+    positive("cross_section", cross_section, unit="m2")
     low = np.clip(edges[None, :-1] - y, -radius, radius)
     high = np.clip(edges[None, 1:] - y, -radius, radius)
 
