@@ -52,11 +52,10 @@ from liggghts import callback as dem_callback
 from liggghts.engine import Liggghts
 from parscale import ParticleHeatSolver, Particles
 from parscale.grid import SCHEMES
+from parscale.integrators import one_step_integrators
 from pyutils.io import write_text_atomic
+from pyutils.validation import ValidationError, choice, integer
 
-#: one-step integrators: resetting held particles keeps their heat balance exact (a multistep
-#: method such as BDF2 would carry the pre-reset state in its history for one step)
-ONE_STEP_INTEGRATORS = ("backward_euler", "crank_nicolson", "exponential")
 #: see CouplingOptions.driver
 DRIVERS = ("callback", "run")
 #: callback driver: DEM steps per LIGGGHTS run at most, so that an error raised inside the
@@ -97,24 +96,22 @@ class CouplingOptions:
     def __post_init__(self):
         for name, low, high in (("coupling_interval", 1, 10000), ("nodes", 3, 100),
                                 ("sort_every", 0, 1_000_000)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-                    or not low <= value <= high:
-                raise ValueError(f"{name} = {value!r} is outside the allowed range: an integer "
-                                 f"in [{low}, {high}]")
-        if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme = {self.scheme!r} is not one of {', '.join(SCHEMES)}")
+            integer(name, getattr(self, name), low, high)
+        choice("scheme", self.scheme, SCHEMES)
         entries = str(self.processor_grid).split()
         if self.processor_grid and (len(entries) != 3 or not all(
                 entry == "*" or (entry.isdigit() and int(entry) >= 1) for entry in entries)):
             raise ValueError(f"processor_grid = {self.processor_grid!r} must be three entries, "
                              f"each '*' or an integer >= 1 (e.g. '* 1 1')")
-        if self.driver not in DRIVERS:
-            raise ValueError(f"driver = {self.driver!r} is not one of {', '.join(DRIVERS)}")
-        if self.integrator not in ONE_STEP_INTEGRATORS:
-            raise ValueError(f"integrator = {self.integrator!r} is not one of "
-                             f"{', '.join(ONE_STEP_INTEGRATORS)} (one-step methods keep the "
-                             f"heat of held particles exact)")
+        choice("driver", self.driver, DRIVERS)
+        # one-step integrators (parscale's registry): resetting held particles keeps their heat
+        # balance exact (a multistep method such as BDF2 would carry the pre-reset state in its
+        # history for one step)
+        try:
+            choice("integrator", self.integrator, one_step_integrators())
+        except ValidationError as error:
+            raise ValidationError("integrator", f"{error} (one-step methods keep the heat of "
+                                                f"held particles exact)") from None
 
 
 @dataclasses.dataclass
