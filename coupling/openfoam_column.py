@@ -71,7 +71,7 @@ import numpy as np
 
 from coupling.fluid import FluidColumn, _real
 from coupling.openfoam_fluid import CASE_TOOLS, TEMPLATE, _dictionary, read_temperature
-from pyutils.io import write_text_atomic
+from pyutils.io import claim_folder, write_text_atomic
 
 __all__ = ["OpenFOAMFluidColumn", "compare_coupled_runs"]
 
@@ -128,10 +128,8 @@ class OpenFOAMFluidColumn(FluidColumn):
         from pyutils.openfoam import environment
 
         self._env = environment()
-        directory = self.directory
-        if directory.exists():
-            shutil.rmtree(directory)
-        shutil.copytree(TEMPLATE, directory)
+        directory = claim_folder(self.directory, force=True)  # replaces only a case it made
+        shutil.copytree(TEMPLATE, directory, dirs_exist_ok=True)
         (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
         n, dx, dz = self.cells, self.dx, self.dz
         cross = self.renewal_rate > 0

@@ -31,7 +31,9 @@ is written atomically to ``<out>/points/<key>.json`` together with the parameter
 (LIGGGHTS instances never share a process); progress lines give the points done, the CPU time
 spent and an estimate of the time left from the measured cost per particle-step.
 
-CLI: ``python -m coupling.sweep GRID.toml --out DIR [--workers N]``.
+CLI: ``python -m coupling.sweep GRID.toml --out DIR [--workers N]``. A stored point is reused
+only if it passes :func:`result_problem` (finite required fields); a damaged one is named and
+recomputed. ``--out`` must be new, empty or an earlier sweep's folder (never another folder).
 """
 from __future__ import annotations
 
@@ -50,7 +52,8 @@ from typing import Callable
 
 from coupling.bed import CouplingOptions
 from liggghts.case import ShearedBedCase
-from pyutils.io import write_json_atomic
+from pyutils.cli import main_wrapper
+from pyutils.io import claim_folder, finite_or_none, write_json_atomic
 
 GRIDS = Path(__file__).resolve().parent / "grids"
 _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
@@ -59,6 +62,30 @@ _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
 
 #: CouplingOptions fields that do not change a point's result (kept out of its key)
 RESULT_NEUTRAL_OPTIONS = ("driver",)
+#: What a point's result must hold (finite numbers) to be reused or summarised: the fields the
+#: sweep's readers (coupling.paper) take from it, as paths of keys.
+RESULT_REQUIRED = (("conductive_flux", "mean"), ("conductive_flux", "standard_error"),
+                   ("convective_flux", "mean"), ("convective_flux", "standard_error"),
+                   ("total_flux", "mean"), ("energy_ledger", "relative_residual"))
+
+
+def result_problem(result) -> str | None:
+    """Why ``result`` is not a usable point result (None: it is): not a dict, a required field
+    (:data:`RESULT_REQUIRED`) missing, or not a finite number."""
+    if not isinstance(result, dict):
+        return f"the result is a {type(result).__name__}, not a table of fields"
+    for keys in RESULT_REQUIRED:
+        value = result
+        for key in keys:
+            value = value.get(key) if isinstance(value, dict) else None
+        name = ".".join(keys)
+        if value is None:
+            return f"required field {name} is missing"
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"field {name} = {value!r} is not a number"
+        if not math.isfinite(value):
+            return f"field {name} = {value} is not finite"
+    return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,11 +134,20 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
+    except OSError as error:
+        raise ValueError(f"grid file {path}: cannot be read: {error.strerror or error}") \
+            from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise ValueError(f"grid file {path}: cannot be parsed: {error}") from None
-    if "sweep" not in data:
+    if not isinstance(data.get("sweep"), dict):
         raise ValueError(f"grid file {path}: no [sweep] table")
     sweep = data["sweep"]
+    name = sweep.get("name", path.stem)
+    if not (isinstance(name, str) and name not in ("", ".", "..") and "/" not in name
+            and "\\" not in name and not name.startswith("~") and "\0" not in name):
+        raise ValueError(f"grid file {path}: sweep.name = {name!r} must be a plain file name "
+                         f"(no folders, not absolute): the summary is written as "
+                         f"<out>/<name>.json and must stay inside --out")
     unknown = sorted(set(sweep) - _SWEEP_KEYS)
     if unknown:
         raise ValueError(f"grid file {path}: unknown sweep field(s) {', '.join(unknown)}; "
@@ -122,35 +158,42 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
     if average <= 0 or samples <= 0:
         raise ValueError("sweep.average_strain and sweep.samples_per_strain must be > 0")
     profile = sweep.get("initial_profile", "auto")
+    for table in ("base", "options", "grid"):
+        if not isinstance(sweep.get(table, {}), dict):
+            raise ValueError(f"grid file {path}: sweep.{table} must be a table ([sweep.{table}])")
     base = dict(sweep.get("base", {}))
     try:
         options = CouplingOptions(**sweep.get("options", {}))
     except TypeError as error:
         raise ValueError(f"grid file {path}: sweep.options: {error}") from None
     grid = sweep.get("grid", {})
-    for name, values in grid.items():
+    for field, values in grid.items():
         if not isinstance(values, list) or not values:
-            raise ValueError(f"grid file {path}: sweep.grid.{name} must be a non-empty list")
+            raise ValueError(f"grid file {path}: sweep.grid.{field} must be a non-empty list")
     combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())] \
         if grid else []
-    combos += [dict(point) for point in sweep.get("points", [])]
+    explicit = sweep.get("points", [])
+    if not isinstance(explicit, list) or not all(isinstance(item, dict) for item in explicit):
+        raise ValueError(f"grid file {path}: sweep.points must be a list of tables "
+                         f"([[sweep.points]])")
+    combos += [dict(point) for point in explicit]
     if not combos:
         raise ValueError(f"grid file {path}: neither sweep.grid nor sweep.points gives a point")
     points = []
     for combo in combos:
         fields = {**base, **combo}
-        if "initial_profile" not in fields:
-            if profile == "auto":
-                fields["initial_profile"] = "fin" if fields.get("biot", 1e-4) >= 0.1 \
-                    else "linear"
-            else:
-                fields["initial_profile"] = profile
         try:
+            if "initial_profile" not in fields:
+                if profile == "auto":
+                    fields["initial_profile"] = "fin" if fields.get("biot", 1e-4) >= 0.1 \
+                        else "linear"
+                else:
+                    fields["initial_profile"] = profile
             case = ShearedBedCase.from_mapping(fields)
         except (ValueError, TypeError) as error:
             raise ValueError(f"grid file {path}: point {combo}: {error}") from None
         points.append(Point(case, options, settle, average, samples))
-    return str(sweep.get("name", path.stem)), points
+    return name, points
 
 
 def run_point(point: Point, directory: str | Path) -> dict:
@@ -169,23 +212,39 @@ def _worker(arguments):
     point, out, runner = arguments
     path = Path(out) / "points" / f"{point.key}.json"
     result = runner(point, Path(out) / "runs" / point.key)
+    problem = result_problem(result)
+    if problem is not None:  # a diverged or broken run is never stored as done
+        raise RuntimeError(f"sweep point {point.key} (peclet {point.case.peclet:g}, biot "
+                           f"{point.case.biot:g}): {problem}; nothing stored for it")
     write_json_atomic(path, {"parameters": point.parameters(), "key": point.key,
                              "result": result})
     return point.key, result
 
 
-def finished(point: Point, out: str | Path) -> dict | None:
-    """The stored result of ``point`` if it exists and was made with the same parameters."""
+def finished(point: Point, out: str | Path,
+             say: Callable[[str], None] | None = None) -> dict | None:
+    """The stored result of ``point`` if it exists, was made with the same parameters and
+    passes :func:`result_problem`; otherwise None (recompute), and a file that exists but is
+    damaged (not JSON, binary, a list, a result that fails the check) is named to ``say``."""
     path = Path(out) / "points" / f"{point.key}.json"
     if not path.exists():
         return None
     try:
         stored = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return None
-    if stored.get("parameters") != json.loads(json.dumps(point.parameters())):
-        return None
-    return stored["result"]
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        problem = f"not readable as JSON ({error})"
+    else:
+        if not isinstance(stored, dict):
+            problem = f"holds a {type(stored).__name__}, not a point"
+        elif stored.get("parameters") != json.loads(json.dumps(point.parameters())):
+            return None  # another point's parameters (recomputed, as a key clash would be)
+        else:
+            problem = result_problem(stored.get("result"))
+            if problem is None:
+                return stored["result"]
+    if say is not None:
+        say(f"sweep: stored point {path} is damaged ({problem}): recomputing it")
+    return None
 
 
 def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
@@ -194,12 +253,12 @@ def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
     """Run every point not finished yet; returns {key: result} for all points."""
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 64:
         raise ValueError(f"workers = {workers!r} is outside the allowed range [1, 64]")
-    out = Path(out)
+    out = claim_folder(out, keep=True)  # a sweep's own folder resumes; the user's is refused
     (out / "points").mkdir(parents=True, exist_ok=True)
     say = progress or (lambda message: print(message, file=sys.stderr, flush=True))
     results, todo = {}, []
     for point in points:
-        stored = finished(point, out)
+        stored = finished(point, out, say)
         if stored is None:
             todo.append(point)
         else:
@@ -225,9 +284,8 @@ def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
             cost_done += cost
             cost_left -= cost
             elapsed = time.perf_counter() - started
-            left = elapsed / cost_done * cost_left if cost_done else math.nan
             say(f"sweep: {count}/{len(todo)} run ({len(results)}/{len(points)} in all), "
-                f"{elapsed:.0f} s so far, about {left:.0f} s left")
+                f"{elapsed:.0f} s so far, {_time_left(elapsed, cost_done, cost_left)}")
     finally:
         if pool is not None:
             pool.close()
@@ -235,8 +293,26 @@ def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
     return results
 
 
+def _time_left(elapsed: float, cost_done: float, cost_left: float) -> str:
+    """'about N s left' from the cost per particle-step so far (never negative: the float
+    sum of the remaining costs can end a hair below zero)."""
+    if cost_done <= 0:
+        return "time left unknown"
+    return f"about {max(0.0, elapsed / cost_done * max(cost_left, 0.0)):.0f} s left"
+
+
+def write_summary(path: str | Path, name: str, points: list[Point],
+                  results: dict[str, dict]) -> Path:
+    """``<out>/<name>.json``: every point's parameters and result; a non-finite value is
+    written as ``null`` (strict JSON, no ``NaN`` literal)."""
+    return write_json_atomic(path, finite_or_none(
+        {"name": name, "points": [{"parameters": p.parameters(), "result": results[p.key]}
+                                  for p in points]}), allow_nan=False)
+
+
+@main_wrapper("python -m coupling.sweep")
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m coupling.sweep",
+    parser = argparse.ArgumentParser(prog="python -m coupling.sweep", allow_abbrev=False,
                                      description=__doc__.splitlines()[0])
     parser.add_argument("grid", help="grid file (TOML), e.g. coupling/grids/fig12.toml")
     parser.add_argument("--out", required=True, help="output folder (points/, runs/)")
@@ -244,9 +320,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     name, points = load_grid(args.grid)
     results = run_sweep(points, args.out, workers=args.workers)
-    write_json_atomic(Path(args.out) / f"{name}.json",
-                      {"name": name, "points": [{"parameters": p.parameters(),
-                                                 "result": results[p.key]} for p in points]})
+    write_summary(Path(args.out) / f"{name}.json", name, points, results)
     return 0
 
 

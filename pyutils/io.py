@@ -1,13 +1,137 @@
-"""Atomic writes: a result file is either complete or absent, never half written."""
+"""Atomic writes and folder ownership: a result is complete or absent, and the project never
+deletes or overwrites a folder it did not make.
+
+* :func:`write_atomic`, :func:`write_text_atomic`, :func:`write_json_atomic`: one file.
+* :func:`atomic_folder`: a whole result set (several files) appears in one rename.
+* :func:`claim_folder`: the one gate before the project writes into, empties or replaces a
+  folder. Folders the project makes carry the stamp file :data:`STAMP`; a non-empty folder
+  without it is the user's and is refused (:class:`FolderNotOurs`, a ValueError: exit code 2).
+
+Files and folders are created with the modes the umask gives (0666 / 0777 minus the umask),
+as ``open`` and ``mkdir`` would, not the 0600 / 0700 of :mod:`tempfile`.
+"""
 from __future__ import annotations
 
+import contextlib
 import json
+import math
 import os
+import shutil
 import tempfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
+
+#: The stamp file the project writes into every folder it creates (cases, result folders, runs).
+STAMP = ".particlebed-case"
+
+
+class FolderNotOurs(ValueError):
+    """A folder the project may not empty or replace (not made by it, or not without force)."""
+
+
+def _umask() -> int:
+    try:  # Linux >= 4.7: read it without changing it (os.umask is process-wide)
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _stamp(folder: Path) -> None:
+    (folder / STAMP).write_text("made by particlebed-heat; the project may replace this "
+                                "folder (and only folders with this file)\n")
+
+
+def is_ours(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a folder the project made (it holds :data:`STAMP`)."""
+    return (Path(path) / STAMP).is_file()
+
+
+def claim_folder(path: str | os.PathLike, *, force: bool = False, keep: bool = False) -> Path:
+    """Make ``path`` a folder the project may write into, or refuse; return it as a Path.
+
+    * absent or empty: created (parents too) and stamped with :data:`STAMP`;
+    * not a folder, or non-empty without the stamp (the user's): :class:`FolderNotOurs` naming
+      it, whatever ``force`` says;
+    * stamped, ``keep=True``: used as it is (resuming: a sweep's points, the stage folders);
+    * stamped, ``force=True``: emptied (only the project's own folder is deleted) and stamped;
+    * stamped, neither: :class:`FolderNotOurs` (an earlier result is not replaced silently;
+      a CLI passes ``force`` from its ``--force``).
+
+    Call it before any solver starts, so that a refusal costs nothing.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise FolderNotOurs(f"{path} exists and is not a folder: choose another output folder")
+    if path.is_dir() and any(path.iterdir()):
+        if not is_ours(path):
+            raise FolderNotOurs(
+                f"{path} is not empty and was not made by this project (no {STAMP} file in "
+                f"it): refusing to write into it or replace it; choose an empty or new folder "
+                f"(if it is an earlier output of this project, remove it yourself)")
+        if keep:
+            return path
+        if not force:
+            raise FolderNotOurs(f"{path} holds an earlier result of this project: pass --force "
+                                f"(force=True) to replace it, or choose another folder")
+        shutil.rmtree(path)
+    path.mkdir(parents=True, exist_ok=True)
+    _stamp(path)
+    return path
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str | os.PathLike, *, force: bool = False) -> Iterator[Path]:
+    """Write a result set (a folder of files) so that it appears complete or not at all.
+
+    ``with atomic_folder(out, force=args.force) as folder: write files into folder`` writes into
+    a temporary folder ``.<name>.partial-*`` beside ``out`` (same file system) and, when the
+    block ends without an exception, renames it to ``out`` in one step. An exception (or a
+    kill) leaves ``out`` as it was: the temporary folder is removed (after a kill it stays,
+    hidden, and :func:`atomic_folder` removes such leftovers the next time). ``out`` may exist
+    only as a folder :func:`claim_folder` accepts with ``force`` (checked before the block runs,
+    so a refusal costs nothing, and again before the rename); the old set is renamed aside and
+    deleted after the new one is in place. The folder is stamped with :data:`STAMP`.
+    """
+    path = Path(path).absolute()
+    _check_replaceable(path, force)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    for leftover in path.parent.glob(f".{path.name}.partial-*"):
+        if leftover.is_dir() and is_ours(leftover):
+            shutil.rmtree(leftover, ignore_errors=True)
+    temporary = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.partial-"))
+    try:
+        os.chmod(temporary, 0o777 & ~_umask())
+        _stamp(temporary)
+        yield temporary
+        _check_replaceable(path, force)
+        aside = None
+        if path.exists():
+            aside = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.old-"))
+            os.replace(path, aside / path.name)
+        os.replace(temporary, path)
+        if aside is not None:
+            shutil.rmtree(aside, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(temporary, ignore_errors=True)
+        raise
+
+
+def _check_replaceable(path: Path, force: bool) -> None:
+    if path.exists() and not (path.is_dir() and not any(path.iterdir())):
+        if not path.is_dir() or not is_ours(path):
+            raise FolderNotOurs(
+                f"{path} exists and was not made by this project (no {STAMP} file in it): "
+                f"refusing to replace it; choose a new folder")
+        if not force:
+            raise FolderNotOurs(f"{path} holds an earlier result of this project: pass --force "
+                                f"(force=True) to replace it, or choose another folder")
 
 
 def write_atomic(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
@@ -19,6 +143,7 @@ def write_atomic(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
                                          suffix=path.suffix)
     os.close(handle)
     try:
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes 0600; a result file is shared
         write(temporary)
         os.replace(temporary, path)
     except BaseException:
@@ -49,9 +174,26 @@ def _to_json(value: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def write_json_atomic(path: str | os.PathLike, data: Any, indent: int | None = 1) -> Path:
-    """Write ``data`` as JSON atomically (numpy arrays and scalars are converted)."""
-    return write_text_atomic(path, json.dumps(data, indent=indent, default=_to_json) + "\n")
+def write_json_atomic(path: str | os.PathLike, data: Any, indent: int | None = 1, *,
+                      allow_nan: bool = True) -> Path:
+    """Write ``data`` as JSON atomically (numpy arrays and scalars are converted).
+
+    ``allow_nan=False`` refuses (ValueError) a NaN or infinity anywhere in ``data`` instead of
+    writing the non-standard ``NaN`` literal (use it for results other programs read)."""
+    text = json.dumps(data, indent=indent, default=_to_json, allow_nan=allow_nan)
+    return write_text_atomic(path, text + "\n")
+
+
+def finite_or_none(value: Any) -> Any:
+    """``value`` with every non-finite float (also inside lists and dicts) replaced by None:
+    JSON's ``null`` instead of the ``NaN`` literal that strict readers reject."""
+    if isinstance(value, dict):
+        return {key: finite_or_none(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_none(item) for item in value]
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        return None
+    return value
 
 
 def save_figure_atomic(figure, path: str | os.PathLike, **kwargs) -> Path:

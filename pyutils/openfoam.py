@@ -13,7 +13,10 @@ import os
 import re
 import shutil
 import subprocess
+import tempfile
+import time
 from pathlib import Path
+from typing import Callable
 
 #: Where the Debian package keeps etc/controlDict.
 DEFAULT_PROJECT_DIR = "/usr/share/openfoam"
@@ -133,23 +136,50 @@ def check_solver_log(log: str | os.PathLike, application: str, *, steady: bool =
     return {"last_time": time, "iterations": len(_TIME_LINE.findall(text))}
 
 
-def run_allrun(case: str | os.PathLike, nprocs: int = 1, timeout: float | None = None) -> str:
+def run_allrun(case: str | os.PathLike, nprocs: int = 1, timeout: float | None = None,
+               progress: Callable[[str], None] | None = None,
+               progress_interval: float = 15.0) -> str:
     """Run ``./Allrun [-np N]`` in ``case``; raise OpenFOAMError naming the failed step.
 
     Returns the script's output. The failing application is taken from the helpers'
     ``step failed: APP (... see LOG)`` line, and its log is examined for the time step reached.
+    ``progress`` (e.g. ``print``) gets a line every ``progress_interval`` seconds: the step
+    running (the newest log) and the last time step it reached.
     """
     case = Path(case)
     if not isinstance(nprocs, int) or isinstance(nprocs, bool) or nprocs < 1:
         raise ValueError(f"nprocs must be a positive integer, got {nprocs!r}")
     env = environment()
     command = ["./Allrun"] + (["-np", str(nprocs)] if nprocs > 1 else [])
-    try:
-        process = subprocess.run(command, cwd=case, env=env, capture_output=True, text=True,
-                                 timeout=timeout)
-    except subprocess.TimeoutExpired as error:
-        raise OpenFOAMError("Allrun", f"timed out after {timeout} s in {case}") from error
-    output = process.stdout + process.stderr
+    with tempfile.TemporaryFile("w+") as stdout, tempfile.TemporaryFile("w+") as stderr:
+        process = subprocess.Popen(command, cwd=case, env=env, stdout=stdout, stderr=stderr,
+                                   text=True)
+        started = time.monotonic()
+        try:
+            while True:
+                waited = time.monotonic() - started
+                wait = progress_interval if progress else None
+                if timeout is not None:
+                    wait = min(wait, timeout - waited) if wait else timeout - waited
+                try:
+                    process.wait(timeout=max(wait, 0.0) if wait is not None else None)
+                    break
+                except subprocess.TimeoutExpired:
+                    if timeout is not None and time.monotonic() - started >= timeout:
+                        process.kill()
+                        process.wait()
+                        raise OpenFOAMError("Allrun", f"timed out after {timeout} s in {case}") \
+                            from None
+                    if progress:
+                        progress(_progress_line(case, time.monotonic() - started))
+        except BaseException:  # Ctrl-C: the solver stops with us
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+            raise
+        stdout.seek(0)
+        stderr.seek(0)
+        output = stdout.read() + stderr.read()
     if process.returncode != 0:
         failed = _FAILED_STEP.search(output)
         if failed:
@@ -167,3 +197,17 @@ def run_allrun(case: str | os.PathLike, nprocs: int = 1, timeout: float | None =
         raise OpenFOAMError("Allrun", f"exited with status {process.returncode}: "
                             f"{output.strip()[-500:]}")
     return output
+
+
+def _progress_line(case: Path, elapsed: float) -> str:
+    """What a running case is doing: its newest log and the last time step in it."""
+    logs = [path for path in case.glob("**/log.*") if path.is_file()]
+    if not logs:
+        return f"{case.name}: {elapsed:.0f} s, starting"
+    newest = max(logs, key=lambda path: path.stat().st_mtime)
+    with open(newest, "rb") as stream:  # the tail is enough for the last 'Time = '
+        stream.seek(max(0, newest.stat().st_size - 20000))
+        reached = last_time(stream.read().decode(errors="replace"))
+    step = newest.name.removeprefix("log.")
+    return (f"{case.name}: {elapsed:.0f} s, {step}"
+            + (f" at Time = {reached}" if reached is not None else ""))

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pyutils.cli import main_wrapper
+
 #: The case templates under version control.
 TEMPLATE = Path(__file__).resolve().parent.parent / "openfoam_cases" / "sphere_cht"
 #: The shell helpers every case sources (replace the missing RunFunctions).
@@ -660,18 +662,24 @@ def _set(path: Path, entries: dict) -> None:
 
 
 def generate_case(parameters: SphereChtParameters, directory: str | os.PathLike,
-                  template: str | os.PathLike = TEMPLATE) -> Path:
-    """Write a runnable case for ``parameters`` into ``directory`` (replaced if it exists).
+                  template: str | os.PathLike = TEMPLATE, *, force: bool = True) -> Path:
+    """Write a runnable case for ``parameters`` into ``directory``.
+
+    ``directory`` may be absent, empty, or a case this function made earlier (it carries
+    :data:`pyutils.io.STAMP`), which ``force=True`` replaces; any other non-empty folder is
+    refused with :class:`pyutils.io.FolderNotOurs` (a ValueError) naming it, and nothing in it
+    is touched (see :func:`pyutils.io.claim_folder`).
 
     The template's dictionaries are copied and the parameter-dependent entries rewritten with
     PyFoam's ParsedParameterFile; ``parameters.json`` records what made the case. Run it with
     :func:`run_case` (or ``./Allrun [-np N]`` inside it).
     """
+    from pyutils.io import claim_folder
+
     parameters.validate()
-    directory = Path(directory)
-    if directory.exists():
-        shutil.rmtree(directory)
-    shutil.copytree(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS))
+    directory = claim_folder(directory, force=force)
+    shutil.copytree(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS),
+                    dirs_exist_ok=True)
     (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
 
     blockmesh = (blockmesh_entries_3d(parameters) if parameters.geometry == "3d"
@@ -868,7 +876,8 @@ def max_deviation(series: dict, biot: float, fourier_max: float = 1.0) -> dict:
 
 def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, nprocs: int = 1,
              timeout: float | None = 3600,
-             coupling_tolerance: float | None = COUPLING_TOLERANCE) -> dict:
+             coupling_tolerance: float | None = COUPLING_TOLERANCE, *, force: bool = True,
+             progress=None) -> dict:
     """Generate, run and check one case; return (and write as results.json) its results.
 
     Raises :class:`pyutils.openfoam.OpenFOAMError` naming the solver and time step when a step
@@ -879,15 +888,15 @@ def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, npro
     from pyutils import openfoam
     from pyutils.io import write_json_atomic
 
-    directory = generate_case(parameters, directory)
+    directory = generate_case(parameters, directory, force=force)
     return run_generated_case(parameters, directory, nprocs=nprocs, timeout=timeout,
-                              coupling_tolerance=coupling_tolerance)
+                              coupling_tolerance=coupling_tolerance, progress=progress)
 
 
 def run_generated_case(parameters: SphereChtParameters, directory: str | os.PathLike,
                        nprocs: int = 1, timeout: float | None = 3600,
                        coupling_tolerance: float | None = COUPLING_TOLERANCE,
-                       coupling_attempts: int = 3) -> dict:
+                       coupling_attempts: int = 3, progress=None) -> dict:
     """Run and check a case that :func:`generate_case` wrote for ``parameters``; see
     :func:`run_case`. A results.json left from an earlier run is removed first.
 
@@ -907,7 +916,7 @@ def run_generated_case(parameters: SphereChtParameters, directory: str | os.Path
     directory = Path(directory)
     attempts = []
     while True:
-        results = _run_once(parameters, directory, nprocs, timeout)
+        results = _run_once(parameters, directory, nprocs, timeout, progress)
         log_text = (directory / "log.chtMultiRegionFoam").read_text(errors="replace")
         contraction = coupling_contraction(log_text)
         mismatch = interface_mismatch(results["series"])
@@ -949,7 +958,7 @@ def run_generated_case(parameters: SphereChtParameters, directory: str | os.Path
 
 
 def _run_once(parameters: SphereChtParameters, directory: Path, nprocs: int,
-              timeout: float | None) -> dict:
+              timeout: float | None, progress=None) -> dict:
     import time as clock
 
     from pyutils import openfoam
@@ -957,7 +966,7 @@ def _run_once(parameters: SphereChtParameters, directory: Path, nprocs: int,
 
     (directory / "results.json").unlink(missing_ok=True)
     started = clock.perf_counter()
-    openfoam.run_allrun(directory, nprocs=nprocs, timeout=timeout)
+    openfoam.run_allrun(directory, nprocs=nprocs, timeout=timeout, progress=progress)
     wall_time = clock.perf_counter() - started
     flow = openfoam.check_solver_log(directory / "flow" / "log.simpleFoam", "simpleFoam",
                                      steady=True, converged_fields={"Ux": 1e-6, "Uy": 1e-6})
@@ -1128,14 +1137,14 @@ def _render(vtk: dict, path: Path, title: str, extent: float, levels: int) -> Pa
     return path
 
 
+@main_wrapper("python -m pyutils.sphere_cht")
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pyutils.sphere_cht DIR [--reynolds ...] [--run [-np N]]``: generate a case
-    (and optionally run and check it, printing the steady Nu, Bi and energy balance)."""
+    """``python -m pyutils.sphere_cht DIR [--reynolds ...] [--run [-np N]] [--force]``: generate a
+    case (and optionally run and check it, printing the steady Nu, Bi and energy balance)."""
     import argparse
+    import sys
 
-    from pyutils import openfoam
-
-    parser = argparse.ArgumentParser(prog="python -m pyutils.sphere_cht",
+    parser = argparse.ArgumentParser(prog="python -m pyutils.sphere_cht", allow_abbrev=False,
                                      description=main.__doc__.splitlines()[0])
     parser.add_argument("directory")
     for field in dataclasses.fields(SphereChtParameters):
@@ -1144,18 +1153,17 @@ def main(argv: list[str] | None = None) -> int:
         parser.add_argument("--" + field.name.replace("_", "-"), type=kind, default=None)
     parser.add_argument("--run", action="store_true", help="run and check the case")
     parser.add_argument("-np", type=int, default=1, help="processes for --run")
+    parser.add_argument("--force", action="store_true",
+                        help="replace DIR if it is a case generated earlier (never another folder)")
     args = parser.parse_args(argv)
     chosen = {field.name: getattr(args, field.name) for field in dataclasses.fields(SphereChtParameters)
               if getattr(args, field.name) is not None}
-    try:
-        parameters = SphereChtParameters(**chosen)
-        if not args.run:
-            print(generate_case(parameters, args.directory))
-            return 0
-        results = run_case(parameters, args.directory, nprocs=args.np)
-    except (ValueError, openfoam.OpenFOAMError) as error:
-        print(f"error: {error}", file=__import__("sys").stderr)
-        return 1
+    parameters = SphereChtParameters(**chosen)  # ValueError: refused (exit 2)
+    if not args.run:
+        print(generate_case(parameters, args.directory, force=args.force))
+        return 0
+    results = run_case(parameters, args.directory, nprocs=args.np, force=args.force,
+                       progress=lambda line: print(line, file=sys.stderr, flush=True))
     print(json.dumps({"label": results["label"], "steady_nusselt": results["steady_nusselt"],
                       "biot": results["biot"], "deviation": results["deviation_cfd_nusselt"],
                       "energy_balance": results["energy_balance"],

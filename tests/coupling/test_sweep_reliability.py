@@ -1,0 +1,157 @@
+"""coupling.sweep's bookkeeping: damaged or tampered point files are recomputed (and named),
+the summary is strict JSON, names stay inside --out, CLI errors are messages with exit code 2.
+
+The runner here is a stand-in that returns a fixed result (the sweep's bookkeeping is pure
+logic); test_sweep_and_outputs runs real points through LIGGGHTS."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from coupling import sweep
+from coupling.sweep import load_grid, run_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+GRID = """
+[sweep]
+name = "tiny"
+settle_strain = 0.0
+average_strain = 0.5
+
+[sweep.base]
+length_ratio = 4
+width_ratio = 4
+peclet = 1.0
+
+[sweep.grid]
+biot = [1e-4, 2.0, 3.0]
+"""
+
+
+def _result(value=0.5):
+    return {"conductive_flux": {"mean": value, "standard_error": 0.01},
+            "convective_flux": {"mean": 0.1, "standard_error": 0.01},
+            "total_flux": {"mean": value + 0.1, "standard_error": 0.01},
+            "energy_ledger": {"relative_residual": 1e-12},
+            "profile": {"mean_temperature": [1.0, float("nan")]}}
+
+
+class _Runner:
+    def __init__(self):
+        self.ran = []
+
+    def __call__(self, point, directory):
+        self.ran.append(point.key)
+        return _result()
+
+
+def _grid(tmp_path, text=GRID):
+    path = tmp_path / "grid.toml"
+    path.write_text(text)
+    return load_grid(path)
+
+
+def test_damaged_and_tampered_points_are_recomputed_and_named(tmp_path):
+    _, points = _grid(tmp_path)
+    out = tmp_path / "out"
+    runner = _Runner()
+    run_sweep(points, out, runner=runner, progress=lambda m: None)
+    assert len(runner.ran) == 3
+    stored = out / "points"
+    first, second, third = (stored / f"{p.key}.json" for p in points)
+    tampered = json.loads(first.read_text())
+    tampered["result"] = {}
+    first.write_text(json.dumps(tampered))
+    nan = json.loads(second.read_text())
+    nan["result"]["conductive_flux"]["mean"] = float("nan")
+    second.write_text(json.dumps(nan))  # Python writes the NaN literal
+    third.write_bytes(b"\x89PNG\x00\xff binary")
+    messages, runner = [], _Runner()
+    results = run_sweep(points, out, runner=runner, progress=messages.append)
+    assert sorted(runner.ran) == sorted(p.key for p in points)
+    text = "\n".join(messages)
+    assert f"{first} is damaged (required field conductive_flux.mean is missing)" in text
+    assert f"{second} is damaged (field conductive_flux.mean = nan is not finite)" in text
+    assert f"{third} is damaged (not readable as JSON" in text
+    assert all(results[p.key]["conductive_flux"]["mean"] == 0.5 for p in points)
+    first.write_text("[1, 2]")
+    messages, runner = [], _Runner()
+    run_sweep(points, out, runner=runner, progress=messages.append)
+    assert runner.ran == [points[0].key] and "holds a list, not a point" in messages[0]
+
+
+def test_a_run_that_returns_nan_is_not_stored_as_done(tmp_path):
+    _, points = _grid(tmp_path)
+    with pytest.raises(RuntimeError, match=r"biot 0.0001\): field conductive_flux.mean = nan is not finite"):
+        run_sweep(points[:1], tmp_path / "out", progress=lambda m: None,
+                  runner=lambda point, directory: _result(float("nan")))
+    assert not list((tmp_path / "out" / "points").glob("*.json"))
+
+
+def test_summary_is_strict_json(tmp_path):
+    name, points = _grid(tmp_path)
+    results = run_sweep(points, tmp_path / "out", runner=_Runner(), progress=lambda m: None)
+    path = sweep.write_summary(tmp_path / "out" / f"{name}.json", name, points, results)
+    text = path.read_text()
+    assert "NaN" not in text
+    data = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard {c}"))
+    assert data["points"][0]["result"]["profile"]["mean_temperature"] == [1.0, None]
+
+
+def test_time_left_is_never_negative(tmp_path):
+    _, points = _grid(tmp_path)
+    messages = []
+    # costs whose float sum minus each cost in turn ends below zero (-2.2e-16)
+    costs = {p.key: c for p, c in zip(points, (0.1, 0.3, 1.1))}
+    assert sum(costs.values()) - 0.1 - 0.3 - 1.1 < 0
+    original = sweep.Point.cost
+    sweep.Point.cost = property(lambda self: costs[self.key])
+    try:
+        run_sweep(points, tmp_path / "out", runner=_Runner(), progress=messages.append)
+    finally:
+        sweep.Point.cost = original
+    assert all("-0 s" not in m and "about -" not in m for m in messages), messages
+    assert messages[-1].endswith("about 0 s left")
+
+
+@pytest.mark.parametrize("name", ["../x", "/tmp/elsewhere", "a/b", ".."])
+def test_names_that_leave_the_output_folder_are_refused(tmp_path, name):
+    with pytest.raises(ValueError, match="must be a plain file name"):
+        _grid(tmp_path, GRID.replace('name = "tiny"', f'name = "{name}"'))
+
+
+def test_a_users_folder_is_not_used_as_sweep_output(tmp_path):
+    _, points = _grid(tmp_path)
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match="not made by this project"):
+        run_sweep(points, tmp_path / "mine", runner=_Runner(), progress=lambda m: None)
+    assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == ["notes.txt"]
+
+
+def _cli(*arguments, cwd):
+    return subprocess.run([sys.executable, "-m", "coupling.sweep", *map(str, arguments)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("grid, expected", [
+    ("missing.toml", "cannot be read: No such file or directory"),
+    ("bad.toml", "cannot be parsed"),
+    ("unknown.toml", "unknown sweep field(s) speed"),
+    ("binary.toml", "cannot be parsed"),
+    ("escape.toml", "must be a plain file name"),
+])
+def test_cli_errors_are_messages_with_exit_code_2(tmp_path, grid, expected):
+    (tmp_path / "bad.toml").write_text("[sweep\nname = ")
+    (tmp_path / "unknown.toml").write_text(GRID.replace('name = "tiny"', 'name = "t"\nspeed = 2'))
+    (tmp_path / "binary.toml").write_bytes(b"\xff\xfe\x00binary")
+    (tmp_path / "escape.toml").write_text(GRID.replace('name = "tiny"', 'name = "../x"'))
+    done = _cli(tmp_path / grid, "--out", tmp_path / "out", cwd=ROOT)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr and expected in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()  # refused before anything is made
+    abbreviated = _cli(tmp_path / "bad.toml", "--ou", tmp_path / "out", cwd=ROOT)
+    assert abbreviated.returncode == 2 and "--out" in abbreviated.stderr
