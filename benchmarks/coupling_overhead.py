@@ -145,7 +145,7 @@ def _parscale_split(bed, repeats: int = 200) -> dict:
 
 
 def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--lateral", type=int, default=14, help="L_x = L_z in d_p (14: ~4000)")
     parser.add_argument("--steps", type=int, default=200, help="DEM steps per block")
     parser.add_argument("--rounds", type=int, default=5, help="DEM-only/coupled block pairs")

@@ -40,7 +40,7 @@ def measure(lateral: int, steps: int, mode: str) -> tuple[int, float]:
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--sizes", type=int, nargs="+", default=[7, 15, 30],
                         help="lateral box sizes in d_p (7, 15, 30 give ~1e3, 4e3, 1.6e4 spheres)")

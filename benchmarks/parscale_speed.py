@@ -25,7 +25,7 @@ from parscale import benchmark, kernels  # noqa: E402
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--coupled", action="store_true", help="only the coupled-bed step")
     args = parser.parse_args()

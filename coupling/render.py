@@ -106,7 +106,7 @@ def render_in_child(snapshot_path, image_path, *, title: str = "",
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("snapshot")
     parser.add_argument("image")
     parser.add_argument("--title", default="")

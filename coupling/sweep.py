@@ -53,7 +53,7 @@ from typing import Callable
 from coupling.bed import CouplingOptions
 from liggghts.case import ShearedBedCase
 from pyutils.cli import main_wrapper
-from pyutils.io import claim_folder, finite_or_none, write_json_atomic
+from pyutils.io import adopt_folder, claim_folder, finite_or_none, write_json_atomic
 
 GRIDS = Path(__file__).resolve().parent / "grids"
 _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
@@ -247,12 +247,20 @@ def finished(point: Point, out: str | Path,
     return None
 
 
+def _legacy_sweep(folder: Path) -> bool:
+    entries = list(folder.iterdir())
+    return (folder / "points").is_dir() and all(
+        (entry.name in ("points", "runs") and entry.is_dir())
+        or (entry.suffix == ".json" and entry.is_file()) for entry in entries)
+
+
 def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
               runner: Callable[[Point, Path], dict] = run_point,
               progress: Callable[[str], None] | None = None) -> dict[str, dict]:
     """Run every point not finished yet; returns {key: result} for all points."""
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 64:
         raise ValueError(f"workers = {workers!r} is outside the allowed range [1, 64]")
+    adopt_folder(out, _legacy_sweep)  # made before stamps: points/ runs/ and summaries only
     out = claim_folder(out, keep=True)  # a sweep's own folder resumes; the user's is refused
     (out / "points").mkdir(parents=True, exist_ok=True)
     say = progress or (lambda message: print(message, file=sys.stderr, flush=True))

@@ -1,46 +1,65 @@
-"""``python -m liggghts CASE.toml [--settle S] [--average A] [--out DIR] [--engine E]``.
+"""``python -m liggghts CASE.toml [--settle S] [--average A] [--out DIR] [--engine E] [--force]``.
 
-Validates the case file (a bad one exits with its ValueError, before any solver starts),
-runs one sheared-bed point and writes DIR/result.json (fluxes, profiles, g* fits).
+Validates the case file and the strains (a bad one exits with code 2 and a message naming the
+field, before any solver starts), runs one sheared-bed point and writes DIR/result.json
+(fluxes, profiles, g* fits). DIR must be new, empty or an earlier output of this command
+(replaced only with ``--force``). Exit codes: see :mod:`pyutils.cli`.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
 from liggghts.case import ShearedBedCase
-from pyutils.io import write_json_atomic
+from pyutils.cli import main_wrapper
+from pyutils.io import claim_folder, write_json_atomic
 
 
+def _strain(name: str, value: float, *, zero_allowed: bool) -> float:
+    if not (math.isfinite(value) and (value >= 0 if zero_allowed else value > 0)):
+        allowed = "[0, inf)" if zero_allowed else "(0, inf)"
+        raise ValueError(f"--{name} = {value:g} is outside the allowed range {allowed} "
+                         f"strain units")
+    return value
+
+
+@main_wrapper("python -m liggghts")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m liggghts", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m liggghts", allow_abbrev=False,
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("case", type=Path)
-    parser.add_argument("--settle", type=float, default=30.0, help="strain before sampling")
-    parser.add_argument("--average", type=float, default=60.0, help="strain sampled")
+    parser.add_argument("--settle", type=float, default=30.0,
+                        help="strain before sampling, >= 0")
+    parser.add_argument("--average", type=float, default=60.0, help="strain sampled, > 0")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: next "
                         "to the case file, named after it)")
     parser.add_argument("--engine", choices=("liggghts", "lammps"), default="liggghts")
     parser.add_argument("--summary", action="store_true", help="print the derived parameters")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an earlier output folder of this command")
     args = parser.parse_args(argv)
     try:
         case = ShearedBedCase.from_file(args.case)
-    except (OSError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+    except OSError as error:
+        raise ValueError(f"case file {args.case}: cannot be read: {error.strerror or error}") \
+            from None
     if args.summary:
         for name, value in case.summary().items():
             print(f"{name:28s} {value:.6g}")
         return 0
-    out = args.out or args.case.with_suffix("")
+    settle = _strain("settle", args.settle, zero_allowed=True)
+    average = _strain("average", args.average, zero_allowed=False)
+    out = claim_folder(args.out or args.case.with_suffix(""), force=args.force)
     if args.engine == "liggghts":
         from liggghts.measure import measure_point
-        result = measure_point(case, out / "run", settle_strain=args.settle,
-                               average_strain=args.average, progress=print)
+        result = measure_point(case, out / "run", settle_strain=settle, average_strain=average,
+                               progress=print)
     else:
         from liggghts.lammps_bed import run_lees_edwards
-        result = run_lees_edwards(case, out / "run", settle_strain=args.settle,
-                                  average_strain=args.average)
+        result = run_lees_edwards(case, out / "run", settle_strain=settle,
+                                  average_strain=average)
     write_json_atomic(out / "result.json", result)
     fit = result["fit"]["paper_free_ends"] or {}
     print(f"q_cond/q_s = {result['conductive_flux']['mean']:.4g} +- "

@@ -25,7 +25,8 @@ from liggghts.bed import ShearedBed
 from liggghts.case import ShearedBedCase
 from liggghts.measure import reduce_snapshots
 from pyutils import bed_fluxes as bf
-from pyutils.io import write_json_atomic
+from pyutils.cli import main_wrapper
+from pyutils.io import claim_folder, write_json_atomic
 
 
 def profile_function(case: ShearedBedCase, stored: dict):
@@ -199,21 +200,41 @@ def relaxation_fit(result: dict, block: int = 4, skip_strain: float = 2.0) -> di
                                                                            float(t[-1])]}
 
 
-def main(argv):
-    figure, start_json, out_json, strain, budget = argv[:5]
+@main_wrapper("python -m liggghts.rate_study")
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import math
+
     from liggghts.stage import FIGURES
 
-    spec = dict(FIGURES[figure])
+    parser = argparse.ArgumentParser(prog="python -m liggghts.rate_study", allow_abbrev=False,
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("figure", choices=sorted(FIGURES))
+    parser.add_argument("start_json", type=Path, help="the softer run's result (its profile)")
+    parser.add_argument("out_json", type=Path, help="result, rewritten at every checkpoint")
+    parser.add_argument("strain", type=float, help="strain units to run, > 0")
+    parser.add_argument("wall_budget", type=float, help="wall-time budget [s], > 0")
+    args = parser.parse_args(argv)
+    for name in ("strain", "wall_budget"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name.upper()} = {value:g} is outside the allowed range (0, inf)")
+    try:
+        start = json.loads(args.start_json.read_text())
+        start["profile"]["theta"], start["case"]["shear_rate_dimensionless"]
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as error:
+        raise ValueError(f"START_JSON {args.start_json}: not a readable sheared-bed result "
+                         f"({type(error).__name__}: {error})") from None
+    spec = dict(FIGURES[args.figure])
     paper_g = spec.pop("paper_g")
     case = ShearedBedCase(volume_fraction=0.64, shear_rate_dimensionless=1e-3, length_ratio=6,
                           width_ratio=6, **spec)
-    start = json.loads(Path(start_json).read_text())
-    out_json = Path(out_json)
-    run_from_profile(case, out_json.parent / "runs" / out_json.stem, start,
-                     strain=float(strain), wall_budget=float(budget), out_json=out_json,
-                     extra={"paper_morphology": paper_g})
+    out_json = args.out_json
+    runs = claim_folder(out_json.parent / "runs" / out_json.stem, force=True)  # only its own
+    run_from_profile(case, runs, start, strain=args.strain, wall_budget=args.wall_budget,
+                     out_json=out_json, extra={"paper_morphology": paper_g})
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())

@@ -7,12 +7,14 @@ units from the 1e-2 Bi = 0 profile (run here: 40, 660). Results in
 results/sheared_bed/rate_study_bi0/ (the stage does not read them).
 """
 import json
+import math
 import sys
 from pathlib import Path
 
 from liggghts.case import ShearedBedCase
 from liggghts.measure import measure_point
 from liggghts.rate_study import run_from_profile
+from pyutils.cli import main_wrapper
 from pyutils.io import write_json_atomic
 
 OUT = Path(__file__).resolve().parent.parent / "results" / "sheared_bed" / "rate_study_bi0"
@@ -21,6 +23,9 @@ BASE = dict(volume_fraction=0.64, length_ratio=6, width_ratio=6, peclet=0.01, bi
 
 
 def main(strain: float, budget: float) -> None:
+    if not (math.isfinite(strain) and strain > 0 and math.isfinite(budget) and budget > 0):
+        raise ValueError(f"STRAIN = {strain:g} and WALL_BUDGET_S = {budget:g} must be in "
+                         f"(0, inf)")
     OUT.mkdir(parents=True, exist_ok=True)
     soft = OUT / "fig5_bi0_liggghts_gd0.01.json"
     if not soft.exists():
@@ -33,5 +38,18 @@ def main(strain: float, budget: float) -> None:
                      out_json=OUT / "fig5_bi0_liggghts_gd0.001.json")
 
 
+@main_wrapper("python -m liggghts.rate_study_bi0")
+def _cli(argv: list[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m liggghts.rate_study_bi0",
+                                     allow_abbrev=False, description=__doc__.splitlines()[0])
+    parser.add_argument("strain", type=float, help="strain units at 1e-3, > 0")
+    parser.add_argument("wall_budget", type=float, help="wall-time budget [s], > 0")
+    args = parser.parse_args(argv)
+    main(args.strain, args.wall_budget)
+    return 0
+
+
 if __name__ == "__main__":
-    main(float(sys.argv[1]), float(sys.argv[2]))
+    sys.exit(_cli())

@@ -42,11 +42,12 @@ EXIT_RUN = 3
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m parscale",
+    parser = argparse.ArgumentParser(prog="python -m parscale", allow_abbrev=False,
                                      description="Intra-particle heat conduction for many "
                                                  "particles (ParScale's job, in Python).")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    run = commands.add_parser("run", help="run a native case file or a ParScale case folder")
+    run = commands.add_parser("run", help="run a native case file or a ParScale case folder",
+                              allow_abbrev=False)
     run.add_argument("case", metavar="CASE", help="case file (.toml/.json) or ParScale folder "
                                                   "(with in.file)")
     run.add_argument("--output", "-o", metavar="DIR",
@@ -60,7 +61,7 @@ def _parser() -> argparse.ArgumentParser:
                           "(default: continue from it)")
     run.set_defaults(handler=_run)
     # listed for --help only: main() hands 'recommend ...' to parscale.recommend unparsed
-    commands.add_parser("recommend", add_help=False,
+    commands.add_parser("recommend", add_help=False, allow_abbrev=False,
                         help="cheapest model and node count for an error target "
                              "(parscale.recommend)")
     return parser

@@ -161,7 +161,7 @@ def main(args) -> int:
     """CLI entry: ``python -m parscale recommend --biot 2 --tolerance 1e-3``. ``args`` is an
     argparse namespace from :func:`add_arguments` or a list of command-line strings."""
     if not isinstance(args, argparse.Namespace):
-        parser = argparse.ArgumentParser(prog="parscale recommend")
+        parser = argparse.ArgumentParser(allow_abbrev=False, prog="parscale recommend")
         add_arguments(parser)
         args = parser.parse_args(args)
     result = recommend(args.biot, args.tolerance, args.fourier_end)

@@ -10,13 +10,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import json
 import os
+import re
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from pyutils.io import write_text_atomic
+from pyutils.cli import main_wrapper
+from pyutils.io import adopt_folder, claim_folder, write_json_atomic, write_text_atomic
 
 #: stage name -> module holding ``run(context)``; run in this order.
 STAGES: dict[str, str] = {
@@ -46,8 +49,10 @@ class StageContext:
         return os.path.relpath(path, self.results)
 
 
+@main_wrapper("./Allrun")
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="./Allrun", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="./Allrun", allow_abbrev=False,
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("stages", nargs="*", help=f"stages to run (default: all): {', '.join(STAGES)}")
     parser.add_argument("--full", action="store_true", help="full mode: every case (long)")
     parser.add_argument("--results", default="results", help="output folder (default: results/)")
@@ -61,16 +66,15 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown stage(s) {', '.join(unknown)}; known: {', '.join(STAGES)}")
     chosen = args.stages or list(STAGES)
-    results = Path(args.results).resolve()
-    results.mkdir(parents=True, exist_ok=True)
+    results = _claim(Path(args.results).resolve(), "summary.md")
     mode = "full" if args.full else "quick"
     if not args.in_process:
         return _run_each_in_a_child(chosen, args, results)
     failures = []
     for name in chosen:
-        context = StageContext(name, results / name, results, args.full)
-        context.directory.mkdir(parents=True, exist_ok=True)
+        context = StageContext(name, _claim(results / name, "section.md"), results, args.full)
         context.progress(f"starting ({mode} mode)")
+        _record_mode(context.directory, mode, complete=False)  # data from now on: this mode
         started = time.perf_counter()
         try:
             section = importlib.import_module(STAGES[name]).run(context)
@@ -81,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         elapsed = time.perf_counter() - started
         write_text_atomic(context.directory / "section.md",
                           f"## {name}\n\n_{mode} mode, {elapsed:.1f} s wall time_\n\n{section}\n")
+        _record_mode(context.directory, mode, complete=name not in failures)
         context.progress(f"done in {elapsed:.1f} s")
     _write_summary(results)  # the parent rewrites it after the last stage
     return 1 if failures else 0
@@ -106,14 +111,63 @@ def _run_each_in_a_child(chosen: list[str], args, results: Path) -> int:
     return 1 if failures else 0
 
 
+def _claim(folder: Path, own_file: str) -> Path:
+    """The results folder or a stage's folder: the project's (stamped; one with the driver's
+    ``own_file`` from before the stamps is adopted), kept as it is (other stages' sections and
+    resumable data stay); a user's non-empty folder is refused (exit 2)."""
+    adopt_folder(folder, lambda path: (path / own_file).is_file())
+    return claim_folder(folder, keep=True)
+
+
+#: Written by the driver into each stage's folder: the mode its data were (or are being) made in.
+MODE_FILE = "mode.json"
+_CLAIM = re.compile(r"^_(quick|full) mode([^\n]*)_$", re.MULTILINE)
+
+
+def _record_mode(directory: Path, mode: str, *, complete: bool) -> None:
+    write_json_atomic(directory / MODE_FILE, {"mode": mode, "complete": complete})
+
+
+def checked_section(directory: Path) -> str | None:
+    """A stage's section for the summary, its mode claim checked against the mode the driver
+    recorded for the stage's data (:data:`MODE_FILE`): a section never claims a mode its data
+    were not made in. Without a record, or when the record disagrees (another mode's run
+    started and did not finish), the claim is replaced by a warning."""
+    section = directory / "section.md"
+    if not section.exists():
+        return None
+    text = section.read_text()
+    claim = _CLAIM.search(text)
+    try:
+        recorded = json.loads((directory / MODE_FILE).read_text())
+        mode, complete = recorded["mode"], bool(recorded["complete"])
+    except (OSError, ValueError, KeyError, TypeError):
+        mode, complete = None, False
+    if claim is None:
+        return text  # no claim (e.g. a crashed stage's note)
+    if mode == claim.group(1) and complete:
+        return text
+    if mode is None:
+        warning = "**Mode not recorded:** the mode of these data is unknown (rerun the stage)"
+    elif mode != claim.group(1):
+        warning = (f"**Mode mismatch:** this section was written in {claim.group(1)} mode, but "
+                   f"a {mode}-mode run {'replaced' if complete else 'started on'} the "
+                   f"stage's data since (rerun the stage)")
+    else:
+        warning = (f"**Incomplete:** a {mode}-mode run of this stage did not finish; its data "
+                   f"may mix two runs (rerun the stage)")
+    return text[:claim.start()] + f"{warning}. _(Section text of a {claim.group(1)}-mode " \
+        f"run{claim.group(2)}.)_" + text[claim.end():]
+
+
 def _write_summary(results: Path) -> None:
     """Concatenate every stage's latest section (also those from earlier runs) in stage order."""
     parts = ["# Results\n",
              "Regenerated by `./Allrun`; each section names its mode and wall time.\n"]
     for name in STAGES:
-        section = results / name / "section.md"
-        if section.exists():
-            parts.append(section.read_text())
+        section = checked_section(results / name)
+        if section is not None:
+            parts.append(section)
     write_text_atomic(results / "summary.md", "\n".join(parts))
 
 

@@ -53,6 +53,18 @@ def is_ours(path: str | os.PathLike) -> bool:
     return (Path(path) / STAMP).is_file()
 
 
+def adopt_folder(path: str | os.PathLike, made_by_us: Callable[[Path], bool]) -> bool:
+    """Stamp an unstamped folder that ``made_by_us(path)`` recognises as an output of an
+    earlier version of the project (made before stamps existed: e.g. a sweep folder holding
+    only points/, runs/ and its summaries); returns whether ``path`` is now stamped."""
+    path = Path(path)
+    if not path.is_dir():
+        return False
+    if not is_ours(path) and made_by_us(path):
+        _stamp(path)
+    return is_ours(path)
+
+
 def claim_folder(path: str | os.PathLike, *, force: bool = False, keep: bool = False) -> Path:
     """Make ``path`` a folder the project may write into, or refuse; return it as a Path.
 
@@ -74,7 +86,8 @@ def claim_folder(path: str | os.PathLike, *, force: bool = False, keep: bool = F
             raise FolderNotOurs(
                 f"{path} is not empty and was not made by this project (no {STAMP} file in "
                 f"it): refusing to write into it or replace it; choose an empty or new folder "
-                f"(if it is an earlier output of this project, remove it yourself)")
+                f"(if it is an earlier output of this project, add an empty file {STAMP} to "
+                f"it to let the project use it)")
         if keep:
             return path
         if not force:

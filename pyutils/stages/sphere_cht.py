@@ -593,7 +593,7 @@ def main(argv: list[str] | None = None) -> int:
     DIR/geometry_study.json and DIR/wall_time_vs_error_geometry.png."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m pyutils.stages.sphere_cht")
+    parser = argparse.ArgumentParser(allow_abbrev=False, prog="python -m pyutils.stages.sphere_cht")
     parser.add_argument("--geometry-study", metavar="DIR", required=True, type=Path)
     parser.add_argument("--reuse", action="store_true",
                         help="reuse cases whose results.json has the requested parameters")

@@ -155,3 +155,14 @@ def test_cli_errors_are_messages_with_exit_code_2(tmp_path, grid, expected):
     assert not (tmp_path / "out").exists()  # refused before anything is made
     abbreviated = _cli(tmp_path / "bad.toml", "--ou", tmp_path / "out", cwd=ROOT)
     assert abbreviated.returncode == 2 and "--out" in abbreviated.stderr
+
+
+def test_a_sweep_folder_from_before_the_stamps_is_resumed(tmp_path):
+    _, points = _grid(tmp_path)
+    out = tmp_path / "old"
+    run_sweep(points, out, runner=_Runner(), progress=lambda m: None)
+    (out / ".particlebed-case").unlink()
+    (out / "tiny.json").write_text("{}")
+    runner, messages = _Runner(), []
+    run_sweep(points, out, runner=runner, progress=messages.append)
+    assert runner.ran == [] and "3 already done" in messages[0]
