@@ -52,6 +52,7 @@ from liggghts import callback as dem_callback
 from liggghts.engine import Liggghts
 from parscale import ParticleHeatSolver, Particles
 from parscale.grid import SCHEMES
+from pyutils.cli import plain
 from pyutils.io import write_text_atomic
 
 #: one-step integrators: resetting held particles keeps their heat balance exact (a multistep
@@ -100,19 +101,19 @@ class CouplingOptions:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
                     or not low <= value <= high:
-                raise ValueError(f"{name} = {value!r} is outside the allowed range: an integer "
+                raise ValueError(f"{name} = {plain(value)} is outside the allowed range: an integer "
                                  f"in [{low}, {high}]")
         if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme = {self.scheme!r} is not one of {', '.join(SCHEMES)}")
+            raise ValueError(f"scheme = {plain(self.scheme)} is not one of {', '.join(SCHEMES)}")
         entries = str(self.processor_grid).split()
         if self.processor_grid and (len(entries) != 3 or not all(
                 entry == "*" or (entry.isdigit() and int(entry) >= 1) for entry in entries)):
-            raise ValueError(f"processor_grid = {self.processor_grid!r} must be three entries, "
+            raise ValueError(f"processor_grid = {plain(self.processor_grid)} must be three entries, "
                              f"each '*' or an integer >= 1 (e.g. '* 1 1')")
         if self.driver not in DRIVERS:
-            raise ValueError(f"driver = {self.driver!r} is not one of {', '.join(DRIVERS)}")
+            raise ValueError(f"driver = {plain(self.driver)} is not one of {', '.join(DRIVERS)}")
         if self.integrator not in ONE_STEP_INTEGRATORS:
-            raise ValueError(f"integrator = {self.integrator!r} is not one of "
+            raise ValueError(f"integrator = {plain(self.integrator)} is not one of "
                              f"{', '.join(ONE_STEP_INTEGRATORS)} (one-step methods keep the "
                              f"heat of held particles exact)")
 
@@ -233,7 +234,7 @@ class ParticleSteps:
         n = self.options.coupling_interval
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
                 or steps % n:
-            raise ValueError(f"steps = {steps!r} must be a non-negative multiple of "
+            raise ValueError(f"steps = {plain(steps)} must be a non-negative multiple of "
                              f"coupling_interval = {n}")
         return n
 
@@ -358,7 +359,7 @@ class CoupledBed(ParticleSteps):
             lines.append(f"include {deck.name}")
             if options.sort_every:
                 lines.append(f"atom_modify sort {options.sort_every} "
-                             f"{case.particle_diameter!r}")
+                             f"{plain(case.particle_diameter)}")
             wrapper = write_text_atomic(self.directory / "in.coupled_bed", "\n".join(lines) + "\n")
             start = (wrapper, packing.types.copy(), packing.temperatures.copy())
         else:

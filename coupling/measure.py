@@ -26,6 +26,7 @@ import numpy as np
 from coupling.bed import CoupledBed, CoupledSnapshot, CouplingOptions
 from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
+from pyutils.cli import plain
 
 
 def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
@@ -89,13 +90,13 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     against gamma (homogeneous shear: 1). ``cpu_s`` counts this process and its children.
     """
     if not (math.isfinite(settle_strain) and settle_strain >= 0):
-        raise ValueError(f"settle_strain = {settle_strain!r} is outside the allowed range "
+        raise ValueError(f"settle_strain = {plain(settle_strain)} is outside the allowed range "
                          f"[0, inf) strain units")
     if not (math.isfinite(average_strain) and average_strain > 0):
-        raise ValueError(f"average_strain = {average_strain!r} is outside the allowed range "
+        raise ValueError(f"average_strain = {plain(average_strain)} is outside the allowed range "
                          f"(0, inf) strain units")
     if not (math.isfinite(samples_per_strain) and samples_per_strain > 0):
-        raise ValueError(f"samples_per_strain = {samples_per_strain!r} must be > 0")
+        raise ValueError(f"samples_per_strain = {plain(samples_per_strain)} must be > 0")
     options = options or CouplingOptions()
     n = options.coupling_interval
     steps_per_strain = case.steps_per_strain

@@ -52,7 +52,7 @@ from typing import Callable
 
 from coupling.bed import CouplingOptions
 from liggghts.case import ShearedBedCase
-from pyutils.cli import main_wrapper
+from pyutils.cli import main_wrapper, plain
 from pyutils.io import adopt_folder, claim_folder, finite_or_none, write_json_atomic
 
 GRIDS = Path(__file__).resolve().parent / "grids"
@@ -82,7 +82,7 @@ def result_problem(result) -> str | None:
         if value is None:
             return f"required field {name} is missing"
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return f"field {name} = {value!r} is not a number"
+            return f"field {name} = {plain(value)} is not a number"
         if not math.isfinite(value):
             return f"field {name} = {value} is not finite"
     return None
@@ -123,9 +123,9 @@ def _positive(name, value):
     try:
         number = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"sweep.{name} must be a number, got {value!r}") from None
+        raise ValueError(f"sweep.{name} must be a number, got {plain(value)}") from None
     if not (math.isfinite(number) and number >= 0):
-        raise ValueError(f"sweep.{name} = {value!r} is outside the allowed range [0, inf)")
+        raise ValueError(f"sweep.{name} = {plain(value)} is outside the allowed range [0, inf)")
     return number
 
 

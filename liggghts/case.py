@@ -20,6 +20,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from pyutils.cli import plain
+
 #: Table 5 of the paper: gamma_dot -> (Y_eff [Pa], time step [s]) for d_p = rho_p = gamma = 1.
 TABLE5 = {1e-1: (1.32e3, 2.50e-3), 1e-2: (4.18e5, 2.50e-4),
           1e-3: (1.32e8, 2.50e-5), 1e-4: (4.18e10, 2.50e-6)}
@@ -38,7 +40,7 @@ def _check_range(name: str, value: Any, low: float, high: float, *, low_open: bo
     try:
         number = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+        raise ValueError(f"{name} must be a number, got {plain(value)}") from None
     ok = math.isfinite(number)
     ok = ok and (number > low if low_open else number >= low)
     ok = ok and (number < high if high_open else number <= high)
@@ -46,7 +48,7 @@ def _check_range(name: str, value: Any, low: float, high: float, *, low_open: bo
         left = "(" if low_open else "["
         right = ")" if high_open else "]"
         suffix = f" {unit}" if unit else ""
-        raise ValueError(f"{name} = {value!r} is outside the allowed range "
+        raise ValueError(f"{name} = {plain(value)} is outside the allowed range "
                          f"{left}{low:g}, {high:g}{right}{suffix}")
 
 
@@ -110,7 +112,7 @@ class ShearedBedCase:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool):
                 raise ValueError(f"{name} must be an integer number of diameters in [3, 60], "
-                                 f"got {value!r}")
+                                 f"got {plain(value)}")
             _check_range(name, value, 3, 60)
         _check_range("thermal_layer_ratio", self.thermal_layer_ratio, 0.5, 3.0)
         for name, unit in (("particle_diameter", "m"), ("particle_density", "kg m-3"),
@@ -123,20 +125,20 @@ class ShearedBedCase:
         _check_range("temperature_top", self.temperature_top, float(self.temperature_bottom),
                      math.inf, low_open=True, high_open=True, unit="K (above temperature_bottom)")
         if self.initial_profile not in ("linear", "fin", "uniform"):
-            raise ValueError(f"initial_profile = {self.initial_profile!r} is not one of "
+            raise ValueError(f"initial_profile = {plain(self.initial_profile)} is not one of "
                              "'linear', 'fin', 'uniform'")
         _check_range("initial_morphology", self.initial_morphology, 0.0, 1e6, low_open=True)
         _check_range("strain_per_step_over_rate", self.strain_per_step_over_rate, 1e-3, 0.1)
         _check_range("wall_spacing_ratio", self.wall_spacing_ratio, 0.5, 1.0)
         _check_range("wall_roughness", self.wall_roughness, 0.0, 0.4)
         if not isinstance(self.seed, int) or self.seed < 1:
-            raise ValueError(f"seed must be a positive integer, got {self.seed!r}")
+            raise ValueError(f"seed must be a positive integer, got {plain(self.seed)}")
         number = self.contact_conduction_number
         if number >= 1.0:
             raise ValueError(
-                f"strain_per_step_over_rate = {self.strain_per_step_over_rate!r} is outside the "
-                f"allowed range for peclet = {self.peclet!r} and shear_rate_dimensionless = "
-                f"{self.shear_rate_dimensionless!r}: LIGGGHTS' explicit Temp update of contact "
+                f"strain_per_step_over_rate = {plain(self.strain_per_step_over_rate)} is outside the "
+                f"allowed range for peclet = {plain(self.peclet)} and shear_rate_dimensionless = "
+                f"{plain(self.shear_rate_dimensionless)}: LIGGGHTS' explicit Temp update of contact "
                 f"conduction (Eq. 10) would be unstable, dt sum G / (m c_p) = {number:.2f} >= 1 "
                 f"(estimated for {CONTACTS_BOUND} contacts at {OVERLAP_BOUND:.0%} overlap); "
                 f"use strain_per_step_over_rate < "

@@ -63,3 +63,14 @@ def main_wrapper(prog: str) -> Callable[[Callable[..., int | None]], Callable[..
                 return code
         return wrapped
     return decorate
+
+
+def plain(value) -> str:
+    """``value`` as an error message shows it: numpy scalars as plain numbers (``-0.005``, not
+    ``np.float64(-0.005)``), strings quoted, everything else as ``repr``."""
+    item = getattr(value, "item", None)
+    if callable(item) and getattr(value, "ndim", None) == 0:
+        value = item()
+    elif hasattr(value, "tolist"):
+        value = value.tolist()
+    return repr(value)

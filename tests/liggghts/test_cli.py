@@ -49,3 +49,41 @@ def test_output_folder_is_claimed(tmp_path):
     assert again.returncode == 2 and "pass --force" in again.stderr
     forced = _cli(case, "--settle", "0", "--average", "0.5", "--force")
     assert forced.returncode == 0 and "g* (free ends)" in forced.stdout
+
+
+def test_ctrl_c_is_one_line_and_exit_code_130(tmp_path):
+    import signal
+    import time
+
+    case = tmp_path / "small.toml"
+    case.write_text(SMALL)
+    # as from a terminal: SIGINT raises KeyboardInterrupt (a background job would ignore it)
+    code = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler);"
+            f" sys.argv = ['liggghts', {str(case)!r}, '--settle', '100', '--average', '100'];"
+            " runpy.run_module('liggghts', run_name='__main__')")
+    process = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "small" / "run" / "in.sheared_bed").exists():  # LIGGGHTS started
+        assert time.monotonic() < deadline and process.poll() is None
+        time.sleep(0.2)
+    time.sleep(1.0)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130
+    assert err.strip() == "python -m liggghts: interrupted (Ctrl-C); finished results are kept"
+    assert not (tmp_path / "small" / "result.json").exists()
+
+
+@pytest.mark.parametrize("arguments, message", [
+    ((), "the following arguments are required"),
+    (("fig9", "a.json", "b.json", "1", "1"), "invalid choice: 'fig9'"),
+    (("fig5_low_biot", "missing.json", "b.json", "1", "1"),
+     "START_JSON missing.json: not a readable sheared-bed result"),
+    (("fig5_low_biot", "missing.json", "b.json", "-1", "1"),
+     "STRAIN = -1 is outside the allowed range (0, inf)"),
+])
+def test_rate_study_refuses_bad_input(arguments, message):
+    done = subprocess.run([sys.executable, "-m", "liggghts.rate_study", *arguments], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr

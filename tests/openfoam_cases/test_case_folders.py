@@ -93,3 +93,25 @@ def test_a_failing_manual_allrun_of_the_fluid_column_leaves_no_earlier_results(t
                           capture_output=True, text=True, timeout=120)
     assert done.returncode != 0 and "step failed: blockMesh" in done.stderr
     assert not (case / "0.02").exists() and not (case / "log.scalarTransportFoam").exists()
+
+
+@needs_openfoam
+def test_run_allrun_reports_progress_while_the_case_runs(tmp_path):
+    """What ``sphere_cht --run`` prints during its long phase (every 15 s there; here every
+    0.05 s on the short fluid-column case)."""
+    import numpy as np
+
+    from coupling.fluid import FluidColumn
+    from coupling.openfoam_fluid import write_case
+
+    column = FluidColumn(bottom=0.0, top=6.0, cells=6, cross_section=9.0, particle_diameter=1.0,
+                         initial_temperature=300.0, boundary="adiabatic", voidage=0.4,
+                         density=1.0, heat_capacity=0.01, conductivity=0.05, viscosity=3.5)
+    case = write_case(column, np.zeros(6), np.zeros(6), tmp_path / "column", time_step=0.01,
+                      intervals=50)
+    lines = []
+    openfoam.run_allrun(case, progress=lines.append, progress_interval=0.05)
+    assert lines and all(line.startswith("column: ") for line in lines)
+    assert any(step in line for line in lines for step in ("blockMesh", "topoSet",
+                                                           "scalarTransportFoam"))
+    assert any((folder / "T").is_file() for folder in case.glob("0.5*"))  # (0.50000000000000022)
