@@ -101,15 +101,15 @@ class CouplingOptions:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
                     or not low <= value <= high:
-                raise ValueError(f"{name} = {plain(value)} is outside the allowed range: an integer "
-                                 f"in [{low}, {high}]")
+                raise ValueError(f"{name} = {plain(value)} is outside the allowed range: an "
+                                 f"integer in [{low}, {high}]")
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme = {plain(self.scheme)} is not one of {', '.join(SCHEMES)}")
         entries = str(self.processor_grid).split()
         if self.processor_grid and (len(entries) != 3 or not all(
                 entry == "*" or (entry.isdigit() and int(entry) >= 1) for entry in entries)):
-            raise ValueError(f"processor_grid = {plain(self.processor_grid)} must be three entries, "
-                             f"each '*' or an integer >= 1 (e.g. '* 1 1')")
+            raise ValueError(f"processor_grid = {plain(self.processor_grid)} must be three "
+                             f"entries, each '*' or an integer >= 1 (e.g. '* 1 1')")
         if self.driver not in DRIVERS:
             raise ValueError(f"driver = {plain(self.driver)} is not one of {', '.join(DRIVERS)}")
         if self.integrator not in ONE_STEP_INTEGRATORS:

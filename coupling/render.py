@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pyutils.cli import main_wrapper
+
 
 def _section_profile(node_radius, profile, radius_fraction):
     return np.interp(radius_fraction, node_radius, profile)
@@ -105,13 +107,17 @@ def render_in_child(snapshot_path, image_path, *, title: str = "",
     return Path(image_path)
 
 
+@main_wrapper("python -m coupling.render")
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m coupling.render", allow_abbrev=False,
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("snapshot")
     parser.add_argument("image")
     parser.add_argument("--title", default="")
     parser.add_argument("--range", nargs=2, type=float, default=None)
     args = parser.parse_args(argv)
+    if not Path(args.snapshot).is_file():
+        raise ValueError(f"snapshot {args.snapshot}: no such file")
     render_bed(args.snapshot, args.image, title=args.title,
                temperature_range=tuple(args.range) if args.range else None)
     return 0

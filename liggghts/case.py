@@ -136,10 +136,11 @@ class ShearedBedCase:
         number = self.contact_conduction_number
         if number >= 1.0:
             raise ValueError(
-                f"strain_per_step_over_rate = {plain(self.strain_per_step_over_rate)} is outside the "
-                f"allowed range for peclet = {plain(self.peclet)} and shear_rate_dimensionless = "
-                f"{plain(self.shear_rate_dimensionless)}: LIGGGHTS' explicit Temp update of contact "
-                f"conduction (Eq. 10) would be unstable, dt sum G / (m c_p) = {number:.2f} >= 1 "
+                f"strain_per_step_over_rate = {plain(self.strain_per_step_over_rate)} is outside "
+                f"the allowed range for peclet = {plain(self.peclet)} and "
+                f"shear_rate_dimensionless = {plain(self.shear_rate_dimensionless)}: LIGGGHTS' "
+                f"explicit Temp update of contact conduction (Eq. 10) would be unstable, "
+                f"dt sum G / (m c_p) = {number:.2f} >= 1 "
                 f"(estimated for {CONTACTS_BOUND} contacts at {OVERLAP_BOUND:.0%} overlap); "
                 f"use strain_per_step_over_rate < "
                 f"{self.strain_per_step_over_rate / number:.3g} or a larger peclet")

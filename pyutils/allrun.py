@@ -53,7 +53,8 @@ class StageContext:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="./Allrun", allow_abbrev=False,
                                      description=__doc__.splitlines()[0])
-    parser.add_argument("stages", nargs="*", help=f"stages to run (default: all): {', '.join(STAGES)}")
+    parser.add_argument("stages", nargs="*",
+                        help=f"stages to run (default: all): {', '.join(STAGES)}")
     parser.add_argument("--full", action="store_true", help="full mode: every case (long)")
     parser.add_argument("--results", default="results", help="output folder (default: results/)")
     parser.add_argument("--list", action="store_true", help="list the stages and exit")

@@ -200,6 +200,8 @@ def write_json_atomic(path: str | os.PathLike, data: Any, indent: int | None = 1
 def finite_or_none(value: Any) -> Any:
     """``value`` with every non-finite float (also inside lists and dicts) replaced by None:
     JSON's ``null`` instead of the ``NaN`` literal that strict readers reject."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
     if isinstance(value, dict):
         return {key: finite_or_none(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):

@@ -30,7 +30,7 @@ import numpy as np
 
 from pyutils import sphere_cht
 from pyutils.correlations import CORRELATIONS
-from pyutils.io import save_figure_atomic, write_json_atomic
+from pyutils.io import claim_folder, save_figure_atomic, write_json_atomic
 
 REFERENCE = sphere_cht.TEMPLATE / "reference" / "forgber2017.json"
 
@@ -593,13 +593,13 @@ def main(argv: list[str] | None = None) -> int:
     DIR/geometry_study.json and DIR/wall_time_vs_error_geometry.png."""
     import argparse
 
-    parser = argparse.ArgumentParser(allow_abbrev=False, prog="python -m pyutils.stages.sphere_cht")
+    parser = argparse.ArgumentParser(prog="python -m pyutils.stages.sphere_cht",
+                                     allow_abbrev=False)
     parser.add_argument("--geometry-study", metavar="DIR", required=True, type=Path)
     parser.add_argument("--reuse", action="store_true",
                         help="reuse cases whose results.json has the requested parameters")
     args = parser.parse_args(argv)
-    directory = args.geometry_study
-    directory.mkdir(parents=True, exist_ok=True)
+    directory = claim_folder(args.geometry_study, keep=True)  # never a folder not ours
     result = geometry_study(directory, reuse=args.reuse)
     write_json_atomic(directory / "geometry_study.json", result)
     name = result["set"]

@@ -84,7 +84,8 @@ def test_damaged_and_tampered_points_are_recomputed_and_named(tmp_path):
 
 def test_a_run_that_returns_nan_is_not_stored_as_done(tmp_path):
     _, points = _grid(tmp_path)
-    with pytest.raises(RuntimeError, match=r"biot 0.0001\): field conductive_flux.mean = nan is not finite"):
+    with pytest.raises(RuntimeError,
+                       match=r"biot 0.0001\): field conductive_flux.mean = nan is not finite"):
         run_sweep(points[:1], tmp_path / "out", progress=lambda m: None,
                   runner=lambda point, directory: _result(float("nan")))
     assert not list((tmp_path / "out" / "points").glob("*.json"))

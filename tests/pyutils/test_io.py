@@ -3,6 +3,7 @@ import json
 import os
 import stat
 
+import numpy as np
 import pytest
 
 from pyutils import io
@@ -80,6 +81,7 @@ def test_json_without_nan_literals(tmp_path):
     with pytest.raises(ValueError):
         io.write_json_atomic(tmp_path / "s.json", {"x": float("nan")}, allow_nan=False)
     assert not (tmp_path / "s.json").exists()
-    io.write_json_atomic(tmp_path / "s.json", io.finite_or_none({"x": [1.0, float("inf")]}),
-                         allow_nan=False)
-    assert json.loads((tmp_path / "s.json").read_text()) == {"x": [1.0, None]}
+    data = {"x": [1.0, float("inf")], "y": np.array([np.nan, 2.0]), "z": np.float64("nan")}
+    io.write_json_atomic(tmp_path / "s.json", io.finite_or_none(data), allow_nan=False)
+    assert json.loads((tmp_path / "s.json").read_text()) == {"x": [1.0, None], "y": [None, 2.0],
+                                                             "z": None}
