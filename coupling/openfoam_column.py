@@ -71,7 +71,8 @@ import numpy as np
 
 from coupling.fluid import FluidColumn, _real
 from coupling.openfoam_fluid import CASE_TOOLS, TEMPLATE, _dictionary, read_temperature
-from pyutils.io import claim_folder, write_text_atomic
+from pyutils.io import adopt_folder, claim_folder, write_text_atomic
+from pyutils.openfoam import generated_case
 
 __all__ = ["OpenFOAMFluidColumn", "compare_coupled_runs"]
 
@@ -128,6 +129,7 @@ class OpenFOAMFluidColumn(FluidColumn):
         from pyutils.openfoam import environment
 
         self._env = environment()
+        adopt_folder(self.directory, generated_case)  # a case generated before the stamps
         directory = claim_folder(self.directory, force=True)  # replaces only a case it made
         shutil.copytree(TEMPLATE, directory, dirs_exist_ok=True)
         (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")

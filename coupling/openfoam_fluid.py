@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from coupling.fluid import FluidColumn, sphere_split
-from pyutils.io import claim_folder, write_text_atomic
-from pyutils.openfoam import run_allrun
+from pyutils.io import adopt_folder, claim_folder, write_text_atomic
+from pyutils.openfoam import generated_case, run_allrun
 
 TEMPLATE = Path(__file__).resolve().parent.parent / "openfoam_cases" / "fluid_column"
 CASE_TOOLS = TEMPLATE.parent / "tools"
@@ -83,6 +83,7 @@ def write_case(column: FluidColumn, constant, coefficient, directory: str | Path
                          "constant DT): build the column with voidage=<one value>")
     if not (isinstance(intervals, int) and intervals >= 1):
         raise ValueError(f"intervals must be an integer >= 1, got {intervals!r}")
+    adopt_folder(directory, generated_case)  # a case generated before the stamps
     directory = claim_folder(directory, force=True)  # replaces only a case it made
     shutil.copytree(template, directory, dirs_exist_ok=True)
     (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")

@@ -60,6 +60,14 @@ def environment() -> dict:
     return env
 
 
+def generated_case(path: str | os.PathLike) -> bool:
+    """Whether ``path`` looks like a case this project generated before cases carried the
+    stamp of :func:`pyutils.io.claim_folder`: the generators write ``.tools`` (the path of the
+    shell helpers) and ``parameters.json`` into every case, no OpenFOAM case has the first."""
+    path = Path(path)
+    return (path / ".tools").is_file() and (path / "parameters.json").is_file()
+
+
 def available() -> bool:
     """Whether OpenFOAM can run here (for skipping tests on machines without it)."""
     try:

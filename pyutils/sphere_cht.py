@@ -674,9 +674,11 @@ def generate_case(parameters: SphereChtParameters, directory: str | os.PathLike,
     PyFoam's ParsedParameterFile; ``parameters.json`` records what made the case. Run it with
     :func:`run_case` (or ``./Allrun [-np N]`` inside it).
     """
-    from pyutils.io import claim_folder
+    from pyutils.io import adopt_folder, claim_folder
+    from pyutils.openfoam import generated_case
 
     parameters.validate()
+    adopt_folder(directory, generated_case)  # a case generated before the stamps
     directory = claim_folder(directory, force=force)
     shutil.copytree(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS),
                     dirs_exist_ok=True)

@@ -12,6 +12,8 @@ def test_abbreviations_are_refused(capsys):
     assert allrun.main(["--li"]) == 2  # was: --list (and --f, --fu, --ful: the full mode)
     assert "unrecognized arguments: --li" in capsys.readouterr().err
     assert allrun.main(["--list"]) == 0
+    for abbreviation in ("--f", "--fu", "--ful"):  # (before the fix: hours of full mode)
+        assert allrun.main([abbreviation]) == 2
 
 
 def _section(folder, mode, recorded=None, complete=True):
