@@ -54,7 +54,7 @@ from parscale import ParticleHeatSolver, Particles
 from parscale.grid import SCHEMES
 from parscale.integrators import one_step_integrators
 from pyutils.io import write_text_atomic
-from pyutils.validation import ValidationError, choice, integer
+from pyutils.validation import ValidationError, choice, integer, plain
 
 #: see CouplingOptions.driver
 DRIVERS = ("callback", "run")
@@ -230,7 +230,7 @@ class ParticleSteps:
         n = self.options.coupling_interval
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
                 or steps % n:
-            raise ValueError(f"steps = {steps!r} must be a non-negative multiple of "
+            raise ValueError(f"steps = {plain(steps)} must be a non-negative multiple of "
                              f"coupling_interval = {n}")
         return n
 
@@ -360,7 +360,7 @@ class CoupledBed(ParticleSteps):
             lines.append(f"include {deck.name}")
             if options.sort_every:
                 lines.append(f"atom_modify sort {options.sort_every} "
-                             f"{case.particle_diameter!r}")
+                             f"{plain(case.particle_diameter)}")
             wrapper = write_text_atomic(self.directory / "in.coupled_bed", "\n".join(lines) + "\n")
             start = (wrapper, packing.types.copy(), packing.temperatures.copy())
         else:

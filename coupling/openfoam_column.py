@@ -71,8 +71,8 @@ import numpy as np
 
 from coupling.fluid import FluidColumn
 from coupling.openfoam_fluid import CASE_TOOLS, TEMPLATE, _dictionary, read_temperature
-from pyutils.io import write_text_atomic
-from pyutils.openfoam import OpenFOAMError, environment
+from pyutils.io import adopt_folder, claim_folder, write_text_atomic
+from pyutils.openfoam import OpenFOAMError, environment, generated_case
 from pyutils.validation import positive
 
 __all__ = ["OpenFOAMFluidColumn"]
@@ -128,10 +128,9 @@ class OpenFOAMFluidColumn(FluidColumn):
     def _make_case(self) -> None:
         started = time.perf_counter()
         self._env = environment()
-        directory = self.directory
-        if directory.exists():
-            shutil.rmtree(directory)
-        shutil.copytree(TEMPLATE, directory)
+        adopt_folder(self.directory, generated_case)  # a case generated before the stamps
+        directory = claim_folder(self.directory, force=True)  # replaces only a case it made
+        shutil.copytree(TEMPLATE, directory, dirs_exist_ok=True)
         (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
         n, dx, dz = self.cells, self.dx, self.dz
         cross = self.renewal_rate > 0

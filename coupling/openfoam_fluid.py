@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from coupling.fluid import FluidColumn, sphere_split
-from pyutils.io import write_text_atomic
-from pyutils.openfoam import run_allrun
+from pyutils.io import adopt_folder, claim_folder, write_text_atomic
+from pyutils.openfoam import generated_case, run_allrun
 from pyutils.validation import integer
 
 TEMPLATE = Path(__file__).resolve().parent.parent / "openfoam_cases" / "fluid_column"
@@ -83,10 +83,9 @@ def write_case(column: FluidColumn, constant, coefficient, directory: str | Path
         raise ValueError("the OpenFOAM case needs a uniform voidage (scalarTransportFoam has one "
                          "constant DT): build the column with voidage=<one value>")
     integer("intervals", intervals, 1)
-    directory = Path(directory)
-    if directory.exists():
-        shutil.rmtree(directory)
-    shutil.copytree(template, directory)
+    adopt_folder(directory, generated_case)  # a case generated before the stamps
+    directory = claim_folder(directory, force=True)  # replaces only a case it made
+    shutil.copytree(template, directory, dirs_exist_ok=True)
     (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
     n = column.cells
     voidage = float(column.voidage[0])

@@ -20,7 +20,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from pyutils.validation import choice, in_range, integer
+from pyutils.validation import choice, in_range, integer, plain
 
 #: Table 5 of the paper: gamma_dot -> (Y_eff [Pa], time step [s]) for d_p = rho_p = gamma = 1.
 TABLE5 = {1e-1: (1.32e3, 2.50e-3), 1e-2: (4.18e5, 2.50e-4),
@@ -111,10 +111,11 @@ class ShearedBedCase:
         number = self.contact_conduction_number
         if number >= 1.0:
             raise ValueError(
-                f"strain_per_step_over_rate = {self.strain_per_step_over_rate!r} is outside the "
-                f"allowed range for peclet = {self.peclet!r} and shear_rate_dimensionless = "
-                f"{self.shear_rate_dimensionless!r}: LIGGGHTS' explicit Temp update of contact "
-                f"conduction (Eq. 10) would be unstable, dt sum G / (m c_p) = {number:.2f} >= 1 "
+                f"strain_per_step_over_rate = {plain(self.strain_per_step_over_rate)} is outside "
+                f"the allowed range for peclet = {plain(self.peclet)} and "
+                f"shear_rate_dimensionless = {plain(self.shear_rate_dimensionless)}: LIGGGHTS' "
+                f"explicit Temp update of contact conduction (Eq. 10) would be unstable, "
+                f"dt sum G / (m c_p) = {number:.2f} >= 1 "
                 f"(estimated for {CONTACTS_BOUND} contacts at {OVERLAP_BOUND:.0%} overlap); "
                 f"use strain_per_step_over_rate < "
                 f"{self.strain_per_step_over_rate / number:.3g} or a larger peclet")

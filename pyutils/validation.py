@@ -55,11 +55,13 @@ class ValidationError(ValueError):
 def plain(value: Any) -> str:
     """A number as a reader writes it: integral floats without ".0", others as Python's
     shortest repr (``-0.005``, ``1e-05``, ``nan``, ``inf``); numpy scalars alike; anything else
-    as its repr.
+    as its repr (arrays as lists).
 
     >>> plain(np.float64(-0.005)), plain(30.0), plain(1e-5), plain(np.int64(7)), plain("a")
     ('-0.005', '30', '1e-05', '7', "'a'")
     """
+    if isinstance(value, np.ndarray):
+        return repr(value.tolist())
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.number)):
         return repr(value)
     if isinstance(value, (Integral, np.integer)):

@@ -6,12 +6,12 @@ import os
 import shutil
 from pathlib import Path
 
-from pyutils.openfoam import CASES
+from pyutils.io import adopt_folder, claim_folder
+from pyutils.openfoam import CASES, generated_case
 from pyutils.sphere_cht.mesh import blockmesh_entries, blockmesh_entries_3d, mesh_counts
 from pyutils.sphere_cht.parameters import (DIAMETER, FLUID_DENSITY, FLUID_HEAT_CAPACITY,
                                           REFERENCE_TEMPERATURE, TEMPERATURE_SCALE, VELOCITY,
                                           SphereChtParameters)
-
 
 #: The case templates under version control.
 TEMPLATE = CASES / "sphere_cht"
@@ -40,18 +40,23 @@ def _set(path: Path, entries: dict) -> None:
 
 
 def generate_case(parameters: SphereChtParameters, directory: str | os.PathLike,
-                  template: str | os.PathLike = TEMPLATE) -> Path:
-    """Write a runnable case for ``parameters`` into ``directory`` (replaced if it exists).
+                  template: str | os.PathLike = TEMPLATE, *, force: bool = True) -> Path:
+    """Write a runnable case for ``parameters`` into ``directory``.
+
+    ``directory`` may be absent, empty, or a case this function made earlier (it carries
+    :data:`pyutils.io.STAMP`), which ``force=True`` replaces; any other non-empty folder is
+    refused with :class:`pyutils.io.FolderNotOurs` (a ValueError) naming it, and nothing in it
+    is touched (see :func:`pyutils.io.claim_folder`).
 
     The template's dictionaries are copied and the parameter-dependent entries rewritten with
     PyFoam's ParsedParameterFile; ``parameters.json`` records what made the case. Run it with
     :func:`run_case` (or ``./Allrun [-np N]`` inside it).
     """
     parameters.validate()
-    directory = Path(directory)
-    if directory.exists():
-        shutil.rmtree(directory)
-    shutil.copytree(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS))
+    adopt_folder(directory, generated_case)  # a case generated before the stamps
+    directory = claim_folder(directory, force=force)
+    shutil.copytree(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS),
+                    dirs_exist_ok=True)
     (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
 
     blockmesh = (blockmesh_entries_3d(parameters) if parameters.geometry == "3d"

@@ -3,19 +3,21 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 
-from pyutils import openfoam
+from pyutils.cli import main_wrapper
 from pyutils.sphere_cht.case import generate_case
 from pyutils.sphere_cht.parameters import SphereChtParameters
 from pyutils.sphere_cht.run import run_case
 
 
+@main_wrapper("python -m pyutils.sphere_cht")
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pyutils.sphere_cht DIR [--reynolds ...] [--run [-np N]]``: generate a case
-    (and optionally run and check it, printing the steady Nu, Bi and energy balance)."""
+    """``python -m pyutils.sphere_cht DIR [--reynolds ...] [--run [-np N]] [--force]``: generate a
+    case (and optionally run and check it, printing the steady Nu, Bi and energy balance)."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m pyutils.sphere_cht",
+    parser = argparse.ArgumentParser(prog="python -m pyutils.sphere_cht", allow_abbrev=False,
                                      description=main.__doc__.splitlines()[0])
     parser.add_argument("directory")
     for field in dataclasses.fields(SphereChtParameters):
@@ -24,18 +26,17 @@ def main(argv: list[str] | None = None) -> int:
         parser.add_argument("--" + field.name.replace("_", "-"), type=kind, default=None)
     parser.add_argument("--run", action="store_true", help="run and check the case")
     parser.add_argument("-np", type=int, default=1, help="processes for --run")
+    parser.add_argument("--force", action="store_true",
+                        help="replace DIR if it is a case generated earlier (never another folder)")
     args = parser.parse_args(argv)
     chosen = {field.name: getattr(args, field.name) for field in dataclasses.fields(SphereChtParameters)
               if getattr(args, field.name) is not None}
-    try:
-        parameters = SphereChtParameters(**chosen)
-        if not args.run:
-            print(generate_case(parameters, args.directory))
-            return 0
-        results = run_case(parameters, args.directory, nprocs=args.np)
-    except (ValueError, openfoam.OpenFOAMError) as error:
-        print(f"error: {error}", file=__import__("sys").stderr)
-        return 1
+    parameters = SphereChtParameters(**chosen)  # ValueError: refused (exit 2)
+    if not args.run:
+        print(generate_case(parameters, args.directory, force=args.force))
+        return 0
+    results = run_case(parameters, args.directory, nprocs=args.np, force=args.force,
+                       progress=lambda line: print(line, file=sys.stderr, flush=True))
     print(json.dumps({"label": results["label"], "steady_nusselt": results["steady_nusselt"],
                       "biot": results["biot"], "deviation": results["deviation_cfd_nusselt"],
                       "energy_balance": results["energy_balance"],

@@ -59,7 +59,8 @@ def interface_mismatch(series: dict) -> float:
 
 def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, nprocs: int = 1,
              timeout: float | None = 3600,
-             coupling_tolerance: float | None = COUPLING_TOLERANCE) -> dict:
+             coupling_tolerance: float | None = COUPLING_TOLERANCE, *, force: bool = True,
+             progress=None) -> dict:
     """Generate, run and check one case; return (and write as results.json) its results.
 
     Raises :class:`pyutils.openfoam.OpenFOAMError` naming the solver and time step when a step
@@ -67,15 +68,15 @@ def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, npro
     """
     import time as clock
 
-    directory = generate_case(parameters, directory)
+    directory = generate_case(parameters, directory, force=force)
     return run_generated_case(parameters, directory, nprocs=nprocs, timeout=timeout,
-                              coupling_tolerance=coupling_tolerance)
+                              coupling_tolerance=coupling_tolerance, progress=progress)
 
 
 def run_generated_case(parameters: SphereChtParameters, directory: str | os.PathLike,
                        nprocs: int = 1, timeout: float | None = 3600,
                        coupling_tolerance: float | None = COUPLING_TOLERANCE,
-                       coupling_attempts: int = 3) -> dict:
+                       coupling_attempts: int = 3, progress=None) -> dict:
     """Run and check a case that :func:`generate_case` wrote for ``parameters``; see
     :func:`run_case`. A results.json left from an earlier run is removed first.
 
@@ -93,7 +94,7 @@ def run_generated_case(parameters: SphereChtParameters, directory: str | os.Path
     directory = Path(directory)
     attempts = []
     while True:
-        results = _run_once(parameters, directory, nprocs, timeout)
+        results = _run_once(parameters, directory, nprocs, timeout, progress)
         log_text = (directory / "log.chtMultiRegionFoam").read_text(errors="replace")
         contraction = coupling_contraction(log_text)
         mismatch = interface_mismatch(results["series"])
@@ -131,12 +132,12 @@ def run_generated_case(parameters: SphereChtParameters, directory: str | os.Path
 
 
 def _run_once(parameters: SphereChtParameters, directory: Path, nprocs: int,
-              timeout: float | None) -> dict:
+              timeout: float | None, progress=None) -> dict:
     import time as clock
 
     (directory / "results.json").unlink(missing_ok=True)
     started = clock.perf_counter()
-    openfoam.run_allrun(directory, nprocs=nprocs, timeout=timeout)
+    openfoam.run_allrun(directory, nprocs=nprocs, timeout=timeout, progress=progress)
     wall_time = clock.perf_counter() - started
     flow = openfoam.check_solver_log(directory / "flow" / "log.simpleFoam", "simpleFoam",
                                      steady=True, converged_fields={"Ux": 1e-6, "Uy": 1e-6})
