@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from pyutils import allrun
+from stages import allrun
 from pyutils.io import STAMP
 
 
