@@ -33,6 +33,7 @@ from parscale import Particles, ParticleHeatSolver
 from pyutils import sphere_cht
 from pyutils.correlations import CORRELATIONS
 from pyutils.io import save_figure_atomic, write_json_atomic
+from stages import sphere_cht_pictures
 
 REFERENCE = sphere_cht.TEMPLATE / "reference" / "forgber2017.json"
 
@@ -408,7 +409,7 @@ def run(context) -> str:
         vtk = sphere_cht.export_vtk(case, float(parameters.time_from_fourier(fourier)))
         shown = float(parameters.fourier_from_time(vtk["time"]))
         picture = context.directory / f"temperature_{name}.png"
-        sphere_cht.render_temperature(
+        sphere_cht_pictures.render_temperature(
             vtk, picture, f"{PARAMETER_SETS[name][0]}, Fo = {shown:.2f}")
         pictures[name] = picture
         profile = sphere_cht.surface_profile(vtk)

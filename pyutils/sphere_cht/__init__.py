@@ -19,8 +19,8 @@ Nu = alpha d_p / lambda_f, so Bi = Nu lambda_f / lambda_p.
 
 The package follows a case through its life: :mod:`.parameters` (the validated inputs),
 :mod:`.mesh` (blockMesh entries), :mod:`.case` (the generated folder), :mod:`.run`
-(chtMultiRegionFoam and the coupling-iteration check), :mod:`.post` (series, Nu, VTK,
-pictures); :mod:`.cli` is ``python -m pyutils.sphere_cht``. Every public name is re-exported
+(chtMultiRegionFoam and the coupling-iteration check), :mod:`.post` (series, Nu, VTK, surface
+profile; the pictures are drawn by ``stages/sphere_cht_pictures.py``); :mod:`.cli` is ``python -m pyutils.sphere_cht``. Every public name is re-exported
 here, so ``from pyutils import sphere_cht; sphere_cht.run_case(...)`` keeps working.
 """
 from pyutils.sphere_cht.parameters import (DIAMETER, VELOCITY, FLUID_DENSITY, FLUID_HEAT_CAPACITY,
@@ -34,7 +34,7 @@ from pyutils.sphere_cht.run import (coupling_contraction, interface_mismatch, ru
                                     run_generated_case)
 from pyutils.sphere_cht.post import (read_function_object, time_series, energy_balance,
                                      steady_nusselt, one_d_mean_theta, max_deviation, export_vtk,
-                                     surface_profile, render_temperature)
+                                     surface_profile)
 from pyutils.sphere_cht.cli import main
 
 __all__ = ["DIAMETER", "VELOCITY", "FLUID_DENSITY", "FLUID_HEAT_CAPACITY", "GEOMETRIES",
@@ -44,4 +44,4 @@ __all__ = ["DIAMETER", "VELOCITY", "FLUID_DENSITY", "FLUID_HEAT_CAPACITY", "GEOM
            "CASE_TOOLS", "generate_case", "coupling_contraction", "interface_mismatch",
            "run_case", "run_generated_case", "read_function_object", "time_series",
            "energy_balance", "steady_nusselt", "one_d_mean_theta", "max_deviation",
-           "export_vtk", "surface_profile", "render_temperature", "main"]
+           "export_vtk", "surface_profile", "main"]
