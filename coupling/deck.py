@@ -1,0 +1,655 @@
+"""Radial temperature profiles in the particles of any LIGGGHTS script (ParScale's coupling mode).
+
+:class:`CoupledDeck` runs a user's LIGGGHTS script as written, every command and every ``run``,
+in Debian's LIGGGHTS (in-process, :mod:`liggghts.engine`), with parscale's
+:class:`~parscale.ParticleHeatSolver` holding one radial profile per atom. LIGGGHTS is the
+master, as in ParScale and in the paper's Fig. 1: every ``couple_every`` DEM steps LIGGGHTS
+calls the exchange from ``fix external pf/callback`` (:mod:`liggghts.callback`), which
+
+1. maps the atoms by id (they are re-sorted and migrate); atoms that appeared since the last
+   exchange get a profile (``0/heat.json`` by id if listed, else uniform at LIGGGHTS' Temp),
+   atoms that left take their stored heat out of the ledger;
+2. reads the heat LIGGGHTS put into each particle over the interval: contact conduction, walls
+   with a temperature, anything that changes Temp, from Temp's own integration (the
+   accumulator of :mod:`coupling.exchange`, with LIGGGHTS' m c_p = rmass x thermalCapacity of
+   the type) plus this step's heatFlux, which LIGGGHTS adds only after the call;
+3. advances every profile over the interval with the surface flux alpha (T_f - T_s) +
+   Q / (4 pi R^2) (paper Eq. 8, 11 with the contact heat Q);
+4. writes the surface temperature into Temp (less this step's heatFlux dt/(m c_p), which
+   LIGGGHTS' final_integrate adds back, so heatFlux keeps its value for the script's dumps)
+   and the per-atom properties the script declares (heatAv, TempMin).
+
+Energy (:meth:`CoupledDeck.ledger`), to round-off:
+
+    stored(t) - stored(0) = from_fluid + from_liggghts + from_boundary + inserted - removed
+                            + reset
+
+with from_liggghts the heat through Temp (walls; the contact heat between coupled particles sums
+to zero), from_boundary the fixed heat rate of BC1 0, inserted/removed the stored heat of atoms
+that came and went, reset the heat of ``heatReset``.
+
+Serial only (one LIGGGHTS rank): MPI runs of a deck are not implemented yet.
+"""
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import math
+import os
+import tempfile
+import time as _time
+import warnings
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from coupling import pascal_case as pc
+from coupling.fluid_exchange import ParticleView
+from liggghts import callback as dem_callback
+from liggghts.engine import Liggghts, LiggghtsInputError, preflight
+from parscale import ParticleHeatSolver, Particles
+from parscale.grid import SCHEMES
+from pyutils.io import write_json_atomic, write_text_atomic
+
+INTEGRATORS = ("crank_nicolson", "backward_euler", "exponential")
+CALLBACK_FIX = "coupling_deck"
+
+
+@dataclasses.dataclass(frozen=True)
+class ParticleSettings:
+    """The particles' own material and the radial model (validated; ValueError names the field).
+
+    nodes          radial nodes, integer in [3, 100]
+    conductivity   lambda_p [W/m/K] > 0
+    density        rho_p [kg/m3] > 0, or None: LIGGGHTS' own (rmass over the sphere's volume)
+    heat_capacity  c_p [J/kg/K] > 0, or None: LIGGGHTS' thermalCapacity of the atom's type
+    scheme         parscale scheme (compact4 default)
+    integrator     crank_nicolson (default: second order at the DEM step), backward_euler,
+                   exponential
+    initial        {atom id: node temperatures (nodes values) [K]} for atoms to start from a
+                   profile; others start uniform at LIGGGHTS' Temp
+    """
+
+    nodes: int = 10
+    conductivity: float = 1.0
+    density: float | None = None
+    heat_capacity: float | None = None
+    scheme: str = "compact4"
+    integrator: str = "crank_nicolson"
+    initial: dict | None = None
+
+    def __post_init__(self):
+        if isinstance(self.nodes, bool) or not isinstance(self.nodes, (int, np.integer)) \
+                or not 3 <= self.nodes <= 100:
+            raise ValueError(f"nodes = {self.nodes!r}: allowed an integer in [3, 100]")
+        for name in ("conductivity", "density", "heat_capacity"):
+            value = getattr(self, name)
+            if value is None and name != "conductivity":
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} = {value!r}: allowed a finite number > 0")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme = {self.scheme!r}: allowed {', '.join(SCHEMES)}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator = {self.integrator!r}: allowed "
+                             f"{', '.join(INTEGRATORS)}")
+
+
+@dataclasses.dataclass
+class _Boundary:
+    """Where alpha, T_f (or the fixed heat rate) of atoms come from in ParScale mode."""
+
+    code: int  # 2 convective, 0 fixed heat rate
+    alpha: float
+    per_id: dict  # atom id -> boundary value (T_f or heat rate) from 0/heat.json
+    default: float | None  # for atoms not listed
+
+
+class CoupledDeck:
+    """A LIGGGHTS script with a radial profile in every atom.
+
+    >>> deck = CoupledDeck("in.mydeck", particles=ParticleSettings(nodes=10, conductivity=1.0),
+    ...                    fluid=ConstantExchange(100.0, 300.0))   # doctest: +SKIP
+    >>> summary = deck.run()                                       # doctest: +SKIP
+
+    ``script``: a LIGGGHTS input script. With ``fix ID all couple/pascal ... couple_every n`` in
+    it that line becomes the coupling; without, the coupling fix is inserted before the
+    script's first ``run`` and couples every ``couple_every`` steps. ``fluid``: anything with
+    ``heat_transfer(particles) -> (alpha, T_f)`` (:mod:`coupling.fluid_exchange`), or None for a
+    ParScale case (:meth:`from_case`, alpha and T_f from ``pascal/``). ``output``: the folder of
+    the time folders and VTK files (made if missing; results are written complete or not).
+    """
+
+    def __init__(self, script: str | os.PathLike, particles: ParticleSettings | None = None,
+                 fluid=None, *, couple_every: int = 1, output: str | os.PathLike | None = None,
+                 output_step: float | None = None, vtk: bool = True, log: bool = True,
+                 pascal: pc.PascalSettings | None = None, variables: dict | None = None,
+                 progress: Callable[[str], None] | None = None):
+        self.script_path = Path(script).resolve()
+        self.script = pc.read_script(self.script_path)
+        if self.script.couple is None:
+            if isinstance(couple_every, bool) or not isinstance(couple_every, int) \
+                    or couple_every < 1:
+                raise ValueError(f"couple_every = {couple_every!r}: allowed an integer >= 1")
+            self.couple_every = couple_every
+            if self.script.heat_fix is None:
+                raise pc.CaseError(self.script_path.name, "no 'fix ID all heat/gran "
+                                   "initial_temperature T' (or heat/gran/conduction): the "
+                                   "coupling needs LIGGGHTS' Temp")
+            if self.script.capacity_fix is None:
+                raise pc.CaseError(self.script_path.name, "no 'fix ID all property/global "
+                                   "thermalCapacity peratomtype ...'")
+        else:
+            self.couple_every = self.script.couple_every
+        self.pascal = pascal
+        if pascal is not None:
+            particles = ParticleSettings(nodes=pascal.nodes, conductivity=pascal.conductivity,
+                                         density=pascal.density,
+                                         heat_capacity=pascal.heat_capacity,
+                                         scheme=particles.scheme if particles else "compact4",
+                                         integrator=(particles.integrator if particles
+                                                     else "crank_nicolson"),
+                                         initial={i: p for i, (p, _) in pascal.initial.items()})
+            self.boundary = _Boundary(pascal.boundary_code, pascal.heat_transfer_coefficient,
+                                      {i: v for i, (_, v) in pascal.initial.items()},
+                                      pascal.default_boundary_value)
+            output_step = pascal.output_step if output_step is None else output_step
+        elif fluid is None:
+            raise ValueError("fluid: give a fluid model (e.g. ConstantExchange(alpha, T_f)) "
+                             "or use CoupledDeck.from_case for a ParScale case")
+        elif not callable(getattr(fluid, "heat_transfer", None)):
+            raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f)")
+        else:
+            self.boundary = None
+        self.particles = particles if particles is not None else ParticleSettings()
+        self.fluid = fluid
+        if output_step is not None and not (isinstance(output_step, (int, float))
+                                            and math.isfinite(output_step) and output_step > 0):
+            raise ValueError(f"output_step = {output_step!r}: allowed a number > 0 s")
+        self.output_step = output_step
+        self.output = Path(output) if output is not None else \
+            self.script_path.parent / "coupling_output"
+        self.vtk = vtk
+        self.log = log
+        self.progress = progress
+        #: LIGGGHTS index variables set before the script (a script's 'variable x index v'
+        #: keeps the value given here): reduced sizes without editing the script
+        self.variables = {str(k): str(v) for k, v in (variables or {}).items()}
+        self._initial = dict(self.particles.initial or {})
+        self._used_initial: set[int] = set()
+        self.engine: Liggghts | None = None
+
+    @classmethod
+    def from_case(cls, case_dir: str | os.PathLike, script: str = pc.DEFAULT_SCRIPT, *,
+                  output: str | os.PathLike | None = None, **options) -> "CoupledDeck":
+        """A ParScale case folder: ``script`` with couple/pascal and ``pascal/``. Output goes
+        into ``pascal/`` (time folders, as ParScale) unless ``output`` is given."""
+        case_dir = Path(case_dir)
+        path = case_dir / script
+        parsed = pc.read_script(path)
+        if parsed.couple is None:
+            raise pc.CaseError(path.name, "no 'fix ID all couple/pascal ...' in the script: "
+                                          "nothing to couple")
+        settings = pc.read_pascal(case_dir)
+        for name in parsed.pulled:
+            if name == "heatTransCoeff" and settings.boundary_code != 2:
+                raise pc.CaseError(f"{path.name}:{parsed.properties[name].line}",
+                                   "heatTransCoeff needs the convective surface condition "
+                                   "(modelEqn ... BC1 2)")
+        particles = ParticleSettings(nodes=settings.nodes, conductivity=settings.conductivity,
+                                     **{k: v for k, v in options.pop("particles", {}).items()})
+        return cls(path, particles, None, pascal=settings,
+                   output=output if output is not None else case_dir / pc.PASCAL, **options)
+
+    # ================================================================== running
+    def run(self) -> dict:
+        """Pre-flight the script (LIGGGHTS' own parser in a child process), then run it all
+        in-process with the coupling. Returns the summary (also written as
+        ``coupling_summary.json``, last, so that its presence marks a complete result)."""
+        self.output.mkdir(parents=True, exist_ok=True)
+        summary_path = self.output / "coupling_summary.json"
+        if summary_path.exists():
+            summary_path.unlink()  # ours: a stale summary must not mark this run complete
+        lines = self._prefix() + (pc.translated_lines(self.script)
+                                  if self.script.couple is not None
+                                  else self._with_inserted_fix())
+        self._preflight()
+        split = next(i for i, line in enumerate(lines)
+                     if line.startswith("fix ") and " external pf/callback " in line) + 1
+        fix_id = lines[split - 1].split()[1]
+        started = _time.perf_counter()
+        self._start_state()
+        cwd = os.getcwd()
+        screen = self.output / "log.screen"
+        self.engine = Liggghts(screen=True, arguments=["-screen", str(screen)],
+                               log=self.output / "log.liggghts" if self.log else None)
+        try:
+            os.chdir(self.script_path.parent)
+            self._feed(lines[:split], "head")
+            dem_callback.shim()
+            self._callback = dem_callback.ExternalCallback(self.engine, fix_id, self._exchange,
+                                                           clear_force=False)
+            self._feed(lines[split:], "tail")
+            self._callback.raise_pending()
+        finally:
+            os.chdir(cwd)
+        wall = _time.perf_counter() - started
+        if self.solver is None:
+            raise RuntimeError("the coupling was never called: the script has no run after "
+                               "the coupling fix")
+        self._write_output(final=True)
+        never = sorted(set(self._initial) - self._used_initial)
+        if never:
+            warnings.warn(f"{len(never)} id(s) in the initial profiles never appeared in "
+                          f"LIGGGHTS (first: {never[:5]}); they were ignored")
+        summary = {"script": str(self.script_path), "couple_every": self.couple_every,
+                   "nodes": self.particles.nodes, "scheme": self.particles.scheme,
+                   "integrator": self.particles.integrator, "exchanges": self.exchanges,
+                   "steps": self.steps_coupled, "time": self.time,
+                   "atoms_final": int(self.ids.size), "inserted": self.inserted_count,
+                   "removed": self.removed_count, "ids_never_seen": never,
+                   "outputs": self.outputs_written, "ledger": self.ledger(),
+                   "wall_time_s": wall, "coupling_time_s": self.coupling_time,
+                   "pushed": self.script.pushed, "pulled": self.script.pulled}
+        write_json_atomic(summary_path, summary)
+        return summary
+
+    def close(self) -> None:
+        if self.engine is not None:
+            self.engine.close()
+            self.engine = None
+
+    def _prefix(self) -> list[str]:
+        return [f"variable {name} index {value}" for name, value in self.variables.items()]
+
+    def _with_inserted_fix(self) -> list[str]:
+        lines, placed = [], False
+        for command in self.script.commands:
+            if not placed and command.tokens[0] == "run":
+                n = self.couple_every
+                lines += [f"group {pc.EMPTY_GROUP} subtract all all",
+                          f"fix {CALLBACK_FIX} {pc.EMPTY_GROUP} external pf/callback {n} {n}"]
+                placed = True
+            lines.append(command.text)
+        if not placed:
+            raise pc.CaseError(self.script_path.name, "no 'run' command: nothing to couple")
+        return lines
+
+    def _preflight(self) -> None:
+        """LIGGGHTS' own parser on the script (coupling fix left out, runs as run 0) in a child
+        process: a LIGGGHTS ERROR becomes a LiggghtsInputError naming the script."""
+        folder = self.script_path.parent
+        handle, name = tempfile.mkstemp(prefix=".coupling_preflight_", suffix=".in",
+                                        dir=folder)
+        try:
+            with os.fdopen(handle, "w") as stream:
+                stream.write("\n".join(self._prefix() + pc.preflight_lines(self.script))
+                             + "\n")
+            try:
+                preflight(name)
+            except LiggghtsInputError as error:
+                command = _failing_command(error.output)
+                where = f" (at: {command})" if command else ""
+                raise LiggghtsInputError(f"{self.script_path.name}: "
+                                         f"{error.message.split(': ', 1)[-1]}{where}",
+                                         error.output) from None
+        finally:
+            os.unlink(name)
+
+    def _feed(self, lines: list[str], part: str) -> None:
+        """Commands to LIGGGHTS: one by one (an exchange error stops the script after the
+        run it happened in), or as a file where the script jumps (label/jump need a file)."""
+        if any(line.split()[0] in ("jump", "label") for line in lines if line.split()):
+            path = self.output / f".in.coupled_{part}"
+            write_text_atomic(path, "\n".join(lines) + "\n")
+            self.engine._lib.lammps_file(self.engine._handle, str(path).encode())
+            return
+        for line in lines:
+            self.engine.command(line)
+            if line.split()[0] == "run" and getattr(self, "_callback", None) is not None:
+                self._callback.raise_pending()
+
+    # ================================================================== state
+    def _start_state(self) -> None:
+        self.solver: ParticleHeatSolver | None = None
+        self.ids = np.zeros(0, dtype=np.int64)  # atom id of each solver row
+        self._local_ids = None
+        self._local_of_row = np.zeros(0, dtype=np.int64)
+        self._reference = np.zeros(0)  # Temp the rows' accumulator started from [K]
+        self._capacity_rows = np.zeros(0)  # LIGGGHTS' m c_p [J/K]
+        self._capacity_per_type: dict[int, float] = {}
+        self.last_step: int | None = None
+        self.time = 0.0
+        self.steps_coupled = 0
+        self.exchanges = 0
+        self.inserted_count = self.removed_count = 0
+        self.outputs_written = 0
+        self.coupling_time = 0.0
+        self.heat = {"from_fluid": 0.0, "from_liggghts": 0.0, "from_boundary": 0.0,
+                     "inserted": 0.0, "removed": 0.0, "reset": 0.0}
+        self._fluid_done = 0.0
+        self._stored_start = 0.0
+        self._timestep = None
+
+    def ledger(self) -> dict:
+        """Heat since the coupling started [J]; residual = stored change - all sources."""
+        stored = float(self.solver.stored_heat.sum()) if self.solver is not None else 0.0
+        fluid = self._fluid_done + (float(self.solver.fluid_heat.sum())
+                                    if self.solver is not None else 0.0)
+        heat = dict(self.heat, from_fluid=fluid)
+        change = stored - self._stored_start
+        sources = fluid + heat["from_liggghts"] + heat["from_boundary"] + heat["inserted"] \
+            - heat["removed"] + heat["reset"]
+        scale = sum(abs(v) for v in heat.values()) or 1.0
+        return dict(heat, stored_change=change, residual=change - sources,
+                    relative_residual=(change - sources) / scale)
+
+    def _cp_of_type(self, kind: int) -> float:
+        value = self._capacity_per_type.get(kind)
+        if value is None:
+            lib, handle = self.engine._lib, self.engine._handle
+            pointer = lib.lammps_extract_fix(handle, self.script.capacity_fix.encode(), 0, 1,
+                                             kind - 1, 0)
+            if not pointer:
+                raise RuntimeError(f"cannot read thermalCapacity of type {kind} from fix "
+                                   f"{self.script.capacity_fix}")
+            value = ctypes.c_double.from_address(pointer).value
+            lib.lammps_free(pointer)
+            self._capacity_per_type[kind] = value
+        return value
+
+    def _profile_for(self, ident: int, temperature: float) -> np.ndarray:
+        nodes = self.particles.nodes
+        profile = self._initial.get(int(ident))
+        if profile is not None:
+            self._used_initial.add(int(ident))
+            profile = np.asarray(profile, dtype=float)
+            if profile.shape != (nodes,):
+                raise pc.CaseError(f"initial profile of atom {ident}",
+                                   f"needs {nodes} node temperatures, got {profile.shape}")
+            return profile
+        if not (math.isfinite(temperature) and temperature > 0):
+            raise pc.CaseError(f"Temp of atom {ident}", f"LIGGGHTS gives {temperature!r} K; "
+                                                       f"allowed: finite and > 0")
+        return np.full(nodes, float(temperature))
+
+    def _remap(self, ids: np.ndarray, temperature: np.ndarray, step: int) -> np.ndarray:
+        """Rows for this call's local atoms; new atoms get a profile, lost ones leave the
+        ledger. Returns a mask of rows new in this call (their accumulator starts now)."""
+        if self.pascal is not None:
+            pc.check_atom_count(self.pascal, int(ids.size), step)
+        order = np.argsort(ids, kind="stable")
+        sorted_ids = ids[order].astype(np.int64)
+        if self.solver is not None and sorted_ids.size == self._sorted_ids.size \
+                and np.array_equal(sorted_ids, self._sorted_ids):
+            # same atoms, maybe re-sorted: only the local order changes
+            position = np.searchsorted(sorted_ids, self.ids)
+            self._local_of_row = order[position]
+            return np.zeros(self.ids.size, dtype=bool)
+        old_ids = self.ids
+        keep = np.isin(old_ids, sorted_ids)
+        gone = ~keep
+        state = self.solver.state if self.solver is not None else None
+        if self.solver is not None and gone.any():
+            self.heat["removed"] += float(self.solver.stored_heat[gone].sum())
+            self.removed_count += int(gone.sum())
+        new_ids = sorted_ids[~np.isin(sorted_ids, old_ids)]
+        position = np.searchsorted(sorted_ids, new_ids)
+        new_local = order[position]
+        profiles = np.column_stack([self._profile_for(i, float(temperature[k]))
+                                    for i, k in zip(new_ids, new_local)]) \
+            if new_ids.size else np.zeros((self.particles.nodes, 0))
+        rows_ids = np.concatenate([old_ids[keep], new_ids])
+        local = order[np.searchsorted(sorted_ids, rows_ids)]
+        radius = np.array(self.engine.atom("radius")[local])
+        rmass = np.array(self.engine.atom("rmass")[local])
+        kinds = np.array(self.engine.atom("type")[local])
+        cp_liggghts = np.array([self._cp_of_type(int(t)) for t in kinds])
+        settings = self.particles
+        density = settings.density if settings.density is not None else \
+            rmass / (4.0 / 3.0 * np.pi * radius ** 3)
+        heat_capacity = settings.heat_capacity if settings.heat_capacity is not None \
+            else cp_liggghts
+        if self.solver is not None:
+            self._fluid_done += float(self.solver.fluid_heat.sum())
+        particles = Particles.create(int(rows_ids.size), radius=radius,
+                                     conductivity=settings.conductivity, density=density,
+                                     heat_capacity=heat_capacity)
+        grid_of_old = self.solver.grid if self.solver is not None else None
+        kept_temperature = grid_of_old.to_temperature(state[:, keep]) if state is not None \
+            else np.zeros((settings.nodes, 0))
+        solver = ParticleHeatSolver(particles, nodes=settings.nodes, scheme=settings.scheme,
+                                    integrator=settings.integrator,
+                                    initial_temperature=np.concatenate(
+                                        [kept_temperature, profiles], axis=1))
+        if state is not None:  # the kept rows continue from their exact state
+            solver.state[:, :int(keep.sum())] = state[:, keep]
+        fresh = np.zeros(rows_ids.size, dtype=bool)
+        fresh[keep.sum():] = True
+        if self.solver is None:
+            self._stored_start = float(solver.stored_heat.sum())
+        else:
+            self.heat["inserted"] += float(solver.stored_heat[fresh].sum())
+            self.inserted_count += int(new_ids.size)
+        self.solver = solver
+        self.ids = rows_ids
+        self._sorted_ids = sorted_ids.copy()
+        self._local_of_row = local
+        self._capacity_rows = rmass * cp_liggghts
+        self._reference = np.concatenate([self._reference[keep],
+                                          np.zeros(new_ids.size)])
+        return fresh
+
+    # ================================================================== the exchange
+    def _exchange(self, step: int, nlocal: int, ids: np.ndarray) -> None:
+        """Called by LIGGGHTS at post_force of every couple_every-th step (and at a run's
+        set-up on such a step). See the module docstring for the sequence."""
+        started = _time.perf_counter()
+        first = self.last_step is None
+        if not first and step == self.last_step:
+            return  # a run's set-up repeating the last exchange's step
+        if not first and step < self.last_step:  # reset_timestep: start counting again
+            self.last_step = step
+            return
+        elapsed = 0 if first else step - self.last_step
+        self.last_step = step
+        if self._timestep is None:
+            pointer = self.engine._lib.lammps_extract_global(self.engine._handle, b"dt")
+            self._timestep = ctypes.c_double.from_address(pointer).value
+        dt = self._timestep
+        temperature = self.engine.fix_vector("Temp")
+        flux = self.engine.fix_vector("heatFlux")
+        if self._local_ids is None or self._local_ids.size != nlocal \
+                or not np.array_equal(self._local_ids, ids):
+            fresh = self._remap(ids, temperature, step)
+            self._local_ids = np.array(ids)
+        else:
+            fresh = np.zeros(self.ids.size, dtype=bool)
+        local = self._local_of_row
+        solver = self.solver
+        interval = elapsed * dt
+        if interval > 0:
+            accumulated = temperature[local] + flux[local] * dt / self._capacity_rows
+            contact = np.where(fresh, 0.0, self._capacity_rows
+                               * (accumulated - self._reference) / interval)
+            alpha, fluid_temperature, fixed_rate = self._surface(local, solver)
+            self._reset(local)
+            heat_rate = contact if fixed_rate is None else contact + fixed_rate
+            solver.step(interval, heat_transfer_coefficient=alpha,
+                        fluid_temperature=fluid_temperature, heat_rate=heat_rate)
+            self.heat["from_liggghts"] += float(contact.sum()) * interval
+            if fixed_rate is not None:
+                self.heat["from_boundary"] += float(np.sum(fixed_rate)) * interval
+            self._last_surface = (alpha, fluid_temperature, heat_rate)
+            self.time += interval
+            self.steps_coupled += elapsed
+            self.exchanges += 1
+        surface = solver.surface_temperature
+        # existing rows: less this step's heatFlux, which final_integrate adds back; new rows
+        # (and the first call, maybe a run's set-up): Temp = T_s, their accumulator starts here
+        correction = np.where(fresh | first, 0.0, flux[local] * dt / self._capacity_rows)
+        temperature[local] = surface - correction
+        self._reference = surface
+        self._push(local, solver)
+        if self.output_step is not None and interval > 0 \
+                and pc.output_due(self.time, self.output_step, self.outputs_written):
+            self._write_output()
+        self.coupling_time += _time.perf_counter() - started
+
+    def _surface(self, local, solver):
+        """alpha, T_f and (BC1 0) the fixed heat rate per row for this interval."""
+        if self.boundary is None:  # a fluid model (Python API)
+            view = ParticleView(self._getters(local, solver), time=self.time,
+                                interval=0.0, geometry=self._geometry())
+            alpha, fluid_temperature = self.fluid.heat_transfer(view)
+            return alpha, fluid_temperature, None
+        boundary = self.boundary
+        values = self._boundary_rows()
+        fluid = self._pulled("heatFluid", local)
+        if boundary.code == 2:
+            alpha = boundary.alpha
+            per_atom = self._pulled("heatTransCoeff", local)
+            if per_atom is not None:
+                alpha = np.where(per_atom > pc.NOT_SET, per_atom, boundary.alpha)
+            fluid_temperature = values if fluid is None else np.where(fluid > pc.NOT_SET,
+                                                                       fluid, values)
+            return alpha, fluid_temperature, None
+        return 0.0, 300.0, values  # Neumann: no fluid exchange, the listed heat rate
+
+    def _boundary_rows(self) -> np.ndarray:
+        cached = getattr(self, "_boundary_cache", None)
+        if cached is not None and cached[0] is self.solver:
+            return cached[1]
+        boundary, values = self.boundary, np.empty(self.ids.size)
+        for row, ident in enumerate(self.ids):
+            value = boundary.per_id.get(int(ident), boundary.default)
+            if value is None:
+                if self.script.properties.get("heatFluid") is not None and boundary.code == 2:
+                    value = np.nan  # must come from heatFluid (checked below)
+                else:
+                    raise pc.CaseError(f"{pc.PASCAL}/0/heat.json",
+                                       f"atom id {ident} is not listed and the listed "
+                                       f"boundary values differ, so it has no "
+                                       f"{'fluid temperature' if boundary.code == 2 else 'heat rate'}; "
+                                       f"list it, or give all particles one value, or define "
+                                       f"fix property/atom heatFluid")
+            values[row] = value
+        self._boundary_cache = (self.solver, values)
+        return values
+
+    def _pulled(self, name: str, local) -> np.ndarray | None:
+        if name not in self.script.properties:
+            return None
+        return np.array(self.engine.fix_vector(name)[local])
+
+    def _reset(self, local) -> None:
+        reset = self._pulled("heatReset", local)
+        if reset is None:
+            return
+        rows = np.flatnonzero(reset > pc.NOT_SET)
+        if rows.size:
+            solver = self.solver
+            before = float(solver.stored_heat[rows].sum())
+            solver.state[:, rows] = solver.grid.from_temperature(
+                np.broadcast_to(reset[rows], (self.particles.nodes, rows.size)).copy())
+            self.heat["reset"] += float(solver.stored_heat[rows].sum()) - before
+
+    def _push(self, local, solver) -> None:
+        for name in self.script.pushed:
+            target = self.engine.fix_vector(name)
+            if name == "heatAv":
+                target[local] = solver.mean_temperature
+            elif name == "TempMin":
+                target[local] = solver.centre_temperature
+
+    def _getters(self, local, solver) -> dict:
+        atom = self.engine.atom
+        return {"ids": lambda: self.ids, "positions": lambda: np.array(atom("x")[local]),
+                "velocities": lambda: np.array(atom("v")[local]),
+                "radii": lambda: np.array(atom("radius")[local]),
+                "surface_temperature": lambda: solver.surface_temperature,
+                "mean_temperature": lambda: solver.mean_temperature,
+                "region": lambda: np.zeros(self.ids.size, dtype=int)}
+
+    def _geometry(self) -> dict:
+        lib, handle = self.engine._lib, self.engine._handle
+        lo = [ctypes.c_double.from_address(lib.lammps_extract_global(handle, name)).value
+              for name in (b"boxxlo", b"boxylo", b"boxzlo")]
+        hi = [ctypes.c_double.from_address(lib.lammps_extract_global(handle, name)).value
+              for name in (b"boxxhi", b"boxyhi", b"boxzhi")]
+        return {"box_lengths": tuple(h - l for h, l in zip(hi, lo)),
+                "bed_limits": (lo[1], hi[1]), "region_b_bounds": (lo[1], hi[1])}
+
+    # ================================================================== output
+    def _write_output(self, final: bool = False) -> None:
+        """A time folder in ParScale's layout (heat.json, heatAv.json, heatFlux.json) and a
+        VTK file of the particles with their profiles; each folder complete or absent."""
+        if self.solver is None or (final and self.output_step is not None):
+            return
+        self.outputs_written += 1
+        name = self.pascal.equation if self.pascal is not None else "heat"
+        solver = self.solver
+        profiles = solver.temperature
+        mean = solver.mean_temperature
+        alpha, fluid_temperature, heat_rate = getattr(self, "_last_surface", (0.0, 0.0, 0.0))
+        boundary = np.broadcast_to(np.asarray(
+            heat_rate if (self.boundary is not None and self.boundary.code == 0)
+            else fluid_temperature, dtype=float), self.ids.shape)
+        rate = solver.surface_heat_rate + np.broadcast_to(np.asarray(heat_rate, dtype=float),
+                                                          self.ids.shape)
+        keys = [str(int(i)) for i in self.ids]
+        folder_name = f"{self.time:.12g}"
+        final_folder = self.output / folder_name
+        scratch = Path(tempfile.mkdtemp(prefix=f".{folder_name}.", dir=self.output))
+        write_json_atomic(scratch / f"{name}.json", {"name": name, "data": {
+            k: [*map(float, profiles[:, r]), float(boundary[r])] for r, k in enumerate(keys)}},
+            indent=None)
+        write_json_atomic(scratch / f"{name}Av.json", {"name": f"{name}Av", "data": {
+            k: [float(mean[r])] for r, k in enumerate(keys)}}, indent=None)
+        write_json_atomic(scratch / f"{name}Flux.json", {"name": f"{name}Flux", "data": {
+            k: [float(rate[r])] for r, k in enumerate(keys)}}, indent=None)
+        if self.vtk:
+            self._write_vtk(scratch / "particles.vtu", profiles, mean)
+        if final_folder.exists():  # ours from an earlier run of this case: replace files
+            for item in scratch.iterdir():
+                os.replace(item, final_folder / item.name)
+            scratch.rmdir()
+        else:
+            os.replace(scratch, final_folder)
+        if self.pascal is not None and self.pascal.write_volume_average:
+            with open(self.output / f"{name}.vol_avg", "a") as stream:
+                stream.write(f"{self.time:g} \t {float(np.mean(mean)):g} \n")
+
+    def _write_vtk(self, path: Path, profiles: np.ndarray, mean: np.ndarray) -> None:
+        import meshio
+
+        local = self._local_of_row
+        points = np.array(self.engine.atom("x")[local])
+        cells = [("vertex", np.arange(points.shape[0]).reshape(-1, 1))]
+        data = {"id": self.ids.astype(np.int64),
+                "radius": np.array(self.engine.atom("radius")[local]),
+                "surface_temperature": profiles[-1].copy(),
+                "centre_temperature": profiles[0].copy(),
+                "mean_temperature": mean.copy(),
+                "profile": np.ascontiguousarray(profiles.T)}
+        meshio.write_points_cells(str(path), points, cells, point_data=data)
+
+
+def _failing_command(output: str) -> str | None:
+    """With echo on, the command before LIGGGHTS' ERROR line is the one it rejected."""
+    lines = [line for line in output.splitlines() if line.strip()]
+    for index, line in enumerate(lines):
+        if line.startswith("ERROR") and index > 0:
+            return lines[index - 1].strip()
+    return None
+
+
+def run_case(case_dir: str | os.PathLike, script: str = pc.DEFAULT_SCRIPT, **options) -> dict:
+    """Read and run a ParScale case folder (the CLI's ``run``); returns the summary."""
+    deck = CoupledDeck.from_case(case_dir, script, **options)
+    try:
+        return deck.run()
+    finally:
+        deck.close()
