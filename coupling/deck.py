@@ -126,6 +126,7 @@ class CoupledDeck:
                  fluid=None, *, couple_every: int = 1, output: str | os.PathLike | None = None,
                  output_step: float | None = None, vtk: bool = True, log: bool = True,
                  pascal: pc.PascalSettings | None = None, variables: dict | None = None,
+                 couple_before_run: int = 0,
                  progress: Callable[[str], None] | None = None):
         self.script_path = Path(script).resolve()
         self.script = pc.read_script(self.script_path)
@@ -134,6 +135,7 @@ class CoupledDeck:
                     or couple_every < 1:
                 raise ValueError(f"couple_every = {couple_every!r}: allowed an integer >= 1")
             self.couple_every = couple_every
+            self.couple_before_run = couple_before_run
             if self.script.heat_fix is None:
                 raise pc.CaseError(self.script_path.name, "no 'fix ID all heat/gran "
                                    "initial_temperature T' (or heat/gran/conduction): the "
@@ -266,8 +268,16 @@ class CoupledDeck:
 
     def _with_inserted_fix(self) -> list[str]:
         lines, placed = [], False
+        runs = [c for c in self.script.commands if c.tokens[0] == "run"]
+        if not runs:
+            raise pc.CaseError(self.script_path.name, "no 'run' command: nothing to couple")
+        try:
+            target = runs[self.couple_before_run]
+        except (IndexError, TypeError):
+            raise ValueError(f"couple_before_run = {self.couple_before_run!r}: the script has "
+                             f"{len(runs)} run commands") from None
         for command in self.script.commands:
-            if not placed and command.tokens[0] == "run":
+            if not placed and command is target:
                 n = self.couple_every
                 lines += [f"group {pc.EMPTY_GROUP} subtract all all",
                           f"fix {CALLBACK_FIX} {pc.EMPTY_GROUP} external pf/callback {n} {n}"]
@@ -331,6 +341,7 @@ class CoupledDeck:
                      "inserted": 0.0, "removed": 0.0, "reset": 0.0}
         self._fluid_done = 0.0
         self._stored_start = 0.0
+        self._started = False
         self._timestep = None
 
     def ledger(self) -> dict:
@@ -428,8 +439,9 @@ class CoupledDeck:
             solver.state[:, :int(keep.sum())] = state[:, keep]
         fresh = np.zeros(rows_ids.size, dtype=bool)
         fresh[keep.sum():] = True
-        if self.solver is None:
+        if not self._started:
             self._stored_start = float(solver.stored_heat.sum())
+            self._started = True
         else:
             self.heat["inserted"] += float(solver.stored_heat[fresh].sum())
             self.inserted_count += int(new_ids.size)
@@ -451,6 +463,16 @@ class CoupledDeck:
         if not first and step == self.last_step:
             return  # a run's set-up repeating the last exchange's step
         if not first and step < self.last_step:  # reset_timestep: start counting again
+            self.last_step = step
+            return
+        if nlocal == 0:  # no atoms (yet, or any more): wait for some
+            if self.solver is not None:
+                self.heat["removed"] += float(self.solver.stored_heat.sum())
+                self.removed_count += int(self.ids.size)
+                self._fluid_done += float(self.solver.fluid_heat.sum())
+                self._stored_gone = True
+            self.solver, self.ids, self._local_ids = None, np.zeros(0, np.int64), None
+            self._reference = np.zeros(0)
             self.last_step = step
             return
         elapsed = 0 if first else step - self.last_step
@@ -477,11 +499,18 @@ class CoupledDeck:
             alpha, fluid_temperature, fixed_rate = self._surface(local, solver)
             self._reset(local)
             heat_rate = contact if fixed_rate is None else contact + fixed_rate
+            new_rows = np.flatnonzero(fresh)
+            kept_state = solver.state[:, new_rows].copy() if new_rows.size else None
             solver.step(interval, heat_transfer_coefficient=alpha,
                         fluid_temperature=fluid_temperature, heat_rate=heat_rate)
+            if kept_state is not None:  # atoms new in this call start now, not an interval ago
+                solver.state[:, new_rows] = kept_state
+                solver.boundary_heat[new_rows] = 0.0
+                solver._extra_heat[new_rows] = 0.0
             self.heat["from_liggghts"] += float(contact.sum()) * interval
             if fixed_rate is not None:
-                self.heat["from_boundary"] += float(np.sum(fixed_rate)) * interval
+                self.heat["from_boundary"] += float(np.sum(np.broadcast_to(
+                    fixed_rate, fresh.shape)[~fresh])) * interval
             self._last_surface = (alpha, fluid_temperature, heat_rate)
             self.time += interval
             self.steps_coupled += elapsed
