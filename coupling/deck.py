@@ -237,7 +237,9 @@ class CoupledDeck:
             self._callback.raise_pending()
         finally:
             os.chdir(cwd)
-        wall = _time.perf_counter() - started
+        finished = _time.perf_counter()
+        wall = finished - started
+        coupled_wall = finished - self._first_exchange_at if self._first_exchange_at else 0.0
         if self.solver is None:
             raise RuntimeError("the coupling was never called: the script has no run after "
                                "the coupling fix")
@@ -253,7 +255,8 @@ class CoupledDeck:
                    "atoms_final": int(self.ids.size), "inserted": self.inserted_count,
                    "removed": self.removed_count, "ids_never_seen": never,
                    "outputs": self.outputs_written, "ledger": self.ledger(),
-                   "wall_time_s": wall, "coupling_time_s": self.coupling_time,
+                   "wall_time_s": wall, "coupled_wall_time_s": coupled_wall,
+                   "coupling_time_s": self.coupling_time, "solver_time_s": self.solver_time,
                    "pushed": self.script.pushed, "pulled": self.script.pulled}
         write_json_atomic(summary_path, summary)
         return summary
@@ -337,6 +340,8 @@ class CoupledDeck:
         self.inserted_count = self.removed_count = 0
         self.outputs_written = 0
         self.coupling_time = 0.0
+        self.solver_time = 0.0
+        self._first_exchange_at = None
         self.heat = {"from_fluid": 0.0, "from_liggghts": 0.0, "from_boundary": 0.0,
                      "inserted": 0.0, "removed": 0.0, "reset": 0.0}
         self._fluid_done = 0.0
@@ -411,7 +416,11 @@ class CoupledDeck:
         new_local = order[position]
         profiles = np.column_stack([self._profile_for(i, float(temperature[k]))
                                     for i, k in zip(new_ids, new_local)]) \
-            if new_ids.size else np.zeros((self.particles.nodes, 0))
+            if new_ids.size else np.zeros((1 if self.particles.scheme == "lumped"
+                                           else self.particles.nodes, 0))
+        if self.particles.scheme == "lumped" and profiles.shape[1]:  # one temperature: mean
+            weights = pc.public._shell_volumes(self.particles.nodes)
+            profiles = (weights @ profiles / weights.sum())[None, :]
         rows_ids = np.concatenate([old_ids[keep], new_ids])
         local = order[np.searchsorted(sorted_ids, rows_ids)]
         radius = np.array(self.engine.atom("radius")[local])
@@ -430,7 +439,7 @@ class CoupledDeck:
                                      heat_capacity=heat_capacity)
         grid_of_old = self.solver.grid if self.solver is not None else None
         kept_temperature = grid_of_old.to_temperature(state[:, keep]) if state is not None \
-            else np.zeros((settings.nodes, 0))
+            else np.zeros((profiles.shape[0], 0))
         solver = ParticleHeatSolver(particles, nodes=settings.nodes, scheme=settings.scheme,
                                     integrator=settings.integrator,
                                     initial_temperature=np.concatenate(
@@ -460,6 +469,8 @@ class CoupledDeck:
         set-up on such a step). See the module docstring for the sequence."""
         started = _time.perf_counter()
         first = self.last_step is None
+        if self._first_exchange_at is None:
+            self._first_exchange_at = started
         if not first and step == self.last_step:
             return  # a run's set-up repeating the last exchange's step
         if not first and step < self.last_step:  # reset_timestep: start counting again
@@ -501,8 +512,10 @@ class CoupledDeck:
             heat_rate = contact if fixed_rate is None else contact + fixed_rate
             new_rows = np.flatnonzero(fresh)
             kept_state = solver.state[:, new_rows].copy() if new_rows.size else None
+            stepping = _time.perf_counter()
             solver.step(interval, heat_transfer_coefficient=alpha,
                         fluid_temperature=fluid_temperature, heat_rate=heat_rate)
+            self.solver_time += _time.perf_counter() - stepping
             if kept_state is not None:  # atoms new in this call start now, not an interval ago
                 solver.state[:, new_rows] = kept_state
                 solver.boundary_heat[new_rows] = 0.0
@@ -582,7 +595,7 @@ class CoupledDeck:
             solver = self.solver
             before = float(solver.stored_heat[rows].sum())
             solver.state[:, rows] = solver.grid.from_temperature(
-                np.broadcast_to(reset[rows], (self.particles.nodes, rows.size)).copy())
+                np.broadcast_to(reset[rows], (solver.grid.nodes, rows.size)).copy())
             self.heat["reset"] += float(solver.stored_heat[rows].sum()) - before
 
     def _push(self, local, solver) -> None:
@@ -621,6 +634,8 @@ class CoupledDeck:
         name = self.pascal.equation if self.pascal is not None else "heat"
         solver = self.solver
         profiles = solver.temperature
+        if profiles.shape[0] != self.particles.nodes:  # lumped: ParScale's layout, N nodes
+            profiles = np.repeat(profiles, self.particles.nodes, axis=0)
         mean = solver.mean_temperature
         alpha, fluid_temperature, heat_rate = getattr(self, "_last_surface", (0.0, 0.0, 0.0))
         boundary = np.broadcast_to(np.asarray(

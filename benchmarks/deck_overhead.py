@@ -1,0 +1,147 @@
+"""Coupling overhead of ParScale's coupling mode (coupling.deck) against LIGGGHTS alone.
+
+The same LIGGGHTS script twice in this process, alternately (A B A B ...): a static bed of
+touching spheres on a simple cubic lattice (N = n^3, contact conduction on, a hot floor), once
+alone and once with ``fix ... couple/pascal couple_every 1`` (radial profiles, 10 nodes,
+coupled every DEM step). Prints the wall time per DEM step of each and their ratio, and the
+split of the coupled step (parscale step vs the rest of the exchange).
+
+    .venv/bin/python benchmarks/deck_overhead.py [--side 22] [--steps 300] [--repeats 2]
+
+side 22 gives 10,648 spheres. Timings are wall times of one process on a shared machine:
+compare only the ratio measured in one run.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
+
+SCRIPT = """\
+variable side index 22
+variable steps index 300
+atom_style granular
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+lattice sc 0.006
+region domain block 0 ${{side}} 0 ${{side}} 0 ${{side}}
+create_box 1 domain
+create_atoms 1 region domain
+set type 1 diameter 0.006 density 1000
+neighbor 0.0006 bin
+neigh_modify delay 0
+fix m1 all property/global youngsModulus peratomtype 5.e6
+fix m2 all property/global poissonsRatio peratomtype 0.45
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
+fix conductivity all property/global thermalConductivity peratomtype 1.0
+fix capacity all property/global thermalCapacity peratomtype 10.0
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep 1e-5
+fix floor all wall/gran model hertz tangential history primitive type 1 zplane 0.0 temperature 500.
+fix heat all heat/gran/conduction initial_temperature 300.
+fix integrate all nve/sphere
+thermo 100000
+run 10
+{couple}
+run ${{steps}}
+"""
+PASCAL = {
+    "in.pascal": "particle_mesh nGridPoints 10\nparticle_data number_particles {count}\n"
+                 "coupling liggghts\nmodel propertiesThermo heatThermalConductivity_solid\n"
+                 "model propertiesThermo heatCapacity_solid\n"
+                 "model propertiesThermo heatDensity_solid\n"
+                 "model propertiesThermo heatTransferCoeff\n"
+                 "modelEqn 1DSpherical heat BC0 1 BC1 2\ncontrol outputTimeStep 1000\n",
+    "settings/model_heatThermalConductivity_solid.json": 1.0,
+    "settings/model_heatCapacity_solid.json": 10.0,
+    "settings/model_heatDensity_solid.json": 1000.0,
+    "settings/model_heatTransferCoeff.json": 20.0,
+}
+
+
+def _write_case(folder: Path, coupled: bool, side: int) -> None:
+    (folder / "pascal" / "settings").mkdir(parents=True, exist_ok=True)
+    (folder / "pascal" / "0").mkdir(exist_ok=True)
+    couple = "fix pascal all couple/pascal couple_every 1" if coupled else ""
+    (folder / "in.liggghts").write_text(SCRIPT.format(couple=couple))
+    for name, value in PASCAL.items():
+        text = value.format(count=side**3 + 1) if isinstance(value, str) else json.dumps(
+            {"properties": {"model": "const", "const_value": value}})
+        (folder / "pascal" / name).write_text(text)
+    (folder / "pascal" / "0" / "heat.json").write_text(json.dumps(
+        {"name": "heat", "data": {"1": [300.0] * 10 + [300.0]}}))
+
+
+def _alone(folder: Path, variables: dict) -> float:
+    from liggghts.engine import Liggghts
+    import os
+    engine = Liggghts(screen=True, arguments=["-screen", str(folder / "log.screen")])
+    cwd = os.getcwd()
+    try:
+        os.chdir(folder)
+        lines = [f"variable {k} index {v}" for k, v in variables.items()]
+        commands = lines + [line for line in (folder / "in.liggghts").read_text().splitlines()
+                            if line.strip()]
+        last_run = max(i for i, line in enumerate(commands) if line.startswith("run"))
+        for line in commands[:last_run]:
+            engine.command(line)
+        started = time.perf_counter()
+        engine.command(commands[last_run])
+        return time.perf_counter() - started
+    finally:
+        os.chdir(cwd)
+        engine.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--side", type=int, default=22)
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--integrator", default="backward_euler")
+    arguments = parser.parse_args()
+    from coupling.deck import run_case
+    variables = {"side": arguments.side, "steps": arguments.steps}
+    alone, coupled, split = [], [], []
+    with tempfile.TemporaryDirectory(prefix="deck-overhead-") as scratch:
+        for repeat in range(arguments.repeats):
+            folder = Path(scratch) / f"alone{repeat}"
+            _write_case(folder, False, arguments.side)
+            alone.append(_alone(folder, variables) / arguments.steps)
+            folder = Path(scratch) / f"coupled{repeat}"
+            _write_case(folder, True, arguments.side)
+            import warnings
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                summary = run_case(folder, variables=variables, vtk=False,
+                                   particles={"integrator": arguments.integrator})
+            coupled.append(summary["coupled_wall_time_s"] / summary["steps"])
+            split.append((summary["solver_time_s"] / summary["steps"],
+                          (summary["coupling_time_s"] - summary["solver_time_s"])
+                          / summary["steps"]))
+    count = arguments.side ** 3
+    best_alone, best_coupled = min(alone), min(coupled)
+    print(f"{count} spheres, 10 nodes, coupled every step, {arguments.steps} steps, "
+          f"integrator {arguments.integrator}, best of {arguments.repeats}")
+    print(f"LIGGGHTS alone   {best_alone * 1e3:8.3f} ms/step   (all: "
+          f"{', '.join(f'{t * 1e3:.3f}' for t in alone)})")
+    print(f"coupled          {best_coupled * 1e3:8.3f} ms/step   (all: "
+          f"{', '.join(f'{t * 1e3:.3f}' for t in coupled)})")
+    solver, rest = min(split)
+    print(f"  of which parscale step {solver * 1e3:.3f} ms, rest of the exchange "
+          f"{rest * 1e3:.3f} ms")
+    print(f"overhead (coupled / alone - 1): {best_coupled / best_alone - 1:+.1%}")
+
+
+if __name__ == "__main__":
+    main()
