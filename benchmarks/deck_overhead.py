@@ -31,11 +31,7 @@ boundary f f f
 newton off
 communicate single vel yes
 units si
-lattice sc 0.006
-region domain block 0 ${{side}} 0 ${{side}} 0 ${{side}}
-create_box 1 domain
-create_atoms 1 region domain
-set type 1 diameter 0.006 density 1000
+read_data spheres.data
 neighbor 0.0006 bin
 neigh_modify delay 0
 fix m1 all property/global youngsModulus peratomtype 5.e6
@@ -74,6 +70,12 @@ def _write_case(folder: Path, coupled: bool, side: int) -> None:
     (folder / "pascal" / "0").mkdir(exist_ok=True)
     couple = "fix pascal all couple/pascal couple_every 1" if coupled else ""
     (folder / "in.liggghts").write_text(SCRIPT.format(couple=couple))
+    d = 0.006  # touching spheres on a simple cubic lattice, written as a data file
+    rows = [f"{i * side * side + j * side + k + 1} 1 {d} 1000 {(i + 0.5) * d} {(j + 0.5) * d} "
+            f"{(k + 0.5) * d}" for i in range(side) for j in range(side) for k in range(side)]
+    (folder / "spheres.data").write_text(
+        f"spheres\n\n{side ** 3} atoms\n1 atom types\n\n0 {side * d} xlo xhi\n"
+        f"0 {side * d} ylo yhi\n0 {side * d} zlo zhi\n\nAtoms\n\n" + "\n".join(rows) + "\n")
     for name, value in PASCAL.items():
         text = value.format(count=side**3 + 1) if isinstance(value, str) else json.dumps(
             {"properties": {"model": "const", "const_value": value}})
@@ -113,7 +115,14 @@ def main() -> None:
     from coupling.deck import run_case
     variables = {"side": arguments.side, "steps": arguments.steps}
     alone, coupled, split = [], [], []
+    import warnings
     with tempfile.TemporaryDirectory(prefix="deck-overhead-") as scratch:
+        warm = Path(scratch) / "warm-up"  # compile the parscale kernel in this process first
+        _write_case(warm, True, 3)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run_case(warm, variables={"side": 3, "steps": 5}, vtk=False,
+                     particles={"integrator": arguments.integrator})
         for repeat in range(arguments.repeats):
             folder = Path(scratch) / f"alone{repeat}"
             _write_case(folder, False, arguments.side)
