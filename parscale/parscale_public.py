@@ -267,6 +267,11 @@ def _parse_in_file(path: Path) -> dict[str, Any]:
             found["count"] = _int_token(options["number_particles"],
                                         f"{where}.number_particles", 1)
         elif command == "coupling":
+            if args and args[0] == "liggghts":  # ParScale's coupling mode: coupling.deck
+                raise InputError(where, "'coupling liggghts' couples to a LIGGGHTS script: run "
+                                        "the folder that holds the script and pascal/ with "
+                                        "'python -m coupling run CASE_DIR' (coupling.deck); "
+                                        "allowed: 'none' for a stand-alone run")
             if not args or args[0] != "none" or len(args) > 2:
                 raise InputError(where, f"got {' '.join(args) or 'nothing'!r}; allowed: 'none' "
                                         f"(optionally followed by a name): a stand-alone run has "
