@@ -8,7 +8,8 @@ split of the coupled step (parscale step vs the rest of the exchange).
 
     .venv/bin/python benchmarks/deck_overhead.py [--side 22] [--steps 300] [--repeats 2]
 
-side 22 gives 10,648 spheres. Timings are wall times of one process on a shared machine:
+side 22 gives 10,648 spheres. Both scripts run 10 + 10 steps before the timed run (the
+first parscale step of a new batch costs about a second: kernel set-up). Timings are wall times of one process on a shared machine:
 compare only the ratio measured in one run.
 """
 from __future__ import annotations
@@ -49,6 +50,7 @@ fix integrate all nve/sphere
 thermo 100000
 run 10
 {couple}
+run 10
 run ${{steps}}
 """
 PASCAL = {
@@ -134,7 +136,8 @@ def main() -> None:
                 warnings.simplefilter("ignore")
                 summary = run_case(folder, variables=variables, vtk=False,
                                    particles={"integrator": arguments.integrator})
-            coupled.append(summary["coupled_wall_time_s"] / summary["steps"])
+            steps, seconds = summary["run_walls"][-1]  # the last run: after the warm-up
+            coupled.append(seconds / steps)
             split.append((summary["solver_time_s"] / summary["steps"],
                           (summary["coupling_time_s"] - summary["solver_time_s"])
                           / summary["steps"]))

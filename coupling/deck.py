@@ -257,7 +257,7 @@ class CoupledDeck:
                    "outputs": self.outputs_written, "ledger": self.ledger(),
                    "wall_time_s": wall, "coupled_wall_time_s": coupled_wall,
                    "coupling_time_s": self.coupling_time, "solver_time_s": self.solver_time,
-                   "pushed": self.script.pushed, "pulled": self.script.pulled}
+                   "run_walls": self.run_walls, "pushed": self.script.pushed, "pulled": self.script.pulled}
         write_json_atomic(summary_path, summary)
         return summary
 
@@ -320,9 +320,15 @@ class CoupledDeck:
             self.engine._lib.lammps_file(self.engine._handle, str(path).encode())
             return
         for line in lines:
+            is_run = line.split()[0] == "run"
+            if is_run:
+                step, started = self.engine.timestep_number, _time.perf_counter()
             self.engine.command(line)
-            if line.split()[0] == "run" and getattr(self, "_callback", None) is not None:
-                self._callback.raise_pending()
+            if is_run:  # (DEM steps, wall seconds) of each run command, for benchmarks
+                self.run_walls.append((self.engine.timestep_number - step,
+                                       _time.perf_counter() - started))
+                if getattr(self, "_callback", None) is not None:
+                    self._callback.raise_pending()
 
     # ================================================================== state
     def _start_state(self) -> None:
@@ -341,6 +347,7 @@ class CoupledDeck:
         self.outputs_written = 0
         self.coupling_time = 0.0
         self.solver_time = 0.0
+        self.run_walls: list[tuple[int, float]] = []
         self._first_exchange_at = None
         self.heat = {"from_fluid": 0.0, "from_liggghts": 0.0, "from_boundary": 0.0,
                      "inserted": 0.0, "removed": 0.0, "reset": 0.0}
