@@ -49,10 +49,16 @@ from coupling.fluid_exchange import ParticleView
 from liggghts import callback as dem_callback
 from liggghts.engine import Liggghts, LiggghtsInputError, preflight
 from parscale import ParticleHeatSolver, Particles
+from parscale import kernels as parscale_kernels
 from parscale.grid import SCHEMES
 from pyutils.io import write_json_atomic, write_text_atomic
 
 INTEGRATORS = ("crank_nicolson", "backward_euler", "exponential")
+#: parscale's multi-threaded step (numba threads above parscale.kernels.PARALLEL_BYTES) called
+#: from inside LIGGGHTS' callback was measured 166 ms per step at 10,648 particles x 10 nodes
+#: against 1.0 ms single-threaded (benchmarks/deck_overhead.py, shared 2-core machine): the
+#: exchange runs parscale single-threaded (the threshold is raised for the call only)
+SINGLE_THREADED = True
 CALLBACK_FIX = "coupling_deck"
 
 
@@ -520,8 +526,14 @@ class CoupledDeck:
             new_rows = np.flatnonzero(fresh)
             kept_state = solver.state[:, new_rows].copy() if new_rows.size else None
             stepping = _time.perf_counter()
-            solver.step(interval, heat_transfer_coefficient=alpha,
-                        fluid_temperature=fluid_temperature, heat_rate=heat_rate)
+            threshold = parscale_kernels.PARALLEL_BYTES
+            if SINGLE_THREADED:
+                parscale_kernels.PARALLEL_BYTES = 1 << 62
+            try:
+                solver.step(interval, heat_transfer_coefficient=alpha,
+                            fluid_temperature=fluid_temperature, heat_rate=heat_rate)
+            finally:
+                parscale_kernels.PARALLEL_BYTES = threshold
             self.solver_time += _time.perf_counter() - stepping
             if kept_state is not None:  # atoms new in this call start now, not an interval ago
                 solver.state[:, new_rows] = kept_state

@@ -221,3 +221,20 @@ def test_too_few_particles_in_pascal(tmp_path):
     for accepted in (40, 41):
         settings.number_particles = accepted
         pc.check_atom_count(settings, 40, 0)
+
+
+@needs_liggghts
+def test_run_example_returns_the_stage_numbers(tmp_path):
+    """The stage function on the poured bed, reduced: lumped particles (one temperature, the
+    same loop) cool faster at Bi = 0.6 than the 1-D profiles (the surface is colder than the
+    mean, so the 1-D gas exchange is smaller), and recommend asks for a radial model."""
+    from coupling.deck_examples import run_example
+    result = run_example("poured_bed_gas_cooling", tmp_path, uncoupled=True)
+    assert result["biot"] == pytest.approx(0.6)
+    assert result["recommend"]["model"] == "1-D"
+    assert 0.01 < result["lumped_relative_heat_difference"] < 0.2
+    assert result["lumped_mean_temperature"] < result["mean_temperature"]
+    assert result["surface_temperature"] < result["mean_temperature"] < \
+        result["centre_temperature"]
+    assert abs(result["summary"]["ledger"]["relative_residual"]) <= 1e-9
+    assert result["seconds_per_step_alone"] > 0 and result["coupled_over_alone"] > 1
