@@ -143,8 +143,8 @@ class LeesEdwardsCoupledBed(ParticleSteps):
             raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) cannot "
                                    f"be started: no such executable")
         self.directory.mkdir(parents=True, exist_ok=True)
-        packing = initial_packing(case)
-        bed = packing.types == TYPE_BED  # the wall layers have no place in a periodic box
+        packing = initial_packing(case, boundary="periodic")  # no wall layers: periodic in y
+        bed = packing.types == TYPE_BED
         count = int(bed.sum())
         particles = Particles.create(count, radius=case.particle_radius,
                                      conductivity=case.thermal_conductivity,

@@ -31,6 +31,14 @@ TABLE5 = {1e-1: (1.32e3, 2.50e-3), 1e-2: (4.18e5, 2.50e-4),
 CONTACTS_BOUND = 12
 OVERLAP_BOUND = 0.05
 
+#: volume fractions each start method reaches (liggghts.deck.initial_packing). "amorphous": the
+#: soft-sphere minimisation from random centres jams at phi_J ~ 0.64 (O'Hern et al. 2003);
+#: measured in a 5-10 d_p periodic box at 0.64: largest overlap 0.008-0.010 d, mean 0.002 d,
+#: between rough walls 0.017-0.023 d, mean 0.003-0.005 d; beyond phi_J the overlaps left grow
+#: as (phi - phi_J) and no longer relax to a packing of the case's phi. "lattice": the shifted
+#: square planes hold the case's range at every box size allowed
+START_VOLUME_FRACTION = {"amorphous": (0.30, 0.64), "lattice": (0.30, 0.64)}
+
 
 def _check_range(name: str, value: Any, low: float, high: float, *, low_open: bool = False,
                  high_open: bool = False, unit: str = "") -> None:
@@ -55,7 +63,7 @@ class ShearedBedCase:
     """One sheared-bed run (paper Sect. 4, Fig. 7, Table 4), validated on construction.
 
     Dimensionless inputs (allowed ranges are Table 4's where the paper gives one):
-      volume_fraction           phi_p, [0.30, 0.64]
+      volume_fraction           phi_p, [0.30, 0.64] (the range the start packing reaches)
       shear_rate_dimensionless  gamma_dot = gamma d_p^(3/2) / sqrt(k_n/rho_p) (Eq. 16), [1e-4, 1e-1]
       peclet                    Pe = (d_p/2)^2 gamma rho_p c_p / lambda_p (Eq. 20), [1e-2, 1e2]
       biot                      Bi = alpha d_p / lambda_p (Eq. 21), [0, 25]
@@ -90,6 +98,10 @@ class ShearedBedCase:
     #: g* used for the "fin" starting profile (Eq. 36, paper exponent convention)
     initial_morphology: float = 0.5
     seed: int = 1
+    #: start packing of the bed spheres (liggghts.deck.initial_packing): "amorphous" (random
+    #: insertion + soft-sphere energy minimisation, Q6 ~ 0.05) or "lattice" (stacked square
+    #: planes with vacancies: crystalline, Q6 0.52 after slow shear; for comparison only)
+    start: str = "amorphous"
     #: wall layers: square lattice with this spacing in d_p (below 1: denser than the bed's
     #: start lattice, so the layers are incommensurate and cannot slide along it) ...
     wall_spacing_ratio: float = 0.8
@@ -99,7 +111,14 @@ class ShearedBedCase:
     strain_per_step_over_rate: float = 1.0 / 40.0
 
     def __post_init__(self) -> None:
-        _check_range("volume_fraction", self.volume_fraction, 0.30, 0.64)
+        if self.start not in START_VOLUME_FRACTION:
+            raise ValueError(f"start = {self.start!r} is not one of "
+                             + ", ".join(repr(name) for name in START_VOLUME_FRACTION))
+        low, high = START_VOLUME_FRACTION[self.start]
+        try:
+            _check_range("volume_fraction", self.volume_fraction, low, high)
+        except ValueError as error:
+            raise ValueError(f"{error} (reachable by start = {self.start!r})") from None
         _check_range("shear_rate_dimensionless", self.shear_rate_dimensionless, 1e-4, 1e-1)
         _check_range("peclet", self.peclet, 1e-2, 1e2)
         _check_range("biot", self.biot, 0.0, 25.0)

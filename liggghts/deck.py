@@ -2,8 +2,10 @@
 
 The deck text comes from ``templates/sheared_bed.in`` (``string.Template``); the particle
 positions from :func:`initial_packing`: two rough wall layers (square lattices of touching
-spheres, types 2 and 3) and between them a stack of shifted square-lattice planes of bed spheres
-(type 1) with random vacancies so that exactly ``bed_particle_count`` remain. The bed starts
+spheres, types 2 and 3) and between them exactly ``bed_particle_count`` bed spheres (type 1),
+amorphous by default (random insertion + soft-sphere energy minimisation,
+:mod:`pyutils.sphere_packing`; ``start = "lattice"``: shifted square-lattice planes with random
+vacancies, which stay crystalline under slow shear). The bed starts
 with the linear shear velocity profile and the expected steady temperature profile
 (cost_estimates.md: starting from it leaves only the fast local transients to wait for).
 """
@@ -19,6 +21,7 @@ import numpy as np
 from liggghts.case import ShearedBedCase
 from pyutils.bed_analytical import fin_profile
 from pyutils.io import write_text_atomic
+from pyutils.sphere_packing import random_packing
 
 TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP = 1, 2, 3
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -68,8 +71,10 @@ def initial_temperature(case: ShearedBedCase, y: np.ndarray) -> np.ndarray:
                     np.where(y <= low, case.temperature_bottom, inside))
 
 
-def initial_packing(case: ShearedBedCase) -> Packing:
-    """Wall layers plus a lattice bed with random vacancies (seeded by ``case.seed``)."""
+def _lattice_bed(case: ShearedBedCase, rng: np.random.Generator) -> np.ndarray:
+    """``start = "lattice"``: stacked square-lattice planes (neighbours shifted by half a cell)
+    with random vacancies. Crystalline: at gamma_dot <= 1e-2 it stays a crystal under shear
+    (Q6 0.52, /work/shared/notes/bed_structure.md); kept for comparison only."""
     d = case.particle_diameter
     nx, nz = case.length_ratio, case.width_ratio
     spacing_x, spacing_z = case.box_length / nx, case.box_width / nz  # = d
@@ -93,12 +98,57 @@ def initial_packing(case: ShearedBedCase) -> Packing:
     if len(sites) < wanted:
         raise ValueError(f"volume_fraction = {case.volume_fraction} needs {wanted} spheres but "
                          f"the start lattice holds {len(sites)}; allowed range [0.30, 0.64]")
+    return sites[np.sort(rng.choice(len(sites), size=wanted, replace=False))]
+
+
+def _amorphous_bed(case: ShearedBedCase, rng: np.random.Generator, walls: np.ndarray | None,
+                   y_range: tuple[float, float]) -> np.ndarray:
+    """``start = "amorphous"``: random insertion, then soft-sphere energy minimisation
+    (:func:`pyutils.sphere_packing.random_packing`) in the case's own box; ``walls`` (fixed
+    spheres) None means a box periodic in y too (Lees-Edwards)."""
+    box = (case.box_length, case.box_height if walls is not None else y_range[1] - y_range[0],
+           case.box_width)
+    if walls is None:  # periodic in y: pack in [0, H), shift to the box's y range
+        result = random_packing(case.bed_particle_count, box, case.particle_diameter, rng)
+        positions = result.positions.copy()
+        positions[:, 1] += y_range[0]
+        return positions
+    result = random_packing(case.bed_particle_count, box, case.particle_diameter, rng,
+                            periodic=(True, False, True), y_range=y_range, fixed=walls)
+    return result.positions
+
+
+def initial_packing(case: ShearedBedCase, *, boundary: str = "walls") -> Packing:
+    """The start state of the bed, seeded by ``case.seed`` (the same case gives the same
+    packing, bit for bit).
+
+    ``boundary = "walls"`` (LIGGGHTS, :mod:`liggghts.bed`): the two rough wall layers (types 2,
+    3) and between them ``bed_particle_count`` bed spheres (type 1); ``"periodic"``
+    (Lees-Edwards, :mod:`liggghts.lammps_bed`): the bed spheres alone in the box periodic in y
+    too (y in the box of ``lammps_bed._box``: the wall bed's interior, height H). Bed spheres
+    as ``case.start`` says: "amorphous" (default; random insertion + overlap minimisation,
+    Q6 ~ 0.05) or "lattice". Velocities: the linear shear profile u_x = gamma (y - y_mid) plus
+    small random ones; temperatures: :func:`initial_temperature`.
+    """
+    if boundary not in ("walls", "periodic"):
+        raise ValueError(f"boundary = {boundary!r} is not one of 'walls', 'periodic'")
+    d = case.particle_diameter
     rng = np.random.default_rng(case.seed)
-    keep = np.sort(rng.choice(len(sites), size=wanted, replace=False))
-    bed = sites[keep]
     wall_rng = np.random.default_rng([case.seed, 2])  # separate stream: the bed is unchanged
-    bottom = _wall_layer(case, case.bottom_wall_centre, wall_rng)
-    top = _wall_layer(case, case.top_wall_centre, wall_rng)
+    if boundary == "walls":
+        bottom = _wall_layer(case, case.bottom_wall_centre, wall_rng)
+        top = _wall_layer(case, case.top_wall_centre, wall_rng)
+        walls = np.concatenate([bottom, top])
+        # centres at least d/2 inside the wall layers' centres: no sphere starts behind a wall
+        y_range = (case.bottom_wall_centre + 0.5 * d, case.top_wall_centre - 0.5 * d)
+    else:
+        bottom = top = walls = np.zeros((0, 3))
+        low = case.bottom_wall_centre + 0.5 * d  # = liggghts.lammps_bed._box(case)
+        y_range = (low, low + case.bed_height)
+    if case.start == "lattice":
+        bed = _lattice_bed(case, rng)
+    else:
+        bed = _amorphous_bed(case, rng, walls if boundary == "walls" else None, y_range)
     positions = np.concatenate([bed, bottom, top])
     types = np.concatenate([np.full(len(bed), TYPE_BED), np.full(len(bottom), TYPE_WALL_BOTTOM),
                             np.full(len(top), TYPE_WALL_TOP)])
@@ -107,7 +157,7 @@ def initial_packing(case: ShearedBedCase) -> Packing:
     velocities[:, 0] = case.shear_rate * (positions[:, 1] - y_mid)
     velocities[types == TYPE_WALL_BOTTOM, 0] = -case.wall_speed
     velocities[types == TYPE_WALL_TOP, 0] = case.wall_speed
-    # small random velocities break the lattice symmetry
+    # small random velocities (they broke the lattice's symmetry)
     velocities[types == TYPE_BED] += 0.05 * case.shear_rate * d * rng.standard_normal(
         (len(bed), 3))
     return Packing(positions, velocities, types, initial_temperature(case, positions[:, 1]))

@@ -92,7 +92,7 @@ def _child(case_file: str, output: str, settle: float, average: float, per_strai
     from liggghts.deck import initial_packing
 
     case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
-    packing = initial_packing(case)
+    packing = initial_packing(case, boundary="periodic")  # the bed spheres alone
     bed = packing.types == 1
     positions = packing.positions[bed]
     velocities = packing.velocities[bed]

@@ -52,8 +52,22 @@ def test_peclet_and_biot_set_heat_capacity_and_transfer_coefficient():
     assert case.fluid_temperature == pytest.approx(350.0)
 
 
-def test_packing_has_the_requested_volume_fraction_and_no_overlaps():
-    case = ShearedBedCase(length_ratio=4, width_ratio=4, volume_fraction=0.64)
+def _bed_overlaps(case, packing):
+    """delta / d of every overlapping pair with a bed sphere (walls: periodic x, z only)."""
+    from scipy.spatial import cKDTree
+    tree = cKDTree(packing.positions, boxsize=[case.box_length, 10 * case.box_height,
+                                               case.box_width])
+    pairs = tree.query_pairs(case.particle_diameter, output_type="ndarray")
+    bed = packing.types == 1
+    pairs = pairs[bed[pairs[:, 0]] | bed[pairs[:, 1]]]
+    separation = packing.positions[pairs[:, 1]] - packing.positions[pairs[:, 0]]
+    for axis, length in ((0, case.box_length), (2, case.box_width)):
+        separation[:, axis] -= length * np.round(separation[:, axis] / length)
+    return 1.0 - np.linalg.norm(separation, axis=1) / case.particle_diameter
+
+
+def test_lattice_packing_has_the_requested_volume_fraction_and_no_overlaps():
+    case = ShearedBedCase(length_ratio=4, width_ratio=4, volume_fraction=0.64, start="lattice")
     packing = initial_packing(case)
     bed = packing.types == 1
     assert bed.sum() == 293 == case.bed_particle_count
@@ -68,6 +82,67 @@ def test_packing_has_the_requested_volume_fraction_and_no_overlaps():
     offsets = np.abs(packing.positions[walls, 1] - np.where(
         packing.types[walls] == 2, case.bottom_wall_centre, case.top_wall_centre))
     assert 0.2 < offsets.max() <= 0.25 and offsets.min() >= 0.0
+
+
+@pytest.mark.parametrize("volume_fraction", [0.30, 0.45, 0.55, 0.60, 0.64])
+def test_amorphous_start_between_walls(volume_fraction):
+    """The default start: exactly bed_particle_count spheres between the rough walls, Q6 over
+    region B far below the ordered threshold (FCC 0.575), overlaps small (none below phi_J),
+    the linear shear profile, and the same packing again for the same seed."""
+    from pyutils.bed_structure import Q6_ORDERED, bed_structure
+
+    case = ShearedBedCase(length_ratio=5, width_ratio=5, volume_fraction=volume_fraction)
+    assert case.start == "amorphous"
+    packing = initial_packing(case)
+    bed = packing.types == 1
+    assert bed.sum() == case.bed_particle_count and packing.count == bed.sum() + 2 * 7 * 7
+    structure = bed_structure(packing.positions[bed], case.particle_radius,
+                              [case.box_length, case.box_height, case.box_width],
+                              case.region_b_bounds, velocities=packing.velocities[bed],
+                              shear_rate=case.shear_rate)
+    assert structure["q6"] < 0.1 < Q6_ORDERED and not structure["ordered"]  # measured <= 0.07
+    overlaps = _bed_overlaps(case, packing)
+    # jammed only at 0.64: measured max 0.013-0.023, mean 0.003-0.005 (walls); none below
+    assert overlaps.max(initial=0.0) < (0.03 if volume_fraction > 0.62 else 1e-3)
+    assert structure["overlap_mean"] < 0.006
+    assert structure["velocity_slope_over_shear_rate"] == pytest.approx(1.0, abs=0.01)
+    y = packing.positions[bed, 1]
+    assert y.min() > case.bottom_wall_centre + 0.5 and y.max() < case.top_wall_centre - 0.5
+    again = initial_packing(case)
+    assert np.array_equal(again.positions, packing.positions)
+    assert np.array_equal(again.velocities, packing.velocities)
+    other = initial_packing(case.replace(seed=2))
+    assert not np.allclose(other.positions[bed], packing.positions[bed])
+
+
+@pytest.mark.parametrize("volume_fraction", [0.30, 0.64])
+def test_amorphous_start_in_the_periodic_box(volume_fraction):
+    """The Lees-Edwards start: the bed spheres alone, in the periodic box's y range."""
+    from liggghts.lammps_bed import _box
+    from pyutils.bed_structure import Q6_ORDERED, bed_structure
+
+    case = ShearedBedCase(length_ratio=5, width_ratio=5, volume_fraction=volume_fraction)
+    packing = initial_packing(case, boundary="periodic")
+    assert np.all(packing.types == 1) and packing.count == case.bed_particle_count
+    low, high = _box(case)
+    y = packing.positions[:, 1]
+    assert y.min() >= low and y.max() < high
+    box = [case.box_length, case.bed_height, case.box_width]
+    shifted = packing.positions - [0.0, low, 0.0]
+    whole = bed_structure(shifted, case.particle_radius, box, (0.0, case.bed_height),
+                          periodic=(True, True, True))
+    assert whole["q6"] < 0.1 < Q6_ORDERED  # measured 0.054-0.078 (FCC 0.575)
+    assert whole["overlap_max"] < (0.015 if volume_fraction > 0.62 else 1e-3)  # 0.0096
+
+
+def test_an_unknown_start_or_an_unreachable_volume_fraction_is_refused():
+    with pytest.raises(ValueError, match=r"start = 'poured' is not one of 'amorphous'"):
+        ShearedBedCase(start="poured")
+    with pytest.raises(ValueError) as caught:
+        ShearedBedCase(volume_fraction=0.66)
+    message = str(caught.value)
+    assert "volume_fraction = 0.66" in message and "[0.3, 0.64]" in message
+    assert "reachable by start = 'amorphous'" in message
 
 
 @pytest.mark.parametrize("field, value, words", [
