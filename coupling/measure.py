@@ -26,6 +26,7 @@ import numpy as np
 from coupling.bed import CoupledBed, CoupledSnapshot, CouplingOptions
 from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
+from pyutils import bed_structure
 
 
 def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
@@ -110,7 +111,7 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     series = {"conductive": [], "convective": [], "count": [], "transferred": [], "time": [],
               "from_top": [], "from_bottom": [], "from_fluid": [], "overlap": [],
               "coordination": []}
-    mean_profiles, surface_profiles = [], []
+    mean_profiles, surface_profiles, structure_samples = [], [], []
     with bed_type(case, directory, options=options, fluid=fluid) as bed:
         bed.advance(settle)
         last = None
@@ -125,6 +126,10 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
             for key in ("from_top", "from_bottom", "from_fluid"):
                 series[key].append(snap.ledger[key])
             inner = snap.types == 1
+            structure_samples.append(bed_structure.snapshot_structure(
+                snap.positions[inner], snap.radii[inner],
+                [case.box_length, case.box_height, case.box_width], (low, high),
+                velocities=snap.velocities[inner]))
             mean_profiles.append(bf.mean_profile(snap.positions[inner, 1],
                                                  snap.mean_temperature[inner], edges)[1])
             surface_profiles.append(bf.mean_profile(snap.positions[inner, 1],
@@ -189,6 +194,12 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                     "surface_temperature": np.nanmean(np.array(surface_profiles)[steady],
                                                       axis=0).tolist()},
     }
+    # structure of the bed spheres in B over the window (pyutils.bed_structure); an ordered
+    # (crystallised) bed is not the paper's amorphous bed: never a paper point
+    result["structure"] = bed_structure.window_structure(structure_samples[steady],
+                                                         case.shear_rate)
+    result["structure"]["q6_series"] = [sample.q6 for sample in structure_samples]
+    result["ordered"] = result["structure"]["ordered"]
     if "ipc" in timings:
         result["ipc_per_coupling_step_s"] = timings["ipc"] / max(couplings, 1)
     if velocity_edges is not None:

@@ -21,8 +21,9 @@ interpreter in ``$LAMMPS_PYTHON`` (default: this one) and the MPICH library fold
 LD_LIBRARY_PATH, then reduces the snapshots it saved with :mod:`liggghts.measure` in the parent.
 The child needs only numpy and lammps.
 
-Child usage: ``python -m liggghts.lammps_bed CASE.json OUT.npz SETTLE_STRAIN AVERAGE_STRAIN
-SAMPLES_PER_STRAIN``.
+Child usage: ``python -m liggghts.lammps_bed CASE.json START.npz OUT.npz SETTLE_STRAIN
+AVERAGE_STRAIN SAMPLES_PER_STRAIN`` (START.npz: the start packing's positions, velocities and
+temperatures, made by the parent with :func:`liggghts.deck.initial_packing`).
 """
 from __future__ import annotations
 
@@ -88,15 +89,12 @@ fix deform all deform 1 xy erate {case.shear_rate!r} remap v flip yes
     return lmp
 
 
-def _child(case_file: str, output: str, settle: float, average: float, per_strain: float):
-    from liggghts.deck import initial_packing
-
+def _child(case_file: str, start_file: str, output: str, settle: float, average: float,
+           per_strain: float):
     case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
-    packing = initial_packing(case, boundary="periodic")  # the bed spheres alone
-    bed = packing.types == 1
-    positions = packing.positions[bed]
-    velocities = packing.velocities[bed]
-    temperatures = packing.temperatures[bed]
+    start = np.load(start_file)  # the parent's packing: the child has no scipy to make one
+    positions, velocities = start["positions"], start["velocities"]
+    temperatures = start["temperatures"]
     lmp = open_lammps(case, positions, velocities)
     n = len(positions)
     if case.biot > 0:
@@ -192,6 +190,7 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
                      timeout: float = 3000.0) -> dict:
     """Run the Lees-Edwards bed of ``case`` in a LAMMPS child; reduce as measure_point does."""
     from liggghts.bed import Snapshot
+    from liggghts.deck import initial_packing
     from liggghts.measure import reduce_snapshots
     import time
 
@@ -200,9 +199,15 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
     case_file = directory / "case.json"
     case_file.write_text(json.dumps(case.to_dict()))
     output = directory / "snapshots.npz"
+    # the start packing (the bed spheres alone, periodic in y) is made here, before LAMMPS
+    packing = initial_packing(case, boundary="periodic")
+    start_file = directory / "start.npz"
+    np.savez(start_file, positions=packing.positions, velocities=packing.velocities,
+             temperatures=packing.temperatures)
     python, environment = _interpreter()
     started = time.perf_counter()
-    done = subprocess.run([python, "-m", "liggghts.lammps_bed", str(case_file), str(output),
+    done = subprocess.run([python, "-m", "liggghts.lammps_bed", str(case_file),
+                           str(start_file), str(output),
                            str(settle_strain), str(average_strain), str(samples_per_strain)],
                           capture_output=True, text=True, timeout=timeout, env=environment)
     if done.returncode != 0:
@@ -226,4 +231,5 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
 
 
 if __name__ == "__main__":
-    _child(sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5]))
+    _child(sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), float(sys.argv[5]),
+           float(sys.argv[6]))

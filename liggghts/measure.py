@@ -23,6 +23,7 @@ import numpy as np
 from liggghts.bed import ShearedBed
 from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
+from pyutils import bed_structure
 from pyutils.bed_analytical import fin_profile, fit_morphology
 
 
@@ -152,6 +153,12 @@ def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_ti
     in_b = (velocity_centres > low) & (velocity_centres < high)
     slope, offset = np.polyfit(velocity_centres[in_b], velocity_mean[in_b], 1)
     deviation = velocity_mean - (slope * velocity_centres + offset)
+    # structure of the bed spheres in B over the sampled window (pyutils.bed_structure)
+    structure_samples = [bed_structure.snapshot_structure(
+        snap.positions[snap.types == 1], snap.radii[snap.types == 1], box, region,
+        velocities=snap.velocities[snap.types == 1]) for snap in snapshots]
+    structure = bed_structure.window_structure(structure_samples[start:], case.shear_rate)
+    structure["q6_series"] = [sample.q6 for sample in structure_samples]
 
     return {
         "case": case.to_dict(), "derived": case.summary(),
@@ -178,6 +185,8 @@ def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_ti
                          float(np.sqrt(np.mean(deviation[in_b] ** 2))) / case.wall_speed,
                      "max_deviation_over_wall_speed":
                          float(np.max(np.abs(deviation[in_b]))) / case.wall_speed},
+        # an ordered (crystallised) bed is not the paper's amorphous bed: never a paper point
+        "structure": structure, "ordered": structure["ordered"],
     }
 
 
