@@ -22,7 +22,7 @@ LD_LIBRARY_PATH, then reduces the snapshots it saved with :mod:`liggghts.measure
 The child needs only numpy and lammps.
 
 Child usage: ``python -m liggghts.lammps_bed CASE.json START.npz OUT.npz SETTLE_STRAIN
-AVERAGE_STRAIN SAMPLES_PER_STRAIN`` (START.npz: the start packing's positions, velocities and
+AVERAGE_STRAIN SAMPLES_PER_STRAIN [mechanics]`` (START.npz: the start packing's positions, velocities and
 temperatures, made by the parent with :func:`liggghts.deck.initial_packing`).
 """
 from __future__ import annotations
@@ -90,7 +90,7 @@ fix deform all deform 1 xy erate {case.shear_rate!r} remap v flip yes
 
 
 def _child(case_file: str, start_file: str, output: str, settle: float, average: float,
-           per_strain: float):
+           per_strain: float, heat: bool = True):
     case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
     start = np.load(start_file)  # the parent's packing: the child has no scipy to make one
     positions, velocities = start["positions"], start["velocities"]
@@ -112,6 +112,14 @@ def _child(case_file: str, start_file: str, output: str, settle: float, average:
     c_p = case.heat_capacity
     conductance = case.heat_transfer_coefficient * case.particle_surface
     ledger = {"clamp_top": 0.0, "clamp_bottom": 0.0, "transferred": 0.0}
+
+    def advance(steps):
+        """``steps`` DEM steps: one at a time with A/C held (heat), or one run (mechanics)."""
+        if heat:
+            for _ in range(steps):
+                step()
+        elif steps:
+            lmp.command(f"run {steps} start 0 stop {final_step} post no")
 
     def step():
         y = local("x")[:, 1]
@@ -136,15 +144,13 @@ def _child(case_file: str, start_file: str, output: str, settle: float, average:
     every = max(int(round(steps_per_strain / per_strain)), 1)
     samples = max(int(round(average * per_strain)), 4)
     final_step = int(round(settle * steps_per_strain)) + samples * every
-    for _ in range(int(round(settle * steps_per_strain))):
-        step()
+    advance(int(round(settle * steps_per_strain)))
     record = {name: [] for name in ("ids", "positions", "velocities", "radii", "masses",
                                     "temperatures", "step")}
     ledgers = []
     total = int(round(settle * steps_per_strain))
     for _ in range(samples):
-        for _ in range(every):
-            step()
+        advance(every)
         total += every
         order = np.argsort(local("id"))
         for name, key in (("id", "ids"), ("x", "positions"), ("v", "velocities"),
@@ -187,8 +193,12 @@ def lammps_available() -> bool:
 
 def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
                      average_strain: float, samples_per_strain: float = 2.0,
-                     timeout: float = 3000.0) -> dict:
-    """Run the Lees-Edwards bed of ``case`` in a LAMMPS child; reduce as measure_point does."""
+                     timeout: float = 3000.0, heat: bool = True) -> dict:
+    """Run the Lees-Edwards bed of ``case`` in a LAMMPS child; reduce as measure_point does.
+
+    ``heat=False``: mechanics only (no A/C clamps from Python, LAMMPS runs between samples
+    in one ``run``, several times faster): the result holds the structure of the bed
+    (:mod:`pyutils.bed_structure`, ``structure`` and ``ordered``), not the fluxes."""
     from liggghts.bed import Snapshot
     from liggghts.deck import initial_packing
     from liggghts.measure import reduce_snapshots
@@ -208,7 +218,8 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
     started = time.perf_counter()
     done = subprocess.run([python, "-m", "liggghts.lammps_bed", str(case_file),
                            str(start_file), str(output),
-                           str(settle_strain), str(average_strain), str(samples_per_strain)],
+                           str(settle_strain), str(average_strain), str(samples_per_strain)]
+                          + ([] if heat else ["mechanics"]),
                           capture_output=True, text=True, timeout=timeout, env=environment)
     if done.returncode != 0:
         raise RuntimeError(f"LAMMPS child failed ({done.returncode}): {done.stderr[-3000:]}")
@@ -223,6 +234,8 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
             data["ids"][index], np.ones(n, int), data["positions"][index],
             data["velocities"][index], data["radii"][index], data["masses"][index],
             data["temperatures"][index], np.zeros(n), ledgers[index]))
+    if not heat:
+        return _structure_only(case, snapshots, wall, settle_strain, int(data["lost"]))
     result = reduce_snapshots(case, snapshots, wall_time=wall, settle_strain=settle_strain,
                               steps=int(data["step"][-1]))
     result["engine"] = "LAMMPS Lees-Edwards (fix deform xy remap v)"
@@ -230,6 +243,24 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
     return result
 
 
+def _structure_only(case: ShearedBedCase, snapshots, wall: float, settle_strain: float,
+                    lost: int) -> dict:
+    """The result of a mechanics-only run: the structure of region B over the samples."""
+    from pyutils import bed_structure
+
+    box = [case.box_length, case.box_height, case.box_width]
+    samples = [bed_structure.snapshot_structure(snap.positions, snap.radii, box,
+                                                case.region_b_bounds, velocities=snap.velocities)
+               for snap in snapshots]
+    structure = bed_structure.window_structure(samples, case.shear_rate)
+    structure["q6_series"] = [sample.q6 for sample in samples]
+    return {"case": case.to_dict(), "engine": "LAMMPS Lees-Edwards (fix deform xy remap v), "
+            "mechanics only", "wall_time_s": wall, "settle_strain": settle_strain,
+            "steps": int(snapshots[-1].step), "strain": [snap.time * case.shear_rate
+                                                          for snap in snapshots],
+            "lost_atoms": lost, "structure": structure, "ordered": structure["ordered"]}
+
+
 if __name__ == "__main__":
     _child(sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), float(sys.argv[5]),
-           float(sys.argv[6]))
+           float(sys.argv[6]), heat=(sys.argv[7:] != ["mechanics"]))

@@ -82,6 +82,25 @@ def test_shear_profile_is_close_to_linear(sheared):
     assert abs(offset + slope * 0.5 * (case.bottom_wall_centre + case.top_wall_centre)) < 0.5
 
 
+def test_the_amorphous_start_runs_in_liggghts_and_stays_amorphous(sheared):
+    """The default start (overlaps up to ~2 % of d against the rough walls at phi = 0.64) runs
+    without lost atoms, and after 12 strain units at gamma_dot = 0.1 the bed in B is still
+    amorphous (Q6 ~ 0.05, the lattice start would give ~0.57 before melting)."""
+    from pyutils.bed_structure import Q6_ORDERED, snapshot_structure, window_structure
+
+    case, bed, snapshots = sheared
+    assert case.start == "amorphous" and bed.engine.natoms == case.bed_particle_count + 50
+    box = [case.box_length, case.box_height, case.box_width]
+    samples = [snapshot_structure(s.positions[s.types == 1], s.radii[s.types == 1], box,
+                                  case.region_b_bounds, velocities=s.velocities[s.types == 1])
+               for s in snapshots]
+    structure = window_structure(samples, case.shear_rate)
+    assert max(sample.q6 for sample in samples) < 0.12 < Q6_ORDERED  # measured
+    assert not structure["ordered"]
+    assert 0.6 < structure["velocity_slope_over_shear_rate"] < 1.0  # slip at rough walls
+    assert 0.02 < structure["overlap_mean"] < 0.08  # gamma_dot = 0.1: delta/d ~ 0.05
+
+
 def test_bad_case_raises_before_any_solver_starts(tmp_path):
     with pytest.raises(ValueError, match=r"biot = 30 is outside the allowed range \[0, 25\]"):
         ShearedBed(ShearedBedCase(biot=30, **SMALL), tmp_path).start()
