@@ -51,6 +51,10 @@ def _rows(points, results):
                      "convective_error": result["convective_flux"]["standard_error"],
                      "overlap": result.get("overlap", {}).get("mean", math.nan),
                      "coordination": result.get("coordination", {}).get("mean", math.nan),
+                     # the bed's structure (pyutils.bed_structure): an ordered (crystallised)
+                     # bed is not the paper's amorphous bed; None: a result from before the flag
+                     "q6": result.get("structure", {}).get("q6", math.nan),
+                     "ordered": result.get("ordered"),
                      "cpu_s": _cpu(result),
                      "residual": result["energy_ledger"]["relative_residual"]})
     return rows

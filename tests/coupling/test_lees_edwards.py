@@ -98,6 +98,13 @@ def test_homogeneous_shear_and_small_biot_agree_with_the_lumped_lammps_bed(tmp_p
     # measured 0.376 +- 0.003 vs 0.367 +- 0.003 (2.1 sigma; batch means underestimate sigma)
     assert abs(conductive["mean"] - expected["mean"]) < 4 * error
     assert 0.3 < conductive["mean"] < 0.45
+    # both results carry the bed's structure over their window (pyutils.bed_structure): the
+    # amorphous start at gamma_dot = 0.1 stays amorphous and homogeneously sheared
+    for result in (coupled, lumped):
+        structure = result["structure"]
+        assert result["ordered"] is False and structure["q6"] < 0.1
+        assert 0.9 < structure["velocity_slope_over_shear_rate"] < 1.1
+        assert 0.02 < structure["overlap_mean"] < 0.08 and 4.0 < structure["coordination"] < 6.0
 
 
 @needs_lammps
