@@ -53,9 +53,10 @@ class _Energy:
         self.fixed = np.zeros((0, 3)) if fixed is None else np.asarray(fixed, float)
         self.box = np.asarray(box, float)
         self.periodic = np.asarray(periodic, bool)
-        span = np.where(self.periodic, self.box, 0.0)
-        self.size = np.where(self.periodic, self.box, 1e9)  # cKDTree: no wrap on free axes
-        self.offset = np.where(self.periodic, 0.0, 1e8 - 0.5 * span)
+        # cKDTree wraps every axis: a free axis gets a period (1e9 d) no pair can span, and its
+        # coordinates are moved to the middle of it
+        self.size = np.where(self.periodic, self.box, 1e9)
+        self.offset = np.where(self.periodic, 0.0, 5e8)
         self.evaluations = 0
 
     def pairs(self, x):
