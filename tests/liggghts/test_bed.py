@@ -95,10 +95,10 @@ def test_the_amorphous_start_runs_in_liggghts_and_stays_amorphous(sheared):
                                   case.region_b_bounds, velocities=s.velocities[s.types == 1])
                for s in snapshots]
     structure = window_structure(samples, case.shear_rate)
-    assert max(sample.q6 for sample in samples) < 0.12 < Q6_ORDERED  # measured
-    assert not structure["ordered"]
-    assert 0.6 < structure["velocity_slope_over_shear_rate"] < 1.0  # slip at rough walls
-    assert 0.02 < structure["overlap_mean"] < 0.08  # gamma_dot = 0.1: delta/d ~ 0.05
+    assert max(sample.q6 for sample in samples) < 0.12 < Q6_ORDERED  # measured 0.088
+    assert not structure["ordered"]  # mean 0.063
+    assert 0.6 < structure["velocity_slope_over_shear_rate"] < 1.0  # 0.80: slip at the walls
+    assert 0.02 < structure["overlap_mean"] < 0.08  # 0.044 (gamma_dot = 0.1)
 
 
 def test_bad_case_raises_before_any_solver_starts(tmp_path):
