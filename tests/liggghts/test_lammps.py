@@ -51,11 +51,13 @@ def test_slow_shear_at_phi_058_stays_amorphous(tmp_path):
 
 
 def test_slow_shear_at_phi_064_crystallises_and_is_flagged(tmp_path):
-    """phi = 0.64, gamma_dot = 1e-2: the bed starts amorphous (Q6 ~ 0.05) but the monodisperse
-    spheres crystallise under this slow shear within a few strain units (measured, 5 x 5 d_p:
-    Q6 0.09, 0.08, 0.07, 0.11, 0.13, 0.19, 0.19, 0.24, 0.26, 0.32 at strains 1 ... 10; 6 x 6:
-    0.34 -> 0.46 over strains 10 ... 20), and the result is flagged ordered: such a bed is
-    not the paper's amorphous bed and must not become a paper point."""
+    """phi = 0.64, gamma_dot = 1e-2 in this small periodic box: the bed starts amorphous (Q6 ~
+    0.05) but the monodisperse spheres crystallise under the slow shear within a few strain
+    units (measured, 5 x 5 d_p: Q6 0.09, 0.08, 0.07, 0.11, 0.13, 0.19, 0.19, 0.24, 0.26, 0.32
+    at strains 1 ... 10; 6 x 6: 0.34 -> 0.46 over strains 10 ... 20), and the result is flagged
+    ordered: such a bed is not the paper's amorphous bed and must not become a paper point.
+    The 8 x 15 x 8 box from the same start stays amorphous over 20 strain units (Q6 0.033-0.073,
+    benchmarks/bed_structure.py; ~10 min there, too long for this suite)."""
     from pyutils.bed_structure import Q6_ORDERED
 
     result = _slow_shear(tmp_path, 0.64)
