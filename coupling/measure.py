@@ -26,29 +26,21 @@ import numpy as np
 from coupling.bed import CoupledBed, CoupledSnapshot, CouplingOptions
 from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
+from pyutils import bed_sampling as sampling
 
 
 def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
-    """Fluxes of one snapshot [W m-2, W], not normalised."""
-    low, high = case.region_b_bounds
-    region = (low, high)
-    volume = (high - low) * case.box_length * case.box_width
-    contacts = bf.find_contacts(snap.positions, snap.radii,
-                                [case.box_length, case.box_height, case.box_width])
+    """Fluxes of one snapshot [W m-2, W], not normalised (:func:`pyutils.bed_sampling.
+    snapshot_fluxes`: q_cond under both contact rules, q_conv, Q_trans) and the contact
+    structure of B."""
+    box = [case.box_length, case.box_height, case.box_width]
+    contacts = bf.find_contacts(snap.positions, snap.radii, box)
     free = snap.types == 1  # bed particles (the rough-wall layers are held, in A and C)
-    conduction, midpoint = (bf.conductive_flux(contacts, snap.positions, snap.surface_temperature,
-                                               case.thermal_conductivity, region, volume,
-                                               rule=rule, free=free)[1]
-                            for rule in bf.CONTACT_RULES)
-    convection = bf.convective_flux(snap.masses, case.heat_capacity, snap.mean_temperature,
-                                    snap.velocities, snap.positions, region, volume)
-    transfer = bf.transferred_heat_rate(snap.surface_temperature, case.fluid_temperature,
-                                        case.heat_transfer_coefficient, case.particle_surface,
-                                        snap.positions, region)
-    structure = contact_structure(contacts, snap.positions, snap.radii, region)
-    return {"conductive": float(conduction), "conductive_midpoint": float(midpoint),
-            "convective": float(convection.flux[1]),
-            "count": convection.count, "transferred": transfer, **structure}
+    fluxes = sampling.snapshot_fluxes(case, snap.positions, snap.velocities, snap.radii,
+                                      snap.masses, free, snap.surface_temperature,
+                                      snap.mean_temperature, box, contacts=contacts)
+    return {**fluxes, **contact_structure(contacts, snap.positions, snap.radii,
+                                          case.region_b_bounds)}
 
 
 def contact_structure(contacts, positions, radii, region) -> dict:
@@ -110,33 +102,15 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                                               _children_cpu())
     low, high = case.region_b_bounds
     edges = np.linspace(low, high, bins + 1)
-    velocity_profiles = []
-    series = {"conductive": [], "convective": [], "count": [], "transferred": [], "time": [],
-              "from_top": [], "from_bottom": [], "from_fluid": [], "overlap": [],
-              "coordination": []}
-    mean_profiles, surface_profiles = [], []
+    samples_record = sampling.Samples()
+    ledger_series = {"from_top": [], "from_bottom": [], "from_fluid": []}
     with bed_type(case, directory, options=options, fluid=fluid) as bed:
         bed.advance(settle)
         last = None
         for index in range(samples):
             bed.advance(every)
             snap = bed.snapshot()
-            fluxes = reduce_snapshot(case, snap)
-            for key in ("conductive", "convective", "count", "transferred", "overlap",
-                        "coordination"):
-                series[key].append(fluxes[key])
-            series["time"].append(snap.time)
-            for key in ("from_top", "from_bottom", "from_fluid"):
-                series[key].append(snap.ledger[key])
-            inner = snap.types == 1
-            mean_profiles.append(bf.mean_profile(snap.positions[inner, 1],
-                                                 snap.mean_temperature[inner], edges)[1])
-            surface_profiles.append(bf.mean_profile(snap.positions[inner, 1],
-                                                    snap.surface_temperature[inner], edges)[1])
-            if velocity_edges is not None:
-                velocity_profiles.append(bf.mean_profile(snap.positions[:, 1],
-                                                         snap.velocities[:, 0],
-                                                         velocity_edges)[1])
+            _record(case, snap, samples_record, ledger_series, edges, velocity_edges)
             last = snap
             if progress and index % max(samples // 4, 1) == 0:
                 progress(f"  sample {index + 1}/{samples}")
@@ -146,73 +120,46 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     wall = time.perf_counter() - started
     cpu = {"parent": time.process_time() - cpu_started,
            "children": _children_cpu() - children_started}
-    q_s = case.reference_flux
-    conduction = np.array(series["conductive"]) / q_s
-    convection = np.array(series["convective"]) / q_s
-    counts = np.array(series["count"], float)
-    total = conduction + convection
-    start = bf.steady_state_start(total)
-    if len(total) - start < 8:
-        start = max(len(total) - 8, 0)
-    steady = slice(start, None)
-
-    def average(values, weights=None):
-        values = np.asarray(values)[steady]
-        result = bf.batch_means(values, batches=8, weights=None if weights is None
-                                else np.asarray(weights)[steady])
-        return {"mean": result.mean, "standard_error": result.standard_error}
-
-    times = np.array(series["time"])
+    averaged = sampling.steady_average(case, samples_record, temperature_edges=edges,
+                                       velocity_edges=velocity_edges, batches=8)
+    start = averaged["steady_start_sample"]
+    times = np.asarray(samples_record.times)
     duration = times[-1] - times[start] if len(times) > start + 1 else math.nan
-    powers = {key: (series[key][-1] - series[key][start]) / duration
-              for key in ("from_top", "from_bottom", "from_fluid")}
-    centres = 0.5 * (edges[1:] + edges[:-1])
+    powers = {key: (values[-1] - values[start]) / duration
+              for key, values in ledger_series.items()}
     result = {
         "case": case.to_dict(), "derived": case.summary(),
         "options": {"coupling_interval": options.coupling_interval, "nodes": options.nodes,
                     "scheme": options.scheme, "integrator": options.integrator},
         "fluid": repr(fluid) if fluid is not None else "constant (case)",
         "settle_strain": settle_strain, "average_strain": average_strain,
-        "samples": samples, "steady_start_sample": int(start), "steps": steps,
-        "particles": int(len(last.ids)), "wall_time_s": wall, "cpu_s": cpu,
+        "steps": steps, "particles": int(len(last.ids)), "wall_time_s": wall, "cpu_s": cpu,
         "timings_s": timings,
-        "strain": (times * case.shear_rate).tolist(), "reference_flux": q_s,
-        "series": {"conductive": conduction.tolist(), "convective": convection.tolist(),
-                   "count": counts.tolist(), "transferred": series["transferred"]},
-        "conductive_flux": average(conduction),
-        "convective_flux": average(convection, counts),  # Eq. 14 weighting
-        "total_flux": average(total),
-        "transferred_heat_rate": average(series["transferred"]),
-        "overlap": average(series["overlap"]),  # mean delta/d_p of B's contacts
-        "coordination": average(series["coordination"]),
+        **averaged,
+        # mean delta/d_p and coordination of the contacts with their midpoint in B
+        "overlap": sampling.average(samples_record.array("overlap"), start, 8),
+        "coordination": sampling.average(samples_record.array("coordination"), start, 8),
         "powers_steady": powers,
         "energy_ledger": ledger,
-        "profile": {"y_star": ((centres - low) / case.particle_diameter).tolist(),
-                    "mean_temperature": np.nanmean(np.array(mean_profiles)[steady],
-                                                   axis=0).tolist(),
-                    "surface_temperature": np.nanmean(np.array(surface_profiles)[steady],
-                                                      axis=0).tolist()},
     }
     if "ipc" in timings:
         result["ipc_per_coupling_step_s"] = timings["ipc"] / max(couplings, 1)
-    if velocity_edges is not None:
-        result["velocity"] = _velocity_profile(case, np.asarray(velocity_edges),
-                                               np.nanmean(np.array(velocity_profiles)[steady],
-                                                          axis=0))
     if keep_last:
         result["last_snapshot"] = last
     return result
 
 
-def _velocity_profile(case: ShearedBedCase, edges: np.ndarray, velocity: np.ndarray) -> dict:
-    """Mean u_x(y), its slope over region B against gamma and the rms deviation from the
-    fitted line over the wall speed."""
-    low, high = case.region_b_bounds
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    inside = (centres > low) & (centres < high)
-    slope, offset = np.polyfit(centres[inside], velocity[inside], 1)
-    deviation = velocity[inside] - (slope * centres[inside] + offset)
-    return {"y": centres.tolist(), "mean": velocity.tolist(),
-            "slope_over_shear_rate": float(slope / case.shear_rate),
-            "rms_deviation_over_wall_speed":
-                float(np.sqrt(np.mean(deviation ** 2)) / case.wall_speed)}
+def _record(case, snap, samples_record, ledger_series, edges, velocity_edges) -> None:
+    """One sample into the record: the fluxes of B, the contact structure, the ledger and the
+    binned profiles (mean and surface temperature over B; u_x over ``velocity_edges``)."""
+    fluxes = reduce_snapshot(case, snap)
+    inner = snap.types == 1
+    y = snap.positions[inner, 1]
+    profiles = {"temperature": bf.mean_profile(y, snap.mean_temperature[inner], edges)[1],
+                "surface_temperature": bf.mean_profile(y, snap.surface_temperature[inner],
+                                                       edges)[1]}
+    if velocity_edges is not None:
+        profiles["velocity"] = bf.mean_profile(y, snap.velocities[inner, 0], velocity_edges)[1]
+    samples_record.add(snap.time, fluxes, profiles)
+    for key in ledger_series:
+        ledger_series[key].append(snap.ledger[key])

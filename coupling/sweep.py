@@ -50,6 +50,7 @@ from typing import Callable
 
 from coupling.bed import CouplingOptions
 from liggghts.case import ShearedBedCase
+from pyutils.bed_sampling import upgrade
 from pyutils.io import write_json_atomic
 
 GRIDS = Path(__file__).resolve().parent / "grids"
@@ -185,7 +186,8 @@ def finished(point: Point, out: str | Path) -> dict | None:
         return None
     if stored.get("parameters") != json.loads(json.dumps(point.parameters())):
         return None
-    return stored["result"]
+    # a point stored before the region-B contact rule keeps its midpoint-rule q_cond, labelled
+    return upgrade(stored["result"])
 
 
 def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,

@@ -23,6 +23,7 @@ import numpy as np
 from liggghts.bed import ShearedBed
 from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
+from pyutils import bed_sampling as sampling
 from pyutils.bed_analytical import fin_profile, fit_morphology
 
 
@@ -53,58 +54,35 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
 
 def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_time=math.nan,
                      settle_strain=math.nan, steps=0) -> dict:
+    """The averaged point (the schema of :mod:`pyutils.bed_sampling`) plus region B's energy
+    balance, the boundary flux and the g* fits, from LIGGGHTS (or lumped LAMMPS) snapshots."""
     low, high = case.region_b_bounds
-    region = (low, high)
     cross_section = case.box_length * case.box_width
-    volume = (high - low) * cross_section
     box = [case.box_length, case.box_height, case.box_width]
-    q_s = case.reference_flux
-    conduction, conduction_midpoint = [], []
-    convection, drift, counts, transfer, energy_b = [], [], [], [], []
-    times, clamp_top, clamp_bottom = [], [], []
-    profiles, velocity_profiles = [], []
     edges = np.linspace(low, high, bins + 1)
     wall_edges = np.linspace(case.bottom_wall_centre + 0.5 * case.particle_diameter,
                              case.top_wall_centre - 0.5 * case.particle_diameter, 16)
+    record = sampling.Samples()
+    energy_b, clamp_top, clamp_bottom = [], [], []
     for snap in snapshots:
         bed = snap.types == 1
-        contacts = bf.find_contacts(snap.positions, snap.radii, box)
-        for rule, values in zip(bf.CONTACT_RULES, (conduction, conduction_midpoint)):
-            values.append(bf.conductive_flux(contacts, snap.positions, snap.temperatures,
-                                             case.thermal_conductivity, region, volume,
-                                             rule=rule, free=bed)[1])
-        conv = bf.convective_flux(snap.masses, case.heat_capacity, snap.temperatures,
-                                  snap.velocities, snap.positions, region, volume)
-        convection.append(conv.flux[1])
-        drift.append(conv.drift[1])
-        counts.append(conv.count)
-        transfer.append(bf.transferred_heat_rate(snap.temperatures, case.fluid_temperature,
-                                                 case.heat_transfer_coefficient,
-                                                 case.particle_surface, snap.positions, region))
-        inside = bf.region_mask(snap.positions[:, 1], region)
+        fluxes = sampling.snapshot_fluxes(case, snap.positions, snap.velocities, snap.radii,
+                                          snap.masses, bed, snap.temperatures, snap.temperatures,
+                                          box)
+        y = snap.positions[bed, 1]
+        record.add(snap.time, fluxes,
+                   {"temperature": bf.mean_profile(y, snap.temperatures[bed], edges)[1],
+                    "velocity": bf.mean_profile(y, snap.velocities[bed, 0], wall_edges)[1]})
+        inside = bf.region_mask(snap.positions[:, 1], (low, high))
         # referenced to T_f: particles crossing B's edges then carry m c_p (T - T_f), small
         energy_b.append(case.heat_capacity * float(np.dot(
             snap.masses[inside], snap.temperatures[inside] - case.fluid_temperature)))
-        times.append(snap.time)
         clamp_top.append(snap.ledger["clamp_top"])
         clamp_bottom.append(snap.ledger["clamp_bottom"])
-        profiles.append(bf.mean_profile(snap.positions[bed, 1], snap.temperatures[bed],
-                                        edges)[1])
-        velocity_profiles.append(bf.mean_profile(snap.positions[bed, 1], snap.velocities[bed, 0],
-                                                 wall_edges)[1])
-    conduction, convection = np.array(conduction), np.array(convection)
-    counts, transfer = np.array(counts, float), np.array(transfer)
-    times = np.array(times)
-    total = conduction + convection
-    start = bf.steady_state_start(total / q_s)
-    if len(total) - start < 8:
-        start = max(len(total) - 8, 0)
-    steady = slice(start, None)
-
-    def average(series, weights=None):
-        result = bf.batch_means(np.asarray(series)[steady], batches=8,
-                                weights=None if weights is None else np.asarray(weights)[steady])
-        return {"mean": result.mean, "standard_error": result.standard_error}
+    averaged = sampling.steady_average(case, record, temperature_edges=edges,
+                                       velocity_edges=wall_edges, batches=8)
+    start = averaged["steady_start_sample"]
+    times, transfer = np.asarray(record.times), record.array("transferred")
 
     # powers from the exact ledger between consecutive samples
     dt = np.diff(times)
@@ -133,54 +111,14 @@ def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_ti
                                                              0.02 * abs(balance["power_top"])))
     # flux closure: uniform flux (low Bi) => volume average = mean of boundary fluxes
     boundary_flux = -0.5 * (balance["power_top"] - balance["power_bottom"]) / cross_section
-
-    # temperature profile and g*
-    profile_samples = np.array(profiles)[steady]
-    profile_mean = np.nanmean(profile_samples, axis=0)
-    profile_error = np.array([bf.batch_means(column[~np.isnan(column)], batches=8)
-                              .standard_error for column in profile_samples.T])
-    profile_error = np.maximum(np.nan_to_num(profile_error, nan=1.0), 1e-3)
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    y_star = (centres - low) / case.particle_diameter
-    height_star = (high - low) / case.particle_diameter
-    theta = profile_mean - case.fluid_temperature
-    theta_bottom = case.temperature_bottom - case.fluid_temperature
-    theta_top = case.temperature_top - case.fluid_temperature
-    profile = {"y_star": y_star.tolist(), "theta": theta.tolist(),
-               "standard_error": profile_error.tolist(), "height_star": height_star,
-               "theta_bottom": theta_bottom, "theta_top": theta_top}
-    fits = morphology_fits(profile, case.biot)
-    velocity_mean = np.nanmean(np.array(velocity_profiles)[steady], axis=0)
-    velocity_centres = 0.5 * (wall_edges[1:] + wall_edges[:-1])
-    in_b = (velocity_centres > low) & (velocity_centres < high)
-    slope, offset = np.polyfit(velocity_centres[in_b], velocity_mean[in_b], 1)
-    deviation = velocity_mean - (slope * velocity_centres + offset)
-
     return {
         "case": case.to_dict(), "derived": case.summary(),
         "wall_time_s": wall_time, "steps": steps, "settle_strain": settle_strain,
         "particles": int(len(snapshots[0].ids)),
-        "samples": len(snapshots), "steady_start_sample": int(start),
-        "strain": (times * case.shear_rate).tolist(),
-        "reference_flux": q_s,
-        "series": {"conductive": (conduction / q_s).tolist(),
-                   "convective": (convection / q_s).tolist(),
-                   "drift": (np.array(drift) / q_s).tolist(), "count": counts.tolist(),
-                   "transferred": transfer.tolist()},
-        "conductive_flux": average(conduction / q_s),
-        "convective_flux": average(convection / q_s, counts),  # Eq. 14 weighting
-        "total_flux": average(total / q_s),
-        "boundary_flux": boundary_flux / q_s,
-        "transferred_heat_rate": average(transfer),
+        **averaged,
+        "boundary_flux": boundary_flux / case.reference_flux,
         "energy_balance_b": balance,
-        "profile": profile,
-        "fit": fits,
-        "velocity": {"y": velocity_centres.tolist(), "mean": velocity_mean.tolist(),
-                     "slope_over_shear_rate": slope / case.shear_rate,
-                     "rms_deviation_over_wall_speed":
-                         float(np.sqrt(np.mean(deviation[in_b] ** 2))) / case.wall_speed,
-                     "max_deviation_over_wall_speed":
-                         float(np.max(np.abs(deviation[in_b]))) / case.wall_speed},
+        "fit": morphology_fits(averaged["profile"], case.biot),
     }
 
 

@@ -149,14 +149,16 @@ def _rate_study(context, results) -> dict:
                 stored[1e-3] = reuse
         else:
             from liggghts.rate_study import continued
+            from pyutils.bed_sampling import upgrade
 
             for path in sorted(folder.glob(f"{figure}_liggghts_gd*.json")):
                 if path.stem.endswith("_cont"):
                     continue
-                result = json.loads(path.read_text())
+                # stored runs predate the region-B contact rule: upgrade labels them
+                result = upgrade(json.loads(path.read_text()))
                 continuation = path.with_name(f"{path.stem}_cont.json")
                 if continuation.is_file():  # a run continued from its end profile
-                    result = continued(result, json.loads(continuation.read_text()))
+                    result = continued(result, upgrade(json.loads(continuation.read_text())))
                 stored[result["case"]["shear_rate_dimensionless"]] = result
         if stored:
             study[figure] = dict(sorted(stored.items(), reverse=True))
