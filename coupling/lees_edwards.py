@@ -72,7 +72,7 @@ from coupling.lees_edwards_child import ExchangeBuffer
 from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import _box, _interpreter
 from pyutils import bed_fluxes as bf
-from pyutils.io import write_json_atomic, write_text_atomic
+from pyutils.io import write_atomic, write_json_atomic, write_text_atomic
 
 #: how long the parent waits for one message of the child before it gives up [s]
 REPLY_TIMEOUT = 900.0
@@ -107,8 +107,11 @@ class LeesEdwardsCoupledBed(ParticleSteps):
     """
 
     def __init__(self, case: ShearedBedCase, directory: str | Path, *,
-                 fluid: FluidExchange | None = None, options: CouplingOptions | None = None):
+                 fluid: FluidExchange | None = None, options: CouplingOptions | None = None,
+                 resume: dict | None = None):
         self._configure(case, fluid, options)
+        #: parts of a checkpoint (coupling.checkpoint.load) to start from, or None
+        self._resume = resume
         self._motion = bool(self._fluid_fields & _MOTION_FIELDS)
         self.directory = Path(directory)
         self.solver = None
@@ -143,33 +146,81 @@ class LeesEdwardsCoupledBed(ParticleSteps):
             raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) cannot "
                                    f"be started: no such executable")
         self.directory.mkdir(parents=True, exist_ok=True)
-        packing = initial_packing(case)
-        bed = packing.types == TYPE_BED  # the wall layers have no place in a periodic box
-        count = int(bed.sum())
+        resume = self._resume
+        if resume is None:
+            packing = initial_packing(case)
+            bed = packing.types == TYPE_BED  # the wall layers have no place in a periodic box
+            count = int(bed.sum())
+            start_temperature, heights = packing.temperatures[bed], packing.positions[bed, 1]
+        else:
+            count = int(resume["bed"]["surface_rows"].size)
+            start_temperature, heights = np.full(count, case.fluid_temperature), None
         particles = Particles.create(count, radius=case.particle_radius,
                                      conductivity=case.thermal_conductivity,
                                      density=case.particle_density,
                                      heat_capacity=case.heat_capacity)
         self.solver = ParticleHeatSolver(particles, nodes=options.nodes, scheme=options.scheme,
                                          integrator=options.integrator,
-                                         initial_temperature=packing.temperatures[bed])
-        # the child builds its atoms from the buffer: positions, velocities, temperatures
+                                         initial_temperature=start_temperature)
+        # the child builds its atoms from the buffer (positions, velocities, temperatures) or
+        # from the checkpoint's LAMMPS restart file
         self._buffer = ExchangeBuffer(self.directory / "exchange.buffer", count, create=True)
-        self._buffer.position[:] = packing.positions[bed]
-        self._buffer.velocity[:] = packing.velocities[bed]
-        self._surface_rows = self.solver.surface_temperature  # T_written of step 2
+        restart = None
+        if resume is None:
+            self._buffer.position[:] = packing.positions[bed]
+            self._buffer.velocity[:] = packing.velocities[bed]
+            self._surface_rows = self.solver.surface_temperature  # T_written of step 2
+        else:
+            self.solver.restore(resume["solver"])
+            self._surface_rows = np.array(resume["bed"]["surface_rows"], float)
+            restart = write_atomic(self.directory / "resume.restart",
+                                   lambda path: Path(path).write_bytes(resume["dem_restart"]))
         self._buffer.surface[:] = self._surface_rows
-        self._start_child(python, environment, count)
-        self._prepare_exchange(packing.positions[bed, 1])
+        self._start_child(python, environment, count, restart)
+        if resume is None:
+            self._prepare_exchange(heights)
+        else:
+            self._prepare_exchange(np.array(resume["bed"]["height_rows"], float))
+            self._restore_accumulators(resume["bed"])
         return self
 
-    def _start_child(self, python: str, environment: dict, count: int) -> None:
+    # ================================================================== checkpoint
+    def checkpoint_parts(self) -> dict:
+        """What :mod:`coupling.checkpoint` stores of this bed, between advances: LAMMPS'
+        restart file (``write_restart`` in the child) as bytes, parscale's state and the
+        coupling's accumulators."""
+        restart = self.directory / ".checkpoint.restart"
+        self.command(f"write_restart {restart.resolve()}")
+        try:
+            data = restart.read_bytes()
+        finally:
+            restart.unlink(missing_ok=True)
+        bed = {"surface_rows": self._surface_rows.copy(), "height_rows": self._height_rows.copy(),
+               "hold_top": self.hold_heat["top"], "hold_bottom": self.hold_heat["bottom"],
+               "contact_heat_total": self.contact_heat_total,
+               "stored_start": self._stored_start, "fluid_start": self._fluid_start,
+               "step_count": self.step_count, "coupling_count": self.coupling_count}
+        return {"dem_restart": data, "solver": self.solver.checkpoint(), "bed": bed}
+
+    def _restore_accumulators(self, bed: dict) -> None:
+        self.hold_heat = {"top": float(bed["hold_top"]), "bottom": float(bed["hold_bottom"])}
+        self.contact_heat_total = float(bed["contact_heat_total"])
+        self._stored_start, self._fluid_start = float(bed["stored_start"]), \
+            float(bed["fluid_start"])
+        self.step_count, self.coupling_count = int(bed["step_count"]), int(bed["coupling_count"])
+        # the child counts LAMMPS' steps from the restart's step number
+        self._start_step -= self.step_count
+
+    def _start_child(self, python: str, environment: dict, count: int,
+                     restart: Path | None = None) -> None:
         case_file = write_text_atomic(self.directory / "case.json",
                                       json.dumps(self.case.to_dict()))
         environment.setdefault("OPENBLAS_NUM_THREADS", "1")
         self._log_path = self.directory / "lammps_child.log"
         command = [python, "-m", "coupling.lees_edwards_child", str(case_file.resolve()),
                    str(self._buffer.path.resolve()), str(self.options.coupling_interval)]
+        if restart is not None:
+            command.append(str(Path(restart).resolve()))
         with open(self._log_path, "wb") as log:
             try:
                 self._process = subprocess.Popen(command, stdin=subprocess.PIPE,

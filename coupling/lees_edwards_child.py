@@ -29,7 +29,8 @@ else that writes to stdout is sent to stderr, the run directory's log):
 Any failure answers ``error "MESSAGE"`` (a JSON string) and the child waits for the next
 command; end of stdin (the parent closed or died) ends the child, also in the middle of a run.
 
-Usage: ``python -m coupling.lees_edwards_child CASE.json BUFFER N`` (the parent starts it).
+Usage: ``python -m coupling.lees_edwards_child CASE.json BUFFER N [RESTART]`` (the parent starts
+it; with RESTART, a LAMMPS ``write_restart`` file, LAMMPS resumes from it, :func:`open_restart`).
 """
 from __future__ import annotations
 
@@ -88,7 +89,8 @@ class _Child:
 
     FIX = "coupling_exchange"
 
-    def __init__(self, case_file: str, buffer_file: str, interval: int, protocol, commands):
+    def __init__(self, case_file: str, buffer_file: str, interval: int, protocol, commands,
+                 restart: str | None = None):
         from liggghts.case import ShearedBedCase
         from liggghts.lammps_bed import open_lammps  # imports lammps: never with LIGGGHTS
 
@@ -101,7 +103,8 @@ class _Child:
         count = os.path.getsize(buffer_file) // (8 * sum(columns for _, columns in FIELDS))
         self.count = count
         self.buffer = ExchangeBuffer(buffer_file, count)
-        self.lmp = lmp = open_lammps(case, self.buffer.position, self.buffer.velocity)
+        self.lmp = lmp = (open_lammps(case, self.buffer.position, self.buffer.velocity)
+                          if restart is None else open_restart(case, restart))
         lmp.command(f"fix {self.FIX} all external pf/callback {self.interval} 1")
         # a bare ctypes callback: lammps.set_fix_external_callback would wrap tag, x and f in
         # three new numpy arrays per call (~30 us); the views below are cached instead
@@ -263,6 +266,31 @@ class _Child:
                 self.error(error)
 
 
+def open_restart(case, restart: str):
+    """LAMMPS resumed from its ``write_restart`` file: the deck of
+    :func:`liggghts.lammps_bed.open_lammps` with ``read_restart`` in place of the box and the
+    atoms (the restart holds atoms, velocities, angular velocities, the tilted box and the
+    step number, and the per-atom temperature of fix property/atom; fixes are re-specified
+    with the same IDs, so that they take their stored per-atom data)."""
+    from lammps import lammps
+    from liggghts.lammps_bed import deck
+
+    lines = []
+    for line in deck(case).splitlines():
+        if line.startswith(("units", "atom_style", "atom_modify", "boundary", "newton",
+                            "region")):
+            continue  # in the restart file
+        lines.append(f"read_restart {restart}" if line.startswith("create_box") else line)
+    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    lmp.commands_string("\n".join(lines))
+    lmp.commands_string(f"""
+fix integrate all nve/sphere
+fix heat all heat/flow constant {case.heat_capacity!r}
+fix deform all deform 1 xy erate {case.shear_rate!r} remap v flip yes
+""")
+    return lmp
+
+
 def main(argv: list[str]) -> int:
     # the protocol keeps the original stdout; everything else printing to fd 1 goes to stderr
     protocol = os.fdopen(os.dup(1), "wb", buffering=0)
@@ -270,8 +298,9 @@ def main(argv: list[str]) -> int:
     sys.stdout = sys.stderr
     commands = sys.stdin.buffer
     try:
-        case_file, buffer_file, interval = argv
-        child = _Child(case_file, buffer_file, int(interval), protocol, commands)
+        case_file, buffer_file, interval, *restart = argv
+        child = _Child(case_file, buffer_file, int(interval), protocol, commands,
+                       restart[0] if restart else None)
     except Exception as error:  # noqa: BLE001 - the parent raises it with this message
         message = f"{type(error).__name__}: {error}".strip()
         protocol.write(f"error {json.dumps(message)}\n".encode())

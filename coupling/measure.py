@@ -16,6 +16,8 @@ whole run (parscale's stored heat against A, C and the fluid) is part of the res
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 import time
 from pathlib import Path
@@ -23,6 +25,7 @@ from typing import Callable
 
 import numpy as np
 
+from coupling import checkpoint
 from coupling.bed import CoupledBed, CoupledSnapshot, CouplingOptions
 from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
@@ -69,12 +72,17 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+#: test hook: called with the number of chunks done after each chunk (and its checkpoint);
+#: tests raise in it to interrupt a point as a kill would
+_after_chunk: Callable[[int], None] | None = None
+
+
 def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
                   average_strain: float, samples_per_strain: float = 2.0,
                   options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                   progress: Callable[[str], None] | None = None,
                   keep_last: bool = False, bed_type=CoupledBed,
-                  velocity_edges=None) -> dict:
+                  velocity_edges=None, checkpoint_seconds: float | None = 600.0) -> dict:
     """Run and reduce one point (serial); returns a JSON-ready dict with its parameters.
 
     ``keep_last`` adds the last :class:`CoupledSnapshot` under ``"last_snapshot"`` (not JSON).
@@ -83,6 +91,16 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     ``bed_type(case, directory, options=, fluid=)`` with advance/snapshot/energy_ledger.
     ``velocity_edges`` [m]: also the mean u_x(y) in these bins and its slope over region B
     against gamma (homogeneous shear: 1). ``cpu_s`` counts this process and its children.
+
+    The point runs in chunks of one sample interval (settling too). Checkpoint and resume
+    (:mod:`coupling.checkpoint`), for a bed type with ``checkpoint_parts()`` and a ``resume``
+    argument (the Lees-Edwards bed): after a chunk, when ``checkpoint_seconds`` of wall time
+    have passed since the last checkpoint (0: after every chunk; None: never), the bed's DEM
+    restart, parscale state, accumulators and the samples so far go to
+    ``directory/checkpoint.npz``; a later call with the same parameters finds it and goes on
+    from there (``resumed_from_chunk`` in the result); the file is removed when the point is
+    done. Interrupted and resumed, a point gives the numbers of an uninterrupted run
+    (tests/coupling/test_checkpoint.py states the measured difference).
     """
     if not (math.isfinite(settle_strain) and settle_strain >= 0):
         raise ValueError(f"settle_strain = {settle_strain!r} is outside the allowed range "
@@ -92,34 +110,74 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                          f"(0, inf) strain units")
     if not (math.isfinite(samples_per_strain) and samples_per_strain > 0):
         raise ValueError(f"samples_per_strain = {samples_per_strain!r} must be > 0")
+    if checkpoint_seconds is not None and not (checkpoint_seconds >= 0):
+        raise ValueError(f"checkpoint_seconds = {checkpoint_seconds!r} must be >= 0 or None")
     options = options or CouplingOptions()
     n = options.coupling_interval
     steps_per_strain = case.steps_per_strain
     every = max(int(round(steps_per_strain / samples_per_strain / n)), 1) * n
     samples = max(int(round(average_strain * steps_per_strain / every)), 4)
     settle = int(round(settle_strain * steps_per_strain / n)) * n
+    # the chunks: settling in pieces of one sample interval, then one chunk per sample
+    plan = [(every, False)] * (settle // every) + ([(settle % every, False)] if settle % every
+                                                   else []) + [(every, True)] * samples
     started, cpu_started, children_started = (time.perf_counter(), time.process_time(),
                                               _children_cpu())
     low, high = case.region_b_bounds
     edges = np.linspace(low, high, bins + 1)
     samples_record = sampling.Samples()
     ledger_series = {"from_top": [], "from_bottom": [], "from_fluid": []}
-    with bed_type(case, directory, options=options, fluid=fluid) as bed:
-        bed.advance(settle)
+    can_checkpoint = checkpoint_seconds is not None and hasattr(bed_type, "checkpoint_parts")
+    path = Path(directory) / "checkpoint.npz"
+    fingerprint = json.dumps({"case": case.to_dict(), "options": dataclasses.asdict(options),
+                              "plan": [settle, every, samples], "bins": bins,
+                              "fluid": repr(fluid), "bed": bed_type.__name__,
+                              "velocity_edges": None if velocity_edges is None
+                              else np.asarray(velocity_edges, float).tolist()}, sort_keys=True)
+    resume = checkpoint.load(path, fingerprint) if can_checkpoint else None
+    done, spent = 0, {"wall": 0.0, "parent": 0.0, "children": 0.0}
+    extra = {}
+    if resume is not None:
+        state = resume["sampling"]
+        samples_record = sampling.Samples.from_state(state["samples"])
+        ledger_series, done, spent = state["ledger_series"], state["done"], state["spent"]
+        extra = {"resume": resume}
+        if progress:
+            progress(f"  resuming from {path} after chunk {done}/{len(plan)}")
+    last_saved = time.perf_counter()
+    with bed_type(case, directory, options=options, fluid=fluid, **extra) as bed:
         last = None
-        for index in range(samples):
-            bed.advance(every)
-            snap = bed.snapshot()
-            _record(case, snap, samples_record, ledger_series, edges, velocity_edges)
-            last = snap
-            if progress and index % max(samples // 4, 1) == 0:
-                progress(f"  sample {index + 1}/{samples}")
+        for index in range(done, len(plan)):
+            steps, sample = plan[index]
+            bed.advance(steps)
+            if sample:
+                snap = bed.snapshot()
+                _record(case, snap, samples_record, ledger_series, edges, velocity_edges)
+                last = snap
+                taken = len(samples_record)
+                if progress and (taken - 1) % max(samples // 4, 1) == 0:
+                    progress(f"  sample {taken}/{samples}")
+            if can_checkpoint and index + 1 < len(plan) \
+                    and time.perf_counter() - last_saved >= checkpoint_seconds:
+                now = {"wall": spent["wall"] + time.perf_counter() - started,
+                       "parent": spent["parent"] + time.process_time() - cpu_started,
+                       "children": spent["children"] + _children_cpu() - children_started}
+                checkpoint.save(path, fingerprint=fingerprint, **bed.checkpoint_parts(),
+                                sampling={"samples": samples_record.state(),
+                                          "ledger_series": ledger_series, "done": index + 1,
+                                          "spent": now})
+                last_saved = time.perf_counter()
+            if _after_chunk is not None:
+                _after_chunk(index + 1)
+        if last is None:
+            last = bed.snapshot()
         ledger = bed.energy_ledger()
         timings = dict(bed.timings)
         steps, couplings = bed.step_count, bed.coupling_count
-    wall = time.perf_counter() - started
-    cpu = {"parent": time.process_time() - cpu_started,
-           "children": _children_cpu() - children_started}
+    path.unlink(missing_ok=True)
+    wall = spent["wall"] + time.perf_counter() - started
+    cpu = {"parent": spent["parent"] + time.process_time() - cpu_started,
+           "children": spent["children"] + _children_cpu() - children_started}
     averaged = sampling.steady_average(case, samples_record, temperature_edges=edges,
                                        velocity_edges=velocity_edges, batches=8)
     start = averaged["steady_start_sample"]
@@ -134,7 +192,7 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
         "fluid": repr(fluid) if fluid is not None else "constant (case)",
         "settle_strain": settle_strain, "average_strain": average_strain,
         "steps": steps, "particles": int(len(last.ids)), "wall_time_s": wall, "cpu_s": cpu,
-        "timings_s": timings,
+        "timings_s": timings, "resumed_from_chunk": done if resume is not None else None,
         **averaged,
         # mean delta/d_p and coordination of the contacts with their midpoint in B
         "overlap": sampling.average(samples_record.array("overlap"), start, 8),
