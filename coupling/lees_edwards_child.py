@@ -120,7 +120,8 @@ class _Child:
         self._extract = ctypes.CDLL(lmp.lib._name).lammps_extract_atom
         self._extract.argtypes, self._extract.restype = [ctypes.c_void_p, ctypes.c_char_p], \
             ctypes.c_void_p
-        lmp.command("run 0")
+        if restart is None:  # a restart holds the atoms already; a run 0 there would also
+            lmp.command("run 0")  # advance the contact history once more than a straight run
         local = self._local()
         ids = self.view("id")[:local]
         self.view("temperature")[:local] = self.buffer.surface[ids - 1]
@@ -277,9 +278,9 @@ def open_restart(case, restart: str):
 
     lines = []
     for line in deck(case).splitlines():
-        if line.startswith(("units", "atom_style", "atom_modify", "boundary", "newton",
-                            "region")):
-            continue  # in the restart file
+        if line.startswith(("units", "atom_style", "atom_modify", "boundary", "region")):
+            continue  # in the restart file ("newton off" is not: without it the contact
+            # history of pair granular, restored from the file, is read as newton on)
         lines.append(f"read_restart {restart}" if line.startswith("create_box") else line)
     lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     lmp.commands_string("\n".join(lines))
