@@ -29,6 +29,33 @@ tests/coupling); the measuring code reports both (``conductive_flux`` and
 
 Signs: heat flowing towards -y gives a negative flux; dividing by a negative q_s (hot top)
 makes the normalised fluxes positive.
+
+Conventions the paper leaves open (the one place they are stated; what the code does, and the
+factor the other reading makes; ``benchmarks/region_b_fluxes.py`` prints the measured ones):
+
+=========================  ============================  ==========================================
+open point                 this code                     the other reading, its factor
+=========================  ============================  ==========================================
+contacts in q^cond         both particles free           contact midpoint in B: adds the held-free
+(Eq. 10, Sect. 2.4)        particles of B (default)      contacts at B's edges; an isothermal B then
+                                                         gives q_cond/q_s ~ 0.1-0.2 instead of 0
+                                                         (measured, see the README of liggghts/ and
+                                                         the benchmark; both are reported)
+mass in Eq. 9 (m_eff,i)    particle mass m_i             m_eff = m_i m_j/(m_i + m_j) = m/2 for equal
+                                                         spheres (Eq. 5's contact mass): q_conv x 0.5
+                                                         exactly (q_conv is linear in the mass)
+height in q_s (Eq. 15)     dT/dy = (T_top - T_bot) /     over H = 15 d_p: q_s x 13/15, every
+                           B's height, 13 d_p (H less    normalised flux x 15/13 = 1.154 (exact, for
+                           A and C)                      thermal_layer_ratio 1)
+thickness of A and C       thermal_layer_ratio = 1 d_p   2 d_p: B is 11 d_p, q_s x 13/11 from the
+(Fig. 7, not given)        each (the case field,         height alone; the change of q/q_s itself
+                           [0.5, 3])                     is not measured yet (a pair of points at
+                                                         thermal_layer_ratio 1 and 2)
+Pi (Eq. 22)                Pi = Pe / Bi (as the text     Eq. 22 as printed, rho_p c_p d_p gamma /
+                           and Fig. 13 use it)           alpha, is 4 Pe/Bi with Pe of Eq. 20 and Bi
+                                                         of Eq. 21 (Pe has (d_p/2)^2): Pi x 4, Fig.
+                                                         13's axis moves by log10(4) = 0.6 decades
+=========================  ============================  ==========================================
 """
 from __future__ import annotations
 
