@@ -47,12 +47,13 @@ import numpy as np
 from coupling import exchange, kernels
 from coupling.fluid_exchange import ConstantExchange, FluidExchange, ParticleView
 from liggghts.case import ShearedBedCase
-from liggghts.deck import TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP, render_deck
+from liggghts.deck import (TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP, Packing, deck_text,
+                           render_deck)
 from liggghts import callback as dem_callback
 from liggghts.engine import Liggghts
 from parscale import ParticleHeatSolver, Particles
 from parscale.grid import SCHEMES
-from pyutils.io import write_text_atomic
+from pyutils.io import write_atomic, write_text_atomic
 
 #: one-step integrators: resetting held particles keeps their heat balance exact (a multistep
 #: method such as BDF2 would carry the pre-reset state in its history for one step)
@@ -115,6 +116,18 @@ class CouplingOptions:
             raise ValueError(f"integrator = {self.integrator!r} is not one of "
                              f"{', '.join(ONE_STEP_INTEGRATORS)} (one-step methods keep the "
                              f"heat of held particles exact)")
+
+
+def restart_deck_text(case: ShearedBedCase, restart: str) -> str:
+    """The deck of :func:`liggghts.deck.deck_text` with ``read_restart`` in place of
+    ``read_data`` (atom style, map, boundary and units come from the restart file; fixes keep
+    their IDs, so contact history, Temp and the walls' fix move take their stored state)."""
+    lines = []
+    for line in deck_text(case, "unused.data", heat=True).splitlines():
+        if line.startswith(("atom_style", "atom_modify", "boundary", "units")):
+            continue
+        lines.append(f"read_restart {restart}" if line.startswith("read_data") else line)
+    return "\n".join(lines) + "\n"
 
 
 @dataclasses.dataclass
@@ -325,8 +338,12 @@ class CoupledBed(ParticleSteps):
 
     def __init__(self, case: ShearedBedCase, directory: str | Path, *,
                  fluid: FluidExchange | None = None, options: CouplingOptions | None = None,
-                 comm=None, log: bool = False):
+                 comm=None, log: bool = False, resume: dict | None = None):
         self._configure(case, fluid, options)
+        if resume is not None and comm is not None:
+            raise ValueError("resume: a checkpoint resumes a serial bed only (comm=None)")
+        #: parts of a checkpoint (coupling.checkpoint.load) to start from, or None
+        self._resume = resume
         self.directory = Path(directory)
         self.comm = comm
         self.log = log
@@ -348,9 +365,18 @@ class CoupledBed(ParticleSteps):
 
     def start(self) -> "CoupledBed":
         """Write and pre-flight the decks, open LIGGGHTS, build the parscale batch."""
-        case, options = self.case, self.options
-        if self.rank == 0:
+        case, options, resume = self.case, self.options, self._resume
+        if self.rank == 0 and resume is not None:  # LIGGGHTS from the checkpoint's restart
+            restart = write_atomic(self.directory / "resume.restart",
+                                   lambda path: Path(path).write_bytes(resume["dem_restart"]))
+            deck = write_text_atomic(self.directory / "in.sheared_bed_resume",
+                                     restart_deck_text(case, restart.name))
+            types = np.asarray(resume["bed"]["types"], dtype=int)
+            packing = Packing(np.zeros((types.size, 3)), np.zeros((types.size, 3)), types,
+                              np.full(types.size, case.fluid_temperature))
+        elif self.rank == 0:
             deck, packing = render_deck(case, self.directory, heat=True)
+        if self.rank == 0:
             lines = ["# coupled LIGGGHTS-parscale bed (coupling.bed): the generated deck, then",
                      "# the coupling's own settings"]
             if options.processor_grid:
@@ -456,9 +482,48 @@ class CoupledBed(ParticleSteps):
                           "bed_limits": (case.bottom_wall_centre + case.particle_radius,
                                          case.top_wall_centre - case.particle_radius),
                           "region_b_bounds": case.region_b_bounds}
+        if resume is not None:
+            self._restore(resume)
         self.engine.fix_vector("heatSource")[:] = 0.0
         self.send_to_dem()
         return self
+
+    # ================================================================== checkpoint
+    def checkpoint_parts(self) -> dict:
+        """What :mod:`coupling.checkpoint` stores of this bed, between advances (serial):
+        LIGGGHTS' ``write_restart`` file as bytes (atoms, velocities, contact history, the
+        walls' fix move state), parscale's state and the coupling's accumulators."""
+        if self.comm is not None:
+            raise RuntimeError("checkpoint_parts: a serial bed only (comm=None)")
+        restart = (self.directory / ".checkpoint.restart").resolve()
+        self.engine.command(f"write_restart {restart}")
+        try:
+            data = restart.read_bytes()
+        finally:
+            restart.unlink(missing_ok=True)
+        # a resumed LIGGGHTS starts with a run set-up (neighbour lists and forces rebuilt,
+        # which moves the contact history on); the same set-up here keeps the two runs equal
+        # (measured: without it, 0.4 % apart in q_conv one sample after the resume)
+        self.engine.run(0, setup=True)
+        bed = {"types": self._types_by_id[1:].copy(), "surface_rows": self._surface_rows.copy(),
+               "height_rows": self._height_rows.copy(), "hold_top": self.hold_heat["top"],
+               "hold_bottom": self.hold_heat["bottom"],
+               "contact_heat_total": self.contact_heat_total,
+               "stored_start": self._stored_start, "fluid_start": self._fluid_start,
+               "step_count": self.step_count, "coupling_count": self.coupling_count}
+        return {"dem_restart": data, "solver": self.solver.checkpoint(), "bed": bed}
+
+    def _restore(self, resume: dict) -> None:
+        bed = resume["bed"]
+        self.solver.restore(resume["solver"])
+        self._surface_rows = np.array(bed["surface_rows"], float)
+        self._height_rows = np.array(bed["height_rows"], float)
+        self.hold_heat = {"top": float(bed["hold_top"]), "bottom": float(bed["hold_bottom"])}
+        self.contact_heat_total = float(bed["contact_heat_total"])
+        self._stored_start, self._fluid_start = float(bed["stored_start"]), \
+            float(bed["fluid_start"])
+        self.step_count, self.coupling_count = int(bed["step_count"]), int(bed["coupling_count"])
+        self._start_step -= self.step_count  # LIGGGHTS counts on from the restart's step
 
     def close(self) -> None:
         if self.engine is not None:

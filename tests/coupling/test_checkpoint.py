@@ -1,36 +1,46 @@
 """Checkpoint and resume of a coupled point (coupling.checkpoint, coupling.measure), with the real
-LAMMPS (Lees-Edwards child) and parscale: a point interrupted mid-way and resumed gives the
-numbers of an uninterrupted run, and the region-B flux rule on the real bed."""
+LAMMPS (Lees-Edwards child) or LIGGGHTS (rough walls) and parscale: a point interrupted mid-way
+and resumed gives the numbers of an uninterrupted run; and the region-B flux rule on the real
+bed."""
 import json
 
 import numpy as np
 import pytest
 
 from coupling import checkpoint, measure
+from coupling.bed import CoupledBed
 from coupling.lees_edwards import LeesEdwardsCoupledBed
+from coupling_helpers import needs_liggghts
 from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import lammps_available
 from pyutils import bed_fluxes as bf
 
-pytestmark = pytest.mark.skipif(not lammps_available(),
-                                reason="no LAMMPS interpreter (set LAMMPS_PYTHON)")
+needs_lammps = pytest.mark.skipif(not lammps_available(),
+                                  reason="no LAMMPS interpreter (set LAMMPS_PYTHON)")
 
 #: 4 x 15 x 4 d_p, 293 spheres, 400 DEM steps per strain unit; 2 settling chunks of 100 steps
 #: and 8 samples every 100 steps: 1000 DEM steps, coupled every step
 CASE = dict(length_ratio=4, width_ratio=4, shear_rate_dimensionless=1e-1, peclet=1.0, biot=2.0,
             initial_profile="fin")
-PLAN = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0,
-            bed_type=LeesEdwardsCoupledBed, checkpoint_seconds=0.0)
+PLAN = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0, checkpoint_seconds=0.0)
+#: largest difference of a resumed series over the series' size: LAMMPS continues from its
+#: restart to round-off (measured <= 3e-13 over the 500 DEM steps after the resume; the DEM is
+#: chaotic, so round-off grows); LIGGGHTS bit for bit (its checkpoint repeats the set-up that
+#: a resumed run starts with, coupling.bed.CoupledBed.checkpoint_parts)
+BEDS = [pytest.param(LeesEdwardsCoupledBed, 1e-9, marks=needs_lammps, id="lees_edwards"),
+        pytest.param(CoupledBed, 0.0, marks=[needs_liggghts, pytest.mark.liggghts],
+                     id="rough_walls")]
 
 
 class Interrupted(Exception):
     pass
 
 
-def test_a_point_killed_mid_way_resumes_to_the_numbers_of_an_uninterrupted_run(tmp_path,
-                                                                               monkeypatch):
+@pytest.mark.parametrize("bed_type, tolerance", BEDS)
+def test_a_point_killed_mid_way_resumes_to_the_numbers_of_an_uninterrupted_run(
+        tmp_path, monkeypatch, bed_type, tolerance):
     case = ShearedBedCase(**CASE)
-    straight = measure.measure_point(case, tmp_path / "straight", **PLAN)
+    straight = measure.measure_point(case, tmp_path / "straight", bed_type=bed_type, **PLAN)
     assert straight["resumed_from_chunk"] is None
     assert not (tmp_path / "straight" / "checkpoint.npz").exists()  # removed when done
 
@@ -40,7 +50,7 @@ def test_a_point_killed_mid_way_resumes_to_the_numbers_of_an_uninterrupted_run(t
 
     monkeypatch.setattr(measure, "_after_chunk", stop_after_five)
     with pytest.raises(Interrupted):
-        measure.measure_point(case, tmp_path / "resumed", **PLAN)
+        measure.measure_point(case, tmp_path / "resumed", bed_type=bed_type, **PLAN)
     stored = tmp_path / "resumed" / "checkpoint.npz"
     assert stored.is_file()
     with np.load(stored) as parts:  # the format of coupling.checkpoint
@@ -49,25 +59,28 @@ def test_a_point_killed_mid_way_resumes_to_the_numbers_of_an_uninterrupted_run(t
     monkeypatch.setattr(measure, "_after_chunk", None)
     # a different plan does not take the checkpoint (it would start afresh)
     assert checkpoint.load(stored, "another fingerprint") is None
-    resumed = measure.measure_point(case, tmp_path / "resumed", **PLAN)
+    resumed = measure.measure_point(case, tmp_path / "resumed", bed_type=bed_type, **PLAN)
     assert resumed["resumed_from_chunk"] == 5
-    # the same numbers: LAMMPS' restart (atoms, box tilt, contact history) and parscale's state
-    # continue to round-off (measured: <= 3e-13 of the series' size over the 500 DEM steps
-    # after the resume; the DEM is chaotic, so round-off grows, bounded here by 1e-9)
+    # the same numbers: the DEM restart (atoms, box tilt or the walls' motion, contact
+    # history) and parscale's state continue the run (to ``tolerance``)
     for key in ("conductive", "conductive_midpoint", "convective", "transferred"):
         a, b = np.array(straight["series"][key]), np.array(resumed["series"][key])
         assert a.size == b.size == 8
         assert np.array_equal(a[:3], b[:3])  # the samples before the kill come from the file
-        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a)), key
+        assert np.max(np.abs(a - b)) <= tolerance * np.max(np.abs(a)), key
     for key in ("conductive_flux", "conductive_flux_midpoint", "convective_flux", "total_flux"):
-        assert resumed[key]["mean"] == pytest.approx(straight[key]["mean"], rel=1e-9, abs=1e-12)
+        assert resumed[key]["mean"] == pytest.approx(straight[key]["mean"], rel=tolerance,
+                                                     abs=1e-12 if tolerance else 0.0)
     ledger = resumed["energy_ledger"]
     assert abs(ledger["relative_residual"]) < 1e-9  # measured ~6e-14 across the resume
     for key in ("from_top", "from_bottom", "from_fluid", "stored_change"):
         assert ledger[key] == pytest.approx(straight["energy_ledger"][key], rel=1e-9)
+    assert resumed["energy_ledger"]["residual"] == pytest.approx(
+        straight["energy_ledger"]["residual"], abs=1e-9 * abs(ledger["from_top"]))
     assert resumed["steps"] == straight["steps"] == 1000
 
 
+@needs_lammps
 def test_an_isothermal_b_conducts_nothing_on_the_real_lees_edwards_bed(tmp_path):
     """The region-B floor (issue 10 item 2) on a real LAMMPS contact network: A and C held at
     T_top and T_bot, every particle of B set to T_f. Both-in-B: q_cond = 0 exactly; the
