@@ -5,13 +5,16 @@ units, samples ``average_strain`` more, and reduces each sample with
 :mod:`pyutils.bed_fluxes`:
 
 * conductive flux q^cond (Eq. 10) from the contact list with the *surface* temperatures (what
-  LIGGGHTS conducts between),
+  LIGGGHTS conducts between), over the contacts whose two particles are free particles of B
+  (``conductive_flux``; the midpoint rule as ``conductive_flux_midpoint``),
 * convective flux q^conv (Eqs. 9, 12-14) with the *volume-averaged* temperatures T_vol,avg,
   drift-corrected and particle-number weighted,
 * transferred heat (Eq. 11) of region B from the surface temperatures,
 
-all normalised with q_s = -lambda_p dT/dy (Eq. 15). Time averages start at the MSER
-steady-state estimate of the total flux; errors are batch means. The energy ledger of the
+all normalised with q_s = -lambda_p dT/dy (Eq. 15), through the one sampling pipeline of
+:mod:`pyutils.bed_sampling` (its result schema). Time averages start at the MSER
+steady-state estimate of the total flux; errors are batch means. A point checkpoints itself
+and resumes (:mod:`coupling.checkpoint`). The energy ledger of the
 whole run (parscale's stored heat against A, C and the fluid) is part of the result.
 """
 from __future__ import annotations

@@ -58,6 +58,9 @@ _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
                "initial_profile", "base", "options", "grid", "points"}
 
 
+#: wall time between two checkpoints of a running point [s]
+CHECKPOINT_SECONDS = 600.0
+
 #: CouplingOptions fields that do not change a point's result (kept out of its key)
 RESULT_NEUTRAL_OPTIONS = ("driver",)
 
@@ -155,14 +158,19 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
 
 
 def run_point(point: Point, directory: str | Path) -> dict:
-    """Run one point (in this process) and return its JSON-ready result."""
+    """Run one point (in this process) and return its JSON-ready result.
+
+    The point checkpoints itself every 10 minutes of wall time into
+    ``directory/checkpoint.npz`` (:func:`coupling.measure.measure_point`); an interrupted
+    sweep, run again, resumes every unfinished point from there. ``cpu_s``: CPU seconds of
+    this process and its children, over all sessions the point ran in."""
     from coupling.measure import measure_point
 
-    started = time.process_time()
     result = measure_point(point.case, directory, settle_strain=point.settle_strain,
                            average_strain=point.average_strain,
-                           samples_per_strain=point.samples_per_strain, options=point.options)
-    result["cpu_s"] = time.process_time() - started
+                           samples_per_strain=point.samples_per_strain, options=point.options,
+                           checkpoint_seconds=CHECKPOINT_SECONDS)
+    result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
     return result
 
 

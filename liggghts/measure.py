@@ -2,7 +2,8 @@
 
 :func:`measure_point` runs a :class:`~liggghts.bed.ShearedBed` for ``settle_strain`` strain
 units, then samples ``average_strain`` more, and reduces the snapshots with
-:mod:`pyutils.bed_fluxes` and :mod:`pyutils.bed_analytical`. Averages use the samples after the
+the one sampling pipeline of :mod:`pyutils.bed_sampling` (fluxes of region B alone, its result
+schema) and :mod:`pyutils.bed_analytical`. Averages use the samples after the
 steady-state start found by the MSER rule on the total flux, errors are batch means.
 
 Energy balance of region B (stated tolerance: |residual| < 3 standard errors, or < 2 % of the
