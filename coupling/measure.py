@@ -97,7 +97,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
 
     The point runs in chunks of one sample interval (settling too). Checkpoint and resume
     (:mod:`coupling.checkpoint`), for a bed type with ``checkpoint_parts()`` and a ``resume``
-    argument (the Lees-Edwards bed): after a chunk, when ``checkpoint_seconds`` of wall time
+    argument (both coupled beds; not with a two-way fluid model, whose own state is not
+    stored): after a chunk, when ``checkpoint_seconds`` of wall time
     have passed since the last checkpoint (0: after every chunk; None: never), the bed's DEM
     restart, parscale state, accumulators and the samples so far go to
     ``directory/checkpoint.npz``; a later call with the same parameters finds it and goes on
@@ -130,7 +131,10 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     edges = np.linspace(low, high, bins + 1)
     samples_record = sampling.Samples()
     ledger_series = {"from_top": [], "from_bottom": [], "from_fluid": []}
-    can_checkpoint = checkpoint_seconds is not None and hasattr(bed_type, "checkpoint_parts")
+    # a two-way fluid model (one that is told what it received: ``exchanged``) has a state of
+    # its own that a checkpoint does not hold: such points run without checkpoints
+    can_checkpoint = checkpoint_seconds is not None and hasattr(bed_type, "checkpoint_parts") \
+        and getattr(fluid, "exchanged", None) is None
     path = Path(directory) / "checkpoint.npz"
     fingerprint = json.dumps({"case": case.to_dict(), "options": dataclasses.asdict(options),
                               "plan": [settle, every, samples], "bins": bins,
