@@ -5,17 +5,22 @@ units, samples ``average_strain`` more, and reduces each sample with
 :mod:`pyutils.bed_fluxes`:
 
 * conductive flux q^cond (Eq. 10) from the contact list with the *surface* temperatures (what
-  LIGGGHTS conducts between),
+  LIGGGHTS conducts between), over the contacts whose two particles are free particles of B
+  (``conductive_flux``; the midpoint rule as ``conductive_flux_midpoint``),
 * convective flux q^conv (Eqs. 9, 12-14) with the *volume-averaged* temperatures T_vol,avg,
   drift-corrected and particle-number weighted,
 * transferred heat (Eq. 11) of region B from the surface temperatures,
 
-all normalised with q_s = -lambda_p dT/dy (Eq. 15). Time averages start at the MSER
-steady-state estimate of the total flux; errors are batch means. The energy ledger of the
+all normalised with q_s = -lambda_p dT/dy (Eq. 15), through the one sampling pipeline of
+:mod:`pyutils.bed_sampling` (its result schema). Time averages start at the MSER
+steady-state estimate of the total flux; errors are batch means. A point checkpoints itself
+and resumes (:mod:`coupling.checkpoint`). The energy ledger of the
 whole run (parscale's stored heat against A, C and the fluid) is part of the result.
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 import time
 from pathlib import Path
@@ -23,30 +28,27 @@ from typing import Callable
 
 import numpy as np
 
+from coupling import checkpoint
 from coupling.bed import CoupledBed, CoupledSnapshot, CouplingOptions
 from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
-from pyutils.validation import positive
+from pyutils import bed_sampling as sampling
 from pyutils import bed_structure
+from pyutils.validation import positive
 
 
 def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
-    """Fluxes of one snapshot [W m-2, W], not normalised."""
-    low, high = case.region_b_bounds
-    region = (low, high)
-    volume = (high - low) * case.box_length * case.box_width
-    contacts = bf.find_contacts(snap.positions, snap.radii,
-                                [case.box_length, case.box_height, case.box_width])
-    conduction = bf.conductive_flux(contacts, snap.positions, snap.surface_temperature,
-                                    case.thermal_conductivity, region, volume)[1]
-    convection = bf.convective_flux(snap.masses, case.heat_capacity, snap.mean_temperature,
-                                    snap.velocities, snap.positions, region, volume)
-    transfer = bf.transferred_heat_rate(snap.surface_temperature, case.fluid_temperature,
-                                        case.heat_transfer_coefficient, case.particle_surface,
-                                        snap.positions, region)
-    structure = contact_structure(contacts, snap.positions, snap.radii, region)
-    return {"conductive": float(conduction), "convective": float(convection.flux[1]),
-            "count": convection.count, "transferred": transfer, **structure}
+    """Fluxes of one snapshot [W m-2, W], not normalised (:func:`pyutils.bed_sampling.
+    snapshot_fluxes`: q_cond under both contact rules, q_conv, Q_trans) and the contact
+    structure of B."""
+    box = [case.box_length, case.box_height, case.box_width]
+    contacts = bf.find_contacts(snap.positions, snap.radii, box)
+    free = snap.types == 1  # bed particles (the rough-wall layers are held, in A and C)
+    fluxes = sampling.snapshot_fluxes(case, snap.positions, snap.velocities, snap.radii,
+                                      snap.masses, free, snap.surface_temperature,
+                                      snap.mean_temperature, box, contacts=contacts)
+    return {**fluxes, **contact_structure(contacts, snap.positions, snap.radii,
+                                          case.region_b_bounds)}
 
 
 def contact_structure(contacts, positions, radii, region) -> dict:
@@ -75,12 +77,17 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+#: test hook: called with the number of chunks done after each chunk (and its checkpoint);
+#: tests raise in it to interrupt a point as a kill would
+_after_chunk: Callable[[int], None] | None = None
+
+
 def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
                   average_strain: float, samples_per_strain: float = 2.0,
                   options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                   progress: Callable[[str], None] | None = None,
                   keep_last: bool = False, bed_type=CoupledBed,
-                  velocity_edges=None) -> dict:
+                  velocity_edges=None, checkpoint_seconds: float | None = 600.0) -> dict:
     """Run and reduce one point (serial); returns a JSON-ready dict with its parameters.
 
     ``keep_last`` adds the last :class:`CoupledSnapshot` under ``"last_snapshot"`` (not JSON).
@@ -89,6 +96,17 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     ``bed_type(case, directory, options=, fluid=)`` with advance/snapshot/energy_ledger.
     ``velocity_edges`` [m]: also the mean u_x(y) in these bins and its slope over region B
     against gamma (homogeneous shear: 1). ``cpu_s`` counts this process and its children.
+
+    The point runs in chunks of one sample interval (settling too). Checkpoint and resume
+    (:mod:`coupling.checkpoint`), for a bed type with ``checkpoint_parts()`` and a ``resume``
+    argument (both coupled beds; not with a two-way fluid model, whose own state is not
+    stored): after a chunk, when ``checkpoint_seconds`` of wall time
+    have passed since the last checkpoint (0: after every chunk; None: never), the bed's DEM
+    restart, parscale state, accumulators and the samples so far go to
+    ``directory/checkpoint.npz``; a later call with the same parameters finds it and goes on
+    from there (``resumed_from_chunk`` in the result); the file is removed when the point is
+    done. Interrupted and resumed, a point gives the numbers of an uninterrupted run
+    (tests/coupling/test_checkpoint.py states the measured difference).
     """
     positive("settle_strain", settle_strain, allow_zero=True, unit="strain units")
     positive("average_strain", average_strain, unit="strain units")
@@ -99,123 +117,122 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     every = max(int(round(steps_per_strain / samples_per_strain / n)), 1) * n
     samples = max(int(round(average_strain * steps_per_strain / every)), 4)
     settle = int(round(settle_strain * steps_per_strain / n)) * n
+    # the chunks: settling in pieces of one sample interval, then one chunk per sample
+    plan = [(every, False)] * (settle // every) + ([(settle % every, False)] if settle % every
+                                                   else []) + [(every, True)] * samples
     started, cpu_started, children_started = (time.perf_counter(), time.process_time(),
                                               _children_cpu())
     low, high = case.region_b_bounds
     edges = np.linspace(low, high, bins + 1)
-    velocity_profiles = []
-    series = {"conductive": [], "convective": [], "count": [], "transferred": [], "time": [],
-              "from_top": [], "from_bottom": [], "from_fluid": [], "overlap": [],
-              "coordination": []}
-    mean_profiles, surface_profiles, structure_samples = [], [], []
-    with bed_type(case, directory, options=options, fluid=fluid) as bed:
-        bed.advance(settle)
+    samples_record = sampling.Samples()
+    ledger_series = {"from_top": [], "from_bottom": [], "from_fluid": []}
+    # a two-way fluid model (one that is told what it received: ``exchanged``) has a state of
+    # its own that a checkpoint does not hold: such points run without checkpoints
+    can_checkpoint = checkpoint_seconds is not None and hasattr(bed_type, "checkpoint_parts") \
+        and getattr(fluid, "exchanged", None) is None
+    path = Path(directory) / "checkpoint.npz"
+    fingerprint = json.dumps({"case": case.to_dict(), "options": dataclasses.asdict(options),
+                              "plan": [settle, every, samples], "bins": bins,
+                              "fluid": repr(fluid), "bed": bed_type.__name__,
+                              "velocity_edges": None if velocity_edges is None
+                              else np.asarray(velocity_edges, float).tolist()}, sort_keys=True)
+    resume = checkpoint.load(path, fingerprint) if can_checkpoint else None
+    done, spent = 0, {"wall": 0.0, "parent": 0.0, "children": 0.0}
+    extra = {}
+    if resume is not None:
+        state = resume["sampling"]
+        samples_record = sampling.Samples.from_state(state["samples"])
+        ledger_series, done, spent = state["ledger_series"], state["done"], state["spent"]
+        extra = {"resume": resume}
+        if progress:
+            progress(f"  resuming from {path} after chunk {done}/{len(plan)}")
+    last_saved = time.perf_counter()
+    with bed_type(case, directory, options=options, fluid=fluid, **extra) as bed:
         last = None
-        for index in range(samples):
-            bed.advance(every)
-            snap = bed.snapshot()
-            fluxes = reduce_snapshot(case, snap)
-            for key in ("conductive", "convective", "count", "transferred", "overlap",
-                        "coordination"):
-                series[key].append(fluxes[key])
-            series["time"].append(snap.time)
-            for key in ("from_top", "from_bottom", "from_fluid"):
-                series[key].append(snap.ledger[key])
-            inner = snap.types == 1
-            structure_samples.append(bed_structure.snapshot_structure(
-                snap.positions[inner], snap.radii[inner],
-                [case.box_length, case.box_height, case.box_width], (low, high),
-                velocities=snap.velocities[inner]))
-            mean_profiles.append(bf.mean_profile(snap.positions[inner, 1],
-                                                 snap.mean_temperature[inner], edges)[1])
-            surface_profiles.append(bf.mean_profile(snap.positions[inner, 1],
-                                                    snap.surface_temperature[inner], edges)[1])
-            if velocity_edges is not None:
-                velocity_profiles.append(bf.mean_profile(snap.positions[:, 1],
-                                                         snap.velocities[:, 0],
-                                                         velocity_edges)[1])
-            last = snap
-            if progress and index % max(samples // 4, 1) == 0:
-                progress(f"  sample {index + 1}/{samples}")
+        for index in range(done, len(plan)):
+            steps, sample = plan[index]
+            bed.advance(steps)
+            if sample:
+                snap = bed.snapshot()
+                _record(case, snap, samples_record, ledger_series, edges, velocity_edges)
+                last = snap
+                taken = len(samples_record)
+                if progress and (taken - 1) % max(samples // 4, 1) == 0:
+                    progress(f"  sample {taken}/{samples}")
+            if can_checkpoint and index + 1 < len(plan) \
+                    and time.perf_counter() - last_saved >= checkpoint_seconds:
+                now = {"wall": spent["wall"] + time.perf_counter() - started,
+                       "parent": spent["parent"] + time.process_time() - cpu_started,
+                       "children": spent["children"] + _children_cpu() - children_started}
+                checkpoint.save(path, fingerprint=fingerprint, **bed.checkpoint_parts(),
+                                sampling={"samples": samples_record.state(),
+                                          "ledger_series": ledger_series, "done": index + 1,
+                                          "spent": now})
+                last_saved = time.perf_counter()
+            if _after_chunk is not None:
+                _after_chunk(index + 1)
+        if last is None:
+            last = bed.snapshot()
         ledger = bed.energy_ledger()
         timings = dict(bed.timings)
         steps, couplings = bed.step_count, bed.coupling_count
-    wall = time.perf_counter() - started
-    cpu = {"parent": time.process_time() - cpu_started,
-           "children": _children_cpu() - children_started}
-    q_s = case.reference_flux
-    conduction = np.array(series["conductive"]) / q_s
-    convection = np.array(series["convective"]) / q_s
-    counts = np.array(series["count"], float)
-    total = conduction + convection
-    start = bf.steady_state_start(total)
-    if len(total) - start < 8:
-        start = max(len(total) - 8, 0)
-    steady = slice(start, None)
-
-    def average(values, weights=None):
-        values = np.asarray(values)[steady]
-        result = bf.batch_means(values, batches=8, weights=None if weights is None
-                                else np.asarray(weights)[steady])
-        return {"mean": result.mean, "standard_error": result.standard_error}
-
-    times = np.array(series["time"])
+    path.unlink(missing_ok=True)
+    wall = spent["wall"] + time.perf_counter() - started
+    cpu = {"parent": spent["parent"] + time.process_time() - cpu_started,
+           "children": spent["children"] + _children_cpu() - children_started}
+    averaged = sampling.steady_average(case, samples_record, temperature_edges=edges,
+                                       velocity_edges=velocity_edges, batches=8)
+    start = averaged["steady_start_sample"]
+    times = np.asarray(samples_record.times)
     duration = times[-1] - times[start] if len(times) > start + 1 else math.nan
-    powers = {key: (series[key][-1] - series[key][start]) / duration
-              for key in ("from_top", "from_bottom", "from_fluid")}
-    centres = 0.5 * (edges[1:] + edges[:-1])
+    powers = {key: (values[-1] - values[start]) / duration
+              for key, values in ledger_series.items()}
     result = {
         "case": case.to_dict(), "derived": case.summary(),
         "options": {"coupling_interval": options.coupling_interval, "nodes": options.nodes,
                     "scheme": options.scheme, "integrator": options.integrator},
         "fluid": repr(fluid) if fluid is not None else "constant (case)",
         "settle_strain": settle_strain, "average_strain": average_strain,
-        "samples": samples, "steady_start_sample": int(start), "steps": steps,
-        "particles": int(len(last.ids)), "wall_time_s": wall, "cpu_s": cpu,
-        "timings_s": timings,
-        "strain": (times * case.shear_rate).tolist(), "reference_flux": q_s,
-        "series": {"conductive": conduction.tolist(), "convective": convection.tolist(),
-                   "count": counts.tolist(), "transferred": series["transferred"]},
-        "conductive_flux": average(conduction),
-        "convective_flux": average(convection, counts),  # Eq. 14 weighting
-        "total_flux": average(total),
-        "transferred_heat_rate": average(series["transferred"]),
-        "overlap": average(series["overlap"]),  # mean delta/d_p of B's contacts
-        "coordination": average(series["coordination"]),
+        "steps": steps, "particles": int(len(last.ids)), "wall_time_s": wall, "cpu_s": cpu,
+        "timings_s": timings, "resumed_from_chunk": done if resume is not None else None,
+        **averaged,
+        # mean delta/d_p and coordination of the contacts with their midpoint in B
+        "overlap": sampling.average(samples_record.array("overlap"), start, 8),
+        "coordination": sampling.average(samples_record.array("coordination"), start, 8),
         "powers_steady": powers,
         "energy_ledger": ledger,
-        "profile": {"y_star": ((centres - low) / case.particle_diameter).tolist(),
-                    "mean_temperature": np.nanmean(np.array(mean_profiles)[steady],
-                                                   axis=0).tolist(),
-                    "surface_temperature": np.nanmean(np.array(surface_profiles)[steady],
-                                                      axis=0).tolist()},
     }
     # structure of the bed spheres in B over the window (pyutils.bed_structure); an ordered
     # (crystallised) bed is not the paper's amorphous bed: never a paper point
-    result["structure"] = bed_structure.window_structure(structure_samples[steady],
+    structure_samples = [bed_structure.StructureSample.from_state(state)
+                         for state in samples_record.structure]
+    result["structure"] = bed_structure.window_structure(structure_samples[start:],
                                                          case.shear_rate)
     result["structure"]["q6_series"] = [sample.q6 for sample in structure_samples]
     result["ordered"] = result["structure"]["ordered"]
     if "ipc" in timings:
         result["ipc_per_coupling_step_s"] = timings["ipc"] / max(couplings, 1)
-    if velocity_edges is not None:
-        result["velocity"] = _velocity_profile(case, np.asarray(velocity_edges),
-                                               np.nanmean(np.array(velocity_profiles)[steady],
-                                                          axis=0))
     if keep_last:
         result["last_snapshot"] = last
     return result
 
 
-def _velocity_profile(case: ShearedBedCase, edges: np.ndarray, velocity: np.ndarray) -> dict:
-    """Mean u_x(y), its slope over region B against gamma and the rms deviation from the
-    fitted line over the wall speed."""
+def _record(case, snap, samples_record, ledger_series, edges, velocity_edges) -> None:
+    """One sample into the record: the fluxes of B, the contact structure, the ledger and the
+    binned profiles (mean and surface temperature over B; u_x over ``velocity_edges``)."""
+    fluxes = reduce_snapshot(case, snap)
+    inner = snap.types == 1
+    y = snap.positions[inner, 1]
+    profiles = {"temperature": bf.mean_profile(y, snap.mean_temperature[inner], edges)[1],
+                "surface_temperature": bf.mean_profile(y, snap.surface_temperature[inner],
+                                                       edges)[1]}
+    if velocity_edges is not None:
+        profiles["velocity"] = bf.mean_profile(y, snap.velocities[inner, 0], velocity_edges)[1]
     low, high = case.region_b_bounds
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    inside = (centres > low) & (centres < high)
-    slope, offset = np.polyfit(centres[inside], velocity[inside], 1)
-    deviation = velocity[inside] - (slope * centres[inside] + offset)
-    return {"y": centres.tolist(), "mean": velocity.tolist(),
-            "slope_over_shear_rate": float(slope / case.shear_rate),
-            "rms_deviation_over_wall_speed":
-                float(np.sqrt(np.mean(deviation ** 2)) / case.wall_speed)}
+    structure = bed_structure.snapshot_structure(
+        snap.positions[inner], snap.radii[inner],
+        [case.box_length, case.box_height, case.box_width], (low, high),
+        velocities=snap.velocities[inner])
+    samples_record.add(snap.time, fluxes, profiles, structure=structure.state())
+    for key in ledger_series:
+        ledger_series[key].append(snap.ledger[key])

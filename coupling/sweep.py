@@ -53,6 +53,7 @@ from typing import Callable
 from coupling.bed import CouplingOptions
 from coupling.measure import measure_point
 from liggghts.case import ShearedBedCase
+from pyutils.bed_sampling import upgrade
 from pyutils.cli import main_wrapper
 from pyutils.io import adopt_folder, claim_folder, finite_or_none, write_json_atomic
 from pyutils.validation import integer, plain, positive
@@ -61,6 +62,9 @@ GRIDS = Path(__file__).resolve().parent / "grids"
 _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
                "initial_profile", "base", "options", "grid", "points"}
 
+
+#: wall time between two checkpoints of a running point [s]
+CHECKPOINT_SECONDS = 600.0
 
 #: CouplingOptions fields that do not change a point's result (kept out of its key)
 RESULT_NEUTRAL_OPTIONS = ("driver",)
@@ -187,12 +191,18 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
 
 
 def run_point(point: Point, directory: str | Path) -> dict:
-    """Run one point (in this process) and return its JSON-ready result."""
-    started = time.process_time()
+    """Run one point (in this process) and return its JSON-ready result.
+
+    The point checkpoints itself every 10 minutes of wall time into
+    ``directory/checkpoint.npz`` (:func:`coupling.measure.measure_point`); an interrupted
+    sweep, run again, resumes every unfinished point from there. ``cpu_s``: CPU seconds of
+    this process and its children, over all sessions the point ran in."""
+
     result = measure_point(point.case, directory, settle_strain=point.settle_strain,
                            average_strain=point.average_strain,
-                           samples_per_strain=point.samples_per_strain, options=point.options)
-    result["cpu_s"] = time.process_time() - started
+                           samples_per_strain=point.samples_per_strain, options=point.options,
+                           checkpoint_seconds=CHECKPOINT_SECONDS)
+    result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
     return result
 
 
@@ -229,7 +239,9 @@ def finished(point: Point, out: str | Path,
         else:
             problem = result_problem(stored.get("result"))
             if problem is None:
-                return stored["result"]
+                # a point stored before the region-B contact rule keeps its midpoint-rule
+                # q_cond, labelled
+                return upgrade(stored["result"])
     if say is not None:
         say(f"sweep: stored point {path} is damaged ({problem}): recomputing it")
     return None

@@ -60,6 +60,23 @@ class StructureSample:
     layering_weight: float
     velocity_sums: np.ndarray | None  # n, sum y, sum u, sum y^2, sum y u
 
+    def state(self) -> dict:
+        """JSON-ready (a checkpoint's sampling state); :meth:`from_state` inverts it exactly."""
+        state = {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
+        state["layering_sum"] = [[float(z.real), float(z.imag)] for z in self.layering_sum]
+        if self.velocity_sums is not None:
+            state["velocity_sums"] = [float(v) for v in self.velocity_sums]
+        return {key: (value.item() if hasattr(value, "item") else value)
+                for key, value in state.items()}
+
+    @classmethod
+    def from_state(cls, state: dict) -> "StructureSample":
+        values = dict(state)
+        values["layering_sum"] = np.array([complex(re, im) for re, im in state["layering_sum"]])
+        if state["velocity_sums"] is not None:
+            values["velocity_sums"] = np.asarray(state["velocity_sums"], float)
+        return cls(**values)
+
 
 def _pairs(positions, cutoff, box_lengths, periodic):
     """Pairs i < j closer than ``cutoff`` [m], separations x_j - x_i (minimum image)."""

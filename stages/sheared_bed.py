@@ -33,6 +33,7 @@ from liggghts.lammps_bed import lammps_available, run_lees_edwards  # noqa: E402
 from liggghts.measure import analytic_curve, measure_point, morphology_fits  # noqa: E402
 from liggghts.rate_study import (continued, cooling_ratio, relaxation_fit,  # noqa: E402
                                  run_from_profile, settled, window_profiles)
+from pyutils.bed_sampling import upgrade  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 from stages.allrun import StageContext  # noqa: E402
 
@@ -150,10 +151,11 @@ def _rate_study(context, results) -> dict:
             for path in sorted(folder.glob(f"{figure}_liggghts_gd*.json")):
                 if path.stem.endswith("_cont"):
                     continue
-                result = json.loads(path.read_text())
+                # stored runs predate the region-B contact rule: upgrade labels them
+                result = upgrade(json.loads(path.read_text()))
                 continuation = path.with_name(f"{path.stem}_cont.json")
                 if continuation.is_file():  # a run continued from its end profile
-                    result = continued(result, json.loads(continuation.read_text()))
+                    result = continued(result, upgrade(json.loads(continuation.read_text())))
                 stored[result["case"]["shear_rate_dimensionless"]] = result
         if stored:
             study[figure] = dict(sorted(stored.items(), reverse=True))
