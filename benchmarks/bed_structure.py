@@ -55,7 +55,7 @@ def run_point(bed, phi, gamma_dot, start, out, lateral, settle, average):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path)
     parser.add_argument("--lateral", type=int, default=6)
     parser.add_argument("--settle", type=float, default=10.0)

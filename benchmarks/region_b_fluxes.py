@@ -63,7 +63,7 @@ def measure(case, bed_type, directory, strain):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     parser.add_argument("--lateral", type=int, default=6)
     parser.add_argument("--strain", type=float, default=4.0)
     args = parser.parse_args(argv)

@@ -8,8 +8,9 @@ and particles.vtu, plus ``coupling_summary.json`` (written last: the run complet
 LIGGGHTS' logs. The same as the console script ``particlebed run``.
 
 Exit codes: 0 done; 2 bad input, named (file, line, field) on stderr, or a LIGGGHTS ERROR in
-the script (its pre-flight, before anything runs); 3 the run stopped (a solver diverged, an
-exchange failed mid-run: no summary is written).
+the script (its pre-flight, before anything runs); 1 the run stopped (a solver diverged, an
+exchange failed mid-run: no summary is written); 130 interrupted (the convention of
+:mod:`pyutils.cli`).
 """
 from __future__ import annotations
 
@@ -17,15 +18,17 @@ import argparse
 import sys
 import warnings
 
-EXIT_INPUT, EXIT_RUN = 2, 3
+from pyutils.cli import EXIT_FAILED as EXIT_RUN
+from pyutils.cli import EXIT_REFUSED as EXIT_INPUT
+from pyutils.cli import main_wrapper
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m coupling",
+    parser = argparse.ArgumentParser(prog="python -m coupling", allow_abbrev=False,
                                      description="Radial particle temperature profiles in a "
                                                  "LIGGGHTS simulation (ParScale's coupling)")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    run = commands.add_parser("run", help="run a LIGGGHTS + pascal/ case folder")
+    run = commands.add_parser("run", allow_abbrev=False, help="run a LIGGGHTS + pascal/ case folder")
     run.add_argument("case", metavar="CASE_DIR")
     run.add_argument("--input", "-i", default="in.liggghts", metavar="SCRIPT",
                      help="the LIGGGHTS script in CASE_DIR (default in.liggghts)")
@@ -40,6 +43,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@main_wrapper("python -m coupling")
 def main(argv=None) -> int:
     arguments = _parser().parse_args(argv)
     from coupling.deck import run_case
