@@ -36,15 +36,19 @@ def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
     volume = (high - low) * case.box_length * case.box_width
     contacts = bf.find_contacts(snap.positions, snap.radii,
                                 [case.box_length, case.box_height, case.box_width])
-    conduction = bf.conductive_flux(contacts, snap.positions, snap.surface_temperature,
-                                    case.thermal_conductivity, region, volume)[1]
+    free = snap.types == 1  # bed particles (the rough-wall layers are held, in A and C)
+    conduction, midpoint = (bf.conductive_flux(contacts, snap.positions, snap.surface_temperature,
+                                               case.thermal_conductivity, region, volume,
+                                               rule=rule, free=free)[1]
+                            for rule in bf.CONTACT_RULES)
     convection = bf.convective_flux(snap.masses, case.heat_capacity, snap.mean_temperature,
                                     snap.velocities, snap.positions, region, volume)
     transfer = bf.transferred_heat_rate(snap.surface_temperature, case.fluid_temperature,
                                         case.heat_transfer_coefficient, case.particle_surface,
                                         snap.positions, region)
     structure = contact_structure(contacts, snap.positions, snap.radii, region)
-    return {"conductive": float(conduction), "convective": float(convection.flux[1]),
+    return {"conductive": float(conduction), "conductive_midpoint": float(midpoint),
+            "convective": float(convection.flux[1]),
             "count": convection.count, "transferred": transfer, **structure}
 
 

@@ -60,7 +60,8 @@ def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_ti
     volume = (high - low) * cross_section
     box = [case.box_length, case.box_height, case.box_width]
     q_s = case.reference_flux
-    conduction, convection, drift, counts, transfer, energy_b = [], [], [], [], [], []
+    conduction, conduction_midpoint = [], []
+    convection, drift, counts, transfer, energy_b = [], [], [], [], []
     times, clamp_top, clamp_bottom = [], [], []
     profiles, velocity_profiles = [], []
     edges = np.linspace(low, high, bins + 1)
@@ -69,8 +70,10 @@ def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_ti
     for snap in snapshots:
         bed = snap.types == 1
         contacts = bf.find_contacts(snap.positions, snap.radii, box)
-        conduction.append(bf.conductive_flux(contacts, snap.positions, snap.temperatures,
-                                             case.thermal_conductivity, region, volume)[1])
+        for rule, values in zip(bf.CONTACT_RULES, (conduction, conduction_midpoint)):
+            values.append(bf.conductive_flux(contacts, snap.positions, snap.temperatures,
+                                             case.thermal_conductivity, region, volume,
+                                             rule=rule, free=bed)[1])
         conv = bf.convective_flux(snap.masses, case.heat_capacity, snap.temperatures,
                                   snap.velocities, snap.positions, region, volume)
         convection.append(conv.flux[1])

@@ -8,10 +8,24 @@ Forgber et al. (2017), Sect. 2.4, Eqs. 9-15. Coordinates: y is the gradient dire
   is weighted with the number of particles in B (Eq. 14);
 * conductive flux (Eq. 10) from the contact list: Q_ij = 2 lambda_p sqrt(A_co) (T_i - T_j) for
   equal conductivities (LIGGGHTS' heat/gran/conduction uses 4 k_i k_j/(k_i + k_j) sqrt(A_co)),
-  A_co the area of the overlap circle; each contact contributes Q_ij (x_j - x_i)/V when its
-  midpoint is in the region;
+  A_co the area of the overlap circle; each counted contact contributes Q_ij (x_j - x_i)/V;
 * transferred flux to the fluid (Eq. 11), q_i = alpha (T_i - T_f) on each particle's surface;
 * reference flux q_s = -lambda_p dT/dy (Eq. 15) for normalisation.
+
+Region B alone (the one region rule). The paper, Sect. 2.4: "Most important, we only consider
+the center region (i.e., region B in Fig. 7) to calculate the fluxes", and q^cond "is
+calculated for the sum of all contacts in the domain with the volume V"; Sect. 4: "we do not
+take the top and bottom layer into account during our post processing procedures, and just
+analyse thermal transport in the center region, i.e., region B". So a particle belongs to B
+when its centre lies in B (and, where the caller passes ``free``, it is not a held particle);
+the convective flux (Eqs. 9, 12-14) and the transferred heat (Eq. 11) sum over those particles,
+and the conductive flux (Eq. 10) by default over the contacts whose *two* particles belong to
+B (``rule="both_in_region"``, :data:`CONTACT_RULES`). The older rule, a contact counts when its
+midpoint lies in B (``rule="midpoint"``), also counts contacts between a held particle of A or
+C and a free one of B; with every particle of B at T_f (no conduction inside B at all) it still
+returns q_cond > 0, a floor of q_cond/q_s ~ 0.1-0.2 (measured in tests/pyutils and
+tests/coupling); the measuring code reports both (``conductive_flux`` and
+``conductive_flux_midpoint``).
 
 Signs: heat flowing towards -y gives a negative flux; dividing by a negative q_s (hot top)
 makes the normalised fluxes positive.
@@ -91,20 +105,55 @@ def contact_heat_rate(area, temperature_i, temperature_j, conductivity_i, conduc
 
 
 # ------------------------------------------------------------------------------- fluxes
+#: which contacts q^cond (Eq. 10) sums: both particles in the region (default, the paper's
+#: region B alone) or the contact midpoint in the region (the older rule, kept to compare)
+CONTACT_RULES = ("both_in_region", "midpoint")
+
+
 def region_mask(y, region) -> np.ndarray:
+    """Centres strictly inside the slab ``region`` = (y_low, y_high): the particles of B (the
+    held ones of A and C lie at y >= y_high or y <= y_low, as the coupled beds hold them)."""
     low, high = region
     y = np.asarray(y)
     return (y > low) & (y < high)
 
 
+def contact_mask(contacts: Contacts, positions, region, rule: str = "both_in_region",
+                 free=None) -> np.ndarray:
+    """Which contacts q^cond counts (a boolean per contact), by ``rule`` (:data:`CONTACT_RULES`):
+
+    ``both_in_region``: both particles have their centre in ``region`` (and are ``free``, a
+    boolean per particle, where given: e.g. not a wall or held particle), so that held
+    particles of A and C never conduct into the sum; ``midpoint``: the contact midpoint
+    x_i + (x_j - x_i)/2 lies in ``region`` (held-free contacts at B's edges count)."""
+    if rule not in CONTACT_RULES:
+        raise ValueError(f"rule = {rule!r} is not one of {', '.join(CONTACT_RULES)}")
+    x = np.asarray(positions, float)
+    if rule == "midpoint":
+        midpoint_y = x[contacts.first, 1] + 0.5 * contacts.separation[:, 1]
+        return region_mask(midpoint_y, region)
+    member = region_mask(x[:, 1], region)
+    if free is not None:
+        free = np.asarray(free, bool)
+        if free.shape != member.shape:
+            raise ValueError(f"free must hold one flag per particle ({member.size}), got shape "
+                             f"{free.shape}")
+        member = member & free
+    return member[contacts.first] & member[contacts.second]
+
+
 def conductive_flux(contacts: Contacts, positions, temperatures, conductivity, region,
-                    volume: float) -> np.ndarray:
-    """q^cond (Eq. 10) [W m-2]: (1/V) sum over contacts with midpoint in region of Q_ij (x_j -
-    x_i), Q_ij the heat rate from i to j."""
+                    volume: float, *, rule: str = "both_in_region", free=None) -> np.ndarray:
+    """q^cond (Eq. 10) [W m-2] of region B: (1/V) sum over the counted contacts of Q_ij
+    (x_j - x_i), Q_ij the heat rate from i to j.
+
+    The paper (Sect. 2.4): q^cond "is calculated for the sum of all contacts in the domain
+    with the volume V", the fluxes being computed in region B alone. ``rule``: which contacts
+    (:func:`contact_mask`): ``both_in_region`` (default; both particles free particles of
+    B, so that an isothermal B gives exactly 0) or ``midpoint`` (midpoint in B)."""
     x = np.asarray(positions, float)
     T = np.asarray(temperatures, float)
-    midpoint_y = x[contacts.first, 1] + 0.5 * contacts.separation[:, 1]
-    inside = region_mask(midpoint_y, region)
+    inside = contact_mask(contacts, x, region, rule, free)
     heat = contact_heat_rate(contacts.area[inside], T[contacts.first[inside]],
                              T[contacts.second[inside]], conductivity)
     return (heat[:, None] * contacts.separation[inside]).sum(axis=0) / volume

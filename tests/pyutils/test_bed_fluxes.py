@@ -37,9 +37,78 @@ def test_conductive_flux_of_a_vertical_chain_points_down_the_gradient():
     per_contact = 2 * math.sqrt(math.pi * 0.0475) * 10.0 * 0.9
     assert q[1] == pytest.approx(-2 * per_contact / 25.0)
     assert q[0] == pytest.approx(0.0) and q[2] == pytest.approx(0.0)
-    # only contacts with the midpoint inside the region count
-    q_low = bf.conductive_flux(contacts, x, T, 1.0, (0.0, 1.8), volume=25.0)
-    assert q_low[1] == pytest.approx(-per_contact / 25.0)
+    # region (0, 2.0) holds particles 0 and 1: their contact counts under both rules; the
+    # contact 1-2 has its midpoint at 2.35, outside, and particle 2 is outside too
+    for rule in bf.CONTACT_RULES:
+        q_low = bf.conductive_flux(contacts, x, T, 1.0, (0.0, 2.0), volume=25.0, rule=rule)
+        assert q_low[1] == pytest.approx(-per_contact / 25.0)
+    # region (0, 1.8): only particle 0 inside; the midpoint rule still counts contact 0-1
+    assert np.array_equal(bf.conductive_flux(contacts, x, T, 1.0, (0.0, 1.8), 25.0), np.zeros(3))
+    assert bf.conductive_flux(contacts, x, T, 1.0, (0.0, 1.8), volume=25.0,
+                              rule="midpoint")[1] == pytest.approx(-per_contact / 25.0)
+
+
+def test_a_held_neighbour_counts_only_under_the_midpoint_rule():
+    # particle 0 held (centre at y = 1.0 <= y_low = 1.2, region C), 1 and 2 in B at T_f:
+    # contact 0-1 has its midpoint at 1.45, inside B; B itself conducts nothing
+    x = np.array([[1.0, 1.0, 1.0], [1.0, 1.9, 1.0], [1.0, 2.8, 1.0]])
+    T = np.array([280.0, 300.0, 300.0])
+    contacts = bf.find_contacts(x, np.full(3, 0.5), [5.0, 5.0, 5.0])
+    region = (1.2, 4.0)
+    assert np.array_equal(bf.conductive_flux(contacts, x, T, 1.0, region, 25.0), np.zeros(3))
+    per_contact = 2 * math.sqrt(math.pi * 0.0475) * 20.0 * 0.9
+    midpoint = bf.conductive_flux(contacts, x, T, 1.0, region, 25.0, rule="midpoint")
+    assert midpoint[1] == pytest.approx(-per_contact / 25.0)
+    # ``free`` drops a particle of B from the sum (e.g. a wall sphere whose centre is in B)
+    free = np.array([True, True, False])
+    T_free = np.array([280.0, 300.0, 320.0])
+    assert np.array_equal(bf.conductive_flux(contacts, x, T_free, 1.0, region, 25.0, free=free),
+                          np.zeros(3))
+    with pytest.raises(ValueError, match="rule = 'centre' is not one of both_in_region, midpoint"):
+        bf.conductive_flux(contacts, x, T, 1.0, region, 25.0, rule="centre")
+
+
+def random_overlapping_packing(seed=3, count=300, box=(6.0, 15.0, 6.0), growth=1.2):
+    """An amorphous contact network like a sheared-bed snapshot (d = 1): random sequential
+    addition of non-overlapping unit spheres in a box periodic in x and z (phi = 0.3), then
+    every radius grown by ``growth`` so that neighbours overlap (delta/d up to 0.17)."""
+    rng = np.random.default_rng(seed)
+    size = np.array(box)
+    placed = []
+    while len(placed) < count:
+        trial = rng.uniform([0, 0.5, 0], size - [0, 0.5, 0])
+        if placed:
+            d = np.array(placed) - trial
+            d[:, [0, 2]] -= size[[0, 2]] * np.round(d[:, [0, 2]] / size[[0, 2]])
+            if np.min(np.einsum("ij,ij->i", d, d)) < 1.0:
+                continue
+        placed.append(trial)
+    return np.array(placed), np.full(count, 0.5 * growth), size
+
+
+def test_isothermal_b_conducts_nothing_on_a_random_packing_but_the_midpoint_rule_does():
+    """The region-B floor (issue 10 item 2): A (top 1 d) at 310 K, C (bottom 1 d) at 290 K,
+    every particle of B at T_f = 300 K. Both-in-B: q_cond = 0 exactly; midpoint: > 0 from the
+    contacts of held and free particles at B's edges (0.12-0.22 of q_s on real beds)."""
+    x, radii, size = random_overlapping_packing()
+    region = (1.0, 14.0)
+    T = np.full(len(x), 300.0)
+    T[x[:, 1] >= region[1]] = 310.0
+    T[x[:, 1] <= region[0]] = 290.0
+    contacts = bf.find_contacts(x, radii, size)
+    assert len(contacts) > 300  # a real network, not a handful of pairs
+    volume = (region[1] - region[0]) * size[0] * size[2]
+    q_s = bf.reference_flux(1.0, 20.0 / 15.0)
+    both = bf.conductive_flux(contacts, x, T, 1.0, region, volume)
+    midpoint = bf.conductive_flux(contacts, x, T, 1.0, region, volume, rule="midpoint")
+    assert np.array_equal(both, np.zeros(3))
+    assert midpoint[1] / q_s > 0.01  # heat flows down (sign of q_s), a visible floor
+    # with a linear field across B both rules see conduction, the midpoint rule more of it
+    linear = 290.0 + 20.0 * x[:, 1] / 15.0
+    both_linear = bf.conductive_flux(contacts, x, linear, 1.0, region, volume)[1] / q_s
+    midpoint_linear = bf.conductive_flux(contacts, x, linear, 1.0, region, volume,
+                                         rule="midpoint")[1] / q_s
+    assert 0 < both_linear < midpoint_linear
 
 
 def test_convective_flux_removes_drift_and_ignores_the_temperature_origin():
