@@ -112,7 +112,7 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     low, high = case.region_b_bounds
     edges = np.linspace(low, high, bins + 1)
     velocity_profiles = []
-    series = {"conductive": [], "convective": [], "count": [], "transferred": [], "time": [],
+    series = {"conductive": [], "conductive_midpoint": [], "convective": [], "count": [], "transferred": [], "time": [],
               "from_top": [], "from_bottom": [], "from_fluid": [], "overlap": [],
               "coordination": []}
     mean_profiles, surface_profiles, structure_samples = [], [], []
@@ -123,7 +123,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
             bed.advance(every)
             snap = bed.snapshot()
             fluxes = reduce_snapshot(case, snap)
-            for key in ("conductive", "convective", "count", "transferred", "overlap",
+            for key in ("conductive", "conductive_midpoint", "convective", "count",
+                        "transferred", "overlap",
                         "coordination"):
                 series[key].append(fluxes[key])
             series["time"].append(snap.time)
@@ -182,6 +183,9 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
         "particles": int(len(last.ids)), "wall_time_s": wall, "cpu_s": cpu,
         "timings_s": timings,
         "strain": (times * case.shear_rate).tolist(), "reference_flux": q_s,
+        # q_cond with the midpoint rule (contacts with their midpoint in B, held particles
+        # included): shown beside the default (both particles free in B), see bed_fluxes
+        "conductive_midpoint_flux": average(np.array(series["conductive_midpoint"]) / q_s),
         "series": {"conductive": conduction.tolist(), "convective": convection.tolist(),
                    "count": counts.tolist(), "transferred": series["transferred"]},
         "conductive_flux": average(conduction),

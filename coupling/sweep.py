@@ -8,6 +8,7 @@ A grid file (TOML) names the sweep, the settings common to all points and the gr
     average_strain = 40.0       # strain units sampled
     samples_per_strain = 2.0
     initial_profile = "auto"    # "auto": fin (Eq. 36) for Bi >= 0.1, linear below
+    engine = "lees_edwards"     # the paper's shear (LAMMPS, default) or "walls" (LIGGGHTS)
 
     [sweep.base]                # liggghts.case.ShearedBedCase fields shared by all points
     length_ratio = 4
@@ -54,7 +55,10 @@ from pyutils.io import write_json_atomic
 
 GRIDS = Path(__file__).resolve().parent / "grids"
 _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
-               "initial_profile", "base", "options", "grid", "points"}
+               "initial_profile", "engine", "base", "options", "grid", "points"}
+#: the bed a point runs in: the paper's Lees-Edwards shear (LAMMPS, coupling.lees_edwards) or
+#: LIGGGHTS between rough walls (coupling.bed)
+ENGINES = ("lees_edwards", "walls")
 
 
 #: CouplingOptions fields that do not change a point's result (kept out of its key)
@@ -70,6 +74,7 @@ class Point:
     settle_strain: float
     average_strain: float
     samples_per_strain: float
+    engine: str = "lees_edwards"
 
     def parameters(self) -> dict:
         """What makes the result (the resume key): options that cannot change it are left out
@@ -78,7 +83,7 @@ class Point:
                    if key not in RESULT_NEUTRAL_OPTIONS}
         return {"case": self.case.to_dict(), "options": options,
                 "settle_strain": self.settle_strain, "average_strain": self.average_strain,
-                "samples_per_strain": self.samples_per_strain}
+                "samples_per_strain": self.samples_per_strain, "engine": self.engine}
 
     @property
     def key(self) -> str:
@@ -122,6 +127,10 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
     if average <= 0 or samples <= 0:
         raise ValueError("sweep.average_strain and sweep.samples_per_strain must be > 0")
     profile = sweep.get("initial_profile", "auto")
+    engine = sweep.get("engine", "lees_edwards")
+    if engine not in ENGINES:
+        raise ValueError(f"grid file {path}: sweep.engine = {engine!r} is not one of "
+                         f"{', '.join(ENGINES)}")
     base = dict(sweep.get("base", {}))
     try:
         options = CouplingOptions(**sweep.get("options", {}))
@@ -149,19 +158,22 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
             case = ShearedBedCase.from_mapping(fields)
         except (ValueError, TypeError) as error:
             raise ValueError(f"grid file {path}: point {combo}: {error}") from None
-        points.append(Point(case, options, settle, average, samples))
+        points.append(Point(case, options, settle, average, samples, engine))
     return str(sweep.get("name", path.stem)), points
 
 
 def run_point(point: Point, directory: str | Path) -> dict:
     """Run one point (in this process) and return its JSON-ready result."""
+    from coupling.lees_edwards import measure_lees_edwards
     from coupling.measure import measure_point
 
+    measure = measure_lees_edwards if point.engine == "lees_edwards" else measure_point
     started = time.process_time()
-    result = measure_point(point.case, directory, settle_strain=point.settle_strain,
-                           average_strain=point.average_strain,
-                           samples_per_strain=point.samples_per_strain, options=point.options)
-    result["cpu_s"] = time.process_time() - started
+    result = measure(point.case, directory, settle_strain=point.settle_strain,
+                     average_strain=point.average_strain,
+                     samples_per_strain=point.samples_per_strain, options=point.options)
+    # measure_point counts this process and its children (the LAMMPS child of Lees-Edwards)
+    result.setdefault("cpu_s", time.process_time() - started)
     return result
 
 
