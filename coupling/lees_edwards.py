@@ -69,6 +69,7 @@ from coupling import exchange, kernels
 from coupling.bed import RUN_CHUNK, CoupledSnapshot, CouplingOptions, ParticleSteps
 from coupling.fluid_exchange import FluidExchange, ParticleView
 from coupling.lees_edwards_child import ExchangeBuffer
+from coupling.measure import measure_point
 from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import _box, _interpreter
 from pyutils import bed_fluxes as bf
@@ -487,7 +488,8 @@ class LeesEdwardsCoupledBed(ParticleSteps):
 def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
                          average_strain: float, samples_per_strain: float = 2.0,
                          options: CouplingOptions | None = None, fluid=None, bins: int = 13,
-                         progress: Callable[[str], None] | None = None) -> dict:
+                         progress: Callable[[str], None] | None = None,
+                         checkpoint_seconds: float | None = None) -> dict:
     """Run and reduce one Lees-Edwards point: :func:`coupling.measure.measure_point` (the same
     sampling, reduction and keys as for the rough-wall bed: q^cond of Eq. 10 from the surface
     temperatures, q^conv of Eqs. 9, 12-14 from the mean temperatures, Q^trans of Eq. 11,
@@ -495,12 +497,12 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
     :class:`LeesEdwardsCoupledBed`, plus the mean velocity profile u_x(y) over the box and its
     slope over region B against gamma (homogeneous shear: 1), the CPU time of both processes
     and the IPC cost per coupling step."""
-    from coupling.measure import measure_point
 
     result = measure_point(case, directory, settle_strain=settle_strain,
                            average_strain=average_strain, samples_per_strain=samples_per_strain,
                            options=options, fluid=fluid, bins=bins, progress=progress,
                            bed_type=LeesEdwardsCoupledBed,
-                           velocity_edges=np.linspace(*_box(case), 16))
+                           velocity_edges=np.linspace(*_box(case), 16),
+                           checkpoint_seconds=checkpoint_seconds)
     result["engine"] = "LAMMPS Lees-Edwards (fix deform xy erate remap v) + parscale"
     return result

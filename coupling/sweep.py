@@ -8,6 +8,7 @@ A grid file (TOML) names the sweep, the settings common to all points and the gr
     average_strain = 40.0       # strain units sampled
     samples_per_strain = 2.0
     initial_profile = "auto"    # "auto": fin (Eq. 36) for Bi >= 0.1, linear below
+    engine = "lees_edwards"     # the paper's shear (LAMMPS, default) or "walls" (LIGGGHTS)
 
     [sweep.base]                # liggghts.case.ShearedBedCase fields shared by all points
     length_ratio = 4
@@ -51,6 +52,7 @@ from pathlib import Path
 from typing import Callable
 
 from coupling.bed import CouplingOptions
+from coupling.lees_edwards import measure_lees_edwards
 from coupling.measure import measure_point
 from liggghts.case import ShearedBedCase
 from pyutils.bed_sampling import upgrade
@@ -60,7 +62,10 @@ from pyutils.validation import integer, plain, positive
 
 GRIDS = Path(__file__).resolve().parent / "grids"
 _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
-               "initial_profile", "base", "options", "grid", "points"}
+               "initial_profile", "engine", "base", "options", "grid", "points"}
+#: the bed a point runs in: the paper's Lees-Edwards shear (LAMMPS, coupling.lees_edwards) or
+#: LIGGGHTS between rough walls (coupling.bed)
+ENGINES = ("lees_edwards", "walls")
 
 
 #: wall time between two checkpoints of a running point [s]
@@ -103,6 +108,7 @@ class Point:
     settle_strain: float
     average_strain: float
     samples_per_strain: float
+    engine: str = "lees_edwards"
 
     def parameters(self) -> dict:
         """What makes the result (the resume key): options that cannot change it are left out
@@ -111,7 +117,7 @@ class Point:
                    if key not in RESULT_NEUTRAL_OPTIONS}
         return {"case": self.case.to_dict(), "options": options,
                 "settle_strain": self.settle_strain, "average_strain": self.average_strain,
-                "samples_per_strain": self.samples_per_strain}
+                "samples_per_strain": self.samples_per_strain, "engine": self.engine}
 
     @property
     def key(self) -> str:
@@ -155,6 +161,10 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
     for table in ("base", "options", "grid"):
         if not isinstance(sweep.get(table, {}), dict):
             raise ValueError(f"grid file {path}: sweep.{table} must be a table ([sweep.{table}])")
+    engine = sweep.get("engine", "lees_edwards")
+    if engine not in ENGINES:
+        raise ValueError(f"grid file {path}: sweep.engine = {engine!r} is not one of "
+                         f"{', '.join(ENGINES)}")
     base = dict(sweep.get("base", {}))
     try:
         options = CouplingOptions(**sweep.get("options", {}))
@@ -186,7 +196,7 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
             case = ShearedBedCase.from_mapping(fields)
         except (ValueError, TypeError) as error:
             raise ValueError(f"grid file {path}: point {combo}: {error}") from None
-        points.append(Point(case, options, settle, average, samples))
+        points.append(Point(case, options, settle, average, samples, engine))
     return name, points
 
 
@@ -198,10 +208,11 @@ def run_point(point: Point, directory: str | Path) -> dict:
     sweep, run again, resumes every unfinished point from there. ``cpu_s``: CPU seconds of
     this process and its children, over all sessions the point ran in."""
 
-    result = measure_point(point.case, directory, settle_strain=point.settle_strain,
-                           average_strain=point.average_strain,
-                           samples_per_strain=point.samples_per_strain, options=point.options,
-                           checkpoint_seconds=CHECKPOINT_SECONDS)
+    measure = measure_lees_edwards if point.engine == "lees_edwards" else measure_point
+    result = measure(point.case, directory, settle_strain=point.settle_strain,
+                     average_strain=point.average_strain,
+                     samples_per_strain=point.samples_per_strain, options=point.options,
+                     checkpoint_seconds=CHECKPOINT_SECONDS)
     result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
     return result
 

@@ -20,6 +20,7 @@ settle_strain = 0.0
 average_strain = 0.5
 samples_per_strain = 10.0
 initial_profile = "auto"
+engine = "walls"
 
 [sweep.base]
 length_ratio = 4
