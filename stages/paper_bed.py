@@ -1,0 +1,239 @@
+"""The paper's figures on the paper's bed: Lees-Edwards shear, an amorphous start, fluxes of
+region B alone (issue 10), like for like with Forgber et al. (2017).
+
+The points are the sweeps of ``coupling/grids/*_paper.toml``. Finished points ship as reference
+runs in ``coupling/reference_runs/<grid>/`` (one JSON per point, as the sweep stores it, plus
+``provenance.json``: command, commit, CPU time), so quick mode reports them without rerunning;
+full mode resumes each sweep from them and runs what is missing. A point whose bed crystallised
+(``ordered``: Q6 over the window > the threshold of :mod:`pyutils.bed_structure`) is listed with
+its structure but never used for a comparison.
+
+Each figure gets a table, a chart and a verdict against the paper's own sentence:
+
+* Fig. 9a (phi = 0.58, Pe = 0.01): "With increasing dimensionless shear rate the dimensionless
+  conductive heat flux increases with a constant slope of two in double logarithmic space ...
+  Only at the highest studied shear rate this is not true any more".
+* Fig. 9b (phi = 0.64): "the dimensionless conductive heat flux is not affected by the
+  dimensionless shear rate anymore".
+* Fig. 14 c, d (phi = 0.60, 0.64 at gamma_dot = 1e-2): "a change in the Peclet number has very
+  little influence on the conductive heat flux for ... Bi <= 0.1"; at high Bi "the enhancement of
+  the conductive heat flux is only seen for relatively high Peclet numbers" (panels b-d).
+"""
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
+from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
+
+#: the like-for-like grids, in the order they are reported
+PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
+               "fig14d_paper")
+REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "coupling" / "reference_runs"
+
+
+def _row(point, result) -> dict:
+    case, structure = point.case, result.get("structure", {})
+    midpoint = result.get("conductive_flux_midpoint") or {}
+    return {"phi": case.volume_fraction, "gamma_dot": case.shear_rate_dimensionless,
+            "peclet": case.peclet, "biot": case.biot, "lateral": case.length_ratio,
+            "conductive": result["conductive_flux"]["mean"],
+            "conductive_error": result["conductive_flux"]["standard_error"],
+            "conductive_midpoint": midpoint.get("mean", math.nan),
+            "convective": result["convective_flux"]["mean"],
+            "convective_error": result["convective_flux"]["standard_error"],
+            "q6": structure.get("q6", math.nan), "layering": structure.get("layering", math.nan),
+            "coordination": structure.get("coordination", math.nan),
+            "overlap": structure.get("overlap_mean", math.nan),
+            "velocity_slope": structure.get("velocity_slope_over_shear_rate", math.nan),
+            "ordered": bool(result.get("ordered", False)),
+            "settle_strain": point.settle_strain, "average_strain": point.average_strain,
+            "cpu_s": float(result["cpu_s"]) if not isinstance(result["cpu_s"], dict)
+            else float(sum(result["cpu_s"].values())),
+            "residual": result["energy_ledger"]["relative_residual"]}
+
+
+def load_rows(name: str, out: Path, *, run: bool, progress=None) -> list[dict]:
+    """The rows of grid ``name``: stored points from ``out`` (seeded from the reference runs),
+    and, with ``run``, the missing ones computed (resumable)."""
+    _, points = load_grid(GRIDS / f"{name}.toml")
+    reference = REFERENCE_RUNS / name / "points"
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    for path in sorted(reference.glob("*.json")) if reference.is_dir() else []:
+        target = out / "points" / path.name
+        if not target.exists():
+            shutil.copyfile(path, target)
+    if run:
+        results = run_sweep(points, out, progress=progress)
+    else:
+        results = {point.key: stored for point in points
+                   if (stored := finished(point, out)) is not None}
+    return [_row(point, results[point.key]) for point in points if point.key in results]
+
+
+def decade_slope(low: dict, high: dict) -> tuple[float, float]:
+    """d log q_cond / d log gamma_dot between two rows and its standard error (from the
+    points' batch-means errors, independent runs)."""
+    ratio = math.log10(high["gamma_dot"] / low["gamma_dot"])
+    slope = math.log10(high["conductive"] / low["conductive"]) / ratio
+    relative = math.hypot(low["conductive_error"] / low["conductive"],
+                          high["conductive_error"] / high["conductive"])
+    return slope, relative / math.log(10.0) / abs(ratio)
+
+
+def _structure_table(rows) -> list[str]:
+    lines = ["| phi | gamma_dot | Pe | Bi | box [d_p] | q_cond/q_s (region B) | midpoint rule | "
+             "q_conv/q_s | Q6 | layering | Z | delta/d | slope/gamma | ordered | strain "
+             "settled + averaged | CPU [s] |",
+             "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---:|"]
+    for r in rows:
+        lines.append(
+            f"| {r['phi']:g} | {r['gamma_dot']:g} | {r['peclet']:g} | {r['biot']:g} | "
+            f"{r['lateral']} x 15 x {r['lateral']} | {r['conductive']:.3g} ± "
+            f"{r['conductive_error']:.1g} | {r['conductive_midpoint']:.3g} | "
+            f"{r['convective']:.3g} ± {r['convective_error']:.1g} | {r['q6']:.3f} | "
+            f"{r['layering']:.3f} | {r['coordination']:.2f} | {r['overlap']:.4f} | "
+            f"{r['velocity_slope']:.2f} | {'**yes**' if r['ordered'] else 'no'} | "
+            f"{r['settle_strain']:g} + {r['average_strain']:g} | {r['cpu_s']:.0f} |")
+    return lines
+
+
+def figure9(rows, directory: Path) -> tuple[list[str], dict]:
+    """Fig. 9 a and b: slopes per decade, verdicts, chart."""
+    usable = [r for r in rows if not r["ordered"] and r["peclet"] == 0.01]
+    lines = ["#### Fig. 9: q_cond/q_s vs gamma_dot at Pe = 0.01 (Lees-Edwards, region B)", "",
+             "| panel | phi | Bi | decade | box | slope ± s.e. | paper | verdict |",
+             "|---|---:|---:|---|---|---:|---|---|"]
+    data = {}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, (panel, phi) in zip(axes, (("a", 0.58), ("b", 0.64))):
+        for biot in sorted({r["biot"] for r in usable if r["phi"] == phi}):
+            for lateral in sorted({r["lateral"] for r in usable}):
+                chosen = sorted((r for r in usable if r["phi"] == phi and r["biot"] == biot
+                                 and r["lateral"] == lateral), key=lambda r: r["gamma_dot"])
+                if not chosen:
+                    continue
+                ax.errorbar([r["gamma_dot"] for r in chosen], [r["conductive"] for r in chosen],
+                            yerr=[r["conductive_error"] for r in chosen], fmt="o-",
+                            label=f"Bi = {biot:g}, {lateral} x {lateral} d_p")
+                for low, high in zip(chosen, chosen[1:]):
+                    slope, error = decade_slope(low, high)
+                    decade = f"{low['gamma_dot']:g} -> {high['gamma_dot']:g}"
+                    if phi == 0.58:
+                        top = high["gamma_dot"] >= 0.1
+                        claim = "below 2 (intermediate regime)" if top else "2"
+                        ok = slope < 2.0 if top else abs(slope - 2.0) <= max(3 * error, 0.3)
+                    else:
+                        claim, ok = "0 (flat)", abs(slope) <= max(3 * error, 0.3)
+                    data[f"{phi:g}/{biot:g}/{lateral}/{decade}"] = {"slope": slope,
+                                                                    "standard_error": error}
+                    lines.append(f"| {panel} | {phi:g} | {biot:g} | {decade} | {lateral} x 15 x "
+                                 f"{lateral} | {slope:.2f} ± {error:.2f} | {claim} | "
+                                 f"{'agrees' if ok else 'differs'} |")
+        ax.set(xscale="log", yscale="log", xlabel="gamma_dot", ylabel="q_cond / q_s",
+               title=f"Fig. 9{panel}: phi = {phi:g}, Pe = 0.01")
+        ax.legend(fontsize=7)
+    path = save_figure_atomic(fig, directory / "fig9_paper_bed.png")
+    plt.close(fig)
+    excluded = [r for r in rows if r["ordered"]]
+    if excluded:
+        lines += ["", "Not used (crystallised, Q6 > threshold): " + "; ".join(
+            f"phi {r['phi']:g}, gamma_dot {r['gamma_dot']:g}, Bi {r['biot']:g}, "
+            f"{r['lateral']} x {r['lateral']} d_p (Q6 {r['q6']:.2f})" for r in excluded) + "."]
+    return lines + ["", f"![Fig. 9 on the paper's bed]({path.name})", ""], data
+
+
+def figure14(rows, directory: Path) -> tuple[list[str], dict]:
+    """Fig. 14 c, d: q_cond vs Pe per Bi at gamma_dot = 1e-2; the ratio Pe 100 / Pe 0.01."""
+    usable = [r for r in rows if not r["ordered"] and r["gamma_dot"] == 0.01]
+    lines = ["#### Fig. 14 c, d: q_cond/q_s vs Pe at gamma_dot = 1e-2", "",
+             "| panel | phi | Bi | q_cond at Pe = 0.01, 1, 100 | ratio Pe 100 / 0.01 | paper | "
+             "verdict |", "|---|---:|---:|---|---:|---|---|"]
+    data = {}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, (panel, phi) in zip(axes, (("c", 0.60), ("d", 0.64))):
+        for biot in sorted({r["biot"] for r in usable if r["phi"] == phi}):
+            chosen = sorted((r for r in usable if r["phi"] == phi and r["biot"] == biot),
+                            key=lambda r: r["peclet"])
+            if not chosen:
+                continue
+            ax.errorbar([r["peclet"] for r in chosen], [r["conductive"] for r in chosen],
+                        yerr=[r["conductive_error"] for r in chosen], fmt="o-",
+                        label=f"Bi = {biot:g}")
+            by_pe = {r["peclet"]: r["conductive"] for r in chosen}
+            ratio = by_pe.get(100.0, math.nan) / by_pe.get(0.01, math.nan)
+            if biot <= 0.1:
+                claim, ok = "little influence (ratio ~1)", 0.5 <= ratio <= 2.0
+            else:
+                claim, ok = "strong growth at high Pe", ratio >= 3.0
+            data[f"{phi:g}/{biot:g}"] = {"ratio": ratio, "by_peclet": by_pe}
+            values = ", ".join(f"{by_pe.get(pe, math.nan):.3g}" for pe in (0.01, 1.0, 100.0))
+            lines.append(f"| {panel} | {phi:g} | {biot:g} | {values} | {ratio:.3g} | {claim} | "
+                         f"{'agrees' if ok else 'differs'} |")
+        ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_cond / q_s",
+               title=f"Fig. 14{panel}: phi = {phi:g}, gamma_dot = 1e-2")
+        ax.legend(fontsize=7)
+    path = save_figure_atomic(fig, directory / "fig14_paper_bed.png")
+    plt.close(fig)
+    return lines + ["", f"![Fig. 14 c, d on the paper's bed]({path.name})", ""], data
+
+
+def section(context) -> list[str]:
+    """The section of the coupled_bed stage: quick mode reports the reference runs, full mode
+    runs (or resumes) the grids."""
+    directory = context.directory / "paper_bed"
+    rows = {name: load_rows(name, directory / "sweeps" / name, run=context.full,
+                            progress=context.progress) for name in PAPER_GRIDS}
+    every = [row for name in PAPER_GRIDS for row in rows[name]]
+    mode = "run in this full-mode call" if context.full else \
+        "the shipped reference runs (coupling/reference_runs/), not rerun in quick mode"
+    lines = ["### The paper's figures on the paper's bed", "",
+             f"Lees-Edwards shear (LAMMPS), an amorphous start, q_cond over contacts between free "
+             f"particles of region B; H = 15 d_p; points: {mode}. Structure over the averaging "
+             f"window: Q6 with bonds < 1.2 d (random packing 0.01-0.09, FCC 0.575; ordered above "
+             f"0.15), layering amplitude of the density in y, coordination Z, mean overlap, "
+             f"velocity slope/gamma (homogeneous shear: 1). Errors: batch means over the MSER "
+             f"steady window.", ""]
+    if not every:
+        return lines + ["No points stored yet.", ""]
+    fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper")
+                                for r in rows[name]], directory)
+    fig14_lines, fig14 = figure14(rows["fig14_paper"] + rows["fig14d_paper"], directory)
+    lines += fig9_lines + fig14_lines
+    lines += ["#### Every point with its structure", ""] + _structure_table(every)
+    lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in every):.0f} s; largest "
+                  f"energy residual {max(abs(r['residual']) for r in every):.1e}.", ""]
+    write_json_atomic(directory / "paper_bed.json", {"rows": every, "fig9": fig9,
+                                                     "fig14": fig14})
+    return lines
+
+
+def ship(sweeps: Path, *, commit: str, command: str) -> None:
+    """Copy finished sweep points from ``sweeps/<grid>/points`` into the reference runs with a
+    provenance file (used once per batch of reference runs, by hand)."""
+    for name in PAPER_GRIDS:
+        source = sweeps / name / "points"
+        if not source.is_dir():
+            continue
+        target = REFERENCE_RUNS / name / "points"
+        target.mkdir(parents=True, exist_ok=True)
+        cpu = 0.0
+        for path in sorted(source.glob("*.json")):
+            stored = json.loads(path.read_text())
+            cpu += float(sum(stored["result"]["cpu_s"].values())
+                         if isinstance(stored["result"]["cpu_s"], dict)
+                         else stored["result"]["cpu_s"])
+            write_json_atomic(target / path.name, stored)
+        write_json_atomic(REFERENCE_RUNS / name / "provenance.json", {
+            "grid": f"coupling/grids/{name}.toml", "command": command, "commit": commit,
+            "points": len(list(target.glob("*.json"))), "cpu_s": cpu,
+            "machine": "2 cores, shared with other jobs (wall times are not comparable)"})
