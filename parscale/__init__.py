@@ -3,7 +3,16 @@ thousands to millions of particles at once.
 
 >>> from parscale import Particles, ParticleHeatSolver
 """
-from parscale.case import Case, simulate
+import os as _os
+import sys as _sys
+
+if _sys.argv[:1] == ["-m"] and "numpy" not in _sys.modules:
+    # ``python -m parscale``: one BLAS thread (the exponential integrator's small products gain
+    # little from a second one, and spinning BLAS threads collapse on a shared machine); a
+    # user's own OPENBLAS_NUM_THREADS wins. Library users keep their process's setting.
+    _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from parscale.case import Case, simulate  # noqa: E402
 from parscale.errors import DivergenceError, InputError, StabilityError
 from parscale.grid import DEFAULT_SCHEME, SCHEMES, discretisation
 from parscale.integrators import DEFAULT_INTEGRATOR, INTEGRATORS

@@ -411,7 +411,9 @@ SERIES_VALUES = 1_000_000
 
 def simulate(case: Case, progress: Callable[[float, float, float], None] | None = None,
              progress_fraction: float = 0.1, checkpoint: str | os.PathLike | None = None,
-             checkpoint_seconds: float = 60.0) -> Result:
+             checkpoint_seconds: float = 60.0, *, step_to_outputs: bool = False,
+             on_output: Callable[[int, float, Any], None] | None = None,
+             keep_profiles: bool = True) -> Result:
     """Run ``case``: step from 0 to ``end_time`` with steps no longer than ``time_step``,
     landing exactly on every output time; record the profiles there and a series of the mean,
     surface and centre temperatures (every step, or every k-th step so that at most
@@ -427,14 +429,22 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
     every output time and every ``checkpoint_seconds`` of wall time; a later call with the same
     case and path continues from it and gives the same result as an uninterrupted run. A
     checkpoint of a different case is ignored (and replaced).
+
+    ``step_to_outputs``: where the integrator is exact in time (``exponential``: the surface
+    data are constant), step from output time to output time in one step each instead of
+    ``time_step`` (same result to round-off; the series then holds the output times only).
+    ``on_output(index, time, solver)`` is called at each output time (a streaming writer);
+    with ``keep_profiles=False`` the profiles and heat rates are not kept in the result (memory
+    independent of the number of output times; ``Result.profiles`` is then empty).
     """
     started = _time.perf_counter()
     solver = case.solver()
     surface = case.surface_data()
     stops = np.unique(np.concatenate([case.output_times, [case.end_time]]))
     intervals, previous = [], 0.0
+    exact = step_to_outputs and not math.isfinite(getattr(solver.integrator, "order", 1))
     for stop in stops:
-        steps = max(1, math.ceil((stop - previous) / case.time_step - 1e-9))
+        steps = 1 if exact else max(1, math.ceil((stop - previous) / case.time_step - 1e-9))
         intervals.append((previous, float(stop), steps))
         previous = float(stop)
     total_steps = sum(steps for _, _, steps in intervals)
@@ -498,10 +508,16 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
                 save((interval, index + 1))
                 last_save = _time.perf_counter()
         if stop in is_output:
-            profiles.append(solver.temperature.copy())
-            heat_rates.append(solver.surface_heat_rate + np.asarray(surface["heat_rate"]))
-        save((interval + 1, 1))
-        last_save = _time.perf_counter()
+            if keep_profiles:
+                profiles.append(solver.temperature.copy())
+                heat_rates.append(solver.surface_heat_rate + np.asarray(surface["heat_rate"]))
+            if on_output is not None:
+                on_output(case.output_times.tolist().index(stop), stop, solver)
+        # at an output time: a checkpoint unless one was written within the last second
+        # (runs stepping output to output would spend more on checkpoints than on solving)
+        if _time.perf_counter() - last_save >= min(1.0, checkpoint_seconds):
+            save((interval + 1, 1))
+            last_save = _time.perf_counter()
     return Result(case=case, node_radius=np.array(solver.node_radius),
                   output_times=np.array(case.output_times), profiles=np.asarray(profiles),
                   series_time=np.asarray(series_time), mean_temperature=np.asarray(means),

@@ -18,9 +18,14 @@ Native output (default folder ``./<case name>_output``):
 ParScale output (default: into the case folder, as ParScale does): one folder per output time
 holding ``heat.json`` in the input's shape (see :func:`parscale.parscale_public.write_results`).
 
-Exit codes: 0 done; 2 bad input (``error: <field>: <message>`` on stderr, nothing written);
-3 the run stopped (an integrator past its stability limit, divergence; nothing written).
-Progress goes to stdout every 10 % of the end time.
+Result sets are written completely or not at all (staged beside the target, moved into place
+at the end: :mod:`parscale.output`); an earlier result is replaced only with ``--overwrite``, a
+folder parscale did not write is never replaced.
+
+Exit codes: 0 done; 2 refused input (``error: <field>: <message>`` on stderr, before anything
+is solved, nothing written); 1 the solver failed (an integrator past its stability limit,
+divergence; nothing written); 130 interrupted (Ctrl-C: the last checkpoint is kept, a rerun of
+the same command continues from it). Progress goes to stdout every 10 % of the end time.
 """
 from __future__ import annotations
 
@@ -28,6 +33,7 @@ import argparse
 import importlib
 import importlib.util
 import sys
+import time as _time
 from pathlib import Path
 
 import numpy as np
@@ -35,18 +41,19 @@ import numpy as np
 from parscale.errors import DivergenceError, InputError, StabilityError
 from parscale.grid import SCHEMES
 from parscale.integrators import INTEGRATORS
-from pyutils.io import write_json_atomic, write_text_atomic
 
 EXIT_INPUT = 2
-EXIT_RUN = 3
+EXIT_RUN = 1
+EXIT_INTERRUPTED = 130
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m parscale",
+    parser = argparse.ArgumentParser(prog="python -m parscale", allow_abbrev=False,
                                      description="Intra-particle heat conduction for many "
                                                  "particles (ParScale's job, in Python).")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    run = commands.add_parser("run", help="run a native case file or a ParScale case folder")
+    run = commands.add_parser("run", help="run a native case file or a ParScale case folder",
+                              allow_abbrev=False)
     run.add_argument("case", metavar="CASE", help="case file (.toml/.json) or ParScale folder "
                                                   "(with in.file)")
     run.add_argument("--output", "-o", metavar="DIR",
@@ -58,6 +65,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--restart", action="store_true",
                      help="ignore a checkpoint left by an interrupted run of this case "
                           "(default: continue from it)")
+    run.add_argument("--overwrite", action="store_true",
+                     help="replace an earlier parscale result at the output (never anything "
+                          "parscale did not write)")
+    run.add_argument("--extras", action="store_true",
+                     help="ParScale folders: also write <eq>Flux.json per time folder and "
+                          "parscale_case.json (the native case the folder was mapped onto)")
     run.set_defaults(handler=_run)
     # listed for --help only: main() hands 'recommend ...' to parscale.recommend unparsed
     commands.add_parser("recommend", add_help=False,
@@ -84,6 +97,12 @@ def main(argv: list[str] | None = None) -> int:
     except (StabilityError, DivergenceError) as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_RUN
+    except KeyboardInterrupt:
+        kept = getattr(args, "checkpoint_path", None)
+        where = (f"; checkpoint kept at {kept}, rerun the same command to continue"
+                 if kept is not None and Path(kept).is_file() else "; nothing was written")
+        print(f"interrupted{where}", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 # ---------------------------------------------------------------------- run
@@ -101,18 +120,32 @@ def _progress(quiet: bool):
 def _run(args: argparse.Namespace) -> int:
     from parscale import parscale_public
     from parscale.case import Case, simulate
+    from parscale.output import ResultSet
 
+    started = _time.perf_counter()
     path = Path(args.case)
     overrides = {key: value for key, value in (("integrator", args.integrator),
                                                ("scheme", args.scheme)) if value is not None}
+    if args.output is not None and Path(args.output).exists() \
+            and not Path(args.output).is_dir():
+        raise InputError("--output", f"{args.output} is a file; allowed: a folder (new, empty, "
+                                     f"or an earlier parscale result with --overwrite)")
     if parscale_public.is_parscale_case(path):
         parscale_case = parscale_public.load(path, **overrides)
+        for note in parscale_case.notes:
+            print(f"note: {note}", file=sys.stderr)
         case = parscale_case.case
         _announce(case, f"ParScale case {parscale_case.folder}", args.quiet)
-        output = Path(args.output) if args.output else parscale_case.folder
-        checkpoint = _checkpoint(output, args)
-        result = simulate(case, progress=_progress(args.quiet), checkpoint=checkpoint)
-        written = parscale_public.write_results(parscale_case, result, output)
+        writer = parscale_public.ParScaleWriter(parscale_case, args.output,
+                                                overwrite=args.overwrite, extras=args.extras)
+        result_set, output = writer.result_set, writer.target
+        writer.check()
+        resume = _resume(result_set, args)
+        writer.begin(resume=resume)
+        result = _simulate(simulate, case, args, result_set, step_to_outputs=True,
+                           on_output=writer.write, keep_profiles=False)
+        begin = _time.perf_counter()
+        written = writer.finish(result)
     else:
         if path.is_dir():
             raise InputError("case", f"{path} is a folder without {parscale_public.IN_FILE}: "
@@ -123,25 +156,40 @@ def _run(args: argparse.Namespace) -> int:
             case = case.replace(**overrides)
         _announce(case, str(path), args.quiet)
         output = Path(args.output) if args.output else Path(f"{path.stem}_output")
-        checkpoint = _checkpoint(output, args)
-        result = simulate(case, progress=_progress(args.quiet), checkpoint=checkpoint)
-        written = write_native(result, output, source=path)
-    checkpoint.unlink(missing_ok=True)  # finished: the results are written
+        result_set = ResultSet(output, overwrite=args.overwrite)
+        result_set.check()
+        result_set.begin(resume=_resume(result_set, args))
+        result = _simulate(simulate, case, args, result_set)
+        begin = _time.perf_counter()
+        written = write_native(result, result_set.staging, source=path)
+        result_set.commit([item.name for item in written], {"writer": "parscale",
+                                                            "source": str(path)})
+        written = [output / item.name for item in written]
     if not args.quiet:
-        print(f"done: {result.steps} steps in {result.wall_time:.3f} s; wrote {len(written)} "
-              f"files under {output}")
+        print(f"done: {result.steps} steps, solve {result.wall_time:.3f} s, write "
+              f"{_time.perf_counter() - begin:.3f} s, total {_time.perf_counter() - started:.3f}"
+              f" s; wrote {len(written)} entries under {output}")
     return 0
 
 
-def _checkpoint(output: Path, args: argparse.Namespace) -> Path:
-    """Where an interrupted run keeps its state (written atomically every output time and
-    minute); a rerun of the same case continues from it unless ``--restart``."""
-    path = output / CHECKPOINT
-    if args.restart:
-        path.unlink(missing_ok=True)
-    elif path.exists() and not args.quiet:
-        print(f"continuing from checkpoint {path} (use --restart to start over)")
-    return path
+def _resume(result_set, args: argparse.Namespace) -> bool:
+    """Whether to continue from the checkpoint an interrupted run left in the staging folder."""
+    args.checkpoint_path = result_set.checkpoint
+    if result_set.has_checkpoint() and not args.restart:
+        if not args.quiet:
+            print(f"continuing from checkpoint {result_set.checkpoint} (use --restart to start "
+                  f"over)")
+        return True
+    return False
+
+
+def _simulate(simulate, case, args, result_set, **options):
+    try:
+        return simulate(case, progress=_progress(args.quiet), checkpoint=result_set.checkpoint,
+                        **options)
+    except (InputError, StabilityError, DivergenceError):
+        result_set.discard()  # nothing written: no partial set, no checkpoint of a failed run
+        raise
 
 
 CHECKPOINT = ".parscale_checkpoint.npz"
@@ -160,6 +208,8 @@ def write_native(result, output: str | Path, source: str | Path | None = None) -
     Values are written at full precision (``repr``), about 1 us per value: a run of 1e5
     particles x 10 nodes with two output times writes some 5e6 values in each format.
     """
+    from pyutils.io import write_json_atomic, write_text_atomic
+
     output = Path(output)
     case = result.case
     nodes, count = result.node_radius.size, case.count

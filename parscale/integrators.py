@@ -37,16 +37,50 @@ Crank-Nicolson: the state array; BDF2: the buffer of y^{k-1}, so its two buffers
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
-from scipy.linalg.blas import dgemm
 
-from parscale import kernels
+from parscale._lazy import lazy_module
 from parscale.errors import InputError, StabilityError
 from parscale.grid import Discretisation
 
 INTEGRATORS = ("bdf2", "backward_euler", "crank_nicolson", "exponential", "explicit_euler",
                "cvode_per_particle", "cvode_banded")
 DEFAULT_INTEGRATOR = "bdf2"
+
+kernels = lazy_module("parscale.kernels")  # numba: loaded by the first compiled step
+
+
+def dgemm(*args, **options):
+    """scipy's BLAS dgemm, imported on first use (scipy.linalg costs ~0.3 s to import)."""
+    from scipy.linalg.blas import dgemm as blas_dgemm
+    return blas_dgemm(*args, **options)
+
+
+# Pade-13 scaling and squaring (Higham 2005, SIAM J. Matrix Anal. Appl. 26, 1179), in numpy so
+# that the exponential integrator does not pull in scipy.linalg
+_PADE13 = (64764752532480000., 32382376266240000., 7771770303897600., 1187353796428800.,
+           129060195264000., 10559470521600., 670442572800., 33522128640., 1323241920.,
+           40840800., 960960., 16380., 182., 1.)
+_THETA13 = 5.371920351148152
+
+
+def expm(matrix: np.ndarray) -> np.ndarray:
+    """Matrix exponential (agrees with scipy.linalg.expm to round-off, tests/parscale)."""
+    a = np.asarray(matrix, dtype=float)
+    norm = float(np.max(np.sum(np.abs(a), axis=0))) if a.size else 0.0
+    squarings = max(0, int(np.ceil(np.log2(norm / _THETA13)))) if norm > _THETA13 else 0
+    a = a / 2.0**squarings
+    b, identity = _PADE13, np.eye(a.shape[0])
+    a2 = a @ a
+    a4 = a2 @ a2
+    a6 = a2 @ a4
+    u = a @ (a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2)
+             + b[7] * a6 + b[5] * a4 + b[3] * a2 + b[1] * identity)
+    v = a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 \
+        + b[0] * identity
+    result = np.linalg.solve(v - u, v + u)
+    for _ in range(squarings):
+        result = result @ result
+    return result
 
 
 def _uniform(values: np.ndarray) -> bool:
@@ -563,20 +597,46 @@ class Exponential(Integrator):
             self._cache[key] = expm(augmented)
         return self._cache[key]
 
-    def step(self, state, time_step, kappa, biot_radius, source):
-        dt_kappa = time_step * kappa
-        pairs = np.stack([np.broadcast_to(dt_kappa, biot_radius.shape), biot_radius])
-        unique, inverse = np.unique(pairs, axis=1, return_inverse=True)
+    def _groups(self, time_step, kappa, biot_radius):
+        """(unique (dt a/R^2, Bi_R) pairs, particle index arrays per pair or None for all).
+        All particles in one group is found by min/max; otherwise the grouping is kept and
+        reused while kappa and Bi_R stay equal to the last step's (no per-step np.unique:
+        87 ms at 1e5 particles)."""
+        kappa = np.broadcast_to(kappa, biot_radius.shape)
+        if _uniform(kappa) and _uniform(biot_radius):
+            return np.array([[time_step * float(kappa.flat[0])], [float(biot_radius.flat[0])]]), \
+                [None]
+        last = getattr(self, "_last_groups", None)
+        if last is not None and last[0] == time_step and np.array_equal(last[1], kappa) \
+                and np.array_equal(last[2], biot_radius):
+            return last[3], last[4]
+        unique, inverse = np.unique(np.stack([time_step * kappa, biot_radius]), axis=1,
+                                    return_inverse=True)
         if unique.shape[1] > self.max_groups:
             raise InputError("integrator", f"exponential needs at most {self.max_groups} distinct "
                                            f"(dt a/R^2, Bi) pairs per step, got {unique.shape[1]};"
                                            f" use bdf2 for such batches")
+        inverse = inverse.ravel()
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(unique.shape[1] + 1))
+        members = [order[bounds[g]:bounds[g + 1]] for g in range(unique.shape[1])]
+        self._last_groups = (time_step, kappa.copy(), biot_radius.copy(), unique, members)
+        return unique, members
+
+    def step(self, state, time_step, kappa, biot_radius, source):
+        unique, members = self._groups(time_step, kappa, biot_radius)
         m = self.size
         new = np.empty_like(state)
         flux_integral = np.empty(state.shape[1])
-        for group in range(unique.shape[1]):
-            columns = slice(None) if unique.shape[1] == 1 else np.flatnonzero(inverse == group)
+        for group, columns in enumerate(members):
             propagator = self._propagator(float(unique[0, group]), float(unique[1, group]))
+            if columns is None:  # all particles: no gather/scatter copies
+                np.matmul(propagator[:m, :m], state, out=new)
+                new += propagator[:m, m][:, None] * source
+                surface_integral = (propagator[m + 1, :m] @ state
+                                    + propagator[m + 1, m] * source) / kappa
+                flux_integral[:] = time_step * source - biot_radius * surface_integral
+                continue
             block = state[:, columns]
             advanced = propagator[:m, :m] @ block + propagator[:m, m][:, None] * source[columns]
             surface_integral = (propagator[m + 1, :m] @ block

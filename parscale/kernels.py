@@ -48,6 +48,13 @@ import os
 
 import numpy as np
 
+# Shared machines (issue 14 item 3): an OpenMP thread that spins while waiting for its partner
+# takes the core another process needs, and a 2-thread step then waits for a descheduled
+# spinner (median 24 ms per step against 2.5 ms single-threaded beside one busy process).
+# Passive waiting sleeps instead; it must be set before numba's OpenMP layer starts (at the
+# first parallel step), so here, on import. An explicit setting of the user's wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 try:
     if os.environ.get("PARSCALE_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
         raise ImportError("disabled by PARSCALE_NUMBA")

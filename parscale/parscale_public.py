@@ -112,6 +112,10 @@ class ParScaleCase:
     #: each phase; the effective values are case.conductivity, case.density, case.heat_capacity
     phase_fractions: dict[str, np.ndarray]
     phase_properties: dict[str, dict[str, float]]
+    write_json: bool = True  # settings/parscale.json input.writeJSON
+    write_debug: bool = False  # modelEqn ... writeDebugContainers: also <eq>Flux.json
+    #: settings read but without a meaning here, each with the reason (the CLI prints them)
+    notes: tuple[str, ...] = ()
 
 
 # ---------------------------------------------------------------------- reading
@@ -182,8 +186,17 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
         raise InputError(commands["output_field"], f"outputTimeStep {output_step:g} is longer "
                                                    f"than the run ({end_time:g} s): nothing would "
                                                    f"be written")
+    names = [time_folder_name(t) for t in times]
+    if len(set(names)) < len(names):
+        raise InputError(commands["output_field"], f"outputTimeStep {output_step:g} s: ParScale "
+                                                   f"names its time folders with six decimals "
+                                                   f"(%.6f), two output times would share one; "
+                                                   f"allowed: >= 1e-6 s")
     if integrator is None:
-        groups = np.unique(np.stack([radius, effective["conductivity"], effective["density"],
+        columns = [radius, effective["conductivity"], effective["density"],
+                   effective["heat_capacity"]]
+        uniform = all(float(np.ptp(np.atleast_1d(c))) == 0.0 for c in columns)
+        groups = 1 if uniform else np.unique(np.stack([radius, effective["conductivity"], effective["density"],
                                      effective["heat_capacity"],
                                      np.broadcast_to(surface.get("heat_transfer_coefficient", 0.0),
                                                      radius.shape)]), axis=1).shape[1]
@@ -213,11 +226,56 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
         if source is None:
             raise
         raise InputError(f"{source} ({error.field})", str(error).split(": ", 1)[1]) from None
+    write_json, notes = _read_settings(folder, integrator, equation, boundary, code)
     return ParScaleCase(folder=folder, case=case, equation=equation, particle_ids=ids,
                         boundary_values=boundary, boundary_code=code,
                         write_volume_average=commands["write_volume_average"],
                         output_step=output_step, phase_fractions=average,
-                        phase_properties=properties)
+                        phase_properties=properties, write_json=write_json,
+                        write_debug=commands["write_debug"], notes=tuple(notes))
+
+
+def _read_settings(folder: Path, integrator: str, equation: str, boundary: np.ndarray,
+                   code: int) -> tuple[bool, list[str]]:
+    """settings/parscale.json (writeJSON honoured), settings/integrator.json and
+    settings/coupling_none.json (checked, reported as ignored where they mean nothing here).
+    ParScale itself aborts without the three files; here they are optional."""
+    notes = []
+    write_json = True
+    relative = "settings/parscale.json"
+    document = _read_json(folder, relative, required=False)
+    if document is not None:
+        settings = document.get("input") if isinstance(document, dict) else None
+        if not isinstance(settings, dict):
+            raise InputError(relative, 'must be {"input": {"writeJSON": true|false, ...}}')
+        value = settings.get("writeJSON", True)
+        if not isinstance(value, bool):
+            raise InputError(f"{relative}:input.writeJSON", f"must be true or false, got "
+                                                            f"{value!r}")
+        write_json = value
+        if settings.get("writeHDF5") is True:
+            notes.append(f"{relative}: writeHDF5 ignored (no HDF5 output here; ParScale's "
+                         f"noHDF5 build ignores it too)")
+    relative = "settings/integrator.json"
+    document = _read_json(folder, relative, required=False)
+    if document is not None:
+        if not isinstance(document, dict):
+            raise InputError(relative, "must be a JSON object")
+        given = sorted(set((document.get("parameters") or {}))
+                       | {f"integrator.{k}" for k in (document.get("integrator") or {})})
+        if given:
+            why = ("the exponential integrator is exact in time for the constant surface data "
+                   "of a 'coupling none' run: only the nodes set the error"
+                   if integrator == "exponential" else
+                   f"{integrator} steps at control timeStep with a fixed order; its error is "
+                   f"set by timeStep and nodes")
+            notes.append(f"{relative}: {', '.join(given)} ignored (CVODE settings; {why})")
+    relative = "settings/coupling_none.json"
+    document = _read_json(folder, relative, required=False)
+    if isinstance(document, dict) and document.get("setBCs"):
+        notes.append(f"{relative}: setBCs ignored (ParScale applies setBCs only with 'coupling "
+                     f"json'; with 'coupling none' the boundary values of 0/{equation}.json hold)")
+    return write_json, notes
 
 
 def output_times(output_step: float, end_time: float) -> list[float]:
@@ -302,6 +360,7 @@ def _parse_in_file(path: Path) -> dict[str, Any]:
                                                 "allowed: one active 1DSpherical heat equation")
     found.update(equation=heat["name"], bc1=heat["bc1"])
     found["write_volume_average"] = heat["write_volume_average"]
+    found["write_debug"] = heat["write_debug"]
     return found
 
 
@@ -353,7 +412,7 @@ def _parse_model_eqn(args: list[str], where: str) -> dict | None:
         raise InputError(where, f"active equation {name!r}: only the heat equation is solved; "
                                 f"mark species equations 'inactive'")
     codes: dict[str, int] = {}
-    write_volume_average = False
+    write_volume_average = write_debug = False
     index = 0
     while index < len(rest):
         token = rest[index]
@@ -365,6 +424,7 @@ def _parse_model_eqn(args: list[str], where: str) -> dict | None:
             index += 2
         elif token in _HARMLESS_FLAGS:
             write_volume_average |= token == "writeVolAvgProp"
+            write_debug |= token == "writeDebugContainers"
             index += 1
         elif token in _HARMLESS_VALUED:
             if index + 1 >= len(rest):
@@ -386,7 +446,8 @@ def _parse_model_eqn(args: list[str], where: str) -> dict | None:
                                          "supported: the solver's surface condition is a Robin "
                                          "condition; allowed here: 0 (Neumann, fixed heat rate), "
                                          "2 (convective)")
-    return {"name": name, "bc1": codes["BC1"], "write_volume_average": write_volume_average}
+    return {"name": name, "bc1": codes["BC1"], "write_volume_average": write_volume_average,
+            "write_debug": write_debug}
 
 
 def _allowed_codes() -> str:
@@ -438,9 +499,36 @@ def _read_json(folder: Path, relative: str, required: bool = True):
         raise InputError(relative, f"JSON constant {name} is not allowed (values must be finite)")
 
     try:
-        return json.loads(path.read_text(), parse_constant=constant)
+        text = path.read_text()
+        document = json.loads(text, parse_constant=constant)
     except (json.JSONDecodeError, UnicodeDecodeError) as error:
         raise InputError(relative, f"is not valid JSON: {error}") from None
+    if isinstance(document, dict) and isinstance(document.get("data"), dict):
+        # booleans would pass np.array(..., float) as 1.0/0.0: such tables take the slow path
+        _LITERALS[id(document["data"])] = "true" in text or "false" in text
+    return document
+
+
+#: id(data table) -> whether its file holds a JSON true/false (see _rows)
+_LITERALS: dict[int, bool] = {}
+
+
+def _rows(data: dict, ids: tuple[str, ...], field: str, length: int | tuple[int, ...]
+          ) -> np.ndarray:
+    """The tables' rows as one float array (particles x length), checked in one pass; any
+    problem falls back to the per-value checks of :func:`_values`, which name the particle."""
+    lengths = (length,) if isinstance(length, int) else length
+    if not _LITERALS.pop(id(data), True):
+        try:
+            table = np.array([data[key] for key in ids])
+        except ValueError:  # ragged rows
+            table = None
+        if table is not None and table.ndim == 2 and table.dtype.kind in "fi" \
+                and table.shape[1] in lengths:
+            table = table.astype(float, copy=False)
+            if np.all(np.isfinite(table)):
+                return table
+    return np.array([_values(data[key], f"{field}.{key}", length) for key in ids])
 
 
 def _data_table(document, relative: str, name: str) -> dict:
@@ -486,7 +574,7 @@ def _read_radius(folder: Path, count: int) -> tuple[tuple[str, ...], np.ndarray]
     if len(ids) != count:
         raise InputError(f"{relative}:data", f"has {len(ids)} particles, in.file particle_data "
                                              f"number_particles says {count}")
-    radius = np.array([_values(data[key], f"{relative}:data.{key}", 1)[0] for key in ids])
+    radius = _rows(data, ids, f"{relative}:data", 1)[:, 0]
     bad = np.flatnonzero(radius <= 0)
     if bad.size:
         raise InputError(f"{relative}:data.{ids[bad[0]]}", f"radius must be > 0 m, got "
@@ -498,8 +586,7 @@ def _read_field(folder: Path, equation: str, ids: tuple[str, ...], nodes: int):
     relative = f"0/{equation}.json"
     data = _data_table(_read_json(folder, relative), relative, equation)
     _same_ids(data, ids, relative)
-    rows = [_values(data[key], f"{relative}:data.{key}", nodes + 1) for key in ids]
-    table = np.array(rows)
+    table = _rows(data, ids, f"{relative}:data", nodes + 1)
     return table[:, :nodes], table[:, nodes].copy()
 
 
@@ -511,13 +598,11 @@ def _read_fraction(folder: Path, phase: str, ids: tuple[str, ...], nodes: int):
         return None
     data = _data_table(document, relative, name)
     _same_ids(data, ids, relative)
-    rows = []
-    for key in ids:
-        values = _values(data[key], f"{relative}:data.{key}", (nodes, nodes + 1))[:nodes]
-        if np.any((values < 0) | (values > 1)):
-            raise InputError(f"{relative}:data.{key}", "phase fractions must lie in [0, 1]")
-        rows.append(values)
-    return np.array(rows)
+    table = _rows(data, ids, f"{relative}:data", (nodes, nodes + 1))[:, :nodes]
+    bad = np.flatnonzero(np.any((table < 0) | (table > 1), axis=1))
+    if bad.size:
+        raise InputError(f"{relative}:data.{ids[bad[0]]}", "phase fractions must lie in [0, 1]")
+    return table
 
 
 def _same_ids(data: dict, ids: tuple[str, ...], relative: str) -> None:
@@ -562,59 +647,168 @@ def _read_model(folder: Path, name: str, declared: set[str], minimum: float = 0.
 
 # ---------------------------------------------------------------------- writing
 def time_folder_name(time: float) -> str:
-    """ParScale-style name of an output folder: the time, ``%.12g``."""
-    return f"{time:.12g}"
+    """ParScale's name of an output folder: ``sprintf("%.6f", time)`` (``2.000000``), at the
+    exact output time (ParScale's own names drift, e.g. ``3.010000``, from summing its step)."""
+    return f"{time:.6f}"
 
 
-def write_results(parscale_case: ParScaleCase, result: Result, output: str | Path) -> list[Path]:
-    """Write ``result`` in ParScale's layout under ``output``; returns the files written."""
-    output = Path(output)
-    case, ids, name = parscale_case.case, parscale_case.particle_ids, parscale_case.equation
-    written = []
-    indent = 1 if case.count * case.nodes <= 10_000 else None
+def time_value(time: float) -> str:
+    """ParScale's ``"time"`` key: ``QString::setNum(time, 'g', 5)`` (a string, ``"2"``)."""
+    return f"{time:.5g}"
+
+
+class ParScaleWriter:
+    """ParScale's layout, streamed: one time folder per output time, written as the solve
+    reaches it, holding what ParScale writes there (``id.json``, ``<eq>.json`` = N node
+    temperatures then the boundary value, ``<eq>Av.json``; ``<eq>Flux.json`` too with
+    ``writeDebugContainers`` or ``extras``), each ``{"name", "time", "data": {"<id>": [...]}}``;
+    ``<eq>.vol_avg`` where ``writeVolAvgProp`` is set; with ``extras`` also
+    ``parscale_case.json`` (the native case the folder was mapped onto). Memory does not grow
+    with the number of output times. With ``writeJSON: false`` no time folders are written (as
+    in ParScale). The set is complete or absent (:class:`parscale.output.ResultSet`)."""
+
+    def __init__(self, parscale_case: "ParScaleCase", output: str | Path | None = None, *,
+                 overwrite: bool = False, extras: bool = False):
+        from parscale.output import ResultSet
+
+        self.case = parscale_case
+        target = Path(output) if output is not None else parscale_case.folder
+        in_place = target.resolve() == parscale_case.folder.resolve() \
+            or (target / IN_FILE).is_file()
+        self.result_set = ResultSet(target, in_place=in_place, overwrite=overwrite)
+        self.extras = extras
+        self.entries: list[str] = []
+        self._prefixes = None  # jsonfast.Prefixes of the particle ids, made at the first write
+        self._id_text = None
+        self._weights = _shell_volumes(parscale_case.case.nodes)
+        self._weights = self._weights / self._weights.sum()
+        self.volume_average_lines: list[str] = []
+
+    @property
+    def target(self) -> Path:
+        return self.result_set.target
+
+    def check(self) -> None:
+        self.result_set.check()
+
+    def begin(self, resume: bool = False) -> None:
+        self.result_set.begin(resume=resume)
+        if resume:
+            self.entries = sorted(child.name for child in self.result_set.staging.iterdir()
+                                  if child.is_dir() and child.name != "0")
+
+    @staticmethod
+    def _write_document(path: Path, name: str, time: float, table) -> None:
+        with open(path, "wb") as stream:
+            stream.write(f'{{\n"name": "{name}",\n"time": "{time_value(time)}",\n"data": {{\n'
+                         .encode())
+            stream.write(table)
+            stream.write(b"\n}\n}\n")
+
+    def write(self, index: int, time: float, solver) -> None:
+        """The output folder of ``time`` (called by :func:`parscale.case.simulate`)."""
+        from parscale import jsonfast
+
+        case, name = self.case, self.case.equation
+        temperature = solver.temperature  # nodes (or 1: lumped) x particles
+        if temperature.shape[0] != case.case.nodes:
+            temperature = np.repeat(temperature, case.case.nodes, axis=0)
+        mean = solver.mean_temperature
+        folder_name = time_folder_name(time)
+        if not case.write_json:
+            return
+        folder = self.result_set.staging / folder_name
+        folder.mkdir(exist_ok=True)
+        if self._prefixes is None:
+            self._prefixes = jsonfast.Prefixes([f'"{key}": [' for key in case.particle_ids])
+        if self._id_text is None:
+            ids = np.array([[int(key)] for key in case.particle_ids], dtype=float)
+            self._id_text = jsonfast.table(self._prefixes, ids)
+        table = np.empty((case.case.count, case.case.nodes + 1))
+        table[:, :-1] = temperature.T
+        table[:, -1] = case.boundary_values
+        files = {"id": self._id_text, name: jsonfast.table(self._prefixes, table),
+                 f"{name}Av": jsonfast.table(self._prefixes, mean[:, None])}
+        if case.write_debug or self.extras:
+            rate = solver.surface_heat_rate + np.asarray(case.case.surface_data()["heat_rate"])
+            files[f"{name}Flux"] = jsonfast.table(self._prefixes,
+                                                  np.broadcast_to(rate, (case.case.count,))[:, None])
+        for stem, text in files.items():
+            self._write_document(folder / f"{stem}.json", stem, time, text)
+        if folder_name not in self.entries:
+            self.entries.append(folder_name)
+
+    def finish(self, result: Result) -> list[Path]:
+        """Write the run-level files and move the set into place; returns the entries."""
+        case, name = self.case, self.case.equation
+        staging = self.result_set.staging
+        entries = list(self.entries)
+        if case.write_volume_average:
+            # ParScale's "%g \t %g" lines: time, mean over the particles of the volume average
+            lines = [f"{t:g} \t {float(np.mean(m)):g} \n"
+                     for t, m in zip(result.series_time, result.mean_temperature)]
+            (staging / f"{name}.vol_avg").write_text("".join(lines))
+            entries.append(f"{name}.vol_avg")
+        if self.extras:
+            (staging / "parscale_case.json").write_text(json.dumps({
+                "source": str(case.folder), "equation": name,
+                "boundary_code": case.boundary_code, "particle_ids": list(case.particle_ids),
+                "phase_fractions": {k: v.tolist() for k, v in case.phase_fractions.items()},
+                "phase_properties": case.phase_properties,
+                "case": case.case.to_dict(), "steps": result.steps,
+                "wall_time_s": result.wall_time}, default=_plain, indent=1))
+            entries.append("parscale_case.json")
+        self.result_set.commit(entries, {"source": str(case.folder), "writer": "parscale",
+                                         "layout": "ParScale-PUBLIC time folders"})
+        return [self.target / entry for entry in sorted(entries)]
+
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(type(value).__name__)
+
+
+def write_results(parscale_case: ParScaleCase, result: Result, output: str | Path, *,
+                  overwrite: bool = True, extras: bool = False) -> list[Path]:
+    """Write a finished ``result`` (with its profiles) in ParScale's layout under ``output``
+    (non-streaming form of :class:`ParScaleWriter`, for results already in memory)."""
+    writer = ParScaleWriter(parscale_case, output, overwrite=overwrite, extras=extras)
+    writer.check()
+    writer.begin()
     for index, time in enumerate(result.output_times):
-        folder = output / time_folder_name(float(time))
-        profile = result.profiles[index]
-        if profile.shape[0] != case.nodes:  # lumped: one uniform temperature per particle
-            profile = np.repeat(profile, case.nodes, axis=0)
-        mean = _mean_at(result, float(time))
-        heat = {key: [*map(float, profile[:, p]), float(parscale_case.boundary_values[p])]
-                for p, key in enumerate(ids)}
-        written.append(write_json_atomic(folder / f"{name}.json", {"name": name, "data": heat},
-                                         indent=indent))
-        written.append(write_json_atomic(folder / f"{name}Av.json", {
-            "name": f"{name}Av", "data": {key: [float(mean[p])] for p, key in enumerate(ids)}},
-            indent=indent))
-        written.append(write_json_atomic(folder / f"{name}Flux.json", {
-            "name": f"{name}Flux",
-            "data": {key: [float(result.surface_heat_rate[index, p])]
-                     for p, key in enumerate(ids)}}, indent=indent))
-    if parscale_case.write_volume_average:
-        # ParScale's "%g \t %g" lines: time, mean over the particles of the volume average
-        lines = [f"{t:g} \t {float(np.mean(m)):g} \n"
-                 for t, m in zip(result.series_time, result.mean_temperature)]
-        written.append(write_text_atomic(output / f"{name}.vol_avg", "".join(lines)))
-    written.append(write_json_atomic(output / "parscale_case.json", {
-        "source": str(parscale_case.folder), "equation": name,
-        "boundary_code": parscale_case.boundary_code, "particle_ids": list(ids),
-        "phase_fractions": {k: v.tolist() for k, v in parscale_case.phase_fractions.items()},
-        "phase_properties": parscale_case.phase_properties,
-        "case": case.to_dict(), "steps": result.steps, "wall_time_s": result.wall_time}))
-    return written
+        writer.write(index, float(time), _Snapshot(result, index, parscale_case))
+    return writer.finish(result)
 
 
-def _mean_at(result: Result, time: float) -> np.ndarray:
-    index = int(np.argmin(np.abs(result.series_time - time)))
-    return result.mean_temperature[index]
+class _Snapshot:
+    """What :meth:`ParScaleWriter.write` reads from a solver, taken from a stored result."""
+
+    def __init__(self, result: Result, index: int, parscale_case: ParScaleCase):
+        self.temperature = result.profiles[index]
+        time = float(result.output_times[index])
+        self.mean_temperature = result.mean_temperature[
+            int(np.argmin(np.abs(result.series_time - time)))]
+        self.surface_heat_rate = result.surface_heat_rate[index] - np.asarray(
+            parscale_case.case.surface_data()["heat_rate"])
 
 
 def run(folder: str | Path, output: str | Path | None = None,
-        progress: Callable[[float, float, float], None] | None = None, **overrides
+        progress: Callable[[float, float, float], None] | None = None, *,
+        overwrite: bool = False, extras: bool = False, **overrides
         ) -> tuple[ParScaleCase, Result, list[Path]]:
     """Read, run and write a ParScale folder (results go into the folder itself by default,
-    as ParScale does; ``0/`` is never touched)."""
+    as ParScale does; ``0/`` is never touched), streaming the output times."""
     parscale_case = load(folder, **overrides)
-    result = simulate(parscale_case.case, progress=progress)
-    written = write_results(parscale_case, result, parscale_case.folder if output is None
-                            else output)
-    return parscale_case, result, written
+    writer = ParScaleWriter(parscale_case, output, overwrite=overwrite, extras=extras)
+    writer.check()
+    writer.begin()
+    try:
+        result = simulate(parscale_case.case, progress=progress, step_to_outputs=True,
+                          on_output=writer.write, keep_profiles=False)
+    except BaseException:
+        writer.result_set.discard()
+        raise
+    return parscale_case, result, writer.finish(result)

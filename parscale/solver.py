@@ -7,11 +7,13 @@ from typing import Mapping
 
 import numpy as np
 
-from parscale import kernels
+from parscale._lazy import lazy_module
 from parscale.errors import DivergenceError, InputError
 from parscale.grid import DEFAULT_SCHEME, discretisation
 from parscale.integrators import DEFAULT_INTEGRATOR, make_integrator
 from parscale.particles import Particles, per_particle
+
+kernels = lazy_module("parscale.kernels")  # numba: loaded where a compiled step runs
 
 _FLOAT = np.dtype(float)
 _SCALARS = (float, int, np.float64)  # exact types: bool, np.bool_ and others take the slow path

@@ -43,26 +43,34 @@ def test_parscale_example_runs_via_the_module_and_matches_crank(tmp_path):
     completed = run_module("run", PARSCALE_EXAMPLE, "--output", output)
     assert completed.returncode == 0, completed.stderr
     assert "progress:  50 %" in completed.stdout
-    surface = json.loads((output / "2" / "heat.json").read_text())["data"]["1"][NODES - 1]
+    surface = json.loads((output / "2.000000" / "heat.json").read_text())["data"]["1"][NODES - 1]
     assert abs(crank_surface(2.0) - 614.053) < 5e-4
     assert abs(surface - crank_surface(2.0)) < 0.01  # Crank series 614.053 K
     assert abs(surface - 614.053) < 0.01
-    # layout: one folder per output time, heat.json in the shape of the input's 0/heat.json
+    # ParScale's layout (src/input.cpp): one folder per output time named "%.6f", at the exact
+    # times, holding id.json, heat.json (the shape of the input's 0/heat.json) and heatAv.json,
+    # each with "name", "time" (QString::setNum(t, 'g', 5)) and "data"; nothing else
     folders = sorted((p.name for p in output.iterdir() if p.is_dir()), key=float)
-    assert folders == [str(k) for k in range(1, 11)]
+    assert folders == [f"{k}.000000" for k in range(1, 11)]
     source = json.loads((PARSCALE_EXAMPLE / "0" / "heat.json").read_text())
     for name in folders:
+        assert sorted(p.name for p in (output / name).iterdir()) == ["heat.json", "heatAv.json",
+                                                                    "id.json"]
         written = json.loads((output / name / "heat.json").read_text())
-        assert written.keys() == source.keys() and written["name"] == source["name"]
+        assert set(written) == {"name", "time", "data"} and written["name"] == source["name"]
+        assert written["time"] == f"{float(name):g}"
+        assert json.loads((output / name / "id.json").read_text())["data"] == {"1": [1]}
         assert written["data"].keys() == source["data"].keys()
         for key in source["data"]:
             assert len(written["data"][key]) == len(source["data"][key])
             assert written["data"][key][-1] == source["data"][key][-1]
     # the paper's other times, surface vs Crank
     for time in (5, 8, 10):
-        value = json.loads((output / str(time) / "heat.json").read_text())["data"]["1"][-2]
+        value = json.loads((output / f"{time:.6f}" / "heat.json").read_text())["data"]["1"][-2]
         assert abs(value - crank_surface(time)) < 0.01
-    assert (output / "heat.vol_avg").is_file() and (output / "parscale_case.json").is_file()
+    assert (output / "heat.vol_avg").is_file() and not (output / "parscale_case.json").exists()
+    assert sorted(p.name for p in output.iterdir() if not p.is_dir()) == [
+        ".parscale_output.json", "heat.vol_avg"]
 
 
 def test_parscale_output_goes_into_the_case_folder_by_default(tmp_path):
@@ -70,7 +78,8 @@ def test_parscale_output_goes_into_the_case_folder_by_default(tmp_path):
     shutil.copytree(PARSCALE_EXAMPLE, folder)
     before = {name: (folder / "0" / name).read_bytes() for name in ("heat.json", "radius.json")}
     assert cli.main(["run", str(folder), "--quiet"]) == 0
-    assert (folder / "2" / "heat.json").is_file() and (folder / "10" / "heat.json").is_file()
+    assert (folder / "2.000000" / "heat.json").is_file()
+    assert (folder / "10.000000" / "heat.json").is_file()
     assert {name: (folder / "0" / name).read_bytes() for name in before} == before
     # the in.file path itself is accepted too
     assert cli.main(["run", str(folder / "in.file"), "-q", "-o", str(tmp_path / "again")]) == 0
@@ -81,7 +90,8 @@ def test_native_example_writes_csv_and_json_with_the_case_echoed(tmp_path, capsy
     assert cli.main(["run", str(NATIVE_EXAMPLE), "--output", str(output)]) == 0
     printed = capsys.readouterr().out
     assert printed.count("progress:") == 10 and "done: 2000 steps" in printed
-    assert files_under(output) == ["profiles.csv", "result.json", "series.csv"]
+    assert files_under(output) == [".parscale_output.json", "profiles.csv", "result.json",
+                                   "series.csv"]
     document = json.loads((output / "result.json").read_text())
     assert document["case"] == Case.load(NATIVE_EXAMPLE).to_dict()
     assert document["profiles"]["times"] == [2.0, 5.0, 8.0, 10.0]
@@ -109,8 +119,8 @@ def test_native_default_output_folder_and_json_case(tmp_path, monkeypatch):
     path = tmp_path / "cooling.json"
     path.write_text(json.dumps(case.to_dict()))
     assert cli.main(["run", str(path), "-q"]) == 0
-    assert files_under(tmp_path / "cooling_output") == ["profiles.csv", "result.json",
-                                                        "series.csv"]
+    assert files_under(tmp_path / "cooling_output") == [".parscale_output.json", "profiles.csv",
+                                                        "result.json", "series.csv"]
 
 
 # ---------------------------------------------------------------------- bad input
@@ -193,7 +203,7 @@ def test_unstable_integrator_stops_with_its_limit_and_writes_nothing(tmp_path, c
     text = NATIVE_EXAMPLE.read_text().replace('name = "bdf2"', 'name = "explicit_euler"')
     path = tmp_path / "unstable.toml"
     path.write_text(text.replace("time_step = 0.005", "time_step = 0.5"))
-    assert cli.main(["run", str(path), "-o", str(tmp_path / "out")]) == 3
+    assert cli.main(["run", str(path), "-o", str(tmp_path / "out")]) == 1
     assert "stability limit" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 

@@ -227,9 +227,18 @@ def test_output_times_and_folder_names():
     assert parscale_public.output_times(0.1, 0.35) == [0.1, 0.2, 0.3]
     assert parscale_public.output_times(0.02, 0.0501) == [0.02, 0.04]
     assert parscale_public.output_times(1.0, 3.0) == [1.0, 2.0, 3.0]
-    assert parscale_public.time_folder_name(3 * 0.1) == "0.3"
-    assert parscale_public.time_folder_name(2.0) == "2"
-    assert parscale_public.time_folder_name(1e-5) == "1e-05"
+    # ParScale's sprintf("%.6f") at the exact times (its own drift to 3.010000 is not copied)
+    assert parscale_public.time_folder_name(3 * 0.1) == "0.300000"
+    assert parscale_public.time_folder_name(2.0) == "2.000000"
+    assert parscale_public.time_folder_name(1e-5) == "0.000010"
+    assert parscale_public.time_value(2.0) == "2" and parscale_public.time_value(0.3) == "0.3"
+
+
+def test_output_steps_that_parscale_names_could_not_tell_apart_are_refused(folder):
+    edit_in_file(folder, "control outputTimeStep 1", "control outputTimeStep 4e-7")
+    edit_in_file(folder, "control run 10", "control run 2e-6")
+    with pytest.raises(InputError, match="outputTimeStep"):
+        parscale_public.load(folder)
 
 
 def test_two_particles_written_back_in_the_input_shape(folder, tmp_path):
@@ -241,7 +250,7 @@ def test_two_particles_written_back_in_the_input_shape(folder, tmp_path):
     loaded, result, written = parscale_public.run(folder, tmp_path / "out")
     assert loaded.particle_ids == ("0", "7")
     folders = sorted(p.name for p in (tmp_path / "out").iterdir() if p.is_dir())
-    assert folders == ["1", "2"]
+    assert folders == ["1.000000", "2.000000"]
     for name in folders:
         document = json.loads((tmp_path / "out" / name / "heat.json").read_text())
         assert document["name"] == "heat"
@@ -251,7 +260,7 @@ def test_two_particles_written_back_in_the_input_shape(folder, tmp_path):
             assert document["data"][key][-1] == values[-1]  # the boundary value, unchanged
         average = json.loads((tmp_path / "out" / name / "heatAv.json").read_text())
         assert set(average["data"]) == set(heat_in)
-    out = json.loads((tmp_path / "out" / "2" / "heat.json").read_text())["data"]
+    out = json.loads((tmp_path / "out" / "2.000000" / "heat.json").read_text())["data"]
     assert out["7"][NODES - 1] > 350.0 and out["7"][NODES - 1] < 600.0
     assert (folder / "0" / "heat.json").read_text() == json.dumps({"name": "heat",
                                                                   "data": heat_in})
@@ -265,5 +274,5 @@ def test_lumped_scheme_takes_the_volume_average_and_writes_uniform_profiles(fold
     expected = 800.0 + 100.0 * shells[0] / shells.sum()
     assert loaded.case.initial_temperature.tolist() == [pytest.approx(expected)]
     parscale_public.write_results(loaded, simulate(loaded.case), tmp_path / "out")
-    values = json.loads((tmp_path / "out" / "2" / "heat.json").read_text())["data"]["1"]
+    values = json.loads((tmp_path / "out" / "2.000000" / "heat.json").read_text())["data"]["1"]
     assert len(values) == NODES + 1 and len(set(values[:NODES])) == 1 and values[-1] == 300.0
