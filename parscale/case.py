@@ -81,13 +81,20 @@ _TOP_OPTIONAL = ("title",)
 
 # ---------------------------------------------------------------------- value helpers
 def _reject_bools(value, field: str) -> None:
+    """Booleans and strings are not numbers (numpy would read True as 1.0 and "1.0" as 1.0)."""
     if isinstance(value, (bool, np.bool_)):
         raise InputError(field, f"must be a number, got the boolean {value!r}")
+    if isinstance(value, (str, bytes)):
+        raise InputError(field, f"must be a number, got the string {_preview(value)}")
     if isinstance(value, (list, tuple)):
         for item in value:
             _reject_bools(item, field)
-    elif isinstance(value, np.ndarray) and value.dtype.kind == "b":
-        raise InputError(field, "must be numbers, got booleans")
+    elif isinstance(value, np.ndarray) and value.dtype.kind in "bUSO":
+        if value.dtype.kind == "O":
+            for item in value.flat:
+                _reject_bools(item, field)
+        else:
+            raise InputError(field, f"must be numbers, got {value.dtype.kind == 'b' and 'booleans' or 'strings'}")
 
 
 def _float_array(value, field: str) -> np.ndarray:
@@ -150,6 +157,47 @@ def _compact(array: np.ndarray | None):
     return array.tolist()
 
 
+#: more steps than this are refused (a time step of 1e-300 s would never finish)
+MAX_STEPS = 1e9
+
+
+def memory_estimate(count: int, nodes: int, outputs: int = 1) -> float:
+    """Bytes a run of ``count`` particles x ``nodes`` needs, about: the state and the
+    integrators' buffers (~8 arrays of nodes x particles), the profiles kept at the output
+    times, the per-particle constants and the capped series (3 x SERIES_VALUES)."""
+    return 8.0 * count * (nodes * (8 + outputs) + 24) + 3 * 8.0 * SERIES_VALUES
+
+
+def available_memory() -> float:
+    """Bytes of memory available now (MemAvailable; the cgroup limit where lower)."""
+    available = math.inf
+    try:
+        with open("/proc/meminfo") as stream:
+            for line in stream:
+                if line.startswith("MemAvailable:"):
+                    available = float(line.split()[1]) * 1024
+                    break
+    except OSError:
+        pass
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(path).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit():
+            available = min(available, float(text))
+    return available
+
+
+def _check_memory(count: int, nodes: int, outputs: int) -> None:
+    need, have = memory_estimate(count, nodes, outputs), available_memory()
+    if need > have:
+        raise InputError("particles.count", f"{count} particles x {nodes} nodes x {outputs} "
+                                            f"output times need about {need / 2**30:.3g} GiB, "
+                                            f"{have / 2**30:.3g} GiB are available; allowed: "
+                                            f"fewer particles, nodes or output times")
+
+
 # ---------------------------------------------------------------------- the case
 @dataclasses.dataclass(frozen=True, eq=False)
 class Case:
@@ -183,11 +231,13 @@ class Case:
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         count = _integer(self.count, "particles.count", 1)
         put("count", count)
+        nodes = _integer(self.nodes, "grid.nodes", 3)
+        _check_memory(count, nodes, int(np.size(self.output_times)))
         put("radius", _per_particle(self.radius, "particles.radius", count))
         put("conductivity", _per_particle(self.conductivity, "particles.conductivity", count))
         put("density", _per_particle(self.density, "particles.density", count))
         put("heat_capacity", _per_particle(self.heat_capacity, "particles.heat_capacity", count))
-        put("nodes", _integer(self.nodes, "grid.nodes", 3))
+        put("nodes", nodes)
         put("scheme", _choice(self.scheme, "grid.scheme", SCHEMES))
         put("integrator", _choice(self.integrator, "integrator.name", INTEGRATORS))
         put("time_step", _number(self.time_step, "integrator.time_step", minimum=0.0))
@@ -197,6 +247,12 @@ class Case:
         self._check_surface()
         end_time = _number(self.end_time, "end_time", minimum=0.0)
         put("end_time", end_time)
+        steps = end_time / self.time_step
+        if steps > MAX_STEPS:
+            raise InputError("integrator.time_step", f"{self.time_step:g} s would take {steps:.3g} "
+                                                     f"steps to end_time = {end_time:g} s; "
+                                                     f"allowed: >= end_time / {MAX_STEPS:.0e} = "
+                                                     f"{end_time / MAX_STEPS:.3g} s")
         times = _float_array(self.output_times, "output_times")
         if times.ndim != 1 or times.size == 0:
             raise InputError("output_times", "needs a non-empty list of times in (0, end_time]")
@@ -547,6 +603,15 @@ def _save_checkpoint(path, data: dict) -> None:
 def _load_checkpoint(path, fingerprint: str) -> dict | None:
     if path is None or not Path(path).exists():
         return None
+    try:
+        return _read_checkpoint(path, fingerprint)
+    except Exception as error:  # noqa: BLE001 - any damage: zip, npz keys, shapes, pickles
+        raise InputError("checkpoint", f"{path} is damaged ({type(error).__name__}: "
+                                       f"{str(error)[:120]}); delete it (or rerun with "
+                                       f"--restart) to start the run over") from None
+
+
+def _read_checkpoint(path, fingerprint: str) -> dict | None:
     with np.load(path, allow_pickle=False) as stored:
         if str(stored["fingerprint"]) != fingerprint:
             return None

@@ -137,6 +137,13 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
         raise InputError("case", f"{folder} is not a ParScale case folder (no {IN_FILE})")
     commands = _parse_in_file(folder / IN_FILE)
     nodes, count = commands["nodes"], commands["count"]
+    from parscale.case import _check_memory  # before 0/*.json is read into memory
+
+    try:
+        _check_memory(count, nodes, 1)
+    except InputError as error:
+        raise InputError(f"{IN_FILE}:particle_data number_particles",
+                         str(error).split(": ", 1)[1]) from None
     equation = commands["equation"]
     ids, radius = _read_radius(folder, count)
     profile, boundary = _read_field(folder, equation, ids, nodes)

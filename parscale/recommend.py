@@ -21,6 +21,7 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 
 import numpy as np
 
@@ -55,9 +56,14 @@ class Recommendation:
                 f"{self.note}")
 
 
+def _default_end(biot: float) -> float:
+    """The Fourier number by which the lumped estimate has decayed to 1 %."""
+    return math.log(100.0) / (1.5 * biot) + 1.0
+
+
 def _fourier_samples(biot: float, fourier_end: float | None) -> np.ndarray:
     if fourier_end is None:  # until the lumped estimate has decayed to 1 %
-        fourier_end = math.log(100.0) / (1.5 * biot) + 1.0
+        fourier_end = _default_end(biot)
     start = min(1e-2, fourier_end / 10)
     return np.unique(np.concatenate([np.geomspace(start, fourier_end, 40), [fourier_end]]))
 
@@ -95,8 +101,16 @@ def recommend(biot: float, tolerance: float = 1e-3, fourier_end: float | None = 
         raise InputError("biot", f"must be in (0, 1000], got {biot!r}")
     if not (isinstance(tolerance, (int, float)) and 1e-9 <= tolerance < 1):
         raise InputError("tolerance", f"must be in [1e-9, 1), got {tolerance!r}")
-    if fourier_end is not None and not (math.isfinite(fourier_end) and fourier_end > 0):
-        raise InputError("fourier_end", f"must be > 0, got {fourier_end!r}")
+    if fourier_end is not None and not (isinstance(fourier_end, (int, float))
+                                        and math.isfinite(fourier_end) and fourier_end > 0):
+        raise InputError("fourier_end", f"must be a finite number > 0, got {fourier_end!r}")
+    if fourier_end is not None and fourier_end > 1e3 * _default_end(biot):
+        # the error only counts theta >= 1 %, reached near the default end: beyond a thousand
+        # times that there is nothing left to resolve, and the step ladder cannot cover it
+        raise InputError("fourier_end", f"{fourier_end:g} is far past the cooling (theta < 1 % "
+                                        f"from about Fo = {_default_end(biot):.3g} at Bi = "
+                                        f"{biot:g}); allowed: (0, {1e3 * _default_end(biot):.3g}]"
+                                        f" (or leave it out)")
     fourier = _fourier_samples(biot, fourier_end)
     lumped_error = _model_error(biot, fourier, "lumped", 1)
     if lumped_error <= tolerance:
@@ -117,11 +131,17 @@ def recommend(biot: float, tolerance: float = 1e-3, fourier_end: float | None = 
     step_error, step = math.inf, time_scale
     for fraction in (0.3, 0.1, 0.03, 0.01, 0.003, 0.001):
         step = fraction * time_scale
-        if fourier[-1] / step > 20000:
+        if fourier[-1] / step > 20000 and math.isfinite(step_error):
             break
         step_error = _time_only_error(biot, fourier, scheme, nodes, step)
         if step_error <= tolerance / 2:
             break
+    if not step_error <= tolerance / 2:
+        raise InputError("fourier_end", f"over Fo = {fourier[-1]:.3g} no step of the ladder keeps "
+                                        f"the time error below {tolerance / 2:g} within 20000 "
+                                        f"steps (smallest tried: {step:.3g} R^2/a, time error "
+                                        f"{step_error:.2g}); allowed: a shorter span or a larger "
+                                        f"tolerance")
     note = ("Bi <= 0.1: intra-particle gradients are small" if biot <= 0.1 else
             "intra-particle gradients matter: resolve them")
     return Recommendation(model, scheme, nodes, error, "bdf2", step, step_error, lumped_error,
@@ -161,9 +181,13 @@ def main(args) -> int:
     """CLI entry: ``python -m parscale recommend --biot 2 --tolerance 1e-3``. ``args`` is an
     argparse namespace from :func:`add_arguments` or a list of command-line strings."""
     if not isinstance(args, argparse.Namespace):
-        parser = argparse.ArgumentParser(prog="parscale recommend")
+        parser = argparse.ArgumentParser(prog="parscale recommend", allow_abbrev=False)
         add_arguments(parser)
         args = parser.parse_args(args)
-    result = recommend(args.biot, args.tolerance, args.fourier_end)
+    try:
+        result = recommend(args.biot, args.tolerance, args.fourier_end)
+    except InputError as error:  # a refusal is a message, exit 2
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     print(json.dumps(dataclasses.asdict(result), indent=1) if args.json else result.describe())
     return 0
