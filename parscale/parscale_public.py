@@ -751,9 +751,12 @@ class ParScaleWriter:
         staging = self.result_set.staging
         entries = list(self.entries)
         if case.write_volume_average:
-            # ParScale's "%g \t %g" lines: time, mean over the particles of the volume average
-            lines = [f"{t:g} \t {float(np.mean(m)):g} \n"
-                     for t, m in zip(result.series_time, result.mean_temperature)]
+            # ParScale's "%g \t %g" lines: time, mean over the particles of the volume average,
+            # every timeStep
+            # (a run that stepped output to output recomputes them exactly, up to 1e5 lines)
+            series = volume_average_series(case) \
+                if result.steps < _steps(case.case) <= 100_000 else (result.series_time, np.mean(result.mean_temperature, axis=1))
+            lines = [f"{t:g} \t {float(m):g} \n" for t, m in zip(*series)]
             (staging / f"{name}.vol_avg").write_text("".join(lines))
             entries.append(f"{name}.vol_avg")
         if self.extras:
@@ -768,6 +771,56 @@ class ParScaleWriter:
         self.result_set.commit(entries, {"source": str(case.folder), "writer": "parscale",
                                          "layout": "ParScale-PUBLIC time folders"})
         return [self.target / entry for entry in sorted(entries)]
+
+
+def _steps(case: Case) -> int:
+    return max(1, math.ceil(case.end_time / case.time_step - 1e-9))
+
+
+def volume_average_series(parscale_case: "ParScaleCase") -> tuple[np.ndarray, np.ndarray]:
+    """(times k timeStep from 0 to the end, mean over the particles of the volume-averaged
+    temperature) without the per-particle solve: the equations are linear and particles with
+    the same radius, material and alpha share one operator, so each group's mean profile
+    evolves as one particle with the group's mean initial profile and mean surface data. One
+    representative per group, stepped at timeStep (exact in time with the exponential)."""
+    from parscale.particles import Particles
+    from parscale.solver import ParticleHeatSolver
+
+    case = parscale_case.case
+    surface = case.surface_data()
+    count = case.count
+    alpha = np.broadcast_to(np.asarray(surface["heat_transfer_coefficient"], float), (count,))
+    fluid = np.broadcast_to(np.asarray(surface["fluid_temperature"], float), (count,))
+    heat = np.broadcast_to(np.asarray(surface["heat_rate"], float), (count,))
+    keys = np.stack([case.radius, case.conductivity, case.density, case.heat_capacity, alpha])
+    if all(float(np.ptp(row)) == 0.0 for row in keys):
+        inverse = np.zeros(count, dtype=np.int64)
+        unique = keys[:, :1]
+    else:
+        unique, inverse = np.unique(keys, axis=1, return_inverse=True)
+        inverse = inverse.ravel()
+    groups = unique.shape[1]
+    weights = np.bincount(inverse, minlength=groups).astype(float)
+    initial = np.asarray(case.initial_temperature, float)
+    if initial.ndim == 1:
+        initial = np.broadcast_to(initial, (case.nodes, count)) if case.scheme != "lumped" \
+            else initial[None, :]
+    means = np.stack([np.bincount(inverse, row, groups) for row in initial]) / weights
+    particles = Particles.create(groups, *unique[:4])
+    solver = ParticleHeatSolver(particles, nodes=case.nodes, scheme=case.scheme,
+                                integrator=case.integrator,
+                                initial_temperature=means if case.scheme != "lumped"
+                                else means[0])
+    group_surface = dict(heat_transfer_coefficient=unique[4],
+                         fluid_temperature=np.bincount(inverse, fluid, groups) / weights,
+                         heat_rate=np.bincount(inverse, heat, groups) / weights)
+    steps = _steps(case)
+    times, values = [0.0], [float(weights @ solver.mean_temperature) / count]
+    for index in range(1, steps + 1):
+        solver.step(case.end_time / steps, **group_surface)
+        times.append(case.end_time * index / steps)
+        values.append(float(weights @ solver.mean_temperature) / count)
+    return np.array(times), np.array(values)
 
 
 def _plain(value):

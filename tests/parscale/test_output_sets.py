@@ -289,3 +289,25 @@ def test_recommend_refusals_are_messages(capsys):
         recommend.main(["--bio", "2"])
     assert stop.value.code == 2
     assert cli.main(["run", str(NATIVE_EXAMPLE), "--overw"]) == 2
+
+
+def test_volume_average_lines_every_time_step_match_the_per_particle_means(case_folder):
+    """heat.vol_avg has ParScale's line per timeStep although the solve stepped output to
+    output; two particle groups (radius, T_f) checked against a BDF2 run at timeStep."""
+    text = (case_folder / "in.file").read_text().replace("number_particles 1",
+                                                         "number_particles 3")
+    (case_folder / "in.file").write_text(text.replace("control run 10", "control run 2"))
+    heat = {"1": [800.0] * 25 + [300.0], "2": [700.0] * 25 + [350.0],
+            "3": [600.0] * 25 + [300.0]}
+    (case_folder / "0" / "heat.json").write_text(json.dumps({"name": "heat", "data": heat}))
+    (case_folder / "0" / "radius.json").write_text(json.dumps(
+        {"name": "radius", "data": {"1": [5e-3], "2": [5e-3], "3": [3e-3]}}))
+    assert cli.main(["run", str(case_folder), "-q"]) == 0
+    lines = np.loadtxt(case_folder / "heat.vol_avg")
+    assert lines.shape == (201, 2) and lines[1, 0] == pytest.approx(0.01)
+    reference = parscale_public.load(case_folder, integrator="bdf2")
+    from parscale.case import simulate
+    series = simulate(reference.case)
+    means = np.mean(series.mean_temperature, axis=1)
+    np.testing.assert_allclose(lines[:, 0], series.series_time, atol=1e-12)
+    np.testing.assert_allclose(lines[:, 1], means, rtol=2e-5)  # %g: 6 digits; BDF2's error
