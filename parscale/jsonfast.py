@@ -83,6 +83,7 @@ class Prefixes:
         self.offsets = np.zeros(len(encoded) + 1, dtype=np.int64)
         np.cumsum([len(item) for item in encoded], out=self.offsets[1:])
         self.joined = np.frombuffer(b"".join(encoded), dtype=np.uint8)
+        self.buffers: dict[int, np.ndarray] = {}  # reused output buffers (no page faults)
 
 
 def table(prefixes: "list[str] | Prefixes", values: np.ndarray) -> bytes | memoryview:
@@ -96,8 +97,10 @@ def table(prefixes: "list[str] | Prefixes", values: np.ndarray) -> bytes | memor
     if not isinstance(prefixes, Prefixes):
         prefixes = Prefixes(prefixes)
     rows, columns = values.shape
-    buffer = np.empty(int(prefixes.offsets[-1]) + values.size * 24 + rows * 3 + 16,
-                      dtype=np.uint8)
+    size = int(prefixes.offsets[-1]) + values.size * 24 + rows * 3 + 16
+    buffer = prefixes.buffers.get(columns)
+    if buffer is None or buffer.size < size:
+        buffer = prefixes.buffers[columns] = np.empty(size, dtype=np.uint8)
     used = library.format_table(prefixes.joined.ctypes.data, prefixes.offsets.ctypes.data,
                                 values.ctypes.data, rows, columns, buffer.ctypes.data)
-    return memoryview(buffer[:used])  # bytes-like, no copy
+    return memoryview(buffer[:used])  # bytes-like, no copy: valid until the next call

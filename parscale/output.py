@@ -23,6 +23,11 @@ Two shapes of result:
   is refused with their names.
 
 Interrupted runs keep their checkpoint inside the staging folder, so a rerun continues.
+
+Nothing is fsynced: a killed process never leaves a mixed set (renames are atomic), and an
+fsync on ext4 would force the writeback of every staged byte (600 MB for 1e5 particles x 10
+output times) before the run could end; after a power loss the file system's own ordering
+decides what survives.
 """
 from __future__ import annotations
 
@@ -153,7 +158,6 @@ class ResultSet:
         document = dict(manifest or {}, entries=sorted(entries))
         with open(self.staging / MANIFEST, "w") as stream:
             json.dump(document, stream, indent=1)
-        _sync_tree(self.staging)
         os.replace(self.staging / MANIFEST, self.staging / JOURNAL)  # the set is complete
         self._finish()
 
@@ -193,15 +197,3 @@ class ResultSet:
         os.replace(journal, self.target / MANIFEST)
         shutil.rmtree(self.old)
         shutil.rmtree(self.staging)
-
-
-def _sync_tree(folder: Path) -> None:
-    """fsync the staged folders (their entries) before the set is declared complete. The data
-    files themselves are not fsynced one by one (1e5 particles x 10 outputs are 600 MB: seconds
-    of waiting for the disk); a killed process never leaves a mixed set either way."""
-    for root, _, _ in os.walk(folder):
-        descriptor = os.open(root, os.O_RDONLY)
-        try:
-            os.fsync(descriptor)
-        finally:
-            os.close(descriptor)

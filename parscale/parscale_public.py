@@ -717,31 +717,32 @@ class ParScaleWriter:
         from parscale import jsonfast
 
         case, name = self.case, self.case.equation
+        if not case.write_json:
+            return
+        folder_name = time_folder_name(time)
         temperature = solver.temperature  # nodes (or 1: lumped) x particles
         if temperature.shape[0] != case.case.nodes:
             temperature = np.repeat(temperature, case.case.nodes, axis=0)
         mean = solver.mean_temperature
-        folder_name = time_folder_name(time)
-        if not case.write_json:
-            return
         folder = self.result_set.staging / folder_name
         folder.mkdir(exist_ok=True)
         if self._prefixes is None:
             self._prefixes = jsonfast.Prefixes([f'"{key}": [' for key in case.particle_ids])
         if self._id_text is None:
             ids = np.array([[int(key)] for key in case.particle_ids], dtype=float)
-            self._id_text = jsonfast.table(self._prefixes, ids)
+            self._id_text = bytes(jsonfast.table(self._prefixes, ids))
         table = np.empty((case.case.count, case.case.nodes + 1))
         table[:, :-1] = temperature.T
         table[:, -1] = case.boundary_values
-        files = {"id": self._id_text, name: jsonfast.table(self._prefixes, table),
-                 f"{name}Av": jsonfast.table(self._prefixes, mean[:, None])}
+        write = lambda stem, text: self._write_document(  # noqa: E731
+            folder / f"{stem}.json", stem, time, text)  # right away: buffers are reused
+        write("id", self._id_text)
+        write(name, jsonfast.table(self._prefixes, table))
+        write(f"{name}Av", jsonfast.table(self._prefixes, mean[:, None]))
         if case.write_debug or self.extras:
             rate = solver.surface_heat_rate + np.asarray(case.case.surface_data()["heat_rate"])
-            files[f"{name}Flux"] = jsonfast.table(self._prefixes,
-                                                  np.broadcast_to(rate, (case.case.count,))[:, None])
-        for stem, text in files.items():
-            self._write_document(folder / f"{stem}.json", stem, time, text)
+            write(f"{name}Flux", jsonfast.table(
+                self._prefixes, np.broadcast_to(rate, (case.case.count,))[:, None]))
         if folder_name not in self.entries:
             self.entries.append(folder_name)
 
@@ -782,7 +783,8 @@ def volume_average_series(parscale_case: "ParScaleCase") -> tuple[np.ndarray, np
     temperature) without the per-particle solve: the equations are linear and particles with
     the same radius, material and alpha share one operator, so each group's mean profile
     evolves as one particle with the group's mean initial profile and mean surface data. One
-    representative per group, stepped at timeStep (exact in time with the exponential)."""
+    representative per group, stepped at timeStep with the exponential integrator's exact
+    propagator (the only integrator a run that stepped output to output has)."""
     from parscale.particles import Particles
     from parscale.solver import ParticleHeatSolver
 
@@ -815,12 +817,27 @@ def volume_average_series(parscale_case: "ParScaleCase") -> tuple[np.ndarray, np
                          fluid_temperature=np.bincount(inverse, fluid, groups) / weights,
                          heat_rate=np.bincount(inverse, heat, groups) / weights)
     steps = _steps(case)
-    times, values = [0.0], [float(weights @ solver.mean_temperature) / count]
-    for index in range(1, steps + 1):
-        solver.step(case.end_time / steps, **group_surface)
-        times.append(case.end_time * index / steps)
-        values.append(float(weights @ solver.mean_temperature) / count)
-    return np.array(times), np.array(values)
+    step = case.end_time / steps
+    biot = group_surface["heat_transfer_coefficient"] * solver._radius_over_conductivity
+    source = biot * group_surface["fluid_temperature"] \
+        + group_surface["heat_rate"] * solver._inverse_flux_scale
+    grid, integrator = solver.grid, solver.integrator
+    mean_row = grid.heat_weights / grid.uniform_content  # mean = mean_row @ state (linear)
+    values = np.zeros(steps + 1)
+    m = grid.state_size
+    for group in range(groups):
+        # y_{k+1} = E y_k + e s with the exact step propagator of the group (exponential)
+        propagator = integrator._propagator(float(step * solver._kappa[group]),
+                                            float(biot[group]))
+        matrix, offset = propagator[:m, :m], propagator[:m, m] * source[group]
+        state = solver.state[:, group].copy()
+        column = np.empty(steps + 1)
+        column[0] = mean_row @ state
+        for index in range(1, steps + 1):
+            state = matrix @ state + offset
+            column[index] = mean_row @ state
+        values += weights[group] / count * column
+    return case.end_time * np.arange(steps + 1) / steps, values
 
 
 def _plain(value):
