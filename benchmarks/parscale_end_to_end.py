@@ -5,7 +5,9 @@
         [--nodes 10 25] [--repeats 3] [--work /tmp/parscale_e2e]
 
 Prints, per (particles, nodes): the median wall time of the whole process (start-up, reading,
-solving, writing), the solve time the run reports, and the mean relative error against Crank's
+solving, writing), its CPU time (user + system: the process is single-threaded, so on a busy
+shared machine this is what its wall time would be on an idle one), the solve time the run
+reports (stepping and streaming the time folders), and the mean relative error against Crank's
 series at t = 2, 5, 8, 10 s over all nodes and particles (the error ParScale's race quotes).
 The ParScale C++ figures to compare with are in issue 14 / benchmarks/README.md (56.6 s at 1e4 x
 25 nodes, 558 s at 1e5 x 25, 0.39 s at 1 particle).
@@ -14,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
+import resource
 import shutil
 import statistics
 import subprocess
@@ -68,18 +72,21 @@ def error(folder: Path, nodes: int) -> float:
     return float(np.mean(errors))
 
 
-def run_once(folder: Path, extra: list[str]) -> tuple[float, float]:
+def run_once(folder: Path, extra: list[str]) -> tuple[float, float, float]:
     for child in folder.iterdir():  # results of the previous repeat (this script made them)
         if child.is_dir() and re.fullmatch(r"\d+\.\d{6}", child.name):
             shutil.rmtree(child)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     begin = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "parscale", "run", str(folder), "--overwrite",
                            *extra], cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - begin
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if done.returncode != 0:
         raise SystemExit(f"parscale failed ({done.returncode}):\n{done.stdout}\n{done.stderr}")
     match = re.search(r"solve ([0-9.]+) s", done.stdout)
-    return wall, float(match.group(1)) if match else float("nan")
+    return wall, cpu, float(match.group(1)) if match else float("nan")
 
 
 def main() -> int:
@@ -91,18 +98,22 @@ def main() -> int:
     parser.add_argument("--extra", nargs=argparse.REMAINDER, default=[],
                         help="further arguments for 'parscale run'")
     args = parser.parse_args()
-    print(f"{'particles':>9} {'nodes':>5} {'wall [s]':>9} {'solve [s]':>9} {'error':>9}")
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(f"{'particles':>9} {'nodes':>5} {'wall [s]':>9} {'CPU [s]':>8} {'solve [s]':>9} "
+          f"{'error':>9}")
     for count in args.counts:
         for nodes in args.nodes:
             folder = args.work / f"table6_{count}x{nodes}"
             make_case(folder, count, nodes)
-            walls, solves = [], []
+            walls, cpus, solves = [], [], []
             for _ in range(args.repeats):
-                wall, solve = run_once(folder, args.extra)
+                wall, cpu, solve = run_once(folder, args.extra)
                 walls.append(wall)
+                cpus.append(cpu)
                 solves.append(solve)
             print(f"{count:9d} {nodes:5d} {statistics.median(walls):9.3f} "
-                  f"{statistics.median(solves):9.3f} {error(folder, nodes):9.2e}", flush=True)
+                  f"{statistics.median(cpus):8.3f} {statistics.median(solves):9.3f} "
+                  f"{error(folder, nodes):9.2e}", flush=True)
             shutil.rmtree(folder)
     return 0
 

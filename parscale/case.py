@@ -535,8 +535,11 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
 
     def save(next_position) -> None:
         if checkpoint is not None:
+            outputs_done = sum(1 for _, stop, _ in intervals[:next_position[0]]
+                               if stop in is_output)
             _save_checkpoint(checkpoint, dict(
                 fingerprint=fingerprint, position=next_position, done=done,
+                output_count=outputs_done,
                 initial_heat=initial_heat, solver=solver.checkpoint(),
                 series_time=series_time, means=means, surfaces=surfaces, centres=centres,
                 profiles=profiles, heat_rates=heat_rates))
@@ -544,36 +547,45 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
     next_report = progress_fraction * case.end_time * (1 + math.floor(
         solver.time / (progress_fraction * case.end_time) + 1e-9))
     last_save = _time.perf_counter()
-    for interval, (start, stop, steps) in enumerate(intervals):
-        if interval < position[0]:
-            continue
-        step = (stop - start) / steps
-        first = position[1] if interval == position[0] else 1
-        for index in range(first, steps + 1):
-            solver.step(step, **surface)
-            done += 1
-            now = stop if index == steps else start + index * step
-            if done % stride == 0 or (index == steps and stop in is_output):
-                record_series(now)
-            while progress is not None and now >= next_report * (1 - 1e-12) \
-                    and next_report <= case.end_time * (1 + 1e-12):
-                progress(now, case.end_time, _time.perf_counter() - started)
-                next_report += progress_fraction * case.end_time
-            if checkpoint is not None and index < steps \
-                    and _time.perf_counter() - last_save > checkpoint_seconds:
-                save((interval, index + 1))
+    interrupted = _catch_interrupt(checkpoint is not None)
+    try:
+        for interval, (start, stop, steps) in enumerate(intervals):
+            if interval < position[0]:
+                continue
+            step = (stop - start) / steps
+            first = position[1] if interval == position[0] else 1
+            for index in range(first, steps + 1):
+                solver.step(step, **surface)
+                done += 1
+                now = stop if index == steps else start + index * step
+                if done % stride == 0 or (index == steps and stop in is_output):
+                    record_series(now)
+                while progress is not None and now >= next_report * (1 - 1e-12) \
+                        and next_report <= case.end_time * (1 + 1e-12):
+                    progress(now, case.end_time, _time.perf_counter() - started)
+                    next_report += progress_fraction * case.end_time
+                if checkpoint is not None and index < steps and (
+                        interrupted or _time.perf_counter() - last_save > checkpoint_seconds):
+                    save((interval, index + 1))
+                    last_save = _time.perf_counter()
+                    if interrupted:  # Ctrl-C between two steps: the checkpoint is current
+                        raise KeyboardInterrupt
+            if stop in is_output:
+                if keep_profiles:
+                    profiles.append(solver.temperature.copy())
+                    heat_rates.append(solver.surface_heat_rate
+                                      + np.asarray(surface["heat_rate"]))
+                if on_output is not None:
+                    on_output(case.output_times.tolist().index(stop), stop, solver)
+            # at an output time: a checkpoint unless one was written within the last second
+            # (runs stepping output to output would spend more on checkpoints than on solving)
+            if interrupted or _time.perf_counter() - last_save >= min(1.0, checkpoint_seconds):
+                save((interval + 1, 1))
                 last_save = _time.perf_counter()
-        if stop in is_output:
-            if keep_profiles:
-                profiles.append(solver.temperature.copy())
-                heat_rates.append(solver.surface_heat_rate + np.asarray(surface["heat_rate"]))
-            if on_output is not None:
-                on_output(case.output_times.tolist().index(stop), stop, solver)
-        # at an output time: a checkpoint unless one was written within the last second
-        # (runs stepping output to output would spend more on checkpoints than on solving)
-        if _time.perf_counter() - last_save >= min(1.0, checkpoint_seconds):
-            save((interval + 1, 1))
-            last_save = _time.perf_counter()
+                if interrupted:
+                    raise KeyboardInterrupt
+    finally:
+        interrupted.restore()
     return Result(case=case, node_radius=np.array(solver.node_radius),
                   output_times=np.array(case.output_times), profiles=np.asarray(profiles),
                   series_time=np.asarray(series_time), mean_temperature=np.asarray(means),
@@ -584,13 +596,41 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
                   wall_time=_time.perf_counter() - started)
 
 
+class _catch_interrupt:
+    """While a run with a checkpoint steps, Ctrl-C (SIGINT) only sets a flag, so that the loop
+    saves a checkpoint between two steps and then raises KeyboardInterrupt (a signal in the
+    middle of a step could leave a half-updated state). Truthy once interrupted."""
+
+    def __init__(self, active: bool):
+        import signal
+        import threading
+
+        self.flag, self.previous = False, None
+        if active and threading.current_thread() is threading.main_thread() \
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        self.flag = True
+
+    def __bool__(self) -> bool:
+        return self.flag
+
+    def restore(self) -> None:
+        if self.previous is not None:
+            import signal
+            signal.signal(signal.SIGINT, self.previous)
+            self.previous = None
+
+
 def _save_checkpoint(path, data: dict) -> None:
     """Pickle-free, atomic: numpy's npz of flat keys, written to a temporary file and renamed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     flat = {"fingerprint": np.array(data["fingerprint"]),
             "position": np.array(data["position"]), "done": np.array(data["done"]),
-            "initial_heat": data["initial_heat"]}
+            "initial_heat": data["initial_heat"],
+            "output_count": np.array(data.get("output_count", 0))}
     for key, value in data["solver"].items():
         flat[f"solver.{key}"] = np.asarray(value)
     for key in ("series_time", "means", "surfaces", "centres", "profiles", "heat_rates"):

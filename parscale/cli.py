@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
 import sys
 import time as _time
 from pathlib import Path
@@ -158,10 +159,18 @@ def _run(args: argparse.Namespace) -> int:
         output = Path(args.output) if args.output else Path(f"{path.stem}_output")
         result_set = ResultSet(output, overwrite=args.overwrite)
         result_set.check()
-        result_set.begin(resume=_resume(result_set, args))
-        result = _simulate(simulate, case, args, result_set)
+        resume = _resume(result_set, args)
+        result_set.begin(resume=resume)
+        writer = NativeWriter(result_set.staging, case, source=path)
+        if resume:  # rows of output times after the checkpoint are written again
+            _trim_to_checkpoint(result_set)
+        else:
+            NativeWriter.truncate(result_set.staging, 0)
+        result = _simulate(simulate, case, args, result_set, on_output=writer.write,
+                           keep_profiles=False)
         begin = _time.perf_counter()
-        written = write_native(result, result_set.staging, source=path)
+        written = writer.finish(result)
+        (result_set.staging / NativeWriter.OFFSETS).unlink(missing_ok=True)
         result_set.commit([item.name for item in written], {"writer": "parscale",
                                                             "source": str(path)})
         written = [output / item.name for item in written]
@@ -183,6 +192,23 @@ def _resume(result_set, args: argparse.Namespace) -> bool:
     return False
 
 
+def _trim_to_checkpoint(result_set) -> None:
+    """Cut the streamed files back to the output times the checkpoint has (a kill between an
+    output's rows and its checkpoint would otherwise repeat them): the writer records the
+    files' sizes after each output time in :data:`NativeWriter.OFFSETS`."""
+    import numpy as np
+
+    path = result_set.checkpoint
+    try:
+        with np.load(path, allow_pickle=False) as stored:
+            done = int(stored["output_count"]) if "output_count" in stored.files else 0
+    except Exception as error:  # noqa: BLE001 - any damage
+        raise InputError("checkpoint", f"{path} is damaged ({type(error).__name__}: "
+                                       f"{str(error)[:120]}); delete it (or rerun with "
+                                       f"--restart) to start the run over") from None
+    NativeWriter.truncate(result_set.staging, done)
+
+
 def _simulate(simulate, case, args, result_set, **options):
     try:
         return simulate(case, progress=_progress(args.quiet), checkpoint=result_set.checkpoint,
@@ -202,63 +228,119 @@ def _announce(case, source: str, quiet: bool) -> None:
               f"end {case.end_time:g} s", flush=True)
 
 
-def write_native(result, output: str | Path, source: str | Path | None = None) -> list[Path]:
-    """Write a native run's CSV and JSON files under ``output``; returns the paths.
+class NativeWriter:
+    """A native run's files, streamed into ``folder`` (the staging folder of its result set):
 
-    Values are written at full precision (``repr``), about 1 us per value: a run of 1e5
-    particles x 10 nodes with two output times writes some 5e6 values in each format.
+    * ``profiles.csv`` (``time_s, particle, node, radius_m, temperature_K``) and
+      ``surface.csv`` (``time_s, particle, surface_heat_rate_W``) get their rows of each output
+      time as the solve reaches it (memory does not grow with the number of output times);
+    * ``series.csv`` and ``result.json`` (the case echoed, the series, the heat balance, where
+      the profiles are) at the end.
+
+    Numbers are ``'%.15g'`` (:mod:`parscale.jsonfast`: compiled, ~50 ns per value).
     """
-    from pyutils.io import write_json_atomic, write_text_atomic
 
-    output = Path(output)
-    case = result.case
-    nodes, count = result.node_radius.size, case.count
-    times = len(result.output_times)
-    radius_m = (result.node_radius[:, None] * case.radius[None, :]).ravel()  # node-major
-    profiles = _csv(["time_s", "particle", "node", "radius_m", "temperature_K"], [
-        np.repeat(result.output_times, nodes * count),
-        np.tile(np.arange(count), nodes * times),
-        np.tile(np.repeat(np.arange(nodes), count), times),
-        np.tile(radius_m, times),
-        result.profiles.ravel()])
-    samples = len(result.series_time)
-    series = _csv(["time_s", "particle", "mean_temperature_K", "surface_temperature_K",
-                   "centre_temperature_K"], [
-        np.repeat(result.series_time, count), np.tile(np.arange(count), samples),
-        result.mean_temperature.ravel(), result.surface_temperature.ravel(),
-        result.centre_temperature.ravel()])
-    document = {
-        "source": None if source is None else str(source),
-        "case": case.to_dict(),
-        "units": {"time": "s", "temperature": "K", "radius": "m", "heat": "J",
-                  "heat_rate": "W"},
-        "node_radius_fraction": result.node_radius,
-        "profiles": {"times": result.output_times, "layout": "times x nodes x particles",
-                     "temperature": result.profiles},
-        "series": {"times": result.series_time, "layout": "times x particles",
-                   "mean_temperature": result.mean_temperature,
-                   "surface_temperature": result.surface_temperature,
-                   "centre_temperature": result.centre_temperature},
-        "surface_heat_rate": {"times": result.output_times, "layout": "times x particles",
-                              "values": result.surface_heat_rate},
-        "heat_balance": {"stored_heat_change": result.stored_heat_change,
-                         "boundary_heat": result.boundary_heat,
-                         "max_abs_difference": float(np.max(np.abs(
-                             result.stored_heat_change - result.boundary_heat)))},
-        "run": {"steps": result.steps, "wall_time_s": result.wall_time},
-    }
-    indent = 1 if result.profiles.size + result.mean_temperature.size <= 10_000 else None
-    return [write_text_atomic(output / "profiles.csv", profiles),
-            write_text_atomic(output / "series.csv", series),
-            write_json_atomic(output / "result.json", document, indent=indent)]
+    OFFSETS = ".parscale_offsets"  # per output time: index, size of profiles.csv, surface.csv
+    STREAMED = ("profiles.csv", "surface.csv")
 
+    def __init__(self, folder: str | Path, case, source: str | Path | None = None):
+        self.folder, self.case, self.source = Path(folder), case, source
+        self._radius = None
 
-def _csv(header: list[str], columns: list[np.ndarray]) -> str:
-    """CSV text: integer columns as integers, float columns at full precision (repr)."""
-    lists = [column.tolist() for column in columns]
-    lines = [",".join(header)]
-    lines.extend(",".join(map(str, row)) for row in zip(*lists))
-    return "\n".join(lines) + "\n"
+    @classmethod
+    def truncate(cls, folder: Path, outputs: int) -> None:
+        """Keep the streamed rows of the first ``outputs`` output times only."""
+        sizes = [0, 0]
+        offsets = folder / cls.OFFSETS
+        if offsets.exists() and outputs > 0:
+            for line in offsets.read_text().splitlines():
+                index, *values = line.split()
+                if int(index) == outputs - 1:
+                    sizes = [int(v) for v in values]
+        for name, size in zip(cls.STREAMED, sizes):
+            path = folder / name
+            if path.exists():
+                if size == 0:
+                    path.unlink()
+                else:
+                    os.truncate(path, size)
+
+    def _append(self, name: str, header: str, rows) -> None:
+        from parscale import jsonfast
+
+        path = self.folder / name
+        fresh = not path.exists()
+        with open(path, "ab") as stream:
+            if fresh:
+                stream.write(header.encode())
+            stream.write(jsonfast.csv_rows(rows))
+
+    def write(self, index: int, time: float, solver) -> None:
+        case = self.case
+        temperature = solver.temperature  # nodes (1: lumped) x particles
+        nodes, count = temperature.shape
+        if self._radius is None:
+            self._radius = (np.asarray(solver.node_radius)[:, None]
+                            * case.radius[None, :]).ravel()
+        rows = np.empty((nodes * count, 5))
+        rows[:, 0] = time
+        rows[:, 1] = np.tile(np.arange(count), nodes)
+        rows[:, 2] = np.repeat(np.arange(nodes), count)
+        rows[:, 3] = self._radius
+        rows[:, 4] = temperature.ravel()
+        self._append("profiles.csv", "time_s,particle,node,radius_m,temperature_K\n", rows)
+        rate = solver.surface_heat_rate + np.asarray(case.surface_data()["heat_rate"])
+        surface = np.empty((count, 3))
+        surface[:, 0] = time
+        surface[:, 1] = np.arange(count)
+        surface[:, 2] = rate
+        self._append("surface.csv", "time_s,particle,surface_heat_rate_W\n", surface)
+        sizes = " ".join(str((self.folder / name).stat().st_size) for name in self.STREAMED)
+        with open(self.folder / self.OFFSETS, "a") as stream:
+            stream.write(f"{index} {sizes}\n")
+
+    def finish(self, result) -> list[Path]:
+        from parscale import jsonfast
+        from pyutils.io import write_json_atomic
+
+        case, count = self.case, self.case.count
+        samples = len(result.series_time)
+        series = np.empty((samples * count, 5))
+        series[:, 0] = np.repeat(result.series_time, count)
+        series[:, 1] = np.tile(np.arange(count), samples)
+        series[:, 2] = result.mean_temperature.ravel()
+        series[:, 3] = result.surface_temperature.ravel()
+        series[:, 4] = result.centre_temperature.ravel()
+        with open(self.folder / "series.csv", "wb") as stream:
+            stream.write(b"time_s,particle,mean_temperature_K,surface_temperature_K,"
+                         b"centre_temperature_K\n")
+            stream.write(jsonfast.csv_rows(series))
+        document = {
+            "source": None if self.source is None else str(self.source),
+            "case": case.to_dict(),
+            "units": {"time": "s", "temperature": "K", "radius": "m", "heat": "J",
+                      "heat_rate": "W"},
+            "node_radius_fraction": result.node_radius,
+            "profiles": {"times": result.output_times, "file": "profiles.csv",
+                         "columns": ["time_s", "particle", "node", "radius_m", "temperature_K"]},
+            "surface_heat_rate": {"times": result.output_times, "file": "surface.csv",
+                                  "columns": ["time_s", "particle", "surface_heat_rate_W"]},
+            "series": {"times": result.series_time, "layout": "times x particles",
+                       "file": "series.csv"},
+            "heat_balance": {"stored_heat_change": result.stored_heat_change,
+                             "boundary_heat": result.boundary_heat,
+                             "max_abs_difference": float(np.max(np.abs(
+                                 result.stored_heat_change - result.boundary_heat)))},
+            "run": {"steps": result.steps, "wall_time_s": result.wall_time},
+        }
+        if count <= 1000:  # small runs: the series in the JSON too, as before
+            document["series"].update(mean_temperature=result.mean_temperature,
+                                      surface_temperature=result.surface_temperature,
+                                      centre_temperature=result.centre_temperature)
+        write_json_atomic(self.folder / "result.json", document,
+                          indent=1 if count <= 1000 else None)
+        return [self.folder / name for name in ("profiles.csv", "surface.csv", "series.csv",
+                                                "result.json")]
 
 
 # ---------------------------------------------------------------------- recommend

@@ -70,6 +70,9 @@ def _load():
             library.format_table.restype = ctypes.c_int64
             library.format_table.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
                                              ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p]
+            library.format_csv.restype = ctypes.c_int64
+            library.format_csv.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64,
+                                           ctypes.c_void_p]
             _library = library
     return _library
 
@@ -104,3 +107,23 @@ def table(prefixes: "list[str] | Prefixes", values: np.ndarray) -> bytes | memor
     used = library.format_table(prefixes.joined.ctypes.data, prefixes.offsets.ctypes.data,
                                 values.ctypes.data, rows, columns, buffer.ctypes.data)
     return memoryview(buffer[:used])  # bytes-like, no copy: valid until the next call
+
+
+_csv_buffer = np.empty(0, dtype=np.uint8)
+
+
+def csv_rows(values: np.ndarray) -> bytes | memoryview:
+    """CSV text of a 2-D float array, ``'%.15g'`` numbers (integers without a point), one
+    line per row; valid until the next call (the output buffer is reused)."""
+    global _csv_buffer
+    values = np.ascontiguousarray(values, dtype=float)
+    library = _load() if values.size >= COMPILED_FROM else False
+    if not library:
+        return "".join(",".join(f"{v:.15g}" for v in row) + "\n"
+                       for row in values.tolist()).encode()
+    rows, columns = values.shape
+    size = values.size * 24 + rows + 16
+    if _csv_buffer.size < size:
+        _csv_buffer = np.empty(size, dtype=np.uint8)
+    used = library.format_csv(values.ctypes.data, rows, columns, _csv_buffer.ctypes.data)
+    return memoryview(_csv_buffer[:used])

@@ -71,3 +71,17 @@ int64_t format_table(const char *prefixes, const int64_t *offsets, const double 
     }
     return (int64_t)(out - start);
 }
+
+/* CSV rows: v,v,...,v\n per row; returns length */
+int64_t format_csv(const double *values, int64_t rows, int64_t columns, char *out) {
+    char *start = out;
+    for (int64_t r = 0; r < rows; ++r) {
+        const double *row = values + r * columns;
+        for (int64_t c = 0; c < columns; ++c) {
+            if (c > 0) *out++ = ',';
+            out = put_double(out, row[c]);
+        }
+        *out++ = '\n';
+    }
+    return (int64_t)(out - start);
+}

@@ -91,26 +91,29 @@ def test_native_example_writes_csv_and_json_with_the_case_echoed(tmp_path, capsy
     printed = capsys.readouterr().out
     assert printed.count("progress:") == 10 and "done: 2000 steps" in printed
     assert files_under(output) == [".parscale_output.json", "profiles.csv", "result.json",
-                                   "series.csv"]
+                                   "series.csv", "surface.csv"]
     document = json.loads((output / "result.json").read_text())
     assert document["case"] == Case.load(NATIVE_EXAMPLE).to_dict()
     assert document["profiles"]["times"] == [2.0, 5.0, 8.0, 10.0]
-    temperature = np.array(document["profiles"]["temperature"])
-    assert temperature.shape == (4, NODES, 1)
-    assert abs(temperature[0, -1, 0] - crank_surface(2.0)) < 1e-3
+    assert document["profiles"]["file"] == "profiles.csv"
     assert document["heat_balance"]["max_abs_difference"] < 1e-9
     with (output / "profiles.csv").open() as stream:
         rows = list(csv.DictReader(stream))
     assert len(rows) == 4 * NODES
-    surface_row = [r for r in rows if r["time_s"] == "2.0" and r["node"] == str(NODES - 1)][0]
+    surface_row = [r for r in rows if float(r["time_s"]) == 2.0 and r["node"] == str(NODES - 1)][0]
     assert float(surface_row["radius_m"]) == pytest.approx(5e-3)
-    assert float(surface_row["temperature_K"]) == pytest.approx(temperature[0, -1, 0])
+    assert abs(float(surface_row["temperature_K"]) - crank_surface(2.0)) < 1e-3
+    with (output / "surface.csv").open() as stream:
+        surface = list(csv.DictReader(stream))
+    assert [float(r["time_s"]) for r in surface] == [2.0, 5.0, 8.0, 10.0]
+    assert all(float(r["surface_heat_rate_W"]) < 0 for r in surface)  # cooling
     with (output / "series.csv").open() as stream:
         series = list(csv.DictReader(stream))
-    assert series[0]["time_s"] == "0.0" and float(series[0]["mean_temperature_K"]) == \
+    assert float(series[0]["time_s"]) == 0.0 and float(series[0]["mean_temperature_K"]) == \
         pytest.approx(800.0)
     assert float(series[-1]["time_s"]) == 10.0
     assert len(series) == len(document["series"]["times"])
+    assert document["series"]["mean_temperature"][0] == [pytest.approx(800.0)]
 
 
 def test_native_default_output_folder_and_json_case(tmp_path, monkeypatch):
@@ -120,7 +123,8 @@ def test_native_default_output_folder_and_json_case(tmp_path, monkeypatch):
     path.write_text(json.dumps(case.to_dict()))
     assert cli.main(["run", str(path), "-q"]) == 0
     assert files_under(tmp_path / "cooling_output") == [".parscale_output.json", "profiles.csv",
-                                                        "result.json", "series.csv"]
+                                                        "result.json", "series.csv",
+                                                        "surface.csv"]
 
 
 # ---------------------------------------------------------------------- bad input

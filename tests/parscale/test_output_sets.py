@@ -180,7 +180,8 @@ def test_native_rerun_refused_without_overwrite_and_replaced_with_it(tmp_path, c
     assert (output / "result.json").read_text() == first
     assert cli.main(["run", str(path), "-q", "-o", str(output), "--overwrite"]) == 0
     assert sorted(p.name for p in output.iterdir()) == [".parscale_output.json", "profiles.csv",
-                                                        "result.json", "series.csv"]
+                                                        "result.json", "series.csv",
+                                                        "surface.csv"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cooling.json", "native"]
 
 
@@ -263,7 +264,7 @@ def test_ctrl_c_is_one_line_exit_130_and_keeps_the_checkpoint(tmp_path):
                               str(output)], cwd=REPOSITORY, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
     for line in child.stdout:
-        if line.startswith("progress:  30 %"):  # past the outputs at 2 s: a checkpoint exists
+        if line.startswith("progress:  30 %"):  # past the output at 2 s, mid-interval
             child.send_signal(signal.SIGINT)
             break
     _, error = child.communicate(timeout=60)
@@ -276,6 +277,10 @@ def test_ctrl_c_is_one_line_exit_130_and_keeps_the_checkpoint(tmp_path):
                                 str(output)], cwd=REPOSITORY, capture_output=True, text=True)
     assert completed.returncode == 0 and "continuing from checkpoint" in completed.stdout
     assert not checkpoint.parent.exists() and (output / "result.json").is_file()
+    # and its streamed files equal an uninterrupted run's
+    assert cli.main(["run", str(path), "-q", "-o", str(tmp_path / "whole")]) == 0
+    for name in ("profiles.csv", "surface.csv", "series.csv"):
+        assert (output / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
 
 
 def test_recommend_refusals_are_messages(capsys):
