@@ -175,7 +175,8 @@ def _run(args: argparse.Namespace) -> int:
                                                             "source": str(path)})
         written = [output / item.name for item in written]
     if not args.quiet:
-        print(f"done: {result.steps} steps, solve {result.wall_time:.3f} s, write "
+        print(f"done: {result.steps} steps, solve {result.wall_time:.3f} s (of which streaming "
+              f"output {writer.seconds:.3f} s), write "
               f"{_time.perf_counter() - begin:.3f} s, total {_time.perf_counter() - started:.3f}"
               f" s; wrote {len(written)} entries under {output}")
     return 0
@@ -231,21 +232,39 @@ def _announce(case, source: str, quiet: bool) -> None:
 class NativeWriter:
     """A native run's files, streamed into ``folder`` (the staging folder of its result set):
 
-    * ``profiles.csv`` (``time_s, particle, node, radius_m, temperature_K``) and
-      ``surface.csv`` (``time_s, particle, surface_heat_rate_W``) get their rows of each output
-      time as the solve reaches it (memory does not grow with the number of output times);
-    * ``series.csv`` and ``result.json`` (the case echoed, the series, the heat balance, where
-      the profiles are) at the end.
+    * ``profiles.npy`` (output times x nodes x particles, K) and ``surface.npy`` (output times
+      x particles, surface heat rate into the particle, W): numpy's format, appended slab by
+      slab as the solve reaches each output time (exact; memory does not grow with the number
+      of output times; ``np.load(path, mmap_mode="r")`` reads any part);
+    * the same as text, ``profiles.csv`` (``time_s, particle, node, radius_m, temperature_K``)
+      and ``surface.csv`` (``time_s, particle, surface_heat_rate_W``), where the profiles hold
+      at most :data:`CSV_VALUES` values (text costs ~50 ns per number: 1e5 particles x 10 nodes
+      x 200 output times would take longer to write than to solve);
+    * ``series.csv`` and ``result.json`` (the case echoed, the series, the heat balance, which
+      files hold the profiles) at the end.
 
-    Numbers are ``'%.15g'`` (:mod:`parscale.jsonfast`: compiled, ~50 ns per value).
+    Numbers in text are ``'%.15g'`` (:mod:`parscale.jsonfast`, compiled).
     """
 
+    CSV_VALUES = 10_000_000
     OFFSETS = ".parscale_offsets"  # per output time: index, size of profiles.csv, surface.csv
-    STREAMED = ("profiles.csv", "surface.csv")
+    STREAMED = ("profiles.npy", "surface.npy", "profiles.csv", "surface.csv")
 
     def __init__(self, folder: str | Path, case, source: str | Path | None = None):
         self.folder, self.case, self.source = Path(folder), case, source
         self._radius = None
+        self.csv = case.count * case.nodes * len(case.output_times) <= self.CSV_VALUES
+        self.seconds = 0.0  # spent writing during the solve
+
+    def _append_npy(self, name: str, shape: tuple, slab: np.ndarray) -> None:
+        path = self.folder / name
+        fresh = not path.exists()
+        with open(path, "ab") as stream:
+            if fresh:
+                np.lib.format.write_array_header_1_0(stream, {
+                    "descr": np.lib.format.dtype_to_descr(np.dtype(float)),
+                    "fortran_order": False, "shape": shape})
+            np.ascontiguousarray(slab, dtype=float).tofile(stream)
 
     @classmethod
     def truncate(cls, folder: Path, outputs: int) -> None:
@@ -260,7 +279,7 @@ class NativeWriter:
         for name, size in zip(cls.STREAMED, sizes):
             path = folder / name
             if path.exists():
-                if size == 0:
+                if size == 0 or outputs == 0:
                     path.unlink()
                 else:
                     os.truncate(path, size)
@@ -276,28 +295,36 @@ class NativeWriter:
             stream.write(jsonfast.csv_rows(rows))
 
     def write(self, index: int, time: float, solver) -> None:
+        begin = _time.perf_counter()
         case = self.case
         temperature = solver.temperature  # nodes (1: lumped) x particles
         nodes, count = temperature.shape
-        if self._radius is None:
-            self._radius = (np.asarray(solver.node_radius)[:, None]
-                            * case.radius[None, :]).ravel()
-        rows = np.empty((nodes * count, 5))
-        rows[:, 0] = time
-        rows[:, 1] = np.tile(np.arange(count), nodes)
-        rows[:, 2] = np.repeat(np.arange(nodes), count)
-        rows[:, 3] = self._radius
-        rows[:, 4] = temperature.ravel()
-        self._append("profiles.csv", "time_s,particle,node,radius_m,temperature_K\n", rows)
-        rate = solver.surface_heat_rate + np.asarray(case.surface_data()["heat_rate"])
-        surface = np.empty((count, 3))
-        surface[:, 0] = time
-        surface[:, 1] = np.arange(count)
-        surface[:, 2] = rate
-        self._append("surface.csv", "time_s,particle,surface_heat_rate_W\n", surface)
-        sizes = " ".join(str((self.folder / name).stat().st_size) for name in self.STREAMED)
+        outputs = len(case.output_times)
+        rate = np.broadcast_to(solver.surface_heat_rate
+                               + np.asarray(case.surface_data()["heat_rate"]), (count,))
+        self._append_npy("profiles.npy", (outputs, nodes, count), temperature)
+        self._append_npy("surface.npy", (outputs, count), rate)
+        if self.csv:
+            if self._radius is None:
+                self._radius = (np.asarray(solver.node_radius)[:, None]
+                                * case.radius[None, :]).ravel()
+            rows = np.empty((nodes * count, 5))
+            rows[:, 0] = time
+            rows[:, 1] = np.tile(np.arange(count), nodes)
+            rows[:, 2] = np.repeat(np.arange(nodes), count)
+            rows[:, 3] = self._radius
+            rows[:, 4] = temperature.ravel()
+            self._append("profiles.csv", "time_s,particle,node,radius_m,temperature_K\n", rows)
+            surface = np.empty((count, 3))
+            surface[:, 0] = time
+            surface[:, 1] = np.arange(count)
+            surface[:, 2] = rate
+            self._append("surface.csv", "time_s,particle,surface_heat_rate_W\n", surface)
+        sizes = " ".join(str((self.folder / name).stat().st_size
+                             if (self.folder / name).exists() else 0) for name in self.STREAMED)
         with open(self.folder / self.OFFSETS, "a") as stream:
             stream.write(f"{index} {sizes}\n")
+        self.seconds += _time.perf_counter() - begin
 
     def finish(self, result) -> list[Path]:
         from parscale import jsonfast
@@ -321,10 +348,15 @@ class NativeWriter:
             "units": {"time": "s", "temperature": "K", "radius": "m", "heat": "J",
                       "heat_rate": "W"},
             "node_radius_fraction": result.node_radius,
-            "profiles": {"times": result.output_times, "file": "profiles.csv",
-                         "columns": ["time_s", "particle", "node", "radius_m", "temperature_K"]},
-            "surface_heat_rate": {"times": result.output_times, "file": "surface.csv",
-                                  "columns": ["time_s", "particle", "surface_heat_rate_W"]},
+            "profiles": {"times": result.output_times, "file": "profiles.npy",
+                         "layout": "times x nodes x particles",
+                         "csv": "profiles.csv" if self.csv else None,
+                         "csv_columns": ["time_s", "particle", "node", "radius_m",
+                                         "temperature_K"]},
+            "surface_heat_rate": {"times": result.output_times, "file": "surface.npy",
+                                  "layout": "times x particles",
+                                  "csv": "surface.csv" if self.csv else None,
+                                  "csv_columns": ["time_s", "particle", "surface_heat_rate_W"]},
             "series": {"times": result.series_time, "layout": "times x particles",
                        "file": "series.csv"},
             "heat_balance": {"stored_heat_change": result.stored_heat_change,
@@ -339,8 +371,9 @@ class NativeWriter:
                                       centre_temperature=result.centre_temperature)
         write_json_atomic(self.folder / "result.json", document,
                           indent=1 if count <= 1000 else None)
-        return [self.folder / name for name in ("profiles.csv", "surface.csv", "series.csv",
-                                                "result.json")]
+        names = ["profiles.npy", "surface.npy", "series.csv", "result.json"]
+        return [self.folder / name for name in names + (["profiles.csv", "surface.csv"]
+                                                        if self.csv else [])]
 
 
 # ---------------------------------------------------------------------- recommend

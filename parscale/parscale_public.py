@@ -66,6 +66,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import time as _time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -689,7 +690,7 @@ class ParScaleWriter:
         self._id_text = None
         self._weights = _shell_volumes(parscale_case.case.nodes)
         self._weights = self._weights / self._weights.sum()
-        self.volume_average_lines: list[str] = []
+        self.seconds = 0.0  # spent writing time folders during the solve
 
     @property
     def target(self) -> Path:
@@ -719,6 +720,7 @@ class ParScaleWriter:
         case, name = self.case, self.case.equation
         if not case.write_json:
             return
+        begin = _time.perf_counter()
         folder_name = time_folder_name(time)
         temperature = solver.temperature  # nodes (or 1: lumped) x particles
         if temperature.shape[0] != case.case.nodes:
@@ -745,6 +747,7 @@ class ParScaleWriter:
                 self._prefixes, np.broadcast_to(rate, (case.case.count,))[:, None]))
         if folder_name not in self.entries:
             self.entries.append(folder_name)
+        self.seconds += _time.perf_counter() - begin
 
     def finish(self, result: Result) -> list[Path]:
         """Write the run-level files and move the set into place; returns the entries."""

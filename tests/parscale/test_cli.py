@@ -90,19 +90,24 @@ def test_native_example_writes_csv_and_json_with_the_case_echoed(tmp_path, capsy
     assert cli.main(["run", str(NATIVE_EXAMPLE), "--output", str(output)]) == 0
     printed = capsys.readouterr().out
     assert printed.count("progress:") == 10 and "done: 2000 steps" in printed
-    assert files_under(output) == [".parscale_output.json", "profiles.csv", "result.json",
-                                   "series.csv", "surface.csv"]
+    assert files_under(output) == [".parscale_output.json", "profiles.csv", "profiles.npy",
+                                   "result.json", "series.csv", "surface.csv", "surface.npy"]
+    profiles = np.load(output / "profiles.npy")
+    assert profiles.shape == (4, NODES, 1)
+    assert abs(profiles[0, -1, 0] - crank_surface(2.0)) < 1e-3
+    assert np.load(output / "surface.npy").shape == (4, 1)
     document = json.loads((output / "result.json").read_text())
     assert document["case"] == Case.load(NATIVE_EXAMPLE).to_dict()
     assert document["profiles"]["times"] == [2.0, 5.0, 8.0, 10.0]
-    assert document["profiles"]["file"] == "profiles.csv"
+    assert document["profiles"]["file"] == "profiles.npy"
+    assert document["profiles"]["csv"] == "profiles.csv"
     assert document["heat_balance"]["max_abs_difference"] < 1e-9
     with (output / "profiles.csv").open() as stream:
         rows = list(csv.DictReader(stream))
     assert len(rows) == 4 * NODES
     surface_row = [r for r in rows if float(r["time_s"]) == 2.0 and r["node"] == str(NODES - 1)][0]
     assert float(surface_row["radius_m"]) == pytest.approx(5e-3)
-    assert abs(float(surface_row["temperature_K"]) - crank_surface(2.0)) < 1e-3
+    assert float(surface_row["temperature_K"]) == pytest.approx(profiles[0, -1, 0], rel=1e-14)
     with (output / "surface.csv").open() as stream:
         surface = list(csv.DictReader(stream))
     assert [float(r["time_s"]) for r in surface] == [2.0, 5.0, 8.0, 10.0]
@@ -122,9 +127,9 @@ def test_native_default_output_folder_and_json_case(tmp_path, monkeypatch):
     path = tmp_path / "cooling.json"
     path.write_text(json.dumps(case.to_dict()))
     assert cli.main(["run", str(path), "-q"]) == 0
-    assert files_under(tmp_path / "cooling_output") == [".parscale_output.json", "profiles.csv",
-                                                        "result.json", "series.csv",
-                                                        "surface.csv"]
+    assert files_under(tmp_path / "cooling_output") == [
+        ".parscale_output.json", "profiles.csv", "profiles.npy", "result.json", "series.csv",
+        "surface.csv", "surface.npy"]
 
 
 # ---------------------------------------------------------------------- bad input

@@ -179,9 +179,9 @@ def test_native_rerun_refused_without_overwrite_and_replaced_with_it(tmp_path, c
     assert "--overwrite" in capsys.readouterr().err
     assert (output / "result.json").read_text() == first
     assert cli.main(["run", str(path), "-q", "-o", str(output), "--overwrite"]) == 0
-    assert sorted(p.name for p in output.iterdir()) == [".parscale_output.json", "profiles.csv",
-                                                        "result.json", "series.csv",
-                                                        "surface.csv"]
+    assert sorted(p.name for p in output.iterdir()) == [
+        ".parscale_output.json", "profiles.csv", "profiles.npy", "result.json", "series.csv",
+        "surface.csv", "surface.npy"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cooling.json", "native"]
 
 
@@ -279,7 +279,7 @@ def test_ctrl_c_is_one_line_exit_130_and_keeps_the_checkpoint(tmp_path):
     assert not checkpoint.parent.exists() and (output / "result.json").is_file()
     # and its streamed files equal an uninterrupted run's
     assert cli.main(["run", str(path), "-q", "-o", str(tmp_path / "whole")]) == 0
-    for name in ("profiles.csv", "surface.csv", "series.csv"):
+    for name in ("profiles.csv", "surface.csv", "series.csv", "profiles.npy", "surface.npy"):
         assert (output / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
 
 
