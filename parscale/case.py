@@ -474,7 +474,8 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
     landing exactly on every output time; record the profiles there and a series of the mean,
     surface and centre temperatures (every step, or every k-th step so that at most
     :data:`SERIES_SAMPLES` times and :data:`SERIES_VALUES` values are kept, plus the output
-    times). ``progress(time, end_time, wall_seconds)`` is called each time another
+    times while that keeps within twice those limits). ``progress(time, end_time,
+    wall_seconds)`` is called each time another
     ``progress_fraction`` of the end time is done. Surface data are constant in time.
 
     Each interval between output times is cut into equal steps no longer than ``time_step``;
@@ -558,7 +559,8 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
                 solver.step(step, **surface)
                 done += 1
                 now = stop if index == steps else start + index * step
-                if done % stride == 0 or (index == steps and stop in is_output):
+                if done % stride == 0 or (index == steps and stop in is_output
+                                          and len(series_time) < 2 * max_samples):
                     record_series(now)
                 while progress is not None and now >= next_report * (1 - 1e-12) \
                         and next_report <= case.end_time * (1 + 1e-12):

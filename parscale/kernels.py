@@ -90,7 +90,11 @@ BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
 #: particle-step. The coupled bed (3600 x 10, 0.29 MB) stays serial.
 PARALLEL_BYTES = int(float(os.environ.get("PARSCALE_PARALLEL_BYTES", "4e5")))
 #: scratch chunks: the most threads :func:`parallel_step` splits the blocks among
-CHUNKS = numba.config.NUMBA_NUM_THREADS if numba is not None else 1
+#: (numba's thread count, capped by the cores this process may run on: a job pinned to one core
+#: of a shared node by its scheduler steps single-threaded)
+CHUNKS = min(numba.config.NUMBA_NUM_THREADS, len(os.sched_getaffinity(0))) \
+    if numba is not None else 1
+_threads_set = False
 
 # the coefficient vector ``parameters``
 DT, THETA, LEAD, HISTORY, C1, C2, C3, CB, M_EXTRA, K_EXTRA = range(10)
@@ -132,7 +136,12 @@ def block_slots(count: int):
 def uses_parallel(state) -> bool:
     """Whether a step of this state runs :func:`parallel_step` (above :data:`PARALLEL_BYTES`
     of state, on more than one thread)."""
-    return parallel_step is not None and CHUNKS > 1 and state.nbytes > PARALLEL_BYTES
+    global _threads_set
+    parallel = parallel_step is not None and CHUNKS > 1 and state.nbytes > PARALLEL_BYTES
+    if parallel and not _threads_set:  # launches the threading layer: only when it is used
+        numba.set_num_threads(CHUNKS)
+        _threads_set = True
+    return parallel
 
 
 # The kernel solves for the increment d = y' - y of every particle,
