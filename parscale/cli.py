@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import json
 import os
 import sys
 import time as _time
@@ -328,7 +329,6 @@ class NativeWriter:
 
     def finish(self, result) -> list[Path]:
         from parscale import jsonfast
-        from pyutils.io import write_json_atomic
 
         case, count = self.case, self.case.count
         samples = len(result.series_time)
@@ -369,8 +369,12 @@ class NativeWriter:
             document["series"].update(mean_temperature=result.mean_temperature,
                                       surface_temperature=result.surface_temperature,
                                       centre_temperature=result.centre_temperature)
-        write_json_atomic(self.folder / "result.json", document,
-                          indent=1 if count <= 1000 else None)
+        # a plain file in the private staging folder (the set is committed as a whole): the
+        # umask's mode, not mkstemp's 0600
+        from pyutils.io import _to_json
+        with open(self.folder / "result.json", "w") as stream:
+            json.dump(document, stream, indent=1 if count <= 1000 else None, default=_to_json)
+            stream.write("\n")
         names = ["profiles.npy", "surface.npy", "series.csv", "result.json"]
         return [self.folder / name for name in names + (["profiles.csv", "surface.csv"]
                                                         if self.csv else [])]

@@ -316,3 +316,14 @@ def test_volume_average_lines_every_time_step_match_the_per_particle_means(case_
     means = np.mean(series.mean_temperature, axis=1)
     np.testing.assert_allclose(lines[:, 0], series.series_time, atol=1e-12)
     np.testing.assert_allclose(lines[:, 1], means, rtol=2e-5)  # %g: 6 digits; BDF2's error
+
+
+def test_result_files_take_the_umask_mode(tmp_path):
+    old = os.umask(0o022)
+    try:
+        output = tmp_path / "native"
+        assert cli.main(["run", str(NATIVE_EXAMPLE), "-q", "-o", str(output)]) == 0
+        for path in output.iterdir():
+            assert path.stat().st_mode & 0o777 == 0o644, path.name
+    finally:
+        os.umask(old)
