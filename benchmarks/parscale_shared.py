@@ -1,7 +1,9 @@
 """The threaded kernel on a shared machine (issue 14 item 3): median time per BDF2 step of the
 README's example (1e5 particles x 10 nodes, scalar alpha, T_f, Q) with and without one
-competing busy process, for parscale's default (OpenMP, passive waiting: parscale.kernels sets
-OMP_WAIT_POLICY=PASSIVE), the old spinning wait (OMP_WAIT_POLICY=ACTIVE) and one thread.
+competing busy process, for parscale's default (OpenMP with passive waiting, which
+parscale.kernels sets, and 8 chunks of blocks per thread dealt out dynamically), the static
+split into one chunk per thread, the old behaviour (static and spinning, OMP_WAIT_POLICY=ACTIVE)
+and one thread.
 
     .venv/bin/python benchmarks/parscale_shared.py [--steps 200] [--count 100000]
 
@@ -36,8 +38,9 @@ print(json.dumps({"times": times, "threads": kernels.CHUNKS,
                   "parallel": kernels.uses_parallel(solver.state)}))
 """
 CONFIGURATIONS = {
-    "default (passive wait)": {},
-    "spinning wait (ACTIVE)": {"OMP_WAIT_POLICY": "ACTIVE"},
+    "default": {},  # passive wait, 8 chunks per thread dealt out dynamically
+    "static chunks": {"PARSCALE_CHUNKS_PER_THREAD": "1"},
+    "static, spinning (old)": {"PARSCALE_CHUNKS_PER_THREAD": "1", "OMP_WAIT_POLICY": "ACTIVE"},
     "one thread": {"NUMBA_NUM_THREADS": "1"},
 }
 
@@ -70,6 +73,7 @@ def main() -> int:
                 if competitor is not None:
                     competitor.kill()
                     competitor.wait()
+    # (a competitor is killed in the finally above; ^C kills it too)
     print(f"{'configuration':<24} {'competitor':>10} {'threads':>7} {'median ms':>9} "
           f"{'fastest':>8} {'p90':>8}")
     import numpy as np

@@ -161,10 +161,12 @@ def _compact(array: np.ndarray | None):
 MAX_STEPS = 1e9
 
 
-def memory_estimate(count: int, nodes: int, outputs: int = 1) -> float:
+def memory_estimate(count: int, nodes: int, outputs: int = 0) -> float:
     """Bytes a run of ``count`` particles x ``nodes`` needs, about: the state and the
-    integrators' buffers (~8 arrays of nodes x particles), the profiles kept at the output
-    times, the per-particle constants and the capped series (3 x SERIES_VALUES)."""
+    integrators' buffers (~8 arrays of nodes x particles), the per-particle constants, the
+    capped series (3 x SERIES_VALUES) and ``outputs`` profiles kept in memory (none for the
+    CLI, whose writers stream them; :func:`simulate` keeps them unless ``keep_profiles`` is
+    False)."""
     return 8.0 * count * (nodes * (8 + outputs) + 24) + 3 * 8.0 * SERIES_VALUES
 
 
@@ -192,10 +194,11 @@ def available_memory() -> float:
 def _check_memory(count: int, nodes: int, outputs: int) -> None:
     need, have = memory_estimate(count, nodes, outputs), available_memory()
     if need > have:
-        raise InputError("particles.count", f"{count} particles x {nodes} nodes x {outputs} "
-                                            f"output times need about {need / 2**30:.3g} GiB, "
+        kept = f" x {outputs} output times" if outputs else ""
+        raise InputError("particles.count", f"{count} particles x {nodes} nodes{kept} need "
+                                            f"about {need / 2**30:.3g} GiB, "
                                             f"{have / 2**30:.3g} GiB are available; allowed: "
-                                            f"fewer particles, nodes or output times")
+                                            f"fewer particles or nodes")
 
 
 # ---------------------------------------------------------------------- the case
@@ -232,7 +235,7 @@ class Case:
         count = _integer(self.count, "particles.count", 1)
         put("count", count)
         nodes = _integer(self.nodes, "grid.nodes", 3)
-        _check_memory(count, nodes, int(np.size(self.output_times)))
+        _check_memory(count, nodes, 0)  # the CLI's writers stream the profiles
         put("radius", _per_particle(self.radius, "particles.radius", count))
         put("conductivity", _per_particle(self.conductivity, "particles.conductivity", count))
         put("density", _per_particle(self.density, "particles.density", count))

@@ -95,6 +95,12 @@ PARALLEL_BYTES = int(float(os.environ.get("PARSCALE_PARALLEL_BYTES", "4e5")))
 CHUNKS = min(numba.config.NUMBA_NUM_THREADS, len(os.sched_getaffinity(0))) \
     if numba is not None else 1
 _threads_set = False
+#: chunks of blocks the parallel step deals out to its threads, one at a time as each thread
+#: becomes free (dynamic scheduling, numba.set_parallel_chunksize(1)): with 8 per thread a
+#: thread that the OS deschedules on a shared machine holds up 1/8 of its share, not the step
+#: (PARSCALE_CHUNKS_PER_THREAD=1: the static split into one contiguous chunk per thread)
+WORK_CHUNKS = CHUNKS * max(1, int(os.environ.get("PARSCALE_CHUNKS_PER_THREAD", "8"))) \
+    if CHUNKS > 1 else 1
 
 # the coefficient vector ``parameters``
 DT, THETA, LEAD, HISTORY, C1, C2, C3, CB, M_EXTRA, K_EXTRA = range(10)
@@ -124,7 +130,7 @@ def workspace(size: int):
     (scratch: one chunk per thread :func:`parallel_step` may use, each with lane rows, the mixed
     case's elimination factors, a block of new values)."""
     return (np.zeros((FACTOR_ROWS, size)),
-            np.zeros((CHUNKS, SCRATCH_ROWS + 2 * size, BLOCK + PAD)))
+            np.zeros((WORK_CHUNKS, SCRATCH_ROWS + 2 * size, BLOCK + PAD)))
 
 
 def block_slots(count: int):
@@ -138,9 +144,11 @@ def uses_parallel(state) -> bool:
     of state, on more than one thread)."""
     global _threads_set
     parallel = parallel_step is not None and CHUNKS > 1 and state.nbytes > PARALLEL_BYTES
-    if parallel and not _threads_set:  # launches the threading layer: only when it is used
-        numba.set_num_threads(CHUNKS)
-        _threads_set = True
+    if parallel:
+        if not _threads_set:  # launches the threading layer: only when it is used
+            numba.set_num_threads(CHUNKS)
+            _threads_set = True
+        numba.set_parallel_chunksize(1)  # per calling thread: dynamic scheduling of chunks
     return parallel
 
 
@@ -822,9 +830,9 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
 def _parallel_step(state, previous, new, flux, previous_flux, parameters, bands,
                    kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, stats,
                    factors, scratch, blocks, peaks, bound, flags):
-    """:func:`_implicit_step` with the blocks split into one contiguous chunk per thread
-    (``numba.prange``; ``scratch.shape[0]`` chunks, :data:`CHUNKS`: numba's thread count when
-    it loaded), each with its own scratch. (numba.get_num_threads() in the kernel would keep
+    """:func:`_implicit_step` with the blocks split into ``scratch.shape[0]`` contiguous chunks
+    (:data:`WORK_CHUNKS`, several per thread, dealt out dynamically by ``numba.prange``), each
+    with its own scratch. (numba.get_num_threads() in the kernel would keep
     it from being cached on disk.) The guard's input pre-pass runs in chunks as well. A
     failing block restores itself and stops its own chunk only: the chunks that ran beside
     it stay advanced, so the advanced particles need not be a prefix (``blocks`` says which;

@@ -141,7 +141,7 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
     from parscale.case import _check_memory  # before 0/*.json is read into memory
 
     try:
-        _check_memory(count, nodes, 1)
+        _check_memory(count, nodes, 0)
     except InputError as error:
         raise InputError(f"{IN_FILE}:particle_data number_particles",
                          str(error).split(": ", 1)[1]) from None

@@ -19,10 +19,10 @@ def parallel(request, monkeypatch):
 
 def _advanced_blocks(count, failing, parallel):
     """Blocks a step advances when block ``failing`` diverges: single-threaded the blocks
-    before it; parallel (kernels.CHUNKS contiguous chunks of blocks, one per thread) every
-    block but the failing one and the later blocks of its own chunk."""
+    before it; parallel (kernels.WORK_CHUNKS contiguous chunks of blocks, dealt out to the
+    threads) every block but the failing one and the later blocks of its own chunk."""
     total = -(-count // kernels.BLOCK)
-    chunks = min(kernels.CHUNKS, total) if parallel and kernels.CHUNKS > 1 else 1
+    chunks = min(kernels.WORK_CHUNKS, total) if parallel and kernels.CHUNKS > 1 else 1
     advanced = []
     for c in range(chunks):
         first, stop = c * total // chunks, (c + 1) * total // chunks
