@@ -586,7 +586,7 @@ def _read_radius(folder: Path, count: int) -> tuple[tuple[str, ...], np.ndarray]
     bad = np.flatnonzero(radius <= 0)
     if bad.size:
         raise InputError(f"{relative}:data.{ids[bad[0]]}", f"radius must be > 0 m, got "
-                                                           f"{radius[bad[0]]!r}")
+                                                           f"{float(radius[bad[0]])!r}")
     return ids, radius
 
 

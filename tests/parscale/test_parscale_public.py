@@ -195,6 +195,7 @@ def test_bad_parscale_input_names_the_file_and_field(folder, name):
         parscale_public.load(folder)
     assert field in caught.value.field, caught.value.field
     assert words in str(caught.value)
+    assert "np." not in str(caught.value)  # plain numbers, not np.float64(...)
 
 
 def test_comments_and_inactive_equations(folder):
