@@ -130,6 +130,50 @@ def _compact(array: np.ndarray | None):
     return array.tolist()
 
 
+#: more steps than this are refused (a time step of 1e-300 s would never finish)
+MAX_STEPS = 1e9
+
+
+def memory_estimate(count: int, nodes: int, outputs: int = 0) -> float:
+    """Bytes a run of ``count`` particles x ``nodes`` needs, about: the state and the
+    integrators' buffers (~8 arrays of nodes x particles), the per-particle constants, the
+    capped series (3 x SERIES_VALUES) and ``outputs`` profiles kept in memory (none for the
+    CLI, whose writers stream them; :func:`simulate` keeps them unless ``keep_profiles`` is
+    False)."""
+    return 8.0 * count * (nodes * (8 + outputs) + 24) + 3 * 8.0 * SERIES_VALUES
+
+
+def available_memory() -> float:
+    """Bytes of memory available now (MemAvailable; the cgroup limit where lower)."""
+    available = math.inf
+    try:
+        with open("/proc/meminfo") as stream:
+            for line in stream:
+                if line.startswith("MemAvailable:"):
+                    available = float(line.split()[1]) * 1024
+                    break
+    except OSError:
+        pass
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(path).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit():
+            available = min(available, float(text))
+    return available
+
+
+def _check_memory(count: int, nodes: int, outputs: int) -> None:
+    need, have = memory_estimate(count, nodes, outputs), available_memory()
+    if need > have:
+        kept = f" x {outputs} output times" if outputs else ""
+        raise InputError("particles.count", f"{count} particles x {nodes} nodes{kept} need "
+                                            f"about {need / 2**30:.3g} GiB, "
+                                            f"{have / 2**30:.3g} GiB are available; allowed: "
+                                            f"fewer particles or nodes")
+
+
 # ---------------------------------------------------------------------- the case
 @dataclasses.dataclass(frozen=True, eq=False)
 class Case:
@@ -163,11 +207,13 @@ class Case:
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         count = integer("particles.count", self.count, 1)
         put("count", count)
+        nodes = integer("grid.nodes", self.nodes, 3)
+        _check_memory(count, nodes, 0)  # the CLI's writers stream the profiles
         put("radius", _per_particle(self.radius, "particles.radius", count))
         put("conductivity", _per_particle(self.conductivity, "particles.conductivity", count))
         put("density", _per_particle(self.density, "particles.density", count))
         put("heat_capacity", _per_particle(self.heat_capacity, "particles.heat_capacity", count))
-        put("nodes", integer("grid.nodes", self.nodes, 3))
+        put("nodes", nodes)
         put("scheme", choice("grid.scheme", self.scheme, SCHEMES))
         put("integrator", choice("integrator.name", self.integrator, INTEGRATORS))
         put("time_step", positive("integrator.time_step", _given(self.time_step,
@@ -179,6 +225,12 @@ class Case:
         self._check_surface()
         end_time = positive("end_time", _given(self.end_time, "end_time"), unit="s")
         put("end_time", end_time)
+        steps = end_time / self.time_step
+        if steps > MAX_STEPS:
+            raise InputError("integrator.time_step", f"{self.time_step:g} s would take {steps:.3g} "
+                                                     f"steps to end_time = {end_time:g} s; "
+                                                     f"allowed: >= end_time / {MAX_STEPS:.0e} = "
+                                                     f"{end_time / MAX_STEPS:.3g} s")
         times = _float_array(self.output_times, "output_times")
         if times.ndim != 1 or times.size == 0:
             raise InputError("output_times", "needs a non-empty list of times in (0, end_time]")
@@ -394,12 +446,15 @@ SERIES_VALUES = 1_000_000
 
 def simulate(case: Case, progress: Callable[[float, float, float], None] | None = None,
              progress_fraction: float = 0.1, checkpoint: str | os.PathLike | None = None,
-             checkpoint_seconds: float = 60.0) -> Result:
+             checkpoint_seconds: float = 60.0, *, step_to_outputs: bool = False,
+             on_output: Callable[[int, float, Any], None] | None = None,
+             keep_profiles: bool = True) -> Result:
     """Run ``case``: step from 0 to ``end_time`` with steps no longer than ``time_step``,
     landing exactly on every output time; record the profiles there and a series of the mean,
     surface and centre temperatures (every step, or every k-th step so that at most
     :data:`SERIES_SAMPLES` times and :data:`SERIES_VALUES` values are kept, plus the output
-    times). ``progress(time, end_time, wall_seconds)`` is called each time another
+    times while that keeps within twice those limits). ``progress(time, end_time,
+    wall_seconds)`` is called each time another
     ``progress_fraction`` of the end time is done. Surface data are constant in time.
 
     Each interval between output times is cut into equal steps no longer than ``time_step``;
@@ -410,14 +465,22 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
     every output time and every ``checkpoint_seconds`` of wall time; a later call with the same
     case and path continues from it and gives the same result as an uninterrupted run. A
     checkpoint of a different case is ignored (and replaced).
+
+    ``step_to_outputs``: where the integrator is exact in time (``exponential``: the surface
+    data are constant), step from output time to output time in one step each instead of
+    ``time_step`` (same result to round-off; the series then holds the output times only).
+    ``on_output(index, time, solver)`` is called at each output time (a streaming writer);
+    with ``keep_profiles=False`` the profiles and heat rates are not kept in the result (memory
+    independent of the number of output times; ``Result.profiles`` is then empty).
     """
     started = _time.perf_counter()
     solver = case.solver()
     surface = case.surface_data()
     stops = np.unique(np.concatenate([case.output_times, [case.end_time]]))
     intervals, previous = [], 0.0
+    exact = step_to_outputs and not math.isfinite(getattr(solver.integrator, "order", 1))
     for stop in stops:
-        steps = max(1, math.ceil((stop - previous) / case.time_step - 1e-9))
+        steps = 1 if exact else max(1, math.ceil((stop - previous) / case.time_step - 1e-9))
         intervals.append((previous, float(stop), steps))
         previous = float(stop)
     total_steps = sum(steps for _, _, steps in intervals)
@@ -452,8 +515,11 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
 
     def save(next_position) -> None:
         if checkpoint is not None:
+            outputs_done = sum(1 for _, stop, _ in intervals[:next_position[0]]
+                               if stop in is_output)
             _save_checkpoint(checkpoint, dict(
                 fingerprint=fingerprint, position=next_position, done=done,
+                output_count=outputs_done,
                 initial_heat=initial_heat, solver=solver.checkpoint(),
                 series_time=series_time, means=means, surfaces=surfaces, centres=centres,
                 profiles=profiles, heat_rates=heat_rates))
@@ -461,30 +527,46 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
     next_report = progress_fraction * case.end_time * (1 + math.floor(
         solver.time / (progress_fraction * case.end_time) + 1e-9))
     last_save = _time.perf_counter()
-    for interval, (start, stop, steps) in enumerate(intervals):
-        if interval < position[0]:
-            continue
-        step = (stop - start) / steps
-        first = position[1] if interval == position[0] else 1
-        for index in range(first, steps + 1):
-            solver.step(step, **surface)
-            done += 1
-            now = stop if index == steps else start + index * step
-            if done % stride == 0 or (index == steps and stop in is_output):
-                record_series(now)
-            while progress is not None and now >= next_report * (1 - 1e-12) \
-                    and next_report <= case.end_time * (1 + 1e-12):
-                progress(now, case.end_time, _time.perf_counter() - started)
-                next_report += progress_fraction * case.end_time
-            if checkpoint is not None and index < steps \
-                    and _time.perf_counter() - last_save > checkpoint_seconds:
-                save((interval, index + 1))
+    interrupted = _catch_interrupt(checkpoint is not None)
+    try:
+        for interval, (start, stop, steps) in enumerate(intervals):
+            if interval < position[0]:
+                continue
+            step = (stop - start) / steps
+            first = position[1] if interval == position[0] else 1
+            for index in range(first, steps + 1):
+                solver.step(step, **surface)
+                done += 1
+                now = stop if index == steps else start + index * step
+                if done % stride == 0 or (index == steps and stop in is_output
+                                          and len(series_time) < 2 * max_samples):
+                    record_series(now)
+                while progress is not None and now >= next_report * (1 - 1e-12) \
+                        and next_report <= case.end_time * (1 + 1e-12):
+                    progress(now, case.end_time, _time.perf_counter() - started)
+                    next_report += progress_fraction * case.end_time
+                if checkpoint is not None and index < steps and (
+                        interrupted or _time.perf_counter() - last_save > checkpoint_seconds):
+                    save((interval, index + 1))
+                    last_save = _time.perf_counter()
+                    if interrupted:  # Ctrl-C between two steps: the checkpoint is current
+                        raise KeyboardInterrupt
+            if stop in is_output:
+                if keep_profiles:
+                    profiles.append(solver.temperature.copy())
+                    heat_rates.append(solver.surface_heat_rate
+                                      + np.asarray(surface["heat_rate"]))
+                if on_output is not None:
+                    on_output(case.output_times.tolist().index(stop), stop, solver)
+            # at an output time: a checkpoint unless one was written within the last second
+            # (runs stepping output to output would spend more on checkpoints than on solving)
+            if interrupted or _time.perf_counter() - last_save >= min(1.0, checkpoint_seconds):
+                save((interval + 1, 1))
                 last_save = _time.perf_counter()
-        if stop in is_output:
-            profiles.append(solver.temperature.copy())
-            heat_rates.append(solver.surface_heat_rate + np.asarray(surface["heat_rate"]))
-        save((interval + 1, 1))
-        last_save = _time.perf_counter()
+                if interrupted:
+                    raise KeyboardInterrupt
+    finally:
+        interrupted.restore()
     return Result(case=case, node_radius=np.array(solver.node_radius),
                   output_times=np.array(case.output_times), profiles=np.asarray(profiles),
                   series_time=np.asarray(series_time), mean_temperature=np.asarray(means),
@@ -495,13 +577,41 @@ def simulate(case: Case, progress: Callable[[float, float, float], None] | None 
                   wall_time=_time.perf_counter() - started)
 
 
+class _catch_interrupt:
+    """While a run with a checkpoint steps, Ctrl-C (SIGINT) only sets a flag, so that the loop
+    saves a checkpoint between two steps and then raises KeyboardInterrupt (a signal in the
+    middle of a step could leave a half-updated state). Truthy once interrupted."""
+
+    def __init__(self, active: bool):
+        import signal
+        import threading
+
+        self.flag, self.previous = False, None
+        if active and threading.current_thread() is threading.main_thread() \
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        self.flag = True
+
+    def __bool__(self) -> bool:
+        return self.flag
+
+    def restore(self) -> None:
+        if self.previous is not None:
+            import signal
+            signal.signal(signal.SIGINT, self.previous)
+            self.previous = None
+
+
 def _save_checkpoint(path, data: dict) -> None:
     """Pickle-free, atomic: numpy's npz of flat keys, written to a temporary file and renamed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     flat = {"fingerprint": np.array(data["fingerprint"]),
             "position": np.array(data["position"]), "done": np.array(data["done"]),
-            "initial_heat": data["initial_heat"]}
+            "initial_heat": data["initial_heat"],
+            "output_count": np.array(data.get("output_count", 0))}
     for key, value in data["solver"].items():
         flat[f"solver.{key}"] = np.asarray(value)
     for key in ("series_time", "means", "surfaces", "centres", "profiles", "heat_rates"):
@@ -514,6 +624,15 @@ def _save_checkpoint(path, data: dict) -> None:
 def _load_checkpoint(path, fingerprint: str) -> dict | None:
     if path is None or not Path(path).exists():
         return None
+    try:
+        return _read_checkpoint(path, fingerprint)
+    except Exception as error:  # noqa: BLE001 - any damage: zip, npz keys, shapes, pickles
+        raise InputError("checkpoint", f"{path} is damaged ({type(error).__name__}: "
+                                       f"{str(error)[:120]}); delete it (or rerun with "
+                                       f"--restart) to start the run over") from None
+
+
+def _read_checkpoint(path, fingerprint: str) -> dict | None:
     with np.load(path, allow_pickle=False) as stored:
         if str(stored["fingerprint"]) != fingerprint:
             return None

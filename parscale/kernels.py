@@ -48,6 +48,13 @@ import os
 
 import numpy as np
 
+# Shared machines (issue 14 item 3): an OpenMP thread that spins while waiting for its partner
+# takes the core another process needs, and a 2-thread step then waits for a descheduled
+# spinner (median 24 ms per step against 2.5 ms single-threaded beside one busy process).
+# Passive waiting sleeps instead; it must be set before numba's OpenMP layer starts (at the
+# first parallel step), so here, on import. An explicit setting of the user's wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 try:
     if os.environ.get("PARSCALE_NUMBA", "1").strip().lower() in ("0", "false", "no", "off"):
         raise ImportError("disabled by PARSCALE_NUMBA")
@@ -83,7 +90,17 @@ BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
 #: particle-step. The coupled bed (3600 x 10, 0.29 MB) stays serial.
 PARALLEL_BYTES = int(float(os.environ.get("PARSCALE_PARALLEL_BYTES", "4e5")))
 #: scratch chunks: the most threads :func:`parallel_step` splits the blocks among
-CHUNKS = numba.config.NUMBA_NUM_THREADS if numba is not None else 1
+#: (numba's thread count, capped by the cores this process may run on: a job pinned to one core
+#: of a shared node by its scheduler steps single-threaded)
+CHUNKS = min(numba.config.NUMBA_NUM_THREADS, len(os.sched_getaffinity(0))) \
+    if numba is not None else 1
+_threads_set = False
+#: chunks of blocks the parallel step deals out to its threads, one at a time as each thread
+#: becomes free (dynamic scheduling, numba.set_parallel_chunksize(1)): with 8 per thread a
+#: thread that the OS deschedules on a shared machine holds up 1/8 of its share, not the step
+#: (PARSCALE_CHUNKS_PER_THREAD=1: the static split into one contiguous chunk per thread)
+WORK_CHUNKS = CHUNKS * max(1, int(os.environ.get("PARSCALE_CHUNKS_PER_THREAD", "8"))) \
+    if CHUNKS > 1 else 1
 
 # the coefficient vector ``parameters``
 DT, THETA, LEAD, HISTORY, C1, C2, C3, CB, M_EXTRA, K_EXTRA = range(10)
@@ -113,7 +130,7 @@ def workspace(size: int):
     (scratch: one chunk per thread :func:`parallel_step` may use, each with lane rows, the mixed
     case's elimination factors, a block of new values)."""
     return (np.zeros((FACTOR_ROWS, size)),
-            np.zeros((CHUNKS, SCRATCH_ROWS + 2 * size, BLOCK + PAD)))
+            np.zeros((WORK_CHUNKS, SCRATCH_ROWS + 2 * size, BLOCK + PAD)))
 
 
 def block_slots(count: int):
@@ -125,7 +142,14 @@ def block_slots(count: int):
 def uses_parallel(state) -> bool:
     """Whether a step of this state runs :func:`parallel_step` (above :data:`PARALLEL_BYTES`
     of state, on more than one thread)."""
-    return parallel_step is not None and CHUNKS > 1 and state.nbytes > PARALLEL_BYTES
+    global _threads_set
+    parallel = parallel_step is not None and CHUNKS > 1 and state.nbytes > PARALLEL_BYTES
+    if parallel:
+        if not _threads_set:  # launches the threading layer: only when it is used
+            numba.set_num_threads(CHUNKS)
+            _threads_set = True
+        numba.set_parallel_chunksize(1)  # per calling thread: dynamic scheduling of chunks
+    return parallel
 
 
 # The kernel solves for the increment d = y' - y of every particle,
@@ -806,9 +830,9 @@ def _implicit_step(state, previous, new, flux, previous_flux, parameters, bands,
 def _parallel_step(state, previous, new, flux, previous_flux, parameters, bands,
                    kappa, rl, iq, fs, alpha, fluid, heat, boundary_heat, extra_heat, stats,
                    factors, scratch, blocks, peaks, bound, flags):
-    """:func:`_implicit_step` with the blocks split into one contiguous chunk per thread
-    (``numba.prange``; ``scratch.shape[0]`` chunks, :data:`CHUNKS`: numba's thread count when
-    it loaded), each with its own scratch. (numba.get_num_threads() in the kernel would keep
+    """:func:`_implicit_step` with the blocks split into ``scratch.shape[0]`` contiguous chunks
+    (:data:`WORK_CHUNKS`, several per thread, dealt out dynamically by ``numba.prange``), each
+    with its own scratch. (numba.get_num_threads() in the kernel would keep
     it from being cached on disk.) The guard's input pre-pass runs in chunks as well. A
     failing block restores itself and stops its own chunk only: the chunks that ran beside
     it stay advanced, so the advanced particles need not be a prefix (``blocks`` says which;
