@@ -37,6 +37,7 @@ from liggghts.case import ShearedBedCase  # noqa: E402
 from liggghts.lammps_bed import lammps_available  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 from stages.lees_edwards_vs_walls import compare_shear  # noqa: E402
+from stages import paper_bed  # noqa: E402
 from stages.paper import paper_checks  # noqa: E402
 from stages.render import render_in_child  # noqa: E402
 
@@ -287,6 +288,9 @@ def run(context) -> str:
     else:
         sections += ["Lees-Edwards vs rough walls skipped: no LAMMPS interpreter "
                      "(LAMMPS_PYTHON, tools/setup.sh builds .venv-lammps).", ""]
+    started = time.process_time()
+    sections += paper_bed.section(context)  # quick mode: the shipped reference runs
+    timings["paper_bed_driver"] = time.process_time() - started
     if context.full:
         lines, sweep_timings = paper_checks(context)
         sections += lines

@@ -441,11 +441,11 @@ def box_size(context, rows):
 
 def paper_checks(context) -> tuple[list[str], dict]:
     """Run (or resume) the sweeps and write the charts and checks; returns (lines, CPU s)."""
-    lines = ["### Paper checks (full mode)", "",
-             "H = 15 d_p (as the paper, which uses Lees-Edwards boundaries; here rough-wall "
-             "shear), lateral 8 x 8 d_p (~1400 spheres) for every figure (the box-size check at "
-             "the end shows that 4 x 4 d_p underestimates q_cond by 10-50 %). Coupled every "
-             "DEM step, compact4 with 10 nodes. Each point settles, then averages (strains in "
+    lines = ["### Further paper checks (full mode)", "",
+             "H = 15 d_p, Lees-Edwards shear (the sweeps' default engine), amorphous start, "
+             "q_cond over region B alone, lateral 8 x 8 d_p (~1400 spheres) for every "
+             "figure (the box-size check at the end shows that 4 x 4 d_p underestimates "
+             "q_cond by 10-50 %). Coupled every DEM step, compact4 with 10 nodes. Each point settles, then averages (strains in "
              "the grid files); fluxes are time-averaged from the MSER steady-state start with "
              "batch-mean errors.", ""]
     timings, rows_by_grid = {}, {}
