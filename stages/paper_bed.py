@@ -229,6 +229,12 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
         cpu = 0.0
         for path in sorted(source.glob("*.json")):
             stored = json.loads(path.read_text())
+            result = stored["result"]
+            # points of this session's first sweeps (before the one sampling pipeline) name
+            # the midpoint-rule flux differently; their conductive_flux is region B's already
+            if "conductive_midpoint_flux" in result:
+                result["conductive_flux_midpoint"] = result.pop("conductive_midpoint_flux")
+                result.setdefault("contact_rule", "both_in_region")
             cpu += float(sum(stored["result"]["cpu_s"].values())
                          if isinstance(stored["result"]["cpu_s"], dict)
                          else stored["result"]["cpu_s"])

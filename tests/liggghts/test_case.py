@@ -136,7 +136,7 @@ def test_amorphous_start_in_the_periodic_box(volume_fraction):
 
 
 def test_an_unknown_start_or_an_unreachable_volume_fraction_is_refused():
-    with pytest.raises(ValueError, match=r"start = 'poured' is not one of 'amorphous'"):
+    with pytest.raises(ValueError, match=r"start = 'poured' is not one of the allowed values 'amorphous'"):
         ShearedBedCase(start="poured")
     with pytest.raises(ValueError) as caught:
         ShearedBedCase(volume_fraction=0.66)
