@@ -15,6 +15,9 @@ Each figure gets a table, a chart and a verdict against the paper's own sentence
   Only at the highest studied shear rate this is not true any more".
 * Fig. 9b (phi = 0.64): "the dimensionless conductive heat flux is not affected by the
   dimensionless shear rate anymore".
+* Fig. 12 a, c (Pe = 0.01 and 100 at gamma_dot = 1e-2): "constant for very low Biot numbers,
+  and monotonically decreases with increasing Biot number ... For Pe = 0.01 this point is
+  Bi ~ 1e-2, while for Pe = 100 this point is located at Bi ~ 1".
 * Fig. 14 c, d (phi = 0.60, 0.64 at gamma_dot = 1e-2): "a change in the Peclet number has very
   little influence on the conductive heat flux for ... Bi <= 0.1"; at high Bi "the enhancement of
   the conductive heat flux is only seen for relatively high Peclet numbers" (panels b-d).
@@ -37,7 +40,7 @@ from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
-               "fig14d_paper")
+               "fig14d_paper", "fig12_paper")
 REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "coupling" / "reference_runs"
 
 
@@ -187,6 +190,56 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 14 c, d on the paper's bed]({path.name})", ""], data
 
 
+def onset_biot(rows, fraction: float = 0.9) -> float:
+    """The Bi at which q_cond first falls below ``fraction`` of its low-Bi plateau (the lowest
+    Bi's value), interpolated in log Bi; NaN if it never does."""
+    rows = sorted(rows, key=lambda r: r["biot"])
+    plateau = rows[0]["conductive"]
+    for low, high in zip(rows, rows[1:]):
+        if high["conductive"] < fraction * plateau:
+            a, b = math.log10(low["biot"]), math.log10(high["biot"])
+            qa, qb = math.log10(low["conductive"]), math.log10(high["conductive"])
+            target = math.log10(fraction * plateau)
+            return 10 ** (a + (b - a) * (target - qa) / (qb - qa)) if qb != qa else 10 ** b
+    return math.nan
+
+
+def figure12(rows, directory: Path) -> tuple[list[str], dict]:
+    """Fig. 12 a, c: q_cond vs Bi at Pe = 0.01 and 100, gamma_dot = 1e-2: where it starts to
+    fall (10 % below the low-Bi plateau) and how far."""
+    usable = [r for r in rows if not r["ordered"] and r["gamma_dot"] == 0.01]
+    lines = ["#### Fig. 12 a, c: q_cond/q_s vs Bi at gamma_dot = 1e-2", "",
+             "| panel | phi | Pe | Bi values | q_cond at lowest / highest Bi | onset Bi (10 % "
+             "below the plateau) | paper | verdict (onset within half a decade) |",
+             "|---|---:|---:|---|---|---:|---|---|"]
+    data = {}
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for panel, peclet, paper in (("a", 0.01, 1e-2), ("c", 100.0, 1.0)):
+        for phi in sorted({r["phi"] for r in usable}):
+            chosen = sorted((r for r in usable if r["phi"] == phi and r["peclet"] == peclet),
+                            key=lambda r: r["biot"])
+            if len(chosen) < 3 or chosen[0]["biot"] > 1e-3:
+                continue
+            onset = onset_biot(chosen)
+            ok = math.isfinite(onset) and abs(math.log10(onset / paper)) <= 0.5
+            data[f"{phi:g}/{peclet:g}"] = {"onset_biot": onset,
+                                           "biot": [r["biot"] for r in chosen],
+                                           "conductive": [r["conductive"] for r in chosen]}
+            ax.errorbar([r["biot"] for r in chosen], [r["conductive"] for r in chosen],
+                        yerr=[r["conductive_error"] for r in chosen], fmt="o-",
+                        label=f"phi = {phi:g}, Pe = {peclet:g}")
+            lines.append(f"| {panel} | {phi:g} | {peclet:g} | {chosen[0]['biot']:g} ... "
+                         f"{chosen[-1]['biot']:g} ({len(chosen)}) | {chosen[0]['conductive']:.3g}"
+                         f" / {chosen[-1]['conductive']:.3g} | {onset:.2g} | ~{paper:g} | "
+                         f"{'agrees' if ok else 'differs'} |")
+    ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s",
+           title="Fig. 12 a, c: gamma_dot = 1e-2")
+    ax.legend(fontsize=7)
+    path = save_figure_atomic(fig, directory / "fig12_paper_bed.png")
+    plt.close(fig)
+    return lines + ["", f"![Fig. 12 a, c on the paper's bed]({path.name})", ""], data
+
+
 def section(context) -> list[str]:
     """The section of the coupled_bed stage: quick mode reports the reference runs, full mode
     runs (or resumes) the grids."""
@@ -208,12 +261,14 @@ def section(context) -> list[str]:
     fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper")
                                 for r in rows[name]], directory)
     fig14_lines, fig14 = figure14(rows["fig14_paper"] + rows["fig14d_paper"], directory)
-    lines += fig9_lines + fig14_lines
+    fig12_lines, fig12 = figure12(rows["fig12_paper"] + rows["fig14_paper"]
+                                  + rows["fig14d_paper"], directory)
+    lines += fig9_lines + fig12_lines + fig14_lines
     lines += ["#### Every point with its structure", ""] + _structure_table(every)
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in every):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in every):.1e}.", ""]
     write_json_atomic(directory / "paper_bed.json", {"rows": every, "fig9": fig9,
-                                                     "fig14": fig14})
+                                                     "fig12": fig12, "fig14": fig14})
     return lines
 
 
