@@ -33,7 +33,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
@@ -240,6 +239,28 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 12 a, c on the paper's bed]({path.name})", ""], data
 
 
+def box_size(rows) -> list[str]:
+    """Points run on two lateral boxes (the same phi, gamma_dot, Pe, Bi): the ratio of q_cond,
+    the check that the smaller box is large enough (or, where it crystallised, what the crystal
+    does)."""
+    lines = ["#### Box size and crystal controls", "",
+             "| phi | gamma_dot | Pe | Bi | q_cond small box | q_cond 8 x 8 | ratio | Q6 small / "
+             "8 x 8 |", "|---:|---:|---:|---:|---|---|---:|---|"]
+    def same(r):
+        return (r["phi"], r["gamma_dot"], r["peclet"], r["biot"])
+    large = {same(r): r for r in rows if r["lateral"] == 8}
+    pairs = [(r, large[same(r)]) for r in rows if r["lateral"] < 8 and same(r) in large]
+    for small, big in pairs:
+        lines.append(f"| {small['phi']:g} | {small['gamma_dot']:g} | {small['peclet']:g} | "
+                     f"{small['biot']:g} | {small['conductive']:.3g} ± "
+                     f"{small['conductive_error']:.1g} ({small['lateral']} x {small['lateral']}"
+                     f"{', ordered' if small['ordered'] else ''}) | {big['conductive']:.3g} ± "
+                     f"{big['conductive_error']:.1g} | "
+                     f"{small['conductive'] / big['conductive']:.3f} | {small['q6']:.2f} / "
+                     f"{big['q6']:.2f} |")
+    return lines + [""] if pairs else []
+
+
 def section(context) -> list[str]:
     """The section of the coupled_bed stage: quick mode reports the reference runs, full mode
     runs (or resumes) the grids."""
@@ -263,7 +284,7 @@ def section(context) -> list[str]:
     fig14_lines, fig14 = figure14(rows["fig14_paper"] + rows["fig14d_paper"], directory)
     fig12_lines, fig12 = figure12(rows["fig12_paper"] + rows["fig14_paper"]
                                   + rows["fig14d_paper"], directory)
-    lines += fig9_lines + fig12_lines + fig14_lines
+    lines += fig9_lines + fig12_lines + fig14_lines + box_size(every)
     lines += ["#### Every point with its structure", ""] + _structure_table(every)
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in every):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in every):.1e}.", ""]
@@ -279,10 +300,13 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
         source = sweeps / name / "points"
         if not source.is_dir():
             continue
+        keys = {point.key for point in load_grid(GRIDS / f"{name}.toml")[1]}
         target = REFERENCE_RUNS / name / "points"
         target.mkdir(parents=True, exist_ok=True)
         cpu = 0.0
         for path in sorted(source.glob("*.json")):
+            if path.stem not in keys:  # a point of an earlier version of the grid
+                continue
             stored = json.loads(path.read_text())
             result = stored["result"]
             # points of this session's first sweeps (before the one sampling pipeline) name
@@ -296,5 +320,5 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
             write_json_atomic(target / path.name, stored)
         write_json_atomic(REFERENCE_RUNS / name / "provenance.json", {
             "grid": f"coupling/grids/{name}.toml", "command": command, "commit": commit,
-            "points": len(list(target.glob("*.json"))), "cpu_s": cpu,
+            "points": len(list(target.glob("*.json"))), "of": len(keys), "cpu_s": cpu,
             "machine": "2 cores, shared with other jobs (wall times are not comparable)"})

@@ -1,0 +1,48 @@
+"""The paper's figures on the paper's bed: the slope and onset arithmetic, and the shipped
+reference runs still belong to their grids (a change of a case or option field would silently
+orphan them: quick mode would then report nothing)."""
+import json
+import math
+
+import pytest
+
+from coupling.sweep import GRIDS, load_grid
+from stages import paper_bed
+
+
+def _row(gamma_dot, conductive, error=0.0, biot=1e-4):
+    return {"gamma_dot": gamma_dot, "conductive": conductive, "conductive_error": error,
+            "biot": biot}
+
+
+def test_decade_slope_and_its_error():
+    slope, error = paper_bed.decade_slope(_row(1e-3, 1e-5, 1e-7), _row(1e-2, 1e-3, 1e-5))
+    assert slope == pytest.approx(2.0, rel=1e-12)
+    # two 1 % errors, independent: sqrt(2) % in the ratio, / ln 10 per decade
+    assert error == pytest.approx(math.sqrt(2) * 0.01 / math.log(10), rel=1e-12)
+    slope, _ = paper_bed.decade_slope(_row(1e-4, 0.3), _row(1e-1, 0.3))
+    assert slope == 0.0
+
+
+def test_onset_biot_interpolates_in_log_biot():
+    rows = [_row(0.01, q, biot=b) for b, q in ((1e-4, 1.0), (1e-3, 1.0), (1e-2, 0.81),
+                                                (1e-1, 0.1))]
+    # 0.9 of the plateau lies halfway (in log q) between 1.0 at 1e-3 and 0.81 at 1e-2
+    assert paper_bed.onset_biot(rows) == pytest.approx(10 ** -2.5, rel=1e-9)
+    assert math.isnan(paper_bed.onset_biot(rows[:2]))
+
+
+@pytest.mark.parametrize("name", paper_bed.PAPER_GRIDS)
+def test_reference_runs_belong_to_their_grid(name):
+    _, points = load_grid(GRIDS / f"{name}.toml")
+    by_key = {point.key: point for point in points}
+    folder = paper_bed.REFERENCE_RUNS / name / "points"
+    stored = sorted(folder.glob("*.json")) if folder.is_dir() else []
+    for path in stored:
+        data = json.loads(path.read_text())
+        assert path.stem in by_key, f"{path} matches no point of {name}.toml"
+        assert data["parameters"] == json.loads(json.dumps(by_key[path.stem].parameters()))
+        result = data["result"]
+        assert result["contact_rule"] == "both_in_region"
+        assert "structure" in result and isinstance(result["ordered"], bool)
+        assert abs(result["energy_ledger"]["relative_residual"]) < 1e-9
