@@ -30,6 +30,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from coupling.bed import CoupledBed, CouplingOptions  # noqa: E402
+from coupling.deck_examples import SCENES, run_example  # noqa: E402
 from coupling.measure import reduce_snapshot  # noqa: E402
 from coupling.output import save_snapshot, write_particles_vtk  # noqa: E402
 from coupling.recommend import describe_table, recommend_bed  # noqa: E402
@@ -250,6 +251,35 @@ def lumped_versus_radial(context, *, points, strain: float) -> tuple[list[str], 
 
 
 # ------------------------------------------------------------------------------ stage
+def deck_scenes(context) -> tuple[list[str], dict]:
+    """The two example scenes of liggghts/examples/ (any LIGGGHTS script with intra-particle
+    profiles, coupling.deck): profiles vs lumped particles, the heat ledger, time per step
+    against LIGGGHTS alone, and recommend's choice. Quick mode: 40 spheres."""
+    size = "full size" if context.full else "reduced: 40 spheres"
+    lines = ["### Any LIGGGHTS script with intra-particle profiles (`python -m coupling run`)", "",
+             f"The example scenes of `liggghts/examples/` ({size}), each run coupled with "
+             f"10-node profiles, with lumped particles, and as LIGGGHTS alone.", "",
+             "| scene | Bi | mean T [K] | largest centre - surface [K] | heat, lumped vs 1-D | "
+             "ledger residual | time per step, coupled / LIGGGHTS alone | recommend |",
+             "|---|---:|---:|---:|---:|---:|---:|---|"]
+    results = {}
+    for name in SCENES:
+        result = run_example(name, context.directory / "scenes" / name,
+                             reduced=not context.full)
+        results[name] = result
+        advice = result.get("recommend", {})
+        lines.append(f"| {name} | {result['biot']:.3g} | {result['mean_temperature']:.2f} | "
+                     f"{result['largest_centre_surface_difference']:.2f} | "
+                     f"{100 * result['lumped_relative_heat_difference']:+.1f} % | "
+                     f"{result['summary']['ledger']['relative_residual']:.1e} | "
+                     f"{result['coupled_over_alone']:.2f} | {advice.get('model', '-')}"
+                     f"{', ' + str(advice['nodes']) + ' nodes' if advice.get('nodes') else ''} |")
+    lines += ["", "At 40 spheres the fixed cost of an exchange dominates the time per step; at "
+                  "10,648 spheres coupled every step it is +2 % (`benchmarks/deck_overhead.py`, "
+                  "coupling/README.md).", ""]
+    return lines, results
+
+
 def run(context) -> str:
     sections = ["Coupled LIGGGHTS 3.8 + parscale (compact4, 10 nodes, backward Euler), coupling "
                 "sequence of the paper's Fig. 1 (coupling/bed.py; LIGGGHTS calls the exchange "
@@ -289,6 +319,10 @@ def run(context) -> str:
         sections += ["Lees-Edwards vs rough walls skipped: no LAMMPS interpreter "
                      "(LAMMPS_PYTHON, tools/setup.sh builds .venv-lammps).", ""]
     started = time.process_time()
+    lines, scenes = deck_scenes(context)
+    timings["deck_scenes"] = time.process_time() - started
+    sections += lines
+    started = time.process_time()
     sections += paper_bed.section(context)  # quick mode: the shipped reference runs
     timings["paper_bed_driver"] = time.process_time() - started
     if context.full:
@@ -300,5 +334,5 @@ def run(context) -> str:
     write_json_atomic(context.directory / "summary.json",
                       {"figure8": fig8, "coupling_interval": {str(k): v for k, v in
                                                               interval.items()},
-                       "lumped_vs_1d": models, "cpu_s": timings})
+                       "lumped_vs_1d": models, "deck_scenes": scenes, "cpu_s": timings})
     return "\n".join(sections) + "\n"
