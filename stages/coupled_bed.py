@@ -17,11 +17,9 @@ Full mode adds the paper checks of Figs. 9, 10-11, 12, 13 and 15 through :mod:`c
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
-from pathlib import Path
 
 import matplotlib
 
