@@ -20,20 +20,15 @@ from __future__ import annotations
 
 import ctypes
 import glob
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from liggghts.engine import _library
+from pyutils.native import NativeBuildError, built_library
 
 SOURCE = Path(__file__).with_name("native") / "fix_external_callback.cpp"
-BUILD = SOURCE.parent / "build"
 INCLUDE = "/usr/include/liggghts"
 #: OpenMPI's C++ bindings would need libmpi_cxx; the shim uses none of them
 FLAGS = ("-O2", "-shared", "-fPIC", "-DOMPI_SKIP_MPICXX", "-DMPICH_SKIP_MPICXX")
@@ -61,27 +56,16 @@ def _mpi_include() -> str:
 
 def library_path() -> Path:
     """Where the compiled shim for this source lives (built if missing)."""
-    key = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()).hexdigest()[:12]
-    target = BUILD / f"fix_external_callback-{key}.so"
-    if target.is_file():
-        return target
-    compiler = shutil.which("g++") or shutil.which("c++")
-    if compiler is None:
-        raise CallbackUnavailable("no C++ compiler (g++) on PATH: install Debian's g++ "
-                                  "(tools/setup.sh does)")
     if not Path(INCLUDE, "fix_external.h").is_file():
         raise CallbackUnavailable(f"{INCLUDE}/fix_external.h not found: install Debian's "
                                   f"libliggghts-dev (tools/setup.sh does)")
-    BUILD.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=BUILD) as scratch:
-        partial = Path(scratch) / target.name
-        command = [compiler, *FLAGS, f"-I{INCLUDE}", f"-I{_mpi_include()}", str(SOURCE),
-                   "-o", str(partial), "-lliggghts"]
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise CallbackUnavailable(f"compiling {SOURCE.name} failed:\n{done.stderr[-2000:]}")
-        os.replace(partial, target)  # atomic: a concurrent build finds a whole file or none
-    return target
+    try:
+        return built_library(SOURCE, FLAGS, ("g++", "c++"),
+                             before=(f"-I{INCLUDE}", f"-I{_mpi_include()}"),
+                             after=("-lliggghts",))
+    except NativeBuildError as error:
+        raise CallbackUnavailable(f"{error}: install Debian's g++ (tools/setup.sh does)"
+                                  if "no compiler" in str(error) else str(error)) from None
 
 
 def shim() -> ctypes.CDLL:

@@ -12,19 +12,15 @@ and the path for small tables.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from pyutils.native import NativeBuildError, built_library
+
 #: tables with fewer values are formatted in Python (no library load for 1 particle)
 COMPILED_FROM = 2_000
 SOURCE = Path(__file__).with_name("native") / "jsonfast.c"
-BUILD = SOURCE.parent / "build"
 FLAGS = ("-O2", "-shared", "-fPIC")
 
 _library = None
@@ -38,25 +34,10 @@ def _python_table(prefixes: list[str], values: np.ndarray) -> bytes:
 
 def library_path() -> Path | None:
     """The compiled formatter (built if missing), or None where no C compiler works."""
-    key = hashlib.sha256(SOURCE.read_bytes() + " ".join(FLAGS).encode()).hexdigest()[:12]
-    target = BUILD / f"jsonfast-{key}.so"
-    if target.is_file():
-        return target
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        return None
     try:
-        BUILD.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=BUILD) as scratch:
-            partial = Path(scratch) / target.name
-            done = subprocess.run([compiler, *FLAGS, str(SOURCE), "-o", str(partial), "-lm"],
-                                  capture_output=True, text=True)
-            if done.returncode != 0:
-                return None
-            os.replace(partial, target)  # atomic: a concurrent build finds a whole file or none
-    except OSError:
+        return built_library(SOURCE, FLAGS, ("cc", "gcc"), after=("-lm",))
+    except (NativeBuildError, OSError):
         return None
-    return target
 
 
 def _load():
