@@ -4,7 +4,9 @@ region B alone (issue 10), like for like with Forgber et al. (2017).
 The points are the sweeps of ``coupling/grids/*_paper.toml``. Finished points ship as reference
 runs in ``coupling/reference_runs/<grid>/`` (one JSON per point, as the sweep stores it, plus
 ``provenance.json``: command, commit, CPU time), so quick mode reports them without rerunning;
-full mode resumes each sweep from them and runs what is missing. A point whose bed crystallised
+full mode resumes each sweep from them and runs what is missing; a point that outlived a session
+ships its checkpoint (``in_progress/<key>.npz``, :mod:`coupling.checkpoint`) and full mode
+resumes it from there. A point whose bed crystallised
 (``ordered``: Q6 over the window > the threshold of :mod:`pyutils.bed_structure`) is listed with
 its structure but never used for a comparison.
 
@@ -73,6 +75,12 @@ def load_rows(name: str, out: Path, *, run: bool, progress=None) -> list[dict]:
     for path in sorted(reference.glob("*.json")) if reference.is_dir() else []:
         target = out / "points" / path.name
         if not target.exists():
+            shutil.copyfile(path, target)
+    # a long point shipped part-way (its checkpoint): the sweep resumes it where it stopped
+    for path in sorted((REFERENCE_RUNS / name / "in_progress").glob("*.npz")):
+        target = out / "runs" / path.stem / "checkpoint.npz"
+        if not (out / "points" / f"{path.stem}.json").exists() and not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, target)
     if run:
         results = run_sweep(points, out, progress=progress)
@@ -318,6 +326,12 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
                          if isinstance(stored["result"]["cpu_s"], dict)
                          else stored["result"]["cpu_s"])
             write_json_atomic(target / path.name, stored)
+        progress = REFERENCE_RUNS / name / "in_progress"
+        shutil.rmtree(progress, ignore_errors=True)  # the project's own folder, rewritten
+        for path in sorted((sweeps / name / "runs").glob("*/checkpoint.npz")):
+            if path.parent.name in keys and not (target / f"{path.parent.name}.json").exists():
+                progress.mkdir(exist_ok=True)
+                shutil.copyfile(path, progress / f"{path.parent.name}.npz")
         write_json_atomic(REFERENCE_RUNS / name / "provenance.json", {
             "grid": f"coupling/grids/{name}.toml", "command": command, "commit": commit,
             "points": len(list(target.glob("*.json"))), "of": len(keys), "cpu_s": cpu,

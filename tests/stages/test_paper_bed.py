@@ -46,3 +46,6 @@ def test_reference_runs_belong_to_their_grid(name):
         assert result["contact_rule"] == "both_in_region"
         assert "structure" in result and isinstance(result["ordered"], bool)
         assert abs(result["energy_ledger"]["relative_residual"]) < 1e-9
+    # a checkpoint shipped part-way belongs to an unfinished point of the grid
+    for path in sorted((paper_bed.REFERENCE_RUNS / name / "in_progress").glob("*.npz")):
+        assert path.stem in by_key and not (folder / f"{path.stem}.json").exists(), path
