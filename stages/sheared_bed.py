@@ -191,8 +191,13 @@ def _rate_report(context, study) -> list[str]:
     if not study:
         return ["", "gamma_dot study: no stored 6 x 6 runs in rate_study/ (run "
                 "`./Allrun sheared_bed --full` once)."]
+    lattice = not context.full  # the shipped runs predate the amorphous start (issue 10)
     lines = ["", "### gamma_dot study (paper: 1e-3), 6 x 15 x 6 d_p, LIGGGHTS rough walls",
-             "", ("Run in full mode" if context.full else "Stored full-mode runs, read from "
+             "", *(["**These stored runs started from the old lattice, which crystallises at "
+                    "gamma_dot <= 1e-2, and used the midpoint contact rule: they describe that "
+                    "bed, not the paper's (liggghts/README.md). The paper's figures on the "
+                    "paper's bed are in the coupled_bed section.**", ""] if lattice else []),
+             ("Run in full mode" if context.full else "Stored full-mode runs, read from "
                   "rate_study/ or, in a fresh checkout, liggghts/reference_runs/ (quick mode "
                   "does not rerun them)")
              + ". gamma_dot = 1e-3 starts region B from the 1e-2 run's measured mean profile "
