@@ -201,12 +201,8 @@ def _overlap_reading(overlap_slopes) -> str:
             "paper's Fig. 9b the overlap does not change with the stiffness (slope 0, flat "
             "q_cond); with forces set by the flow's inertia (rho d^2 (gamma d)^2) the overlap "
             "grows as gamma_dot^2, and binary collisions (Z ~ contact time ~ gamma_dot) give the "
-            "paper's slope 2. Measured here: " + "; ".join(parts) + ", i.e. between the two "
-            "limits (contact forces grow with the stiffness, but less than linearly): neither "
-            "bed is quasi-static at phi = 0.64 with these rough walls and friction 0.1, and the "
-            "phi = 0.58 bed turns collisional only towards 1e-3 (Z falls from ~4 to ~0.4), "
-            "where its per-decade slope rises; the paper's slope 2 is from 1e-4 ... 1e-2, the "
-            "decade below what this machine affords (1e-4: 4e5 DEM steps per strain unit).")
+            "paper's slope 2. Measured here: " + "; ".join(parts) + " (read it with the "
+            "structure of each point: an ordered bed is not the paper's).")
 
 
 # ------------------------------------------------------------------------------ Fig. 14
