@@ -121,8 +121,8 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
     """Fig. 9 a and b: slopes per decade, verdicts, chart."""
     usable = [r for r in rows if not r["ordered"] and r["peclet"] == 0.01]
     lines = ["#### Fig. 9: q_cond/q_s vs gamma_dot at Pe = 0.01 (Lees-Edwards, region B)", "",
-             "| panel | phi | Bi | decade | box | slope ± s.e. | paper | verdict |",
-             "|---|---:|---:|---|---|---:|---|---|"]
+             "| panel | phi | Bi | decade | box | slope ± s.e. | paper | verdict | slope of "
+             "Z sqrt(delta/d) |", "|---|---:|---:|---|---|---:|---|---|---:|"]
     data = {}
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for ax, (panel, phi) in zip(axes, (("a", 0.58), ("b", 0.64))):
@@ -146,9 +146,14 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                         claim, ok = "0 (flat)", abs(slope) <= max(3 * error, 0.3)
                     data[f"{phi:g}/{biot:g}/{lateral}/{decade}"] = {"slope": slope,
                                                                     "standard_error": error}
+                    # Eq. 10 conducts through sqrt(A_co) ~ sqrt(delta): q_cond ~ Z sqrt(delta)
+                    structure = math.log10(
+                        high["coordination"] * math.sqrt(high["overlap"])
+                        / (low["coordination"] * math.sqrt(low["overlap"]))) / math.log10(
+                        high["gamma_dot"] / low["gamma_dot"])
                     lines.append(f"| {panel} | {phi:g} | {biot:g} | {decade} | {lateral} x 15 x "
                                  f"{lateral} | {slope:.2f} ± {error:.2f} | {claim} | "
-                                 f"{'agrees' if ok else 'differs'} |")
+                                 f"{'agrees' if ok else 'differs'} | {structure:.2f} |")
         ax.set(xscale="log", yscale="log", xlabel="gamma_dot", ylabel="q_cond / q_s",
                title=f"Fig. 9{panel}: phi = {phi:g}, Pe = 0.01")
         ax.legend(fontsize=7)
