@@ -57,6 +57,16 @@ def test_a_point_killed_mid_way_resumes_to_the_numbers_of_an_uninterrupted_run(
         assert parts["dem_restart"].size > 10_000 and "solver.state" in parts.files
         assert json.loads(str(parts["sampling"]))["done"] == 5
     monkeypatch.setattr(measure, "_after_chunk", None)
+    # the checkpoint alone, in a fresh run folder (as stages.paper_bed ships a point that
+    # outlived a session), resumes the same
+    moved = tmp_path / "moved" / "checkpoint.npz"
+    moved.parent.mkdir()
+    moved.write_bytes(stored.read_bytes())
+    elsewhere = measure.measure_point(case, tmp_path / "moved", bed_type=bed_type, **PLAN)
+    assert elsewhere["resumed_from_chunk"] == 5
+    for key in ("conductive", "convective"):
+        a, b = np.array(straight["series"][key]), np.array(elsewhere["series"][key])
+        assert np.max(np.abs(a - b)) <= tolerance * np.max(np.abs(a)), key
     # a different plan does not take the checkpoint (it would start afresh)
     assert checkpoint.load(stored, "another fingerprint") is None
     resumed = measure.measure_point(case, tmp_path / "resumed", bed_type=bed_type, **PLAN)
