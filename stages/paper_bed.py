@@ -20,6 +20,8 @@ Each figure gets a table, a chart and a verdict against the paper's own sentence
 * Fig. 12 a, c (Pe = 0.01 and 100 at gamma_dot = 1e-2): "constant for very low Biot numbers,
   and monotonically decreases with increasing Biot number ... For Pe = 0.01 this point is
   Bi ~ 1e-2, while for Pe = 100 this point is located at Bi ~ 1".
+* Fig. 15a (Bi = 1e-4): "a regime map for the conductive fluxes can be constructed by
+  appropriate re-scaling ... exponents a = 1/3, b = 7/5 and phi_c = 0.613".
 * Fig. 14 c, d (phi = 0.60, 0.64 at gamma_dot = 1e-2): "a change in the Peclet number has very
   little influence on the conductive heat flux for ... Bi <= 0.1"; at high Bi "the enhancement of
   the conductive heat flux is only seen for relatively high Peclet numbers" (panels b-d).
@@ -35,13 +37,17 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
-               "fig14d_paper", "fig12_paper")
+               "fig14d_paper", "fig12_paper", "fig15_paper")
+#: Fig. 15's rescaling (Sect. 4.5); the axes are not printed in the paper: assumed
+#: x = gamma_dot / |phi - phi_c|^b, y = (q_cond/q_s) / |phi - phi_c|^a (Chialvo et al.'s form)
+CRITICAL_VOLUME_FRACTION, EXPONENT_A, EXPONENT_B = 0.613, 1.0 / 3.0, 7.0 / 5.0
 REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "coupling" / "reference_runs"
 
 
@@ -252,6 +258,66 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 12 a, c on the paper's bed]({path.name})", ""], data
 
 
+def _log_rms_about_fit(x, y) -> float:
+    """rms of log10 y about a quadratic in log10 x (NaN with fewer than 4 points)."""
+    if len(x) < 4:
+        return math.nan
+    lx, ly = np.log10(x), np.log10(y)
+    residual = ly - np.polyval(np.polyfit(lx, ly, 2), lx)
+    return float(np.sqrt(np.mean(residual ** 2)))
+
+
+def figure15(rows, directory: Path) -> tuple[list[str], dict]:
+    """Fig. 15a: does the rescaling collapse phi = 0.50-0.64 onto one curve per side of phi_c?
+    The scatter (rms of log10 q about a quadratic fit) before and after rescaling."""
+    largest = {}  # one point per (phi, gamma_dot): the largest box run
+    for r in rows:
+        if not r["ordered"] and r["peclet"] == 0.01 and r["biot"] == 1e-4 \
+                and r["phi"] != CRITICAL_VOLUME_FRACTION:
+            key = (r["phi"], r["gamma_dot"])
+            if key not in largest or r["lateral"] > largest[key]["lateral"]:
+                largest[key] = r
+    usable = sorted(largest.values(), key=lambda r: (r["phi"], r["gamma_dot"]))
+    lines = ["#### Fig. 15a: rescaled q_cond (Bi = 1e-4, Pe = 0.01)", "",
+             "x = gamma_dot / |phi - phi_c|^b, y = (q_cond/q_s) / |phi - phi_c|^a with a = 1/3, "
+             "b = 7/5, phi_c = 0.613 (the paper gives the exponents, not the axes: assumed). "
+             "Scatter: rms of log10 about a quadratic fit in log10, per side of phi_c.", "",
+             "| side | phi values | points | scatter of q_cond vs gamma_dot | scatter of y vs x | "
+             "verdict (collapse: scatter at least halved) |", "|---|---|---:|---:|---:|---|"]
+    data = {}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for side, chosen in (("phi < phi_c", [r for r in usable
+                                          if r["phi"] < CRITICAL_VOLUME_FRACTION]),
+                         ("phi > phi_c", [r for r in usable
+                                          if r["phi"] > CRITICAL_VOLUME_FRACTION])):
+        if not chosen:
+            continue
+        distance = np.array([abs(r["phi"] - CRITICAL_VOLUME_FRACTION) for r in chosen])
+        gamma = np.array([r["gamma_dot"] for r in chosen])
+        flux = np.array([r["conductive"] for r in chosen])
+        x, y = gamma / distance ** EXPONENT_B, flux / distance ** EXPONENT_A
+        before, after = _log_rms_about_fit(gamma, flux), _log_rms_about_fit(x, y)
+        phis = sorted({r["phi"] for r in chosen})
+        collapses = math.isfinite(after) and after <= 0.5 * before
+        data[side] = {"scatter_before": before, "scatter_after": after, "phi": phis}
+        verdict = ("collapses" if collapses else "does not collapse") \
+            if math.isfinite(after) and len(phis) > 1 else "too few phi"
+        lines.append(f"| {side} | {', '.join(f'{phi:g}' for phi in phis)} | {len(chosen)} | "
+                     f"{before:.2f} | {after:.2f} | {verdict} |")
+        for phi in phis:
+            mask = np.array([r["phi"] == phi for r in chosen])
+            axes[0].loglog(gamma[mask], flux[mask], "o-", label=f"phi = {phi:g}")
+            axes[1].loglog(x[mask], y[mask], "o", label=f"phi = {phi:g}")
+    axes[0].set(xlabel="gamma_dot", ylabel="q_cond / q_s", title="as measured")
+    axes[1].set(xlabel="gamma_dot / |phi - phi_c|^b", ylabel="(q_cond/q_s) / |phi - phi_c|^a",
+                title="Fig. 15a rescaling")
+    for ax in axes:
+        ax.legend(fontsize=7)
+    path = save_figure_atomic(fig, directory / "fig15_paper_bed.png")
+    plt.close(fig)
+    return lines + ["", f"![Fig. 15a on the paper's bed]({path.name})", ""], data
+
+
 def box_size(rows) -> list[str]:
     """Points run on two lateral boxes (the same phi, gamma_dot, Pe, Bi): the ratio of q_cond,
     the check that the smaller box is large enough (or, where it crystallised, what the crystal
@@ -280,7 +346,11 @@ def section(context) -> list[str]:
     directory = context.directory / "paper_bed"
     rows = {name: load_rows(name, directory / "sweeps" / name, run=context.full,
                             progress=context.progress) for name in PAPER_GRIDS}
-    every = [row for name in PAPER_GRIDS for row in rows[name]]
+    unique = {}  # a point shared by two grids (the same parameters) is listed once
+    for row in (row for name in PAPER_GRIDS for row in rows[name]):
+        unique.setdefault((row["phi"], row["gamma_dot"], row["peclet"], row["biot"],
+                           row["lateral"]), row)
+    every = list(unique.values())
     mode = "run in this full-mode call" if context.full else \
         "the shipped reference runs (coupling/reference_runs/), not rerun in quick mode"
     lines = ["### The paper's figures on the paper's bed", "",
@@ -297,12 +367,14 @@ def section(context) -> list[str]:
     fig14_lines, fig14 = figure14(rows["fig14_paper"] + rows["fig14d_paper"], directory)
     fig12_lines, fig12 = figure12(rows["fig12_paper"] + rows["fig14_paper"]
                                   + rows["fig14d_paper"], directory)
-    lines += fig9_lines + fig12_lines + fig14_lines + box_size(every)
+    fig15_lines, fig15 = figure15(every, directory)
+    lines += fig9_lines + fig12_lines + fig14_lines + fig15_lines + box_size(every)
     lines += ["#### Every point with its structure", ""] + _structure_table(every)
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in every):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in every):.1e}.", ""]
     write_json_atomic(directory / "paper_bed.json", {"rows": every, "fig9": fig9,
-                                                     "fig12": fig12, "fig14": fig14})
+                                                     "fig12": fig12, "fig14": fig14,
+                                                     "fig15": fig15})
     return lines
 
 

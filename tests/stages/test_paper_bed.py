@@ -49,3 +49,27 @@ def test_reference_runs_belong_to_their_grid(name):
     # a checkpoint shipped part-way belongs to an unfinished point of the grid
     for path in sorted((paper_bed.REFERENCE_RUNS / name / "in_progress").glob("*.npz")):
         assert path.stem in by_key and not (folder / f"{path.stem}.json").exists(), path
+
+
+def test_figure15_recognises_a_collapse_and_its_absence(tmp_path):
+    """Fluxes built to lie on one curve after the paper's rescaling collapse (scatter ~0);
+    fluxes whose phi dependence is another (exponential in phi) do not."""
+    phi_c, a, b = (paper_bed.CRITICAL_VOLUME_FRACTION, paper_bed.EXPONENT_A,
+                   paper_bed.EXPONENT_B)
+
+    def rows(collapsing):
+        out = []
+        for phi in (0.50, 0.55, 0.58, 0.60):
+            for gamma_dot in (1e-3, 1e-2, 1e-1):
+                x = gamma_dot / abs(phi - phi_c) ** b
+                q = (1e-2 * x ** 0.8 * abs(phi - phi_c) ** a if collapsing
+                     else 1e-2 * gamma_dot ** 0.8 * 10 ** (20 * (phi - 0.5)))
+                out.append({"phi": phi, "gamma_dot": gamma_dot, "peclet": 0.01, "biot": 1e-4,
+                            "lateral": 6, "conductive": q, "ordered": False})
+        return out
+
+    _, data = paper_bed.figure15(rows(True), tmp_path)
+    below = data["phi < phi_c"]
+    assert below["scatter_after"] < 1e-9 < below["scatter_before"]
+    _, data = paper_bed.figure15(rows(False), tmp_path)
+    assert data["phi < phi_c"]["scatter_after"] > 0.5 * data["phi < phi_c"]["scatter_before"]
