@@ -22,6 +22,8 @@ Each figure gets a table, a chart and a verdict against the paper's own sentence
   Bi ~ 1e-2, while for Pe = 100 this point is located at Bi ~ 1".
 * Fig. 15a (Bi = 1e-4): "a regime map for the conductive fluxes can be constructed by
   appropriate re-scaling ... exponents a = 1/3, b = 7/5 and phi_c = 0.613".
+* Figs. 5, 6 (gamma_dot = 1e-3, phi = 0.64): the mean profile and g* of Eq. 36 (paper 1500 at
+  Pe = 0.01, Bi = 1e-4; 0.5 at Pe = 100, Bi = 2), fitted with and without B's edge bins.
 * Fig. 14 c, d (phi = 0.60, 0.64 at gamma_dot = 1e-2): "a change in the Peclet number has very
   little influence on the conductive heat flux for ... Bi <= 0.1"; at high Bi "the enhancement of
   the conductive heat flux is only seen for relatively high Peclet numbers" (panels b-d).
@@ -40,11 +42,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
+from pyutils.bed_analytical import fit_morphology  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
-               "fig14d_paper", "fig12_paper", "fig15_paper")
+               "fig14d_paper", "fig12_paper", "fig15_paper", "fig56_paper")
+#: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
+PAPER_MORPHOLOGY = {"Fig. 5": (0.01, 1e-4, 1500.0), "Fig. 6": (100.0, 2.0, 0.5)}
 #: Fig. 15's rescaling (Sect. 4.5); the axes are not printed in the paper: assumed
 #: x = gamma_dot / |phi - phi_c|^b, y = (q_cond/q_s) / |phi - phi_c|^a (Chialvo et al.'s form)
 CRITICAL_VOLUME_FRACTION, EXPONENT_A, EXPONENT_B = 0.613, 1.0 / 3.0, 7.0 / 5.0
@@ -69,7 +74,8 @@ def _row(point, result) -> dict:
             "settle_strain": point.settle_strain, "average_strain": point.average_strain,
             "cpu_s": float(result["cpu_s"]) if not isinstance(result["cpu_s"], dict)
             else float(sum(result["cpu_s"].values())),
-            "residual": result["energy_ledger"]["relative_residual"]}
+            "residual": result["energy_ledger"]["relative_residual"],
+            "case": case, "profile": result.get("profile")}
 
 
 def load_rows(name: str, out: Path, *, run: bool, progress=None) -> list[dict]:
@@ -318,6 +324,50 @@ def figure15(rows, directory: Path) -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 15a on the paper's bed]({path.name})", ""], data
 
 
+def _g(fit) -> str:
+    return f"{fit.morphology:.3g} [{fit.low:.3g}, {fit.high:.3g}]"
+
+
+def figure56(rows, directory: Path) -> tuple[list[str], dict]:
+    """Figs. 5 and 6: the mean profile theta(y*) = T - T_f over B and g* (Eq. 36, the paper's
+    exponent convention, end values held at A and C) fitted to all 13 bins and without the two
+    edge bins (how much g* rests on them)."""
+    lines = ["#### Figs. 5, 6: mean temperature profile and g* at gamma_dot = 1e-3, phi = 0.64",
+             "", "| figure | Pe | Bi | box | g* [interval] (all bins) | g* (edge bins left out) | "
+             "paper g* | "
+             "theta at the 13 bins [K] |", "|---|---:|---:|---|---:|---:|---:|---|"]
+    data = {}
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for name, (peclet, biot, paper) in PAPER_MORPHOLOGY.items():
+        chosen = [r for r in rows if r["phi"] == 0.64 and r["gamma_dot"] == 1e-3
+                  and r["peclet"] == peclet and r["biot"] == biot and not r["ordered"]
+                  and r.get("profile")]
+        if not chosen:
+            continue
+        row = max(chosen, key=lambda r: r["lateral"])
+        case, profile = row["case"], row["profile"]
+        y = np.asarray(profile["y_star"], float)
+        theta = np.asarray(profile["mean_temperature"], float) - case.fluid_temperature
+        height = case.region_b_height / case.particle_diameter
+        ends = (case.temperature_bottom - case.fluid_temperature,
+                case.temperature_top - case.fluid_temperature)
+        fits = {label: fit_morphology(y[part], theta[part], biot, height, *ends)
+                for label, part in (("all", slice(None)), ("inner", slice(1, -1)))}
+        data[name] = {"paper": paper, "y_star": y.tolist(), "theta": theta.tolist(),
+                      **{f"g_{label}": {"morphology": fit.morphology, "low": fit.low,
+                                        "high": fit.high} for label, fit in fits.items()}}
+        ax.plot(y, theta, "o-", label=f"{name}: Pe = {peclet:g}, Bi = {biot:g}")
+        lines.append(f"| {name} | {peclet:g} | {biot:g} | {row['lateral']} x 15 x "
+                     f"{row['lateral']} | {_g(fits['all'])} | {_g(fits['inner'])} | {paper:g} | "
+                     + ", ".join(f"{t:.1f}" for t in theta) + " |")
+    ax.set(xlabel="y* (region B)", ylabel="theta = T - T_f [K]",
+           title="Figs. 5, 6: gamma_dot = 1e-3, phi = 0.64")
+    ax.legend(fontsize=7)
+    path = save_figure_atomic(fig, directory / "fig56_paper_bed.png")
+    plt.close(fig)
+    return lines + ["", f"![Figs. 5, 6 on the paper's bed]({path.name})", ""], data
+
+
 def box_size(rows) -> list[str]:
     """Points run on two lateral boxes (the same phi, gamma_dot, Pe, Bi): the ratio of q_cond,
     the check that the smaller box is large enough (or, where it crystallised, what the crystal
@@ -368,13 +418,17 @@ def section(context) -> list[str]:
     fig12_lines, fig12 = figure12(rows["fig12_paper"] + rows["fig14_paper"]
                                   + rows["fig14d_paper"], directory)
     fig15_lines, fig15 = figure15(every, directory)
-    lines += fig9_lines + fig12_lines + fig14_lines + fig15_lines + box_size(every)
+    fig56_lines, fig56 = figure56(every, directory)
+    lines += (fig56_lines + fig9_lines + fig12_lines + fig14_lines + fig15_lines
+              + box_size(every))
     lines += ["#### Every point with its structure", ""] + _structure_table(every)
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in every):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in every):.1e}.", ""]
-    write_json_atomic(directory / "paper_bed.json", {"rows": every, "fig9": fig9,
+    table = [{key: value for key, value in row.items() if key not in ("case", "profile")}
+             for row in every]
+    write_json_atomic(directory / "paper_bed.json", {"rows": table, "fig9": fig9,
                                                      "fig12": fig12, "fig14": fig14,
-                                                     "fig15": fig15})
+                                                     "fig15": fig15, "fig56": fig56})
     return lines
 
 
