@@ -55,12 +55,12 @@ def _rows(points, results):
                      # bed is not the paper's amorphous bed; None: a result from before the flag
                      "q6": result.get("structure", {}).get("q6", math.nan),
                      "ordered": result.get("ordered"),
-                     "cpu_s": _cpu(result),
+                     "cpu_s": point_cpu(result),
                      "residual": result["energy_ledger"]["relative_residual"]})
     return rows
 
 
-def _cpu(result) -> float:
+def point_cpu(result) -> float:
     """CPU seconds of a point (this process and its children), or its wall time if older."""
     cpu = result.get("cpu_s", result.get("wall_time_s", math.nan))
     return float(sum(cpu.values())) if isinstance(cpu, dict) else float(cpu)

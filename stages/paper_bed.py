@@ -43,6 +43,7 @@ import numpy as np  # noqa: E402
 
 from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
+from stages.paper import point_cpu  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
@@ -72,8 +73,7 @@ def _row(point, result) -> dict:
             "velocity_slope": structure.get("velocity_slope_over_shear_rate", math.nan),
             "ordered": bool(result.get("ordered", False)),
             "settle_strain": point.settle_strain, "average_strain": point.average_strain,
-            "cpu_s": float(result["cpu_s"]) if not isinstance(result["cpu_s"], dict)
-            else float(sum(result["cpu_s"].values())),
+            "cpu_s": point_cpu(result),
             "residual": result["energy_ledger"]["relative_residual"],
             "case": case, "profile": result.get("profile")}
 
@@ -453,9 +453,7 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
             if "conductive_midpoint_flux" in result:
                 result["conductive_flux_midpoint"] = result.pop("conductive_midpoint_flux")
                 result.setdefault("contact_rule", "both_in_region")
-            cpu += float(sum(stored["result"]["cpu_s"].values())
-                         if isinstance(stored["result"]["cpu_s"], dict)
-                         else stored["result"]["cpu_s"])
+            cpu += point_cpu(stored["result"])
             write_json_atomic(target / path.name, stored)
         progress = REFERENCE_RUNS / name / "in_progress"
         shutil.rmtree(progress, ignore_errors=True)  # the project's own folder, rewritten
