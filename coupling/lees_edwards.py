@@ -107,6 +107,9 @@ class LeesEdwardsCoupledBed(ParticleSteps):
     ...     print(bed.energy_ledger()["relative_residual"])
     """
 
+    #: the box is periodic in y (coupling.measure unwraps displacements with its height)
+    periodic_in_y = True
+
     def __init__(self, case: ShearedBedCase, directory: str | Path, *,
                  fluid: FluidExchange | None = None, options: CouplingOptions | None = None,
                  resume: dict | None = None):

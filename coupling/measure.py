@@ -131,6 +131,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     can_checkpoint = checkpoint_seconds is not None and hasattr(bed_type, "checkpoint_parts") \
         and getattr(fluid, "exchanged", None) is None
     path = Path(directory) / "checkpoint.npz"
+    # the y period of the box for unwrapping displacements (D*): Lees-Edwards is periodic in y
+    period = case.bed_height if getattr(bed_type, "periodic_in_y", False) else None
     fingerprint = json.dumps({"case": case.to_dict(), "options": dataclasses.asdict(options),
                               "plan": [settle, every, samples], "bins": bins,
                               "fluid": repr(fluid), "bed": bed_type.__name__,
@@ -154,7 +156,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
             bed.advance(steps)
             if sample:
                 snap = bed.snapshot()
-                _record(case, snap, samples_record, ledger_series, edges, velocity_edges)
+                _record(case, snap, samples_record, ledger_series, edges, velocity_edges,
+                        period)
                 last = snap
                 taken = len(samples_record)
                 if progress and (taken - 1) % max(samples // 4, 1) == 0:
@@ -217,9 +220,11 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     return result
 
 
-def _record(case, snap, samples_record, ledger_series, edges, velocity_edges) -> None:
-    """One sample into the record: the fluxes of B, the contact structure, the ledger and the
-    binned profiles (mean and surface temperature over B; u_x over ``velocity_edges``)."""
+def _record(case, snap, samples_record, ledger_series, edges, velocity_edges,
+            period=None) -> None:
+    """One sample into the record: the fluxes of B, the contact structure, the ledger, the
+    binned profiles (mean and surface temperature over B; u_x over ``velocity_edges``) and the
+    heights of the bed spheres (their y displacements give D*; ``period``: the box's in y)."""
     fluxes = reduce_snapshot(case, snap)
     inner = snap.types == 1
     y = snap.positions[inner, 1]
@@ -234,5 +239,6 @@ def _record(case, snap, samples_record, ledger_series, edges, velocity_edges) ->
         [case.box_length, case.box_height, case.box_width], (low, high),
         velocities=snap.velocities[inner])
     samples_record.add(snap.time, fluxes, profiles, structure=structure.state())
+    samples_record.track(snap.ids[inner], snap.positions[inner, 1], period)
     for key in ledger_series:
         ledger_series[key].append(snap.ledger[key])

@@ -27,7 +27,9 @@ engine-specific blocks, e.g. the energy balance, the fits):
     profile {y_star, height_star, theta, standard_error, theta_bottom, theta_top,
              mean_temperature, [surface_temperature]},
     [velocity {y, mean, slope_over_shear_rate, rms_deviation_over_wall_speed,
-               max_deviation_over_wall_speed}]
+               max_deviation_over_wall_speed}],
+    [self_diffusivity {value (D* = D_yy / (gamma d_p^2)), standard_error, particles, fit_strain,
+                       intercept_over_d2, lag_strain, msd_over_d2}]  (pyutils.bed_diffusion)
 
 ``profile.theta`` = T - T_f of the convected (volume-averaged) temperature; the older key of the
 coupled beds, ``profile.mean_temperature`` (absolute, K), is there too, and results stored
@@ -44,6 +46,7 @@ import math
 
 import numpy as np
 
+from pyutils import bed_diffusion
 from pyutils import bed_fluxes as bf
 
 #: what ``conductive_flux`` counts in results of this schema (pyutils.bed_fluxes.contact_mask)
@@ -86,15 +89,18 @@ def snapshot_fluxes(case, positions, velocities, radii, masses, free, conduction
 
 
 class Samples:
-    """The per-sample record of a point: times, scalar series, binned profiles and the
-    structure sums of each snapshot (:meth:`pyutils.bed_structure.StructureSample.state`), lists
-    in sample order. ``state()`` / ``from_state()``: a JSON round trip (checkpoints)."""
+    """The per-sample record of a point: times, scalar series, binned profiles, the
+    structure sums of each snapshot (:meth:`pyutils.bed_structure.StructureSample.state`) and the
+    particles' y displacements (:class:`pyutils.bed_diffusion.DisplacementTracker`, through
+    :meth:`track`), in sample order. ``state()`` / ``from_state()``: a JSON round trip
+    (checkpoints)."""
 
     def __init__(self):
         self.times: list[float] = []
         self.series: dict[str, list] = {}
         self.profiles: dict[str, list] = {}
         self.structure: list[dict] = []
+        self.displacements: bed_diffusion.DisplacementTracker | None = None
 
     def __len__(self) -> int:
         return len(self.times)
@@ -113,6 +119,14 @@ class Samples:
             self.profiles.setdefault(name, []).append(
                 [None if not math.isfinite(v) else float(v) for v in np.asarray(value, float)])
 
+    def track(self, ids, heights, period: float | None = None) -> None:
+        """The heights y [m] of the bed particles ``ids`` at this sample (call once per sample,
+        beside :meth:`add`): their unwrapped displacements give D* (:func:`steady_average`).
+        ``period``: the box's period in y, None for a box with walls."""
+        if self.displacements is None:
+            self.displacements = bed_diffusion.DisplacementTracker(period)
+        self.displacements.add(ids, heights)
+
     def array(self, name: str) -> np.ndarray:
         return np.asarray(self.series[name], float)
 
@@ -123,7 +137,9 @@ class Samples:
     def state(self) -> dict:
         return {"times": list(self.times), "series": {k: list(v) for k, v in self.series.items()},
                 "profiles": {k: [list(row) for row in v] for k, v in self.profiles.items()},
-                "structure": list(self.structure)}
+                "structure": list(self.structure),
+                "displacements": None if self.displacements is None
+                else self.displacements.state()}
 
     @classmethod
     def from_state(cls, state: dict) -> "Samples":
@@ -132,6 +148,9 @@ class Samples:
         samples.series = {k: list(v) for k, v in state["series"].items()}
         samples.profiles = {k: [list(row) for row in v] for k, v in state["profiles"].items()}
         samples.structure = list(state.get("structure", []))
+        if state.get("displacements"):  # absent in checkpoints written before D* was measured
+            samples.displacements = bed_diffusion.DisplacementTracker.from_state(
+                state["displacements"])
         return samples
 
 
@@ -221,6 +240,13 @@ def steady_average(case, samples: Samples, *, temperature_edges, velocity_edges=
         with np.errstate(all="ignore"):
             velocity = np.nanmean(samples.profile_array("velocity")[start:], axis=0)
         result["velocity"] = velocity_profile(case, velocity_edges, velocity)
+    tracked = samples.displacements
+    if tracked is not None and len(tracked):
+        # a point resumed from a checkpoint older than the tracker has fewer rows: its last ones
+        missing = len(samples) - len(tracked)
+        result["self_diffusivity"] = bed_diffusion.self_diffusivity(
+            times[missing:], tracked.array(), start=max(start - missing, 0),
+            shear_rate=case.shear_rate, diameter=case.particle_diameter)
     return result
 
 
