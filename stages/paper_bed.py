@@ -27,6 +27,13 @@ Each figure gets a table, a chart and a verdict against the paper's own sentence
 * Fig. 14 c, d (phi = 0.60, 0.64 at gamma_dot = 1e-2): "a change in the Peclet number has very
   little influence on the conductive heat flux for ... Bi <= 0.1"; at high Bi "the enhancement of
   the conductive heat flux is only seen for relatively high Peclet numbers" (panels b-d).
+* Fig. 13 a, b (phi = 0.58, 0.64 at gamma_dot = 1e-2): at fixed Pi = Pe/Bi "the conductive heat
+  flux decreases upon an increase of the Peclet number".
+* Fig. 15b (Bi = 2): the same rescaling as panel a.
+* Figs. 10, 11 (Bi = 1e-4): q_conv/q_s against Pe and phi, with the measured self-diffusivity
+  D* and the diffusion estimate 4 phi D* Pe beside Rognon et al.'s scaling; Fig. 11a "a minimum
+  for the convective flux at phi ~ 0.58"; Fig. 10 "1.5 times larger heat flux when increasing
+  gamma_dot from 1e-4 to 1e-1" (the lower phi).
 """
 from __future__ import annotations
 
@@ -48,7 +55,8 @@ from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
-               "fig14d_paper", "fig12_paper", "fig15_paper", "fig56_paper")
+               "fig14d_paper", "fig12_paper", "fig13_paper", "fig15_paper", "fig15b_paper",
+               "fig56_paper", "fig11_paper", "fig10_paper")
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {"Fig. 5": (0.01, 1e-4, 1500.0), "Fig. 6": (100.0, 2.0, 0.5)}
 #: Fig. 15's rescaling (Sect. 4.5); the axes are not printed in the paper: assumed
@@ -67,6 +75,9 @@ def _row(point, result) -> dict:
             "conductive_midpoint": midpoint.get("mean", math.nan),
             "convective": result["convective_flux"]["mean"],
             "convective_error": result["convective_flux"]["standard_error"],
+            "diffusivity": (result.get("self_diffusivity") or {}).get("value", math.nan),
+            "diffusivity_error": (result.get("self_diffusivity") or {}).get("standard_error")
+            or math.nan,
             "q6": structure.get("q6", math.nan), "layering": structure.get("layering", math.nan),
             "coordination": structure.get("coordination", math.nan),
             "overlap": structure.get("overlap_mean", math.nan),
@@ -273,23 +284,30 @@ def _log_rms_about_fit(x, y) -> float:
     return float(np.sqrt(np.mean(residual ** 2)))
 
 
-def figure15(rows, directory: Path) -> tuple[list[str], dict]:
-    """Fig. 15a: does the rescaling collapse phi = 0.50-0.64 onto one curve per side of phi_c?
-    The scatter (rms of log10 q about a quadratic fit) before and after rescaling."""
+#: Fig. 15's panels: the Bi of each (Pe = 0.01)
+FIGURE15_PANELS = {"a": 1e-4, "b": 2.0}
+
+
+def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
+    """Fig. 15a (Bi = 1e-4) or 15b (Bi = 2): does the rescaling collapse phi = 0.50-0.64 onto
+    one curve per side of phi_c? The scatter (rms of log10 q about a quadratic fit) before and
+    after rescaling."""
+    biot = FIGURE15_PANELS[panel]
     largest = {}  # one point per (phi, gamma_dot): the largest box run
     for r in rows:
-        if not r["ordered"] and r["peclet"] == 0.01 and r["biot"] == 1e-4 \
+        if not r["ordered"] and r["peclet"] == 0.01 and r["biot"] == biot \
                 and r["phi"] != CRITICAL_VOLUME_FRACTION:
             key = (r["phi"], r["gamma_dot"])
             if key not in largest or r["lateral"] > largest[key]["lateral"]:
                 largest[key] = r
     usable = sorted(largest.values(), key=lambda r: (r["phi"], r["gamma_dot"]))
-    lines = ["#### Fig. 15a: rescaled q_cond (Bi = 1e-4, Pe = 0.01)", "",
+    lines = [f"#### Fig. 15{panel}: rescaled q_cond (Bi = {biot:g}, Pe = 0.01)", "",
              "x = gamma_dot / |phi - phi_c|^b, y = (q_cond/q_s) / |phi - phi_c|^a with a = 1/3, "
              "b = 7/5, phi_c = 0.613 (the paper gives the exponents, not the axes: assumed). "
              "Scatter: rms of log10 about a quadratic fit in log10, per side of phi_c.", "",
-             "| side | phi values | points | scatter of q_cond vs gamma_dot | scatter of y vs x | "
-             "verdict (collapse: scatter at least halved) |", "|---|---|---:|---:|---:|---|"]
+             "| side | phi values | gamma_dot values | points | scatter of q_cond vs gamma_dot | "
+             "scatter of y vs x | verdict (collapse: scatter at least halved) |",
+             "|---|---|---|---:|---:|---:|---|"]
     data = {}
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for side, chosen in (("phi < phi_c", [r for r in usable
@@ -307,21 +325,165 @@ def figure15(rows, directory: Path) -> tuple[list[str], dict]:
         collapses = math.isfinite(after) and after <= 0.5 * before
         data[side] = {"scatter_before": before, "scatter_after": after, "phi": phis}
         verdict = ("collapses" if collapses else "does not collapse") \
-            if math.isfinite(after) and len(phis) > 1 else "too few phi"
-        lines.append(f"| {side} | {', '.join(f'{phi:g}' for phi in phis)} | {len(chosen)} | "
+            if math.isfinite(after) and len(phis) > 1 else "too few points to test"
+        lines.append(f"| {side} | {', '.join(f'{phi:g}' for phi in phis)} | "
+                     f"{', '.join(f'{g:g}' for g in sorted(set(gamma)))} | {len(chosen)} | "
                      f"{before:.2f} | {after:.2f} | {verdict} |")
         for phi in phis:
             mask = np.array([r["phi"] == phi for r in chosen])
             axes[0].loglog(gamma[mask], flux[mask], "o-", label=f"phi = {phi:g}")
             axes[1].loglog(x[mask], y[mask], "o", label=f"phi = {phi:g}")
-    axes[0].set(xlabel="gamma_dot", ylabel="q_cond / q_s", title="as measured")
+    axes[0].set(xlabel="gamma_dot", ylabel="q_cond / q_s", title=f"as measured, Bi = {biot:g}")
     axes[1].set(xlabel="gamma_dot / |phi - phi_c|^b", ylabel="(q_cond/q_s) / |phi - phi_c|^a",
-                title="Fig. 15a rescaling")
+                title=f"Fig. 15{panel} rescaling")
     for ax in axes:
         ax.legend(fontsize=7)
-    path = save_figure_atomic(fig, directory / "fig15_paper_bed.png")
+    name = "fig15_paper_bed.png" if panel == "a" else f"fig15{panel}_paper_bed.png"
+    path = save_figure_atomic(fig, directory / name)
     plt.close(fig)
-    return lines + ["", f"![Fig. 15a on the paper's bed]({path.name})", ""], data
+    return lines + ["", f"![Fig. 15{panel} on the paper's bed]({path.name})", ""], data
+
+
+def _largest_box(rows) -> list[dict]:
+    """One row per (phi, gamma_dot, Pe, Bi): the largest lateral box that stayed amorphous."""
+    chosen = {}
+    for r in rows:
+        key = (r["phi"], r["gamma_dot"], r["peclet"], r["biot"])
+        if not r["ordered"] and (key not in chosen or r["lateral"] > chosen[key]["lateral"]):
+            chosen[key] = r
+    return list(chosen.values())
+
+
+def figure13(rows, directory: Path) -> tuple[list[str], dict]:
+    """Fig. 13 a, b (phi = 0.58, 0.64 at gamma_dot = 1e-2): q_cond against Pi^-1 = Bi/Pe, and at
+    a fixed Pi how q_cond changes with Pe (paper, panel a: "the conductive heat flux decreases
+    upon an increase of the Peclet number"; panel b: "similar trends")."""
+    usable = [r for r in _largest_box(rows) if r["gamma_dot"] == 0.01 and r["biot"] > 0]
+    lines = ["#### Fig. 13: q_cond/q_s vs Pi^-1 = Bi/Pe at gamma_dot = 1e-2", "",
+             "| panel | phi | Pi^-1 | q_cond at Pe = 0.01, 1, 100 (Bi = Pe Pi^-1) | ratio "
+             "highest / lowest Pe | paper | verdict (falls by more than 2 s.e.) |",
+             "|---|---:|---:|---|---:|---|---|"]
+    data = {}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, (panel, phi) in zip(axes, (("a", 0.58), ("b", 0.64))):
+        mine = [r for r in usable if r["phi"] == phi]
+        for peclet in sorted({r["peclet"] for r in mine}):
+            chosen = sorted((r for r in mine if r["peclet"] == peclet),
+                            key=lambda r: r["biot"] / r["peclet"])
+            ax.errorbar([r["biot"] / peclet for r in chosen], [r["conductive"] for r in chosen],
+                        yerr=[r["conductive_error"] for r in chosen], fmt="o-",
+                        label=f"Pe = {peclet:g}")
+        by_pi = {}
+        for r in mine:
+            by_pi.setdefault(round(math.log10(r["biot"] / r["peclet"]), 3), []).append(r)
+        for exponent, group in sorted(by_pi.items()):
+            group = sorted(group, key=lambda r: r["peclet"])
+            if len(group) < 2:
+                continue
+            low, high = group[0], group[-1]
+            ratio = high["conductive"] / low["conductive"]
+            falls = low["conductive"] - high["conductive"] > 2 * math.hypot(
+                low["conductive_error"], high["conductive_error"])
+            by_pe = {r["peclet"]: r["conductive"] for r in group}
+            data[f"{phi:g}/{10 ** exponent:g}"] = {"by_peclet": by_pe, "ratio": ratio,
+                                                   "falls": falls}
+            values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
+                               for pe in (0.01, 1.0, 100.0))
+            lines.append(f"| {panel} | {phi:g} | {10 ** exponent:g} | {values} | {ratio:.3g} | "
+                         f"falls with Pe | {'agrees' if falls else 'differs'} |")
+        ax.set(xscale="log", yscale="log", xlabel="Pi^-1 = Bi / Pe", ylabel="q_cond / q_s",
+               title=f"Fig. 13{panel}: phi = {phi:g}, gamma_dot = 1e-2")
+        ax.legend(fontsize=7)
+    path = save_figure_atomic(fig, directory / "fig13_paper_bed.png")
+    plt.close(fig)
+    return lines + ["", f"![Fig. 13 on the paper's bed]({path.name})", ""], data
+
+
+def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
+    """Figs. 10-11 at Bi = 1e-4: q_conv/q_s against Pe and phi, beside the measured
+    self-diffusivity D* (pyutils.bed_diffusion) and its estimate 4 phi D* Pe, and Rognon et
+    al.'s q_conv ~ 1e-2 q_s tau with tau ~ gamma_dot Pe (the paper's reading). Verdicts: Fig. 11a
+    "a minimum for the convective flux at phi ~ 0.58" and "increases by approximately one order
+    of magnitude" above it; Fig. 10 "1.5 times larger heat flux when increasing gamma_dot" (at
+    the lower phi)."""
+    usable = sorted((r for r in _largest_box(rows) if r["biot"] == 1e-4 and r["peclet"] >= 1.0),
+                    key=lambda r: (r["gamma_dot"], r["peclet"], r["phi"]))
+    lines = ["#### Figs. 10, 11: q_conv/q_s vs Pe and phi at Bi = 1e-4, with D*", "",
+             "D* = D_yy / (gamma d_p^2) from the particles' mean squared displacement in y over "
+             "the averaging window; the diffusion estimate of q_conv/q_s is 4 phi D* Pe (Eq. 9 "
+             "with the particle mass, a linear profile); Rognon et al.'s scaling as the paper "
+             "reads it: 1e-2 gamma_dot Pe.", "",
+             "| phi | gamma_dot | Pe | box | q_conv/q_s | D* | 4 phi D* Pe | measured / "
+             "estimate | Rognon 1e-2 gamma_dot Pe |", "|---:|---:|---:|---|---:|---:|---:|---:|---:|"]
+    data = {"points": []}
+    for r in usable:
+        estimate = 4.0 * r["phi"] * r["diffusivity"] * r["peclet"]
+        rognon = 1e-2 * r["gamma_dot"] * r["peclet"]
+        data["points"].append({k: r[k] for k in ("phi", "gamma_dot", "peclet", "convective",
+                                                 "convective_error", "diffusivity",
+                                                 "diffusivity_error")}
+                              | {"estimate": estimate, "rognon": rognon})
+        shown_d = (f"{r['diffusivity']:.3f} ± {r['diffusivity_error']:.3f}"
+                   if math.isfinite(r["diffusivity"]) else "not measured (older point)")
+        lines.append(f"| {r['phi']:g} | {r['gamma_dot']:g} | {r['peclet']:g} | {r['lateral']} x "
+                     f"15 x {r['lateral']} | {r['convective']:.3g} ± {r['convective_error']:.1g} | "
+                     f"{shown_d} | {estimate:.3g} | {r['convective'] / estimate:.2f} | "
+                     f"{rognon:.2g} |")
+    verdicts = ["", "| claim | measured | verdict |", "|---|---|---|"]
+    for gamma, panel in ((0.1, "11a"), (0.01, "11b")):
+        series = sorted((r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == 100.0),
+                        key=lambda r: r["phi"])
+        if len(series) >= 3:
+            lowest = min(series, key=lambda r: r["convective"])
+            above = [r for r in series if r["phi"] > lowest["phi"]]
+            jump = max((r["convective"] for r in above), default=math.nan) / lowest["convective"]
+            data[f"fig{panel}"] = {"minimum_phi": lowest["phi"], "jump_above_minimum": jump}
+            verdicts.append(
+                f"| Fig. {panel} (gamma_dot = {gamma:g}, Pe = 100): minimum of q_conv at phi ~ "
+                f"0.58, about 10x above it | minimum at phi = {lowest['phi']:g}; largest above "
+                f"it {jump:.2g}x | "
+                f"{'agrees' if abs(lowest['phi'] - 0.58) <= 0.03 and jump >= 3 else 'differs'} |")
+    for phi in (0.54, 0.62):
+        series = sorted((r for r in usable if r["phi"] == phi and r["peclet"] == 100.0),
+                        key=lambda r: r["gamma_dot"])
+        if len(series) >= 2:
+            ratio = series[-1]["convective"] / series[0]["convective"]
+            data[f"fig10/{phi:g}"] = {"ratio": ratio, "gamma_dot": [series[0]["gamma_dot"],
+                                                                    series[-1]["gamma_dot"]]}
+            claim = "~1.5x larger at the softer end (lower phi)" if phi < 0.6 else \
+                "little change with gamma_dot (quasi-static, as Rognon)"
+            ok = 1.1 <= ratio <= 3.0 if phi < 0.6 else 0.5 <= ratio <= 2.0
+            verdicts.append(f"| Fig. 10 (phi = {phi:g}, Pe = 100): {claim} | q_conv at gamma_dot "
+                            f"{series[-1]['gamma_dot']:g} / {series[0]['gamma_dot']:g} = "
+                            f"{ratio:.2f} | {'agrees' if ok else 'differs'} |")
+    measured = [p for p in data["points"] if math.isfinite(p["diffusivity"])]
+    if measured:
+        ratios = np.array([p["convective"] / p["estimate"] for p in measured])
+        data["measured_over_estimate"] = {"median": float(np.median(ratios)),
+                                          "min": float(ratios.min()), "max": float(ratios.max())}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for gamma in sorted({r["gamma_dot"] for r in usable}, reverse=True):
+        series = [r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == 100.0]
+        if series:
+            axes[0].errorbar([r["phi"] for r in series], [r["convective"] for r in series],
+                             yerr=[r["convective_error"] for r in series], fmt="o-",
+                             label=f"measured, gamma_dot = {gamma:g}")
+            axes[0].plot([r["phi"] for r in series],
+                         [4 * r["phi"] * r["diffusivity"] * 100.0 for r in series], "x--",
+                         label=f"4 phi D* Pe, gamma_dot = {gamma:g}")
+    axes[0].set(yscale="log", xlabel="phi", ylabel="q_conv / q_s",
+                title="Fig. 11: Pe = 100, Bi = 1e-4")
+    for r in usable:
+        axes[1].plot(r["peclet"], r["convective"], "o", color="C0" if r["phi"] < 0.6 else "C1")
+    pe = np.array([1.0, 100.0])
+    axes[1].plot(pe, 1e-2 * 0.1 * pe, "k:", label="Rognon 1e-2 gamma_dot Pe, gamma_dot 0.1")
+    axes[1].set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_conv / q_s",
+                title="Fig. 10: phi < 0.6 (blue), > 0.6 (orange)")
+    for ax in axes:
+        ax.legend(fontsize=7)
+    path = save_figure_atomic(fig, directory / "fig10_11_paper_bed.png")
+    plt.close(fig)
+    return lines + verdicts + ["", f"![Figs. 10, 11 on the paper's bed]({path.name})", ""], data
 
 
 def _g(fit) -> str:
@@ -417,10 +579,13 @@ def section(context) -> list[str]:
     fig14_lines, fig14 = figure14(rows["fig14_paper"] + rows["fig14d_paper"], directory)
     fig12_lines, fig12 = figure12(rows["fig12_paper"] + rows["fig14_paper"]
                                   + rows["fig14d_paper"], directory)
-    fig15_lines, fig15 = figure15(every, directory)
+    fig13_lines, fig13 = figure13(every, directory)
+    fig15_lines, fig15 = figure15(every, directory, "a")
+    fig15b_lines, fig15b = figure15(every, directory, "b")
     fig56_lines, fig56 = figure56(every, directory)
-    lines += (fig56_lines + fig9_lines + fig12_lines + fig14_lines + fig15_lines
-              + box_size(every))
+    fig1011_lines, fig1011 = figure10_11(every, directory)
+    lines += (fig56_lines + fig9_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
+              + fig15_lines + fig15b_lines + box_size(every))
     lines += ["#### Every point with its structure", ""] + _structure_table(every)
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in every):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in every):.1e}.", ""]
@@ -428,7 +593,9 @@ def section(context) -> list[str]:
              for row in every]
     write_json_atomic(directory / "paper_bed.json", {"rows": table, "fig9": fig9,
                                                      "fig12": fig12, "fig14": fig14,
-                                                     "fig15": fig15, "fig56": fig56})
+                                                     "fig13": fig13, "fig15": fig15,
+                                                     "fig15b": fig15b, "fig56": fig56,
+                                                     "fig10_11": fig1011})
     return lines
 
 
