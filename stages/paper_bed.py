@@ -56,13 +56,20 @@ from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 #: the like-for-like grids, in the order they are reported
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
                "fig14d_paper", "fig12_paper", "fig13_paper", "fig15_paper", "fig15b_paper",
-               "fig56_paper", "fig11_paper", "fig10_paper")
+               "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
+               "conventions_paper")
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {"Fig. 5": (0.01, 1e-4, 1500.0), "Fig. 6": (100.0, 2.0, 0.5)}
 #: Fig. 15's rescaling (Sect. 4.5); the axes are not printed in the paper: assumed
 #: x = gamma_dot / |phi - phi_c|^b, y = (q_cond/q_s) / |phi - phi_c|^a (Chialvo et al.'s form)
 CRITICAL_VOLUME_FRACTION, EXPONENT_A, EXPONENT_B = 0.613, 1.0 / 3.0, 7.0 / 5.0
 REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "coupling" / "reference_runs"
+
+
+def _legend(ax) -> None:
+    """A legend where the axes have labelled artists (an empty panel gets none)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
 
 
 def _row(point, result) -> dict:
@@ -78,6 +85,7 @@ def _row(point, result) -> dict:
             "diffusivity": (result.get("self_diffusivity") or {}).get("value", math.nan),
             "diffusivity_error": (result.get("self_diffusivity") or {}).get("standard_error")
             or math.nan,
+            "layer": case.thermal_layer_ratio,
             "q6": structure.get("q6", math.nan), "layering": structure.get("layering", math.nan),
             "coordination": structure.get("coordination", math.nan),
             "overlap": structure.get("overlap_mean", math.nan),
@@ -129,9 +137,10 @@ def _structure_table(rows) -> list[str]:
              "settled + averaged | CPU [s] |",
              "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---:|"]
     for r in rows:
+        layers = "" if r["layer"] == 1.0 else f" (A, C {r['layer']:g} d_p)"
         lines.append(
             f"| {r['phi']:g} | {r['gamma_dot']:g} | {r['peclet']:g} | {r['biot']:g} | "
-            f"{r['lateral']} x 15 x {r['lateral']} | {r['conductive']:.3g} ± "
+            f"{r['lateral']} x 15 x {r['lateral']}{layers} | {r['conductive']:.3g} ± "
             f"{r['conductive_error']:.1g} | {r['conductive_midpoint']:.3g} | "
             f"{r['convective']:.3g} ± {r['convective_error']:.1g} | {r['q6']:.3f} | "
             f"{r['layering']:.3f} | {r['coordination']:.2f} | {r['overlap']:.4f} | "
@@ -179,7 +188,7 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                                  f"{'agrees' if ok else 'differs'} | {structure:.2f} |")
         ax.set(xscale="log", yscale="log", xlabel="gamma_dot", ylabel="q_cond / q_s",
                title=f"Fig. 9{panel}: phi = {phi:g}, Pe = 0.01")
-        ax.legend(fontsize=7)
+        _legend(ax)
     path = save_figure_atomic(fig, directory / "fig9_paper_bed.png")
     plt.close(fig)
     excluded = [r for r in rows if r["ordered"]]
@@ -190,39 +199,47 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 9 on the paper's bed]({path.name})", ""], data
 
 
+#: Fig. 14's panels as run: (panel, phi, gamma_dot); the paper's a and b are at gamma_dot =
+#: 1e-4, reached here at 1e-3 (a*, b*: the trend towards them)
+FIGURE14_PANELS = (("a*", 0.60, 1e-3), ("b*", 0.64, 1e-3), ("c", 0.60, 1e-2), ("d", 0.64, 1e-2))
+
+
 def figure14(rows, directory: Path) -> tuple[list[str], dict]:
-    """Fig. 14 c, d: q_cond vs Pe per Bi at gamma_dot = 1e-2; the ratio Pe 100 / Pe 0.01."""
-    usable = [r for r in rows if not r["ordered"] and r["gamma_dot"] == 0.01]
-    lines = ["#### Fig. 14 c, d: q_cond/q_s vs Pe at gamma_dot = 1e-2", "",
-             "| panel | phi | Bi | q_cond at Pe = 0.01, 1, 100 | ratio Pe 100 / 0.01 | paper | "
-             "verdict |", "|---|---:|---:|---|---:|---|---|"]
+    """Fig. 14 c, d (gamma_dot = 1e-2) and a*, b* (the same phi at 1e-3, towards the paper's
+    1e-4): q_cond vs Pe per Bi; the ratio Pe 100 / Pe 0.01."""
+    usable = _largest_box(rows)
+    lines = ["#### Fig. 14: q_cond/q_s vs Pe (c, d at gamma_dot = 1e-2; a*, b* at 1e-3, the "
+             "paper's a, b being at 1e-4)", "",
+             "| panel | phi | gamma_dot | Bi | q_cond at Pe = 0.01, 1, 100 | ratio Pe 100 / 0.01 | "
+             "paper | verdict |", "|---|---:|---:|---:|---|---:|---|---|"]
     data = {}
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, (panel, phi) in zip(axes, (("c", 0.60), ("d", 0.64))):
-        for biot in sorted({r["biot"] for r in usable if r["phi"] == phi}):
-            chosen = sorted((r for r in usable if r["phi"] == phi and r["biot"] == biot),
-                            key=lambda r: r["peclet"])
-            if not chosen:
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+    for ax, (panel, phi, gamma) in zip(axes.flat, FIGURE14_PANELS):
+        mine = [r for r in usable if r["phi"] == phi and r["gamma_dot"] == gamma]
+        for biot in sorted({r["biot"] for r in mine}):
+            chosen = sorted((r for r in mine if r["biot"] == biot), key=lambda r: r["peclet"])
+            by_pe = {r["peclet"]: r["conductive"] for r in chosen}
+            if 0.01 not in by_pe or 100.0 not in by_pe:
                 continue
             ax.errorbar([r["peclet"] for r in chosen], [r["conductive"] for r in chosen],
                         yerr=[r["conductive_error"] for r in chosen], fmt="o-",
                         label=f"Bi = {biot:g}")
-            by_pe = {r["peclet"]: r["conductive"] for r in chosen}
-            ratio = by_pe.get(100.0, math.nan) / by_pe.get(0.01, math.nan)
+            ratio = by_pe[100.0] / by_pe[0.01]
             if biot <= 0.1:
                 claim, ok = "little influence (ratio ~1)", 0.5 <= ratio <= 2.0
             else:
                 claim, ok = "strong growth at high Pe", ratio >= 3.0
-            data[f"{phi:g}/{biot:g}"] = {"ratio": ratio, "by_peclet": by_pe}
-            values = ", ".join(f"{by_pe.get(pe, math.nan):.3g}" for pe in (0.01, 1.0, 100.0))
-            lines.append(f"| {panel} | {phi:g} | {biot:g} | {values} | {ratio:.3g} | {claim} | "
-                         f"{'agrees' if ok else 'differs'} |")
+            data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "by_peclet": by_pe}
+            values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
+                               for pe in (0.01, 1.0, 100.0))
+            lines.append(f"| {panel} | {phi:g} | {gamma:g} | {biot:g} | {values} | {ratio:.3g} | "
+                         f"{claim} | {'agrees' if ok else 'differs'} |")
         ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_cond / q_s",
-               title=f"Fig. 14{panel}: phi = {phi:g}, gamma_dot = 1e-2")
-        ax.legend(fontsize=7)
+               title=f"Fig. 14{panel}: phi = {phi:g}, gamma_dot = {gamma:g}")
+        _legend(ax)
     path = save_figure_atomic(fig, directory / "fig14_paper_bed.png")
     plt.close(fig)
-    return lines + ["", f"![Fig. 14 c, d on the paper's bed]({path.name})", ""], data
+    return lines + ["", f"![Fig. 14 on the paper's bed]({path.name})", ""], data
 
 
 def onset_biot(rows, fraction: float = 0.9) -> float:
@@ -269,7 +286,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                          f"{'agrees' if ok else 'differs'} |")
     ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s",
            title="Fig. 12 a, c: gamma_dot = 1e-2")
-    ax.legend(fontsize=7)
+    _legend(ax)
     path = save_figure_atomic(fig, directory / "fig12_paper_bed.png")
     plt.close(fig)
     return lines + ["", f"![Fig. 12 a, c on the paper's bed]({path.name})", ""], data
@@ -337,7 +354,7 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
     axes[1].set(xlabel="gamma_dot / |phi - phi_c|^b", ylabel="(q_cond/q_s) / |phi - phi_c|^a",
                 title=f"Fig. 15{panel} rescaling")
     for ax in axes:
-        ax.legend(fontsize=7)
+        _legend(ax)
     name = "fig15_paper_bed.png" if panel == "a" else f"fig15{panel}_paper_bed.png"
     path = save_figure_atomic(fig, directory / name)
     plt.close(fig)
@@ -393,7 +410,7 @@ def figure13(rows, directory: Path) -> tuple[list[str], dict]:
                          f"falls with Pe | {'agrees' if falls else 'differs'} |")
         ax.set(xscale="log", yscale="log", xlabel="Pi^-1 = Bi / Pe", ylabel="q_cond / q_s",
                title=f"Fig. 13{panel}: phi = {phi:g}, gamma_dot = 1e-2")
-        ax.legend(fontsize=7)
+        _legend(ax)
     path = save_figure_atomic(fig, directory / "fig13_paper_bed.png")
     plt.close(fig)
     return lines + ["", f"![Fig. 13 on the paper's bed]({path.name})", ""], data
@@ -480,7 +497,7 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
     axes[1].set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_conv / q_s",
                 title="Fig. 10: phi < 0.6 (blue), > 0.6 (orange)")
     for ax in axes:
-        ax.legend(fontsize=7)
+        _legend(ax)
     path = save_figure_atomic(fig, directory / "fig10_11_paper_bed.png")
     plt.close(fig)
     return lines + verdicts + ["", f"![Figs. 10, 11 on the paper's bed]({path.name})", ""], data
@@ -524,10 +541,33 @@ def figure56(rows, directory: Path) -> tuple[list[str], dict]:
                      + ", ".join(f"{t:.1f}" for t in theta) + " |")
     ax.set(xlabel="y* (region B)", ylabel="theta = T - T_f [K]",
            title="Figs. 5, 6: gamma_dot = 1e-3, phi = 0.64")
-    ax.legend(fontsize=7)
+    _legend(ax)
     path = save_figure_atomic(fig, directory / "fig56_paper_bed.png")
     plt.close(fig)
     return lines + ["", f"![Figs. 5, 6 on the paper's bed]({path.name})", ""], data
+
+
+def layer_thickness(rows) -> tuple[list[str], dict]:
+    """The A/C thickness convention (pyutils.bed_fluxes' table): q_cond/q_s and q_conv/q_s with
+    A and C 2 d_p thick against 1 d_p, the same phi, gamma_dot, Pe, Bi and box."""
+    lines = ["#### The thickness of A and C (not given in the paper): 1 d_p vs 2 d_p", "",
+             "| phi | gamma_dot | Pe | Bi | q_cond/q_s, 1 d_p | 2 d_p | ratio 2 / 1 | q_conv/q_s, "
+             "1 d_p | 2 d_p |", "|---:|---:|---:|---:|---|---|---:|---|---|"]
+    data = {}
+    def same(r):
+        return (r["phi"], r["gamma_dot"], r["peclet"], r["biot"], r["lateral"])
+    thin = {same(r): r for r in rows if r["layer"] == 1.0 and not r["ordered"]}
+    for thick in sorted((r for r in rows if r["layer"] == 2.0 and not r["ordered"]
+                         and same(r) in thin), key=same):
+        one = thin[same(thick)]
+        ratio = thick["conductive"] / one["conductive"]
+        data["/".join(f"{v:g}" for v in same(thick))] = {"ratio": ratio}
+        lines.append(f"| {thick['phi']:g} | {thick['gamma_dot']:g} | {thick['peclet']:g} | "
+                     f"{thick['biot']:g} | {one['conductive']:.3g} ± {one['conductive_error']:.1g}"
+                     f" | {thick['conductive']:.3g} ± {thick['conductive_error']:.1g} | "
+                     f"{ratio:.3f} | {one['convective']:.3g} ± {one['convective_error']:.1g} | "
+                     f"{thick['convective']:.3g} ± {thick['convective_error']:.1g} |")
+    return (lines + [""], data) if data else ([], data)
 
 
 def box_size(rows) -> list[str]:
@@ -561,8 +601,9 @@ def section(context) -> list[str]:
     unique = {}  # a point shared by two grids (the same parameters) is listed once
     for row in (row for name in PAPER_GRIDS for row in rows[name]):
         unique.setdefault((row["phi"], row["gamma_dot"], row["peclet"], row["biot"],
-                           row["lateral"]), row)
-    every = list(unique.values())
+                           row["lateral"], row["layer"]), row)
+    listed = list(unique.values())
+    every = [row for row in listed if row["layer"] == 1.0]  # A, C 1 d_p: the figures' points
     mode = "run in this full-mode call" if context.full else \
         "the shipped reference runs (coupling/reference_runs/), not rerun in quick mode"
     lines = ["### The paper's figures on the paper's bed", "",
@@ -576,7 +617,7 @@ def section(context) -> list[str]:
         return lines + ["No points stored yet.", ""]
     fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper")
                                 for r in rows[name]], directory)
-    fig14_lines, fig14 = figure14(rows["fig14_paper"] + rows["fig14d_paper"], directory)
+    fig14_lines, fig14 = figure14(every, directory)
     fig12_lines, fig12 = figure12(rows["fig12_paper"] + rows["fig14_paper"]
                                   + rows["fig14d_paper"], directory)
     fig13_lines, fig13 = figure13(every, directory)
@@ -584,18 +625,20 @@ def section(context) -> list[str]:
     fig15b_lines, fig15b = figure15(every, directory, "b")
     fig56_lines, fig56 = figure56(every, directory)
     fig1011_lines, fig1011 = figure10_11(every, directory)
+    layer_lines, layers = layer_thickness(listed)
     lines += (fig56_lines + fig9_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
-              + fig15_lines + fig15b_lines + box_size(every))
-    lines += ["#### Every point with its structure", ""] + _structure_table(every)
-    lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in every):.0f} s; largest "
-                  f"energy residual {max(abs(r['residual']) for r in every):.1e}.", ""]
+              + fig15_lines + fig15b_lines + layer_lines + box_size(every))
+    lines += ["#### Every point with its structure", ""] + _structure_table(listed)
+    lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in listed):.0f} s; largest "
+                  f"energy residual {max(abs(r['residual']) for r in listed):.1e}.", ""]
     table = [{key: value for key, value in row.items() if key not in ("case", "profile")}
-             for row in every]
+             for row in listed]
     write_json_atomic(directory / "paper_bed.json", {"rows": table, "fig9": fig9,
                                                      "fig12": fig12, "fig14": fig14,
                                                      "fig13": fig13, "fig15": fig15,
                                                      "fig15b": fig15b, "fig56": fig56,
-                                                     "fig10_11": fig1011})
+                                                     "fig10_11": fig1011,
+                                                     "layer_thickness": layers})
     return lines
 
 

@@ -73,3 +73,50 @@ def test_figure15_recognises_a_collapse_and_its_absence(tmp_path):
     assert below["scatter_after"] < 1e-9 < below["scatter_before"]
     _, data = paper_bed.figure15(rows(False), tmp_path)
     assert data["phi < phi_c"]["scatter_after"] > 0.5 * data["phi < phi_c"]["scatter_before"]
+
+
+def _point(phi, gamma_dot, peclet, biot, conductive, error=0.0, **extra):
+    return {"phi": phi, "gamma_dot": gamma_dot, "peclet": peclet, "biot": biot, "lateral": 6,
+            "layer": 1.0, "conductive": conductive, "conductive_error": error,
+            "convective": 0.0, "convective_error": 0.0, "diffusivity": math.nan,
+            "diffusivity_error": math.nan, "ordered": False, **extra}
+
+
+def test_figure13_groups_by_fixed_pi_and_judges_the_fall_with_pe(tmp_path):
+    """At fixed Pi^-1 = Bi/Pe the paper's panel a says q_cond falls as Pe grows; a fall within
+    twice the combined error is not one, an ordered bed is never used."""
+    rows = [_point(0.58, 0.01, 0.01, 1e-3, 0.10, 0.002), _point(0.58, 0.01, 1.0, 0.1, 0.07, 0.002),
+            _point(0.58, 0.01, 100.0, 10.0, 0.02, 0.002),
+            _point(0.58, 0.01, 0.01, 1e-5, 0.10, 0.01), _point(0.58, 0.01, 100.0, 0.1, 0.09, 0.01),
+            _point(0.58, 0.01, 1.0, 1e-3, 0.001, 0.0, ordered=True)]
+    _, data = paper_bed.figure13(rows, tmp_path)
+    assert data["0.58/0.1"]["falls"] is True and data["0.58/0.1"]["ratio"] == pytest.approx(0.2)
+    assert data["0.58/0.001"]["falls"] is False  # 0.10 -> 0.09 with errors of 0.01
+    assert set(data["0.58/0.001"]["by_peclet"]) == {0.01, 100.0}  # the ordered point left out
+    assert (tmp_path / "fig13_paper_bed.png").is_file()
+
+
+def test_figure10_11_compares_q_conv_with_the_diffusion_estimate(tmp_path):
+    """4 phi D* Pe beside the measured q_conv; the minimum over phi and the jump above it."""
+    rows = []
+    for phi, d_star, factor in ((0.50, 0.05, 1.0), (0.54, 0.045, 1.0), (0.58, 0.04, 1.0),
+                                (0.62, 0.2, 1.0)):
+        for peclet in (1.0, 100.0):
+            estimate = 4 * phi * d_star * peclet
+            rows.append(_point(phi, 0.1, peclet, 1e-4, 0.1, convective=factor * estimate,
+                               convective_error=0.1 * estimate, diffusivity=d_star,
+                               diffusivity_error=0.001))
+    _, data = paper_bed.figure10_11(rows, tmp_path)
+    assert data["measured_over_estimate"]["median"] == pytest.approx(1.0)
+    assert data["fig11a"]["minimum_phi"] == 0.58
+    assert data["fig11a"]["jump_above_minimum"] == pytest.approx(0.62 * 0.2 / (0.58 * 0.04))
+
+
+def test_layer_thickness_pairs_the_same_point(tmp_path):
+    rows = [_point(0.6, 0.1, 0.01, 1e-4, 0.10, 0.001),
+            _point(0.6, 0.1, 0.01, 1e-4, 0.12, 0.001, layer=2.0),
+            _point(0.6, 0.01, 0.01, 25.0, 0.01, 0.001, layer=2.0)]  # no 1 d_p partner
+    lines, data = paper_bed.layer_thickness(rows)
+    assert list(data) == ["0.6/0.1/0.01/0.0001/6"]
+    assert data["0.6/0.1/0.01/0.0001/6"]["ratio"] == pytest.approx(1.2)
+    assert paper_bed.layer_thickness(rows[2:]) == ([], {})
