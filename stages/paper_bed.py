@@ -58,6 +58,14 @@ PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
                "fig14d_paper", "fig12_paper", "fig13_paper", "fig15_paper", "fig15b_paper",
                "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
                "conventions_paper")
+#: what each grid's points are for (the CPU table of the section)
+GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
+                "fig9a_stiff_paper": "9a at gamma_dot 1e-4", "fig14_paper": "14c, 12a/c",
+                "fig14d_paper": "14d, 12, 13b", "fig12_paper": "12a, 12c", "fig13_paper": "13",
+                "fig15_paper": "15a", "fig15b_paper": "15b", "fig56_paper": "5, 6",
+                "fig11_paper": "11a, 11b, 10", "fig10_paper": "10",
+                "fig14ab_paper": "14a* (gamma_dot 1e-3)",
+                "conventions_paper": "A/C thickness"}
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {"Fig. 5": (0.01, 1e-4, 1500.0), "Fig. 6": (100.0, 2.0, 0.5)}
 #: Fig. 15's rescaling (Sect. 4.5); the axes are not printed in the paper: assumed
@@ -510,37 +518,43 @@ def _g(fit) -> str:
 def figure56(rows, directory: Path) -> tuple[list[str], dict]:
     """Figs. 5 and 6: the mean profile theta(y*) = T - T_f over B and g* (Eq. 36, the paper's
     exponent convention, end values held at A and C) fitted to all 13 bins and without the two
-    edge bins (how much g* rests on them)."""
-    lines = ["#### Figs. 5, 6: mean temperature profile and g* at gamma_dot = 1e-3, phi = 0.64",
-             "", "| figure | Pe | Bi | box | g* [interval] (all bins) | g* (edge bins left out) | "
-             "paper g* | "
-             "theta at the 13 bins [K] |", "|---|---:|---:|---|---:|---:|---:|---|"]
+    edge bins (how much g* rests on them), at the paper's gamma_dot = 1e-3 and, where run, at
+    1e-2 and 1e-1 (how g* depends on gamma_dot)."""
+    lines = ["#### Figs. 5, 6: mean temperature profile and g* at phi = 0.64 (the paper's "
+             "gamma_dot = 1e-3; 1e-2 and 1e-1 beside it)",
+             "", "| figure | gamma_dot | Pe | Bi | box | g* [interval] (all bins) | g* (edge bins "
+             "left out) | paper g* (at 1e-3) | theta at the 13 bins [K] |",
+             "|---|---:|---:|---:|---|---:|---:|---:|---|"]
     data = {}
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for name, (peclet, biot, paper) in PAPER_MORPHOLOGY.items():
-        chosen = [r for r in rows if r["phi"] == 0.64 and r["gamma_dot"] == 1e-3
-                  and r["peclet"] == peclet and r["biot"] == biot and not r["ordered"]
-                  and r.get("profile")]
-        if not chosen:
-            continue
-        row = max(chosen, key=lambda r: r["lateral"])
-        case, profile = row["case"], row["profile"]
-        y = np.asarray(profile["y_star"], float)
-        theta = np.asarray(profile["mean_temperature"], float) - case.fluid_temperature
-        height = case.region_b_height / case.particle_diameter
-        ends = (case.temperature_bottom - case.fluid_temperature,
-                case.temperature_top - case.fluid_temperature)
-        fits = {label: fit_morphology(y[part], theta[part], biot, height, *ends)
-                for label, part in (("all", slice(None)), ("inner", slice(1, -1)))}
-        data[name] = {"paper": paper, "y_star": y.tolist(), "theta": theta.tolist(),
-                      **{f"g_{label}": {"morphology": fit.morphology, "low": fit.low,
-                                        "high": fit.high} for label, fit in fits.items()}}
-        ax.plot(y, theta, "o-", label=f"{name}: Pe = {peclet:g}, Bi = {biot:g}")
-        lines.append(f"| {name} | {peclet:g} | {biot:g} | {row['lateral']} x 15 x "
-                     f"{row['lateral']} | {_g(fits['all'])} | {_g(fits['inner'])} | {paper:g} | "
-                     + ", ".join(f"{t:.1f}" for t in theta) + " |")
+        for gamma in (1e-3, 1e-2, 1e-1):
+            chosen = [r for r in rows if r["phi"] == 0.64 and r["gamma_dot"] == gamma
+                      and r["peclet"] == peclet and r["biot"] == biot and not r["ordered"]
+                      and r.get("profile")]
+            if not chosen:
+                continue
+            row = max(chosen, key=lambda r: r["lateral"])
+            case, profile = row["case"], row["profile"]
+            y = np.asarray(profile["y_star"], float)
+            theta = np.asarray(profile["mean_temperature"], float) - case.fluid_temperature
+            height = case.region_b_height / case.particle_diameter
+            ends = (case.temperature_bottom - case.fluid_temperature,
+                    case.temperature_top - case.fluid_temperature)
+            fits = {label: fit_morphology(y[part], theta[part], biot, height, *ends)
+                    for label, part in (("all", slice(None)), ("inner", slice(1, -1)))}
+            key = name if gamma == 1e-3 else f"{name} at gamma_dot {gamma:g}"
+            data[key] = {"paper": paper, "gamma_dot": gamma, "y_star": y.tolist(),
+                         "theta": theta.tolist(),
+                         **{f"g_{label}": {"morphology": fit.morphology, "low": fit.low,
+                                           "high": fit.high} for label, fit in fits.items()}}
+            ax.plot(y, theta, "o-" if gamma == 1e-3 else "x:",
+                    label=f"{name}: Pe = {peclet:g}, Bi = {biot:g}, gamma_dot = {gamma:g}")
+            lines.append(f"| {name} | {gamma:g} | {peclet:g} | {biot:g} | {row['lateral']} x 15 x "
+                         f"{row['lateral']} | {_g(fits['all'])} | {_g(fits['inner'])} | "
+                         f"{paper:g} | " + ", ".join(f"{t:.1f}" for t in theta) + " |")
     ax.set(xlabel="y* (region B)", ylabel="theta = T - T_f [K]",
-           title="Figs. 5, 6: gamma_dot = 1e-3, phi = 0.64")
+           title="Figs. 5, 6: phi = 0.64")
     _legend(ax)
     path = save_figure_atomic(fig, directory / "fig56_paper_bed.png")
     plt.close(fig)
@@ -628,7 +642,13 @@ def section(context) -> list[str]:
     layer_lines, layers = layer_thickness(listed)
     lines += (fig56_lines + fig9_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
               + fig15_lines + fig15b_lines + layer_lines + box_size(every))
-    lines += ["#### Every point with its structure", ""] + _structure_table(listed)
+    lines += ["#### CPU time per grid (the figures' points)", "",
+              "| grid | figure | points | CPU [s] |", "|---|---|---:|---:|"]
+    for name in PAPER_GRIDS:
+        if rows[name]:
+            lines.append(f"| `coupling/grids/{name}.toml` | {GRID_FIGURES.get(name, '')} | "
+                         f"{len(rows[name])} | {sum(r['cpu_s'] for r in rows[name]):.0f} |")
+    lines += ["", "#### Every point with its structure", ""] + _structure_table(listed)
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in listed):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in listed):.1e}.", ""]
     table = [{key: value for key, value in row.items() if key not in ("case", "profile")}
