@@ -458,16 +458,25 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
     for gamma, panel in ((0.1, "11a"), (0.01, "11b")):
         series = sorted((r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == 100.0),
                         key=lambda r: r["phi"])
-        if len(series) >= 3:
-            lowest = min(series, key=lambda r: r["convective"])
-            above = [r for r in series if r["phi"] > lowest["phi"]]
-            jump = max((r["convective"] for r in above), default=math.nan) / lowest["convective"]
-            data[f"fig{panel}"] = {"minimum_phi": lowest["phi"], "jump_above_minimum": jump}
-            verdicts.append(
-                f"| Fig. {panel} (gamma_dot = {gamma:g}, Pe = 100): minimum of q_conv at phi ~ "
-                f"0.58, about 10x above it | minimum at phi = {lowest['phi']:g}; largest above "
-                f"it {jump:.2g}x | "
-                f"{'agrees' if abs(lowest['phi'] - 0.58) <= 0.03 and jump >= 3 else 'differs'} |")
+        if len(series) < 3:
+            continue
+        # the measured q_conv where its error is below 30 %, else the diffusion estimate (its
+        # D* has a few % error; measured / estimate is 0.8-1.2 where both are precise)
+        noisy = any(r["convective_error"] > 0.3 * abs(r["convective"]) for r in series)
+        with_d = all(math.isfinite(r["diffusivity"]) for r in series)
+        basis = "4 phi D* Pe" if noisy and with_d else "measured q_conv"
+        value = {id(r): (4 * r["phi"] * r["diffusivity"] * 100.0 if basis != "measured q_conv"
+                         else r["convective"]) for r in series}
+        lowest = min(series, key=lambda r: value[id(r)])
+        above = [r for r in series if r["phi"] > lowest["phi"]]
+        jump = max((value[id(r)] for r in above), default=math.nan) / value[id(lowest)]
+        data[f"fig{panel}"] = {"minimum_phi": lowest["phi"], "jump_above_minimum": jump,
+                               "basis": basis}
+        ok = abs(lowest["phi"] - 0.58) <= 0.03 and jump >= 3
+        verdicts.append(
+            f"| Fig. {panel} (gamma_dot = {gamma:g}, Pe = 100): minimum of q_conv at phi ~ 0.58, "
+            f"about 10x above it | {basis}: minimum at phi = {lowest['phi']:g}; largest above it "
+            f"{jump:.2g}x | {'agrees' if ok else 'differs'} |")
     for phi in (0.54, 0.62):
         series = sorted((r for r in usable if r["phi"] == phi and r["peclet"] == 100.0),
                         key=lambda r: r["gamma_dot"])

@@ -27,11 +27,12 @@ def test_lees_edwards_shear_is_homogeneous_and_conducts(tmp_path):
     assert abs(result["energy_balance_b"]["relative_residual"]) < 0.02
 
 
-def _slow_shear(tmp_path, volume_fraction):
-    """The 5 x 15 x 5 d_p Lees-Edwards bed from the default (amorphous) start, gamma_dot =
-    1e-2 (4000 DEM steps per strain unit), mechanics only, 10 strain units, Q6 every one."""
-    case = ShearedBedCase(length_ratio=5, width_ratio=5, volume_fraction=volume_fraction,
-                          shear_rate_dimensionless=1e-2)
+def _slow_shear(tmp_path, volume_fraction, lateral=5):
+    """The lateral x 15 x lateral d_p Lees-Edwards bed from the default (amorphous) start,
+    gamma_dot = 1e-2 (4000 DEM steps per strain unit), mechanics only, 10 strain units, Q6
+    every one."""
+    case = ShearedBedCase(length_ratio=lateral, width_ratio=lateral,
+                          volume_fraction=volume_fraction, shear_rate_dimensionless=1e-2)
     assert case.start == "amorphous"
     result = run_lees_edwards(case, tmp_path, settle_strain=0.0, average_strain=10.0,
                               samples_per_strain=1.0, heat=False)
@@ -56,11 +57,22 @@ def test_slow_shear_at_phi_064_crystallises_and_is_flagged(tmp_path):
     units (measured, 5 x 5 d_p: Q6 0.09, 0.08, 0.07, 0.11, 0.13, 0.19, 0.19, 0.24, 0.26, 0.32
     at strains 1 ... 10; 6 x 6: 0.34 -> 0.46 over strains 10 ... 20), and the result is flagged
     ordered: such a bed is not the paper's amorphous bed and must not become a paper point.
-    The 8 x 15 x 8 box from the same start stays amorphous over 20 strain units (Q6 0.033-0.073,
-    benchmarks/bed_structure.py; ~10 min there, too long for this suite)."""
+    The 8 x 15 x 8 box from the same start stays amorphous (the next test)."""
     from pyutils.bed_structure import Q6_ORDERED
 
     result = _slow_shear(tmp_path, 0.64)
     series = result["structure"]["q6_series"]
     assert series[0] < 0.12  # amorphous after the first strain unit
     assert series[-1] > Q6_ORDERED and result["ordered"] is True
+
+
+def test_slow_shear_at_phi_064_stays_amorphous_in_the_papers_box(tmp_path):
+    """The paper's densest bed, phi = 0.64 at gamma_dot = 1e-2, in the 8 x 15 x 8 d_p box the
+    paper-bed points use: amorphous over all 10 strain units (measured: Q6 0.032-0.064, slope /
+    gamma 1.01; 44 s of LAMMPS CPU) and homogeneously sheared, unlike the 5 x 5 box above."""
+    from pyutils.bed_structure import Q6_ORDERED
+
+    result = _slow_shear(tmp_path, 0.64, lateral=8)
+    structure = result["structure"]
+    assert max(structure["q6_series"]) < 0.10 < Q6_ORDERED and result["ordered"] is False
+    assert 0.9 < structure["velocity_slope_over_shear_rate"] < 1.1
