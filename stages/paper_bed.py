@@ -264,40 +264,64 @@ def onset_biot(rows, fraction: float = 0.9) -> float:
     return math.nan
 
 
+def _onset_bracket(rows, fraction: float = 0.9):
+    """(Bi before, Bi after) the first fall below ``fraction`` of the plateau, or None."""
+    rows = sorted(rows, key=lambda r: r["biot"])
+    for low, high in zip(rows, rows[1:]):
+        if high["conductive"] < fraction * rows[0]["conductive"]:
+            return low["biot"], high["biot"]
+    return None
+
+
 def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     """Fig. 12 a, c: q_cond vs Bi at Pe = 0.01 and 100, gamma_dot = 1e-2: where it starts to
-    fall (10 % below the low-Bi plateau) and how far."""
-    usable = [r for r in rows if not r["ordered"] and r["gamma_dot"] == 0.01]
-    lines = ["#### Fig. 12 a, c: q_cond/q_s vs Bi at gamma_dot = 1e-2", "",
-             "| panel | phi | Pe | Bi values | q_cond at lowest / highest Bi | onset Bi (10 % "
-             "below the plateau) | paper | verdict (onset within half a decade) |",
-             "|---|---:|---:|---|---|---:|---|---|"]
+    fall (10 % below the low-Bi plateau) and how far; towards panels b, d (gamma_dot = 1e-4)
+    the same at 1e-3 where run (b*, d*: the fall from the lowest to the highest Bi, an onset
+    where three or more Bi were run)."""
+    usable = _largest_box(rows)
+    lines = ["#### Fig. 12: q_cond/q_s vs Bi (a, c at gamma_dot = 1e-2; b*, d* at 1e-3, the "
+             "paper's b, d being at 1e-4)", "",
+             "| panel | phi | gamma_dot | Pe | Bi values | q_cond at lowest / highest Bi | fall | "
+             "onset Bi (10 % below the plateau) | paper | verdict (onset within half a decade) |",
+             "|---|---:|---:|---:|---|---|---:|---:|---|---|"]
     data = {}
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    for panel, peclet, paper in (("a", 0.01, 1e-2), ("c", 100.0, 1.0)):
-        for phi in sorted({r["phi"] for r in usable}):
-            chosen = sorted((r for r in usable if r["phi"] == phi and r["peclet"] == peclet),
-                            key=lambda r: r["biot"])
-            if len(chosen) < 3 or chosen[0]["biot"] > 1e-3:
+    for panel, gamma, peclet, paper in (("a", 0.01, 0.01, 1e-2), ("c", 0.01, 100.0, 1.0),
+                                        ("b*", 1e-3, 0.01, 1e-2), ("d*", 1e-3, 100.0, 1.0)):
+        mine = [r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == peclet]
+        for phi in sorted({r["phi"] for r in mine}):
+            chosen = sorted((r for r in mine if r["phi"] == phi), key=lambda r: r["biot"])
+            if len(chosen) < 2 or chosen[0]["biot"] > 1e-3:
                 continue
-            onset = onset_biot(chosen)
+            fall = chosen[-1]["conductive"] / chosen[0]["conductive"]
+            onset = onset_biot(chosen) if len(chosen) >= 3 else math.nan
             ok = math.isfinite(onset) and abs(math.log10(onset / paper)) <= 0.5
-            data[f"{phi:g}/{peclet:g}"] = {"onset_biot": onset,
-                                           "biot": [r["biot"] for r in chosen],
-                                           "conductive": [r["conductive"] for r in chosen]}
+            verdict = ("agrees" if ok else "differs") if len(chosen) >= 3 else \
+                "too few Bi for an onset"
+            bracket = _onset_bracket(chosen)
+            if math.isfinite(onset) and bracket and bracket[1] / bracket[0] > 10.01:
+                # the fall happens between two Bi more than a decade apart: not resolved
+                low, high = bracket
+                verdict = (f"consistent (onset between Bi {low:g} and {high:g}, unresolved)"
+                           if low <= paper <= high else
+                           f"differs (onset between Bi {low:g} and {high:g})")
+                onset = math.nan
+            data[f"{phi:g}/{peclet:g}" if gamma == 0.01 else f"{phi:g}/{peclet:g}/{gamma:g}"] = {
+                "onset_biot": onset, "fall": fall, "biot": [r["biot"] for r in chosen],
+                "conductive": [r["conductive"] for r in chosen]}
             ax.errorbar([r["biot"] for r in chosen], [r["conductive"] for r in chosen],
-                        yerr=[r["conductive_error"] for r in chosen], fmt="o-",
-                        label=f"phi = {phi:g}, Pe = {peclet:g}")
-            lines.append(f"| {panel} | {phi:g} | {peclet:g} | {chosen[0]['biot']:g} ... "
-                         f"{chosen[-1]['biot']:g} ({len(chosen)}) | {chosen[0]['conductive']:.3g}"
-                         f" / {chosen[-1]['conductive']:.3g} | {onset:.2g} | ~{paper:g} | "
-                         f"{'agrees' if ok else 'differs'} |")
-    ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s",
-           title="Fig. 12 a, c: gamma_dot = 1e-2")
+                        yerr=[r["conductive_error"] for r in chosen],
+                        fmt="o-" if gamma == 0.01 else "s--",
+                        label=f"phi = {phi:g}, Pe = {peclet:g}, gamma_dot = {gamma:g}")
+            lines.append(f"| {panel} | {phi:g} | {gamma:g} | {peclet:g} | {chosen[0]['biot']:g} "
+                         f"... {chosen[-1]['biot']:g} ({len(chosen)}) | "
+                         f"{chosen[0]['conductive']:.3g} / {chosen[-1]['conductive']:.3g} | "
+                         f"{fall:.2g} | {onset:.2g} | ~{paper:g} | {verdict} |")
+    ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s", title="Fig. 12")
     _legend(ax)
     path = save_figure_atomic(fig, directory / "fig12_paper_bed.png")
     plt.close(fig)
-    return lines + ["", f"![Fig. 12 a, c on the paper's bed]({path.name})", ""], data
+    return lines + ["", f"![Fig. 12 on the paper's bed]({path.name})", ""], data
 
 
 def _log_rms_about_fit(x, y) -> float:
@@ -641,8 +665,7 @@ def section(context) -> list[str]:
     fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper")
                                 for r in rows[name]], directory)
     fig14_lines, fig14 = figure14(every, directory)
-    fig12_lines, fig12 = figure12(rows["fig12_paper"] + rows["fig14_paper"]
-                                  + rows["fig14d_paper"], directory)
+    fig12_lines, fig12 = figure12(every, directory)
     fig13_lines, fig13 = figure13(every, directory)
     fig15_lines, fig15 = figure15(every, directory, "a")
     fig15b_lines, fig15b = figure15(every, directory, "b")
