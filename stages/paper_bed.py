@@ -487,8 +487,10 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
         # the measured q_conv where its error is below 30 %, else the diffusion estimate (its
         # D* has a few % error; measured / estimate is 0.8-1.2 where both are precise)
         noisy = any(r["convective_error"] > 0.3 * abs(r["convective"]) for r in series)
-        with_d = all(math.isfinite(r["diffusivity"]) for r in series)
-        basis = "4 phi D* Pe" if noisy and with_d else "measured q_conv"
+        measured_d = [r for r in series if math.isfinite(r["diffusivity"])]
+        basis = "4 phi D* Pe" if noisy and len(measured_d) >= 3 else "measured q_conv"
+        if basis != "measured q_conv":
+            series = measured_d  # the points run before D* was measured have no estimate
         value = {id(r): (4 * r["phi"] * r["diffusivity"] * 100.0 if basis != "measured q_conv"
                          else r["convective"]) for r in series}
         lowest = min(series, key=lambda r: value[id(r)])
@@ -647,8 +649,12 @@ def section(context) -> list[str]:
                             progress=context.progress) for name in PAPER_GRIDS}
     unique = {}  # a point shared by two grids (the same parameters) is listed once
     for row in (row for name in PAPER_GRIDS for row in rows[name]):
-        unique.setdefault((row["phi"], row["gamma_dot"], row["peclet"], row["biot"],
-                           row["lateral"], row["layer"]), row)
+        key = (row["phi"], row["gamma_dot"], row["peclet"], row["biot"], row["lateral"],
+               row["layer"])
+        # the same point run twice: the run that measured D* is listed
+        if key not in unique or (math.isfinite(row["diffusivity"])
+                                 and not math.isfinite(unique[key]["diffusivity"])):
+            unique[key] = row
     listed = list(unique.values())
     every = [row for row in listed if row["layer"] == 1.0]  # A, C 1 d_p: the figures' points
     mode = "run in this full-mode call" if context.full else \
