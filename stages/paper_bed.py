@@ -438,8 +438,14 @@ def figure13(rows, directory: Path) -> tuple[list[str], dict]:
                                                    "falls": falls}
             values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
                                for pe in (0.01, 1.0, 100.0))
+            if high["biot"] <= 0.1:
+                # every Bi on Fig. 12's plateau: no intra-particle gradient to suppress q_cond
+                claim = "no fall expected (every Bi <= 0.1, Fig. 12's plateau)"
+                verdict = "agrees (flat)" if not falls else "differs (falls)"
+            else:
+                claim, verdict = "falls with Pe", "agrees" if falls else "differs"
             lines.append(f"| {panel} | {phi:g} | {10 ** exponent:g} | {values} | {ratio:.3g} | "
-                         f"falls with Pe | {'agrees' if falls else 'differs'} |")
+                         f"{claim} | {verdict} |")
         ax.set(xscale="log", yscale="log", xlabel="Pi^-1 = Bi / Pe", ylabel="q_cond / q_s",
                title=f"Fig. 13{panel}: phi = {phi:g}, gamma_dot = 1e-2")
         _legend(ax)
@@ -506,16 +512,22 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
     for phi in (0.54, 0.62):
         series = sorted((r for r in usable if r["phi"] == phi and r["peclet"] == 100.0),
                         key=lambda r: r["gamma_dot"])
-        if len(series) >= 2:
-            ratio = series[-1]["convective"] / series[0]["convective"]
-            data[f"fig10/{phi:g}"] = {"ratio": ratio, "gamma_dot": [series[0]["gamma_dot"],
-                                                                    series[-1]["gamma_dot"]]}
-            claim = "~1.5x larger at the softer end (lower phi)" if phi < 0.6 else \
-                "little change with gamma_dot (quasi-static, as Rognon)"
-            ok = 1.1 <= ratio <= 3.0 if phi < 0.6 else 0.5 <= ratio <= 2.0
-            verdicts.append(f"| Fig. 10 (phi = {phi:g}, Pe = 100): {claim} | q_conv at gamma_dot "
-                            f"{series[-1]['gamma_dot']:g} / {series[0]['gamma_dot']:g} = "
-                            f"{ratio:.2f} | {'agrees' if ok else 'differs'} |")
+        if len(series) < 2:
+            continue
+        low, high = series[0], series[-1]
+        noisy = any(r["convective_error"] > 0.3 * abs(r["convective"]) for r in (low, high))
+        if noisy and math.isfinite(low["diffusivity"]) and math.isfinite(high["diffusivity"]):
+            basis, ratio = "4 phi D* Pe", high["diffusivity"] / low["diffusivity"]
+        else:
+            basis, ratio = "measured q_conv", high["convective"] / low["convective"]
+        data[f"fig10/{phi:g}"] = {"ratio": ratio, "basis": basis,
+                                  "gamma_dot": [low["gamma_dot"], high["gamma_dot"]]}
+        claim = "~1.5x larger at the softer end (lower phi)" if phi < 0.6 else \
+            "little change with gamma_dot (quasi-static, as Rognon)"
+        ok = 1.1 <= ratio <= 3.0 if phi < 0.6 else 0.5 <= ratio <= 2.0
+        verdicts.append(f"| Fig. 10 (phi = {phi:g}, Pe = 100): {claim} | {basis} at gamma_dot "
+                        f"{high['gamma_dot']:g} / {low['gamma_dot']:g} = {ratio:.2f} | "
+                        f"{'agrees' if ok else 'differs'} |")
     measured = [p for p in data["points"] if math.isfinite(p["diffusivity"])]
     if measured:
         ratios = np.array([p["convective"] / p["estimate"] for p in measured])
