@@ -7,16 +7,34 @@ and ParScale's ``pascal/`` folder (``in.pascal`` with ``coupling liggghts``, ``s
 and particles.vtu, plus ``coupling_summary.json`` (written last: the run completed) and
 LIGGGHTS' logs. The same as the console script ``particlebed run``.
 
-Exit codes: 0 done; 2 bad input, named (file, line, field) on stderr, or a LIGGGHTS ERROR in
-the script (its pre-flight, before anything runs); 1 the run stopped (a solver diverged, an
-exchange failed mid-run: no summary is written); 130 interrupted (the convention of
-:mod:`pyutils.cli`).
+``--ranks N`` runs LIGGGHTS on N MPI ranks (``mpirun``); rank 0 holds the profiles
+(:class:`coupling.deck.CoupledDeck` with ``comm``).
+
+The command supervises the run: the case runs in a worker process (``mpirun -np N`` of this
+command with ``--worker``), because LIGGGHTS ends the process (exit()) on an ERROR during a
+run. When the worker dies that way, this process reads LIGGGHTS' ERROR line from
+``log.screen`` and the script command it was executing (the worker records it), prints
+``error: SCRIPT:LINE: ERROR: ... (at: COMMAND)``, and marks the output set ``failed`` in
+``coupling_status.json`` (no summary is written: the time folders already there are not a
+result).
+
+Exit codes: 0 done; 2 bad input, named (file, line, field) on stderr, a LIGGGHTS ERROR in the
+script found by its pre-flight (before anything runs), or a LIGGGHTS ERROR in a command of the
+script after the pre-flight; 1 the run stopped (a solver diverged, an exchange failed mid-run,
+LIGGGHTS stopped inside a ``run``, e.g. lost atoms: no summary is written); 130 interrupted
+(the convention of :mod:`pyutils.cli`).
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 from pyutils.cli import EXIT_FAILED as EXIT_RUN
 from pyutils.cli import EXIT_REFUSED as EXIT_INPUT
@@ -40,15 +58,130 @@ def _parser() -> argparse.ArgumentParser:
                                               "exponential"), default="crank_nicolson")
     run.add_argument("--scheme", default="compact4")
     run.add_argument("--no-vtk", action="store_true", help="no particles.vtu per output")
+    run.add_argument("--ranks", type=_ranks, default=1, metavar="N",
+                     help="MPI ranks of LIGGGHTS (mpirun -np N; default 1)")
+    run.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     return parser
+
+
+def _ranks(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= 1024:
+        raise argparse.ArgumentTypeError(f"--ranks {text!r}: allowed an integer in [1, 1024]")
+    return value
+
+
+#: a parent MPI job's variables would make the worker's mpirun think it runs inside that job
+_MPI_ENVIRONMENT = ("OMPI_", "PMIX_", "PMI_", "HYDRA_", "OPAL_", "PRTE_")
+
+
+def _under_mpi() -> bool:
+    """Started as one of several ranks (a process that merely initialised MPI, e.g. a test
+    that loaded LIGGGHTS, leaves a world size of 1 in the environment of its children)."""
+    for key in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE"):
+        try:
+            if int(os.environ.get(key, "1")) > 1:
+                return True
+        except ValueError:
+            pass
+    return False
 
 
 @main_wrapper("python -m coupling")
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     arguments = _parser().parse_args(argv)
+    if arguments.worker:
+        return _work(arguments)
+    if _under_mpi():
+        print("error: run it without mpirun and give the ranks with --ranks N (the command "
+              "starts mpirun itself)", file=sys.stderr)
+        return EXIT_INPUT
+    return _supervise(arguments, argv)
+
+
+def _output_folder(arguments) -> Path:
+    from coupling import pascal_case as pc
+    return Path(arguments.output) if arguments.output else Path(arguments.case) / pc.PASCAL
+
+
+def _supervise(arguments, argv: list[str]) -> int:
+    """Run the worker (under mpirun for --ranks > 1) and explain a death by LIGGGHTS."""
+    command = [sys.executable, "-m", "coupling", *argv, "--worker"]
+    if arguments.ranks > 1:
+        if shutil.which("mpirun") is None:
+            print("error: --ranks: mpirun is not on PATH (Debian package openmpi-bin)",
+                  file=sys.stderr)
+            return EXIT_INPUT
+        command = ["mpirun", "--oversubscribe", "--bind-to", "none", "-np", str(arguments.ranks), *command]
+        if os.geteuid() == 0:
+            command.insert(1, "--allow-run-as-root")
+    environment = {key: value for key, value in os.environ.items()
+                   if not key.startswith(_MPI_ENVIRONMENT)}
+    worker = subprocess.Popen(command, env=environment)
+    try:
+        code = worker.wait()
+    except KeyboardInterrupt:
+        worker.wait()
+        raise
+    if code == 0:
+        return 0
+    from coupling.deck import PROGRESS, STATUS, write_status
+    output = _output_folder(arguments)
+    try:
+        status = json.loads((output / STATUS).read_text())["status"]
+    except (OSError, ValueError, KeyError, TypeError):
+        status = None
+    if status != "running":  # the worker said what happened (or never started a run)
+        return code if code in (EXIT_RUN, EXIT_INPUT, 130) else EXIT_RUN
+    message, inside_run = _liggghts_death(output, output / PROGRESS, arguments.input, code)
+    write_status(output, "failed", message)
+    print(f"error: {message}; the output in {output} is incomplete (coupling_status.json: "
+          f"failed, no coupling_summary.json)", file=sys.stderr)
+    return EXIT_RUN if inside_run else EXIT_INPUT
+
+
+def _liggghts_death(output: Path, progress_path: Path, script: str, code: int
+                    ) -> tuple[str, bool]:
+    """LIGGGHTS' ERROR line (log.screen) and the command it was executing; whether that was
+    a ``run`` (a solver failure) rather than another command (bad input)."""
+    try:
+        progress = json.loads(progress_path.read_text())
+    except (OSError, ValueError):
+        progress = {}
+    try:
+        screen = (output / "log.screen").read_text(errors="replace")
+    except OSError:
+        screen = ""
+    errors = re.findall(r"^(ERROR[^\n]*)$", screen, re.MULTILINE)
+    error = errors[-1] if errors else f"LIGGGHTS ended the run (exit status {code}) without an " \
+                                      f"ERROR line in log.screen"
+    error = re.sub(r" \([^()]*\.(cpp|h):\d+\)$", "", error)  # LIGGGHTS' source location
+    line, text = progress.get("line"), progress.get("command") or "?"
+    where = f"{Path(script).name}:{line}" if line else Path(script).name
+    inside_run = text.split()[0] == "run" if text.split() else False
+    done = progress.get("exchanges")
+    after = f", after {done} coupling exchanges" if done else ""
+    return f"{where}: {error} (at: {text}{after})", inside_run
+
+
+def _work(arguments) -> int:
+    """The run itself (every rank of an MPI job; rank 0 reports)."""
+    comm = None
+    if _under_mpi():
+        from mpi4py import MPI
+        comm = MPI.COMM_WORLD if MPI.COMM_WORLD.Get_size() > 1 else None
+    rank = 0 if comm is None else comm.Get_rank()
     from coupling.deck import run_case
     from liggghts.engine import LiggghtsInputError
     from parscale.errors import DivergenceError, InputError
+
+    def say(text):
+        if rank == 0:
+            print(text, file=sys.stderr, flush=True)
 
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -56,15 +189,17 @@ def main(argv=None) -> int:
             summary = run_case(arguments.case, arguments.input, output=arguments.output,
                                variables=dict(arguments.var), vtk=not arguments.no_vtk,
                                particles={"scheme": arguments.scheme,
-                                          "integrator": arguments.integrator})
+                                          "integrator": arguments.integrator}, comm=comm)
         for warning in caught:
-            print(f"warning: {warning.message}", file=sys.stderr)
+            say(f"warning: {warning.message}")
     except (InputError, LiggghtsInputError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        say(f"error: {error}")
         return EXIT_INPUT
     except (DivergenceError, RuntimeError) as error:
-        print(f"error: the run stopped: {error}", file=sys.stderr)
+        say(f"error: the run stopped: {error}")
         return EXIT_RUN
+    if rank != 0:
+        return 0
     ledger = summary["ledger"]
     print(f"done: {summary['exchanges']} exchanges over {summary['steps']} DEM steps "
           f"({summary['time']:.6g} s), {summary['atoms_final']} atoms, {summary['outputs']} "

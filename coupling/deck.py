@@ -28,12 +28,19 @@ with from_liggghts the heat through Temp (walls; the contact heat between couple
 to zero), from_boundary the fixed heat rate of BC1 0, inserted/removed the stored heat of atoms
 that came and went, reset the heat of ``heatReset``.
 
-Serial only (one LIGGGHTS rank): MPI runs of a deck are not implemented yet.
+MPI (``comm``, an mpi4py communicator; ``python -m coupling run CASE --ranks N``): LIGGGHTS
+runs on every rank and calls the exchange on every rank at the same step; each rank sends its
+local atoms' fields (id, Temp, heatFlux, radius, rmass, type, x, v, the pulled properties) to
+rank 0, which holds every profile and runs the same exchange as in serial on the gathered atoms
+(rows by id, so re-sorting and migration between ranks only change the order in which they
+arrive), then sends each rank Temp and the pushed properties for its atoms. Rank 0 writes the
+output; an error in the exchange is raised on every rank.
 """
 from __future__ import annotations
 
 import ctypes
 import dataclasses
+import json
 import math
 import os
 import tempfile
@@ -60,6 +67,18 @@ INTEGRATORS = ("crank_nicolson", "backward_euler", "exponential")
 #: exchange runs parscale single-threaded (the threshold is raised for the call only)
 SINGLE_THREADED = True
 CALLBACK_FIX = "coupling_deck"
+#: in the output folder: where the result set stands (running, failed, complete)
+STATUS = "coupling_status.json"
+#: in the output folder: the script command being executed (rank 0), for the CLI's supervisor
+PROGRESS = ".coupling_progress.json"
+
+
+def write_status(output: Path, status: str, message: str | None = None) -> None:
+    """``coupling_status.json``: running / failed (with the message) / complete."""
+    record = {"status": status, "complete": status == "complete"}
+    if message is not None:
+        record["message"] = message
+    write_json_atomic(Path(output) / STATUS, record)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,7 +152,9 @@ class CoupledDeck:
                  output_step: float | None = None, vtk: bool = True, log: bool = True,
                  pascal: pc.PascalSettings | None = None, variables: dict | None = None,
                  couple_before_run: int = 0,
-                 progress: Callable[[str], None] | None = None):
+                 progress: Callable[[str], None] | None = None, comm=None):
+        self.comm = comm if comm is not None and comm.Get_size() > 1 else None
+        self.rank = 0 if self.comm is None else self.comm.Get_rank()
         self.script_path = Path(script).resolve()
         self.script = pc.read_script(self.script_path)
         if self.script.couple is None:
@@ -215,41 +236,96 @@ class CoupledDeck:
     def run(self) -> dict:
         """Pre-flight the script (LIGGGHTS' own parser in a child process), then run it all
         in-process with the coupling. Returns the summary (also written as
-        ``coupling_summary.json``, last, so that its presence marks a complete result)."""
-        self.output.mkdir(parents=True, exist_ok=True)
+        ``coupling_summary.json``, last, so that its presence marks a complete result).
+
+        ``coupling_status.json`` in the output folder says where the result set stands:
+        ``running`` from the start (a process that LIGGGHTS ended, which calls exit() on an
+        ERROR during a run, leaves it so: the CLI's supervisor then names the error and marks
+        it ``failed``), ``failed`` with the message of an error raised here, ``complete``
+        after the summary. The time folders of an incomplete set are not a result."""
+        try:
+            summary = self._run()
+        except BaseException as error:
+            if self.rank == 0 and self.output.is_dir():
+                write_status(self.output, "failed", f"{type(error).__name__}: {error}")
+            raise
+        if self.rank == 0:
+            write_status(self.output, "complete")
+        return summary
+
+    def _run(self) -> dict:
         summary_path = self.output / "coupling_summary.json"
-        if summary_path.exists():
-            summary_path.unlink()  # ours: a stale summary must not mark this run complete
         lines = self._prefix() + (pc.translated_lines(self.script)
                                   if self.script.couple is not None
                                   else self._with_inserted_fix())
-        self._preflight()
+        error = None
+        if self.rank == 0:
+            try:
+                self.output.mkdir(parents=True, exist_ok=True)
+                if summary_path.exists():
+                    summary_path.unlink()  # ours: a stale summary must not mark this complete
+                write_status(self.output, "running")
+                self._preflight()
+            except (LiggghtsInputError, OSError) as caught:
+                error = caught
+        if self.comm is not None:
+            error = self.comm.bcast(error, root=0)
+        if error is not None:
+            raise error
         split = next(i for i, line in enumerate(lines)
                      if line.startswith("fix ") and " external pf/callback " in line) + 1
         fix_id = lines[split - 1].split()[1]
         started = _time.perf_counter()
         self._start_state()
+        self._origin = {command.text: command for command in self.script.commands}
         cwd = os.getcwd()
         screen = self.output / "log.screen"
-        self.engine = Liggghts(screen=True, arguments=["-screen", str(screen)],
+        self.engine = Liggghts(self.comm, screen=True, arguments=["-screen", str(screen)],
                                log=self.output / "log.liggghts" if self.log else None)
+        self._atoms = _LocalAtoms(self.engine)
         try:
             os.chdir(self.script_path.parent)
             self._feed(lines[:split], "head")
             dem_callback.shim()
-            self._callback = dem_callback.ExternalCallback(self.engine, fix_id, self._exchange,
-                                                           clear_force=False)
+            self._callback = dem_callback.ExternalCallback(
+                self.engine, fix_id, self._exchange if self.comm is None else self._exchange_mpi,
+                clear_force=False)
             self._feed(lines[split:], "tail")
             self._callback.raise_pending()
         finally:
             os.chdir(cwd)
         finished = _time.perf_counter()
-        wall = finished - started
+        if self.comm is not None:  # rank 0 holds the profiles: it writes, all return its summary
+            summary, error = None, None
+            if self.rank == 0:
+                try:
+                    summary = self._finish(summary_path, finished - started, finished)
+                except BaseException as caught:  # noqa: BLE001 - raised on every rank below
+                    error = caught
+            summary, error = self.comm.bcast((summary, _portable(error)), root=0)
+            if error is not None:
+                raise _rebuilt(error)
+            return summary
+        return self._finish(summary_path, finished - started, finished)
+
+    def _finish(self, summary_path: Path, wall: float, finished: float) -> dict:
         coupled_wall = finished - self._first_exchange_at if self._first_exchange_at else 0.0
         if self.solver is None:
             raise RuntimeError("the coupling was never called: the script has no run after "
                                "the coupling fix")
         self._write_output(final=True)
+        radius_json = None
+        if self.pascal is not None and self.pascal.radius:
+            bad = self._radius_mismatch
+            radius_json = {"checked": self._radius_checked, "different": len(bad),
+                           "first": [{"id": i, "file": f, "liggghts": r} for i, f, r in bad[:5]]}
+            if bad:
+                ident, listed, actual = bad[0]
+                warnings.warn(f"{pc.PASCAL}/0/radius.json: {len(bad)} of {self._radius_checked} "
+                              f"listed atoms have another radius than LIGGGHTS' (first: id "
+                              f"{ident}, {listed:g} m in the file, {actual:g} m in LIGGGHTS); "
+                              f"LIGGGHTS' radius is used, as ParScale's coupled mode pulls it "
+                              f"from LIGGGHTS every coupling step")
         never = sorted(set(self._initial) - self._used_initial)
         if never:
             warnings.warn(f"{len(never)} id(s) in the initial profiles never appeared in "
@@ -263,7 +339,10 @@ class CoupledDeck:
                    "outputs": self.outputs_written, "ledger": self.ledger(),
                    "wall_time_s": wall, "coupled_wall_time_s": coupled_wall,
                    "coupling_time_s": self.coupling_time, "solver_time_s": self.solver_time,
-                   "run_walls": self.run_walls, "pushed": self.script.pushed, "pulled": self.script.pulled}
+                   "run_walls": self.run_walls, "pushed": self.script.pushed,
+                   "pulled": self.script.pulled,
+                   "ranks": 1 if self.comm is None else self.comm.Get_size(),
+                   "rank_changes": self.rank_changes, "radius_json": radius_json}
         write_json_atomic(summary_path, summary)
         return summary
 
@@ -322,11 +401,15 @@ class CoupledDeck:
         run it happened in), or as a file where the script jumps (label/jump need a file)."""
         if any(line.split()[0] in ("jump", "label") for line in lines if line.split()):
             path = self.output / f".in.coupled_{part}"
-            write_text_atomic(path, "\n".join(lines) + "\n")
+            if self.rank == 0:  # LIGGGHTS reads a file on rank 0 and broadcasts its lines
+                write_text_atomic(path, "\n".join(lines) + "\n")
+                self._progress(None)
             self.engine._lib.lammps_file(self.engine._handle, str(path).encode())
             return
         for line in lines:
             is_run = line.split()[0] == "run"
+            if self.rank == 0:  # where LIGGGHTS was if it ends the process (its ERROR: exit)
+                self._progress(line)
             if is_run:
                 step, started = self.engine.timestep_number, _time.perf_counter()
             self.engine.command(line)
@@ -335,6 +418,15 @@ class CoupledDeck:
                                        _time.perf_counter() - started))
                 if getattr(self, "_callback", None) is not None:
                     self._callback.raise_pending()
+
+    def _progress(self, line: str | None) -> None:
+        """Record the script command LIGGGHTS is about to execute (PROGRESS in the output)."""
+        command = None if line is None else self._origin.get(line)
+        text = "" if line is None else line
+        write_text_atomic(self.output / PROGRESS, json.dumps(
+            {"line": command.line if command is not None else None,
+             "command": command.text if command is not None else text,
+             "exchanges": getattr(self, "exchanges", 0)}) + "\n")
 
     # ================================================================== state
     def _start_state(self) -> None:
@@ -354,6 +446,10 @@ class CoupledDeck:
         self.coupling_time = 0.0
         self.solver_time = 0.0
         self.run_walls: list[tuple[int, float]] = []
+        self.rank_changes = 0  # MPI: atoms found on another rank than at the last exchange
+        self._radius_checked = 0  # atoms listed in 0/radius.json, compared with LIGGGHTS'
+        self._radius_mismatch: list[tuple[int, float, float]] = []
+        self._rank_of_id: tuple[np.ndarray, np.ndarray] | None = None
         self._first_exchange_at = None
         self.heat = {"from_fluid": 0.0, "from_liggghts": 0.0, "from_boundary": 0.0,
                      "inserted": 0.0, "removed": 0.0, "reset": 0.0}
@@ -436,9 +532,13 @@ class CoupledDeck:
             profiles = (weights @ profiles / weights.sum())[None, :]
         rows_ids = np.concatenate([old_ids[keep], new_ids])
         local = order[np.searchsorted(sorted_ids, rows_ids)]
-        radius = np.array(self.engine.atom("radius")[local])
-        rmass = np.array(self.engine.atom("rmass")[local])
-        kinds = np.array(self.engine.atom("type")[local])
+        radius = np.array(self._atoms.atom("radius")[local])
+        if self.pascal is not None and self.pascal.radius and new_ids.size:
+            self._radius_checked += int(np.isin(new_ids, list(self.pascal.radius)).sum())
+            self._radius_mismatch += pc.radius_mismatches(self.pascal, new_ids,
+                                                          radius[-new_ids.size:])
+        rmass = np.array(self._atoms.atom("rmass")[local])
+        kinds = np.array(self._atoms.atom("type")[local])
         cp_liggghts = np.array([self._cp_of_type(int(t)) for t in kinds])
         settings = self.particles
         density = settings.density if settings.density is not None else \
@@ -505,8 +605,8 @@ class CoupledDeck:
             pointer = self.engine._lib.lammps_extract_global(self.engine._handle, b"dt")
             self._timestep = ctypes.c_double.from_address(pointer).value
         dt = self._timestep
-        temperature = self.engine.fix_vector("Temp")
-        flux = self.engine.fix_vector("heatFlux")
+        temperature = self._atoms.fix("Temp")
+        flux = self._atoms.fix("heatFlux")
         if self._local_ids is None or self._local_ids.size != nlocal \
                 or not np.array_equal(self._local_ids, ids):
             fresh = self._remap(ids, temperature, step)
@@ -559,6 +659,56 @@ class CoupledDeck:
             self._write_output()
         self.coupling_time += _time.perf_counter() - started
 
+    def _exchange_mpi(self, step: int, nlocal: int, ids: np.ndarray) -> None:
+        """The exchange on a communicator: every rank sends its atoms' fields to rank 0, rank 0
+        runs :meth:`_exchange` on all of them (in rank order), and every rank writes back Temp
+        and the pushed properties of its own atoms. An error on rank 0 is raised everywhere."""
+        engine, comm = self.engine, self.comm
+        fixes = ["Temp", "heatFlux", *self.script.pulled]
+        mine = {"id": np.array(ids[:nlocal], dtype=np.int64) if nlocal else np.zeros(0, np.int64)}
+        for name in ("radius", "rmass", "type", "x", "v"):
+            mine[name] = np.array(engine.atom(name))
+        for name in fixes + self.script.pushed:
+            mine["fix:" + name] = np.array(engine.fix_vector(name)) if nlocal else np.zeros(0)
+        parts = comm.gather(mine, root=0)
+        payload = None
+        if self.rank == 0:
+            counts = [part["id"].size for part in parts]
+            gathered = {key: np.concatenate([part[key] for part in parts]) for key in mine}
+            self._count_rank_changes(gathered["id"], counts)
+            self._atoms = _GatheredAtoms(gathered)
+            error = None
+            try:
+                self._exchange(step, int(gathered["id"].size), gathered["id"])
+            except BaseException as caught:  # noqa: BLE001 - raised on every rank below
+                error = caught
+            bounds = np.concatenate([[0], np.cumsum(counts)])
+            back = ["Temp", *self.script.pushed]
+            payload = [(_portable(error), None if error is not None else
+                        {name: gathered["fix:" + name][bounds[r]:bounds[r + 1]]
+                         for name in back}) for r in range(len(parts))]
+            if error is not None:
+                comm.scatter(payload, root=0)
+                raise error
+        error, values = comm.scatter(payload, root=0)
+        if error is not None:
+            raise _rebuilt(error)
+        if nlocal:
+            for name, array in values.items():
+                engine.fix_vector(name)[:] = array
+
+    def _count_rank_changes(self, ids: np.ndarray, counts: list[int]) -> None:
+        """Atoms on another rank than at the last exchange (the test's proof of migration)."""
+        ranks = np.repeat(np.arange(len(counts)), counts)
+        order = np.argsort(ids, kind="stable")
+        now = (ids[order], ranks[order])
+        if self._rank_of_id is not None:
+            before_ids, before_ranks = self._rank_of_id
+            common, here, there = np.intersect1d(now[0], before_ids, assume_unique=True,
+                                                 return_indices=True)
+            self.rank_changes += int(np.count_nonzero(now[1][here] != before_ranks[there]))
+        self._rank_of_id = now
+
     def _surface(self, local, solver):
         """alpha, T_f and (BC1 0) the fixed heat rate per row for this interval."""
         if self.boundary is None:  # a fluid model (Python API)
@@ -603,7 +753,7 @@ class CoupledDeck:
     def _pulled(self, name: str, local) -> np.ndarray | None:
         if name not in self.script.properties:
             return None
-        return np.array(self.engine.fix_vector(name)[local])
+        return np.array(self._atoms.fix(name)[local])
 
     def _reset(self, local) -> None:
         reset = self._pulled("heatReset", local)
@@ -619,14 +769,14 @@ class CoupledDeck:
 
     def _push(self, local, solver) -> None:
         for name in self.script.pushed:
-            target = self.engine.fix_vector(name)
+            target = self._atoms.fix(name)
             if name == "heatAv":
                 target[local] = solver.mean_temperature
             elif name == "TempMin":
                 target[local] = solver.centre_temperature
 
     def _getters(self, local, solver) -> dict:
-        atom = self.engine.atom
+        atom = self._atoms.atom
         return {"ids": lambda: self.ids, "positions": lambda: np.array(atom("x")[local]),
                 "velocities": lambda: np.array(atom("v")[local]),
                 "radii": lambda: np.array(atom("radius")[local]),
@@ -689,15 +839,53 @@ class CoupledDeck:
         import meshio
 
         local = self._local_of_row
-        points = np.array(self.engine.atom("x")[local])
+        points = np.array(self._atoms.atom("x")[local])
         cells = [("vertex", np.arange(points.shape[0]).reshape(-1, 1))]
         data = {"id": self.ids.astype(np.int64),
-                "radius": np.array(self.engine.atom("radius")[local]),
+                "radius": np.array(self._atoms.atom("radius")[local]),
                 "surface_temperature": profiles[-1].copy(),
                 "centre_temperature": profiles[0].copy(),
                 "mean_temperature": mean.copy(),
                 "profile": np.ascontiguousarray(profiles.T)}
         meshio.write_points_cells(str(path), points, cells, point_data=data)
+
+
+class _LocalAtoms:
+    """Per-atom fields of this rank's atoms, live views of LIGGGHTS' memory (serial)."""
+
+    def __init__(self, engine: Liggghts):
+        self.atom = engine.atom
+        self.fix = engine.fix_vector
+
+
+class _GatheredAtoms:
+    """Per-atom fields of every rank's atoms gathered on rank 0 (copies, in rank order); the
+    exchange writes Temp and the pushed properties here and rank 0 sends them back."""
+
+    def __init__(self, arrays: dict):
+        self.arrays = arrays
+
+    def atom(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    def fix(self, name: str) -> np.ndarray:
+        return self.arrays["fix:" + name]
+
+
+def _portable(error: BaseException | None):
+    """An exception as (class, args, attributes), to be sent to the other ranks."""
+    if error is None:
+        return None
+    return type(error), error.args, dict(getattr(error, "__dict__", {}))
+
+
+def _rebuilt(portable) -> BaseException:
+    """The exception :func:`_portable` described, rebuilt without calling its __init__."""
+    kind, args, attributes = portable
+    error = kind.__new__(kind)
+    error.args = args
+    error.__dict__.update(attributes)
+    return error
 
 
 def _failing_command(output: str) -> str | None:

@@ -269,6 +269,9 @@ class PascalSettings:
     write_volume_average: bool
     #: 0/heat.json: atom id -> (node temperatures, boundary value)
     initial: dict[int, tuple[np.ndarray, float]]
+    #: 0/radius.json (optional): atom id -> radius [m], checked against LIGGGHTS' radius
+    #: (:func:`radius_mismatches`); the radius used is LIGGGHTS'
+    radius: dict[int, float] = dataclasses.field(default_factory=dict)
 
     @property
     def default_boundary_value(self) -> float | None:
@@ -313,6 +316,7 @@ def read_pascal(case_dir: str | Path) -> PascalSettings:
                                 f"got {every!r}; allowed: 1 (as ParScale; the coupling "
                                 f"interval is couple_every of the LIGGGHTS fix)")
         initial = _read_initial(folder, equation, found["nodes"])
+        radius = _read_radius(folder)
     except InputError as error:
         if isinstance(error, CaseError) or str(error.field).startswith(PASCAL):
             raise
@@ -321,73 +325,17 @@ def read_pascal(case_dir: str | Path) -> PascalSettings:
                           equation, found["bc1"], properties["conductivity"],
                           properties["density"], properties["heat_capacity"], alpha,
                           found["output_step"], found.get("time_step"),
-                          found["write_volume_average"], initial)
+                          found["write_volume_average"], initial, radius)
 
 
 def _parse_in_pascal(path: Path) -> dict:
-    found: dict = {"models": set(), "write_volume_average": False}
-    heat = None
-    for number, raw in enumerate(path.read_text(errors="replace").splitlines(), start=1):
-        tokens = public._strip(raw).split()
-        if not tokens:
-            continue
-        command, args = tokens[0], tokens[1:]
-        where = f"{PASCAL}/{IN_PASCAL}:{number}:{command}"
-        try:
-            if command == "particle_mesh":
-                options = public._pairs(args, where, {"nGridPoints", "xmax"})
-                if "nGridPoints" not in options:
-                    raise CaseError(f"{where}.nGridPoints", "is required (missing)")
-                found["nodes"] = public._int_token(options["nGridPoints"],
-                                                   f"{where}.nGridPoints", 3)
-            elif command == "particle_data":
-                options = public._pairs(args, where, {"number_particles", "verbose"})
-                if "number_particles" not in options:
-                    raise CaseError(f"{where}.number_particles", "is required (missing)")
-                found["count"] = public._int_token(options["number_particles"],
-                                                   f"{where}.number_particles", 1)
-                found["count_field"] = f"{where}.number_particles"
-            elif command == "coupling":
-                if not args or args[0] != "liggghts":
-                    raise CaseError(where, f"got {' '.join(args) or 'nothing'!r}; a case "
-                                           f"with a LIGGGHTS script needs 'coupling "
-                                           f"liggghts' (for 'coupling none' run pascal/ "
-                                           f"alone: python -m parscale run)")
-            elif command == "model":
-                if len(args) != 2 or args[0] != "propertiesThermo":
-                    raise CaseError(where, "expected 'model propertiesThermo <propertyName>'")
-                found["models"].add(args[1])
-            elif command == "modelEqn":
-                equation = public._parse_model_eqn(args, where)
-                if equation is not None:
-                    if heat is not None:
-                        raise CaseError(where, "a second active heat equation; allowed: one")
-                    heat = equation
-            elif command == "control":
-                if args and args[0] == "run":
-                    raise CaseError(f"{where}.run", "no 'control run' in coupled mode (as "
-                                                    "ParScale: LIGGGHTS' run commands set "
-                                                    "the time); remove the line")
-                public._parse_control(args, where, found)
-            else:
-                raise CaseError(where, "unknown command; allowed: particle_mesh, "
-                                       "particle_data, coupling, model, modelEqn, control")
-        except CaseError:
-            raise
-        except InputError as error:
-            raise CaseError(error.field, str(error).split(": ", 1)[-1]) from None
-    for key, what in (("nodes", "particle_mesh nGridPoints N"),
-                      ("count", "particle_data number_particles P"),
-                      ("output_step", "control outputTimeStep dt")):
-        if key not in found:
-            raise CaseError(f"{PASCAL}/{IN_PASCAL}:{what.split()[0]}",
-                            f"is required (missing); add a line '{what}'")
-    if heat is None:
-        raise CaseError(f"{PASCAL}/{IN_PASCAL}:modelEqn", "no active 'modelEqn 1DSpherical "
-                                                          "heat BC0 1 BC1 2' line")
-    found.update(equation=heat["name"], bc1=heat["bc1"],
-                 write_volume_average=heat["write_volume_average"])
-    return found
+    """in.pascal through parscale's one reader of ParScale's command file, in coupled mode."""
+    try:
+        return public._parse_in_file(path, coupling="liggghts", name=f"{PASCAL}/{IN_PASCAL}")
+    except CaseError:
+        raise
+    except InputError as error:
+        raise CaseError(error.field, str(error).split(": ", 1)[-1]) from None
 
 
 def _read_initial(folder: Path, equation: str, nodes: int) -> dict:
@@ -405,6 +353,51 @@ def _read_initial(folder: Path, equation: str, nodes: int) -> dict:
             raise CaseError(f"{PASCAL}/{relative}:data.{key}", "temperatures must be > 0 K")
         table[ident] = (values[:nodes].copy(), float(values[nodes]))
     return table
+
+
+def _read_radius(folder: Path) -> dict[int, float]:
+    """0/radius.json, as ParScale reads it ({"data": {"<id>": [R]}}, R > 0 m), if present.
+
+    In coupled mode ParScale reads this file and then overwrites every radius with LIGGGHTS'
+    at each coupling step (its radius container is "coupling_pull_push", "read_yes":
+    ParScale-PUBLIC src/particle_data.cpp), so the radius of the intra-particle grid is
+    LIGGGHTS' and the file's values have no effect there; ParScale's own tutorial
+    (heatTransferBed_paScal) lists 1 m for every id beside 8 mm spheres. The file is therefore
+    validated, and values that differ from LIGGGHTS' are reported (a warning and the summary's
+    ``radius_json``), not refused: refusing would refuse ParScale's own cases.
+    """
+    relative = "0/radius.json"
+    if not (folder / relative).is_file():
+        return {}
+    data = public._data_table(public._read_json(folder, relative), relative, "radius")
+    table = {}
+    for key in public._particle_order(data, relative):
+        value = float(public._values(data[key], f"{relative}:data.{key}", 1)[0])
+        ident = int(key)
+        if ident < 0:
+            raise CaseError(f"{PASCAL}/{relative}:data.{key}", "atom ids must be >= 0")
+        if value <= 0:
+            raise CaseError(f"{PASCAL}/{relative}:data.{key}", f"radius must be > 0 m, got "
+                                                               f"{value!r}")
+        if ident:  # slot 0: ParScale's unused slot, as in 0/heat.json
+            table[ident] = value
+    return table
+
+
+#: relative difference above which 0/radius.json and LIGGGHTS' radius count as different
+RADIUS_TOLERANCE = 1e-6
+
+
+def radius_mismatches(settings: PascalSettings, ids: np.ndarray, radius: np.ndarray
+                      ) -> list[tuple[int, float, float]]:
+    """(id, radius in 0/radius.json, LIGGGHTS' radius) for the atoms ``ids`` whose listed
+    radius differs from LIGGGHTS' ``radius`` by more than :data:`RADIUS_TOLERANCE`."""
+    found = []
+    for ident, actual in zip(np.asarray(ids).tolist(), np.asarray(radius).tolist()):
+        listed = settings.radius.get(int(ident))
+        if listed is not None and abs(listed - actual) > RADIUS_TOLERANCE * actual:
+            found.append((int(ident), listed, float(actual)))
+    return found
 
 
 def check_atom_count(settings: PascalSettings, atoms: int, step: int) -> None:

@@ -307,19 +307,31 @@ def _strip(line: str) -> str:
     return line.split("#", 1)[0].strip()
 
 
-def _parse_in_file(path: Path) -> dict[str, Any]:
+#: the couplings :func:`_parse_in_file` reads a case for: a stand-alone run, or ParScale's
+#: coupling mode with a LIGGGHTS script (coupling.pascal_case, ``pascal/in.pascal``)
+COUPLINGS = ("none", "liggghts")
+
+
+def _parse_in_file(path: Path, *, coupling: str = "none", name: str = IN_FILE
+                   ) -> dict[str, Any]:
+    """ParScale's command file, the one reader of it. ``coupling="none"``: a stand-alone case
+    (``coupling none``, ``control run`` and ``control timeStep`` required); ``"liggghts"``: the
+    ``pascal/`` folder of a coupled LIGGGHTS case (``coupling liggghts`` required, no ``control
+    run``: LIGGGHTS' run commands set the time). ``name``: how errors name the file."""
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling = {coupling!r}: allowed {', '.join(COUPLINGS)}")
     found: dict[str, Any] = {"models": set(), "write_volume_average": False}
     heat = None
     try:
         lines = path.read_text().splitlines()
     except UnicodeDecodeError as error:
-        raise InputError(IN_FILE, f"not a text file: {error}") from None
+        raise InputError(name, f"not a text file: {error}") from None
     for number, raw in enumerate(lines, start=1):
         tokens = _strip(raw).split()
         if not tokens:
             continue
         command, args = tokens[0], tokens[1:]
-        where = f"{IN_FILE}:{number}:{command}"
+        where = f"{name}:{number}:{command}"
         if command == "particle_mesh":
             options = _pairs(args, where, {"nGridPoints", "xmax"})
             if "nGridPoints" not in options:
@@ -333,6 +345,13 @@ def _parse_in_file(path: Path) -> dict[str, Any]:
                 raise InputError(f"{where}.number_particles", "is required (missing)")
             found["count"] = _int_token(options["number_particles"],
                                         f"{where}.number_particles", 1)
+            found["count_field"] = f"{where}.number_particles"
+        elif command == "coupling" and coupling == "liggghts":
+            if not args or args[0] != "liggghts":
+                raise InputError(where, f"got {' '.join(args) or 'nothing'!r}; a case with a "
+                                        f"LIGGGHTS script needs 'coupling liggghts' (for "
+                                        f"'coupling none' run pascal/ alone: python -m "
+                                        f"parscale run)")
         elif command == "coupling":
             if args and args[0] == "liggghts":  # ParScale's coupling mode: coupling.deck
                 raise InputError(where, "'coupling liggghts' couples to a LIGGGHTS script: run "
@@ -356,22 +375,28 @@ def _parse_in_file(path: Path) -> dict[str, Any]:
                                             f"{heat['line']}); allowed: one")
                 heat = dict(equation, line=number)
         elif command == "control":
+            if coupling == "liggghts" and args and args[0] == "run":
+                raise InputError(f"{where}.run", "no 'control run' in coupled mode (as "
+                                                 "ParScale: LIGGGHTS' run commands set the "
+                                                 "time); remove the line")
             _parse_control(args, where, found)
         elif command in ("modelchemistry", "modelPhaseChange", "modelphasechange"):
             raise InputError(where, "chemistry and phase change are not supported (they add heat "
                                     "sources); comment the line out for a heat-only run")
         else:
             raise InputError(where, f"unknown command; allowed: {', '.join(_COMMANDS)}")
-    for key, what in (("nodes", "particle_mesh nGridPoints N"),
-                      ("count", "particle_data number_particles P"),
-                      ("output_step", "control outputTimeStep dt"),
-                      ("time_step", "control timeStep dt"), ("run", "control run t_end")):
+    required = (("nodes", "particle_mesh nGridPoints N"),
+                ("count", "particle_data number_particles P"),
+                ("output_step", "control outputTimeStep dt"))
+    if coupling == "none":
+        required += (("time_step", "control timeStep dt"), ("run", "control run t_end"))
+    for key, what in required:
         if key not in found:
-            raise InputError(f"{IN_FILE}:{what.split()[0]} {what.split()[1]}",
+            raise InputError(f"{name}:{what.split()[0]} {what.split()[1]}",
                              f"is required (missing); add a line '{what}'")
     if heat is None:
-        raise InputError(f"{IN_FILE}:modelEqn", "no active 'modelEqn 1DSpherical heat ...' line; "
-                                                "allowed: one active 1DSpherical heat equation")
+        raise InputError(f"{name}:modelEqn", "no active 'modelEqn 1DSpherical heat ...' line; "
+                                             "allowed: one active 1DSpherical heat equation")
     found.update(equation=heat["name"], bc1=heat["bc1"])
     found["write_volume_average"] = heat["write_volume_average"]
     found["write_debug"] = heat["write_debug"]

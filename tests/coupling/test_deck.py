@@ -66,7 +66,7 @@ def test_parscale_case_follows_crank_series(tmp_path):
     assert error <= 1e-5, error
     assert summary["exchanges"] == 8000 and summary["steps"] == 8000
     assert abs(summary["ledger"]["relative_residual"]) <= 1e-12
-    assert summary["ledger"]["from_liggghts"] == 0.0  # heat/gran: no contact conduction
+    assert summary["ledger"]["from_liggghts"] == 0.0  # LIGGGHTS thermalConductivity 0: none
     assert summary["ids_never_seen"] == []
     # the pushed per-atom properties as the script's own dump sees them: heatAv is the
     # profile's mean, TempMin its centre, Temp its surface (last exchange = last step)

@@ -1,0 +1,87 @@
+"""A LIGGGHTS ERROR after the pre-flight (LIGGGHTS then calls exit()): the CLI names the script
+line and command, exits 2 (a bad command) or 1 (LIGGGHTS stopped inside a run), and marks the
+output set failed (coupling_status.json; no coupling_summary.json), with the real LIGGGHTS."""
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.coupling.coupling_helpers import needs_liggghts
+
+pytestmark = needs_liggghts
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "liggghts" / "examples" / "poured_bed_gas_cooling"
+COUPLED_RUN = "run           ${coolSteps}"
+
+
+def _case(folder: Path, before: str = "", after: str = "") -> tuple[Path, str]:
+    shutil.copytree(EXAMPLE, folder)
+    script = folder / "in.liggghts"
+    text = script.read_text()
+    marker = "# the coupling, and the per-atom properties ParScale fills"
+    assert marker in text and COUPLED_RUN in text
+    text = text.replace(marker, before + marker).replace(COUPLED_RUN, COUPLED_RUN + "\n" + after)
+    script.write_text(text)
+    pascal = folder / "pascal" / "in.pascal"  # output times inside the first coupled run
+    pascal.write_text(pascal.read_text().replace("outputTimeStep 0.02", "outputTimeStep 0.001"))
+    return folder, text
+
+
+def _cli(case: Path, *variables) -> subprocess.CompletedProcess:
+    arguments = [sys.executable, "-m", "coupling", "run", str(case), "--no-vtk"]
+    for name, value in zip(variables[::2], variables[1::2]):
+        arguments += ["--var", name, str(value)]
+    return subprocess.run(arguments, capture_output=True, text=True, cwd=ROOT, timeout=600)
+
+
+def _line_of(text: str, start: str) -> int:
+    return next(n for n, line in enumerate(text.splitlines(), 1) if line.startswith(start))
+
+
+def _assert_failed(case: Path, message: str) -> None:
+    output = case / "pascal"
+    status = json.loads((output / "coupling_status.json").read_text())
+    assert status["status"] == "failed" and not status["complete"]
+    assert status["message"] == message
+    assert not (output / "coupling_summary.json").exists()
+
+
+def test_bad_command_after_the_first_coupled_run_is_named(tmp_path):
+    """The pre-flight runs every run as 'run 0', so a command that only runs after steps were
+    made (here: an 'if' on the step number) reaches LIGGGHTS in-process; its ERROR ends the
+    worker and the supervisor names the line: exit 2, the set marked failed."""
+    case, text = _case(tmp_path / "case", after='variable      cooled equal step\n'
+                       'if "${cooled} > ${settleSteps}" then "fix broken all nve/spheer"\n')
+    done = _cli(case, "nParticles", 40, "settleSteps", 100, "coolSteps", 300)
+    line = _line_of(text, "if ")
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    expected = (f'in.liggghts:{line}: ERROR: Invalid fix style: "nve/spheer" (at: if '
+                f'"${{cooled}} > ${{settleSteps}}" then "fix broken all nve/spheer", after 300 '
+                f'coupling exchanges)')
+    assert f"error: {expected}; the output in {case / 'pascal'} is incomplete" in done.stderr
+    _assert_failed(case, expected)
+    # the time folders written before the error are there, but the set is marked failed
+    assert sorted(p.name for p in (case / "pascal").iterdir() if re.fullmatch(r"[\d.e-]+",
+                                                                            p.name)) \
+        == ["0", "0.001", "0.002", "0.003"]
+
+
+def test_liggghts_stopping_inside_a_run_is_a_failed_run(tmp_path):
+    """Atoms pulled through a removed floor with 'thermo_modify lost error': LIGGGHTS stops
+    inside the coupled run: exit 1 (the run failed), the run command named."""
+    case, text = _case(tmp_path / "case", before="unfix         floor\n"
+                       "fix           pull all gravity 2000. vector 0. 0. -1.\n"
+                       "thermo_modify lost error\nthermo        100\n")
+    done = _cli(case, "nParticles", 40, "settleSteps", 100, "coolSteps", 3000)
+    assert done.returncode == 1, done.stderr
+    match = re.search(rf"error: in.liggghts:{_line_of(text, COUPLED_RUN)}: ERROR: Lost atoms: "
+                      rf"[^\n]*\(at: run +\$\{{coolSteps\}}\); the output in .* is incomplete",
+                      done.stderr)
+    assert match, done.stderr
+    status = json.loads((case / "pascal" / "coupling_status.json").read_text())
+    assert status["status"] == "failed" and "Lost atoms" in status["message"]
+    assert not (case / "pascal" / "coupling_summary.json").exists()
