@@ -124,3 +124,96 @@ def test_two_ranks_give_the_one_rank_profiles_by_id(tmp_path):
         # no contact heat: Temp written back to the wrong atoms would show up here
         assert abs(ledger["from_liggghts"]) < 1e-12 * abs(ledger["from_fluid"])
     assert two["ledger"]["from_fluid"] == pytest.approx(one["ledger"]["from_fluid"], rel=1e-12)
+
+
+LATTICE_SCRIPT = """\
+atom_style granular
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+read_data spheres.data
+neighbor 0.0006 bin
+neigh_modify delay 0
+fix m1 all property/global youngsModulus peratomtype 5.e6
+fix m2 all property/global poissonsRatio peratomtype 0.45
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
+fix conductivity all property/global thermalConductivity peratomtype 1.0
+fix capacity all property/global thermalCapacity peratomtype 10.0
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep 1e-5
+fix gravity all gravity 9.81 vector 0.0 0.0 -1.0
+fix floor all wall/gran model hertz tangential history primitive type 1 zplane 0.0 temperature 500.
+fix heat all heat/gran/conduction initial_temperature 300.
+fix integrate all nve/sphere
+fix pascal all couple/pascal couple_every 1
+fix heatAv all property/atom heatAv scalar no yes no 0.
+run 200
+"""
+
+
+def _lattice_start(ident: int) -> float:
+    return 300.0 + 10.0 * (ident % 5)  # neighbours differ: contact heat between all of them
+
+
+def _lattice_case(folder: Path, side: int = 6) -> Path:
+    """side^3 spheres (d = 6 mm) on a simple cubic lattice, overlapping by 1 % so that every
+    neighbour is in contact, on a floor at 500 K, contact conduction on, coupled every step;
+    start temperatures 300-340 K varying from id to id."""
+    (folder / "pascal" / "settings").mkdir(parents=True)
+    (folder / "pascal" / "0").mkdir()
+    (folder / "in.liggghts").write_text(LATTICE_SCRIPT)
+    d, pitch = 0.006, 0.00594
+    rows = [f"{i * side * side + j * side + k + 1} 1 {d} 1000 {(i + 0.5) * pitch + 0.0003} "
+            f"{(j + 0.5) * pitch + 0.0003} {(k + 0.5) * pitch}"
+            for i in range(side) for j in range(side) for k in range(side)]
+    (folder / "spheres.data").write_text(
+        f"spheres\n\n{side ** 3} atoms\n1 atom types\n\n0 {side * d} xlo xhi\n"
+        f"0 {side * d} ylo yhi\n-0.001 {side * d} zlo zhi\n\nAtoms\n\n" + "\n".join(rows) + "\n")
+    (folder / "pascal" / "in.pascal").write_text(
+        f"particle_mesh nGridPoints 10\nparticle_data number_particles {side ** 3 + 1}\n"
+        "coupling liggghts\nmodel propertiesThermo heatThermalConductivity_solid\n"
+        "model propertiesThermo heatCapacity_solid\nmodel propertiesThermo heatDensity_solid\n"
+        "model propertiesThermo heatTransferCoeff\nmodelEqn 1DSpherical heat BC0 1 BC1 2\n"
+        "control outputTimeStep 0.001\n")
+    for name, value in (("heatThermalConductivity_solid", 1.0), ("heatCapacity_solid", 10.0),
+                        ("heatDensity_solid", 1000.0), ("heatTransferCoeff", 20.0)):
+        (folder / "pascal" / "settings" / f"model_{name}.json").write_text(json.dumps(
+            {"properties": {"model": "const", "const_value": value}}))
+    (folder / "pascal" / "0" / "heat.json").write_text(json.dumps(
+        {"name": "heat", "data": {str(i): [_lattice_start(i)] * 10 + [300.0]
+                                  for i in range(1, side ** 3 + 1)}}))
+    return folder
+
+
+def test_two_ranks_with_contact_conduction_across_the_ranks(tmp_path):
+    """A static lattice bed, contact conduction between neighbours of different temperature and
+    from a hot floor: contact heat flows between atoms that live on different ranks (ghost
+    atoms). Without collisions to amplify round-off the trajectories stay the same, so the
+    profiles of 1 and 2 ranks must agree by id (measured: to 0 K over 200 steps)."""
+    results = {}
+    for ranks in (1, 2):
+        folder = _lattice_case(tmp_path / f"r{ranks}")
+        done = subprocess.run([sys.executable, "-m", "coupling", "run", str(folder), "--ranks",
+                               str(ranks), "--no-vtk"], capture_output=True, text=True,
+                              cwd=ROOT, timeout=900)
+        assert done.returncode == 0, done.stderr[-3000:]
+        results[ranks] = json.loads((folder / "pascal" / "coupling_summary.json").read_text())
+    one, two = results[1], results[2]
+    assert one["exchanges"] == two["exchanges"] == 200
+    heat = {r: _table(tmp_path / f"r{r}", "0.002", "heat") for r in (1, 2)}
+    change = max(float(np.max(np.abs(v[:10] - _lattice_start(i)))) for i, v in heat[1].items())
+    difference = max(float(np.max(np.abs(heat[1][i] - heat[2][i]))) for i in heat[1])
+    print(f"lattice with conduction: largest change {change:.3g} K, 1 vs 2 ranks "
+          f"{difference:.3g} K, from_liggghts {one['ledger']['from_liggghts']:.9g} / "
+          f"{two['ledger']['from_liggghts']:.9g} J")
+    assert change > 0.1
+    assert difference < 1e-9 * change
+    assert one["ledger"]["from_liggghts"] > 0  # the floor heats the bed
+    assert two["ledger"]["from_liggghts"] == pytest.approx(one["ledger"]["from_liggghts"],
+                                                           rel=1e-9)
+    for summary in (one, two):
+        assert abs(summary["ledger"]["relative_residual"]) < 1e-11
