@@ -116,7 +116,8 @@ def _supervise(arguments, argv: list[str]) -> int:
             print("error: --ranks: mpirun is not on PATH (Debian package openmpi-bin)",
                   file=sys.stderr)
             return EXIT_INPUT
-        command = ["mpirun", "--oversubscribe", "--bind-to", "none", "-np", str(arguments.ranks), *command]
+        command = ["mpirun", "--quiet", "--oversubscribe", "--bind-to", "none", "-np",
+                   str(arguments.ranks), *command]
         if os.geteuid() == 0:
             command.insert(1, "--allow-run-as-root")
     environment = {key: value for key, value in os.environ.items()

@@ -251,6 +251,7 @@ class CoupledDeck:
             raise
         if self.rank == 0:
             write_status(self.output, "complete")
+            (self.output / PROGRESS).unlink(missing_ok=True)  # ours; kept only on failure
         return summary
 
     def _run(self) -> dict:

@@ -85,7 +85,9 @@ def test_two_ranks_give_the_one_rank_profiles_by_id(tmp_path):
     one = _run(_case(tmp_path / "one"), 1)
     two = _run(_case(tmp_path / "two"), 2)
     assert (one["ranks"], two["ranks"]) == (1, 2)
-    assert two["rank_changes"] >= 10, two["rank_changes"]  # atoms crossed (measured 54)
+    print(f"poured bed: {two['rank_changes']} rank changes; wall {one['wall_time_s']:.1f} s "
+          f"on 1 rank, {two['wall_time_s']:.1f} s on 2")
+    assert two["rank_changes"] >= 10, two["rank_changes"]  # atoms crossed ranks
     assert one["exchanges"] == two["exchanges"] == 150 and two["atoms_final"] == COUNT
     times = ("0.005", "0.01", "0.015")
     biot = ALPHA * RADIUS / CONDUCTIVITY * 2
@@ -203,6 +205,7 @@ def test_two_ranks_with_contact_conduction_across_the_ranks(tmp_path):
         assert done.returncode == 0, done.stderr[-3000:]
         results[ranks] = json.loads((folder / "pascal" / "coupling_summary.json").read_text())
     one, two = results[1], results[2]
+    print(f"lattice: wall {one['wall_time_s']:.1f} s on 1 rank, {two['wall_time_s']:.1f} s on 2")
     assert one["exchanges"] == two["exchanges"] == 200
     heat = {r: _table(tmp_path / f"r{r}", "0.002", "heat") for r in (1, 2)}
     change = max(float(np.max(np.abs(v[:10] - _lattice_start(i)))) for i, v in heat[1].items())
