@@ -147,8 +147,9 @@ def _supervise(arguments, argv: list[str]) -> int:
 
 def _liggghts_death(output: Path, progress_path: Path, script: str, code: int
                     ) -> tuple[str, bool]:
-    """LIGGGHTS' ERROR line (log.screen) and the command it was executing; whether that was
-    a ``run`` (a solver failure) rather than another command (bad input)."""
+    """What ended the worker: LIGGGHTS' ERROR line (log.screen) or a signal, the script line
+    and command it was executing, and whether it counts as a failed run (LIGGGHTS stopped
+    inside a ``run``, or a signal) rather than a bad command (exit 2)."""
     try:
         progress = json.loads(progress_path.read_text())
     except (OSError, ValueError):
@@ -157,13 +158,19 @@ def _liggghts_death(output: Path, progress_path: Path, script: str, code: int
         screen = (output / "log.screen").read_text(errors="replace")
     except OSError:
         screen = ""
-    errors = re.findall(r"^(ERROR[^\n]*)$", screen, re.MULTILINE)
-    error = errors[-1] if errors else f"LIGGGHTS ended the run (exit status {code}) without an " \
-                                      f"ERROR line in log.screen"
-    error = re.sub(r" \([^()]*\.(cpp|h):\d+\)$", "", error)  # LIGGGHTS' source location
     line, text = progress.get("line"), progress.get("command") or "?"
+    errors = re.findall(r"^(ERROR[^\n]*)$", screen, re.MULTILINE)
+    if code < 0 or code >= 128:  # killed (out of memory, a crash): not the script's fault
+        signal = -code if code < 0 else code - 128
+        error, inside_run = f"the run was killed by signal {signal}", True
+    elif errors:  # without LIGGGHTS' source location
+        error = re.sub(r" \([^()]*\.(cpp|h):\d+\)$", "", errors[-1])
+        inside_run = text.split()[0] == "run" if text.split() else False
+    else:
+        error = f"LIGGGHTS ended the run (exit status {code}) without an ERROR line in " \
+                f"log.screen"
+        inside_run = True
     where = f"{Path(script).name}:{line}" if line else Path(script).name
-    inside_run = text.split()[0] == "run" if text.split() else False
     done = progress.get("exchanges")
     after = f", after {done} coupling exchanges" if done else ""
     return f"{where}: {error} (at: {text}{after})", inside_run

@@ -85,3 +85,23 @@ def test_liggghts_stopping_inside_a_run_is_a_failed_run(tmp_path):
     status = json.loads((case / "pascal" / "coupling_status.json").read_text())
     assert status["status"] == "failed" and "Lost atoms" in status["message"]
     assert not (case / "pascal" / "coupling_summary.json").exists()
+
+
+def test_what_ended_the_worker(tmp_path):
+    """The supervisor's reading of a dead worker (pure logic): LIGGGHTS' last ERROR line
+    without its source location, the recorded command; a signal is a failed run whatever the
+    command was."""
+    from coupling.__main__ import _liggghts_death
+    progress = tmp_path / ".coupling_progress.json"
+    progress.write_text(json.dumps({"line": 12, "command": "fix a all nve/spheer",
+                                    "exchanges": 5}))
+    (tmp_path / "log.screen").write_text("ERROR: first (a.cpp:1)\nERROR: Invalid fix style "
+                                         "(./src/modify.cpp:850)\n")
+    assert _liggghts_death(tmp_path, progress, "in.deck", 1) == (
+        "in.deck:12: ERROR: Invalid fix style (at: fix a all nve/spheer, after 5 coupling "
+        "exchanges)", False)
+    assert _liggghts_death(tmp_path, progress, "in.deck", -9) == (
+        "in.deck:12: the run was killed by signal 9 (at: fix a all nve/spheer, after 5 "
+        "coupling exchanges)", True)
+    progress.write_text(json.dumps({"line": 30, "command": "run 100", "exchanges": 0}))
+    assert _liggghts_death(tmp_path, progress, "in.deck", 1)[1] is True

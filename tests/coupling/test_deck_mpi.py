@@ -28,8 +28,10 @@ pytestmark = [needs_liggghts,
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "liggghts" / "examples" / "poured_bed_gas_cooling"
 COUNT = 300
-#: 1000 uncoupled steps of the pour, then 1500 coupled ones (every 10th step: 150 exchanges)
-VARIABLES = {"nParticles": COUNT, "settleSteps": 1000, "coolSteps": 1500, "dumpEvery": 2500}
+#: 300 uncoupled steps of the pour, then 1000 coupled ones (every 10th step: 100 exchanges); a
+#: DEM step on 2 ranks costs ~50 ms on the loaded 2-core machine (two ranks, two cores, MPI
+#: waits), so the steps are few
+VARIABLES = {"nParticles": COUNT, "settleSteps": 300, "coolSteps": 1000, "dumpEvery": 1300}
 RADIUS, CONDUCTIVITY, DENSITY, CAPACITY, ALPHA = 3e-3, 1.0, 1000.0, 10.0, 100.0
 
 
@@ -77,7 +79,7 @@ def _table(folder: Path, time: str, name: str) -> dict:
 
 def _dump(folder: Path) -> dict:
     """id -> (Temp, heatAv, TempMin) as LIGGGHTS' own dump wrote them at the last step."""
-    lines = (folder / "post" / "bed_2500.dump").read_text().splitlines()
+    lines = (folder / "post" / "bed_1300.dump").read_text().splitlines()
     return {int(f[0]): np.array([float(v) for v in f[5:8]]) for f in map(str.split, lines[9:])}
 
 
@@ -88,8 +90,8 @@ def test_two_ranks_give_the_one_rank_profiles_by_id(tmp_path):
     print(f"poured bed: {two['rank_changes']} rank changes; wall {one['wall_time_s']:.1f} s "
           f"on 1 rank, {two['wall_time_s']:.1f} s on 2")
     assert two["rank_changes"] >= 10, two["rank_changes"]  # atoms crossed ranks
-    assert one["exchanges"] == two["exchanges"] == 150 and two["atoms_final"] == COUNT
-    times = ("0.005", "0.01", "0.015")
+    assert one["exchanges"] == two["exchanges"] == 100 and two["atoms_final"] == COUNT
+    times = ("0.005", "0.01")
     biot = ALPHA * RADIUS / CONDUCTIVITY * 2
     worst = {}
     for time in times:
@@ -101,7 +103,7 @@ def test_two_ranks_give_the_one_rank_profiles_by_id(tmp_path):
                                                                              - second[i])))
                                                         for i in first))
         # and the right answer for every id: its own Crank series (Crank-Nicolson at 10 DEM
-        # steps per exchange: measured 3.4e-5 at 0.005 s, 4.6e-6 at 0.02 s, max over nodes
+        # steps per exchange: measured 3.4e-5 at 0.005 s, 2.2e-5 at 0.01 s, max over nodes
         # and ids; a profile of the neighbouring id would be off by 2.5e-3 or more)
         exact = sphere_cooling_theta(np.linspace(0, 1, 10), CONDUCTIVITY / (DENSITY * CAPACITY)
                                      * float(time) / RADIUS**2, biot)
@@ -115,8 +117,8 @@ def test_two_ranks_give_the_one_rank_profiles_by_id(tmp_path):
     # what LIGGGHTS holds: Temp, heatAv and TempMin of each id sent back to the rank that owns it
     first, second = _dump(tmp_path / "one"), _dump(tmp_path / "two")
     assert first.keys() == second.keys() == set(range(1, COUNT + 1))
-    last = _table(tmp_path / "two", "0.015", "heat")
-    mean = _table(tmp_path / "two", "0.015", "heatAv")
+    last = _table(tmp_path / "two", "0.01", "heat")
+    mean = _table(tmp_path / "two", "0.01", "heatAv")
     for i in second:  # the dump writes 6 significant digits (%g): 1e-3 K at 350 K
         assert np.max(np.abs(first[i] - second[i])) < 1e-9
         assert np.allclose(second[i], [last[i][9], mean[i][0], last[i][0]], rtol=0, atol=2e-3)
