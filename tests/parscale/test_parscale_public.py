@@ -295,3 +295,30 @@ def test_stepping_output_to_output_equals_stepping_every_time_step(folder):
     np.testing.assert_allclose(coarse.profiles, fine.profiles, rtol=1e-11)
     np.testing.assert_allclose(coarse.surface_heat_rate, fine.surface_heat_rate, rtol=1e-8)
     np.testing.assert_allclose(coarse.boundary_heat, fine.boundary_heat, rtol=1e-9)
+
+
+def test_one_reader_for_stand_alone_and_coupled_command_files(folder):
+    """_parse_in_file reads ParScale's command file for both modes (coupling.pascal_case uses
+    it for pascal/in.pascal): coupled mode needs 'coupling liggghts', refuses 'control run' and
+    does not need 'control run' / 'control timeStep'; errors name the file given."""
+    path = folder / "in.file"
+    standalone = parscale_public._parse_in_file(path)
+    edit_in_file(folder, "coupling none", "coupling liggghts")
+    text = path.read_text()
+    with pytest.raises(InputError, match=r"in.file:\d+:coupling: 'coupling liggghts' couples"):
+        parscale_public._parse_in_file(path)
+    with pytest.raises(InputError, match=r"^pascal/in.pascal:\d+:control.run: no 'control run' "
+                                         r"in coupled mode"):
+        parscale_public._parse_in_file(path, coupling="liggghts", name="pascal/in.pascal")
+    path.write_text("\n".join(line for line in text.splitlines()
+                              if not line.startswith(("control run", "control timeStep"))))
+    coupled = parscale_public._parse_in_file(path, coupling="liggghts", name="pascal/in.pascal")
+    for key in ("nodes", "count", "output_step", "equation", "bc1", "models"):
+        assert coupled[key] == standalone[key], key
+    assert "run" not in coupled and coupled["count_field"].startswith("pascal/in.pascal:")
+    edit_in_file(folder, "coupling liggghts", "coupling none")
+    with pytest.raises(InputError, match=r"pascal/in.pascal:\d+:coupling: got 'none'; a case "
+                                         r"with a LIGGGHTS script needs 'coupling liggghts'"):
+        parscale_public._parse_in_file(path, coupling="liggghts", name="pascal/in.pascal")
+    with pytest.raises(ValueError, match="coupling = 'json'"):
+        parscale_public._parse_in_file(path, coupling="json")
