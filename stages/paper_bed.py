@@ -393,6 +393,18 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 15{panel} on the paper's bed]({path.name})", ""], data
 
 
+def paper_onset_biot(peclet: float) -> float:
+    """The Bi at which q_cond starts to fall in the paper's Fig. 12 ("For Pe = 0.01 this point
+    is Bi ~ 1e-2, while for Pe = 100 this point is located at Bi ~ 1"), interpolated linearly
+    in log Pe between the two (0.1 at Pe = 1; held beyond them).
+
+    >>> [round(paper_onset_biot(pe), 6) for pe in (0.01, 1.0, 100.0)]
+    [0.01, 0.1, 1.0]
+    """
+    exponent = min(max(math.log10(peclet), -2.0), 2.0)
+    return 10.0 ** (-1.0 + 0.5 * exponent)
+
+
 def _largest_box(rows) -> list[dict]:
     """One row per (phi, gamma_dot, Pe, Bi): the largest lateral box that stayed amorphous."""
     chosen = {}
@@ -438,9 +450,9 @@ def figure13(rows, directory: Path) -> tuple[list[str], dict]:
                                                    "falls": falls}
             values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
                                for pe in (0.01, 1.0, 100.0))
-            if high["biot"] <= 0.1:
-                # every Bi on Fig. 12's plateau: no intra-particle gradient to suppress q_cond
-                claim = "no fall expected (every Bi <= 0.1, Fig. 12's plateau)"
+            if all(r["biot"] < paper_onset_biot(r["peclet"]) for r in group):
+                # every point on Fig. 12's plateau at its Pe: no intra-particle gradient yet
+                claim = "no fall expected (every Bi below Fig. 12's onset at its Pe)"
                 verdict = "agrees (flat)" if not falls else "differs (falls)"
             else:
                 claim, verdict = "falls with Pe", "agrees" if falls else "differs"
