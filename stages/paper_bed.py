@@ -726,7 +726,9 @@ def section(context) -> list[str]:
 
 def ship(sweeps: Path, *, commit: str, command: str) -> None:
     """Copy finished sweep points from ``sweeps/<grid>/points`` into the reference runs with a
-    provenance file (used once per batch of reference runs, by hand)."""
+    provenance file (used once per batch of reference runs, by hand). Points already shipped
+    are kept as they are; the provenance lists each batch (commit, command, the keys it
+    added), so points of earlier batches keep theirs."""
     for name in PAPER_GRIDS:
         source = sweeps / name / "points"
         if not source.is_dir():
@@ -734,26 +736,38 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
         keys = {point.key for point in load_grid(GRIDS / f"{name}.toml")[1]}
         target = REFERENCE_RUNS / name / "points"
         target.mkdir(parents=True, exist_ok=True)
-        cpu = 0.0
+        provenance_path = REFERENCE_RUNS / name / "provenance.json"
+        provenance = json.loads(provenance_path.read_text()) if provenance_path.is_file() \
+            else {}
+        batches = provenance.get("batches")
+        if batches is None and provenance:  # a provenance file from before the batches
+            batches = [{"commit": provenance["commit"], "command": provenance["command"],
+                        "points": sorted(path.stem for path in target.glob("*.json"))}]
+        batches = batches or []
+        added = []
         for path in sorted(source.glob("*.json")):
-            if path.stem not in keys:  # a point of an earlier version of the grid
-                continue
+            if path.stem not in keys or (target / path.name).exists():
+                continue  # a point of an earlier version of the grid, or shipped already
             stored = json.loads(path.read_text())
             result = stored["result"]
-            # points of this session's first sweeps (before the one sampling pipeline) name
-            # the midpoint-rule flux differently; their conductive_flux is region B's already
+            # points of the first sweeps (before the one sampling pipeline) name the
+            # midpoint-rule flux differently; their conductive_flux is region B's already
             if "conductive_midpoint_flux" in result:
                 result["conductive_flux_midpoint"] = result.pop("conductive_midpoint_flux")
                 result.setdefault("contact_rule", "both_in_region")
-            cpu += point_cpu(stored["result"])
             write_json_atomic(target / path.name, stored)
+            added.append(path.stem)
+        if added:
+            batches.append({"commit": commit, "command": command, "points": added})
         progress = REFERENCE_RUNS / name / "in_progress"
         shutil.rmtree(progress, ignore_errors=True)  # the project's own folder, rewritten
         for path in sorted((sweeps / name / "runs").glob("*/checkpoint.npz")):
             if path.parent.name in keys and not (target / f"{path.parent.name}.json").exists():
                 progress.mkdir(exist_ok=True)
                 shutil.copyfile(path, progress / f"{path.parent.name}.npz")
-        write_json_atomic(REFERENCE_RUNS / name / "provenance.json", {
-            "grid": f"coupling/grids/{name}.toml", "command": command, "commit": commit,
-            "points": len(list(target.glob("*.json"))), "of": len(keys), "cpu_s": cpu,
+        shipped = sorted(target.glob("*.json"))
+        cpu = sum(point_cpu(json.loads(path.read_text())["result"]) for path in shipped)
+        write_json_atomic(provenance_path, {
+            "grid": f"coupling/grids/{name}.toml", "points": len(shipped), "of": len(keys),
+            "cpu_s": cpu, "batches": batches,
             "machine": "2 cores, shared with other jobs (wall times are not comparable)"})
