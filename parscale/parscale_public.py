@@ -236,6 +236,11 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
         field = f"{source} ({error.field})"  # the message starts with error.field
         raise InputError(field, field + str(error)[len(error.field):]) from None
     write_json, notes = _read_settings(folder, integrator, equation, boundary, code)
+    if commands["late_models"]:  # read here in any order; ParScale itself does not
+        notes.append(f"{IN_FILE}: model propertiesThermo {', '.join(commands['late_models'])} "
+                     f"after the modelEqn line: ParScale itself binds only the property models "
+                     f"listed before it (it stops with a segmentation fault in its first step); "
+                     f"put the 'model' lines first")
     return ParScaleCase(folder=folder, case=case, equation=equation, particle_ids=ids,
                         boundary_values=boundary, boundary_code=code,
                         write_volume_average=commands["write_volume_average"],
@@ -308,7 +313,7 @@ def _strip(line: str) -> str:
 
 
 def _parse_in_file(path: Path) -> dict[str, Any]:
-    found: dict[str, Any] = {"models": set(), "write_volume_average": False}
+    found: dict[str, Any] = {"models": set(), "write_volume_average": False, "late_models": []}
     heat = None
     try:
         lines = path.read_text().splitlines()
@@ -347,6 +352,8 @@ def _parse_in_file(path: Path) -> dict[str, Any]:
             if len(args) != 2 or args[0] != "propertiesThermo":
                 raise InputError(where, "expected 'model propertiesThermo <propertyName>'")
             found["models"].add(args[1])
+            if heat is not None:
+                found["late_models"].append(args[1])
         elif command == "modelEqn":
             equation = _parse_model_eqn(args, where)
             if equation is not None:

@@ -67,6 +67,19 @@ def test_example_maps_onto_the_table_6_case():
     assert parscale_public.load(EXAMPLE, integrator="bdf2", scheme="cds").case.scheme == "cds"
 
 
+def test_property_models_after_the_model_eqn_line_are_noted(folder):
+    """ParScale binds only the property models listed before the modelEqn line (it segfaults in
+    its first step otherwise, seen in benchmarks/parscale_race.py): the example lists them
+    first, and a folder that lists one later runs here with a note naming it."""
+    assert not [note for note in parscale_public.load(EXAMPLE).notes if "modelEqn" in note]
+    text = (folder / "in.file").read_text()
+    line = "model propertiesThermo heatTransferCoeff\n"
+    (folder / "in.file").write_text(text.replace(line, "") + line)
+    notes = [note for note in parscale_public.load(folder).notes if "modelEqn" in note]
+    assert len(notes) == 1 and "heatTransferCoeff" in notes[0] and "before it" in notes[0]
+    assert parscale_public.load(folder).case.heat_transfer_coefficient[0] == 100.0
+
+
 def test_gas_fraction_half_weights_lambda_rho_and_cp(folder):
     """Gas fraction 0.5 everywhere: each property is the fraction-weighted sum (ParScale)."""
     write_data(folder, "gasPhaseFraction", {"1": [0.5] * NODES + [0.0]})  # N + 1, like heat.json
