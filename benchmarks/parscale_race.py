@@ -18,12 +18,14 @@ machine on 2026-12-17 from commit b566ae0 (about 23 min wall on the loaded 2-cor
 
 Without a build the race is skipped with a message (exit 0). First every ParScale-format
 example the project ships (a folder with ``in.file`` under parscale/examples/) is run in the
-real ParScale and in parscale (exit 1 if one fails in either); then each (particles, nodes)
-case (the Table 6 sphere replicated, benchmarks/parscale_end_to_end.make_case) is run
-``--repeats`` times, the programs alternated (ParScale, parscale's default integrator, parscale
-BDF2, then a one-step ParScale run of the same folder). Printed: median wall time and CPU time
-(user + system of the whole process and its children: on a loaded shared machine this is what
-an idle machine's wall time would be), the solve time (parscale's own report; ParScale's wall
+real ParScale and in parscale (exit 1 if one fails in either; ``--skip-examples`` skips this);
+then ``--repeats`` rounds, each running every (particles, nodes) case (the Table 6 sphere
+replicated, benchmarks/parscale_end_to_end.make_case) once with the programs alternated
+(ParScale, parscale's default integrator, parscale BDF2, then a one-step ParScale run of the
+same folder); each run is printed as it ends, and at the end the medians: wall time and CPU time
+(user + system of the whole process and its children: on a loaded shared machine the wall time
+mostly measures the load; CPU time much less, though it too runs higher than on an idle
+machine), the solve time (parscale's own report; ParScale's wall
 minus its one-step run's) and the mean relative error against Crank's series at the outputs
 nearest t = 2, 5, 8, 10 s, each compared at the time it holds (ParScale writes an output one
 step late when its summed time falls short, ``3.010000``, and says so in its ``"time"`` key).
@@ -208,6 +210,8 @@ def main() -> int:
     parser.add_argument("--extra", nargs="*", default=[], metavar="PARTICLESxNODES",
                         help="further (particles, nodes) pairs, e.g. 10000x10")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--skip-examples", action="store_true",
+                        help="do not run parscale/examples/ in ParScale first")
     parser.add_argument("--work", type=Path, default=Path("/tmp/parscale_race"))
     args = parser.parse_args()
     source = (args.source or args.prefix / "src").resolve()
@@ -222,35 +226,47 @@ def main() -> int:
     args.work.mkdir(parents=True, exist_ok=True)
     print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())} on "
           f"{os.cpu_count()} cores", flush=True)
-    examples_ok = check_examples(binary, env, args.work)
+    examples_ok = True if args.skip_examples else check_examples(binary, env, args.work)
     pairs = [(count, nodes) for count in args.counts for nodes in args.nodes]
     pairs += [tuple(int(v) for v in pair.split("x")) for pair in args.extra]
     programs = ["ParScale C++", *PARSCALE_VARIANTS]
+    folders = {}
+    for count, nodes in pairs:
+        folders[count, nodes] = args.work / f"race_{count}x{nodes}"
+        make_case(folders[count, nodes], count, nodes)
+        one_step_case(folders[count, nodes], args.work / f"race_{count}x{nodes}_one_step")
+    runs = {(pair, program): [] for pair in pairs for program in programs}
+    start_walls = {pair: [] for pair in pairs}
+    errors = {}
+    print("each run as it ends (wall, CPU, solve [s], error):", flush=True)
+    for repeat in range(args.repeats):  # every pair once per round, the programs alternated
+        for pair in pairs:
+            count, nodes = pair
+            folder = folders[pair]
+            for program in programs:
+                result = run_program(program, folder, binary, env)
+                runs[pair, program].append(result)
+                errors[pair, program] = parscale_error(folder, nodes)
+                print(f"  round {repeat + 1} {count:9d} {nodes:5d} {program:>16} "
+                      f"{result['wall']:9.3f} {result['cpu']:8.3f} {result['solve']:9.3f} "
+                      f"{errors[pair, program]:9.2e}  load {os.getloadavg()[0]:.1f}", flush=True)
+            start_walls[pair].append(run_program("ParScale C++", folder.with_name(
+                folder.name + "_one_step"), binary, env)["wall"])
     print(f"{'particles':>9} {'nodes':>5} {'program':>16} {'wall [s]':>9} {'CPU [s]':>8} "
           f"{'solve [s]':>9} {'error':>9}  (medians of {args.repeats}; ParScale's solve = its "
           f"wall minus a one-step run's)", flush=True)
-    for count, nodes in pairs:
-        folder = args.work / f"race_{count}x{nodes}"
-        make_case(folder, count, nodes)
-        start_up = args.work / f"race_{count}x{nodes}_one_step"
-        one_step_case(folder, start_up)
-        runs = {program: [] for program in programs}
-        start_walls = []
-        errors = {}
-        for _ in range(args.repeats):
-            for program in programs:  # alternated
-                runs[program].append(run_program(program, folder, binary, env))
-                errors[program] = parscale_error(folder, nodes)
-            start_walls.append(run_program("ParScale C++", start_up, binary, env)["wall"])
-        for program, values in runs.items():
+    for pair in pairs:
+        count, nodes = pair
+        for program in programs:
+            values = runs[pair, program]
             wall = statistics.median(v["wall"] for v in values)
             cpu = statistics.median(v["cpu"] for v in values)
-            solve = (wall - statistics.median(start_walls) if program == "ParScale C++"
+            solve = (wall - statistics.median(start_walls[pair]) if program == "ParScale C++"
                      else statistics.median(v["solve"] for v in values))
             print(f"{count:9d} {nodes:5d} {program:>16} {wall:9.3f} {cpu:8.3f} {solve:9.3f} "
-                  f"{errors[program]:9.2e}", flush=True)
-        shutil.rmtree(folder)
-        shutil.rmtree(start_up)
+                  f"{errors[pair, program]:9.2e}", flush=True)
+        shutil.rmtree(folders[pair])
+        shutil.rmtree(folders[pair].with_name(folders[pair].name + "_one_step"))
     print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     return 0 if examples_ok else 1
 
