@@ -1,7 +1,8 @@
 """The threaded kernel on a shared machine (issue 14 item 3): median time per BDF2 step of the
 README's example (1e5 particles x 10 nodes, scalar alpha, T_f, Q) with and without one
-competing busy process, for parscale's default (OpenMP with passive waiting, which
-parscale.kernels sets, and 8 chunks of blocks per thread dealt out dynamically), the static
+competing busy process, for parscale's default (serial or threaded step by its measured cost,
+parscale.kernels.ThreadChoice; threaded: OpenMP with passive waiting and 8 chunks of blocks per
+thread dealt out dynamically), always threaded (PARSCALE_ADAPTIVE_THREADS=0), the static
 split into one chunk per thread, the old behaviour (static and spinning, OMP_WAIT_POLICY=ACTIVE)
 and one thread.
 
@@ -38,7 +39,8 @@ print(json.dumps({"times": times, "threads": kernels.CHUNKS,
                   "parallel": kernels.uses_parallel(solver.state)}))
 """
 CONFIGURATIONS = {
-    "default": {},  # passive wait, 8 chunks per thread dealt out dynamically
+    "default": {},  # adaptive: serial or threaded by measured cost, passive wait, 8 chunks
+    "always threaded": {"PARSCALE_ADAPTIVE_THREADS": "0"},  # the default before adaptive
     "static chunks": {"PARSCALE_CHUNKS_PER_THREAD": "1"},
     "static, spinning (old)": {"PARSCALE_CHUNKS_PER_THREAD": "1", "OMP_WAIT_POLICY": "ACTIVE"},
     "one thread": {"NUMBA_NUM_THREADS": "1"},

@@ -41,6 +41,7 @@ Crank-Nicolson: the state array; BDF2: the buffer of y^{k-1}, so its two buffers
 """
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -312,14 +313,18 @@ class _Implicit(Integrator):
             self.kernel_blocks, self._kernel_peaks = kernels.block_slots(count)
         # a state beyond the caches: the block loop on all threads (DRAM bandwidth one core
         # cannot draw); below, single-threaded (the fork/join would cost more than it saves)
-        kernel = kernels.parallel_step if kernels.uses_parallel(state) else kernels.implicit_step
-        return kernel(
+        parallel = kernels.uses_parallel(state)
+        kernel = kernels.parallel_step if parallel else kernels.implicit_step
+        started = time.perf_counter()
+        status = kernel(
             state, state if previous is None else previous, new,
             _NOTHING if flux is None else flux,
             _NOTHING if previous_flux is None else previous_flux,
             self._parameters_for(time_step), self._kernel_bands, kappa, rl, iq, fs, alpha, fluid,
             heat, boundary_heat, extra_heat, self.kernel_stats, self._factors, self._scratch,
             self.kernel_blocks, self._kernel_peaks, bound, flags)
+        kernels.record_step(parallel, time.perf_counter() - started, state)
+        return status
 
     def advanced_blocks(self, count: int):
         """(start, stop) particle ranges the last kernel step advanced (ascending, merged)."""

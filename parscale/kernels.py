@@ -139,17 +139,76 @@ def block_slots(count: int):
     return np.zeros(total, dtype=np.int64), np.zeros(total)
 
 
+#: choose serial or threaded steps by their measured cost (issue 14 item 3: on a loaded machine
+#: the threaded step lost 2.6-4.9x against one thread). PARSCALE_ADAPTIVE_THREADS=0: always
+#: threaded above PARALLEL_BYTES.
+ADAPTIVE = os.environ.get("PARSCALE_ADAPTIVE_THREADS", "1").strip().lower() not in (
+    "0", "false", "no", "off")
+#: every this many steps the mode that is not the faster one runs once (it may have become so)
+EXPLORE_EVERY = 32
+
+
+class ThreadChoice:
+    """Serial or threaded, whichever costs less per byte of state now.
+
+    The cost of the mode in use is an exponential moving average (weight 1/4) of the wall
+    seconds per byte of its steps, an exploring step of the other mode replaces that mode's
+    cost; a mode's first step is not counted (compiling, first touch). Until both modes have
+    a cost the threaded one goes first, then one serial step; then the cheaper mode runs, and
+    every :data:`EXPLORE_EVERY` steps the other one once, so a change of the machine's load
+    turns the choice within a few dozen steps; what that costs is at most 1 step in 32 at the
+    slower mode's price. Wall time is the measure, as a user waits for it."""
+
+    def __init__(self):
+        self.cost = {True: None, False: None}
+        self.warm = {True: False, False: False}
+        self.steps = 0
+
+    def choose(self) -> bool:
+        self.steps += 1
+        for mode in (True, False):
+            if self.cost[mode] is None:
+                return mode
+        best = self.cost[True] <= self.cost[False]
+        return (not best) if self.steps % EXPLORE_EVERY == 0 else best
+
+    def record(self, parallel: bool, seconds: float, nbytes: int) -> None:
+        if not self.warm[parallel]:
+            self.warm[parallel] = True
+            return
+        cost, old = seconds / max(nbytes, 1), self.cost[parallel]
+        other = self.cost[not parallel]
+        # the mode in use averages; an exploring step of the other one counts as it is (one
+        # measurement of a mode not run for 32 steps says more about now than its old average)
+        explored = other is not None and old is not None and old > other
+        self.cost[parallel] = cost if old is None or explored else old + 0.25 * (cost - old)
+
+
+#: the process's choice (the machine's load is the process's, not one integrator's)
+thread_choice = ThreadChoice()
+
+
 def uses_parallel(state) -> bool:
-    """Whether a step of this state runs :func:`parallel_step` (above :data:`PARALLEL_BYTES`
-    of state, on more than one thread)."""
+    """Whether a step of this state runs :func:`parallel_step`: above :data:`PARALLEL_BYTES`
+    of state, on more than one thread, and (with :data:`ADAPTIVE`) when
+    :data:`thread_choice` finds it the cheaper mode; the caller reports the step's wall time
+    to :func:`record_step`."""
     global _threads_set
     parallel = parallel_step is not None and CHUNKS > 1 and state.nbytes > PARALLEL_BYTES
+    if parallel and ADAPTIVE:
+        parallel = thread_choice.choose()
     if parallel:
         if not _threads_set:  # launches the threading layer: only when it is used
             numba.set_num_threads(CHUNKS)
             _threads_set = True
         numba.set_parallel_chunksize(1)  # per calling thread: dynamic scheduling of chunks
     return parallel
+
+
+def record_step(parallel: bool, seconds: float, state) -> None:
+    """The wall time of a step :func:`uses_parallel` chose for (adaptive threading)."""
+    if ADAPTIVE and CHUNKS > 1 and state.nbytes > PARALLEL_BYTES:
+        thread_choice.record(parallel, seconds, state.nbytes)
 
 
 # The kernel solves for the increment d = y' - y of every particle,

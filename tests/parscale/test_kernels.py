@@ -14,6 +14,7 @@ def parallel(request, monkeypatch):
     """Run a test on the single-threaded kernel and on the parallel one (threshold 0: every
     state takes the prange block loop, as states above kernels.PARALLEL_BYTES do)."""
     monkeypatch.setattr(kernels, "PARALLEL_BYTES", 0 if request.param else 10**18)
+    monkeypatch.setattr(kernels, "ADAPTIVE", False)  # the mode asked for, not the faster one
     return request.param
 
 
@@ -336,6 +337,7 @@ def test_parallel_step_matches_serial_bit_for_bit(integrator, uniform, scheme, m
     # loop (threshold 0) and the single-threaded one: every block runs the same code on the
     # same columns, so state, heat and BDF2's history agree exactly
     count = 3300
+    monkeypatch.setattr(kernels, "ADAPTIVE", False)
     serial, _, rng = _pair(scheme, integrator, uniform, count=count, seed=3)
     threaded, _, _ = _pair(scheme, integrator, uniform, count=count, seed=3)
     for step in range(10):
@@ -382,3 +384,24 @@ def test_parallel_divergence_in_the_first_block_leaves_the_other_threads_advance
     _step_alike(surfaces[2:], compiled, twin)
     _assert_identical(compiled, twin)
     assert compiled.steps == twin.steps == 5
+
+
+def test_thread_choice_follows_the_measured_cost():
+    """Adaptive threading (issue 14 item 3): after one uncounted step of each mode the cheaper
+    one runs, the other every EXPLORE_EVERY steps; when the load turns, so does the choice."""
+    choice = kernels.ThreadChoice()
+    cost = {True: 5.0, False: 1.0}  # a loaded machine: threads 5x slower per byte
+    modes = []
+    for _ in range(200):
+        mode = choice.choose()
+        modes.append(mode)
+        choice.record(mode, cost[mode] * 1e6, 10**6)
+    steady = modes[10:]
+    assert modes[:4] == [True, True, False, False]  # warm-up, then one counted step of each
+    assert 0 < steady.count(True) <= len(steady) // kernels.EXPLORE_EVERY + 1
+    cost = {True: 0.5, False: 1.0}  # the machine is free again: threads pay
+    for _ in range(300):
+        mode = choice.choose()
+        modes.append(mode)
+        choice.record(mode, cost[mode] * 1e6, 10**6)
+    assert modes[-100:].count(False) <= 100 // kernels.EXPLORE_EVERY + 1
