@@ -39,9 +39,13 @@ from stages.lees_edwards_vs_walls import compare_shear  # noqa: E402
 from stages import paper_bed  # noqa: E402
 from stages.paper import paper_checks  # noqa: E402
 from stages.render import render_in_child  # noqa: E402
+from stages import plans  # noqa: E402
 
-FIGURE8_POINTS = ((0.01, 1e-5), (0.01, 25.0), (100.0, 1e-5), (100.0, 25.0))
-COUPLING_INTERVALS = (1, 2, 5, 10, 20, 50)
+_PLANS = plans.load("coupled_bed")  # stages/plans/coupled_bed.toml
+#: (Pe, Bi) of the paper's Fig. 8 pictures
+FIGURE8_POINTS = tuple(tuple(point) for point in _PLANS["figure8"]["points"])
+#: DEM steps per exchange of the coupling-interval study
+COUPLING_INTERVALS = tuple(_PLANS["coupling_interval"]["intervals"])
 
 
 # ------------------------------------------------------------------------------ Fig. 8
@@ -287,21 +291,21 @@ def run(context) -> str:
                 "heat of all "
                 "particles = heat from A + heat from C + heat from the fluid, residual below "
                 "1e-10 of the heat through A in every run (tests/coupling).", ""]
+    plan = _PLANS["full" if context.full else "quick"]
     timings = {}
     started = time.process_time()
-    lines, fig8 = figure8(context, lateral=8 if context.full else 6,
-                          strain=20.0 if context.full else 8.0)
+    lines, fig8 = figure8(context, lateral=plan["figure8"]["lateral"],
+                          strain=plan["figure8"]["strain"])
     timings["fig8"] = time.process_time() - started
     sections += lines
     started = time.process_time()
-    lines, interval = coupling_interval_error(context, strain=10.0 if context.full else 5.0)
+    lines, interval = coupling_interval_error(context, strain=plan["coupling_interval"]["strain"])
     timings["coupling_interval"] = time.process_time() - started
     sections += lines
     started = time.process_time()
-    points = [(pe, bi) for pe in ((0.01, 1.0, 100.0) if context.full else (0.01, 100.0))
-              for bi in ((1e-3, 0.1, 1.0, 5.0, 25.0) if context.full else (1e-3, 1.0, 25.0))]
-    lines, models = lumped_versus_radial(context, points=points,
-                                         strain=20.0 if context.full else 6.0)
+    lumped = plan["lumped_vs_1d"]
+    points = [(pe, bi) for pe in lumped["peclets"] for bi in lumped["biots"]]
+    lines, models = lumped_versus_radial(context, points=points, strain=lumped["strain"])
     timings["lumped_vs_1d"] = time.process_time() - started
     sections += lines
     sections += ["### Bed-level model choice", "", describe_table(models), ""]

@@ -29,20 +29,15 @@ from parscale import DivergenceError, Particles, ParticleHeatSolver
 from pyutils import bed_fluxes, openfoam
 from pyutils.correlations import Nu_packed_bed_Gunn
 from pyutils.io import save_figure_atomic, write_json_atomic
+from stages import plans
 from stages.fluid_bed_openfoam import _live_chart, compare_coupled_runs, report_lines
 
 # ---------------------------------------------------------------------------- 1. stability
 #: the configurations charted: (label, exchange scheme, parscale scheme, integrator, Bi)
-STABILITY_CASES = (
-    ("explicit exchange, lumped particle (backward Euler)", "explicit", "lumped",
-     "backward_euler", None),
-    ("explicit exchange, radial particle (compact4, 10 nodes, Bi = 10)", "explicit",
-     "compact4", "backward_euler", 10.0),
-    ("explicit exchange, lumped particle (explicit Euler)", "explicit", "lumped",
-     "explicit_euler", None),
-    ("semi-implicit exchange, lumped and radial (Bi = 10) particles", "semi_implicit",
-     "lumped+compact4", "backward_euler", 10.0),
-)
+_PLANS = plans.load("fluid_bed")  # stages/plans/fluid_bed.toml
+#: the stability map's configurations: (label, exchange, scheme, integrator, Bi or None)
+STABILITY_CASES = tuple((case["label"], case["exchange"], case["scheme"], case["integrator"],
+                         case.get("biot")) for case in _PLANS["stability_cases"])
 
 
 def _lattice(per_side: int, cells: int, side: float) -> np.ndarray:
@@ -178,12 +173,8 @@ def _stability_chart(path: Path, data: dict) -> Path:
 
 # ---------------------------------------------------------------------------- 2. the bed
 #: the fluid of the fluid-coupled bed, in the paper's units (d_p = rho_p = lambda_p = gamma = 1)
-FLUID_BED = {
-    "heat_capacity_ratio": 1e-3,  # rho_f c_f / (rho_p c_p): a gas against a solid
-    "density_ratio": 1e-3,  # rho_f / rho_p
-    "prandtl": 0.7,
-    "renewal_number": 1.0,  # N_r = eps rho_f c_f k_r / (a_s alpha): gas supply vs exchange
-}
+#: (heat capacity and density ratios, Pr, renewal number: what each is, the plan file)
+FLUID_BED = dict(_PLANS["fluid"])
 VARIANTS = ("fixed", "warming", "warming_gunn")
 
 
@@ -308,8 +299,8 @@ def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float
 
 
 #: (Bi, Pe) of the fluid-coupled bed points (Pi = Pe / Bi, Eq. 22)
-QUICK_POINTS = ((1.0, 1.0),)
-FULL_POINTS = ((0.1, 1.0), (1.0, 1.0), (10.0, 1.0), (1.0, 10.0), (10.0, 10.0))
+QUICK_POINTS = tuple(tuple(point) for point in _PLANS["quick"]["bed_points"])
+FULL_POINTS = tuple(tuple(point) for point in _PLANS["full"]["bed_points"])
 
 
 def strains_for(case) -> tuple[float, float]:
@@ -325,7 +316,7 @@ def strains_for(case) -> tuple[float, float]:
 def fluid_bed_comparison(directory: Path, *, full: bool, progress=None) -> dict:
     """Every (Bi, Pe) point with the three variants; JSON and chart."""
     points = FULL_POINTS if full else QUICK_POINTS
-    side = 5 if full else 4
+    side = _PLANS["full" if full else "quick"]["bed_lateral"]
     results = []
     for biot, peclet in points:
         case = ShearedBedCase(length_ratio=side, width_ratio=side, biot=biot, peclet=peclet)
@@ -376,7 +367,8 @@ def stage_check(directory, *, full: bool, progress=None) -> dict:
         return {"skipped": "OpenFOAM not installed"}
     case = ShearedBedCase(length_ratio=4, width_ratio=4, biot=1.0, peclet=1.0)
     result = compare_coupled_runs(case, directory / "openfoam_live", interval=100,
-                                  intervals=40 if full else 10,
+                                  intervals=_PLANS["full" if full else "quick"][
+                                      "openfoam_intervals"],
                                   fluid_options=fluid_options_for(case))
     result["biot"], result["peclet"], result["box"] = 1.0, 1.0, [4, 15, 4]
     result["chart"] = str(_live_chart(directory / "openfoam_live.png", result))
@@ -478,7 +470,7 @@ def _bed_chart(path: Path, data: dict) -> Path:
 def run(context) -> str:
     """The ``fluid_bed`` stage of ``./Allrun`` (see :mod:`stages.allrun`)."""
     directory = context.directory
-    points = 25 if context.full else 13
+    points = _PLANS["full" if context.full else "quick"]["stability_points"]
     context.progress(f"exchange stability map, {points} x {points} (x, r) per configuration")
     stability = exchange_stability(directory, points=points)
     context.progress(f"  {stability['cpu_time_s']:.1f} s")

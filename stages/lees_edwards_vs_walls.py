@@ -13,14 +13,12 @@ from coupling.lees_edwards import measure_lees_edwards
 from coupling.measure import measure_point
 from liggghts.case import ShearedBedCase
 from pyutils.io import write_json_atomic, write_text_atomic
+from stages import plans
 
-#: the compared points (issue 4 item 2 / issue 5), phi = 0.64 and gamma_dot = 0.1 (400 DEM
-#: steps per strain unit): Pe = 1, Bi = 2, where the fin profile decays within ~1 d_p of A and
-#: C, so q_cond over B is set at the edges; and Pe = 0.01, Bi = 1e-4, bulk conduction
-COMPARE_POINTS = (dict(volume_fraction=0.64, shear_rate_dimensionless=0.1, peclet=1.0,
-                       biot=2.0),
-                  dict(volume_fraction=0.64, shear_rate_dimensionless=0.1, peclet=0.01,
-                       biot=1e-4))
+_PLANS = plans.load("lees_edwards_vs_walls")  # stages/plans/lees_edwards_vs_walls.toml
+#: the compared points (issue 4 item 2 / issue 5): case fields per point (what each is for:
+#: the plan file)
+COMPARE_POINTS = tuple(dict(point) for point in _PLANS["points"])
 _COMPARED = (("conductive_flux", "q_cond / q_s (Eq. 10)"),
              ("convective_flux", "q_conv / q_s (Eqs. 12-14)"),
              ("total_flux", "total / q_s"),
@@ -48,9 +46,10 @@ def compare_shear(target, *, quick: bool | None = None, lateral: int | None = No
     progress = getattr(target, "progress", None)
     if quick is None:
         quick = not getattr(target, "full", False)
-    lateral = lateral if lateral is not None else (6 if quick else 8)
-    settle = settle_strain if settle_strain is not None else (10.0 if quick else 20.0)
-    average = average_strain if average_strain is not None else (40.0 if quick else 80.0)
+    plan = _PLANS["quick" if quick else "full"]
+    lateral = lateral if lateral is not None else plan["lateral"]
+    settle = settle_strain if settle_strain is not None else plan["settle_strain"]
+    average = average_strain if average_strain is not None else plan["average_strain"]
     options = options or CouplingOptions()
     cases = []
     for point in points:  # every case validated before a solver starts

@@ -25,10 +25,11 @@ from parscale.solver import ParticleHeatSolver  # noqa: E402
 from parscale.verification import ERROR_DEFINITION, TABLE6, table6_error  # noqa: E402
 from pyutils.analytical import lumped_cooling_theta, sphere_cooling_mean_theta  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic, write_text_atomic  # noqa: E402
+from stages.plans import plan  # noqa: E402
 
 # --------------------------------------------------------------------------- sections
 def verification(context):
-    node_counts = [5, 7, 9, 13, 17, 25, 33] + ([49, 65] if context.full else [])
+    node_counts = plan("parscale", context.full)["verification"]["node_counts"]
     rows = []
     for scheme in ("compact4", "cds", "fv"):
         for nodes in node_counts:
@@ -98,9 +99,10 @@ def biot_sweep(context):
 
 
 def speed_accuracy(context):
-    count = 10_000
-    nodes_list = [5, 10, 17, 25] if context.full else [5, 10, 25]
-    steps = [0.5, 0.1, 0.02, 0.004] if context.full else [0.5, 0.1, 0.02]
+    settings = plan("parscale", context.full)["speed_accuracy"]
+    count = settings["particles"]
+    nodes_list = settings["nodes"]
+    steps = settings["time_steps"]
     points = []
 
     def add(integrator, nodes, label, error, elapsed, scaled=1.0):
@@ -127,9 +129,9 @@ def speed_accuracy(context):
         add("explicit_euler", nodes, f"dt={step:.3g}s (0.95 of limit)", error, elapsed)
     # CVODE's cost is linear in the particle count (banded: linear in unknowns; per particle:
     # one solve each), so quick mode times fewer particles and scales, saying so in the data
-    tolerances = [1e-4, 1e-6, 1e-8] if context.full else [1e-5, 1e-8]
-    banded_count = count if context.full else 1_000
-    for nodes in nodes_list[1:] if context.full else nodes_list[1:2]:
+    tolerances = settings["cvode_tolerances"]
+    banded_count = settings["cvode_banded_particles"]
+    for nodes in settings["cvode_banded_nodes"]:
         for tolerance in tolerances:
             context.progress(f"CVODE one system, {nodes} nodes, rtol {tolerance:g}")
             error, elapsed = table6_error(nodes, integrator="cvode_banded", time_step=0.1,
@@ -137,7 +139,7 @@ def speed_accuracy(context):
                                           atol=tolerance * 800)
             add("cvode_banded", nodes, f"rtol={tolerance:g}", error, elapsed,
                 scaled=count / banded_count)
-    few = count if context.full else 100
+    few = settings["cvode_per_particle_particles"]
     for nodes in nodes_list[1:2]:
         for tolerance in tolerances[-1:]:
             context.progress(f"CVODE per particle ({few} particles), {nodes} nodes")
@@ -192,7 +194,7 @@ def speed_accuracy(context):
 
 
 def stability(context):
-    biots = np.geomspace(1e-2, 1e2, 9 if context.full else 5)
+    biots = np.geomspace(1e-2, 1e2, plan("parscale", context.full)["stability"]["biot_count"])
     node_counts = [5, 10, 25]
     rows = []
     particles = Particles.create(1, 1.0, 1.0, 1.0, 1.0)
@@ -314,7 +316,7 @@ def model_choice(context):
     figure.colorbar(image, ax=axes, label="log10 relative error")
     save_figure_atomic(figure, context.directory / "model_choice.png")
     plt.close(figure)
-    tolerances = [1e-2, 1e-3, 1e-4] if context.full else [1e-2, 1e-3]
+    tolerances = plan("parscale", context.full)["model_choice"]["tolerances"]
     table = []
     for biot in (1e-3, 1e-2, 0.1, 1.0, 2.0, 10.0, 25.0):
         for tolerance in tolerances:
@@ -342,10 +344,10 @@ def model_choice(context):
 
 
 def speed_benchmark(context):
-    counts = (1_000, 10_000, 100_000, 1_000_000) if context.full else (1_000, 10_000, 100_000)
-    nodes = (10, 25) if context.full else (10,)
-    rows = benchmark.run(counts=counts, node_counts=nodes, progress=context.progress,
-                         per_particle_limit=10_000 if context.full else 1_000)
+    settings = plan("parscale", context.full)["benchmark"]
+    rows = benchmark.run(counts=tuple(settings["particle_counts"]),
+                         node_counts=tuple(settings["node_counts"]), progress=context.progress,
+                         per_particle_limit=settings["per_particle_limit"])
     write_json_atomic(context.directory / "benchmark.json",
                       dict(description=benchmark.__doc__, rows=rows))
     return "\n".join(["### Benchmark: time per coupling step at matched accuracy", "",

@@ -20,6 +20,9 @@ differences in standard errors, g* per gamma_dot, settling) without rerunning th
 """
 from __future__ import annotations
 
+import json
+import os
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -35,6 +38,7 @@ from liggghts.rate_study import (continued, cooling_ratio, relaxation_fit,  # no
                                  run_from_profile, settled, window_profiles)
 from pyutils.bed_sampling import upgrade  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
+from stages import plans  # noqa: E402
 from stages.allrun import StageContext  # noqa: E402
 
 #: the paper's Figs. 5 and 6 (Pe, Bi, initial profile, paper g*) from liggghts/cases/*.toml
@@ -42,26 +46,11 @@ FIGURES = {name: figure_spec(name) for name in ("fig5_low_biot", "fig6_high_biot
 
 
 def _plan(full: bool):
-    """(lateral size in d_p, [(figure, engine, gamma_dot, settle strain, average strain)]).
-
-    Fig. 6 relaxes on the cooling time (2/3) Pi = 33 strain units, so it settles longest.
-    Engines: "liggghts" (rough walls, the default) and "lammps" (Lees-Edwards, only when a
-    LAMMPS interpreter is available, see liggghts.lammps_bed).
-    """
-    if full:
-        return 6, [("fig5_low_biot", "liggghts", 1e-1, 40.0, 120.0),
-                   ("fig5_low_biot", "liggghts", 1e-2, 20.0, 40.0),
-                   ("fig6_high_biot", "liggghts", 1e-1, 100.0, 120.0),
-                   ("fig6_high_biot", "liggghts", 1e-2, 60.0, 40.0),
-                   ("fig5_low_biot", "lammps", 1e-1, 40.0, 120.0),
-                   ("fig5_low_biot", "lammps", 1e-2, 20.0, 40.0),
-                   ("fig6_high_biot", "lammps", 1e-1, 100.0, 120.0),
-                   ("fig6_high_biot", "lammps", 1e-2, 60.0, 40.0)]
-    return 4, [("fig5_low_biot", "liggghts", 1e-1, 30.0, 60.0),
-               ("fig5_low_biot", "liggghts", 1e-2, 15.0, 20.0),
-               ("fig6_high_biot", "liggghts", 1e-1, 100.0, 60.0),
-               ("fig5_low_biot", "lammps", 1e-1, 30.0, 60.0),
-               ("fig6_high_biot", "lammps", 1e-1, 100.0, 60.0)]
+    """(lateral size in d_p, [(figure, engine, gamma_dot, settle strain, average strain)]),
+    from ``stages/plans/sheared_bed.toml`` (what each entry is for is said there)."""
+    settings = plans.plan("sheared_bed", full)
+    return settings["lateral"], [(run["figure"], run["engine"], run["gamma_dot"],
+                                  run["settle"], run["average"]) for run in settings["runs"]]
 
 
 def run(context) -> str:
@@ -101,9 +90,8 @@ def run(context) -> str:
 
 
 #: gamma_dot study: 6 x 15 x 6 d_p, LIGGGHTS rough walls, strain sampled at gamma_dot = 1e-3
-#: (started from the 1e-2 run's measured mean profile; 60 strain units = 2.4e6 steps, ~12 min).
-#: Fig. 6 needs 120: over 60 no relaxation was resolved, over 120 one with tau = 21 strain
-RATE_STUDY_STRAIN = {"fig5_low_biot": 60.0, "fig6_high_biot": 120.0}
+#: per figure (stages/plans/sheared_bed.toml, [rate_study], says why these)
+RATE_STUDY_STRAIN = dict(plans.load("sheared_bed")["rate_study"]["strain"])
 #: the gamma_dot study's full-mode results (1e-1, 1e-2, 1e-3; Fig. 6 at 1e-3 continued once),
 #: stored with the code so that quick mode can report them from a fresh checkout; a full run
 #: writes its own into results/sheared_bed/rate_study/, which quick mode then prefers
@@ -117,8 +105,6 @@ def _rate_study(context, results) -> dict:
     stores all three in ``rate_study/``; quick mode only reads what a full run stored there
     (a few s; the section says so), so it stays a few minutes.
     """
-    import json
-
     folder = context.directory / "rate_study"
     if not context.full and not any(folder.glob("*.json")):
         folder = REFERENCE_RUNS  # a fresh checkout: the runs stored with the code
@@ -286,9 +272,6 @@ def _plot_rate_study(path, study):
 def _reusable(path, case: ShearedBedCase, engine: str):
     """The stored result at ``path`` if SHEARED_BED_REUSE=1 and it was made from the same case
     (the wall fields do not matter to the Lees-Edwards engine)."""
-    import json
-    import os
-
     if os.environ.get("SHEARED_BED_REUSE") != "1" or not path.exists():
         return None
     stored = json.loads(path.read_text())
@@ -416,10 +399,6 @@ def _plot_velocity(path, results):
 
 def rerender(directory) -> str:
     """Rebuild the section from the JSON results in ``directory`` (no runs)."""
-    import json
-    from pathlib import Path
-
-
     directory = Path(directory)
     results = {path.stem: json.loads(path.read_text())
                for path in sorted(directory.glob("fig*.json"))}
@@ -429,6 +408,4 @@ def rerender(directory) -> str:
 
 
 if __name__ == "__main__":
-    import sys
-
     print(rerender(sys.argv[1]))

@@ -33,35 +33,25 @@ from parscale import Particles, ParticleHeatSolver
 from pyutils import sphere_cht
 from pyutils.correlations import CORRELATIONS
 from pyutils.io import claim_folder, save_figure_atomic, write_json_atomic
-from stages import sphere_cht_pictures
+from stages import plans, sphere_cht_pictures
 
 REFERENCE = sphere_cht.TEMPLATE / "reference" / "forgber2017.json"
 
+_PLANS = plans.load("sphere_cht")  # stages/plans/sphere_cht.toml
 #: name -> (title, SphereChtParameters keyword arguments)
-PARAMETER_SETS = {
-    "fig2_re1": ("Fig. 2: Re = 1, Pr = 0.7, λp/λf = 7", dict(reynolds=1.0)),
-    "fig2_re10": ("Fig. 2: Re = 10, Pr = 0.7, λp/λf = 7", dict(reynolds=10.0)),
-    "fig2_re50": ("Fig. 2: Re = 50, Pr = 0.7, λp/λf = 7", dict(reynolds=50.0)),
-    "fig2_re100": ("Fig. 2: Re = 100, Pr = 0.7, λp/λf = 7", dict(reynolds=100.0)),
-    "fig3_re1": ("Fig. 3a: Re = 1, Pr = 4.3, λp/λf = 1.37",
-                 dict(reynolds=1.0, prandtl=4.3, conductivity_ratio=1.37, fourier_end=2.6,
-                      write_fourier=0.26)),
-    "fig3_re100": ("Fig. 3b: Re = 100, Pr = 4.3, λp/λf = 1.37",
-                   dict(reynolds=100.0, prandtl=4.3, conductivity_ratio=1.37, fourier_end=1.02,
-                        write_fourier=0.17)),
-}
-QUICK_SETS = ("fig2_re10",)
-MESH_LEVELS = (1, 2, 3)
+PARAMETER_SETS = {name: (entry["title"], dict(entry["parameters"]))
+                  for name, entry in _PLANS["sets"].items()}
+QUICK_SETS = tuple(_PLANS["quick"]["sets"])
+MESH_LEVELS = tuple(_PLANS["mesh"]["levels"])
 #: refinement ratio between mesh levels (each direction)
 REFINEMENT = math.sqrt(2.0)
 #: domain study: set -> enlarged (domain_radius, upstream_length, downstream_length), level 1
-DOMAIN_STUDY = {"fig2_re1": (32.0, 32.0, 64.0), "fig2_re100": (10.0, 10.0, 24.0),
-                "fig3_re1": (32.0, 32.0, 64.0)}
+DOMAIN_STUDY = {name: tuple(sizes) for name, sizes in _PLANS["full"]["domain_study"].items()}
 #: Fig. 3 pictures: set -> Fo
-PICTURES = {"fig3_re1": 2.6, "fig3_re100": 0.17}
+PICTURES = dict(_PLANS["full"]["pictures"])
 FOURIER_MAX = 1.0
 #: geometry study (full mode): the 3-D case's parameter set and mesh level
-GEOMETRY_STUDY = ("fig2_re10", 1)
+GEOMETRY_STUDY = (_PLANS["geometry_study"]["set"], _PLANS["geometry_study"]["mesh_level"])
 #: the 1 % target of the 1-D model with the CFD's Nu holds for Re >= this
 TARGET_REYNOLDS = 10.0
 
@@ -363,7 +353,8 @@ def _chart_profiles(path: Path, profiles: dict):
 def run(context) -> str:
     started = time.perf_counter()
     reference = _reference()
-    names = list(PARAMETER_SETS) if context.full else list(QUICK_SETS)
+    plan = _PLANS["full" if context.full else "quick"]
+    names = list(plan["sets"])
     studies, finest, comparisons = {}, {}, {}
     for name in names:
         title, settings = PARAMETER_SETS[name]
@@ -379,8 +370,8 @@ def run(context) -> str:
         _chart_cooling(context.directory / f"cooling_{name}.png", title, comparison, reference)
 
     domain = {}
-    if context.full:
-        for name, (radius, upstream, downstream) in DOMAIN_STUDY.items():
+    if plan["domain_study"]:
+        for name, (radius, upstream, downstream) in plan["domain_study"].items():
             _, settings = PARAMETER_SETS[name]
             parameters = sphere_cht.SphereChtParameters(
                 mesh_level=1, domain_radius=radius, upstream_length=upstream,
@@ -401,7 +392,7 @@ def run(context) -> str:
 
     # pictures and surface profiles from the finest runs
     pictures, profiles = {}, {}
-    wanted = PICTURES if context.full else {"fig2_re10": 1.0}
+    wanted = plan["pictures"]
     for name, fourier in wanted.items():
         result = finest[name]
         parameters = sphere_cht.SphereChtParameters(**result["parameters"])
@@ -415,8 +406,8 @@ def run(context) -> str:
         profile = sphere_cht.surface_profile(vtk)
         profile["fourier"] = shown
         profiles[f"{name}, Fo = {shown:.2f}"] = profile
-    if context.full:
-        for name in ("fig2_re1", "fig2_re100"):
+    if plan["profiles_at_fourier_one"]:
+        for name in plan["profiles_at_fourier_one"]:
             result = finest[name]
             parameters = sphere_cht.SphereChtParameters(**result["parameters"])
             case = context.directory / "cases" / parameters.label()
@@ -426,7 +417,7 @@ def run(context) -> str:
             profiles[f"{name}, Fo = {profile['fourier']:.2f}"] = profile
 
     geometry = None
-    if context.full:
+    if plan["geometry_study"]:
         name, _ = GEOMETRY_STUDY
         geometry = geometry_study(context.directory, context.progress,
                                   wedge_runs=studies[name]["runs"])
