@@ -71,7 +71,9 @@ from coupling.fluid_exchange import FluidExchange, ParticleView
 from coupling.lees_edwards_child import ExchangeBuffer
 from coupling.measure import measure_point
 from liggghts.case import ShearedBedCase
+from liggghts.deck import TYPE_BED, initial_packing
 from liggghts.lammps_bed import _box, _interpreter
+from parscale import ParticleHeatSolver, Particles
 from pyutils import bed_fluxes as bf
 from pyutils.io import write_atomic, write_json_atomic, write_text_atomic
 
@@ -138,9 +140,6 @@ class LeesEdwardsCoupledBed(ParticleSteps):
 
     def start(self) -> "LeesEdwardsCoupledBed":
         """Build the parscale batch from the case's packing, start the LAMMPS child on it."""
-        from liggghts.deck import TYPE_BED, initial_packing
-        from parscale import ParticleHeatSolver, Particles
-
         case, options = self.case, self.options
         python, environment = _interpreter()
         if shutil.which(python) is None:

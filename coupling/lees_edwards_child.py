@@ -44,6 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
+from liggghts.case import ShearedBedCase
+from liggghts.lammps_bed import deck, open_lammps  # lammps itself: inside open_lammps
+
 #: the shared per-atom arrays, rows by atom id - 1: name -> columns (float64)
 FIELDS = (("temperature", 1), ("surface", 1), ("position", 3), ("velocity", 3), ("radius", 1),
           ("mass", 1))
@@ -91,9 +94,6 @@ class _Child:
 
     def __init__(self, case_file: str, buffer_file: str, interval: int, protocol, commands,
                  restart: str | None = None):
-        from liggghts.case import ShearedBedCase
-        from liggghts.lammps_bed import open_lammps  # imports lammps: never with LIGGGHTS
-
         self.protocol, self.commands = protocol, commands
         case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
         self.case = case
@@ -273,8 +273,7 @@ def open_restart(case, restart: str):
     atoms (the restart holds atoms, velocities, angular velocities, the tilted box and the
     step number, and the per-atom temperature of fix property/atom; fixes are re-specified
     with the same IDs, so that they take their stored per-atom data)."""
-    from lammps import lammps
-    from liggghts.lammps_bed import deck
+    from lammps import lammps  # why: LAMMPS (MPICH) only in this child, never with LIGGGHTS
 
     lines = []
     for line in deck(case).splitlines():

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import resource
 import time
 from pathlib import Path
 from typing import Callable
@@ -72,7 +73,6 @@ def contact_structure(contacts, positions, radii, region) -> dict:
 
 def _children_cpu() -> float:
     """CPU seconds of this process's finished and waited-for children (e.g. LAMMPS)."""
-    import resource
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
 

@@ -19,6 +19,7 @@ intervals; the embedded 1-D column does an interval in well under a millisecond.
 """
 from __future__ import annotations
 
+import copy
 import json
 import math
 import re
@@ -195,8 +196,6 @@ def compare(column: FluidColumn, constant, coefficient, directory: str | Path, *
     sources evaluated at the start of each interval ("explicit", renewal folded into the
     sources); the column's own implicit treatment is compared too ("implicit"), which differs
     by the time discretisation, O(dt)."""
-    import copy
-
     case = write_case(column, constant, coefficient, directory, time_step=time_step,
                       intervals=intervals)
     constant = np.asarray(constant, float)

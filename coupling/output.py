@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import meshio
 import numpy as np
 
 from coupling.bed import CoupledSnapshot
@@ -21,8 +22,6 @@ from pyutils.io import write_atomic as _atomic
 
 def write_particles_vtk(snapshot: CoupledSnapshot, path: str | os.PathLike) -> Path:
     """Particles of ``snapshot`` as a ``.vtu`` file (atomic)."""
-    import meshio
-
     count = len(snapshot.ids)
     mesh = meshio.Mesh(
         np.asarray(snapshot.positions, float),

@@ -269,8 +269,7 @@ def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
               runner: Callable[[Point, Path], dict] = run_point,
               progress: Callable[[str], None] | None = None) -> dict[str, dict]:
     """Run every point not finished yet; returns {key: result} for all points."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 64:
-        raise ValueError(f"workers = {workers!r} is outside the allowed range [1, 64]")
+    integer("workers", workers, 1, 64)
     adopt_folder(out, _legacy_sweep)  # made before stamps: points/ runs/ and summaries only
     out = claim_folder(out, keep=True)  # a sweep's own folder resumes; the user's is refused
     (out / "points").mkdir(parents=True, exist_ok=True)

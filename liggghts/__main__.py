@@ -8,21 +8,17 @@ field, before any solver starts), runs one sheared-bed point and writes DIR/resu
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
 from liggghts.case import ShearedBedCase
 from pyutils.cli import main_wrapper
 from pyutils.io import claim_folder, write_json_atomic
+from pyutils.validation import positive
 
 
 def _strain(name: str, value: float, *, zero_allowed: bool) -> float:
-    if not (math.isfinite(value) and (value >= 0 if zero_allowed else value > 0)):
-        allowed = "[0, inf)" if zero_allowed else "(0, inf)"
-        raise ValueError(f"--{name} = {value:g} is outside the allowed range {allowed} "
-                         f"strain units")
-    return value
+    return positive(f"--{name}", value, allow_zero=zero_allowed, unit="strain units")
 
 
 @main_wrapper("python -m liggghts")

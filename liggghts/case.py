@@ -20,11 +20,13 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from pyutils.paper_reference import paper_values
 from pyutils.validation import ValidationError, choice, in_range, integer, plain
 
-#: Table 5 of the paper: gamma_dot -> (Y_eff [Pa], time step [s]) for d_p = rho_p = gamma = 1.
-TABLE5 = {1e-1: (1.32e3, 2.50e-3), 1e-2: (4.18e5, 2.50e-4),
-          1e-3: (1.32e8, 2.50e-5), 1e-4: (4.18e10, 2.50e-6)}
+#: Table 5 of the paper: gamma_dot -> (Y_eff [Pa], time step [s]) for d_p = rho_p = gamma = 1
+#: (pyutils/data/forgber2017.toml)
+TABLE5 = {row["shear_rate_dimensionless"]: (row["youngs_modulus"], row["time_step"])
+          for row in paper_values("table5")["rows"]}
 
 
 #: worst-case contact structure for the conduction stability estimate: a dense bed's most
@@ -383,7 +385,8 @@ class ShearedBedCase:
 
 
 # ---------------------------------------------------------------------- the paper's bed figures
-#: case files of the paper's bed figures: ``[case]`` fields and ``[paper]`` (g*, source)
+#: case files of the paper's bed figures: ``[case]`` fields and ``[paper] figure``, the
+#: paper's table of the figure in pyutils/data/forgber2017.toml (g*, its source)
 CASES = Path(__file__).resolve().parent / "cases"
 #: the fields of a figure's case file that the sheared_bed stage and the rate study take over
 FIGURE_FIELDS = ("peclet", "biot", "initial_profile")
@@ -391,7 +394,7 @@ FIGURE_FIELDS = ("peclet", "biot", "initial_profile")
 
 def figure_spec(figure: str) -> dict[str, Any]:
     """The fields :data:`FIGURE_FIELDS` of ``liggghts/cases/<figure>.toml`` plus ``paper_g``
-    (the paper's g*, its ``[paper] morphology``).
+    (the paper's g*: the ``morphology`` of the paper table its ``[paper] figure`` names).
 
     >>> figure_spec("fig5_low_biot")
     {'peclet': 0.01, 'biot': 0.0001, 'initial_profile': 'linear', 'paper_g': 1500.0}
@@ -402,5 +405,5 @@ def figure_spec(figure: str) -> dict[str, Any]:
         raise ValueError(f"figure = {figure!r} has no case file in {CASES}; known: {known}")
     data = tomllib.loads(path.read_text())
     spec = {name: data["case"][name] for name in FIGURE_FIELDS}
-    spec["paper_g"] = float(data["paper"]["morphology"])
+    spec["paper_g"] = float(paper_values(data["paper"]["figure"])["morphology"])
     return spec

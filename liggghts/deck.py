@@ -22,6 +22,7 @@ from liggghts.case import ShearedBedCase
 from pyutils.bed_analytical import fin_profile
 from pyutils.io import write_text_atomic
 from pyutils.sphere_packing import random_packing
+from pyutils.validation import choice
 
 TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP = 1, 2, 3
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -130,8 +131,7 @@ def initial_packing(case: ShearedBedCase, *, boundary: str = "walls") -> Packing
     Q6 ~ 0.05) or "lattice". Velocities: the linear shear profile u_x = gamma (y - y_mid) plus
     small random ones; temperatures: :func:`initial_temperature`.
     """
-    if boundary not in ("walls", "periodic"):
-        raise ValueError(f"boundary = {boundary!r} is not one of 'walls', 'periodic'")
+    choice("boundary", boundary, ("walls", "periodic"))
     d = case.particle_diameter
     rng = np.random.default_rng(case.seed)
     wall_rng = np.random.default_rng([case.seed, 2])  # separate stream: the bed is unchanged

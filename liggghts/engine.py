@@ -200,7 +200,7 @@ class Liggghts:
             if comm is None:
                 self._lib.lammps_open_no_mpi(len(args), argv, ctypes.byref(handle))
             else:
-                from mpi4py import MPI
+                from mpi4py import MPI  # why: mpi4py initialises MPI; only for a given comm
                 comm_pointer = ctypes.c_void_p.from_address(MPI._addressof(comm))
                 self._lib.lammps_open(len(args), argv, comm_pointer, ctypes.byref(handle))
         _instances += 1

@@ -14,6 +14,7 @@ Usage: ``python -m liggghts.rate_study FIGURE START_JSON OUT_JSON STRAIN WALL_BU
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -27,6 +28,7 @@ from liggghts.measure import morphology_fits, reduce_snapshots
 from pyutils import bed_fluxes as bf
 from pyutils.cli import main_wrapper
 from pyutils.io import claim_folder, write_json_atomic
+from pyutils.validation import positive
 
 
 def profile_function(case: ShearedBedCase, stored: dict):
@@ -200,9 +202,6 @@ def relaxation_fit(result: dict, block: int = 4, skip_strain: float = 2.0) -> di
 
 @main_wrapper("python -m liggghts.rate_study")
 def main(argv: list[str] | None = None) -> int:
-    import argparse
-    import math
-
     parser = argparse.ArgumentParser(prog="python -m liggghts.rate_study", allow_abbrev=False,
                                      description=__doc__.splitlines()[0])
     parser.add_argument("figure", choices=sorted(p.stem for p in CASES.glob("*.toml")))
@@ -212,9 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("wall_budget", type=float, help="wall-time budget [s], > 0")
     args = parser.parse_args(argv)
     for name in ("strain", "wall_budget"):
-        value = getattr(args, name)
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name.upper()} = {value:g} is outside the allowed range (0, inf)")
+        positive(name.upper(), getattr(args, name))
     try:
         start = json.loads(args.start_json.read_text())
         start["profile"]["theta"], start["case"]["shear_rate_dimensionless"]

@@ -12,6 +12,8 @@ if _sys.argv[:1] == ["-m"] and "numpy" not in _sys.modules:
     # user's own OPENBLAS_NUM_THREADS wins. Library users keep their process's setting.
     _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import numpy as _np  # noqa: E402  (after the BLAS thread setting above)
+
 from parscale.case import Case, simulate  # noqa: E402
 from parscale.errors import DivergenceError, InputError, StabilityError
 from parscale.grid import DEFAULT_SCHEME, SCHEMES, discretisation
@@ -34,17 +36,15 @@ def cooling_curve(biot: float, fourier, nodes: int = 25, scheme: str = DEFAULT_S
     >>> round(float(cooling_curve(1.0, [0.5])[0]), 6)
     0.504976
     """
-    import numpy as np
-
-    fourier = np.asarray(fourier, dtype=float)
-    if fourier.ndim != 1 or np.any(np.diff(fourier) < 0) or np.any(fourier < 0):
+    fourier = _np.asarray(fourier, dtype=float)
+    if fourier.ndim != 1 or _np.any(_np.diff(fourier) < 0) or _np.any(fourier < 0):
         raise InputError("fourier", "must be a 1-D increasing array of values >= 0")
     positive("biot", biot, allow_zero=True)
     particles = Particles.create(1, radius=1.0, conductivity=1.0, density=1.0, heat_capacity=1.0)
     solver = ParticleHeatSolver(particles, nodes=nodes, scheme=scheme, integrator=integrator,
                                 initial_temperature=2.0)
     alpha = biot / 2.0  # biot = alpha d / lambda with d = 2, lambda = 1
-    mean = np.empty_like(fourier)
+    mean = _np.empty_like(fourier)
     for index, target in enumerate(fourier):
         duration = target - solver.time
         if duration > 0:

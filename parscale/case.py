@@ -46,6 +46,8 @@ import dataclasses
 import json
 import math
 import os
+import signal
+import threading
 import time as _time
 import tomllib
 from pathlib import Path
@@ -57,6 +59,7 @@ from parscale.errors import InputError
 from parscale.grid import DEFAULT_SCHEME, SCHEMES
 from parscale.integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 from parscale.particles import Particles, per_particle
+from parscale.solver import ParticleHeatSolver
 from pyutils.validation import choice, integer, positive, real
 
 BOUNDARIES = ("convective", "neumann")
@@ -395,8 +398,6 @@ class Case:
                 "heat_rate": self.heat_rate}
 
     def solver(self):
-        from parscale.solver import ParticleHeatSolver
-
         return ParticleHeatSolver(self.particles(), nodes=self.nodes, scheme=self.scheme,
                                   integrator=self.integrator,
                                   initial_temperature=self.initial_temperature)
@@ -583,9 +584,6 @@ class _catch_interrupt:
     middle of a step could leave a half-updated state). Truthy once interrupted."""
 
     def __init__(self, active: bool):
-        import signal
-        import threading
-
         self.flag, self.previous = False, None
         if active and threading.current_thread() is threading.main_thread() \
                 and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
@@ -599,7 +597,6 @@ class _catch_interrupt:
 
     def restore(self) -> None:
         if self.previous is not None:
-            import signal
             signal.signal(signal.SIGINT, self.previous)
             self.previous = None
 

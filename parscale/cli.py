@@ -40,9 +40,13 @@ from pathlib import Path
 
 import numpy as np
 
+from parscale import jsonfast, parscale_public
+from parscale.case import Case, simulate
 from parscale.errors import DivergenceError, InputError, StabilityError
 from parscale.grid import SCHEMES
 from parscale.integrators import INTEGRATORS
+from parscale.output import ResultSet
+from pyutils.io import _to_json
 
 EXIT_INPUT = 2
 EXIT_RUN = 1
@@ -120,10 +124,6 @@ def _progress(quiet: bool):
 
 
 def _run(args: argparse.Namespace) -> int:
-    from parscale import parscale_public
-    from parscale.case import Case, simulate
-    from parscale.output import ResultSet
-
     started = _time.perf_counter()
     path = Path(args.case)
     overrides = {key: value for key, value in (("integrator", args.integrator),
@@ -198,8 +198,6 @@ def _trim_to_checkpoint(result_set) -> None:
     """Cut the streamed files back to the output times the checkpoint has (a kill between an
     output's rows and its checkpoint would otherwise repeat them): the writer records the
     files' sizes after each output time in :data:`NativeWriter.OFFSETS`."""
-    import numpy as np
-
     path = result_set.checkpoint
     try:
         with np.load(path, allow_pickle=False) as stored:
@@ -286,8 +284,6 @@ class NativeWriter:
                     os.truncate(path, size)
 
     def _append(self, name: str, header: str, rows) -> None:
-        from parscale import jsonfast
-
         path = self.folder / name
         fresh = not path.exists()
         with open(path, "ab") as stream:
@@ -328,8 +324,6 @@ class NativeWriter:
         self.seconds += _time.perf_counter() - begin
 
     def finish(self, result) -> list[Path]:
-        from parscale import jsonfast
-
         case, count = self.case, self.case.count
         samples = len(result.series_time)
         series = np.empty((samples * count, 5))
@@ -371,7 +365,6 @@ class NativeWriter:
                                       centre_temperature=result.centre_temperature)
         # a plain file in the private staging folder (the set is committed as a whole): the
         # umask's mode, not mkstemp's 0600
-        from pyutils.io import _to_json
         with open(self.folder / "result.json", "w") as stream:
             json.dump(document, stream, indent=1 if count <= 1000 else None, default=_to_json)
             stream.write("\n")

@@ -108,7 +108,7 @@ kernels = lazy_module("parscale.kernels")  # numba: loaded by the first compiled
 
 def dgemm(*args, **options):
     """scipy's BLAS dgemm, imported on first use (scipy.linalg costs ~0.3 s to import)."""
-    from scipy.linalg.blas import dgemm as blas_dgemm
+    from scipy.linalg.blas import dgemm as blas_dgemm  # why: scipy.linalg at start-up: ~0.3 s
     return blas_dgemm(*args, **options)
 
 
@@ -753,7 +753,7 @@ class CvodePerParticle(_Cvode):
     marker = "P"
 
     def step(self, state, time_step, kappa, biot_radius, source):
-        from sksundae.cvode import CVODE
+        from sksundae.cvode import CVODE  # why: scikit-sundae is heavy; CVODE runs only
 
         operator, boundary = self.operator, self.boundary_vector
         parameters = [0.0, 0.0, 0.0]  # kappa, Bi_R, source of the particle being integrated
@@ -788,7 +788,7 @@ class CvodeBanded(_Cvode):
     marker = "D"
 
     def step(self, state, time_step, kappa, biot_radius, source):
-        from sksundae.cvode import CVODE
+        from sksundae.cvode import CVODE  # why: scikit-sundae is heavy; CVODE runs only
 
         m, count = state.shape
         operator_t = np.ascontiguousarray(self.operator.T)

@@ -72,9 +72,13 @@ from typing import Any, Callable
 
 import numpy as np
 
-from parscale.case import Case, Result, simulate
+from parscale import jsonfast
+from parscale.case import Case, Result, _check_memory, simulate
 from parscale.errors import InputError
 from parscale.integrators import DEFAULT_INTEGRATOR
+from parscale.output import ResultSet
+from parscale.particles import Particles
+from parscale.solver import ParticleHeatSolver
 from pyutils.io import write_json_atomic, write_text_atomic
 
 IN_FILE = "in.file"
@@ -138,9 +142,7 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
         raise InputError("case", f"{folder} is not a ParScale case folder (no {IN_FILE})")
     commands = _parse_in_file(folder / IN_FILE)
     nodes, count = commands["nodes"], commands["count"]
-    from parscale.case import _check_memory  # before 0/*.json is read into memory
-
-    try:
+    try:  # before 0/*.json is read into memory
         _check_memory(count, nodes, 0)
     except InputError as error:
         raise InputError(f"{IN_FILE}:particle_data number_particles",
@@ -683,8 +685,6 @@ class ParScaleWriter:
 
     def __init__(self, parscale_case: "ParScaleCase", output: str | Path | None = None, *,
                  overwrite: bool = False, extras: bool = False):
-        from parscale.output import ResultSet
-
         self.case = parscale_case
         target = Path(output) if output is not None else parscale_case.folder
         in_place = target.resolve() == parscale_case.folder.resolve() \
@@ -721,8 +721,6 @@ class ParScaleWriter:
 
     def write(self, index: int, time: float, solver) -> None:
         """The output folder of ``time`` (called by :func:`parscale.case.simulate`)."""
-        from parscale import jsonfast
-
         case, name = self.case, self.case.equation
         if not case.write_json:
             return
@@ -794,9 +792,6 @@ def volume_average_series(parscale_case: "ParScaleCase") -> tuple[np.ndarray, np
     evolves as one particle with the group's mean initial profile and mean surface data. One
     representative per group, stepped at timeStep with the exponential integrator's exact
     propagator (the only integrator a run that stepped output to output has)."""
-    from parscale.particles import Particles
-    from parscale.solver import ParticleHeatSolver
-
     case = parscale_case.case
     surface = case.surface_data()
     count = case.count

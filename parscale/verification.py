@@ -9,10 +9,10 @@ import numpy as np
 from parscale.particles import Particles
 from parscale.solver import ParticleHeatSolver
 from pyutils.analytical import sphere_cooling_theta
+from pyutils.paper_reference import paper_values
 
-# paper Table 6
-TABLE6 = dict(heat_capacity=300.0, density=1000.0, conductivity=1.0, alpha=100.0, radius=5e-3,
-              initial_temperature=800.0, fluid_temperature=300.0, times=[2.0, 5.0, 8.0, 10.0])
+#: paper Table 6 (Appendix 3), from pyutils/data/forgber2017.toml
+TABLE6 = paper_values("table6", source=False)
 ERROR_DEFINITION = ("mean over all nodes and the times t = 2, 5, 8, 10 s of |T - T_exact| / "
                     "T_exact (T in K), as ParScale's average relative error")
 

@@ -17,18 +17,16 @@ import math
 
 import numpy as np
 
-from pyutils.validation import positive
+from pyutils.validation import choice, positive
 
 
 def decay_rate(biot: float, morphology: float, exponent: str = "paper") -> float:
     """m in theta ~ exp(+-m y*): Bi g* (Eq. 31 as printed) or sqrt(Bi g*) (exact, Eq. 30)."""
-    if biot < 0 or morphology < 0:
-        raise ValueError(f"biot = {biot} and morphology = {morphology} must be >= 0")
-    if exponent == "paper":
+    positive("biot", biot, allow_zero=True)
+    positive("morphology", morphology, allow_zero=True)
+    if choice("exponent", exponent, ("paper", "exact")) == "paper":
         return biot * morphology
-    if exponent == "exact":
-        return math.sqrt(biot * morphology)
-    raise ValueError(f"exponent = {exponent!r} is not 'paper' or 'exact'")
+    return math.sqrt(biot * morphology)
 
 
 def fin_profile(y_star, biot: float, morphology: float, height_star: float, theta_bottom: float,

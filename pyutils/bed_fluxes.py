@@ -65,6 +65,8 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
+from pyutils.validation import choice
+
 
 # ------------------------------------------------------------------------------- contacts
 @dataclasses.dataclass
@@ -153,8 +155,7 @@ def contact_mask(contacts: Contacts, positions, region, rule: str = "both_in_reg
     boolean per particle, where given: e.g. not a wall or held particle), so that held
     particles of A and C never conduct into the sum; ``midpoint``: the contact midpoint
     x_i + (x_j - x_i)/2 lies in ``region`` (held-free contacts at B's edges count)."""
-    if rule not in CONTACT_RULES:
-        raise ValueError(f"rule = {rule!r} is not one of {', '.join(CONTACT_RULES)}")
+    choice("rule", rule, CONTACT_RULES)
     x = np.asarray(positions, float)
     if rule == "midpoint":
         midpoint_y = x[contacts.first, 1] + 0.5 * contacts.separation[:, 1]

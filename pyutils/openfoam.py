@@ -18,6 +18,8 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from pyutils.validation import integer
+
 #: Where the Debian package keeps etc/controlDict.
 DEFAULT_PROJECT_DIR = "/usr/share/openfoam"
 #: The OpenFOAM case templates under version control (openfoam_cases/ beside the packages).
@@ -157,8 +159,7 @@ def run_allrun(case: str | os.PathLike, nprocs: int = 1, timeout: float | None =
     running (the newest log) and the last time step it reached.
     """
     case = Path(case)
-    if not isinstance(nprocs, int) or isinstance(nprocs, bool) or nprocs < 1:
-        raise ValueError(f"nprocs must be a positive integer, got {nprocs!r}")
+    integer("nprocs", nprocs, 1)
     env = environment()
     command = ["./Allrun"] + (["-np", str(nprocs)] if nprocs > 1 else [])
     with tempfile.TemporaryFile("w+") as stdout, tempfile.TemporaryFile("w+") as stderr:

@@ -17,7 +17,11 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 from coupling.bed import CoupledBed, CouplingOptions
 from coupling.fluid import (FluidColumn, amplification_factor, couple_interval,
@@ -124,11 +128,6 @@ def exchange_stability(directory: Path, *, points: int = 17, intervals: int = 30
 
 
 def _stability_chart(path: Path, data: dict) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     x, r = np.asarray(data["x"]), np.asarray(data["r"])
     figure, axes = plt.subplots(2, 2, figsize=(10, 9), sharex=True, sharey=True)
     axes = axes.ravel()
@@ -418,11 +417,6 @@ def openfoam_check(directory: Path, result: dict, state: dict, case, *, interval
 
 
 def _bed_chart(path: Path, data: dict) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     results = data["results"]
     figure, axes = plt.subplots(1, 3, figsize=(15, 4.4))
     styles = {"fixed": ("k", "o", "fixed T_f (paper)"),

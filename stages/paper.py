@@ -20,6 +20,7 @@ and whether it agrees; grids live in ``coupling/grids/`` and run through
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 from pathlib import Path
@@ -32,9 +33,12 @@ import numpy as np  # noqa: E402
 
 from coupling.sweep import GRIDS, load_grid, run_sweep  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
+from pyutils.paper_reference import paper_values  # noqa: E402
 
-CRITICAL_VOLUME_FRACTION = 0.613
-EXPONENT_A, EXPONENT_B = 1.0 / 3.0, 7.0 / 5.0
+#: Fig. 15's rescaling (Sect. 4.5): phi_c = 0.613, a = 1/3, b = 7/5 (pyutils/data/forgber2017.toml)
+CRITICAL_VOLUME_FRACTION, EXPONENT_A, EXPONENT_B = (
+    paper_values("fig15_rescaling")[key]
+    for key in ("critical_volume_fraction", "exponent_a", "exponent_b"))
 
 
 def _rows(points, results):
@@ -135,7 +139,6 @@ def _box_slopes(sweeps) -> dict:
     """{(phi, lateral): slope of q_cond from gamma_dot = 1e-3 to 1e-2} at Pe = 0.01, Bi = 1e-4
     from every stored Fig. 9 point (grids fig9, fig9_stiff, at 4 x 4 and 8 x 8 d_p): how far a
     slope measured on the small box can be trusted."""
-    import json
 
     flux = {}
     for folder in ("fig9", "fig9_stiff"):

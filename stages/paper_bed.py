@@ -45,15 +45,20 @@ from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
 from stages.paper import point_cpu  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
+from pyutils.paper_reference import paper_values  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
                "fig14d_paper", "fig12_paper", "fig15_paper", "fig56_paper")
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
-PAPER_MORPHOLOGY = {"Fig. 5": (0.01, 1e-4, 1500.0), "Fig. 6": (100.0, 2.0, 0.5)}
+PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"]) for label, table
+                    in (("Fig. 5", paper_values("fig5")), ("Fig. 6", paper_values("fig6")))}
 #: Fig. 15's rescaling (Sect. 4.5); the axes are not printed in the paper: assumed
 #: x = gamma_dot / |phi - phi_c|^b, y = (q_cond/q_s) / |phi - phi_c|^a (Chialvo et al.'s form)
-CRITICAL_VOLUME_FRACTION, EXPONENT_A, EXPONENT_B = 0.613, 1.0 / 3.0, 7.0 / 5.0
+#: (phi_c = 0.613, a = 1/3, b = 7/5: pyutils/data/forgber2017.toml, [fig15_rescaling])
+CRITICAL_VOLUME_FRACTION, EXPONENT_A, EXPONENT_B = (
+    paper_values("fig15_rescaling")[key]
+    for key in ("critical_volume_fraction", "exponent_a", "exponent_b"))
 REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "coupling" / "reference_runs"
 
 

@@ -10,6 +10,7 @@ A one-off experiment run by hand, not a stage of ./Allrun (not in stages.allrun.
 finding is quoted in liggghts/README.md ("Which of the two, measured"). Moved here from
 liggghts/ (issue 11) because it writes results/, which library packages never do.
 """
+import argparse
 import json
 import math
 import sys
@@ -44,7 +45,6 @@ def main(strain: float, budget: float) -> None:
 
 @main_wrapper("python -m stages.rate_study_bi0")
 def _cli(argv: list[str] | None = None) -> int:
-    import argparse
 
     parser = argparse.ArgumentParser(prog="python -m stages.rate_study_bi0",
                                      allow_abbrev=False, description=__doc__.splitlines()[0])

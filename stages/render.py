@@ -30,7 +30,7 @@ def render_bed(snapshot_path: str | os.PathLike, image_path: str | os.PathLike, 
                cut_fraction: float = 0.5, window=(900, 900)) -> Path:
     """Draw the snapshot into ``image_path`` (PNG, written atomically)."""
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
-    import pyvista as pv
+    import pyvista as pv  # why: VTK 9.7; never beside Debian's LIGGGHTS (VTK 9.1)
 
     data = np.load(snapshot_path)
     positions, radii = data["positions"], data["radii"]

@@ -6,7 +6,7 @@ Nusselt number with an estimated discretisation error (Richardson extrapolation)
 model (parscale.cooling_curve, checked against the exact series of pyutils.analytical) with Bi
 from (i) the CFD's own Nu and (ii) each correlation of pyutils.correlations, against the CFD's
 volume-averaged solid temperature. The paper's Bi values for Nikrityuk's DNS and its 2 %-5 %
-statement are drawn on the charts as data (openfoam_cases/sphere_cht/reference/forgber2017.json).
+statement are drawn on the charts as data (pyutils/data/forgber2017.toml, [sphere_cht]).
 
 Quick mode: Re = 10 only, mesh levels 1-3 (a few minutes). Full mode: the Fig. 2 set
 (Re = 1, 10, 50, 100; lambda_p/lambda_f = 7; Pr = 0.7) and the Fig. 3 set (Pr = 4.3,
@@ -21,21 +21,28 @@ measure of the paper's "2 %-5 %".
 """
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import time
 from pathlib import Path
 
-import numpy as np
+import matplotlib
 
-import parscale
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import parscale  # noqa: E402
 from parscale import Particles, ParticleHeatSolver
 from pyutils import sphere_cht
 from pyutils.correlations import CORRELATIONS
 from pyutils.io import claim_folder, save_figure_atomic, write_json_atomic
+from pyutils.paper_reference import PAPER_FILE, paper_values
 from stages import plans, sphere_cht_pictures
 
-REFERENCE = sphere_cht.TEMPLATE / "reference" / "forgber2017.json"
+#: the paper's values of Sect. 3.2 (its [sphere_cht] table)
+REFERENCE = PAPER_FILE
 
 _PLANS = plans.load("sphere_cht")  # stages/plans/sphere_cht.toml
 #: name -> (title, SphereChtParameters keyword arguments)
@@ -101,7 +108,7 @@ def one_d_transient(fourier: np.ndarray, biot: np.ndarray) -> np.ndarray:
 
 
 def _reference() -> dict:
-    return json.loads(REFERENCE.read_text())
+    return paper_values("sphere_cht")
 
 
 def _paper_biot(reference: dict, parameters) -> float | None:
@@ -246,11 +253,6 @@ def geometry_study(directory: Path, progress=print, wedge_runs: list[dict] | Non
 
 # ----- charts -------------------------------------------------------------------------------
 def _chart_cooling(path: Path, title: str, comparison: dict, reference: dict):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(7, 7.5), sharex=True,
                                          gridspec_kw={"height_ratios": [3, 2]})
     fourier, cfd = comparison["fourier"], comparison["cfd"]
@@ -283,8 +285,6 @@ def _chart_cooling(path: Path, title: str, comparison: dict, reference: dict):
 
 
 def _chart_histories(path: Path, finest: dict):
-    import matplotlib.pyplot as plt
-
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
     for name, result in finest.items():
         series = result["series"]
@@ -305,11 +305,6 @@ def _chart_histories(path: Path, finest: dict):
 
 
 def _chart_cost(path: Path, studies: dict, geometry: dict | None = None):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     figure, axis = plt.subplots(figsize=(6.5, 4.5))
     colours = {}
     for name, study in studies.items():
@@ -335,8 +330,6 @@ def _chart_cost(path: Path, studies: dict, geometry: dict | None = None):
 
 
 def _chart_profiles(path: Path, profiles: dict):
-    import matplotlib.pyplot as plt
-
     figure, axis = plt.subplots(figsize=(6.5, 4.5))
     for label, profile in profiles.items():
         axis.plot(profile["angle"], np.asarray(profile["theta"]) / np.mean(profile["theta"]),
@@ -461,7 +454,7 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
         "v1912: axisymmetric wedge, steady simpleFoam flow frozen into chtMultiRegionFoam "
         "(`openfoam_cases/sphere_cht`). Our CFD is the resolved reference: the paper gives no "
         "DNS numbers beyond the Bi values of its Fig. 2/3 captions, drawn here as data "
-        "(`openfoam_cases/sphere_cht/reference/forgber2017.json`). Deviations are "
+        "(`pyutils/data/forgber2017.toml`, `[sphere_cht]`). Deviations are "
         "|θ_1D − θ_CFD| in % of θ0, up to Fo = 1; the 1-D model is `parscale.cooling_curve`.",
         "",
         "### Steady Nusselt number and discretisation error",
@@ -581,7 +574,6 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m stages.sphere_cht --geometry-study DIR [--reuse]``: the 3-D vs wedge
     part of the full mode alone (Re = 10: wedge levels 1-3 and the 3-D case), written to
     DIR/geometry_study.json and DIR/wall_time_vs_error_geometry.png."""
-    import argparse
 
     parser = argparse.ArgumentParser(prog="python -m stages.sphere_cht", allow_abbrev=False)
     parser.add_argument("--geometry-study", metavar="DIR", required=True, type=Path)

@@ -15,7 +15,7 @@ from pyutils.sphere_cht.post import _theta_cells
 def _meridional(path) -> "pyvista.PolyData":
     """The wedge cut by its mid-plane z = 0, mirrored about the axis: a full (x, r) section,
     with point data theta, rotated so that the flow runs vertically downwards."""
-    import pyvista as pv
+    import pyvista as pv  # why: VTK 9.7; never beside Debian's LIGGGHTS (VTK 9.1)
 
     mesh = pv.read(path)
     mesh.cell_data["theta"] = _theta_cells(mesh)
@@ -37,7 +37,7 @@ def render_temperature(vtk: dict, path: str | os.PathLike, title: str, extent: f
 
 
 def _render(vtk: dict, path: Path, title: str, extent: float, levels: int) -> Path:
-    import pyvista as pv
+    import pyvista as pv  # why: VTK 9.7; never beside Debian's LIGGGHTS (VTK 9.1)
 
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     fluid = _meridional(vtk["fluid"][0])

@@ -6,7 +6,7 @@ import os
 import shutil
 from pathlib import Path
 
-from pyutils.io import adopt_folder, claim_folder
+from pyutils.io import adopt_folder, claim_folder, write_json_atomic
 from pyutils.openfoam import CASES, generated_case
 from pyutils.sphere_cht.mesh import blockmesh_entries, blockmesh_entries_3d, mesh_counts
 from pyutils.sphere_cht.parameters import (DIAMETER, FLUID_DENSITY, FLUID_HEAT_CAPACITY,
@@ -27,6 +27,7 @@ _RUN_OUTPUTS = ("0", "processor*", "postProcessing", "VTK", "log.*", "polyMesh",
 
 def _set(path: Path, entries: dict) -> None:
     """Rewrite entries of one OpenFOAM dictionary with PyFoam; keys are '/'-separated paths."""
+    # why: PyFoam (~0.3 s to import) only when a case is written, not at CLI start-up
     from PyFoam.RunDictionary.ParsedParameterFile import ParsedParameterFile
 
     dictionary = ParsedParameterFile(str(path))
@@ -101,7 +102,6 @@ def generate_case(parameters: SphereChtParameters, directory: str | os.PathLike,
     _set(directory / "system" / "fvSolution",
          {"PIMPLE/nOuterCorrectors": parameters.outer_correctors})
     counts = mesh_counts(parameters)
-    from pyutils.io import write_json_atomic
 
     write_json_atomic(directory / "parameters.json", {
         "parameters": parameters.as_dict(),

@@ -1,6 +1,7 @@
 """``python -m pyutils.sphere_cht``: generate (and optionally run) one case."""
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import sys
@@ -15,7 +16,6 @@ from pyutils.sphere_cht.run import run_case
 def main(argv: list[str] | None = None) -> int:
     """``python -m pyutils.sphere_cht DIR [--reynolds ...] [--run [-np N]] [--force]``: generate a
     case (and optionally run and check it, printing the steady Nu, Bi and energy balance)."""
-    import argparse
 
     parser = argparse.ArgumentParser(prog="python -m pyutils.sphere_cht", allow_abbrev=False,
                                      description=main.__doc__.splitlines()[0])

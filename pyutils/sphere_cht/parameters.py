@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from pyutils.sphere_cht.mesh import mesh_counts
+from pyutils.validation import choice, in_range, integer
 
 
 #: Scales of the generated case (SI): d_p = 1 m, U_inf = 1 m/s, rho_f = 1 kg/m^3.
@@ -114,22 +115,18 @@ class SphereChtParameters:
             object.__setattr__(self, "outer_correctors", default_outer_correctors(self))
 
     def validate(self) -> None:
-        """Raise ValueError naming the first field outside its allowed range."""
-        if self.geometry not in GEOMETRIES:
-            raise ValueError(f"geometry must be one of {GEOMETRIES}, got {self.geometry!r}")
+        """Raise ValueError (:class:`pyutils.validation.ValidationError`) naming the first
+        field outside its allowed range."""
+        choice("geometry", self.geometry, GEOMETRIES)
         for name, (low, high) in self.RANGES.items():
             value = getattr(self, name)
             if value is None and name in ("domain_radius", "upstream_length", "downstream_length",
                                           "outer_correctors"):
                 continue
-            if name in ("mesh_level", "outer_correctors") and (isinstance(value, bool) or not isinstance(value, (int, np.integer))):
-                raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}") from None
-            if not (math.isfinite(number) and low <= number <= high):
-                raise ValueError(f"{name} must be in [{low}, {high}], got {value!r}")
+            if name in ("mesh_level", "outer_correctors"):
+                integer(name, value, low, high)
+            else:
+                in_range(name, value, low, high)
         if self.fourier_step > self.fourier_end:
             raise ValueError(f"fourier_step must be <= fourier_end ({self.fourier_end}), "
                              f"got {self.fourier_step}")

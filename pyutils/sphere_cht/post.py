@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -147,7 +148,6 @@ def max_deviation(series: dict, biot: float, fourier_max: float = 1.0) -> dict:
 def export_vtk(case: str | os.PathLike, time: float) -> dict:
     """foamToVTK of T in both regions at the written time nearest ``time`` [s]; returns
     {region: (internal .vtu, {patch: .vtp})} and the time exported."""
-    import subprocess
 
     case = Path(case)
     times = sorted((float(entry.name), entry.name) for entry in case.iterdir()
@@ -184,7 +184,7 @@ def surface_profile(vtk: dict) -> dict:
     hot_spot_axial is the axial position of the hottest solid cell over R: 0 for a spherically
     symmetric profile, > 0 when the maximum is shifted towards the rear stagnation point.
     """
-    import pyvista as pv
+    import pyvista as pv  # why: VTK 9.7; never beside Debian's LIGGGHTS (VTK 9.1)
 
     surface = pv.read(vtk["solid"][1]["solid_to_fluid"])
     centres = surface.cell_centers().points

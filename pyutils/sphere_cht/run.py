@@ -2,10 +2,13 @@
 check of the fluid/solid coupling iterations and the rerun with more of them."""
 from __future__ import annotations
 
+import dataclasses as _dataclasses
 import json
 import math
 import os
 import re
+import subprocess
+import time as clock
 from pathlib import Path
 
 import numpy as np
@@ -66,8 +69,6 @@ def run_case(parameters: SphereChtParameters, directory: str | os.PathLike, npro
     Raises :class:`pyutils.openfoam.OpenFOAMError` naming the solver and time step when a step
     fails, diverges or does not converge; then no results.json exists in ``directory``.
     """
-    import time as clock
-
     directory = generate_case(parameters, directory, force=force)
     return run_generated_case(parameters, directory, nprocs=nprocs, timeout=timeout,
                               coupling_tolerance=coupling_tolerance, progress=progress)
@@ -88,8 +89,6 @@ def run_generated_case(parameters: SphereChtParameters, directory: str | os.Path
     the measured contraction rate says is missing (at most ``coupling_attempts`` runs in all;
     then OpenFOAMError). ``coupling_tolerance=None`` accepts any mismatch (for studies of it).
     """
-    import dataclasses as _dataclasses
-    import subprocess
 
     directory = Path(directory)
     attempts = []
@@ -133,8 +132,6 @@ def run_generated_case(parameters: SphereChtParameters, directory: str | os.Path
 
 def _run_once(parameters: SphereChtParameters, directory: Path, nprocs: int,
               timeout: float | None, progress=None) -> dict:
-    import time as clock
-
     (directory / "results.json").unlink(missing_ok=True)
     started = clock.perf_counter()
     openfoam.run_allrun(directory, nprocs=nprocs, timeout=timeout, progress=progress)

@@ -20,7 +20,7 @@ def _cli(*arguments):
 @pytest.mark.parametrize("arguments, message", [
     (("--settle", "-1", "--average", "0"), "--settle = -1 is outside the allowed range [0, inf)"),
     (("--settle", "1", "--average", "0"), "--average = 0 is outside the allowed range (0, inf)"),
-    (("--average", "nan"), "--average = nan is outside"),
+    (("--average", "nan"), "--average = nan is not finite: the allowed range is (0, inf)"),
     (("--sett", "1"), "unrecognized arguments: --sett"),  # no abbreviations
 ])
 def test_bad_strains_are_refused_before_any_run(tmp_path, arguments, message):

@@ -49,7 +49,7 @@ def test_generator_replaces_only_its_own_case_and_only_with_force(tmp_path):
     assert json.loads((case / "parameters.json").read_text())["parameters"]["reynolds"] == 20
     assert not (case / "stale.txt").exists()
     bad = _cli(tmp_path / "x", "--reynolds", "1e4")
-    assert bad.returncode == 2 and "reynolds must be in [0.1, 300.0]" in bad.stderr
+    assert bad.returncode == 2 and "reynolds = 10000 is outside the allowed range [0.1, 300]" in bad.stderr
     assert _cli(tmp_path / "x", "--reyn", "10").returncode == 2  # no abbreviations
     assert not (tmp_path / "x").exists()
 

@@ -83,11 +83,12 @@ def test_table_3_boundary_conditions(tmp_path):
 
 
 @pytest.mark.parametrize("field, value, message", [
-    ("reynolds", 0.0, r"reynolds must be in \[0.1, 300.0\], got 0.0"),
-    ("prandtl", -1.0, r"prandtl must be in \[0.1, 100.0\]"),
-    ("conductivity_ratio", float("nan"), r"conductivity_ratio must be in"),
-    ("mesh_level", 2.5, r"mesh_level must be an integer in \[1, 6\]"),
-    ("fourier_end", 50.0, r"fourier_end must be in \[0.001, 20.0\]"),
+    ("reynolds", 0.0, r"reynolds = 0 is outside the allowed range \[0.1, 300\]"),
+    ("prandtl", -1.0, r"prandtl = -1 is outside the allowed range \[0.1, 100\]"),
+    ("conductivity_ratio", float("nan"), r"conductivity_ratio = nan is not finite"),
+    ("mesh_level", 2.5, r"mesh_level = 2.5 is not an integer: the allowed range is an integer "
+                        r"in \[1, 6\]"),
+    ("fourier_end", 50.0, r"fourier_end = 50 is outside the allowed range \[0.001, 20\]"),
 ])
 def test_bad_input_is_refused_before_any_solver(tmp_path, field, value, message):
     with pytest.raises(ValueError, match=message):

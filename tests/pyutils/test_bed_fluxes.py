@@ -64,7 +64,8 @@ def test_a_held_neighbour_counts_only_under_the_midpoint_rule():
     T_free = np.array([280.0, 300.0, 320.0])
     assert np.array_equal(bf.conductive_flux(contacts, x, T_free, 1.0, region, 25.0, free=free),
                           np.zeros(3))
-    with pytest.raises(ValueError, match="rule = 'centre' is not one of both_in_region, midpoint"):
+    with pytest.raises(ValueError, match="rule = 'centre' is not one of the allowed values "
+                                         "'both_in_region', 'midpoint'"):
         bf.conductive_flux(contacts, x, T, 1.0, region, 25.0, rule="centre")
 
 
