@@ -190,18 +190,14 @@ def amplification_factor(scheme: str, dimensionless_time_step, capacity_ratio,
     """
     x = np.asarray(dimensionless_time_step, dtype=float)
     r = np.asarray(capacity_ratio, dtype=float)
-    if particle == "explicit":
+    if choice("particle", particle, ("implicit", "explicit")) == "explicit":
         particle_response = x  # particle change per unit (T_f - T_p) seen
-    elif particle == "implicit":
+    else:
         particle_response = x / (1.0 + x)
-    else:
-        raise ValueError(f"particle = {particle!r} is not 'implicit' or 'explicit'")
-    if scheme == "explicit":
+    if choice("scheme", scheme, EXCHANGES) == "explicit":
         seen = 1.0  # (T_f seen - T_p^n) / (T_f^n - T_p^n)
-    elif scheme == "semi_implicit":
-        seen = 1.0 / (1.0 + x / r)
     else:
-        raise ValueError(f"scheme = {scheme!r} is not one of {EXCHANGES}")
+        seen = 1.0 / (1.0 + x / r)
     return 1.0 - particle_response * seen * (1.0 + 1.0 / r)
 
 
@@ -216,12 +212,10 @@ def explicit_stability_limit(capacity_ratio, particle: str = "implicit"):
     inf
     """
     r = np.asarray(capacity_ratio, dtype=float)
-    if particle == "explicit":
+    if choice("particle", particle, ("implicit", "explicit")) == "explicit":
         return 2.0 * r / (1.0 + r)
-    if particle == "implicit":
-        with np.errstate(divide="ignore"):
-            return np.where(r < 1.0, 2.0 * r / np.maximum(1.0 - r, 1e-300), np.inf)
-    raise ValueError(f"particle = {particle!r} is not 'implicit' or 'explicit'")
+    with np.errstate(divide="ignore"):
+        return np.where(r < 1.0, 2.0 * r / np.maximum(1.0 - r, 1e-300), np.inf)
 
 
 # ---------------------------------------------------------------------------- the model
