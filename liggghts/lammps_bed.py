@@ -37,11 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from liggghts.bed import Snapshot
 from liggghts.case import ShearedBedCase
-from liggghts.deck import initial_packing
-from liggghts.measure import reduce_snapshots
-from pyutils import bed_structure
 
 
 def _box(case: ShearedBedCase) -> tuple[float, float]:
@@ -204,6 +200,11 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
     ``heat=False``: mechanics only (no A/C clamps from Python, LAMMPS runs between samples
     in one ``run``, several times faster): the result holds the structure of the bed
     (:mod:`pyutils.bed_structure`, ``structure`` and ``ordered``), not the fluxes."""
+    # why: the LAMMPS child (.venv-lammps: numpy, no scipy) imports this module; these need scipy
+    from liggghts.bed import Snapshot
+    from liggghts.deck import initial_packing
+    from liggghts.measure import reduce_snapshots
+
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     case_file = directory / "case.json"
@@ -246,6 +247,8 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
 def _structure_only(case: ShearedBedCase, snapshots, wall: float, settle_strain: float,
                     lost: int) -> dict:
     """The result of a mechanics-only run: the structure of region B over the samples."""
+    from pyutils import bed_structure  # why: scipy; not in the LAMMPS child's .venv-lammps
+
     box = [case.box_length, case.box_height, case.box_width]
     samples = [bed_structure.snapshot_structure(snap.positions, snap.radii, box,
                                                 case.region_b_bounds, velocities=snap.velocities)
