@@ -18,8 +18,6 @@ import argparse
 import sys
 import warnings
 
-from liggghts.engine import LiggghtsInputError
-from parscale.errors import DivergenceError, InputError
 from pyutils.cli import EXIT_FAILED as EXIT_RUN
 from pyutils.cli import EXIT_REFUSED as EXIT_INPUT
 from pyutils.cli import main_wrapper
@@ -48,8 +46,9 @@ def _parser() -> argparse.ArgumentParser:
 @main_wrapper("python -m coupling")
 def main(argv=None) -> int:
     arguments = _parser().parse_args(argv)
-    # why: the deck runner (LIGGGHTS, parscale, meshio) loads after parsing (--help stays fast)
     from coupling.deck import run_case
+    from liggghts.engine import LiggghtsInputError
+    from parscale.errors import DivergenceError, InputError
 
     try:
         with warnings.catch_warnings(record=True) as caught:
