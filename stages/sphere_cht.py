@@ -6,7 +6,7 @@ Nusselt number with an estimated discretisation error (Richardson extrapolation)
 model (parscale.cooling_curve, checked against the exact series of pyutils.analytical) with Bi
 from (i) the CFD's own Nu and (ii) each correlation of pyutils.correlations, against the CFD's
 volume-averaged solid temperature. The paper's Bi values for Nikrityuk's DNS and its 2 %-5 %
-statement are drawn on the charts as data (openfoam_cases/sphere_cht/reference/forgber2017.json).
+statement are drawn on the charts as data (pyutils/data/forgber2017.toml, [sphere_cht]).
 
 Quick mode: Re = 10 only, mesh levels 1-3 (a few minutes). Full mode: the Fig. 2 set
 (Re = 1, 10, 50, 100; lambda_p/lambda_f = 7; Pr = 0.7) and the Fig. 3 set (Pr = 4.3,
@@ -21,47 +21,44 @@ measure of the paper's "2 %-5 %".
 """
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import time
 from pathlib import Path
 
-import numpy as np
+import matplotlib
 
-import parscale
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import parscale  # noqa: E402
 from parscale import Particles, ParticleHeatSolver
 from pyutils import sphere_cht
 from pyutils.correlations import CORRELATIONS
 from pyutils.io import claim_folder, save_figure_atomic, write_json_atomic
-from stages import sphere_cht_pictures
+from pyutils.paper_reference import PAPER_FILE, paper_values
+from stages import plans, sphere_cht_pictures
 
-REFERENCE = sphere_cht.TEMPLATE / "reference" / "forgber2017.json"
+#: the paper's values of Sect. 3.2 (its [sphere_cht] table)
+REFERENCE = PAPER_FILE
 
+_PLANS = plans.load("sphere_cht")  # stages/plans/sphere_cht.toml
 #: name -> (title, SphereChtParameters keyword arguments)
-PARAMETER_SETS = {
-    "fig2_re1": ("Fig. 2: Re = 1, Pr = 0.7, λp/λf = 7", dict(reynolds=1.0)),
-    "fig2_re10": ("Fig. 2: Re = 10, Pr = 0.7, λp/λf = 7", dict(reynolds=10.0)),
-    "fig2_re50": ("Fig. 2: Re = 50, Pr = 0.7, λp/λf = 7", dict(reynolds=50.0)),
-    "fig2_re100": ("Fig. 2: Re = 100, Pr = 0.7, λp/λf = 7", dict(reynolds=100.0)),
-    "fig3_re1": ("Fig. 3a: Re = 1, Pr = 4.3, λp/λf = 1.37",
-                 dict(reynolds=1.0, prandtl=4.3, conductivity_ratio=1.37, fourier_end=2.6,
-                      write_fourier=0.26)),
-    "fig3_re100": ("Fig. 3b: Re = 100, Pr = 4.3, λp/λf = 1.37",
-                   dict(reynolds=100.0, prandtl=4.3, conductivity_ratio=1.37, fourier_end=1.02,
-                        write_fourier=0.17)),
-}
-QUICK_SETS = ("fig2_re10",)
-MESH_LEVELS = (1, 2, 3)
+PARAMETER_SETS = {name: (entry["title"], dict(entry["parameters"]))
+                  for name, entry in _PLANS["sets"].items()}
+QUICK_SETS = tuple(_PLANS["quick"]["sets"])
+MESH_LEVELS = tuple(_PLANS["mesh"]["levels"])
 #: refinement ratio between mesh levels (each direction)
 REFINEMENT = math.sqrt(2.0)
 #: domain study: set -> enlarged (domain_radius, upstream_length, downstream_length), level 1
-DOMAIN_STUDY = {"fig2_re1": (32.0, 32.0, 64.0), "fig2_re100": (10.0, 10.0, 24.0),
-                "fig3_re1": (32.0, 32.0, 64.0)}
+DOMAIN_STUDY = {name: tuple(sizes) for name, sizes in _PLANS["full"]["domain_study"].items()}
 #: Fig. 3 pictures: set -> Fo
-PICTURES = {"fig3_re1": 2.6, "fig3_re100": 0.17}
+PICTURES = dict(_PLANS["full"]["pictures"])
 FOURIER_MAX = 1.0
 #: geometry study (full mode): the 3-D case's parameter set and mesh level
-GEOMETRY_STUDY = ("fig2_re10", 1)
+GEOMETRY_STUDY = (_PLANS["geometry_study"]["set"], _PLANS["geometry_study"]["mesh_level"])
 #: the 1 % target of the 1-D model with the CFD's Nu holds for Re >= this
 TARGET_REYNOLDS = 10.0
 
@@ -111,7 +108,7 @@ def one_d_transient(fourier: np.ndarray, biot: np.ndarray) -> np.ndarray:
 
 
 def _reference() -> dict:
-    return json.loads(REFERENCE.read_text())
+    return paper_values("sphere_cht")
 
 
 def _paper_biot(reference: dict, parameters) -> float | None:
@@ -256,11 +253,6 @@ def geometry_study(directory: Path, progress=print, wedge_runs: list[dict] | Non
 
 # ----- charts -------------------------------------------------------------------------------
 def _chart_cooling(path: Path, title: str, comparison: dict, reference: dict):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(7, 7.5), sharex=True,
                                          gridspec_kw={"height_ratios": [3, 2]})
     fourier, cfd = comparison["fourier"], comparison["cfd"]
@@ -293,8 +285,6 @@ def _chart_cooling(path: Path, title: str, comparison: dict, reference: dict):
 
 
 def _chart_histories(path: Path, finest: dict):
-    import matplotlib.pyplot as plt
-
     figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
     for name, result in finest.items():
         series = result["series"]
@@ -315,11 +305,6 @@ def _chart_histories(path: Path, finest: dict):
 
 
 def _chart_cost(path: Path, studies: dict, geometry: dict | None = None):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     figure, axis = plt.subplots(figsize=(6.5, 4.5))
     colours = {}
     for name, study in studies.items():
@@ -345,8 +330,6 @@ def _chart_cost(path: Path, studies: dict, geometry: dict | None = None):
 
 
 def _chart_profiles(path: Path, profiles: dict):
-    import matplotlib.pyplot as plt
-
     figure, axis = plt.subplots(figsize=(6.5, 4.5))
     for label, profile in profiles.items():
         axis.plot(profile["angle"], np.asarray(profile["theta"]) / np.mean(profile["theta"]),
@@ -363,7 +346,8 @@ def _chart_profiles(path: Path, profiles: dict):
 def run(context) -> str:
     started = time.perf_counter()
     reference = _reference()
-    names = list(PARAMETER_SETS) if context.full else list(QUICK_SETS)
+    plan = _PLANS["full" if context.full else "quick"]
+    names = list(plan["sets"])
     studies, finest, comparisons = {}, {}, {}
     for name in names:
         title, settings = PARAMETER_SETS[name]
@@ -379,8 +363,8 @@ def run(context) -> str:
         _chart_cooling(context.directory / f"cooling_{name}.png", title, comparison, reference)
 
     domain = {}
-    if context.full:
-        for name, (radius, upstream, downstream) in DOMAIN_STUDY.items():
+    if plan["domain_study"]:
+        for name, (radius, upstream, downstream) in plan["domain_study"].items():
             _, settings = PARAMETER_SETS[name]
             parameters = sphere_cht.SphereChtParameters(
                 mesh_level=1, domain_radius=radius, upstream_length=upstream,
@@ -401,7 +385,7 @@ def run(context) -> str:
 
     # pictures and surface profiles from the finest runs
     pictures, profiles = {}, {}
-    wanted = PICTURES if context.full else {"fig2_re10": 1.0}
+    wanted = plan["pictures"]
     for name, fourier in wanted.items():
         result = finest[name]
         parameters = sphere_cht.SphereChtParameters(**result["parameters"])
@@ -415,8 +399,8 @@ def run(context) -> str:
         profile = sphere_cht.surface_profile(vtk)
         profile["fourier"] = shown
         profiles[f"{name}, Fo = {shown:.2f}"] = profile
-    if context.full:
-        for name in ("fig2_re1", "fig2_re100"):
+    if plan["profiles_at_fourier_one"]:
+        for name in plan["profiles_at_fourier_one"]:
             result = finest[name]
             parameters = sphere_cht.SphereChtParameters(**result["parameters"])
             case = context.directory / "cases" / parameters.label()
@@ -426,7 +410,7 @@ def run(context) -> str:
             profiles[f"{name}, Fo = {profile['fourier']:.2f}"] = profile
 
     geometry = None
-    if context.full:
+    if plan["geometry_study"]:
         name, _ = GEOMETRY_STUDY
         geometry = geometry_study(context.directory, context.progress,
                                   wedge_runs=studies[name]["runs"])
@@ -470,7 +454,7 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
         "v1912: axisymmetric wedge, steady simpleFoam flow frozen into chtMultiRegionFoam "
         "(`openfoam_cases/sphere_cht`). Our CFD is the resolved reference: the paper gives no "
         "DNS numbers beyond the Bi values of its Fig. 2/3 captions, drawn here as data "
-        "(`openfoam_cases/sphere_cht/reference/forgber2017.json`). Deviations are "
+        "(`pyutils/data/forgber2017.toml`, `[sphere_cht]`). Deviations are "
         "|θ_1D − θ_CFD| in % of θ0, up to Fo = 1; the 1-D model is `parscale.cooling_curve`.",
         "",
         "### Steady Nusselt number and discretisation error",
@@ -590,7 +574,6 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m stages.sphere_cht --geometry-study DIR [--reuse]``: the 3-D vs wedge
     part of the full mode alone (Re = 10: wedge levels 1-3 and the 3-D case), written to
     DIR/geometry_study.json and DIR/wall_time_vs_error_geometry.png."""
-    import argparse
 
     parser = argparse.ArgumentParser(prog="python -m stages.sphere_cht", allow_abbrev=False)
     parser.add_argument("--geometry-study", metavar="DIR", required=True, type=Path)
