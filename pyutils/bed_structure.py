@@ -21,7 +21,8 @@ a region (region B: the slab y_low < y < y_high) and averaged over the sampled w
 * ``velocity_slope_over_shear_rate``: least-squares slope of u_x(y) over the particles centred
   in the region (pooled over the window), over gamma: 1 for homogeneous shear.
 
-``ordered`` is q6 > Q6_ORDERED.
+``ordered`` is q6 > Q6_ORDERED (the window's mean) or q6_max > Q6_PEAK_ORDERED (a grain that
+formed within the window).
 """
 from __future__ import annotations
 
@@ -40,6 +41,11 @@ BOND_CUTOFF = 1.2
 #: lattice start at gamma_dot = 1e-2 0.52-0.54. 0.15 is three times the random value and a
 #: quarter of the crystal's: a bed about a quarter crystalline (one grain) is flagged.
 Q6_ORDERED = 0.15
+#: a window whose largest Q6 exceeds this is ordered too: a crystal grain that grew late in the
+#: window leaves its mean under Q6_ORDERED. Measured on the paper-bed points: amorphous windows
+#: peak at 0.047-0.116; phi 0.60, gamma_dot 1e-3 on 6 x 6 d_p peaked at 0.27 (mean 0.141) with
+#: coordination 1.1 instead of 2.1-2.3 and q_cond 2.5x below an amorphous realisation.
+Q6_PEAK_ORDERED = 0.2
 #: layer periods searched for the layering amplitude, in d
 LAYER_PERIODS = (0.65, 1.25)
 _WAVENUMBERS = 2.0 * math.pi / np.linspace(LAYER_PERIODS[0], LAYER_PERIODS[1], 241)
@@ -150,7 +156,8 @@ def snapshot_structure(positions, radii, box_lengths, region, *, velocities=None
 def window_structure(samples, shear_rate: float | None = None, *,
                      threshold: float = Q6_ORDERED) -> dict:
     """Combine the samples of an averaging window into the JSON-ready metrics (module
-    docstring) and the flag ``ordered`` (mean Q6 > ``threshold``)."""
+    docstring) and the flag ``ordered`` (mean Q6 > ``threshold`` or largest Q6 >
+    :data:`Q6_PEAK_ORDERED`)."""
     samples = list(samples)
     if not samples:
         raise ValueError("window_structure needs at least one sample")
@@ -177,7 +184,8 @@ def window_structure(samples, shear_rate: float | None = None, *,
         "overlap_max": max(sample.overlap_max for sample in samples),
         "velocity_slope_over_shear_rate": slope,
         "samples": len(samples), "particles_per_sample": particles / len(samples),
-        "q6_ordered_threshold": threshold, "ordered": bool(q6.mean() > threshold),
+        "q6_ordered_threshold": threshold, "q6_peak_threshold": Q6_PEAK_ORDERED,
+        "ordered": bool(q6.mean() > threshold or q6.max() > Q6_PEAK_ORDERED),
     }
 
 

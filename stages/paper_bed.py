@@ -50,6 +50,7 @@ import numpy as np  # noqa: E402
 
 from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
+from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
 from stages.paper import point_cpu  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 from pyutils.paper_reference import paper_values  # noqa: E402
@@ -103,7 +104,9 @@ def _row(point, result) -> dict:
             "coordination": structure.get("coordination", math.nan),
             "overlap": structure.get("overlap_mean", math.nan),
             "velocity_slope": structure.get("velocity_slope_over_shear_rate", math.nan),
-            "ordered": bool(result.get("ordered", False)),
+            # points stored before the peak rule of pyutils.bed_structure are judged by it too
+            "ordered": bool(result.get("ordered", False))
+            or structure.get("q6_max", 0.0) > Q6_PEAK_ORDERED,
             "settle_strain": point.settle_strain, "average_strain": point.average_strain,
             "cpu_s": point_cpu(result),
             "residual": result["energy_ledger"]["relative_residual"],

@@ -73,3 +73,21 @@ def test_velocity_slope_and_window_combination():
     assert empty["q6"] == 0.0 and empty["coordination"] == 0.0 and not empty["ordered"]
     with pytest.raises(ValueError, match="at least one sample"):
         window_structure([])
+
+
+def test_a_grain_late_in_the_window_flags_it_ordered():
+    """Mean Q6 under Q6_ORDERED but one snapshot past Q6_PEAK_ORDERED (a grain grown late, as
+    phi 0.60 at gamma_dot 1e-3 on 6 x 6 d_p did: mean 0.141, peak 0.27) is ordered; a window
+    of random packings peaking at 0.12 is not."""
+    import dataclasses
+
+    from pyutils.bed_structure import Q6_ORDERED, Q6_PEAK_ORDERED
+
+    positions, side = fcc(3)
+    base = snapshot_structure(positions, 0.5, [side] * 3, (0.5, side - 0.5),
+                              periodic=(True, True, True))
+    late = [dataclasses.replace(base, q6=q) for q in (0.06, 0.08, 0.1, 0.27)]
+    assert np.mean([s.q6 for s in late]) < Q6_ORDERED < Q6_PEAK_ORDERED < 0.27
+    assert window_structure(late)["ordered"] is True
+    calm = [dataclasses.replace(base, q6=q) for q in (0.05, 0.07, 0.12, 0.09)]
+    assert window_structure(calm)["ordered"] is False
