@@ -240,12 +240,24 @@ def translated_lines(script: DeckScript, fix_id_callback: str | None = None) -> 
 
 def preflight_lines(script: DeckScript) -> list[str]:
     """The script for LIGGGHTS' own syntax check in a child process: the coupling fix left
-    out (the binary has no callback) and every run as 'run 0' (no stepping)."""
-    lines = []
+    out (the binary has no callback) and every run as 'run 0' (no stepping). After a run that
+    follows an insertion fix (``fix ... insert/pack``, ``insert/stream``, ...) the check stops:
+    with 'run 0' no atom is inserted, and a later command that needs the atoms (``velocity all
+    set``, ``group ... region``) would be refused although the script is sound; errors there
+    are named by the running deck's supervisor (``python -m coupling run``) instead."""
+    lines, inserting = [], False
     for command in script.commands:
         if command is script.couple:
             continue
-        lines.append("run 0" if command.tokens[0] == "run" else command.text)
+        tokens = command.tokens
+        if tokens[0] == "fix" and len(tokens) > 3 and tokens[3].startswith("insert/"):
+            inserting = True
+        if tokens[0] == "run":
+            lines.append("run 0")
+            if inserting:
+                break
+            continue
+        lines.append(command.text)
     return lines
 
 

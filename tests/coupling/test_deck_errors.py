@@ -105,3 +105,25 @@ def test_what_ended_the_worker(tmp_path):
         "coupling exchanges)", True)
     progress.write_text(json.dumps({"line": 30, "command": "run 100", "exchanges": 0}))
     assert _liggghts_death(tmp_path, progress, "in.deck", 1)[1] is True
+
+
+def test_preflight_stops_after_the_run_that_inserts(tmp_path):
+    """'run 0' inserts no atoms: after the first run that follows an insertion fix the
+    pre-flight stops, so a later 'velocity all set' is not refused (the running deck's
+    supervisor names errors there); a script without insertion is checked to its end."""
+    from coupling import pascal_case as pc
+
+    script = tmp_path / "in.liggghts"
+    heat = ("fix cp all property/global thermalCapacity peratomtype 1000\n"
+            "fix heat all heat/gran initial_temperature 300")
+    script.write_text(f"atom_style sphere\nfix ins all insert/pack seed 1 region box\n{heat}\n"
+                      "fix pc all couple/pascal couple_every 10\nrun 100\n"
+                      "velocity all set 0 0 0\nrun 200\n")
+    lines = pc.preflight_lines(pc.read_script(script))
+    assert lines == ["atom_style sphere", "fix ins all insert/pack seed 1 region box",
+                     *heat.split("\n"), "run 0"]
+    script.write_text(f"atom_style sphere\n{heat}\nfix pc all couple/pascal couple_every 10\n"
+                      "run 100\nvelocity all set 0 0 0\nrun 200\n")
+    lines = pc.preflight_lines(pc.read_script(script))
+    assert lines == ["atom_style sphere", *heat.split("\n"), "run 0", "velocity all set 0 0 0",
+                     "run 0"]
