@@ -837,7 +837,7 @@ class CoupledDeck:
                 stream.write(f"{self.time:g} \t {float(np.mean(mean)):g} \n")
 
     def _write_vtk(self, path: Path, profiles: np.ndarray, mean: np.ndarray) -> None:
-        import meshio
+        import meshio  # only when VTK output is asked for (its import costs ~0.3 s at start-up)
 
         local = self._local_of_row
         points = np.array(self._atoms.atom("x")[local])

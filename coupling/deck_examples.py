@@ -14,6 +14,7 @@ spheres, short runs.
 """
 from __future__ import annotations
 
+import os
 import shutil
 import time
 from pathlib import Path
@@ -63,7 +64,6 @@ def _uncoupled_seconds(case: Path, variables: dict) -> tuple[float, int]:
     after = lines
     engine = Liggghts(screen=True, arguments=["-screen", str(case / "log.uncoupled")])
     try:
-        import os
         cwd = os.getcwd()
         os.chdir(case)
         try:

@@ -77,6 +77,9 @@ PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"])
 CRITICAL_VOLUME_FRACTION, EXPONENT_A, EXPONENT_B = (
     paper_values("fig15_rescaling")[key]
     for key in ("critical_volume_fraction", "exponent_a", "exponent_b"))
+#: the paper's statements the verdicts compare with (pyutils/data/forgber2017.toml, with sources)
+FIG9, FIG10, FIG11, FIG12, ROGNON = (paper_values(name) for name in
+                                     ("fig9", "fig10", "fig11", "fig12", "rognon"))
 REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "coupling" / "reference_runs"
 
 
@@ -188,10 +191,13 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                     decade = f"{low['gamma_dot']:g} -> {high['gamma_dot']:g}"
                     if phi == 0.58:
                         top = high["gamma_dot"] >= 0.1
-                        claim = "below 2 (intermediate regime)" if top else "2"
-                        ok = slope < 2.0 if top else abs(slope - 2.0) <= max(3 * error, 0.3)
+                        paper = FIG9["slope_panel_a"]
+                        claim = f"below {paper:g} (intermediate regime)" if top else f"{paper:g}"
+                        ok = slope < paper if top else abs(slope - paper) <= max(3 * error, 0.3)
                     else:
-                        claim, ok = "0 (flat)", abs(slope) <= max(3 * error, 0.3)
+                        paper = FIG9["slope_panel_b"]
+                        claim = f"{paper:g} (flat)"
+                        ok = abs(slope - paper) <= max(3 * error, 0.3)
                     data[f"{phi:g}/{biot:g}/{lateral}/{decade}"] = {"slope": slope,
                                                                     "standard_error": error}
                     # Eq. 10 conducts through sqrt(A_co) ~ sqrt(delta): q_cond ~ Z sqrt(delta)
@@ -294,8 +300,10 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
              "|---|---:|---:|---:|---|---|---:|---:|---|---|"]
     data = {}
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    for panel, gamma, peclet, paper in (("a", 0.01, 0.01, 1e-2), ("c", 0.01, 100.0, 1.0),
-                                        ("b*", 1e-3, 0.01, 1e-2), ("d*", 1e-3, 100.0, 1.0)):
+    low_pe, high_pe = FIG12["onset_biot_low_peclet"], FIG12["onset_biot_high_peclet"]
+    for panel, gamma, peclet, paper in (("a", 0.01, 0.01, low_pe), ("c", 0.01, 100.0, high_pe),
+                                        ("b*", 1e-3, 0.01, low_pe),
+                                        ("d*", 1e-3, 100.0, high_pe)):
         mine = [r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == peclet]
         for phi in sorted({r["phi"] for r in mine}):
             chosen = sorted((r for r in mine if r["phi"] == phi), key=lambda r: r["biot"])
@@ -409,8 +417,10 @@ def paper_onset_biot(peclet: float) -> float:
     >>> [round(paper_onset_biot(pe), 6) for pe in (0.01, 1.0, 100.0)]
     [0.01, 0.1, 1.0]
     """
-    exponent = min(max(math.log10(peclet), -2.0), 2.0)
-    return 10.0 ** (-1.0 + 0.5 * exponent)
+    low, high = math.log10(FIG12["onset_biot_low_peclet"]), \
+        math.log10(FIG12["onset_biot_high_peclet"])
+    fraction = (min(max(math.log10(peclet), -2.0), 2.0) + 2.0) / 4.0  # Pe 0.01 ... 100
+    return 10.0 ** (low + fraction * (high - low))
 
 
 def _largest_box(rows) -> list[dict]:
@@ -493,7 +503,7 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
     data = {"points": []}
     for r in usable:
         estimate = 4.0 * r["phi"] * r["diffusivity"] * r["peclet"]
-        rognon = 1e-2 * r["gamma_dot"] * r["peclet"]
+        rognon = ROGNON["convective_coefficient"] * r["gamma_dot"] * r["peclet"]
         data["points"].append({k: r[k] for k in ("phi", "gamma_dot", "peclet", "convective",
                                                  "convective_error", "diffusivity",
                                                  "diffusivity_error")}
@@ -524,7 +534,9 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
         jump = max((value[id(r)] for r in above), default=math.nan) / value[id(lowest)]
         data[f"fig{panel}"] = {"minimum_phi": lowest["phi"], "jump_above_minimum": jump,
                                "basis": basis}
-        ok = abs(lowest["phi"] - 0.58) <= 0.03 and jump >= 3
+        # within 0.03 of the paper's minimum, and at least a third of its tenfold rise
+        ok = abs(lowest["phi"] - FIG11["minimum_volume_fraction"]) <= 0.03 \
+            and jump >= FIG11["rise_above_minimum"] / 3
         verdicts.append(
             f"| Fig. {panel} (gamma_dot = {gamma:g}, Pe = 100): minimum of q_conv at phi ~ 0.58, "
             f"about 10x above it | {basis}: minimum at phi = {lowest['phi']:g}; largest above it "
@@ -544,7 +556,10 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
                                   "gamma_dot": [low["gamma_dot"], high["gamma_dot"]]}
         claim = "~1.5x larger at the softer end (lower phi)" if phi < 0.6 else \
             "little change with gamma_dot (quasi-static, as Rognon)"
-        ok = 1.1 <= ratio <= 3.0 if phi < 0.6 else 0.5 <= ratio <= 2.0
+        # the paper's 1.5x (lower phi) within a factor of 2 either way, but above 1.1; flat
+        # within a factor of 2 at the higher phi
+        softer = FIG10["softer_over_stiffer"]
+        ok = max(1.1, softer / 2) <= ratio <= 2 * softer if phi < 0.6 else 0.5 <= ratio <= 2.0
         verdicts.append(f"| Fig. 10 (phi = {phi:g}, Pe = 100): {claim} | {basis} at gamma_dot "
                         f"{high['gamma_dot']:g} / {low['gamma_dot']:g} = {ratio:.2f} | "
                         f"{'agrees' if ok else 'differs'} |")
@@ -568,7 +583,8 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
     for r in usable:
         axes[1].plot(r["peclet"], r["convective"], "o", color="C0" if r["phi"] < 0.6 else "C1")
     pe = np.array([1.0, 100.0])
-    axes[1].plot(pe, 1e-2 * 0.1 * pe, "k:", label="Rognon 1e-2 gamma_dot Pe, gamma_dot 0.1")
+    axes[1].plot(pe, ROGNON["convective_coefficient"] * 0.1 * pe, "k:",
+                 label="Rognon 1e-2 gamma_dot Pe, gamma_dot 0.1")
     axes[1].set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_conv / q_s",
                 title="Fig. 10: phi < 0.6 (blue), > 0.6 (orange)")
     for ax in axes:
