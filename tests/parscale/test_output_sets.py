@@ -256,7 +256,9 @@ def test_damaged_checkpoint_is_named_with_how_to_discard_it(tmp_path, capsys):
 
 
 def test_ctrl_c_is_one_line_exit_130_and_keeps_the_checkpoint(tmp_path):
-    case = Case.load(NATIVE_EXAMPLE).replace(time_step=0.0005)  # 20000 steps: a few seconds
+    # 40000 steps (~8 s): the 70 % left after the signal outlasts a parent descheduled on a
+    # loaded machine (at 20000 steps the child once finished before the signal arrived)
+    case = Case.load(NATIVE_EXAMPLE).replace(time_step=0.00025)
     path = tmp_path / "slow.json"
     path.write_text(json.dumps(case.to_dict()))
     output = tmp_path / "out"
