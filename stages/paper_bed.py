@@ -264,27 +264,33 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 14 on the paper's bed]({path.name})", ""], data
 
 
-def onset_biot(rows, fraction: float = 0.9) -> float:
-    """The Bi at which q_cond first falls below ``fraction`` of its low-Bi plateau (the lowest
-    Bi's value), interpolated in log Bi; NaN if it never does."""
+def _first_fall(rows, fraction: float = 0.9):
+    """The rows (sorted by Bi) on both sides of q_cond's first fall below ``fraction`` of its
+    low-Bi plateau (the lowest Bi's value), and the plateau; (None, None, plateau) if none."""
     rows = sorted(rows, key=lambda r: r["biot"])
     plateau = rows[0]["conductive"]
     for low, high in zip(rows, rows[1:]):
         if high["conductive"] < fraction * plateau:
-            a, b = math.log10(low["biot"]), math.log10(high["biot"])
-            qa, qb = math.log10(low["conductive"]), math.log10(high["conductive"])
-            target = math.log10(fraction * plateau)
-            return 10 ** (a + (b - a) * (target - qa) / (qb - qa)) if qb != qa else 10 ** b
-    return math.nan
+            return low, high, plateau
+    return None, None, plateau
+
+
+def onset_biot(rows, fraction: float = 0.9) -> float:
+    """The Bi at which q_cond first falls below ``fraction`` of its low-Bi plateau (the lowest
+    Bi's value), interpolated in log Bi; NaN if it never does."""
+    low, high, plateau = _first_fall(rows, fraction)
+    if low is None:
+        return math.nan
+    a, b = math.log10(low["biot"]), math.log10(high["biot"])
+    qa, qb = math.log10(low["conductive"]), math.log10(high["conductive"])
+    target = math.log10(fraction * plateau)
+    return 10 ** (a + (b - a) * (target - qa) / (qb - qa)) if qb != qa else 10 ** b
 
 
 def _onset_bracket(rows, fraction: float = 0.9):
     """(Bi before, Bi after) the first fall below ``fraction`` of the plateau, or None."""
-    rows = sorted(rows, key=lambda r: r["biot"])
-    for low, high in zip(rows, rows[1:]):
-        if high["conductive"] < fraction * rows[0]["conductive"]:
-            return low["biot"], high["biot"]
-    return None
+    low, high, _ = _first_fall(rows, fraction)
+    return None if low is None else (low["biot"], high["biot"])
 
 
 def figure12(rows, directory: Path) -> tuple[list[str], dict]:
