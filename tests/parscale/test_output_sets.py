@@ -256,15 +256,16 @@ def test_damaged_checkpoint_is_named_with_how_to_discard_it(tmp_path, capsys):
 
 
 def test_ctrl_c_is_one_line_exit_130_and_keeps_the_checkpoint(tmp_path):
-    # 40000 steps (~8 s): the 70 % left after the signal outlasts a parent descheduled on a
-    # loaded machine (at 20000 steps the child once finished before the signal arrived)
-    case = Case.load(NATIVE_EXAMPLE).replace(time_step=0.00025)
+    case = Case.load(NATIVE_EXAMPLE).replace(time_step=0.0005)  # 20000 steps: a few seconds
     path = tmp_path / "slow.json"
     path.write_text(json.dumps(case.to_dict()))
     output = tmp_path / "out"
+    # SIGINT as at a terminal: a suite started in the background of a non-interactive shell
+    # (CI, `./Alltest &`) inherits SIGINT ignored, and the child would rightly ignore it too
     child = subprocess.Popen([sys.executable, "-m", "parscale", "run", str(path), "-o",
                               str(output)], cwd=REPOSITORY, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
+                             stderr=subprocess.PIPE, text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     for line in child.stdout:
         if line.startswith("progress:  30 %"):  # past the output at 2 s, mid-interval
             child.send_signal(signal.SIGINT)
