@@ -92,6 +92,7 @@ def _legend(ax) -> None:
 def _row(point, result) -> dict:
     case, structure = point.case, result.get("structure", {})
     midpoint = result.get("conductive_flux_midpoint") or {}
+    diffusion = result.get("self_diffusivity") or {}  # absent in points run before D*
     return {"phi": case.volume_fraction, "gamma_dot": case.shear_rate_dimensionless,
             "peclet": case.peclet, "biot": case.biot, "lateral": case.length_ratio,
             "conductive": result["conductive_flux"]["mean"],
@@ -99,9 +100,8 @@ def _row(point, result) -> dict:
             "conductive_midpoint": midpoint.get("mean", math.nan),
             "convective": result["convective_flux"]["mean"],
             "convective_error": result["convective_flux"]["standard_error"],
-            "diffusivity": (result.get("self_diffusivity") or {}).get("value", math.nan),
-            "diffusivity_error": (result.get("self_diffusivity") or {}).get("standard_error")
-            or math.nan,
+            "diffusivity": diffusion.get("value", math.nan),
+            "diffusivity_error": diffusion.get("standard_error") or math.nan,
             "layer": case.thermal_layer_ratio,
             "q6": structure.get("q6", math.nan), "layering": structure.get("layering", math.nan),
             "coordination": structure.get("coordination", math.nan),
@@ -364,14 +364,10 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
     one curve per side of phi_c? The scatter (rms of log10 q about a quadratic fit) before and
     after rescaling."""
     biot = FIGURE15_PANELS[panel]
-    largest = {}  # one point per (phi, gamma_dot): the largest box run
-    for r in rows:
-        if not r["ordered"] and r["peclet"] == 0.01 and r["biot"] == biot \
-                and r["phi"] != CRITICAL_VOLUME_FRACTION:
-            key = (r["phi"], r["gamma_dot"])
-            if key not in largest or r["lateral"] > largest[key]["lateral"]:
-                largest[key] = r
-    usable = sorted(largest.values(), key=lambda r: (r["phi"], r["gamma_dot"]))
+    # one point per (phi, gamma_dot): the largest box that stayed amorphous
+    usable = sorted((r for r in _largest_box(rows) if r["peclet"] == 0.01 and r["biot"] == biot
+                     and r["phi"] != CRITICAL_VOLUME_FRACTION),
+                    key=lambda r: (r["phi"], r["gamma_dot"]))
     lines = [f"#### Fig. 15{panel}: rescaled q_cond (Bi = {biot:g}, Pe = 0.01)", "",
              "x = gamma_dot / |phi - phi_c|^b, y = (q_cond/q_s) / |phi - phi_c|^a with a = 1/3, "
              "b = 7/5, phi_c = 0.613 (the paper gives the exponents, not the axes: assumed). "
