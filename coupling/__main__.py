@@ -110,6 +110,11 @@ def _output_folder(arguments) -> Path:
 
 def _supervise(arguments, argv: list[str]) -> int:
     """Run the worker (under mpirun for --ranks > 1) and explain a death by LIGGGHTS."""
+    from pyutils.io import exclusive
+    output = _output_folder(arguments)
+    if output.is_dir():  # another run writing there: refused before anything starts
+        with exclusive(output, inside=True):  # (the worker takes the lock for the run)
+            pass
     command = [sys.executable, "-m", "coupling", *argv, "--worker"]
     if arguments.ranks > 1:
         if shutil.which("mpirun") is None:
@@ -131,15 +136,20 @@ def _supervise(arguments, argv: list[str]) -> int:
     if code == 0:
         return 0
     from coupling.deck import PROGRESS, STATUS, write_status
-    output = _output_folder(arguments)
+    from pyutils.io import FolderBusy, exclusive
     try:
         status = json.loads((output / STATUS).read_text())["status"]
     except (OSError, ValueError, KeyError, TypeError):
         status = None
     if status != "running":  # the worker said what happened (or never started a run)
         return code if code in (EXIT_RUN, EXIT_INPUT, 130) else EXIT_RUN
-    message, inside_run = _liggghts_death(output, output / PROGRESS, arguments.input, code)
-    write_status(output, "failed", message)
+    try:
+        with exclusive(output, inside=True):  # "running" and unlocked: the worker died in it
+            message, inside_run = _liggghts_death(output, output / PROGRESS, arguments.input,
+                                                  code)
+            write_status(output, "failed", message)
+    except FolderBusy:  # "running" is another run's (it took the folder first): not ours
+        return code if code in (EXIT_RUN, EXIT_INPUT, 130) else EXIT_RUN
     print(f"error: {message}; the output in {output} is incomplete (coupling_status.json: "
           f"failed, no coupling_summary.json)", file=sys.stderr)
     return EXIT_RUN if inside_run else EXIT_INPUT

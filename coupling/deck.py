@@ -58,7 +58,7 @@ from liggghts.engine import Liggghts, LiggghtsInputError, preflight
 from parscale import ParticleHeatSolver, Particles
 from parscale import kernels as parscale_kernels
 from parscale.grid import SCHEMES
-from pyutils.io import write_json_atomic, write_text_atomic
+from pyutils.io import FolderBusy, hold_folder, write_json_atomic, write_text_atomic
 
 INTEGRATORS = ("crank_nicolson", "backward_euler", "exponential")
 #: parscale's multi-threaded step (numba threads above parscale.kernels.PARALLEL_BYTES) called
@@ -209,6 +209,7 @@ class CoupledDeck:
         self._initial = dict(self.particles.initial or {})
         self._used_initial: set[int] = set()
         self.engine: Liggghts | None = None
+        self._lock = None  # the output folder's lock (rank 0, while running)
 
     @classmethod
     def from_case(cls, case_dir: str | os.PathLike, script: str = pc.DEFAULT_SCRIPT, *,
@@ -244,15 +245,22 @@ class CoupledDeck:
         it ``failed``), ``failed`` with the message of an error raised here, ``complete``
         after the summary. The time folders of an incomplete set are not a result."""
         try:
-            summary = self._run()
-        except BaseException as error:
-            if self.rank == 0 and self.output.is_dir():
-                write_status(self.output, "failed", f"{type(error).__name__}: {error}")
-            raise
-        if self.rank == 0:
-            write_status(self.output, "complete")
-            (self.output / PROGRESS).unlink(missing_ok=True)  # ours; kept only on failure
-        return summary
+            try:
+                summary = self._run()
+            except FolderBusy:
+                raise  # another run's folder: its status is not ours to write
+            except BaseException as error:
+                if self.rank == 0 and self.output.is_dir():
+                    write_status(self.output, "failed", f"{type(error).__name__}: {error}")
+                raise
+            if self.rank == 0:
+                write_status(self.output, "complete")
+                (self.output / PROGRESS).unlink(missing_ok=True)  # ours; kept only on failure
+            return summary
+        finally:
+            if self._lock is not None:  # after the status: the set is ours until then
+                self._lock.close()
+                self._lock = None
 
     def _run(self) -> dict:
         summary_path = self.output / "coupling_summary.json"
@@ -263,11 +271,13 @@ class CoupledDeck:
         if self.rank == 0:
             try:
                 self.output.mkdir(parents=True, exist_ok=True)
+                # one run at a time writes this output (a case run twice at once: refused)
+                self._lock = hold_folder(self.output, inside=True)
                 if summary_path.exists():
                     summary_path.unlink()  # ours: a stale summary must not mark this complete
                 write_status(self.output, "running")
                 self._preflight()
-            except (LiggghtsInputError, OSError) as caught:
+            except (LiggghtsInputError, OSError, FolderBusy) as caught:
                 error = caught
         if self.comm is not None:
             error = self.comm.bcast(error, root=0)

@@ -34,7 +34,8 @@ spent and an estimate of the time left from the measured cost per particle-step.
 
 CLI: ``python -m coupling.sweep GRID.toml --out DIR [--workers N]``. A stored point is reused
 only if it passes :func:`result_problem` (finite required fields); a damaged one is named and
-recomputed. ``--out`` must be new, empty or an earlier sweep's folder (never another folder).
+recomputed. ``--out`` must be new, empty or an earlier sweep's folder (never another folder),
+and no other sweep may be writing into it (refused: :func:`pyutils.io.exclusive`).
 """
 from __future__ import annotations
 
@@ -57,7 +58,8 @@ from coupling.measure import measure_point
 from liggghts.case import ShearedBedCase
 from pyutils.bed_sampling import upgrade
 from pyutils.cli import main_wrapper
-from pyutils.io import adopt_folder, claim_folder, finite_or_none, write_json_atomic
+from pyutils.io import (adopt_folder, claim_folder, exclusive, finite_or_none,
+                        write_json_atomic)
 from pyutils.validation import integer, plain, positive
 
 GRIDS = Path(__file__).resolve().parent / "grids"
@@ -272,6 +274,11 @@ def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
     integer("workers", workers, 1, 64)
     adopt_folder(out, _legacy_sweep)  # made before stamps: points/ runs/ and summaries only
     out = claim_folder(out, keep=True)  # a sweep's own folder resumes; the user's is refused
+    with exclusive(out):  # a second sweep into the same folder is refused: no mixed points
+        return _run_sweep(points, out, workers, runner, progress)
+
+
+def _run_sweep(points, out: Path, workers, runner, progress) -> dict[str, dict]:
     (out / "points").mkdir(parents=True, exist_ok=True)
     say = progress or (lambda message: print(message, file=sys.stderr, flush=True))
     results, todo = {}, []

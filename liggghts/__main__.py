@@ -13,7 +13,7 @@ from pathlib import Path
 
 from liggghts.case import ShearedBedCase
 from pyutils.cli import main_wrapper
-from pyutils.io import claim_folder, write_json_atomic
+from pyutils.io import claim_folder, hold_folder, write_json_atomic
 from pyutils.validation import positive
 
 
@@ -47,7 +47,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     settle = _strain("settle", args.settle, zero_allowed=True)
     average = _strain("average", args.average, zero_allowed=False)
-    out = claim_folder(args.out or args.case.with_suffix(""), force=args.force)
+    out = Path(args.out or args.case.with_suffix(""))
+    _lock = hold_folder(out)  # held to the end; before --force empties it, never under a run
+    out = claim_folder(out, force=args.force)
     if args.engine == "liggghts":
         from liggghts.measure import measure_point  # why: loads LIGGGHTS, never with LAMMPS
         result = measure_point(case, out / "run", settle_strain=settle, average_strain=average,

@@ -1,6 +1,7 @@
 """A result set written completely or not at all, and never mixed with an older one.
 
-(parscale's own small helper until pyutils.io has the project-wide one: the lead unifies.)
+(parscale's own layouts of a result set; folder ownership and the one-run lock come from
+:mod:`pyutils.io`.)
 
 Two shapes of result:
 
@@ -22,7 +23,9 @@ Two shapes of result:
   write (a ParScale C++ run, an older parscale without manifest) are never deleted: the run
   is refused with their names.
 
-Interrupted runs keep their checkpoint inside the staging folder, so a rerun continues.
+Interrupted runs keep their checkpoint inside the staging folder, so a rerun continues. One run
+at a time per target: a second one is refused (its lock, :func:`pyutils.io.hold_folder`, is
+taken in ``check()``), so two runs never share a staging folder.
 
 Nothing is fsynced: a killed process never leaves a mixed set (renames are atomic), and an
 fsync on ext4 would force the writeback of every staged byte (600 MB for 1e5 particles x 10
@@ -38,6 +41,7 @@ import shutil
 from pathlib import Path
 
 from parscale.errors import InputError
+from pyutils.io import FolderBusy, hold_folder
 
 MANIFEST = ".parscale_output.json"
 STAGING_MARK = ".parscale_staging"  # inside every staging folder: parscale made it
@@ -92,6 +96,7 @@ class ResultSet:
         else:
             self.staging = self.target.parent / f".{self.target.name}.parscale-partial"
             self.old = self.target.parent / f".{self.target.name}.parscale-old"
+        self._lock = None
 
     @property
     def checkpoint(self) -> Path:
@@ -99,6 +104,15 @@ class ResultSet:
 
     # ------------------------------------------------------------------ checks
     def check(self) -> None:
+        """Refuse a target that is not parscale's (or an earlier result without overwrite),
+        and one that another run is writing now: from here until :meth:`commit` or
+        :meth:`discard` (or the process's end) this run holds the target's lock."""
+        if self._lock is None:
+            try:  # in place: the lock inside the case folder; else beside the result folder
+                self._lock = hold_folder(self.target, inside=self.in_place and
+                                         self.target.is_dir())
+            except FolderBusy as busy:
+                raise InputError(self.field, str(busy)) from None
         self.recover()
         target = self.target
         if target.exists() and not target.is_dir():
@@ -149,6 +163,13 @@ class ResultSet:
     def discard(self) -> None:
         if (self.staging / STAGING_MARK).is_file():
             shutil.rmtree(self.staging)
+        self.release()
+
+    def release(self) -> None:
+        """Give up the target's lock (commit and discard do; so does the process's end)."""
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
 
     # ------------------------------------------------------------------ commit
     def commit(self, entries: list[str], manifest: dict | None = None) -> None:
@@ -160,6 +181,7 @@ class ResultSet:
             json.dump(document, stream, indent=1)
         os.replace(self.staging / MANIFEST, self.staging / JOURNAL)  # the set is complete
         self._finish()
+        self.release()
 
     def recover(self) -> None:
         """Finish a commit that a kill interrupted (a complete staged set), or put an old

@@ -6,6 +6,8 @@ deletes or overwrites a folder it did not make.
 * :func:`claim_folder`: the one gate before the project writes into, empties or replaces a
   folder. Folders the project makes carry the stamp file :data:`STAMP`; a non-empty folder
   without it is the user's and is refused (:class:`FolderNotOurs`, a ValueError: exit code 2).
+* :func:`hold_folder` / :func:`exclusive`: one run at a time per output folder; a second run
+  into a folder another is writing is refused (:class:`FolderBusy`) before it writes anything.
 
 Files and folders are created with the modes the umask gives (0666 / 0777 minus the umask),
 as ``open`` and ``mkdir`` would, not the 0600 / 0700 of :mod:`tempfile`.
@@ -17,7 +19,9 @@ import json
 import math
 import os
 import shutil
+import socket
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -29,6 +33,91 @@ STAMP = ".particlebed-case"
 
 class FolderNotOurs(ValueError):
     """A folder the project may not empty or replace (not made by it, or not without force)."""
+
+
+class FolderBusy(FolderNotOurs):
+    """Another run is writing into the folder now (it holds the folder's lock)."""
+
+
+#: the lock file of a folder (:func:`hold_folder`): beside it, or inside it with ``inside``
+LOCK_SUFFIX = ".particlebed-lock"
+
+
+def lock_file(folder: str | os.PathLike, *, inside: bool = False) -> Path:
+    """Where :func:`hold_folder` keeps ``folder``'s lock: ``<parent>/.<name>.particlebed-lock``
+    (it outlives the folder being emptied or replaced by one rename), or with ``inside``
+    ``<folder>/.particlebed-lock`` (for a folder the project never removes, e.g. a user's case
+    folder that receives time folders)."""
+    folder = Path(folder).absolute()
+    return folder / LOCK_SUFFIX if inside else folder.parent / f".{folder.name}{LOCK_SUFFIX}"
+
+
+class FolderLock:
+    """A held folder lock (:func:`hold_folder`); :meth:`close` releases it and removes its
+    file, so a clean run leaves nothing behind (a killed one leaves an unlocked file that the
+    next run takes over)."""
+
+    def __init__(self, path: Path, stream):
+        self.path, self._stream = path, stream
+
+    def close(self) -> None:
+        if self._stream is not None:
+            with contextlib.suppress(OSError):
+                self.path.unlink()  # still ours (held): a waiting opener re-checks the inode
+            self._stream.close()
+            self._stream = None
+
+    def __del__(self):
+        self.close()
+
+
+def hold_folder(folder: str | os.PathLike, *, inside: bool = False) -> FolderLock:
+    """Take the exclusive lock of ``folder`` for this process, or refuse with
+    :class:`FolderBusy` naming the run that holds it. The lock lasts until
+    :meth:`FolderLock.close` or the process's end, so a killed run never leaves a stale lock
+    (``fcntl.flock``: advisory, honoured by every run of the project on this machine; child
+    processes started with ``subprocess`` or the ``spawn`` context do not inherit it).
+
+    Linux ``flock`` is used rather than a library (``filelock``): it is one call of the
+    standard library and releases itself when its holder dies."""
+    import fcntl  # POSIX only, like the rest of the stack
+
+    folder = Path(folder)
+    path = lock_file(folder, inside=inside)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        stream = open(path, "a+")
+        try:
+            fcntl.flock(stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            stream.seek(0)
+            holder = stream.read().strip() or "another process"
+            stream.close()
+            raise FolderBusy(f"{folder} is being written by another run now ({holder}; lock "
+                             f"{path}): wait for it to finish, or choose another output "
+                             f"folder") from None
+        try:  # the holder we waited behind may have removed the file: lock the current one
+            if os.stat(path).st_ino == os.fstat(stream.fileno()).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        stream.close()
+    stream.seek(0)
+    stream.truncate()
+    stream.write(f"pid {os.getpid()} on {socket.gethostname()} since "
+                 f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+    stream.flush()
+    return FolderLock(path, stream)
+
+
+@contextlib.contextmanager
+def exclusive(folder: str | os.PathLike, *, inside: bool = False) -> Iterator[Path]:
+    """``with exclusive(out): ...`` holds ``out``'s lock (:func:`hold_folder`) for the block."""
+    lock = hold_folder(folder, inside=inside)
+    try:
+        yield Path(folder)
+    finally:
+        lock.close()
 
 
 def _umask() -> int:

@@ -19,7 +19,8 @@ import time
 from pathlib import Path
 
 from pyutils.cli import main_wrapper
-from pyutils.io import adopt_folder, claim_folder, write_json_atomic, write_text_atomic
+from pyutils.io import (adopt_folder, claim_folder, hold_folder, write_json_atomic,
+                        write_text_atomic)
 
 #: stage name -> module holding ``run(context)``; run in this order.
 STAGES: dict[str, str] = {
@@ -95,7 +96,9 @@ def main(argv: list[str] | None = None) -> int:
 def _run_each_in_a_child(chosen: list[str], args, results: Path) -> int:
     """Every stage in its own Python process: a crash stays in its stage, and libraries that
     cannot share a process (Debian's LIGGGHTS links VTK 9.1, pyvista brings VTK 9.7) never
-    meet."""
+    meet. The stages' folders are locked for the whole run first (one run at a time per
+    stage: a second ``./Allrun`` of a stage being run is refused before anything starts)."""
+    locks = [hold_folder(_claim(results / name, "section.md")) for name in chosen]
     failures = []
     for name in chosen:
         command = [sys.executable, "-m", "stages.allrun", "--in-process", "--results",
@@ -107,6 +110,8 @@ def _run_each_in_a_child(chosen: list[str], args, results: Path) -> int:
                 write_text_atomic(section, f"## {name}\n\n**Stage failed:** the stage's "
                                            "process ended abnormally (see the console).\n")
     _write_summary(results)
+    for lock in locks:
+        lock.close()
     print(f"summary: {results / 'summary.md'}"
           + (f"; failed: {', '.join(failures)}" if failures else ""))
     return 1 if failures else 0

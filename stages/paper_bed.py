@@ -63,10 +63,10 @@ PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
 #: what each grid's points are for (the CPU table of the section)
 GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
                 "fig9a_stiff_paper": "9a at gamma_dot 1e-4", "fig14_paper": "14c, 12a/c",
-                "fig14d_paper": "14d, 12, 13b", "fig12_paper": "12a, 12c", "fig13_paper": "13",
-                "fig15_paper": "15a", "fig15b_paper": "15b", "fig56_paper": "5, 6",
+                "fig14d_paper": "14d, 12, 13b", "fig12_paper": "12a, 12c, 12e", "fig13_paper": "13",
+                "fig15_paper": "15a (also above phi_c), 14a*", "fig15b_paper": "15b", "fig56_paper": "5, 6",
                 "fig11_paper": "11a, 11b, 10", "fig10_paper": "10",
-                "fig14ab_paper": "14a* (gamma_dot 1e-3)",
+                "fig14ab_paper": "14a*, 14b* (gamma_dot 1e-3)",
                 "conventions_paper": "A/C thickness"}
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"]) for label, table
@@ -294,12 +294,14 @@ def _onset_bracket(rows, fraction: float = 0.9):
 
 
 def figure12(rows, directory: Path) -> tuple[list[str], dict]:
-    """Fig. 12 a, c: q_cond vs Bi at Pe = 0.01 and 100, gamma_dot = 1e-2: where it starts to
-    fall (10 % below the low-Bi plateau) and how far; towards panels b, d (gamma_dot = 1e-4)
+    """Fig. 12 a, c, e: q_cond vs Bi at Pe = 0.01, 100 and 1, gamma_dot = 1e-2: where it starts
+    to fall (10 % below the low-Bi plateau) and how far (the paper states the onset at Pe = 0.01
+    and 100 only; panel e is compared with :func:`paper_onset_biot`'s interpolation between
+    them, marked so in the table); towards panels b, d (gamma_dot = 1e-4)
     the same at 1e-3 where run (b*, d*: the fall from the lowest to the highest Bi, an onset
     where three or more Bi were run)."""
     usable = _largest_box(rows)
-    lines = ["#### Fig. 12: q_cond/q_s vs Bi (a, c at gamma_dot = 1e-2; b*, d* at 1e-3, the "
+    lines = ["#### Fig. 12: q_cond/q_s vs Bi (a, c, e at gamma_dot = 1e-2; b*, d* at 1e-3, the "
              "paper's b, d being at 1e-4)", "",
              "| panel | phi | gamma_dot | Pe | Bi values | q_cond at lowest / highest Bi | fall | "
              "onset Bi (10 % below the plateau) | paper | verdict (onset within half a decade) |",
@@ -308,6 +310,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     fig, ax = plt.subplots(figsize=(5.5, 4))
     low_pe, high_pe = FIG12["onset_biot_low_peclet"], FIG12["onset_biot_high_peclet"]
     for panel, gamma, peclet, paper in (("a", 0.01, 0.01, low_pe), ("c", 0.01, 100.0, high_pe),
+                                        ("e", 0.01, 1.0, paper_onset_biot(1.0)),
                                         ("b*", 1e-3, 0.01, low_pe),
                                         ("d*", 1e-3, 100.0, high_pe)):
         mine = [r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == peclet]
@@ -338,7 +341,8 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {peclet:g} | {chosen[0]['biot']:g} "
                          f"... {chosen[-1]['biot']:g} ({len(chosen)}) | "
                          f"{chosen[0]['conductive']:.3g} / {chosen[-1]['conductive']:.3g} | "
-                         f"{fall:.2g} | {onset:.2g} | ~{paper:g} | {verdict} |")
+                         f"{fall:.2g} | {onset:.2g} | ~{paper:g}{' (interpolated)' if peclet == 1.0 else ''} "
+                         f"| {verdict} |")
     ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s", title="Fig. 12")
     _legend(ax)
     path = save_figure_atomic(fig, directory / "fig12_paper_bed.png")

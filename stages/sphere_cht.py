@@ -37,7 +37,8 @@ import parscale  # noqa: E402
 from parscale import Particles, ParticleHeatSolver
 from pyutils import sphere_cht
 from pyutils.correlations import CORRELATIONS
-from pyutils.io import claim_folder, save_figure_atomic, write_json_atomic
+from pyutils.cli import main_wrapper
+from pyutils.io import claim_folder, hold_folder, save_figure_atomic, write_json_atomic
 from pyutils.paper_reference import PAPER_FILE, paper_values
 from stages import plans, sphere_cht_pictures
 
@@ -570,6 +571,7 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
     return "\n".join(lines) + "\n"
 
 
+@main_wrapper("python -m stages.sphere_cht")
 def main(argv: list[str] | None = None) -> int:
     """``python -m stages.sphere_cht --geometry-study DIR [--reuse]``: the 3-D vs wedge
     part of the full mode alone (Re = 10: wedge levels 1-3 and the 3-D case), written to
@@ -581,6 +583,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="reuse cases whose results.json has the requested parameters")
     args = parser.parse_args(argv)
     directory = claim_folder(args.geometry_study, keep=True)  # never a folder not ours
+    _lock = hold_folder(directory)  # one study at a time writes it (held to the end)
     result = geometry_study(directory, reuse=args.reuse)
     write_json_atomic(directory / "geometry_study.json", result)
     name = result["set"]

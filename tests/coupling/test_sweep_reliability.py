@@ -167,3 +167,31 @@ def test_a_sweep_folder_from_before_the_stamps_is_resumed(tmp_path):
     runner, messages = _Runner(), []
     run_sweep(points, out, runner=runner, progress=messages.append)
     assert runner.ran == [] and "3 already done" in messages[0]
+
+
+def test_a_second_sweep_into_a_folder_being_written_is_refused(tmp_path):
+    """No run mixes with another: while one sweep writes into ``out``, a second is refused
+    before it runs or writes a point (API: FolderBusy; CLI: one line, exit code 2); the first
+    one's points are untouched, and after it ends the folder resumes as usual."""
+    from folder_lock import held_by_another_process
+
+    from pyutils.io import FolderBusy
+
+    name, points = _grid(tmp_path)
+    out = tmp_path / "out"
+    run_sweep(points[:1], out, runner=_Runner(), progress=lambda m: None)
+    before = sorted(p.name for p in (out / "points").iterdir())
+    (tmp_path / "grid_cli.toml").write_text(GRID)
+    with held_by_another_process(out) as holder:
+        runner = _Runner()
+        with pytest.raises(FolderBusy, match=f"pid {holder.pid} "):
+            run_sweep(points, out, runner=runner, progress=lambda m: None)
+        assert runner.ran == []
+        done = _cli(tmp_path / "grid_cli.toml", "--out", out, cwd=ROOT)
+        assert done.returncode == 2 and "Traceback" not in done.stderr
+        assert "is being written by another run now" in done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in (out / "points").iterdir()) == before
+    runner = _Runner()
+    run_sweep(points, out, runner=runner, progress=lambda m: None)
+    assert len(runner.ran) == len(points) - 1  # resumed: the first point was kept

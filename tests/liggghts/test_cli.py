@@ -1,6 +1,7 @@
 """``python -m liggghts``: bad strains are refused before LIGGGHTS starts (exit 2, a message
 naming the field and range); the output folder is claimed (a user's folder is never used, an
-earlier output is replaced only with --force). Real LIGGGHTS, a 4 x 4 bed, 0.5 strain units."""
+earlier output is replaced only with --force, and never while another run writes it). Real
+LIGGGHTS, a 4 x 4 bed, 0.5 strain units."""
 import json
 import subprocess
 import sys
@@ -49,6 +50,12 @@ def test_output_folder_is_claimed(tmp_path):
     assert again.returncode == 2 and "pass --force" in again.stderr
     forced = _cli(case, "--settle", "0", "--average", "0.5", "--force")
     assert forced.returncode == 0 and "g* (free ends)" in forced.stdout
+    from folder_lock import held_by_another_process
+    kept = (tmp_path / "small" / "result.json").read_bytes()
+    with held_by_another_process(tmp_path / "small"):  # --force never empties a running one's
+        busy = _cli(case, "--settle", "0", "--average", "0.5", "--force")
+    assert busy.returncode == 2 and "is being written by another run now" in busy.stderr
+    assert (tmp_path / "small" / "result.json").read_bytes() == kept
 
 
 def test_ctrl_c_is_one_line_and_exit_code_130(tmp_path):

@@ -102,6 +102,7 @@ def test_kill_during_the_solve_leaves_the_old_set(case_folder):
         simulate(loaded.case, step_to_outputs=True, on_output=dying_write, keep_profiles=False)
     assert {name: (case_folder / name / "heat.json").read_bytes()
             for name in time_folders(case_folder)} == old
+    writer.result_set.release()  # a killed process's lock goes with it
     # the next run cleans the partial set away and writes its own complete set
     assert cli.main(["run", str(case_folder), "-q", "--overwrite", "--restart"]) == 0
     assert time_folders(case_folder) == ["2.500000", "5.000000", "7.500000", "10.000000"]
@@ -136,6 +137,7 @@ def test_kill_in_the_swap_is_finished_by_the_next_run(case_folder):
     finally:
         output.os.replace = real_replace
     assert (case_folder / ".parscale_partial" / ".parscale_complete").is_file()
+    writer.result_set.release()  # a killed process's lock goes with it
     # the next reader (any run of this folder) completes the swap: the new set, nothing else
     parscale_public.ParScaleWriter(loaded, overwrite=True).check()
     assert time_folders(case_folder) == ["5.000000", "10.000000"]
@@ -330,3 +332,27 @@ def test_result_files_take_the_umask_mode(tmp_path):
             assert path.stat().st_mode & 0o777 == 0o644, path.name
     finally:
         os.umask(old)
+
+
+def test_a_second_run_into_the_same_output_is_refused_before_solving(case_folder, tmp_path,
+                                                                      capsys):
+    """Two runs never share a staging folder: while another run holds the case folder (in
+    place) or the result folder, a second run exits 2 with one message and writes nothing;
+    a clean run leaves no lock file behind."""
+    from folder_lock import held_by_another_process
+
+    with held_by_another_process(case_folder, inside=True) as holder:
+        assert cli.main(["run", str(case_folder), "-q"]) == 2
+        error = capsys.readouterr().err
+        assert "is being written by another run now" in error and f"pid {holder.pid} " in error
+        assert time_folders(case_folder) == []
+        assert not (case_folder / ".parscale_partial").exists()
+    output = tmp_path / "native"
+    path = tmp_path / "cooling.json"
+    path.write_text(json.dumps(Case.load(NATIVE_EXAMPLE).replace(
+        integrator="exponential", time_step=0.5).to_dict()))
+    with held_by_another_process(output):
+        assert cli.main(["run", str(path), "-q", "-o", str(output)]) == 2
+        assert "--output" in capsys.readouterr().err and not output.exists()
+    assert cli.main(["run", str(case_folder), "-q"]) == 0  # free again
+    assert not any(p.name.endswith("particlebed-lock") for p in case_folder.iterdir())

@@ -85,3 +85,26 @@ def test_json_without_nan_literals(tmp_path):
     io.write_json_atomic(tmp_path / "s.json", io.finite_or_none(data), allow_nan=False)
     assert json.loads((tmp_path / "s.json").read_text()) == {"x": [1.0, None], "y": [None, 2.0],
                                                              "z": None}
+
+
+def test_a_folder_held_by_another_run_is_refused_and_freed_when_that_run_dies(tmp_path):
+    """One run at a time per folder: the second is refused with the holder's pid; a holder
+    killed with SIGKILL leaves no stale lock."""
+    import signal
+
+    from folder_lock import held_by_another_process
+
+    out = tmp_path / "sweep"
+    with held_by_another_process(out) as holder:
+        with pytest.raises(io.FolderBusy, match=rf"{out} is being written by another run now "
+                                                rf"\(pid {holder.pid} "):
+            io.hold_folder(out)
+        holder.send_signal(signal.SIGKILL)
+        holder.wait(timeout=30)
+        with io.exclusive(out):  # the dead run's lock went with it
+            with pytest.raises(io.FolderBusy):  # and this one is held now, in this process
+                io.hold_folder(out)
+    assert isinstance(io.FolderBusy("x"), ValueError)  # a refusal: exit code 2
+    assert io.lock_file(out) == tmp_path / ".sweep.particlebed-lock"
+    assert io.lock_file(out, inside=True) == out / ".particlebed-lock"
+    assert not io.lock_file(out).exists()  # a released lock leaves no file behind

@@ -74,3 +74,21 @@ def test_driver_records_the_mode_of_each_run(tmp_path, monkeypatch):
     summary = (results / "summary.md").read_text()
     assert "**Incomplete:** a full-mode run of this stage did not finish" in summary
     assert "_full mode, " not in summary and "_quick mode, " not in summary
+
+
+def test_a_stage_another_allrun_is_running_is_refused_before_anything_starts(tmp_path, capsys):
+    """Two ./Allrun of one stage never mix: the second is refused (exit 2, one message) and
+    writes nothing into the stage's folder (the running one's section and data stay)."""
+    from folder_lock import held_by_another_process
+
+    results = tmp_path / "results"
+    stage = results / "parscale"
+    allrun._claim(results, "summary.md")
+    allrun._claim(stage, "section.md")
+    (stage / "section.md").write_text("## parscale\n\nthe running one's\n")
+    with held_by_another_process(stage) as holder:
+        assert allrun.main(["--results", str(results), "sphere_cht", "parscale"]) == 2
+    error = capsys.readouterr().err
+    assert "is being written by another run now" in error and f"pid {holder.pid} " in error
+    assert (stage / "section.md").read_text() == "## parscale\n\nthe running one's\n"
+    assert not (results / "summary.md").exists()
