@@ -339,7 +339,7 @@ def write_summary(path: str | Path, name: str, points: list[Point],
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m coupling.sweep", allow_abbrev=False,
                                      description=__doc__.splitlines()[0])
-    parser.add_argument("grid", help="grid file (TOML), e.g. coupling/grids/fig12.toml")
+    parser.add_argument("grid", help="grid file (TOML), e.g. coupling/grids/fig12_paper.toml")
     parser.add_argument("--out", required=True, help="output folder (points/, runs/)")
     parser.add_argument("--workers", type=int, default=1, help="parallel processes")
     args = parser.parse_args(argv)

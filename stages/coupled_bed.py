@@ -12,8 +12,10 @@ Quick mode (a few minutes, one core):
 3. Lumped vs 1-D particles in the same bed: heat from A and conductive flux vs Bi and Pe,
    and the bed-level model recommendation built on it.
 
-Full mode adds the paper checks of Figs. 9, 10-11, 12, 13 and 15 through :mod:`coupling.sweep`
-(grids in ``coupling/grids/``), each with its CPU time.
+4. The paper's figures on the paper's bed (:mod:`stages.paper_bed`): quick mode reports the
+   shipped reference runs; full mode runs or resumes the ``coupling/grids/*_paper.toml`` grids
+   through :mod:`coupling.sweep`, each with its CPU time. (The older full-mode grids, not like
+   for like with the paper's panels, were retired with ``stages/paper.py``.)
 """
 from __future__ import annotations
 
@@ -37,7 +39,6 @@ from liggghts.lammps_bed import lammps_available  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 from stages.lees_edwards_vs_walls import compare_shear  # noqa: E402
 from stages import paper_bed  # noqa: E402
-from stages.paper import paper_checks  # noqa: E402
 from stages.render import render_in_child  # noqa: E402
 from stages import plans  # noqa: E402
 
@@ -325,12 +326,8 @@ def run(context) -> str:
     timings["deck_scenes"] = time.process_time() - started
     sections += lines
     started = time.process_time()
-    sections += paper_bed.section(context)  # quick mode: the shipped reference runs
+    sections += paper_bed.section(context)  # quick: the reference runs; full: runs the grids
     timings["paper_bed_driver"] = time.process_time() - started
-    if context.full:
-        lines, sweep_timings = paper_checks(context)
-        sections += lines
-        timings.update(sweep_timings)
     sections += ["CPU time per part [s]: " + ", ".join(f"{k} {v:.0f}" for k, v in
                                                        timings.items()), ""]
     write_json_atomic(context.directory / "summary.json",

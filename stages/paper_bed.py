@@ -51,7 +51,6 @@ import numpy as np  # noqa: E402
 from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
 from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
-from stages.paper import point_cpu  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 from pyutils.paper_reference import paper_values  # noqa: E402
 
@@ -81,6 +80,12 @@ CRITICAL_VOLUME_FRACTION, EXPONENT_A, EXPONENT_B = (
 FIG9, FIG10, FIG11, FIG12, ROGNON = (paper_values(name) for name in
                                      ("fig9", "fig10", "fig11", "fig12", "rognon"))
 REFERENCE_RUNS = Path(__file__).resolve().parent.parent / "coupling" / "reference_runs"
+
+
+def point_cpu(result) -> float:
+    """CPU seconds of a point (this process and its children), or its wall time if older."""
+    cpu = result.get("cpu_s", result.get("wall_time_s", math.nan))
+    return float(sum(cpu.values())) if isinstance(cpu, dict) else float(cpu)
 
 
 def _legend(ax) -> None:
