@@ -301,8 +301,8 @@ def _onset_bracket(rows, fraction: float = 0.9):
 def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     """Fig. 12 a, c, e: q_cond vs Bi at Pe = 0.01, 100 and 1, gamma_dot = 1e-2: where it starts
     to fall (10 % below the low-Bi plateau) and how far (the paper states the onset at Pe = 0.01
-    and 100 only; panel e is compared with :func:`paper_onset_biot`'s interpolation between
-    them, marked so in the table); towards panels b, d (gamma_dot = 1e-4)
+    and 100 only: panel e's onset is judged against those measured at the same phi in a and c);
+    towards panels b, d (gamma_dot = 1e-4)
     the same at 1e-3 where run (b*, d*: the fall from the lowest to the highest Bi, an onset
     where three or more Bi were run)."""
     usable = _largest_box(rows)
@@ -315,7 +315,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     fig, ax = plt.subplots(figsize=(5.5, 4))
     low_pe, high_pe = FIG12["onset_biot_low_peclet"], FIG12["onset_biot_high_peclet"]
     for panel, gamma, peclet, paper in (("a", 0.01, 0.01, low_pe), ("c", 0.01, 100.0, high_pe),
-                                        ("e", 0.01, 1.0, paper_onset_biot(1.0)),
+                                        ("e", 0.01, 1.0, math.nan),
                                         ("b*", 1e-3, 0.01, low_pe),
                                         ("d*", 1e-3, 100.0, high_pe)):
         mine = [r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == peclet]
@@ -332,10 +332,20 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
             if math.isfinite(onset) and bracket and bracket[1] / bracket[0] > 10.01:
                 # the fall happens between two Bi more than a decade apart: not resolved
                 low, high = bracket
-                verdict = (f"consistent (onset between Bi {low:g} and {high:g}, unresolved)"
+                verdict = (f"onset between Bi {low:g} and {high:g}, unresolved"
+                           if panel == "e" else
+                           f"consistent (onset between Bi {low:g} and {high:g}, unresolved)"
                            if low <= paper <= high else
                            f"differs (onset between Bi {low:g} and {high:g})")
                 onset = math.nan
+            if panel == "e" and math.isfinite(onset):
+                # the paper states no Pe = 1 onset ("this trend is also seen for other Peclet
+                # numbers"): judged against the onsets measured at Pe = 0.01 and 100 (a, c)
+                sides = [data.get(f"{phi:g}/{pe:g}", {}).get("onset_biot", math.nan)
+                         for pe in (0.01, 100.0)]
+                verdict = ("between a and c (as the paper's trend)" if sides[0] <= onset <=
+                           sides[1] else "outside a and c" if all(map(math.isfinite, sides))
+                           else "no onset at a or c to compare")
             data[f"{phi:g}/{peclet:g}" if gamma == 0.01 else f"{phi:g}/{peclet:g}/{gamma:g}"] = {
                 "onset_biot": onset, "fall": fall, "biot": [r["biot"] for r in chosen],
                 "conductive": [r["conductive"] for r in chosen]}
@@ -346,8 +356,8 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {peclet:g} | {chosen[0]['biot']:g} "
                          f"... {chosen[-1]['biot']:g} ({len(chosen)}) | "
                          f"{chosen[0]['conductive']:.3g} / {chosen[-1]['conductive']:.3g} | "
-                         f"{fall:.2g} | {onset:.2g} | ~{paper:g}{' (interpolated)' if peclet == 1.0 else ''} "
-                         f"| {verdict} |")
+                         f"{fall:.2g} | {onset:.2g} | "
+                         f"{'not stated' if panel == 'e' else f'~{paper:g}'} | {verdict} |")
     ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s", title="Fig. 12")
     _legend(ax)
     path = save_figure_atomic(fig, directory / "fig12_paper_bed.png")

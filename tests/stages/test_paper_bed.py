@@ -123,19 +123,24 @@ def test_layer_thickness_pairs_the_same_point(tmp_path):
 
 
 def test_figure12_onsets_per_panel_and_an_unresolved_bracket(tmp_path):
-    """Panel a (Pe 0.01) and e (Pe 1, compared with the interpolated 0.1) at gamma_dot 1e-2:
-    an onset between Bi values a decade apart is interpolated; one bracketed by two Bi more than
-    a decade apart is reported as unresolved, not as a number."""
+    """Panels a (Pe 0.01), c (Pe 100) and e (Pe 1: no value in the paper, judged against a and
+    c) at gamma_dot 1e-2: an onset between Bi values a decade apart is interpolated; one
+    bracketed by two Bi more than a decade apart is reported as unresolved, not as a number."""
     rows = [_point(0.60, 0.01, 0.01, b, q) for b, q in ((1e-4, 1.0), (1e-3, 1.0), (1e-2, 0.81),
                                                         (1e-1, 0.1))]
     rows += [_point(0.60, 0.01, 1.0, b, q) for b, q in ((1e-4, 1.0), (1e-2, 1.0), (1.0, 0.2))]
     rows += [_point(0.64, 0.01, 1.0, b, q) for b, q in ((1e-4, 1.0), (1e-2, 1.0), (0.1, 0.81),
                                                         (1.0, 0.3))]
+    for peclet, fall_at in ((0.01, 1e-3), (100.0, 1.0)):  # onsets 10^-2.5 and 10^0.5 at 0.64
+        rows += [_point(0.64, 0.01, peclet, b, q) for b, q in (
+            (1e-4, 1.0), (fall_at, 1.0), (10 * fall_at, 0.81), (100 * fall_at, 0.3))]
     lines, data = paper_bed.figure12(rows, tmp_path)
     assert data["0.6/0.01"]["onset_biot"] == pytest.approx(10 ** -2.5, rel=1e-9)
     assert math.isnan(data["0.6/1"]["onset_biot"])  # between 1e-2 and 1: two decades apart
     assert data["0.64/1"]["onset_biot"] == pytest.approx(10 ** -1.5, rel=1e-9)
     panel_e = [line for line in lines if line.startswith("| e |")]
-    assert len(panel_e) == 2 and all("~0.1 (interpolated)" in line for line in panel_e)
+    assert len(panel_e) == 2 and all("| not stated |" in line for line in panel_e)
     assert "onset between Bi 0.01 and 1, unresolved" in panel_e[0]
+    assert data["0.64/100"]["onset_biot"] == pytest.approx(10 ** 0.5, rel=1e-9)
+    assert "between a and c (as the paper's trend)" in panel_e[1]
     assert (tmp_path / "fig12_paper_bed.png").is_file()
