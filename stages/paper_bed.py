@@ -374,6 +374,18 @@ def _log_rms_about_fit(x, y) -> float:
     return float(np.sqrt(np.mean(residual ** 2)))
 
 
+def _best_exponent_a(x, flux, distance) -> tuple[float, float]:
+    """The exponent a in y = q / |phi - phi_c|^a that makes the rescaled points scatter least
+    about one curve (x fixed, i.e. b fixed), searched in [-3, 3], and that scatter: a
+    measurement to set beside the paper's a = 1/3 (NaN with too few points)."""
+    if len(x) < 4 or len(set(np.round(distance, 9))) < 2:
+        return math.nan, math.nan
+    from scipy.optimize import minimize_scalar
+    best = minimize_scalar(lambda a: _log_rms_about_fit(x, flux / distance ** a),
+                           bounds=(-3.0, 3.0), method="bounded", options={"xatol": 1e-4})
+    return float(best.x), float(best.fun)
+
+
 #: Fig. 15's panels: the Bi of each (Pe = 0.01)
 FIGURE15_PANELS = {"a": 1e-4, "b": 2.0}
 
@@ -392,8 +404,9 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
              "b = 7/5, phi_c = 0.613 (the paper gives the exponents, not the axes: assumed). "
              "Scatter: rms of log10 about a quadratic fit in log10, per side of phi_c.", "",
              "| side | phi values | gamma_dot values | points | scatter of q_cond vs gamma_dot | "
-             "scatter of y vs x | verdict (collapse: scatter at least halved) |",
-             "|---|---|---|---:|---:|---:|---|"]
+             "scatter of y vs x | verdict (collapse: scatter at least halved) | a that "
+             "collapses best (b = 7/5) and its scatter |",
+             "|---|---|---|---:|---:|---:|---|---|"]
     data = {}
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for side, chosen in (("phi < phi_c", [r for r in usable
@@ -409,12 +422,15 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
         before, after = _log_rms_about_fit(gamma, flux), _log_rms_about_fit(x, y)
         phis = sorted({r["phi"] for r in chosen})
         collapses = math.isfinite(after) and after <= 0.5 * before
-        data[side] = {"scatter_before": before, "scatter_after": after, "phi": phis}
+        best_a, best_scatter = _best_exponent_a(x, flux, distance)
+        data[side] = {"scatter_before": before, "scatter_after": after, "phi": phis,
+                      "best_a": best_a, "scatter_best_a": best_scatter}
         verdict = ("collapses" if collapses else "does not collapse") \
             if math.isfinite(after) and len(phis) > 1 else "too few points to test"
         lines.append(f"| {side} | {', '.join(f'{phi:g}' for phi in phis)} | "
                      f"{', '.join(f'{g:g}' for g in sorted(set(gamma)))} | {len(chosen)} | "
-                     f"{before:.2f} | {after:.2f} | {verdict} |")
+                     f"{before:.2f} | {after:.2f} | {verdict} | "
+                     f"{best_a:.2f} ({best_scatter:.2f}) |")
         for phi in phis:
             mask = np.array([r["phi"] == phi for r in chosen])
             axes[0].loglog(gamma[mask], flux[mask], "o-", label=f"phi = {phi:g}")

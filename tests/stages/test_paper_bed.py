@@ -71,6 +71,8 @@ def test_figure15_recognises_a_collapse_and_its_absence(tmp_path):
     _, data = paper_bed.figure15(rows(True), tmp_path)
     below = data["phi < phi_c"]
     assert below["scatter_after"] < 1e-9 < below["scatter_before"]
+    assert below["best_a"] == pytest.approx(a, abs=2e-3)  # the exponent that was built in
+    assert below["scatter_best_a"] < 1e-4 * below["scatter_before"]
     _, data = paper_bed.figure15(rows(False), tmp_path)
     assert data["phi < phi_c"]["scatter_after"] > 0.5 * data["phi < phi_c"]["scatter_before"]
 
