@@ -100,6 +100,7 @@ def _row(point, result) -> dict:
     diffusion = result.get("self_diffusivity") or {}  # absent in points run before D*
     return {"phi": case.volume_fraction, "gamma_dot": case.shear_rate_dimensionless,
             "peclet": case.peclet, "biot": case.biot, "lateral": case.length_ratio,
+            "seed": case.seed,  # another realisation of the same point: another seed
             "conductive": result["conductive_flux"]["mean"],
             "conductive_error": result["conductive_flux"]["standard_error"],
             "conductive_midpoint": midpoint.get("mean", math.nan),
@@ -161,7 +162,8 @@ def _structure_table(rows) -> list[str]:
              "settled + averaged | CPU [s] |",
              "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---:|"]
     for r in rows:
-        layers = "" if r["layer"] == 1.0 else f" (A, C {r['layer']:g} d_p)"
+        layers = ("" if r["layer"] == 1.0 else f" (A, C {r['layer']:g} d_p)") + \
+            ("" if r.get("seed", 1) == 1 else f", seed {r['seed']}")
         lines.append(
             f"| {r['phi']:g} | {r['gamma_dot']:g} | {r['peclet']:g} | {r['biot']:g} | "
             f"{r['lateral']} x 15 x {r['lateral']}{layers} | {r['conductive']:.3g} ± "
@@ -735,7 +737,7 @@ def section(context) -> list[str]:
     unique = {}  # a point shared by two grids (the same parameters) is listed once
     for row in (row for name in PAPER_GRIDS for row in rows[name]):
         key = (row["phi"], row["gamma_dot"], row["peclet"], row["biot"], row["lateral"],
-               row["layer"])
+               row["layer"], row["seed"])
         # the same point run twice: the run that measured D* is listed
         if key not in unique or (math.isfinite(row["diffusivity"])
                                  and not math.isfinite(unique[key]["diffusivity"])):
