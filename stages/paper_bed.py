@@ -56,13 +56,15 @@ from pyutils.paper_reference import paper_values  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
-               "fig14d_paper", "fig12_paper", "fig13_paper", "fig15_paper", "fig15b_paper",
-               "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
+               "fig14d_paper", "fig12_paper", "fig12ce_paper", "fig13_paper", "fig15_paper",
+               "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
                "conventions_paper")
 #: what each grid's points are for (the CPU table of the section)
 GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
-                "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3", "fig14_paper": "14c, 12a/c",
-                "fig14d_paper": "14d, 12, 13b", "fig12_paper": "12a, 12c, 12e", "fig13_paper": "13",
+                "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3",
+                "fig14_paper": "14c, 12a/c",
+                "fig14d_paper": "14d, 12, 13b", "fig12_paper": "12a, 12c, 12e",
+                "fig12ce_paper": "12c, 12e (phi 0.50-0.58)", "fig13_paper": "13",
                 "fig15_paper": "15a (also above phi_c), 14a*", "fig15b_paper": "15b", "fig56_paper": "5, 6",
                 "fig11_paper": "11a, 11b, 10", "fig10_paper": "10",
                 "fig14ab_paper": "14a*, 14b* (gamma_dot 1e-3)",
