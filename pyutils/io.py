@@ -62,13 +62,18 @@ class FolderLock:
 
     def close(self) -> None:
         if self._stream is not None:
-            with contextlib.suppress(OSError):
+            try:
                 self.path.unlink()  # still ours (held): a waiting opener re-checks the inode
+            except OSError:
+                pass
             self._stream.close()
             self._stream = None
 
-    def __del__(self):
-        self.close()
+    def __del__(self):  # a lock never released by hand (an error path): freed with its object
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - at interpreter exit the kernel frees it anyway
+            pass
 
 
 def hold_folder(folder: str | os.PathLike, *, inside: bool = False) -> FolderLock:
