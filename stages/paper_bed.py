@@ -328,6 +328,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
             if len(chosen) < 2 or chosen[0]["biot"] > 1e-3:
                 continue
             fall = chosen[-1]["conductive"] / chosen[0]["conductive"]
+            stated = math.isfinite(paper)  # panel e: the paper gives no onset
             onset = onset_biot(chosen) if len(chosen) >= 3 else math.nan
             ok = math.isfinite(onset) and abs(math.log10(onset / paper)) <= 0.5
             verdict = ("agrees" if ok else "differs") if len(chosen) >= 3 else \
@@ -337,12 +338,12 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                 # the fall happens between two Bi more than a decade apart: not resolved
                 low, high = bracket
                 verdict = (f"onset between Bi {low:g} and {high:g}, unresolved"
-                           if panel == "e" else
+                           if not stated else
                            f"consistent (onset between Bi {low:g} and {high:g}, unresolved)"
                            if low <= paper <= high else
                            f"differs (onset between Bi {low:g} and {high:g})")
                 onset = math.nan
-            if panel == "e" and math.isfinite(onset):
+            if not stated and math.isfinite(onset):
                 # the paper states no Pe = 1 onset ("this trend is also seen for other Peclet
                 # numbers"): judged against the onsets measured at Pe = 0.01 and 100 (a, c)
                 sides = [data.get(f"{phi:g}/{pe:g}", {}).get("onset_biot", math.nan)
@@ -361,7 +362,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                          f"... {chosen[-1]['biot']:g} ({len(chosen)}) | "
                          f"{chosen[0]['conductive']:.3g} / {chosen[-1]['conductive']:.3g} | "
                          f"{fall:.2g} | {onset:.2g} | "
-                         f"{'not stated' if panel == 'e' else f'~{paper:g}'} | {verdict} |")
+                         f"{f'~{paper:g}' if stated else 'not stated'} | {verdict} |")
     ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s", title="Fig. 12")
     _legend(ax)
     path = save_figure_atomic(fig, directory / "fig12_paper_bed.png")
