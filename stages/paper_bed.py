@@ -58,7 +58,7 @@ from pyutils.paper_reference import paper_values  # noqa: E402
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
                "fig14d_paper", "fig12_paper", "fig12ce_paper", "fig13_paper", "fig15_paper",
                "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
-               "conventions_paper")
+               "fig14a_stiff_paper", "conventions_paper")
 #: what each grid's points are for (the CPU table of the section)
 GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
                 "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3",
@@ -68,6 +68,7 @@ GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 
                 "fig15_paper": "15a (also above phi_c), 14a*", "fig15b_paper": "15b", "fig56_paper": "5, 6",
                 "fig11_paper": "11a, 11b, 10", "fig10_paper": "10",
                 "fig14ab_paper": "14a*, 14b* (gamma_dot 1e-3)",
+                "fig14a_stiff_paper": "14a, 12b, 12d (gamma_dot 1e-4, 8 x 8)",
                 "conventions_paper": "A/C thickness"}
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"]) for label, table
@@ -230,21 +231,29 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 9 on the paper's bed]({path.name})", ""], data
 
 
-#: Fig. 14's panels as run: (panel, phi, gamma_dot); the paper's a and b are at gamma_dot =
-#: 1e-4, reached here at 1e-3 (a*, b*: the trend towards them)
-FIGURE14_PANELS = (("a*", 0.60, 1e-3), ("b*", 0.64, 1e-3), ("c", 0.60, 1e-2), ("d", 0.64, 1e-2))
+#: Fig. 14's panels: (panel, phi, gamma_dot); the paper's a and b are at gamma_dot = 1e-4, run
+#: there as far as a session reaches (fig14a_stiff_paper) and at 1e-3 (a*, b*: the trend towards
+#: them)
+FIGURE14_PANELS = (("a", 0.60, 1e-4), ("a*", 0.60, 1e-3), ("c", 0.60, 1e-2),
+                   ("b", 0.64, 1e-4), ("b*", 0.64, 1e-3), ("d", 0.64, 1e-2))
+
+
+def _boxes(rows) -> str:
+    """The lateral boxes of one curve's points, e.g. "8" or "6, 8" (a curve may mix boxes: each
+    point is the largest amorphous box run for it)."""
+    return ", ".join(str(lateral) for lateral in sorted({r["lateral"] for r in rows}))
 
 
 def figure14(rows, directory: Path) -> tuple[list[str], dict]:
-    """Fig. 14 c, d (gamma_dot = 1e-2) and a*, b* (the same phi at 1e-3, towards the paper's
-    1e-4): q_cond vs Pe per Bi; the ratio Pe 100 / Pe 0.01."""
+    """Fig. 14 c, d (gamma_dot = 1e-2), a, b (1e-4) where run, and a*, b* (the same phi at 1e-3,
+    towards the paper's 1e-4): q_cond vs Pe per Bi; the ratio Pe 100 / Pe 0.01."""
     usable = _largest_box(rows)
-    lines = ["#### Fig. 14: q_cond/q_s vs Pe (c, d at gamma_dot = 1e-2; a*, b* at 1e-3, the "
-             "paper's a, b being at 1e-4)", "",
-             "| panel | phi | gamma_dot | Bi | q_cond at Pe = 0.01, 1, 100 | ratio Pe 100 / 0.01 | "
-             "paper | verdict |", "|---|---:|---:|---:|---|---:|---|---|"]
+    lines = ["#### Fig. 14: q_cond/q_s vs Pe (a, b at gamma_dot = 1e-4 where run; a*, b* at "
+             "1e-3; c, d at 1e-2)", "",
+             "| panel | phi | gamma_dot | Bi | box [d_p] | q_cond at Pe = 0.01, 1, 100 | "
+             "ratio Pe 100 / 0.01 | paper | verdict |", "|---|---:|---:|---:|---|---|---:|---|---|"]
     data = {}
-    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
     for ax, (panel, phi, gamma) in zip(axes.flat, FIGURE14_PANELS):
         mine = [r for r in usable if r["phi"] == phi and r["gamma_dot"] == gamma]
         for biot in sorted({r["biot"] for r in mine}):
@@ -263,8 +272,8 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
             data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "by_peclet": by_pe}
             values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
                                for pe in (0.01, 1.0, 100.0))
-            lines.append(f"| {panel} | {phi:g} | {gamma:g} | {biot:g} | {values} | {ratio:.3g} | "
-                         f"{claim} | {'agrees' if ok else 'differs'} |")
+            lines.append(f"| {panel} | {phi:g} | {gamma:g} | {biot:g} | {_boxes(chosen)} | "
+                         f"{values} | {ratio:.3g} | {claim} | {'agrees' if ok else 'differs'} |")
         ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_cond / q_s",
                title=f"Fig. 14{panel}: phi = {phi:g}, gamma_dot = {gamma:g}")
         _legend(ax)
@@ -306,22 +315,26 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     """Fig. 12 a, c, e: q_cond vs Bi at Pe = 0.01, 100 and 1, gamma_dot = 1e-2: where it starts
     to fall (10 % below the low-Bi plateau) and how far (the paper states the onset at Pe = 0.01
     and 100 only: panel e's onset is judged against those measured at the same phi in a and c);
-    towards panels b, d (gamma_dot = 1e-4)
-    the same at 1e-3 where run (b*, d*: the fall from the lowest to the highest Bi, an onset
-    where three or more Bi were run)."""
+    panels b, d, f (gamma_dot = 1e-4) where run, and the same at 1e-3 (b*, d*, f*: towards
+    them): the fall from the lowest to the highest Bi, an onset where three or more Bi were
+    run."""
     usable = _largest_box(rows)
-    lines = ["#### Fig. 12: q_cond/q_s vs Bi (a, c, e at gamma_dot = 1e-2; b*, d* at 1e-3, the "
-             "paper's b, d being at 1e-4)", "",
-             "| panel | phi | gamma_dot | Pe | Bi values | q_cond at lowest / highest Bi | fall | "
-             "onset Bi (10 % below the plateau) | paper | verdict (onset within half a decade) |",
-             "|---|---:|---:|---:|---|---|---:|---:|---|---|"]
+    lines = ["#### Fig. 12: q_cond/q_s vs Bi (a, c, e at gamma_dot = 1e-2; b, d, f at 1e-4 where "
+             "run; b*, d*, f* at 1e-3)", "",
+             "| panel | phi | gamma_dot | Pe | Bi values | box [d_p] | q_cond at lowest / highest "
+             "Bi | fall | onset Bi (10 % below the plateau) | paper | verdict (onset within half "
+             "a decade) |", "|---|---:|---:|---:|---|---|---|---:|---:|---|---|"]
     data = {}
     fig, ax = plt.subplots(figsize=(5.5, 4))
     low_pe, high_pe = FIG12["onset_biot_low_peclet"], FIG12["onset_biot_high_peclet"]
     for panel, gamma, peclet, paper in (("a", 0.01, 0.01, low_pe), ("c", 0.01, 100.0, high_pe),
                                         ("e", 0.01, 1.0, math.nan),
+                                        ("b", 1e-4, 0.01, low_pe),
+                                        ("d", 1e-4, 100.0, high_pe),
+                                        ("f", 1e-4, 1.0, math.nan),
                                         ("b*", 1e-3, 0.01, low_pe),
-                                        ("d*", 1e-3, 100.0, high_pe)):
+                                        ("d*", 1e-3, 100.0, high_pe),
+                                        ("f*", 1e-3, 1.0, math.nan)):
         mine = [r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == peclet]
         for phi in sorted({r["phi"] for r in mine}):
             chosen = sorted((r for r in mine if r["phi"] == phi), key=lambda r: r["biot"])
@@ -356,10 +369,10 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                 "conductive": [r["conductive"] for r in chosen]}
             ax.errorbar([r["biot"] for r in chosen], [r["conductive"] for r in chosen],
                         yerr=[r["conductive_error"] for r in chosen],
-                        fmt="o-" if gamma == 0.01 else "s--",
+                        fmt={0.01: "o-", 1e-3: "s--"}.get(gamma, "^:"),
                         label=f"phi = {phi:g}, Pe = {peclet:g}, gamma_dot = {gamma:g}")
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {peclet:g} | {chosen[0]['biot']:g} "
-                         f"... {chosen[-1]['biot']:g} ({len(chosen)}) | "
+                         f"... {chosen[-1]['biot']:g} ({len(chosen)}) | {_boxes(chosen)} | "
                          f"{chosen[0]['conductive']:.3g} / {chosen[-1]['conductive']:.3g} | "
                          f"{fall:.2g} | {onset:.2g} | "
                          f"{f'~{paper:g}' if stated else 'not stated'} | {verdict} |")

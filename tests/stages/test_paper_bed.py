@@ -146,3 +146,29 @@ def test_figure12_onsets_per_panel_and_an_unresolved_bracket(tmp_path):
     assert data["0.64/100"]["onset_biot"] == pytest.approx(10 ** 0.5, rel=1e-9)
     assert "between a and c (as the paper's trend)" in panel_e[1]
     assert (tmp_path / "fig12_paper_bed.png").is_file()
+
+
+def test_figure14_reports_the_papers_own_gamma_dot_and_each_curves_boxes(tmp_path):
+    """Panel a at the paper's gamma_dot = 1e-4 beside a* at 1e-3; the ratio Pe 100 / 0.01 per
+    Bi, judged against the paper's statement; a curve whose points come from two boxes says so;
+    Fig. 12's b (the same points, two Bi) gives the fall but no onset."""
+    rows = [_point(0.60, 1e-4, 0.01, 1e-4, 0.010, lateral=8),
+            _point(0.60, 1e-4, 100.0, 1e-4, 0.012, lateral=8),
+            _point(0.60, 1e-4, 0.01, 25.0, 1e-5, lateral=8),
+            _point(0.60, 1e-4, 100.0, 25.0, 3e-3, lateral=6),
+            _point(0.60, 1e-3, 0.01, 25.0, 2e-5, lateral=6),
+            _point(0.60, 1e-3, 100.0, 25.0, 4e-5, lateral=6)]
+    lines, data = paper_bed.figure14(rows, tmp_path)
+    assert data["0.6/0.0001/0.0001"]["ratio"] == pytest.approx(1.2)
+    assert data["0.6/0.0001/25"]["ratio"] == pytest.approx(300.0)
+    assert data["0.6/0.001/25"]["ratio"] == pytest.approx(2.0)
+    panel_a = [line for line in lines if line.startswith("| a |")]
+    assert len(panel_a) == 2 and "| 8 |" in panel_a[0] and "| 6, 8 |" in panel_a[1]
+    assert panel_a[0].endswith("| agrees |") and panel_a[1].endswith("| agrees |")
+    assert [line for line in lines if line.startswith("| a* |")][0].endswith("| differs |")
+    assert (tmp_path / "fig14_paper_bed.png").is_file()
+    lines, data = paper_bed.figure12(rows, tmp_path)
+    assert data["0.6/0.01/0.0001"]["fall"] == pytest.approx(1e-3)
+    assert data["0.6/100/0.0001"]["fall"] == pytest.approx(0.25)
+    panel_b = [line for line in lines if line.startswith("| b |")]
+    assert len(panel_b) == 1 and panel_b[0].endswith("| too few Bi for an onset |")
