@@ -58,7 +58,7 @@ from pyutils.paper_reference import paper_values  # noqa: E402
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
                "fig14d_paper", "fig12_paper", "fig12ce_paper", "fig13_paper", "fig15_paper",
                "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
-               "fig14a_stiff_paper", "conventions_paper")
+               "fig14a_stiff_paper", "fig14b_stiff_paper", "conventions_paper")
 #: what each grid's points are for (the CPU table of the section)
 GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
                 "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3",
@@ -69,6 +69,7 @@ GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 
                 "fig11_paper": "11a, 11b, 10", "fig10_paper": "10",
                 "fig14ab_paper": "14a*, 14b* (gamma_dot 1e-3)",
                 "fig14a_stiff_paper": "14a, 12b, 12d (gamma_dot 1e-4, 8 x 8)",
+                "fig14b_stiff_paper": "14b (gamma_dot 1e-4, 8 x 8)",
                 "conventions_paper": "A/C thickness"}
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"]) for label, table
