@@ -2,7 +2,8 @@
 
 A long point (gamma_dot = 1e-4 is ~400,000 DEM steps per strain unit) outlives a session;
 :func:`coupling.measure.measure_point` writes ``checkpoint.npz`` in the run folder every
-``checkpoint_seconds`` of wall time and, when it finds one made with the same parameters,
+``checkpoint_steps`` DEM steps (a schedule in steps, not wall time, so that a run's trajectory
+does not depend on the machine's speed) and, when it finds one made with the same parameters,
 resumes from it by itself. One ``.npz`` (numpy's zip of arrays, no pickle) holds:
 
 =====================  =====================================================================

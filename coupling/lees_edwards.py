@@ -191,11 +191,20 @@ class LeesEdwardsCoupledBed(ParticleSteps):
     def checkpoint_parts(self) -> dict:
         """What :mod:`coupling.checkpoint` stores of this bed, between advances: LAMMPS'
         restart file (``write_restart`` in the child) as bytes, parscale's state and the
-        coupling's accumulators."""
-        restart = self.directory / ".checkpoint.restart"
-        self.command(f"write_restart {restart.resolve()}")
+        coupling's accumulators.
+
+        The child then reopens LAMMPS from that file, as a resume does: ``write_restart``
+        alone moves a continuing run off its path at round-off, which the chaotic DEM grows
+        (measured on 4 x 15 x 4 d_p at gamma_dot 0.1: particles 3.3 d apart after 3,400 steps,
+        checkpointed every 100 steps or never), so a run's trajectory would depend on when its
+        checkpoints came; reloaded, a resumed run is the uninterrupted run, bit for bit
+        (tests/coupling/test_checkpoint.py)."""
+        restart = (self.directory / ".checkpoint.restart").resolve()
+        self.command(f"write_restart {restart}")
         try:
             data = restart.read_bytes()
+            self._send(f"reload {restart}")
+            self._expect("ok")
         finally:
             restart.unlink(missing_ok=True)
         bed = {"surface_rows": self._surface_rows.copy(), "height_rows": self._height_rows.copy(),
@@ -491,7 +500,7 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
                          average_strain: float, samples_per_strain: float = 2.0,
                          options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                          progress: Callable[[str], None] | None = None,
-                         checkpoint_seconds: float | None = None) -> dict:
+                         checkpoint_steps: int | None = None) -> dict:
     """Run and reduce one Lees-Edwards point: :func:`coupling.measure.measure_point` (the same
     sampling, reduction and keys as for the rough-wall bed: q^cond of Eq. 10 from the surface
     temperatures, q^conv of Eqs. 9, 12-14 from the mean temperatures, Q^trans of Eq. 11,
@@ -505,6 +514,6 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
                            options=options, fluid=fluid, bins=bins, progress=progress,
                            bed_type=LeesEdwardsCoupledBed,
                            velocity_edges=np.linspace(*_box(case), 16),
-                           checkpoint_seconds=checkpoint_seconds)
+                           checkpoint_steps=checkpoint_steps)
     result["engine"] = "LAMMPS Lees-Edwards (fix deform xy erate remap v) + parscale"
     return result

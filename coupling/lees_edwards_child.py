@@ -22,6 +22,8 @@ else that writes to stdout is sent to stderr, the run directory's log):
                          ends with ``done STEP CALLBACK_S WAIT_S`` or ``stopped STEP``
 ``snapshot``             x, v, radius, mass, temperature by id into the buffer; ``ok STEP``
 ``command TEXT``         one LAMMPS command between runs; ``ok STEP``
+``reload RESTART``       close LAMMPS and open it again from its ``write_restart`` file, as a
+                         resume does (temperatures from ``surface``); ``ok STEP``
 ``ping``                 ``pong`` (IPC latency)
 ``quit``                 close LAMMPS and exit
 =======================  =======================================================================
@@ -103,6 +105,13 @@ class _Child:
         count = os.path.getsize(buffer_file) // (8 * sum(columns for _, columns in FIELDS))
         self.count = count
         self.buffer = ExchangeBuffer(buffer_file, count)
+        self._open(restart)
+
+    def _open(self, restart: str | None) -> None:
+        """LAMMPS from the buffer's atoms or from a restart file, with the exchange's fix and
+        the temperatures of ``buffer.surface``: the start, a resume and a ``reload`` run this
+        same set-up, so a run reloaded from its checkpoint is the run a resume would give."""
+        case = self.case
         self.lmp = lmp = (open_lammps(case, self.buffer.position, self.buffer.velocity)
                           if restart is None else open_restart(case, restart))
         lmp.command(f"fix {self.FIX} all external pf/callback {self.interval} 1")
@@ -254,6 +263,11 @@ class _Child:
                     self.snapshot()
                 elif verb == "command":
                     self.lmp.command(rest)
+                    self.reply("ok", self.step)
+                elif verb == "reload":
+                    self.lmp.close()
+                    self._views = {}
+                    self._open(rest)
                     self.reply("ok", self.step)
                 elif verb == "ping":
                     self.reply("pong")

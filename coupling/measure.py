@@ -35,7 +35,7 @@ from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
 from pyutils import bed_sampling as sampling
 from pyutils import bed_structure
-from pyutils.validation import positive
+from pyutils.validation import integer, positive
 
 
 def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
@@ -77,6 +77,28 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+#: DEM steps between two checkpoints of a point (the first chunk end past each multiple):
+#: ~8 min on 8 x 15 x 8 d_p on this project's 2-core machine, two points running
+CHECKPOINT_STEPS = 1_000_000
+
+
+def checkpoint_chunks(chunk_steps, every: int | None) -> set[int]:
+    """The chunks (0-based) after which a point checkpoints: the first chunk end at or past
+    each multiple of ``every`` DEM steps (0: after every chunk; None: never), never after the
+    last. In DEM steps, not wall time: a checkpoint reloads the DEM (Lees-Edwards) or repeats
+    its set-up (LIGGGHTS), so where they fall is part of a run's trajectory, and it must not
+    depend on the machine's speed or on when a run was interrupted."""
+    if every is None:
+        return set()
+    integer("checkpoint_steps", every, low=0)
+    done, chosen = 0, set()
+    for index, steps in enumerate(list(chunk_steps)[:-1]):
+        before, done = done, done + int(steps)
+        if every == 0 or done // every > before // every:
+            chosen.add(index)
+    return chosen
+
+
 #: test hook: called with the number of chunks done after each chunk (and its checkpoint);
 #: tests raise in it to interrupt a point as a kill would
 _after_chunk: Callable[[int], None] | None = None
@@ -87,7 +109,7 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                   options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                   progress: Callable[[str], None] | None = None,
                   keep_last: bool = False, bed_type=CoupledBed,
-                  velocity_edges=None, checkpoint_seconds: float | None = 600.0) -> dict:
+                  velocity_edges=None, checkpoint_steps: int | None = CHECKPOINT_STEPS) -> dict:
     """Run and reduce one point (serial); returns a JSON-ready dict with its parameters.
 
     ``keep_last`` adds the last :class:`CoupledSnapshot` under ``"last_snapshot"`` (not JSON).
@@ -100,13 +122,13 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     The point runs in chunks of one sample interval (settling too). Checkpoint and resume
     (:mod:`coupling.checkpoint`), for a bed type with ``checkpoint_parts()`` and a ``resume``
     argument (both coupled beds; not with a two-way fluid model, whose own state is not
-    stored): after a chunk, when ``checkpoint_seconds`` of wall time
-    have passed since the last checkpoint (0: after every chunk; None: never), the bed's DEM
-    restart, parscale state, accumulators and the samples so far go to
-    ``directory/checkpoint.npz``; a later call with the same parameters finds it and goes on
-    from there (``resumed_from_chunk`` in the result); the file is removed when the point is
-    done. Interrupted and resumed, a point gives the numbers of an uninterrupted run
-    (tests/coupling/test_checkpoint.py states the measured difference).
+    stored): after the first chunk past every ``checkpoint_steps`` DEM steps (0: after every
+    chunk; None: never; :func:`checkpoint_chunks`), the bed's DEM restart, parscale state,
+    accumulators and the samples so far go to ``directory/checkpoint.npz``; a later call with
+    the same parameters finds it and goes on from there (``resumed_from_chunk`` in the
+    result); the file is removed when the point is done. Interrupted and resumed, a point
+    gives the numbers of the uninterrupted run, bit for bit
+    (tests/coupling/test_checkpoint.py).
     """
     positive("settle_strain", settle_strain, allow_zero=True, unit="strain units")
     positive("average_strain", average_strain, unit="strain units")
@@ -128,8 +150,10 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     ledger_series = {"from_top": [], "from_bottom": [], "from_fluid": []}
     # a two-way fluid model (one that is told what it received: ``exchanged``) has a state of
     # its own that a checkpoint does not hold: such points run without checkpoints
-    can_checkpoint = checkpoint_seconds is not None and hasattr(bed_type, "checkpoint_parts") \
+    can_checkpoint = checkpoint_steps is not None and hasattr(bed_type, "checkpoint_parts") \
         and getattr(fluid, "exchanged", None) is None
+    saves = checkpoint_chunks([steps for steps, _ in plan], checkpoint_steps) \
+        if can_checkpoint else set()
     path = Path(directory) / "checkpoint.npz"
     # the y period of the box for unwrapping displacements (D*): Lees-Edwards is periodic in y
     period = case.bed_height if getattr(bed_type, "periodic_in_y", False) else None
@@ -148,7 +172,6 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
         extra = {"resume": resume}
         if progress:
             progress(f"  resuming from {path} after chunk {done}/{len(plan)}")
-    last_saved = time.perf_counter()
     with bed_type(case, directory, options=options, fluid=fluid, **extra) as bed:
         last = None
         for index in range(done, len(plan)):
@@ -162,8 +185,7 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                 taken = len(samples_record)
                 if progress and (taken - 1) % max(samples // 4, 1) == 0:
                     progress(f"  sample {taken}/{samples}")
-            if can_checkpoint and index + 1 < len(plan) \
-                    and time.perf_counter() - last_saved >= checkpoint_seconds:
+            if index in saves:
                 now = {"wall": spent["wall"] + time.perf_counter() - started,
                        "parent": spent["parent"] + time.process_time() - cpu_started,
                        "children": spent["children"] + _children_cpu() - children_started}
@@ -171,7 +193,6 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                                 sampling={"samples": samples_record.state(),
                                           "ledger_series": ledger_series, "done": index + 1,
                                           "spent": now})
-                last_saved = time.perf_counter()
             if _after_chunk is not None:
                 _after_chunk(index + 1)
         if last is None:

@@ -54,7 +54,7 @@ from typing import Callable
 
 from coupling.bed import CouplingOptions
 from coupling.lees_edwards import measure_lees_edwards
-from coupling.measure import measure_point
+from coupling.measure import CHECKPOINT_STEPS, measure_point
 from liggghts.case import ShearedBedCase
 from pyutils.bed_sampling import upgrade
 from pyutils.cli import main_wrapper
@@ -69,9 +69,6 @@ _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
 #: LIGGGHTS between rough walls (coupling.bed)
 ENGINES = ("lees_edwards", "walls")
 
-
-#: wall time between two checkpoints of a running point [s]
-CHECKPOINT_SECONDS = 600.0
 
 #: CouplingOptions fields that do not change a point's result (kept out of its key)
 RESULT_NEUTRAL_OPTIONS = ("driver",)
@@ -205,7 +202,8 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
 def run_point(point: Point, directory: str | Path) -> dict:
     """Run one point (in this process) and return its JSON-ready result.
 
-    The point checkpoints itself every 10 minutes of wall time into
+    The point checkpoints itself every ``CHECKPOINT_STEPS`` DEM steps (1e6, ~8 min on
+    8 x 15 x 8 d_p here) into
     ``directory/checkpoint.npz`` (:func:`coupling.measure.measure_point`); an interrupted
     sweep, run again, resumes every unfinished point from there. ``cpu_s``: CPU seconds of
     this process and its children, over all sessions the point ran in."""
@@ -214,7 +212,7 @@ def run_point(point: Point, directory: str | Path) -> dict:
     result = measure(point.case, directory, settle_strain=point.settle_strain,
                      average_strain=point.average_strain,
                      samples_per_strain=point.samples_per_strain, options=point.options,
-                     checkpoint_seconds=CHECKPOINT_SECONDS)
+                     checkpoint_steps=CHECKPOINT_STEPS)
     result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
     return result
 

@@ -22,12 +22,13 @@ needs_lammps = pytest.mark.skipif(not lammps_available(),
 #: and 8 samples every 100 steps: 1000 DEM steps, coupled every step
 CASE = dict(length_ratio=4, width_ratio=4, shear_rate_dimensionless=1e-1, peclet=1.0, biot=2.0,
             initial_profile="fin")
-PLAN = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0, checkpoint_seconds=0.0)
-#: largest difference of a resumed series over the series' size: LAMMPS continues from its
-#: restart to round-off (measured <= 3e-13 over the 500 DEM steps after the resume; the DEM is
-#: chaotic, so round-off grows); LIGGGHTS bit for bit (its checkpoint repeats the set-up that
-#: a resumed run starts with, coupling.bed.CoupledBed.checkpoint_parts)
-BEDS = [pytest.param(LeesEdwardsCoupledBed, 1e-9, marks=needs_lammps, id="lees_edwards"),
+PLAN = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0, checkpoint_steps=0)
+#: largest difference of a resumed series over the series' size: none, in both engines. The
+#: uninterrupted run's checkpoint repeats what a resumed run starts with: LAMMPS reopens from
+#: its restart file (coupling.lees_edwards.LeesEdwardsCoupledBed.checkpoint_parts; before,
+#: its series were 3e-13 apart 500 steps after the resume, and the chaotic DEM grows that),
+#: LIGGGHTS repeats the run set-up (coupling.bed.CoupledBed.checkpoint_parts)
+BEDS = [pytest.param(LeesEdwardsCoupledBed, 0.0, marks=needs_lammps, id="lees_edwards"),
         pytest.param(CoupledBed, 0.0, marks=[needs_liggghts, pytest.mark.liggghts],
                      id="rough_walls")]
 
@@ -113,3 +114,17 @@ def test_an_isothermal_b_conducts_nothing_on_the_real_lees_edwards_bed(tmp_path)
     assert len(contacts) > 300
     assert np.array_equal(both, np.zeros(3))
     assert midpoint[1] / case.reference_flux > 0.05
+
+
+def test_checkpoints_fall_on_dem_steps_not_wall_time():
+    """The first chunk end past each multiple of checkpoint_steps, never the last chunk: the
+    same chunks on any machine (a checkpoint is part of the trajectory), and a bad value is
+    refused by name before any engine starts."""
+    chunks = [100] * 10  # ends at 100, 200, ..., 1000
+    assert measure.checkpoint_chunks(chunks, 250) == {2, 4, 7}  # 300, 500, 800 (1000: last)
+    assert measure.checkpoint_chunks(chunks, 0) == set(range(9))
+    assert measure.checkpoint_chunks(chunks, None) == set()
+    assert measure.checkpoint_chunks([2_000_000, 10], measure.CHECKPOINT_STEPS) == {0}
+    for bad in (-1, 2.5):
+        with pytest.raises(ValueError, match="checkpoint_steps"):
+            measure.checkpoint_chunks(chunks, bad)
