@@ -268,6 +268,11 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
             ratio = by_pe[100.0] / by_pe[0.01]
             if biot <= 0.1:
                 claim, ok = "little influence (ratio ~1)", 0.5 <= ratio <= 2.0
+            elif panel == "a" and biot == 25.0:
+                # "in some cases (e.g., Fig. 14, panel a, Bi = 25) we observe changes up to
+                # three orders of magnitude": within half a decade of 1e3
+                claim, ok = "up to three orders of magnitude", \
+                    abs(math.log10(ratio) - 3.0) <= 0.5
             else:
                 claim, ok = "strong growth at high Pe", ratio >= 3.0
             data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "by_peclet": by_pe}

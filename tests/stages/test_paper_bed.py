@@ -155,16 +155,20 @@ def test_figure14_reports_the_papers_own_gamma_dot_and_each_curves_boxes(tmp_pat
     rows = [_point(0.60, 1e-4, 0.01, 1e-4, 0.010, lateral=8),
             _point(0.60, 1e-4, 100.0, 1e-4, 0.012, lateral=8),
             _point(0.60, 1e-4, 0.01, 25.0, 1e-5, lateral=8),
-            _point(0.60, 1e-4, 100.0, 25.0, 3e-3, lateral=6),
+            _point(0.60, 1e-4, 100.0, 25.0, 4e-3, lateral=6),  # 400x: within 10^(3 +- 0.5)
             _point(0.60, 1e-3, 0.01, 25.0, 2e-5, lateral=6),
             _point(0.60, 1e-3, 100.0, 25.0, 4e-5, lateral=6)]
     lines, data = paper_bed.figure14(rows, tmp_path)
     assert data["0.6/0.0001/0.0001"]["ratio"] == pytest.approx(1.2)
-    assert data["0.6/0.0001/25"]["ratio"] == pytest.approx(300.0)
+    assert data["0.6/0.0001/25"]["ratio"] == pytest.approx(400.0)
     assert data["0.6/0.001/25"]["ratio"] == pytest.approx(2.0)
     panel_a = [line for line in lines if line.startswith("| a |")]
     assert len(panel_a) == 2 and "| 8 |" in panel_a[0] and "| 6, 8 |" in panel_a[1]
     assert panel_a[0].endswith("| agrees |") and panel_a[1].endswith("| agrees |")
+    assert "| up to three orders of magnitude |" in panel_a[1]
+    rows[3]["conductive"] = 3e-3  # 300x: the growth, but under 10^2.5
+    lines, _ = paper_bed.figure14(rows, tmp_path)
+    assert [line for line in lines if line.startswith("| a |")][1].endswith("| differs |")
     assert [line for line in lines if line.startswith("| a* |")][0].endswith("| differs |")
     assert (tmp_path / "fig14_paper_bed.png").is_file()
     lines, data = paper_bed.figure12(rows, tmp_path)
