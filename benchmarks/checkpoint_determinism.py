@@ -30,7 +30,7 @@ class _Stop(Exception):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--average", type=float, default=8.0, help="strain units sampled")
     args = parser.parse_args()
     case = ShearedBedCase(**CASE)
