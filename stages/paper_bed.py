@@ -252,7 +252,8 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
     lines = ["#### Fig. 14: q_cond/q_s vs Pe (a, b at gamma_dot = 1e-4 where run; a*, b* at "
              "1e-3; c, d at 1e-2)", "",
              "| panel | phi | gamma_dot | Bi | box [d_p] | q_cond at Pe = 0.01, 1, 100 | "
-             "ratio Pe 100 / 0.01 | paper | verdict |", "|---|---:|---:|---:|---|---|---:|---|---|"]
+             "ratio Pe 100 / 0.01 ± error | paper | verdict |",
+             "|---|---:|---:|---:|---|---|---:|---|---|"]
     data = {}
     fig, axes = plt.subplots(2, 3, figsize=(15, 8))
     for ax, (panel, phi, gamma) in zip(axes.flat, FIGURE14_PANELS):
@@ -266,6 +267,8 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
                         yerr=[r["conductive_error"] for r in chosen], fmt="o-",
                         label=f"Bi = {biot:g}")
             ratio = by_pe[100.0] / by_pe[0.01]
+            errors = {r["peclet"]: r["conductive_error"] / r["conductive"] for r in chosen}
+            ratio_error = ratio * math.hypot(errors[100.0], errors[0.01])
             if biot <= 0.1:
                 claim, ok = "little influence (ratio ~1)", 0.5 <= ratio <= 2.0
             elif panel == "a" and biot == 25.0:
@@ -273,13 +276,18 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
                 # three orders of magnitude": within half a decade of 1e3
                 claim, ok = "up to three orders of magnitude", \
                     abs(math.log10(ratio) - 3.0) <= 0.5
+                if not ok:
+                    claim += (f" (measured: {math.log10(ratio):.1f} decades, "
+                              f"{'more' if ratio > 1e3 else 'fewer'})")
             else:
                 claim, ok = "strong growth at high Pe", ratio >= 3.0
-            data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "by_peclet": by_pe}
+            data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "ratio_error": ratio_error,
+                                                   "by_peclet": by_pe}
             values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
                                for pe in (0.01, 1.0, 100.0))
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {biot:g} | {_boxes(chosen)} | "
-                         f"{values} | {ratio:.3g} | {claim} | {'agrees' if ok else 'differs'} |")
+                         f"{values} | {ratio:.3g} ± {ratio_error:.2g} | {claim} | "
+                         f"{'agrees' if ok else 'differs'} |")
         ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_cond / q_s",
                title=f"Fig. 14{panel}: phi = {phi:g}, gamma_dot = {gamma:g}")
         _legend(ax)

@@ -168,7 +168,11 @@ def test_figure14_reports_the_papers_own_gamma_dot_and_each_curves_boxes(tmp_pat
     assert "| up to three orders of magnitude |" in panel_a[1]
     rows[3]["conductive"] = 3e-3  # 300x: the growth, but under 10^2.5
     lines, _ = paper_bed.figure14(rows, tmp_path)
-    assert [line for line in lines if line.startswith("| a |")][1].endswith("| differs |")
+    line = [line for line in lines if line.startswith("| a |")][1]
+    assert line.endswith("(measured: 2.5 decades, fewer) | differs |")
+    rows[2].update(conductive_error=1e-6)  # 10 % and 0 %: the ratio's error is 10 %
+    _, data = paper_bed.figure14(rows, tmp_path)
+    assert data["0.6/0.0001/25"]["ratio_error"] == pytest.approx(30.0)
     assert [line for line in lines if line.startswith("| a* |")][0].endswith("| differs |")
     assert (tmp_path / "fig14_paper_bed.png").is_file()
     lines, data = paper_bed.figure12(rows, tmp_path)
