@@ -266,7 +266,6 @@ class _Child:
                     self.reply("ok", self.step)
                 elif verb == "reload":
                     self.lmp.close()
-                    self._views = {}
                     self._open(rest)
                     self.reply("ok", self.step)
                 elif verb == "ping":

@@ -152,8 +152,8 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     # its own that a checkpoint does not hold: such points run without checkpoints
     can_checkpoint = checkpoint_steps is not None and hasattr(bed_type, "checkpoint_parts") \
         and getattr(fluid, "exchanged", None) is None
-    saves = checkpoint_chunks([steps for steps, _ in plan], checkpoint_steps) \
-        if can_checkpoint else set()
+    saves = checkpoint_chunks([steps for steps, _ in plan], checkpoint_steps)  # validates it
+    saves = saves if can_checkpoint else set()
     path = Path(directory) / "checkpoint.npz"
     # the y period of the box for unwrapping displacements (D*): Lees-Edwards is periodic in y
     period = case.bed_height if getattr(bed_type, "periodic_in_y", False) else None
