@@ -339,6 +339,12 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
              "Bi | fall | onset Bi (10 % below the plateau) | paper | verdict (onset within half "
              "a decade) |", "|---|---:|---:|---:|---|---|---|---:|---:|---|---|"]
     data = {}
+
+    def key(phi, peclet, gamma):  # the data's key of one curve
+        return f"{phi:g}/{peclet:g}" if gamma == 0.01 else f"{phi:g}/{peclet:g}/{gamma:g}"
+
+    #: the Pe = 1 panels and the Pe = 0.01 / 100 panels at their gamma_dot they lie between
+    between = {"e": "a and c", "f": "b and d", "f*": "b* and d*"}
     fig, ax = plt.subplots(figsize=(5.5, 4))
     low_pe, high_pe = FIG12["onset_biot_low_peclet"], FIG12["onset_biot_high_peclet"]
     for panel, gamma, peclet, paper in (("a", 0.01, 0.01, low_pe), ("c", 0.01, 100.0, high_pe),
@@ -372,13 +378,15 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                 onset = math.nan
             if not stated and math.isfinite(onset):
                 # the paper states no Pe = 1 onset ("this trend is also seen for other Peclet
-                # numbers"): judged against the onsets measured at Pe = 0.01 and 100 (a, c)
-                sides = [data.get(f"{phi:g}/{pe:g}", {}).get("onset_biot", math.nan)
+                # numbers"): judged against the onsets measured at Pe = 0.01 and 100 at the
+                # same gamma_dot (a, c for e)
+                sides = [data.get(key(phi, pe, gamma), {}).get("onset_biot", math.nan)
                          for pe in (0.01, 100.0)]
-                verdict = ("between a and c (as the paper's trend)" if sides[0] <= onset <=
-                           sides[1] else "outside a and c" if all(map(math.isfinite, sides))
-                           else "no onset at a or c to compare")
-            data[f"{phi:g}/{peclet:g}" if gamma == 0.01 else f"{phi:g}/{peclet:g}/{gamma:g}"] = {
+                pair = between[panel]
+                verdict = (f"between {pair} (as the paper's trend)" if sides[0] <= onset <=
+                           sides[1] else f"outside {pair}" if all(map(math.isfinite, sides))
+                           else f"no onset at {pair.replace(' and ', ' or ')} to compare")
+            data[key(phi, peclet, gamma)] = {
                 "onset_biot": onset, "fall": fall, "biot": [r["biot"] for r in chosen],
                 "conductive": [r["conductive"] for r in chosen]}
             ax.errorbar([r["biot"] for r in chosen], [r["conductive"] for r in chosen],

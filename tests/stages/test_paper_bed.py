@@ -180,3 +180,17 @@ def test_figure14_reports_the_papers_own_gamma_dot_and_each_curves_boxes(tmp_pat
     assert data["0.6/100/0.0001"]["fall"] == pytest.approx(0.25)
     panel_b = [line for line in lines if line.startswith("| b |")]
     assert len(panel_b) == 1 and panel_b[0].endswith("| too few Bi for an onset |")
+
+
+def test_figure12_pe1_onset_is_judged_at_its_own_gamma_dot(tmp_path):
+    """Panel f* (Pe 1, gamma_dot 1e-3) lies between b* and d* at 1e-3; the a, c onsets at 1e-2
+    (both below it here) must not be the ones it is judged against."""
+    def curve(gamma, peclet, fall_at):  # onset at 10^(log10(fall_at) + 0.5)
+        return [_point(0.60, gamma, peclet, b, q) for b, q in (
+            (1e-4, 1.0), (fall_at, 1.0), (10 * fall_at, 0.81), (100 * fall_at, 0.3))]
+    rows = (curve(0.01, 0.01, 1e-4) + curve(0.01, 100.0, 1e-3)
+            + curve(1e-3, 0.01, 1e-3) + curve(1e-3, 100.0, 0.1) + curve(1e-3, 1.0, 1e-2))
+    lines, data = paper_bed.figure12(rows, tmp_path)
+    assert data["0.6/1/0.001"]["onset_biot"] == pytest.approx(10 ** -1.5, rel=1e-9)
+    panel = [line for line in lines if line.startswith("| f* |")]
+    assert len(panel) == 1 and "between b* and d* (as the paper's trend)" in panel[0]
