@@ -1,37 +1,35 @@
-"""The LAMMPS side of :mod:`coupling.lees_edwards`: a child process that owns LAMMPS.
+"""The LAMMPS side of :mod:`coupling.dem.lammps`: a child process that owns LAMMPS.
 
 Runs in the LAMMPS interpreter (``$LAMMPS_PYTHON``, MPICH: it cannot share a process with
 LIGGGHTS' OpenMPI) and imports only numpy, lammps and the deck of :mod:`liggghts.lammps_bed`
-(the Lees-Edwards box: triclinic, ``fix deform xy erate gamma remap v``, Eq. 10 contact
-conduction through ``heat radius k_s``, ``fix heat/flow``). No ``fix add/heat``: the fluid
-exchange (Eq. 11) lives in parscale, in the parent.
+(the Lees-Edwards box: triclinic, ``fix deform xy erate gamma remap v``). LAMMPS' own
+temperature is uniform and unused: the heat of every thermal state lives in the parent, which
+computes the contact heat (Eq. 10) from the contact list sent here.
 
 Per coupling step (``fix external pf/callback n``, post_force of every n-th DEM step, inside one
-``run``) the child completes the step's temperature update itself (Temp += dt heatflow /
-(m c_p), heatflow = 0, so fix heat/flow adds nothing later: over an interval Temp accumulates
-exactly dt sum_k heatflow_k, measured equal to round-off), writes by atom id into the shared
-:class:`ExchangeBuffer` the accumulated temperature and y (x, v, radius when asked), tells the
-parent ``exchange STEP``, waits for ``go`` and writes the surface temperatures the parent left
-in the buffer into LAMMPS' temperature by id.
+``run``) the child writes by atom id into the shared :class:`ExchangeBuffer` the positions
+(velocities and radii when asked) and the box (its tilt moves every step), tells the parent
+``exchange STEP`` and waits for ``go``; the parent finds the contacts
+(:func:`coupling.kernels.box_contacts`).
 
 Protocol: one line per message, commands on stdin, replies on the original stdout (anything
 else that writes to stdout is sent to stderr, the run directory's log):
 
-=======================  =======================================================================
-``advance N MOTION``     run N steps; per coupling step ``exchange STEP`` -> ``go`` | ``stop``;
-                         ends with ``done STEP CALLBACK_S WAIT_S`` or ``stopped STEP``
-``snapshot``             x, v, radius, mass, temperature by id into the buffer; ``ok STEP``
-``command TEXT``         one LAMMPS command between runs; ``ok STEP``
-``reload RESTART``       close LAMMPS and open it again from its ``write_restart`` file, as a
-                         resume does (temperatures from ``surface``); ``ok STEP``
-``ping``                 ``pong`` (IPC latency)
-``quit``                 close LAMMPS and exit
-=======================  =======================================================================
+=========================  =====================================================================
+``advance N EVERY MOTION``  run N steps; every EVERY-th ``exchange STEP`` -> ``go`` |     
+                           ``stop``; ends with ``done STEP CALLBACK_S WAIT_S`` or ``stopped STEP``
+``snapshot``               x, v, radius, mass by id into the buffer; ``ok STEP``
+``command TEXT``           one LAMMPS command between runs; ``ok STEP``
+``reload RESTART``         close LAMMPS and open it again from its ``write_restart`` file, as a
+                           resume does; ``ok STEP``
+``ping``                   ``pong`` (IPC latency)
+``quit``                   close LAMMPS and exit
+=========================  =====================================================================
 
 Any failure answers ``error "MESSAGE"`` (a JSON string) and the child waits for the next
 command; end of stdin (the parent closed or died) ends the child, also in the middle of a run.
 
-Usage: ``python -m coupling.lees_edwards_child CASE.json BUFFER N [RESTART]`` (the parent starts
+Usage: ``python -m coupling.lees_edwards_child CASE.json BUFFER [RESTART]`` (the parent starts
 it; with RESTART, a LAMMPS ``write_restart`` file, LAMMPS resumes from it, :func:`open_restart`).
 """
 from __future__ import annotations
@@ -50,21 +48,26 @@ from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import deck, open_lammps  # lammps itself: inside open_lammps
 
 #: the shared per-atom arrays, rows by atom id - 1: name -> columns (float64)
-FIELDS = (("temperature", 1), ("surface", 1), ("position", 3), ("velocity", 3), ("radius", 1),
-          ("mass", 1))
+FIELDS = (("position", 3), ("velocity", 3), ("radius", 1), ("mass", 1))
+#: and the box: origin (xlo, ylo, zlo), then L_x, L_y, L_z, xy, xz, yz (the tilted prism)
+BOX_VALUES = 9
+
+
+def buffer_size(count: int) -> int:
+    """Bytes of the buffer of ``count`` atoms."""
+    return 8 * (count * sum(columns for _, columns in FIELDS) + BOX_VALUES)
 
 
 class ExchangeBuffer:
     """Per-atom float64 arrays by atom id in one memory-mapped file both processes map.
 
-    ``temperature``: LAMMPS' accumulated temperature after an interval (child writes);
-    ``surface``: parscale's surface temperature to write into LAMMPS (parent writes);
-    ``position`` (n x 3), ``velocity`` (n x 3), ``radius``, ``mass``: child writes."""
+    ``position`` (n x 3), ``velocity`` (n x 3), ``radius``, ``mass`` and ``box`` (origin,
+    edge lengths, tilts: :data:`BOX_VALUES`): the child writes."""
 
     def __init__(self, path: str | Path, count: int, *, create: bool = False):
         self.path = Path(path)
         self.count = int(count)
-        size = sum(columns for _, columns in FIELDS) * self.count * 8
+        size = buffer_size(self.count)
         if create:
             with open(self.path, "wb") as stream:
                 stream.truncate(size)
@@ -78,9 +81,10 @@ class ExchangeBuffer:
             block = flat[offset:offset + columns * self.count]
             setattr(self, name, block if columns == 1 else block.reshape(self.count, columns))
             offset += columns * self.count
+        self.box = flat[offset:offset + BOX_VALUES]
 
     def close(self) -> None:
-        for name, _ in FIELDS:
+        for name in [name for name, _ in FIELDS] + ["box"]:
             setattr(self, name, None)
         try:
             self._map.close()
@@ -90,36 +94,34 @@ class ExchangeBuffer:
 
 class _Child:
     """LAMMPS with the Lees-Edwards bed of :func:`liggghts.lammps_bed.open_lammps`, atoms from the
-    buffer (positions, velocities; start temperatures in ``surface``)."""
+    buffer (positions, velocities) or from a restart file."""
 
     FIX = "coupling_exchange"
 
-    def __init__(self, case_file: str, buffer_file: str, interval: int, protocol, commands,
+    def __init__(self, case_file: str, buffer_file: str, protocol, commands,
                  restart: str | None = None):
         self.protocol, self.commands = protocol, commands
         case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
         self.case = case
-        self.interval = int(interval)
-        self.time_step = case.time_step
-        self.heat_capacity = case.heat_capacity
-        count = os.path.getsize(buffer_file) // (8 * sum(columns for _, columns in FIELDS))
+        self.interval = 1
+        count = (os.path.getsize(buffer_file) - buffer_size(0)) // (buffer_size(1)
+                                                                   - buffer_size(0))
         self.count = count
         self.buffer = ExchangeBuffer(buffer_file, count)
         self._open(restart)
 
     def _open(self, restart: str | None) -> None:
         """LAMMPS from the buffer's atoms or from a restart file, with the exchange's fix and
-        the temperatures of ``buffer.surface``: the start, a resume and a ``reload`` run this
-        same set-up, so a run reloaded from its checkpoint is the run a resume would give."""
+        the contact computes: the start, a resume and a ``reload`` run this same set-up, so a
+        run reloaded from its checkpoint is the run a resume would give."""
         case = self.case
         self.lmp = lmp = (open_lammps(case, self.buffer.position, self.buffer.velocity)
                           if restart is None else open_restart(case, restart))
-        lmp.command(f"fix {self.FIX} all external pf/callback {self.interval} 1")
         # a bare ctypes callback: lammps.set_fix_external_callback would wrap tag, x and f in
         # three new numpy arrays per call (~30 us); the views below are cached instead
         self._callback = lmp.FIX_EXTERNAL_CALLBACK_FUNC(self._on_step)
-        lmp.lib.lammps_set_fix_external_callback(lmp.lmp, self.FIX.encode(), self._callback,
-                                                 None)
+        self._fixed = False
+        self._fix(self.interval)
         self.last_coupled = self.step  # the set-up below is no coupling step
         self.aborted = False
         self.motion = False
@@ -133,10 +135,21 @@ class _Child:
             lmp.command("run 0")  # advance the contact history once more than a straight run
         local = self._local()
         ids = self.view("id")[:local]
-        self.view("temperature")[:local] = self.buffer.surface[ids - 1]
+        # LAMMPS' own conduction idles: a uniform temperature conducts nothing
+        self.view("temperature")[:local] = case.fluid_temperature
         self.view("heatflow")[:local] = 0.0
         self.buffer.mass[ids - 1] = self.view("rmass")[:local]
         self.buffer.radius[ids - 1] = self.view("radius")[:local]
+
+    def _fix(self, interval: int) -> None:
+        """The exchange's ``fix external``, calling back every ``interval`` steps."""
+        lmp = self.lmp
+        if getattr(self, "_fixed", False):
+            lmp.command(f"unfix {self.FIX}")
+        lmp.command(f"fix {self.FIX} all external pf/callback {int(interval)} 1")
+        lmp.lib.lammps_set_fix_external_callback(lmp.lmp, self.FIX.encode(), self._callback,
+                                                 None)
+        self._fixed, self.interval = True, int(interval)
 
     # ------------------------------------------------------------------ LAMMPS access
     @property
@@ -158,6 +171,12 @@ class _Child:
             self._views[name] = cached
         return cached[1]
 
+    def write_box(self) -> None:
+        """The box now into the buffer: origin, L_x, L_y, L_z, xy, xz, yz."""
+        low, high, xy, yz, xz, _, _ = self.lmp.extract_box()
+        self.buffer.box[:] = (*low, high[0] - low[0], high[1] - low[1], high[2] - low[2], xy,
+                              xz, yz)
+
     # ------------------------------------------------------------------ protocol
     def reply(self, *words) -> None:
         self.protocol.write((" ".join(str(word) for word in words) + "\n").encode())
@@ -175,40 +194,27 @@ class _Child:
     # ------------------------------------------------------------------ the coupling step
     def _on_step(self, caller, step, nlocal, tag_pointer, x_pointer, force_pointer) -> None:
         """post_force of every n-th step (and of a run's set-up, which is not a coupling
-        step): complete the temperature update, exchange with the parent."""
-        heatflow = self.view("heatflow")
+        step): heights and the contact list into the buffer, exchange with the parent."""
         if step <= self.last_coupled or self.aborted:
-            # set-up of a run: its heatflow is from the temperatures just written, the next
-            # step recomputes it; dropping it keeps every interval at exactly n steps of heat
-            heatflow[:nlocal] = 0.0
             return
         started = time.perf_counter()
         try:
             self.last_coupled = step
-            temperature = self.view("temperature")[:nlocal]
-            mass = self.view("rmass")[:nlocal]
-            temperature += self.time_step * heatflow[:nlocal] / (self.heat_capacity * mass)
-            heatflow[:nlocal] = 0.0
             if nlocal != self.count:
                 raise RuntimeError(f"LAMMPS holds {nlocal} of {self.count} atoms at step "
                                    f"{step}: atoms were lost")
             rows = self.view("id")[:nlocal] - 1
-            x = self.view("x")[:nlocal]
             buffer = self.buffer
-            buffer.temperature[rows] = temperature
+            buffer.position[rows] = self.view("x")[:nlocal]
             if self.motion:
-                buffer.position[rows] = x
                 buffer.velocity[rows] = self.view("v")[:nlocal]
                 buffer.radius[rows] = self.view("radius")[:nlocal]
-            else:
-                buffer.position[rows, 1] = x[:, 1]
+            self.write_box()
             waited = time.perf_counter()
             self.reply("exchange", step)
             answer = self.read()
             self.wait_time += time.perf_counter() - waited
-            if answer == "go":
-                temperature[:] = buffer.surface[rows]
-            else:  # "stop": the parent failed in its part of the step
+            if answer != "go":  # "stop": the parent failed in its part of the step
                 self._abort()
         except Exception as error:  # noqa: BLE001 - every failure goes to the parent
             self.error(error)
@@ -220,7 +226,9 @@ class _Child:
         self.lmp.force_timeout()  # a soft stop at the end of this step
 
     # ------------------------------------------------------------------ commands
-    def advance(self, steps: int, motion: bool) -> None:
+    def advance(self, steps: int, every: int, motion: bool) -> None:
+        if every != self.interval:
+            self._fix(every)
         self.motion, self.aborted = motion, False
         self.callback_time = self.wait_time = 0.0
         self.last_coupled = self.step
@@ -248,7 +256,7 @@ class _Child:
         buffer.velocity[rows] = self.view("v")[:local]
         buffer.radius[rows] = self.view("radius")[:local]
         buffer.mass[rows] = self.view("rmass")[:local]
-        buffer.temperature[rows] = self.view("temperature")[:local]
+        self.write_box()
         self.reply("ok", self.step)
 
     def serve(self) -> None:
@@ -257,8 +265,8 @@ class _Child:
             verb, _, rest = line.partition(" ")
             try:
                 if verb == "advance":
-                    steps, motion = rest.split()
-                    self.advance(int(steps), motion == "1")
+                    steps, every, motion = rest.split()
+                    self.advance(int(steps), int(every), motion == "1")
                 elif verb == "snapshot":
                     self.snapshot()
                 elif verb == "command":
@@ -311,8 +319,8 @@ def main(argv: list[str]) -> int:
     sys.stdout = sys.stderr
     commands = sys.stdin.buffer
     try:
-        case_file, buffer_file, interval, *restart = argv
-        child = _Child(case_file, buffer_file, int(interval), protocol, commands,
+        case_file, buffer_file, *restart = argv
+        child = _Child(case_file, buffer_file, protocol, commands,
                        restart[0] if restart else None)
     except Exception as error:  # noqa: BLE001 - the parent raises it with this message
         message = f"{type(error).__name__}: {error}".strip()

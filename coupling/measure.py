@@ -38,12 +38,14 @@ from pyutils import bed_structure
 from pyutils.validation import integer, positive
 
 
-def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot) -> dict:
+def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot, contacts=None) -> dict:
     """Fluxes of one snapshot [W m-2, W], not normalised (:func:`pyutils.bed_sampling.
     snapshot_fluxes`: q_cond under both contact rules, q_conv, Q_trans) and the contact
-    structure of B."""
+    structure of B. ``contacts``: :func:`pyutils.bed_fluxes.find_contacts` of the snapshot
+    if found already (the thermal states of one trajectory share them)."""
     box = [case.box_length, case.box_height, case.box_width]
-    contacts = bf.find_contacts(snap.positions, snap.radii, box)
+    if contacts is None:
+        contacts = bf.find_contacts(snap.positions, snap.radii, box)
     free = snap.types == 1  # bed particles (the rough-wall layers are held, in A and C)
     fluxes = sampling.snapshot_fluxes(case, snap.positions, snap.velocities, snap.radii,
                                       snap.masses, free, snap.surface_temperature,
@@ -130,6 +132,36 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
     gives the numbers of the uninterrupted run, bit for bit
     (tests/coupling/test_checkpoint.py).
     """
+    return measure_ensemble([case], directory, settle_strain=settle_strain,
+                            average_strain=average_strain,
+                            samples_per_strain=samples_per_strain, options=options,
+                            fluid=fluid, bins=bins, progress=progress, keep_last=keep_last,
+                            bed_type=bed_type, velocity_edges=velocity_edges,
+                            checkpoint_steps=checkpoint_steps)[0]
+
+
+def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
+                     average_strain: float, samples_per_strain: float = 2.0,
+                     options: CouplingOptions | None = None, fluid=None, bins: int = 13,
+                     progress: Callable[[str], None] | None = None,
+                     keep_last: bool = False, bed_type=CoupledBed, velocity_edges=None,
+                     checkpoint_steps: int | None = CHECKPOINT_STEPS) -> list[dict]:
+    """:func:`measure_point` for K thermal states on one trajectory: ``cases`` (one
+    mechanics, :meth:`liggghts.case.ShearedBedCase.mechanics`) and ``fluid`` (None, or one
+    model per state) in one bed of a ``bed_type`` with ``snapshots()``
+    (:class:`coupling.lees_edwards.LeesEdwardsCoupledBed`); returns one result per state, each
+    what :func:`measure_point` returns for it alone. The mechanics (contacts of the samples,
+    structure, D*) is computed once and shared; each state's ``cpu_s`` is its share (1/K) of
+    the ensemble's, ``ensemble`` says how many states shared it."""
+    cases = list(cases)
+    if not cases:
+        raise ValueError("cases must hold at least one case")
+    if len(cases) > 1 and not hasattr(bed_type, "snapshots"):
+        raise ValueError(f"bed_type {bed_type.__name__} carries one thermal state; "
+                         f"{len(cases)} were given")
+    case = cases[0]
+    states = len(cases)
+    fluids = list(fluid) if isinstance(fluid, (list, tuple)) else [fluid] * states
     positive("settle_strain", settle_strain, allow_zero=True, unit="strain units")
     positive("average_strain", average_strain, unit="strain units")
     positive("samples_per_strain", samples_per_strain)
@@ -144,45 +176,54 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                                                    else []) + [(every, True)] * samples
     started, cpu_started, children_started = (time.perf_counter(), time.process_time(),
                                               _children_cpu())
-    low, high = case.region_b_bounds
-    edges = np.linspace(low, high, bins + 1)
-    samples_record = sampling.Samples()
-    ledger_series = {"from_top": [], "from_bottom": [], "from_fluid": []}
+    edges = [np.linspace(*item.region_b_bounds, bins + 1) for item in cases]
+    records = [sampling.Samples() for _ in cases]
+    ledgers = [{"from_top": [], "from_bottom": [], "from_fluid": []} for _ in cases]
     # a two-way fluid model (one that is told what it received: ``exchanged``) has a state of
     # its own that a checkpoint does not hold: such points run without checkpoints
     can_checkpoint = checkpoint_steps is not None and hasattr(bed_type, "checkpoint_parts") \
-        and getattr(fluid, "exchanged", None) is None
+        and all(getattr(model, "exchanged", None) is None for model in fluids)
     saves = checkpoint_chunks([steps for steps, _ in plan], checkpoint_steps)  # validates it
     saves = saves if can_checkpoint else set()
     path = Path(directory) / "checkpoint.npz"
     # the y period of the box for unwrapping displacements (D*): Lees-Edwards is periodic in y
     period = case.bed_height if getattr(bed_type, "periodic_in_y", False) else None
-    fingerprint = json.dumps({"case": case.to_dict(), "options": dataclasses.asdict(options),
-                              "plan": [settle, every, samples], "bins": bins,
-                              "fluid": repr(fluid), "bed": bed_type.__name__,
-                              "velocity_edges": None if velocity_edges is None
-                              else np.asarray(velocity_edges, float).tolist()}, sort_keys=True)
+    identity = {"case": case.to_dict(), "options": dataclasses.asdict(options),
+                "plan": [settle, every, samples], "bins": bins,
+                "fluid": repr(fluid), "bed": bed_type.__name__,
+                "velocity_edges": None if velocity_edges is None
+                else np.asarray(velocity_edges, float).tolist()}
+    if hasattr(bed_type, "snapshots"):  # the loop's beds (coupling.loop): contact-list heat
+        identity.update(cases=[item.to_dict() for item in cases], loop=1,
+                        fluid=[repr(model) for model in fluids])
+    fingerprint = json.dumps(identity, sort_keys=True)
     resume = checkpoint.load(path, fingerprint) if can_checkpoint else None
     done, spent = 0, {"wall": 0.0, "parent": 0.0, "children": 0.0}
     extra = {}
     if resume is not None:
         state = resume["sampling"]
-        samples_record = sampling.Samples.from_state(state["samples"])
-        ledger_series, done, spent = state["ledger_series"], state["done"], state["spent"]
+        if "records" in state:
+            records = [sampling.Samples.from_state(item) for item in state["records"]]
+            ledgers = state["ledgers"]
+        else:  # a one-state checkpoint
+            records = [sampling.Samples.from_state(state["samples"])]
+            ledgers = [state["ledger_series"]]
+        done, spent = state["done"], state["spent"]
         extra = {"resume": resume}
         if progress:
             progress(f"  resuming from {path} after chunk {done}/{len(plan)}")
-    with bed_type(case, directory, options=options, fluid=fluid, **extra) as bed:
+    bed_case = cases if states > 1 or hasattr(bed_type, "snapshots") else case
+    bed_fluid = fluids if states > 1 else fluid
+    with bed_type(bed_case, directory, options=options, fluid=bed_fluid, **extra) as bed:
         last = None
         for index in range(done, len(plan)):
             steps, sample = plan[index]
             bed.advance(steps)
             if sample:
-                snap = bed.snapshot()
-                _record(case, snap, samples_record, ledger_series, edges, velocity_edges,
-                        period)
-                last = snap
-                taken = len(samples_record)
+                snaps = bed.snapshots() if hasattr(bed, "snapshots") else [bed.snapshot()]
+                _record(cases, snaps, records, ledgers, edges, velocity_edges, period)
+                last = snaps
+                taken = len(records[0])
                 if progress and (taken - 1) % max(samples // 4, 1) == 0:
                     progress(f"  sample {taken}/{samples}")
             if index in saves:
@@ -190,76 +231,99 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                        "parent": spent["parent"] + time.process_time() - cpu_started,
                        "children": spent["children"] + _children_cpu() - children_started}
                 checkpoint.save(path, fingerprint=fingerprint, **bed.checkpoint_parts(),
-                                sampling={"samples": samples_record.state(),
-                                          "ledger_series": ledger_series, "done": index + 1,
+                                sampling={"records": [item.state() for item in records],
+                                          "ledgers": ledgers, "done": index + 1,
                                           "spent": now})
             if _after_chunk is not None:
                 _after_chunk(index + 1)
         if last is None:
-            last = bed.snapshot()
-        ledger = bed.energy_ledger()
+            last = bed.snapshots() if hasattr(bed, "snapshots") else [bed.snapshot()]
+        final_ledgers = [bed.energy_ledger(k) if states > 1 else bed.energy_ledger()
+                         for k in range(states)]
         timings = dict(bed.timings)
         steps, couplings = bed.step_count, bed.coupling_count
     path.unlink(missing_ok=True)
     wall = spent["wall"] + time.perf_counter() - started
     cpu = {"parent": spent["parent"] + time.process_time() - cpu_started,
            "children": spent["children"] + _children_cpu() - children_started}
-    averaged = sampling.steady_average(case, samples_record, temperature_edges=edges,
+    results = []
+    for k, item in enumerate(cases):
+        result = _reduce(item, records[k], ledgers[k], edges[k], velocity_edges)
+        result = {
+            "case": item.to_dict(), "derived": item.summary(),
+            "options": {"coupling_interval": options.coupling_interval,
+                        "nodes": options.nodes, "scheme": options.scheme,
+                        "integrator": options.integrator},
+            "fluid": repr(fluids[k]) if fluids[k] is not None else "constant (case)",
+            "settle_strain": settle_strain, "average_strain": average_strain,
+            "steps": steps, "particles": int(len(last[k].ids)), "wall_time_s": wall / states,
+            "cpu_s": {key: value / states for key, value in cpu.items()},
+            "timings_s": timings, "resumed_from_chunk": done if resume is not None else None,
+            **result, "energy_ledger": final_ledgers[k]}
+        if states > 1:
+            result["ensemble"] = {"states": states, "state": k, "wall_time_s": wall,
+                                  "cpu_s": dict(cpu)}
+        if "ipc" in timings:
+            result["ipc_per_coupling_step_s"] = timings["ipc"] / max(couplings, 1)
+        if keep_last:
+            result["last_snapshot"] = last[k]
+        results.append(result)
+    return results
+
+
+def _reduce(case, record, ledger_series, edges, velocity_edges) -> dict:
+    """One state's samples reduced: steady averages (MSER start, batch means), contact
+    structure, steady powers of the ledger and the bed's structure over the window."""
+    averaged = sampling.steady_average(case, record, temperature_edges=edges,
                                        velocity_edges=velocity_edges, batches=8)
     start = averaged["steady_start_sample"]
-    times = np.asarray(samples_record.times)
+    times = np.asarray(record.times)
     duration = times[-1] - times[start] if len(times) > start + 1 else math.nan
     powers = {key: (values[-1] - values[start]) / duration
               for key, values in ledger_series.items()}
     result = {
-        "case": case.to_dict(), "derived": case.summary(),
-        "options": {"coupling_interval": options.coupling_interval, "nodes": options.nodes,
-                    "scheme": options.scheme, "integrator": options.integrator},
-        "fluid": repr(fluid) if fluid is not None else "constant (case)",
-        "settle_strain": settle_strain, "average_strain": average_strain,
-        "steps": steps, "particles": int(len(last.ids)), "wall_time_s": wall, "cpu_s": cpu,
-        "timings_s": timings, "resumed_from_chunk": done if resume is not None else None,
         **averaged,
         # mean delta/d_p and coordination of the contacts with their midpoint in B
-        "overlap": sampling.average(samples_record.array("overlap"), start, 8),
-        "coordination": sampling.average(samples_record.array("coordination"), start, 8),
+        "overlap": sampling.average(record.array("overlap"), start, 8),
+        "coordination": sampling.average(record.array("coordination"), start, 8),
         "powers_steady": powers,
-        "energy_ledger": ledger,
     }
     # structure of the bed spheres in B over the window (pyutils.bed_structure); an ordered
     # (crystallised) bed is not the paper's amorphous bed: never a paper point
     structure_samples = [bed_structure.StructureSample.from_state(state)
-                         for state in samples_record.structure]
+                         for state in record.structure]
     result["structure"] = bed_structure.window_structure(structure_samples[start:],
                                                          case.shear_rate)
     result["structure"]["q6_series"] = [sample.q6 for sample in structure_samples]
     result["ordered"] = result["structure"]["ordered"]
-    if "ipc" in timings:
-        result["ipc_per_coupling_step_s"] = timings["ipc"] / max(couplings, 1)
-    if keep_last:
-        result["last_snapshot"] = last
     return result
 
 
-def _record(case, snap, samples_record, ledger_series, edges, velocity_edges,
-            period=None) -> None:
-    """One sample into the record: the fluxes of B, the contact structure, the ledger, the
-    binned profiles (mean and surface temperature over B; u_x over ``velocity_edges``) and the
-    heights of the bed spheres (their y displacements give D*; ``period``: the box's in y)."""
-    fluxes = reduce_snapshot(case, snap)
-    inner = snap.types == 1
-    y = snap.positions[inner, 1]
-    profiles = {"temperature": bf.mean_profile(y, snap.mean_temperature[inner], edges)[1],
-                "surface_temperature": bf.mean_profile(y, snap.surface_temperature[inner],
-                                                       edges)[1]}
-    if velocity_edges is not None:
-        profiles["velocity"] = bf.mean_profile(y, snap.velocities[inner, 0], velocity_edges)[1]
+def _record(cases, snaps, records, ledgers, edges, velocity_edges, period=None) -> None:
+    """One sample of every thermal state into its record: the fluxes of B, the contact
+    structure, the ledger, the binned profiles (mean and surface temperature over B; u_x over
+    ``velocity_edges``) and the heights of the bed spheres (their y displacements give D*;
+    ``period``: the box's in y). The contacts and the structure are the trajectory's: found
+    once for all states."""
+    first, case = snaps[0], cases[0]
+    box = [case.box_length, case.box_height, case.box_width]
+    contacts = bf.find_contacts(first.positions, first.radii, box)
+    inner = first.types == 1
+    y = first.positions[inner, 1]
     low, high = case.region_b_bounds
     structure = bed_structure.snapshot_structure(
-        snap.positions[inner], snap.radii[inner],
-        [case.box_length, case.box_height, case.box_width], (low, high),
-        velocities=snap.velocities[inner])
-    samples_record.add(snap.time, fluxes, profiles, structure=structure.state())
-    samples_record.track(snap.ids[inner], snap.positions[inner, 1], period)
-    for key in ledger_series:
-        ledger_series[key].append(snap.ledger[key])
+        first.positions[inner], first.radii[inner], box, (low, high),
+        velocities=first.velocities[inner]).state()
+    velocity = (bf.mean_profile(y, first.velocities[inner, 0], velocity_edges)[1]
+                if velocity_edges is not None else None)
+    for item, snap, record, ledger, edge in zip(cases, snaps, records, ledgers, edges):
+        fluxes = reduce_snapshot(item, snap, contacts)
+        profiles = {"temperature": bf.mean_profile(y, snap.mean_temperature[inner], edge)[1],
+                    "surface_temperature": bf.mean_profile(y, snap.surface_temperature[inner],
+                                                           edge)[1]}
+        if velocity is not None:
+            profiles["velocity"] = velocity
+        record.add(snap.time, fluxes, profiles, structure=structure)
+        record.track(snap.ids[inner], snap.positions[inner, 1], period)
+        for key in ledger:
+            ledger[key].append(snap.ledger[key])

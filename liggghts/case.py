@@ -43,6 +43,14 @@ OVERLAP_BOUND = 0.05
 #: square planes hold the case's range at every box size allowed
 START_VOLUME_FRACTION = {"amorphous": (0.30, 0.64), "lattice": (0.30, 0.64)}
 
+#: the fields that only the heat sees (Sect. 2.3: no thermal expansion, no temperature in the
+#: contact law): cases that differ only in these share their DEM trajectory bit for bit, so
+#: one trajectory carries all of them (coupling.states). Pe sets c_p (Eq. 20), Bi sets alpha
+#: (Eq. 21); thermal_layer_ratio sets regions A and C, which are held thermally only.
+THERMAL_FIELDS = ("peclet", "biot", "thermal_conductivity", "temperature_top",
+                  "temperature_bottom", "initial_profile", "initial_morphology",
+                  "thermal_layer_ratio")
+
 
 @dataclasses.dataclass(frozen=True)
 class ShearedBedCase:
@@ -181,6 +189,11 @@ class ShearedBedCase:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    def mechanics(self) -> dict[str, Any]:
+        """The fields that make the DEM trajectory (all but :data:`THERMAL_FIELDS`)."""
+        return {key: value for key, value in self.to_dict().items()
+                if key not in THERMAL_FIELDS}
 
     def replace(self, **changes: Any) -> "ShearedBedCase":
         return dataclasses.replace(self, **changes)

@@ -1,0 +1,310 @@
+"""The Lees-Edwards DEM side: LAMMPS in a child process (:mod:`coupling.lees_edwards_child`).
+
+Debian's LIGGGHTS 3.8 has no Lees-Edwards boundary, so the paper's homogeneous shear (Sect. 4)
+runs in LAMMPS' GRANULAR package: a fully periodic triclinic box deformed by ``fix deform xy
+erate gamma remap v`` (:mod:`liggghts.lammps_bed`: Eqs. 1-6 with the case's k_n and eta, Eqs.
+16 and 41). LAMMPS links MPICH and cannot share a process with LIGGGHTS (OpenMPI), so a child
+started with the LAMMPS interpreter (``$LAMMPS_PYTHON``, :func:`liggghts.lammps_bed.
+_interpreter`) owns LAMMPS and this process owns the heat.
+
+Per coupling step (LAMMPS calls the child back every n steps through ``fix external`` inside
+one ``run``) the child writes the positions and the tilted box into a memory-mapped buffer by
+atom id and tells this process ``exchange STEP``; here the contact list is found
+(:func:`coupling.kernels.box_contacts`: every overlapping pair, through periodic and sheared
+images, as LAMMPS' own ``heat radius`` conduction sees them, tested against LAMMPS' heatflow)
+and the loop steps every thermal state on it, then answers ``go``. LAMMPS' own temperature
+is uniform and unused: the heat does not act on the mechanics.
+
+IPC: the buffer, plus a one-line message each way per coupling step through the child's
+stdin/stdout. A failure in the child raises :class:`LammpsChildError` here with the child's
+message; the child ends when this process closes the side or dies (end of stdin).
+"""
+from __future__ import annotations
+
+import json
+import os
+import select
+import shutil
+import subprocess
+import time
+import weakref
+from pathlib import Path
+
+import numpy as np
+
+from coupling.dem.contacts import ContactList
+from coupling.dem.side import Motion, Reading
+from coupling.lees_edwards_child import ExchangeBuffer
+from liggghts.case import ShearedBedCase
+from liggghts.deck import TYPE_BED, initial_packing
+from liggghts.lammps_bed import _box, _interpreter
+from pyutils.io import write_atomic, write_text_atomic
+
+#: skin of the contact list's candidates in d_p (LAMMPS' ``neighbor 0.2 d_p bin``)
+SKIN_RATIO = 0.2
+#: how long this process waits for one message of the child before it gives up [s]
+REPLY_TIMEOUT = 900.0
+
+
+class LammpsChildError(RuntimeError):
+    """An error in the LAMMPS child, with its message (or, if it died, its log's last lines)."""
+
+
+def _end_child(process: subprocess.Popen) -> None:
+    """Finaliser: the child must not outlive a side that was never closed."""
+    if process.poll() is None:
+        try:
+            process.stdin.close()
+            process.wait(timeout=5)
+        except (OSError, subprocess.TimeoutExpired):
+            process.kill()
+            process.wait()
+
+
+class LammpsSide:
+    """The Lees-Edwards bed of ``case`` (its mechanics) in a LAMMPS child, run in
+    ``directory``; a :class:`coupling.dem.side.DemSide`."""
+
+    #: the box is periodic in y (coupling.measure unwraps displacements with its height)
+    periodic_in_y = True
+
+    def __init__(self, case: ShearedBedCase, directory: str | Path):
+        self.case = case
+        self.directory = Path(directory)
+        self._process: subprocess.Popen | None = None
+        self._buffer: ExchangeBuffer | None = None
+        self.steps = 0
+        #: wall time [s]: the DEM (the child's run less its callbacks) and the exchange (the
+        #: child's callbacks: the loop's step, messages, buffer copies, waking up)
+        self.timings = {"dem": 0.0, "exchange": 0.0}
+        #: the child's side [s]: all time in its callbacks, of which waiting for this process
+        self.child_timings = {"callback": 0.0, "wait": 0.0}
+        y_low, y_high = _box(case)
+        self.geometry = {"box_lengths": (case.box_length, case.bed_height, case.box_width),
+                         "bed_limits": (y_low, y_high), "region_b_bounds": case.region_b_bounds}
+
+    @property
+    def child_pid(self) -> int | None:
+        return None if self._process is None else self._process.pid
+
+    # ================================================================== start and stop
+    def start(self, restart: bytes | None = None) -> None:
+        """The case's amorphous start packing (or the restart file's atoms) in LAMMPS."""
+        case = self.case
+        python, environment = _interpreter()
+        if shutil.which(python) is None:
+            raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) cannot "
+                                   f"be started: no such executable")
+        self.directory.mkdir(parents=True, exist_ok=True)
+        if restart is None:
+            packing = initial_packing(case, boundary="periodic")  # no wall layers: periodic in y
+            bed = packing.types == TYPE_BED
+            count = int(bed.sum())
+            self.heights = packing.positions[bed, 1].copy()
+        else:
+            count = int(np.frombuffer(restart[-8:], dtype=np.int64)[0])
+            self.heights = None
+        self.count = count
+        self._buffer = ExchangeBuffer(self.directory / "exchange.buffer", count, create=True)
+        restart_file = None
+        if restart is None:
+            self._buffer.position[:] = packing.positions[bed]
+            self._buffer.velocity[:] = packing.velocities[bed]
+        else:
+            restart_file = write_atomic(self.directory / "resume.restart",
+                                        lambda path: Path(path).write_bytes(restart[:-8]))
+        self._start_child(python, environment, count, restart_file)
+        self.radius = self._buffer.radius.copy()
+        #: the overlapping pairs, a Verlet list with LAMMPS' own skin (liggghts.lammps_bed)
+        self.contacts = ContactList(self.radius, SKIN_RATIO * case.particle_diameter)
+        self.steps = 0
+
+    def _start_child(self, python: str, environment: dict, count: int,
+                     restart: Path | None) -> None:
+        case_file = write_text_atomic(self.directory / "case.json",
+                                      json.dumps(self.case.to_dict()))
+        environment.setdefault("OPENBLAS_NUM_THREADS", "1")
+        self._log_path = self.directory / "lammps_child.log"
+        command = [python, "-m", "coupling.lees_edwards_child", str(case_file.resolve()),
+                   str(self._buffer.path.resolve())]
+        if restart is not None:
+            command.append(str(Path(restart).resolve()))
+        with open(self._log_path, "wb") as log:
+            try:
+                self._process = subprocess.Popen(command, stdin=subprocess.PIPE,
+                                                 stdout=subprocess.PIPE, stderr=log,
+                                                 env=environment, cwd=self.directory, bufsize=0)
+            except OSError as error:
+                self.close()
+                raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) "
+                                       f"cannot be started: {error}") from None
+        self._finalizer = weakref.finalize(self, _end_child, self._process)
+        self._pending = bytearray()
+        try:
+            words = self._expect("ready")
+            if int(words[0]) != count:
+                raise LammpsChildError(f"the child holds {words[0]} atoms, expected {count}")
+        except LammpsChildError as error:
+            self.close()
+            raise LammpsChildError(f"{error} (LAMMPS interpreter {python}: $LAMMPS_PYTHON, "
+                                   f"e.g. .venv-lammps/bin/python from tools/setup.sh)") from None
+        except BaseException:
+            self.close()
+            raise
+        self._start_step = int(words[1])
+        if self.heights is None:
+            self.motion()
+            self.heights = self._buffer.position[:, 1].copy()
+
+    def close(self) -> None:
+        """Stop the child (quit, then kill after 10 s) and remove the shared buffer."""
+        process, self._process = self._process, None
+        if process is not None:
+            try:
+                process.stdin.write(b"quit\n")
+                process.stdin.close()
+            except OSError:
+                pass
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+            process.stdout.close()
+            self._finalizer.detach()
+        if self._buffer is not None:
+            self._buffer.close()
+            self._buffer.path.unlink(missing_ok=True)
+            self._buffer = None
+
+    # ================================================================== the child's protocol
+    def _send(self, line: str) -> None:
+        if self._process is None:
+            raise RuntimeError("the bed is not started (call start() or use it in a with block)")
+        try:
+            self._process.stdin.write(line.encode() + b"\n")
+        except OSError:
+            raise self._died() from None
+
+    def _died(self) -> LammpsChildError:
+        code = self._process.wait(timeout=10)
+        tail = self._log_path.read_text(errors="replace").strip().splitlines()[-15:]
+        return LammpsChildError(f"the LAMMPS child (pid {self._process.pid}) ended with exit "
+                                f"code {code}; " + (f"last lines of {self._log_path}:\n"
+                                                    + "\n".join(tail) if tail else
+                                                    f"{self._log_path} is empty"))
+
+    def _receive(self) -> tuple[str, list[str]]:
+        """The next message of the child; its ``error`` raises LammpsChildError."""
+        stream = self._process.stdout.fileno()
+        while b"\n" not in self._pending:
+            ready, _, _ = select.select([stream], [], [], REPLY_TIMEOUT)
+            if not ready:
+                self._process.kill()
+                raise LammpsChildError(f"the LAMMPS child sent nothing for {REPLY_TIMEOUT:g} s "
+                                       f"and was killed (log: {self._log_path})")
+            chunk = os.read(stream, 65536)
+            if not chunk:
+                raise self._died()
+            self._pending += chunk
+        line, _, rest = bytes(self._pending).partition(b"\n")
+        self._pending = bytearray(rest)
+        verb, _, words = line.decode().partition(" ")
+        if verb == "error":
+            raise LammpsChildError(f"LAMMPS child: {json.loads(words)}")
+        return verb, words.split()
+
+    def _expect(self, verb: str) -> list[str]:
+        got, words = self._receive()
+        if got != verb:
+            raise LammpsChildError(f"LAMMPS child: expected {verb!r}, got {got!r} {words}")
+        return words
+
+    def command(self, text: str) -> None:
+        """Run one LAMMPS command in the child between runs (e.g. ``thermo 100``); a LAMMPS
+        error raises LammpsChildError with LAMMPS' message, and the side stays usable."""
+        if "\n" in text:
+            raise ValueError("command must be one line")
+        self._send(f"command {text}")
+        self._expect("ok")
+
+    def ping(self) -> float:
+        """One empty round trip to the child [s] (the message part of the IPC cost)."""
+        started = time.perf_counter()
+        self._send("ping")
+        self._expect("pong")
+        return time.perf_counter() - started
+
+    # ================================================================== the DEM advances
+    def run(self, steps: int, every: int, exchange, motion: bool) -> None:
+        """``steps`` DEM steps in one LAMMPS run; ``exchange(Reading)`` every ``every``."""
+        started = time.perf_counter()
+        self._send(f"advance {int(steps)} {int(every)} {int(motion)}")
+        buffer = self._buffer
+        while True:
+            verb, words = self._receive()
+            if verb == "exchange":
+                self.steps = int(words[0]) - self._start_step
+                extra = ({"positions": buffer.position, "velocities": buffer.velocity,
+                          "radii": buffer.radius} if motion else {})
+                contacts = self.contacts
+                pairs = contacts.find(buffer.position, buffer.box)
+                reading = Reading(self.steps, buffer.position[:, 1], contacts.first[:pairs],
+                                  contacts.second[:pairs], contacts.distance[:pairs], extra)
+                try:
+                    exchange(reading)
+                except BaseException:
+                    self._send("stop")
+                    self._drain()
+                    raise
+                self._send("go")
+            elif verb == "done":
+                self.steps = int(words[0]) - self._start_step
+                callback = float(words[1])
+                self.child_timings["callback"] += callback
+                self.child_timings["wait"] += float(words[2])
+                self.timings["dem"] += time.perf_counter() - started - callback
+                self.timings["exchange"] += callback
+                return
+            else:
+                raise LammpsChildError(f"LAMMPS child: unexpected {verb!r} {words}")
+
+    def _drain(self) -> None:
+        """After a failure here: wait until the child has stopped its run."""
+        while True:
+            verb, words = self._receive()
+            if verb == "stopped":
+                self.steps = int(words[0]) - self._start_step
+                return
+            if verb == "exchange":
+                self._send("stop")
+
+
+    # ================================================================== snapshot, checkpoint
+    def motion(self) -> Motion:
+        """Every particle by row: LAMMPS' x (wrapped into [0, L_x)), v, radius, mass."""
+        self._send("snapshot")
+        self._expect("ok")
+        buffer = self._buffer
+        positions = buffer.position.copy()
+        positions[:, 0] = np.mod(positions[:, 0], self.case.box_length)
+        return Motion(self.steps, positions, buffer.velocity.copy(), buffer.radius.copy(),
+                      buffer.mass.copy())
+
+    def checkpoint(self) -> bytes:
+        """LAMMPS' restart file (``write_restart`` in the child) as bytes, the atom count
+        after it (8 bytes). The child then reopens LAMMPS from that file, as a resume does:
+        ``write_restart`` alone moves a continuing run off its path at round-off, which the
+        chaotic DEM grows (4 x 15 x 4 d_p at gamma_dot 0.1: particles 3.3 d apart after 3,400
+        steps, checkpointed every 100 steps or never), so a run's trajectory would depend on
+        when its checkpoints came; reloaded, a resumed run is the uninterrupted run, bit for
+        bit (tests/coupling/test_checkpoint.py)."""
+        restart = (self.directory / ".checkpoint.restart").resolve()
+        self.command(f"write_restart {restart}")
+        try:
+            data = restart.read_bytes()
+            self._send(f"reload {restart}")
+            self._expect("ok")
+        finally:
+            restart.unlink(missing_ok=True)
+        return data + np.int64(self.count).tobytes()

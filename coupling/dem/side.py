@@ -1,0 +1,77 @@
+"""What a DEM side offers the coupling loop (:mod:`coupling.loop`), and nothing else.
+
+A DEM side owns the mechanics (Eqs. 1-6): it moves the particles and, every n-th DEM step,
+hands the loop a :class:`Reading` (heights and the contact list) and waits for the loop's
+step before it goes on. It knows nothing of temperatures: the heat never acts on the
+mechanics, so one side can carry many thermal states (:mod:`coupling.states`).
+
+Sides: :class:`coupling.dem.lammps.LammpsSide` (the paper's Lees-Edwards bed, LAMMPS in a
+child process) and :class:`coupling.dem.mock.MockSide` (scripted contacts, for the loop's
+unit tests). Adding a side is one module here that implements :class:`DemSide`.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclasses.dataclass
+class Reading:
+    """One coupling step's view of the DEM (step 3 of Fig. 1), rows = particle rows 0..N-1.
+
+    ``step``: DEM steps since the side's start; ``heights``: y [m]; ``first``, ``second``:
+    rows of the two particles of every contact (overlapping pairs), ``distance``: their
+    centre distance [m]; ``motion``: ``positions``, ``velocities``, ``radii`` when the loop
+    asked for them (a fluid model that reads them), else empty."""
+
+    step: int
+    heights: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+    distance: np.ndarray
+    motion: dict = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class Motion:
+    """Every particle by row at one time (a snapshot's mechanics): positions (x wrapped
+    into the box), velocities [m s-1], radii [m], masses [kg]."""
+
+    step: int
+    positions: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+    masses: np.ndarray
+
+
+@runtime_checkable
+class DemSide(Protocol):
+    """The mechanics behind the coupling loop.
+
+    Attributes: ``count`` (particles), ``radius`` (per row [m]), ``heights`` (y at the start
+    or the restart [m]), ``geometry`` (box_lengths, bed_limits, region_b_bounds, for fluid
+    models), ``periodic_in_y`` (y displacements unwrap with the box height), ``timings``
+    (wall seconds: ``dem``, ``ipc``), ``steps`` (DEM steps since :meth:`start`)."""
+
+    count: int
+    steps: int
+
+    def start(self, restart: bytes | None = None) -> None:
+        """Open the DEM (from its own restart file's bytes when given)."""
+
+    def run(self, steps: int, every: int, exchange: Callable[[Reading], None],
+            motion: bool) -> None:
+        """Advance ``steps`` DEM steps, calling ``exchange`` with a :class:`Reading` after
+        every ``every``-th (``motion``: with positions, velocities and radii). An exception
+        raised by ``exchange`` stops the run at that step and propagates."""
+
+    def motion(self) -> Motion:
+        """The particles now."""
+
+    def checkpoint(self) -> bytes:
+        """The DEM's restart file; the run continues exactly as a resume from it would."""
+
+    def close(self) -> None:
+        """Stop the DEM and remove what the side made."""

@@ -1,0 +1,271 @@
+"""K thermal states on one DEM trajectory: steps 4-6 of Fig. 1 for all of them at once.
+
+Forgber et al. (2017) Sect. 2.3: the heat never acts on the mechanics (no thermal expansion,
+no temperature-dependent contact law), so points that differ only in what the heat sees share
+their DEM trajectory bit for bit. A :class:`ThermalStates` holds K such states of the same
+particles, as one parscale batch of K x N rows (row k N + i is particle i in state k), so that
+one compiled kernel call steps all of them:
+
+* each state has its own case (Pe through c_p, Eq. 20; Bi through alpha, Eq. 21; T_top, T_bot,
+  T_f, the start profile, the thickness of A and C, lambda_p), its own fluid model, radial
+  profiles, ledger and contact heat;
+* the contacts are shared: one list of pairs per coupling step, conductance lambda_k g_ij
+  (Eq. 10 with the contact radius of LAMMPS' ``heat radius``: :func:`coupling.kernels.
+  contact_conductance`), contact heat Q = sum_j lambda_k g_ij (T_j - T_i) between the surface
+  temperatures the states had at the start of the interval (explicit over the coupling
+  interval, exactly antisymmetric, so heat only moves);
+* the numerics (nodes, scheme, integrator) are those of one :class:`coupling.bed.
+  CouplingOptions` for all states (one batch).
+
+Energy, per state (asserted in tests/coupling/test_ensemble.py):
+
+    sum_i [H_i(t) - H_i(0)] = heat from A + heat from C + heat from the fluid   (round-off)
+
+A state run in an ensemble is the same state run alone on the same trajectory: the rows of a
+batch never mix (tests: within 1e-9 relative; measured bit for bit).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coupling import exchange, kernels
+from coupling.fluid_exchange import ConstantExchange, ParticleView
+from liggghts.case import ShearedBedCase
+from liggghts.deck import initial_temperature
+from parscale import ParticleHeatSolver, Particles
+
+
+class ThermalStates:
+    """The thermal states ``cases`` (a list of :class:`~liggghts.case.ShearedBedCase` of one
+    mechanics) of ``count`` particles of ``radius`` [m] (one value or one per particle), each
+    starting from its case's profile at ``heights`` [m] (liggghts.deck.initial_temperature).
+    ``fluids``: None (each case's constant alpha and T_f), one model per state, or one model
+    for a single state. ``options``: a :class:`coupling.bed.CouplingOptions` (nodes, scheme,
+    integrator)."""
+
+    def __init__(self, cases, count: int, radius, heights, *, options, fluids=None):
+        cases = list(cases)
+        if not cases or not all(isinstance(case, ShearedBedCase) for case in cases):
+            raise ValueError("case must be a liggghts.case.ShearedBedCase (or a non-empty "
+                             "list of them, one per thermal state)")
+        self.cases = cases
+        self.states = len(cases)
+        self.count = int(count)
+        if fluids is None:
+            fluids = [None] * self.states
+        elif not isinstance(fluids, (list, tuple)):
+            fluids = [fluids]
+        if len(fluids) != self.states:
+            raise ValueError(f"fluid: {len(fluids)} models for {self.states} thermal states "
+                             f"(give one per state, or None)")
+        self.fluids = [fluid if fluid is not None else ConstantExchange.from_case(case)
+                       for fluid, case in zip(fluids, cases)]
+        for fluid in self.fluids:
+            if not callable(getattr(fluid, "heat_transfer", None)):
+                raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
+                                 "(see coupling.fluid_exchange.FluidExchange)")
+        self.fields = set().union(*(set(getattr(fluid, "fields", ParticleView.FIELDS))
+                                    for fluid in self.fluids))
+        self._constant = all(type(fluid) is ConstantExchange for fluid in self.fluids)
+        self._exchanged = [getattr(fluid, "exchanged", None) for fluid in self.fluids]
+        self.radius = np.broadcast_to(np.asarray(radius, float), (self.count,)).copy()
+        rows = self.states * self.count
+
+        def per_row(name):
+            return np.repeat([float(getattr(case, name)) for case in cases], self.count)
+
+        self.conductivity = np.array([case.thermal_conductivity for case in cases])
+        particles = Particles.create(rows, radius=np.tile(self.radius, self.states),
+                                     conductivity=per_row("thermal_conductivity"),
+                                     density=per_row("particle_density"),
+                                     heat_capacity=per_row("heat_capacity"))
+        heights = np.asarray(heights, float)
+        start = np.concatenate([initial_temperature(case, heights) for case in cases])
+        self.solver = ParticleHeatSolver(particles, nodes=options.nodes, scheme=options.scheme,
+                                         integrator=options.integrator,
+                                         initial_temperature=start)
+        grid = self.solver.grid
+        self._unit_state = grid.from_temperature(np.ones((grid.nodes, 1)))[:, 0].copy()
+        self._unit_content = float(grid.heat_weights @ self._unit_state)
+        #: stored heat per unit w . y, per row (kernels.hold)
+        self._heat_per_content = (4.0 * math.pi * particles.density * particles.heat_capacity
+                                  * particles.radius ** 3)
+        self.heights = heights.copy()
+        self._bounds = [tuple(case.region_b_bounds) for case in cases]
+        self._shared_bounds = len(set(self._bounds)) == 1
+        self._tops = [np.empty(self.count, np.int64) for _ in cases]
+        self._bottoms = [np.empty(self.count, np.int64) for _ in cases]
+        self._held = [(self._tops[k][:0], self._bottoms[k][:0]) for k in range(self.states)]
+        self._offset_buffer = np.empty(self.count, np.int64)
+        self.contact_rows = np.zeros(rows)
+        self.alpha_rows = np.zeros(rows)
+        self._contact_totals = np.zeros(self.states)
+        self._conductance = np.zeros(0)
+        self._fluid_rows = np.repeat([float(getattr(fluid, "fluid_temperature",
+                                                    case.fluid_temperature))
+                                      for fluid, case in zip(self.fluids, cases)], self.count)
+        self._alpha_state = np.array([fluid.heat_transfer_coefficient if self._constant
+                                      else 0.0 for fluid in self.fluids])
+        self.hold_heat = np.zeros((self.states, 2))  # [k] = (from A, from C) [J]
+        self.contact_heat_total = np.zeros(self.states)
+        self.stored_start = self.state_sum(self.solver.stored_heat)
+        self.fluid_start = self.state_sum(self.solver.fluid_heat)
+        self.time = 0.0
+        self.geometry = {}
+
+    # ------------------------------------------------------------------ rows of a state
+    def block(self, state: int) -> slice:
+        """The batch rows of ``state``."""
+        if not 0 <= state < self.states:
+            raise IndexError(f"state = {state} is outside 0..{self.states - 1}")
+        return slice(state * self.count, (state + 1) * self.count)
+
+    def state_sum(self, values: np.ndarray) -> np.ndarray:
+        """Per-row values summed per state, (K,)."""
+        return np.asarray(values, float).reshape(self.states, self.count).sum(axis=1)
+
+    def held(self, state: int) -> tuple[np.ndarray, np.ndarray]:
+        """Particle rows (0..N-1) in A and in C of ``state`` at the last coupling step."""
+        return self._held[state]
+
+    def region(self, state: int = 0) -> np.ndarray:
+        """Thermal region of every particle at the last coupling step (+1 A, 0 B, -1 C)."""
+        return exchange.region_of(self.heights, self._bounds[state])
+
+    # ------------------------------------------------------------------ steps 4-6 of Fig. 1
+    def exchange(self, interval: float, heights: np.ndarray, first: np.ndarray,
+                 second: np.ndarray, distance: np.ndarray, motion: dict | None = None) -> None:
+        """One coupling interval [s] for every state: regions from ``heights``, contact heat
+        on the pairs (``first``, ``second``: particle rows; ``distance``: centre distances
+        [m]), alpha and T_f from each fluid model, the particle step, A and C held."""
+        self.heights = heights
+        for k in range(self.states):  # the regions A and C (one pass when all share them)
+            if k and self._shared_bounds:
+                self._held[k] = self._held[0]
+                continue
+            low, high = self._bounds[k]
+            tops, bottoms = kernels.held_rows(heights, low, high, self._tops[k],
+                                              self._bottoms[k])
+            self._held[k] = (self._tops[k][:tops], self._bottoms[k][:bottoms])
+        pairs = first.size
+        if self._conductance.size < pairs:
+            self._conductance = np.empty(max(pairs, 2 * self._conductance.size))
+        kernels.contact_conductance(first, second, distance, pairs, self.radius,
+                                    self._conductance)
+        state = self.solver.state
+        kernels.contact_heat_states(first, second, self._conductance, pairs, state[-1],
+                                    self.count, self.conductivity, self.contact_rows,
+                                    self._contact_totals)
+        self.contact_heat_total += self._contact_totals * interval
+        alpha, fluid_temperature = self._fluid(interval, motion or {})
+        before = (self.solver.fluid_heat.copy() if any(self._exchanged) else None)
+        self.solver.step(interval, heat_transfer_coefficient=alpha,
+                         fluid_temperature=fluid_temperature, heat_rate=self.contact_rows)
+        if before is not None:  # two-way: each fluid receives what its state gave
+            given = before - self.solver.fluid_heat
+            for k, exchanged in enumerate(self._exchanged):
+                if exchanged is not None:
+                    exchanged(self._views[k], given[self.block(k)], interval)
+        self.time += interval
+        self._hold()
+
+    def _fluid(self, interval: float, motion: dict):
+        """alpha (0 in A and C: the paper cools B only) and T_f per row, from each model."""
+        alpha = self.alpha_rows
+        if self._constant:
+            for k in range(self.states):
+                alpha[self.block(k)] = self._alpha_state[k]
+            self._zero_held(alpha)
+            return alpha, self._fluid_rows
+        fluid_rows = self._fluid_rows
+        self._views = []
+        for k, model in enumerate(self.fluids):
+            view = self.particle_view(k, interval, motion)
+            self._views.append(view)
+            value, temperature = model.heat_transfer(view)
+            for name, given in (("heat_transfer_coefficient", value),
+                                ("fluid_temperature", temperature)):
+                if np.ndim(given) and np.shape(given) != (self.count,):
+                    raise ValueError(f"the fluid model returned {name} of shape "
+                                     f"{np.shape(given)}; expected a scalar or {self.count} "
+                                     f"values (one per coupled particle)")
+            alpha[self.block(k)] = value
+            fluid_rows[self.block(k)] = temperature
+        self._zero_held(alpha)
+        return alpha, fluid_rows
+
+    def _zero_held(self, alpha: np.ndarray) -> None:
+        for k, (top, bottom) in enumerate(self._held):
+            offset = k * self.count
+            alpha[top + offset] = 0.0
+            alpha[bottom + offset] = 0.0
+
+    def _hold(self) -> None:
+        """Reset A to T_top and C to T_bot (whole profile) in every state; book the heat:
+        stored heat at the held temperature minus stored heat before (kernels.hold)."""
+        state, weights = self.solver.state, self.solver.grid.heat_weights
+        rows = self._offset_buffer
+        for k, case in enumerate(self.cases):
+            for side, (held, temperature) in enumerate(zip(
+                    self._held[k], (case.temperature_top, case.temperature_bottom))):
+                if held.size:
+                    kernels.offset_rows(held, held.size, k * self.count, rows)
+                    self.hold_heat[k, side] += kernels.hold(
+                        state, rows, held.size, temperature, weights, self._unit_state,
+                        self._unit_content, self._heat_per_content)
+
+    # ------------------------------------------------------------------ what a state shows
+    def particle_view(self, state: int, interval: float, motion: dict) -> ParticleView:
+        """State ``state``'s particles as its fluid model sees them (positions, velocities
+        and radii when the DEM side sent them: ``motion``)."""
+        block, solver = self.block(state), self.solver
+        getters = {"ids": lambda: np.arange(1, self.count + 1),
+                   "surface_temperature": lambda: solver.state[-1, block],
+                   "mean_temperature": lambda: solver.mean_temperature[block],
+                   "region": lambda: self.region(state)}
+        for name in ("positions", "velocities", "radii"):
+            if name in motion:
+                getters[name] = (lambda values: (lambda: values))(motion[name])
+        return ParticleView(getters, time=self.time, interval=interval, geometry=self.geometry)
+
+    def temperatures(self, state: int) -> dict:
+        """Surface, centre and mean temperatures [K] and profiles (nodes x N) of ``state``."""
+        block, solver = self.block(state), self.solver
+        return {"surface": solver.state[-1, block].copy(),
+                "centre": solver.centre_temperature[block],
+                "mean": solver.mean_temperature[block],
+                "profiles": solver.temperature[:, block]}
+
+    def energy_ledger(self, state: int = 0) -> dict:
+        """Heat since start [J] of ``state``: stored change, from A (top), from C (bottom),
+        from the fluid, the sum of all contact heat, and the residual stored - (top + bottom
+        + fluid), which is round-off."""
+        block = self.block(state)
+        stored = float(self.solver.stored_heat[block].sum()) - self.stored_start[state]
+        fluid = float(self.solver.fluid_heat[block].sum()) - self.fluid_start[state]
+        top, bottom = (float(value) for value in self.hold_heat[state])
+        scale = abs(top) + abs(bottom) + abs(fluid)
+        residual = exchange.energy_residual(stored, top, bottom, fluid)
+        return {"stored_change": stored, "from_top": top, "from_bottom": bottom,
+                "from_fluid": fluid, "contact_sum": float(self.contact_heat_total[state]),
+                "residual": residual,
+                "relative_residual": residual / scale if scale > 0 else 0.0}
+
+    # ------------------------------------------------------------------ checkpoint
+    def checkpoint(self) -> tuple[dict, dict]:
+        """(parscale's checkpoint, the accumulators), numbers and arrays only."""
+        return self.solver.checkpoint(), {
+            "heights": self.heights.copy(), "hold_heat": self.hold_heat.copy(),
+            "contact_heat_total": self.contact_heat_total.copy(),
+            "stored_start": self.stored_start.copy(), "fluid_start": self.fluid_start.copy(),
+            "time": self.time}
+
+    def restore(self, solver: dict, accumulators: dict) -> None:
+        self.solver.restore(solver)
+        self.heights = np.array(accumulators["heights"], float)
+        self.hold_heat = np.array(accumulators["hold_heat"], float).reshape(self.states, 2)
+        for name in ("contact_heat_total", "stored_start", "fluid_start"):
+            setattr(self, name, np.array(accumulators[name], float).reshape(self.states))
+        self.time = float(accumulators["time"])
