@@ -310,10 +310,12 @@ def _record(cases, snaps, records, ledgers, edges, velocity_edges, period=None) 
     contacts = bf.find_contacts(first.positions, first.radii, box)
     inner = first.types == 1
     y = first.positions[inner, 1]
-    low, high = case.region_b_bounds
-    structure = bed_structure.snapshot_structure(
-        first.positions[inner], first.radii[inner], box, (low, high),
-        velocities=first.velocities[inner]).state()
+    structures = {}  # by region B (states may hold thicker A and C)
+    for item in cases:
+        if item.region_b_bounds not in structures:
+            structures[item.region_b_bounds] = bed_structure.snapshot_structure(
+                first.positions[inner], first.radii[inner], box, item.region_b_bounds,
+                velocities=first.velocities[inner]).state()
     velocity = (bf.mean_profile(y, first.velocities[inner, 0], velocity_edges)[1]
                 if velocity_edges is not None else None)
     for item, snap, record, ledger, edge in zip(cases, snaps, records, ledgers, edges):
@@ -323,7 +325,7 @@ def _record(cases, snaps, records, ledgers, edges, velocity_edges, period=None) 
                                                            edge)[1]}
         if velocity is not None:
             profiles["velocity"] = velocity
-        record.add(snap.time, fluxes, profiles, structure=structure)
+        record.add(snap.time, fluxes, profiles, structure=structures[item.region_b_bounds])
         record.track(snap.ids[inner], snap.positions[inner, 1], period)
         for key in ledger:
             ledger[key].append(snap.ledger[key])

@@ -34,6 +34,12 @@ class ContactList:
         self.distance = np.empty(4 * count)
         self.rebuilds = 0
 
+    def reset(self) -> None:
+        """Rebuild the candidates at the next :meth:`find` (a checkpoint does this, so that
+        a resumed run, which starts with a fresh list, sums its contacts in the same order
+        as the uninterrupted run)."""
+        self._reference = None
+
     def _rebuild(self, positions: np.ndarray, origin: np.ndarray, box: np.ndarray) -> None:
         while True:
             found = kernels.box_pairs(positions, self.radius, origin, box, self.skin,

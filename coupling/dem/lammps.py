@@ -307,4 +307,5 @@ class LammpsSide:
             self._expect("ok")
         finally:
             restart.unlink(missing_ok=True)
+        self.contacts.reset()  # a resume starts with a fresh list too
         return data + np.int64(self.count).tobytes()

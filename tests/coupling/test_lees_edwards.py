@@ -52,13 +52,11 @@ def test_energy_is_conserved_with_the_real_lammps(coupled):
 
 
 @needs_lammps
-def test_lammps_holds_the_surface_temperature_and_profiles_are_radial(coupled):
-    """After a coupling step LAMMPS' temperature is parscale's surface temperature (by id),
-    A and C are held, and at Bi = 2 surface and mean temperatures differ in region B."""
+def test_regions_are_held_and_profiles_are_radial(coupled):
+    """A and C are held, and at Bi = 2 surface and mean temperatures differ in region B."""
     case, bed = coupled
     snap = bed.snapshot()
     assert np.array_equal(snap.ids, np.arange(1, 294))
-    assert np.array_equal(bed._buffer.temperature, snap.surface_temperature)  # LAMMPS' own
     region = bed.region_rows
     held = np.where(region > 0, case.temperature_top, case.temperature_bottom)[region != 0]
     assert np.allclose(snap.mean_temperature[region != 0], held, rtol=1e-13, atol=0)
@@ -71,6 +69,51 @@ def test_lammps_holds_the_surface_temperature_and_profiles_are_radial(coupled):
     assert 0.05 < np.max(difference) < 5.0
     assert np.all((snap.positions[:, 0] >= 0) & (snap.positions[:, 0] < case.box_length))
     assert snap.profiles.shape == (10, 293)
+
+
+@needs_lammps
+def test_the_contact_list_is_lammps_own(tmp_path):
+    """The contacts the loop conducts through (coupling.dem.contacts, found in this process
+    from the positions and the tilted box) are the pairs LAMMPS' own pair style sees: the
+    same pairs, each once, and the same centre distances, through the periodic and sheared
+    images and the box's flips (LAMMPS' ``compute property/local patom1 patom2 cutoff
+    radius`` and ``compute pair/local dist``, dumped at the same steps). 1,000 steps at
+    gamma_dot = 0.1: 2.5 strain units, the tilt flips five times."""
+    case = ShearedBedCase(peclet=1.0, biot=2.0, **SMALL)
+    seen = {}
+
+    class Recording(LeesEdwardsCoupledBed):
+        def exchange(self, reading):
+            if reading.step % 100 == 0:
+                seen[reading.step] = {(int(min(a, b)), int(max(a, b))): float(d) for a, b, d in
+                                      zip(reading.first, reading.second, reading.distance)}
+            super().exchange(reading)
+
+    dump = tmp_path / "pairs.txt"
+    with Recording(case, tmp_path) as bed:
+        bed.command("compute pairs all property/local patom1 patom2 cutoff radius")
+        bed.command("compute distance all pair/local dist cutoff radius")
+        bed.command(f"dump pairs all local 100 {dump} c_pairs[1] c_pairs[2] c_distance")
+        bed.command("dump_modify pairs format float %.17g")
+        bed.advance(1000)
+        bed.command("undump pairs")
+    dumped, step, section = {}, None, None
+    for line in dump.read_text().splitlines():
+        if line.startswith("ITEM:"):
+            section = line.split()[1]
+        elif section == "TIMESTEP":
+            step = int(line)
+            dumped[step] = {}
+        elif section == "ENTRIES":
+            first, second, distance = line.split()
+            a, b = int(float(first)) - 1, int(float(second)) - 1
+            dumped[step][(min(a, b), max(a, b))] = float(distance)
+    assert sorted(seen) == [step for step in sorted(dumped) if step > 0]
+    for step, pairs in seen.items():
+        assert set(pairs) == set(dumped[step]), step
+        assert max(abs(pairs[key] - dumped[step][key]) for key in pairs) < 1e-12
+        assert len(pairs) > 200  # ~2.7 contacts a sphere
+    assert bed.side.contacts.rebuilds < 1000 // 5  # a Verlet list, not a search per step
 
 
 @needs_lammps
@@ -118,7 +161,7 @@ def test_a_correlation_with_positions_and_a_longer_interval(tmp_path):
     with LeesEdwardsCoupledBed(case, tmp_path, fluid=fluid, options=options) as bed:
         bed.advance(100)
         ledger = bed.energy_ledger()
-        alpha = bed._alpha_rows[bed._alpha_rows > 0]
+        alpha = bed.alpha_rows[bed.alpha_rows > 0]
         assert bed.step_count == 100 and bed.coupling_count == 20
     assert abs(ledger["residual"]) < 1e-10 * abs(ledger["from_top"])
     assert 0.2 < fluid.last_voidage.min() < 0.45 and fluid.last_voidage.max() < 0.7

@@ -1,0 +1,214 @@
+"""One trajectory, many thermal states: the coupling loop (coupling.loop) on the mocked DEM side
+(no solver) and on the real LAMMPS Lees-Edwards bed, the thermal states (coupling.states) and
+the ensemble's measurement and checkpoint (coupling.measure)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from coupling import measure
+from coupling.bed import CouplingOptions
+from coupling.dem.mock import MockSide
+from coupling.dem.side import DemSide
+from coupling.lees_edwards import (LeesEdwardsCoupledBed, measure_lees_edwards,
+                                   measure_lees_edwards_ensemble)
+from coupling.loop import CouplingLoop
+from liggghts.case import THERMAL_FIELDS, ShearedBedCase
+from liggghts.deck import initial_packing
+from liggghts.lammps_bed import deck, lammps_available
+
+needs_lammps = pytest.mark.skipif(not lammps_available(),
+                                  reason="no LAMMPS interpreter (set LAMMPS_PYTHON)")
+
+#: 4 x 15 x 4 d_p, 293 spheres, 400 DEM steps per strain unit
+SMALL = dict(length_ratio=4, width_ratio=4, shear_rate_dimensionless=1e-1)
+#: three states that differ in everything the heat sees
+STATES = [dict(peclet=0.01, biot=1e-4), dict(peclet=100.0, biot=25.0, initial_profile="fin"),
+          dict(peclet=1.0, biot=2.0, temperature_top=500.0, thermal_layer_ratio=2.0,
+               thermal_conductivity=2.0)]
+
+
+def _column(**fields):
+    """A mocked column of 17 spheres across the whole bed height (1 in C, 13 in B, 3 in A)."""
+    case = ShearedBedCase(**SMALL, **fields)
+    return case, MockSide(17, case.particle_radius, case.bottom_wall_centre
+                          + case.particle_radius, 0.01 * case.particle_diameter)
+
+
+# ---------------------------------------------------------------------- the loop, no solver
+def test_the_mocked_side_is_a_dem_side():
+    assert isinstance(_column()[1], DemSide)
+
+
+def test_a_column_of_contacts_conducts_the_chain_rule_at_steady_state():
+    """Bi = 0: at steady state every contact of the column carries the same heat, the series
+    conductance of its 14 contacts between T_top and T_bot (Eq. 10 with LAMMPS' contact
+    radius sqrt(R_eff delta)); stored heat = heat from A + heat from C, to round-off."""
+    case, side = _column(peclet=1.0, biot=0.0)
+    # the chain's slowest mode relaxes in ~170 s: 2,500 s (1e6 DEM steps) is 15 of them
+    with CouplingLoop(case, side, options=CouplingOptions(coupling_interval=100)) as loop:
+        loop.advance(1_000_000)
+        snap, ledger = loop.snapshot(), loop.energy_ledger()
+    region = loop.region_rows
+    assert list(region) == [-1] + [0] * 13 + [1] * 3
+    radius, overlap = case.particle_radius, 0.01 * case.particle_diameter
+    conductance = 2.0 * math.sqrt(2.0 * math.pi) * case.thermal_conductivity * math.sqrt(
+        0.5 * radius * overlap)
+    # C (row 0) and A (rows 14-16) are held; 14 contacts from row 0 to row 14 in series
+    expected = conductance / 14 * (case.temperature_top - case.temperature_bottom)
+    steps = np.diff(snap.surface_temperature[0:15])
+    assert np.allclose(conductance * steps, expected, rtol=1e-5)
+    assert abs(ledger["relative_residual"]) < 1e-12
+    assert abs(ledger["contact_sum"]) < 1e-9 * abs(ledger["from_top"])
+    assert ledger["from_top"] > 0 > ledger["from_bottom"]
+    assert abs(ledger["from_fluid"]) < 1e-12 * ledger["from_top"]  # Bi = 0
+
+
+def test_a_state_in_an_ensemble_is_the_state_alone_on_the_mocked_side():
+    """Three states in one loop give each state's numbers run alone (to round-off: one
+    batch of per-row materials against a batch of one material); a two-way fluid model of
+    one state is told what its state gave it."""
+    class TwoWay:
+        fields = ("surface_temperature",)
+
+        def __init__(self):
+            self.received = 0.0
+
+        def heat_transfer(self, particles):
+            return 5.0, 320.0
+
+        def exchanged(self, particles, heat, interval):
+            assert heat.shape == particles.surface_temperature.shape == (17,)
+            self.received += float(heat.sum())
+
+    cases = [_column(**fields)[0] for fields in STATES]
+    alone = []
+    for index, case in enumerate(cases):
+        fluid = TwoWay() if index == 1 else None
+        with CouplingLoop(case, _column()[1], fluid=fluid) as loop:
+            loop.advance(2000)
+            alone.append((loop.snapshot(), loop.energy_ledger(),
+                          fluid.received if fluid else None))
+    fluids = [None, TwoWay(), None]
+    with CouplingLoop(cases, _column()[1], fluid=fluids) as loop:
+        loop.advance(2000)
+        together = [(snap, loop.energy_ledger(k)) for k, snap in enumerate(loop.snapshots())]
+    for (snap, ledger, received), (joint, joint_ledger) in zip(alone, together):
+        assert np.allclose(snap.surface_temperature, joint.surface_temperature, rtol=1e-11,
+                           atol=0)
+        assert np.allclose(snap.profiles, joint.profiles, rtol=1e-11, atol=0)
+        for key in ("stored_change", "from_top", "from_bottom", "from_fluid"):
+            assert joint_ledger[key] == pytest.approx(ledger[key], rel=1e-12, abs=1e-9)
+    assert fluids[1].received == pytest.approx(alone[1][2], rel=1e-12) != 0.0
+    assert fluids[1].received == pytest.approx(-alone[1][1]["from_fluid"], rel=1e-12)
+
+
+def test_states_of_different_mechanics_or_bad_input_are_refused(tmp_path):
+    case = ShearedBedCase(**SMALL)
+    with pytest.raises(ValueError, match="share their mechanics; volume_fraction differ"):
+        LeesEdwardsCoupledBed([case, case.replace(volume_fraction=0.6)], tmp_path)
+    with pytest.raises(ValueError, match="2 models for 3 thermal states"):
+        LeesEdwardsCoupledBed([case] * 3, tmp_path, fluid=[None, None])
+    with pytest.raises(ValueError, match="non-empty list"):
+        LeesEdwardsCoupledBed([], tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_thermal_fields_do_not_touch_the_mechanics():
+    """What THERMAL_FIELDS names changes neither the start packing nor the DEM's mechanical
+    parameters (every LAMMPS deck line but the heat's)."""
+    case = ShearedBedCase(**SMALL)
+    changed = case.replace(peclet=100.0, biot=25.0, thermal_conductivity=3.0,
+                           temperature_top=600.0, temperature_bottom=250.0,
+                           initial_profile="fin", initial_morphology=2.0,
+                           thermal_layer_ratio=2.0)
+    assert set(THERMAL_FIELDS) <= set(case.to_dict())
+    assert changed.mechanics() == case.mechanics() and changed != case
+    first, second = (initial_packing(item, boundary="periodic") for item in (case, changed))
+    assert np.array_equal(first.positions, second.positions)
+    assert np.array_equal(first.velocities, second.velocities)
+
+    def mechanical(text):
+        return [line.split(" heat ")[0] for line in text.splitlines()]
+
+    assert mechanical(deck(case)) == mechanical(deck(changed))
+
+
+# ---------------------------------------------------------------------- the real LAMMPS bed
+@needs_lammps
+def test_a_state_in_an_ensemble_equals_the_state_alone_on_the_real_bed(tmp_path):
+    """Measured as one ensemble of three states or each alone, every state's q_cond, q_conv
+    and energy ledger agree within 1e-9 relative (round-off); the mechanics is
+    shared (the same structure, the CPU split three ways)."""
+    cases = [ShearedBedCase(**SMALL, **fields) for fields in STATES]
+    plan = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0)
+    together = measure_lees_edwards_ensemble(cases, tmp_path / "ensemble", **plan)
+    assert len(together) == 3
+    for index, case in enumerate(cases):
+        alone = measure_lees_edwards(case, tmp_path / f"alone{index}", **plan)
+        joint = together[index]
+        for key in ("conductive", "convective", "transferred"):
+            a, b = np.array(alone["series"][key]), np.array(joint["series"][key])
+            assert a.size == b.size == 8
+            assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a)), key
+        for key in ("conductive_flux", "convective_flux", "total_flux"):
+            assert joint[key]["mean"] == pytest.approx(alone[key]["mean"], rel=1e-9)
+        for key in ("from_top", "from_bottom", "from_fluid", "stored_change"):
+            assert joint["energy_ledger"][key] == pytest.approx(alone["energy_ledger"][key],
+                                                                rel=1e-9)
+        assert abs(joint["energy_ledger"]["relative_residual"]) < 1e-10
+        assert joint["structure"]["q6_series"] == alone["structure"]["q6_series"]
+        assert joint["ensemble"] == {**joint["ensemble"], "states": 3, "state": index}
+        assert joint["case"] == case.to_dict()
+    assert together[0]["cpu_s"]["parent"] == pytest.approx(
+        together[0]["ensemble"]["cpu_s"]["parent"] / 3)
+    # the states are not the same numbers: Pe and Bi act
+    fluxes = [result["conductive_flux"]["mean"] for result in together]
+    assert len({round(value, 6) for value in fluxes}) == 3
+
+
+@needs_lammps
+def test_the_trajectory_does_not_depend_on_the_heat_or_the_coupling_interval(tmp_path):
+    """The heat never acts on the mechanics: other thermal states and another coupling
+    interval leave every particle where it was, bit for bit."""
+    base = ShearedBedCase(**SMALL)
+    positions = []
+    for index, (cases, interval) in enumerate((([base], 1), ([base.replace(peclet=100.0)], 5),
+                                               ([base, base.replace(biot=25.0)], 20))):
+        with LeesEdwardsCoupledBed(cases, tmp_path / str(index),
+                                   options=CouplingOptions(coupling_interval=interval)) as bed:
+            bed.advance(400)
+            positions.append(bed.snapshot().positions)
+    assert np.array_equal(positions[0], positions[1])
+    assert np.array_equal(positions[0], positions[2])
+
+
+@needs_lammps
+def test_an_ensemble_killed_mid_way_resumes_bit_for_bit(tmp_path, monkeypatch):
+    cases = [ShearedBedCase(**SMALL, **fields) for fields in STATES[:2]]
+    plan = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0,
+                checkpoint_steps=0)
+    straight = measure_lees_edwards_ensemble(cases, tmp_path / "straight", **plan)
+
+    class Interrupted(Exception):
+        pass
+
+    def stop(chunks):
+        if chunks == 5:
+            raise Interrupted
+
+    monkeypatch.setattr(measure, "_after_chunk", stop)
+    with pytest.raises(Interrupted):
+        measure_lees_edwards_ensemble(cases, tmp_path / "resumed", **plan)
+    stored = tmp_path / "resumed" / "checkpoint.npz"
+    with np.load(stored) as parts:
+        assert parts["solver.state"].shape[1] == 2 * 293  # both states in one batch
+        assert len(json.loads(str(parts["sampling"]))["records"]) == 2
+    monkeypatch.setattr(measure, "_after_chunk", None)
+    resumed = measure_lees_edwards_ensemble(cases, tmp_path / "resumed", **plan)
+    for first, second in zip(straight, resumed):
+        assert second["resumed_from_chunk"] == 5
+        for key in ("conductive", "convective", "transferred"):
+            assert first["series"][key] == second["series"][key]
+        assert first["energy_ledger"] == second["energy_ledger"]
