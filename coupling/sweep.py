@@ -25,12 +25,19 @@ A grid file (TOML) names the sweep, the settings common to all points and the gr
     peclet = 1.0
     biot = 2.0
 
-Every point is checked (ShearedBedCase validation) before anything runs. Each finished point
-is written atomically to ``<out>/points/<key>.json`` together with the parameters that made it
-(``key`` is a hash of them), so an interrupted sweep resumes without redoing finished points
-(a file whose parameters differ is recomputed). Points run in ``workers`` separate processes
-(LIGGGHTS instances never share a process); progress lines give the points done, the CPU time
-spent and an estimate of the time left from the measured cost per particle-step.
+Every point is checked (ShearedBedCase validation) before anything runs. Points that differ
+only in what the heat sees (Pe, Bi, the held temperatures, the start profile:
+:data:`liggghts.case.THERMAL_FIELDS`) share their DEM trajectory bit for bit, so the sweep
+groups them by mechanics (same phi, gamma_dot, box, seed, strain plan, options and engine) and
+runs each group as one ensemble of thermal states on one trajectory
+(:func:`coupling.lees_edwards.measure_lees_edwards_ensemble`, Lees-Edwards engine; a group
+checkpoints and resumes as one point does); each point is still stored and reported alone.
+Each finished point is written atomically to ``<out>/points/<key>.json`` together with the
+parameters that made it (``key`` is a hash of them), so an interrupted sweep resumes without
+redoing finished points (a file whose parameters differ is recomputed). Groups run in
+``workers`` separate processes (LIGGGHTS instances never share a process); progress lines give
+the points done, the CPU time spent and an estimate of the time left from the measured cost
+per particle-step.
 
 CLI: ``python -m coupling.sweep GRID.toml --out DIR [--workers N]``. A stored point is reused
 only if it passes :func:`result_problem` (finite required fields); a damaged one is named and
@@ -53,7 +60,7 @@ from pathlib import Path
 from typing import Callable
 
 from coupling.bed import CouplingOptions
-from coupling.lees_edwards import measure_lees_edwards
+from coupling.lees_edwards import measure_lees_edwards, measure_lees_edwards_ensemble
 from coupling.measure import CHECKPOINT_STEPS, measure_point
 from liggghts.case import ShearedBedCase
 from pyutils.bed_sampling import upgrade
@@ -122,6 +129,18 @@ class Point:
     def key(self) -> str:
         text = json.dumps(self.parameters(), sort_keys=True)
         return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+    @property
+    def mechanics_key(self) -> str:
+        """What makes the point's DEM trajectory: the same for points that may share one
+        (Lees-Edwards engine; each rough-wall point is its own: that bed carries one
+        thermal state)."""
+        if self.engine != "lees_edwards":
+            return self.key
+        parameters = self.parameters()
+        parameters["case"] = self.case.mechanics()
+        text = json.dumps(parameters, sort_keys=True)
+        return "m" + hashlib.sha1(text.encode()).hexdigest()[:15]
 
     @property
     def cost(self) -> float:
@@ -217,17 +236,44 @@ def run_point(point: Point, directory: str | Path) -> dict:
     return result
 
 
+def run_group(points: list[Point], directory: str | Path) -> list[dict]:
+    """Run the points of one mechanics (:attr:`Point.mechanics_key`) as one ensemble of
+    thermal states on one trajectory; one JSON-ready result per point, as :func:`run_point`
+    gives it alone (to round-off), ``cpu_s`` its share of the ensemble's."""
+    first = points[0]
+    results = measure_lees_edwards_ensemble(
+        [point.case for point in points], directory, settle_strain=first.settle_strain,
+        average_strain=first.average_strain, samples_per_strain=first.samples_per_strain,
+        options=first.options, checkpoint_steps=CHECKPOINT_STEPS)
+    for result in results:
+        result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
+    return results
+
+
+def groups_of(points: list[Point]) -> list[list[Point]]:
+    """The points by :attr:`Point.mechanics_key`, in the order they first appear."""
+    groups: dict[str, list[Point]] = {}
+    for point in points:
+        groups.setdefault(point.mechanics_key, []).append(point)
+    return list(groups.values())
+
+
 def _worker(arguments):
-    point, out, runner = arguments
-    path = Path(out) / "points" / f"{point.key}.json"
-    result = runner(point, Path(out) / "runs" / point.key)
-    problem = result_problem(result)
-    if problem is not None:  # a diverged or broken run is never stored as done
-        raise RuntimeError(f"sweep point {point.key} (peclet {point.case.peclet:g}, biot "
-                           f"{point.case.biot:g}): {problem}; nothing stored for it")
-    write_json_atomic(path, {"parameters": point.parameters(), "key": point.key,
-                             "result": result})
-    return point.key, result
+    group, out, runner, group_runner = arguments
+    if len(group) == 1 or group_runner is None:
+        results = [runner(point, Path(out) / "runs" / point.key) for point in group]
+    else:
+        results = group_runner(group, Path(out) / "runs" / group[0].mechanics_key)
+    for point, result in zip(group, results):
+        problem = result_problem(result)
+        if problem is not None:  # a diverged or broken run is never stored as done
+            raise RuntimeError(f"sweep point {point.key} (peclet {point.case.peclet:g}, biot "
+                               f"{point.case.biot:g}): {problem}; nothing stored for it")
+    for point, result in zip(group, results):
+        write_json_atomic(Path(out) / "points" / f"{point.key}.json",
+                          {"parameters": point.parameters(), "key": point.key,
+                           "result": result})
+    return [(point.key, result) for point, result in zip(group, results)]
 
 
 def finished(point: Point, out: str | Path,
@@ -267,16 +313,22 @@ def _legacy_sweep(folder: Path) -> bool:
 
 def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
               runner: Callable[[Point, Path], dict] = run_point,
+              group_runner: Callable[[list[Point], Path], list[dict]] | None = None,
               progress: Callable[[str], None] | None = None) -> dict[str, dict]:
-    """Run every point not finished yet; returns {key: result} for all points."""
+    """Run every point not finished yet; returns {key: result} for all points. The points of
+    one mechanics run together through ``group_runner`` (default :func:`run_group` with the
+    default ``runner``; with another ``runner`` and no ``group_runner`` each point alone)."""
     integer("workers", workers, 1, 64)
+    if group_runner is None and runner is run_point:
+        group_runner = run_group
     adopt_folder(out, _legacy_sweep)  # made before stamps: points/ runs/ and summaries only
     out = claim_folder(out, keep=True)  # a sweep's own folder resumes; the user's is refused
     with exclusive(out):  # a second sweep into the same folder is refused: no mixed points
-        return _run_sweep(points, out, workers, runner, progress)
+        return _run_sweep(points, out, workers, runner, group_runner, progress)
 
 
-def _run_sweep(points, out: Path, workers, runner, progress) -> dict[str, dict]:
+def _run_sweep(points, out: Path, workers, runner, group_runner,
+               progress) -> dict[str, dict]:
     (out / "points").mkdir(parents=True, exist_ok=True)
     say = progress or (lambda message: print(message, file=sys.stderr, flush=True))
     results, todo = {}, []
@@ -286,24 +338,30 @@ def _run_sweep(points, out: Path, workers, runner, progress) -> dict[str, dict]:
             todo.append(point)
         else:
             results[point.key] = stored
-    say(f"sweep: {len(points)} points, {len(results)} already done, {len(todo)} to run, "
-        f"{workers} worker(s)")
+    groups = groups_of(todo) if group_runner is not None else [[point] for point in todo]
+    say(f"sweep: {len(points)} points, {len(results)} already done, {len(todo)} to run"
+        + (f" on {len(groups)} trajectories" if len(groups) < len(todo) else "")
+        + f", {workers} worker(s)")
     if not todo:
         return results
     started = time.perf_counter()
-    cost_done, cost_left = 0.0, sum(point.cost for point in todo)
-    by_key = {point.key: point for point in todo}
-    tasks = [(point, str(out), runner) for point in todo]
+    # a group costs one trajectory (its thermal states ride on it)
+    cost_of = {group[0].key: max(point.cost for point in group) for group in groups}
+    cost_done, cost_left = 0.0, sum(cost_of.values())
+    tasks = [(group, str(out), runner, group_runner) for group in groups]
     if workers == 1:
         iterator = map(_worker, tasks)
         pool = None
     else:
         pool = multiprocessing.get_context("spawn").Pool(workers, maxtasksperchild=1)
         iterator = pool.imap_unordered(_worker, tasks)
+    count = 0
     try:
-        for count, (key, result) in enumerate(iterator, start=1):
-            results[key] = result
-            cost = by_key[key].cost
+        for finished_group in iterator:
+            for key, result in finished_group:
+                results[key] = result
+            count += len(finished_group)
+            cost = cost_of[finished_group[0][0]]
             cost_done += cost
             cost_left -= cost
             elapsed = time.perf_counter() - started

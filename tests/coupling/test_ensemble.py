@@ -14,6 +14,7 @@ from coupling.dem.side import DemSide
 from coupling.lees_edwards import (LeesEdwardsCoupledBed, measure_lees_edwards,
                                    measure_lees_edwards_ensemble)
 from coupling.loop import CouplingLoop
+from coupling.sweep import groups_of, load_grid, run_point, run_sweep
 from liggghts.case import THERMAL_FIELDS, ShearedBedCase
 from liggghts.deck import initial_packing
 from liggghts.lammps_bed import deck, lammps_available
@@ -212,3 +213,52 @@ def test_an_ensemble_killed_mid_way_resumes_bit_for_bit(tmp_path, monkeypatch):
         for key in ("conductive", "convective", "transferred"):
             assert first["series"][key] == second["series"][key]
         assert first["energy_ledger"] == second["energy_ledger"]
+
+
+SWEEP = """
+[sweep]
+name = "paired"
+settle_strain = 0.25
+average_strain = 1.0
+samples_per_strain = 4.0
+engine = "lees_edwards"
+
+[sweep.base]
+length_ratio = 4
+width_ratio = 4
+shear_rate_dimensionless = 0.1
+
+[sweep.grid]
+peclet = [0.01, 100.0]
+biot = [1e-4, 25.0]
+
+[[sweep.points]]
+peclet = 1.0
+biot = 2.0
+volume_fraction = 0.6
+"""
+
+
+@needs_lammps
+def test_the_sweep_runs_points_of_one_mechanics_on_one_trajectory(tmp_path):
+    """Four (Pe, Bi) points of one mechanics run as one ensemble, the fifth (another phi)
+    alone; each is stored as a point of its own, equal to the point run alone, and a rerun
+    redoes nothing."""
+    path = tmp_path / "grid.toml"
+    path.write_text(SWEEP)
+    _, points = load_grid(path)
+    assert [len(group) for group in groups_of(points)] == [4, 1]
+    messages = []
+    results = run_sweep(points, tmp_path / "out", progress=messages.append)
+    assert "5 to run on 2 trajectories" in messages[0]
+    assert len(results) == 5 and len(list((tmp_path / "out" / "points").glob("*.json"))) == 5
+    assert [results[point.key].get("ensemble", {}).get("states") for point in points] \
+        == [4, 4, 4, 4, None]
+    alone = run_point(points[3], tmp_path / "alone")
+    for key in ("conductive_flux", "convective_flux"):
+        assert results[points[3].key][key]["mean"] == pytest.approx(alone[key]["mean"],
+                                                                    rel=1e-9)
+    assert isinstance(results[points[0].key]["cpu_s"], float)
+    messages.clear()
+    run_sweep(points, tmp_path / "out", progress=messages.append)
+    assert "5 already done, 0 to run" in messages[0]
