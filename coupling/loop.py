@@ -147,14 +147,21 @@ class CouplingLoop:
 
     @property
     def timings(self) -> dict:
-        """Wall seconds: ``dem`` (the DEM side's steps), ``coupling`` (steps 3-7 here),
-        ``ipc`` (what the side spends to hand over its readings)."""
+        """Wall seconds: ``dem`` (the DEM side's steps), ``coupling`` (steps 4-7 here, all
+        states), ``contacts`` (finding the contact list, step 3), ``ipc`` (what else the
+        side spends to hand over its readings: messages, copies, waking up)."""
         side = self.side.timings
-        return {"dem": side["dem"], "coupling": self._coupling_time,
-                "ipc": max(side.get("exchange", 0.0) - self._coupling_time, 0.0)
+        contacts = side.get("contacts", 0.0)
+        return {"dem": side["dem"], "coupling": self._coupling_time, "contacts": contacts,
+                "ipc": max(side.get("exchange", 0.0) - self._coupling_time - contacts, 0.0)
                 + side.get("ipc", 0.0)}
 
     # ================================================================== what the states show
+    @property
+    def solver(self):
+        """The parscale batch of every state's particles (rows k N + i)."""
+        return self.states.solver
+
     @property
     def region_rows(self) -> np.ndarray:
         """Thermal region of every particle at the last coupling step (+1 A, 0 B, -1 C)."""

@@ -135,3 +135,33 @@ def describe_table(rows, tolerance: float = 0.05) -> str:
                      f"{choice.estimated_flux_error:.3g} | {choice.model}"
                      f"{'' if choice.model == 'lumped' else f' ({choice.nodes} nodes)'} |")
     return "\n".join(lines)
+
+
+#: how far one coupling interval may go, fixed before the errors were measured
+#: (benchmarks/coupling_interval_error.py): the contact heat is explicit over an interval, so
+#: its Fourier-like number n dt sum G / (m c_p) (liggghts.case.ShearedBedCase.
+#: contact_conduction_number, a 12-contact, 5 %-overlap bound) stays below this ...
+INTERVAL_CONDUCTION_NUMBER = 0.01
+#: ... and the contact list is held for an interval, so the strain per interval (the contact
+#: network changes over strains of order 0.1) stays below this
+INTERVAL_STRAIN = 1e-3
+#: and never more DEM steps than this
+INTERVAL_MAX = 1000
+
+
+def coupling_interval(case) -> int:
+    """DEM steps per coupling step that the scene of ``case`` (a
+    :class:`liggghts.case.ShearedBedCase`) needs, no fewer: the largest n with n times the
+    contact conduction number <= :data:`INTERVAL_CONDUCTION_NUMBER` and n times the strain
+    per step <= :data:`INTERVAL_STRAIN` (at most :data:`INTERVAL_MAX`, at least 1). For an
+    ensemble, the smallest of its states'. Measured against coupling every step on the same
+    trajectory (benchmarks/coupling_interval_error.py, coupling/README.md).
+
+    >>> from liggghts.case import ShearedBedCase
+    >>> [coupling_interval(ShearedBedCase(peclet=pe, shear_rate_dimensionless=rate))
+    ...  for rate in (1e-2, 1e-4) for pe in (0.01, 100.0)]
+    [1, 4, 12, 400]
+    """
+    by_conduction = INTERVAL_CONDUCTION_NUMBER / case.contact_conduction_number
+    by_strain = INTERVAL_STRAIN * case.steps_per_strain
+    return int(max(1, min(INTERVAL_MAX, math.floor(min(by_conduction, by_strain) + 1e-9))))

@@ -74,9 +74,10 @@ class LammpsSide:
         self._process: subprocess.Popen | None = None
         self._buffer: ExchangeBuffer | None = None
         self.steps = 0
-        #: wall time [s]: the DEM (the child's run less its callbacks) and the exchange (the
-        #: child's callbacks: the loop's step, messages, buffer copies, waking up)
-        self.timings = {"dem": 0.0, "exchange": 0.0}
+        #: wall time [s]: the DEM (the child's run less its callbacks), the exchange (the
+        #: child's callbacks: the loop's step, messages, buffer copies, waking up) and, of
+        #: that, finding the contacts here
+        self.timings = {"dem": 0.0, "exchange": 0.0, "contacts": 0.0}
         #: the child's side [s]: all time in its callbacks, of which waiting for this process
         self.child_timings = {"callback": 0.0, "wait": 0.0}
         y_low, y_high = _box(case)
@@ -247,8 +248,9 @@ class LammpsSide:
                 self.steps = int(words[0]) - self._start_step
                 extra = ({"positions": buffer.position, "velocities": buffer.velocity,
                           "radii": buffer.radius} if motion else {})
-                contacts = self.contacts
+                contacts, found = self.contacts, time.perf_counter()
                 pairs = contacts.find(buffer.position, buffer.box)
+                self.timings["contacts"] += time.perf_counter() - found
                 reading = Reading(self.steps, buffer.position[:, 1], contacts.first[:pairs],
                                   contacts.second[:pairs], contacts.distance[:pairs], extra)
                 try:

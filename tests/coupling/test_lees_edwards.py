@@ -48,7 +48,7 @@ def test_energy_is_conserved_with_the_real_lammps(coupled):
     assert ledger["from_top"] > 0 > ledger["from_bottom"]  # hot A feeds, cold C drains
     assert ledger["from_fluid"] != 0.0
     assert bed.step_count == 600 and bed.coupling_count == 600
-    assert set(bed.timings) == {"dem", "coupling", "ipc"} and min(bed.timings.values()) > 0
+    assert set(bed.timings) == {"dem", "coupling", "contacts", "ipc"} and min(bed.timings.values()) > 0
 
 
 @needs_lammps

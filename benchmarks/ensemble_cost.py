@@ -1,0 +1,100 @@
+"""Wall time per DEM step of the paper's Lees-Edwards bed with K thermal states on one
+trajectory (coupling.lees_edwards, coupling.states), split into DEM, contacts, exchange and the
+particle solve.
+
+The bed: the paper's 8 x 15 x 8 d_p at phi = 0.60 (1,100 spheres), gamma_dot = 1e-2 and 1e-4;
+K = 1, 4 and 18 states (Fig. 12's panel set: Pe 0.01, 1, 100 x Bi 1e-4 ... 25, the first K),
+10 nodes, compact4, backward Euler; coupled every n DEM steps (``--intervals``, default 1 and
+the scene's interval, coupling.recommend.coupling_interval). After a warm-up of one block,
+``--steps`` DEM steps are timed; per DEM step it prints (microseconds):
+
+  wall       the whole step;
+  dem        LAMMPS' run less its callbacks (the child);
+  contacts   finding the overlapping pairs here (a Verlet list in the box's shearing frame);
+  solve      steps 4-7 for all K states (fluid, parscale, A and C held);
+  ipc        the rest of the exchange: the child's copies, two messages, waking up;
+  outside    everything but the DEM, over the DEM time (target: <= 0.2 at K = 1);
+and the wall time of K states over that of K = 1 (target: <= 2 at K = 18).
+
+Usage: ``OPENBLAS_NUM_THREADS=1 LAMMPS_PYTHON=$PWD/.venv-lammps/bin/python .venv/bin/python
+benchmarks/ensemble_cost.py [--steps 4000] [--json out.json]``. The 2 vCPUs here are shared:
+compare figures of one run only.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+
+from coupling.bed import CouplingOptions
+from coupling.lees_edwards import LeesEdwardsCoupledBed
+from coupling.recommend import coupling_interval
+from liggghts.case import ShearedBedCase
+
+PECLET = (0.01, 1.0, 100.0)
+BIOT = (1e-4, 1e-2, 0.1, 1.0, 5.0, 25.0)
+
+
+def states(shear_rate: float, count: int) -> list[ShearedBedCase]:
+    base = ShearedBedCase(length_ratio=8, width_ratio=8, volume_fraction=0.60,
+                          shear_rate_dimensionless=shear_rate)
+    return [base.replace(peclet=peclet, biot=biot,
+                         initial_profile="fin" if biot >= 0.1 else "linear")
+            for peclet in PECLET for biot in BIOT][:count]
+
+
+def measure(cases, interval: int, steps: int) -> dict:
+    steps -= steps % interval
+    with tempfile.TemporaryDirectory(prefix="ensemble-cost-") as folder:
+        options = CouplingOptions(coupling_interval=interval)
+        with LeesEdwardsCoupledBed(cases, folder, options=options) as bed:
+            warm = max(interval, 200 - 200 % interval)
+            bed.advance(warm)
+            before = dict(bed.timings)
+            started = time.perf_counter()
+            bed.advance(steps)
+            wall = time.perf_counter() - started
+            split = {key: (bed.timings[key] - before[key]) / steps * 1e6 for key in before}
+    split = {"wall": wall / steps * 1e6, "dem": split["dem"], "contacts": split["contacts"],
+             "solve": split["coupling"], "ipc": split["ipc"]}
+    split["outside"] = (split["wall"] - split["dem"]) / split["dem"]
+    return split
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--states", type=int, nargs="+", default=[1, 4, 18])
+    parser.add_argument("--shear-rates", type=float, nargs="+", default=[1e-2, 1e-4])
+    parser.add_argument("--intervals", type=int, nargs="*", default=None,
+                        help="coupling intervals (default: 1 and the scene's)")
+    parser.add_argument("--json", help="also write the figures here")
+    args = parser.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f}; us per DEM step, 8 x 15 x 8 d_p, "
+          f"phi 0.60")
+    rows = []
+    for shear_rate in args.shear_rates:
+        scene = min(coupling_interval(case) for case in states(shear_rate, max(args.states)))
+        intervals = args.intervals or sorted({1, scene})
+        for interval in intervals:
+            reference = None
+            for count in args.states:
+                figures = measure(states(shear_rate, count), interval, args.steps)
+                reference = reference or figures["wall"]
+                figures.update(shear_rate=shear_rate, interval=interval, states=count,
+                               scene_interval=scene, over_one=figures["wall"] / reference)
+                rows.append(figures)
+                print(f"gamma_dot {shear_rate:g}  n {interval:4d}  K {count:2d}  "
+                      f"wall {figures['wall']:7.1f}  dem {figures['dem']:6.1f}  contacts "
+                      f"{figures['contacts']:5.1f}  solve {figures['solve']:6.1f}  ipc "
+                      f"{figures['ipc']:6.1f}  outside/dem {figures['outside']:5.2f}  "
+                      f"K/K=1 {figures['over_one']:4.2f}", flush=True)
+    if args.json:
+        with open(args.json, "w") as stream:
+            json.dump(rows, stream, indent=1)
+
+
+if __name__ == "__main__":
+    main()
