@@ -17,7 +17,6 @@ benchmarks/coupling_interval_error.py [--json out.json]`` (about 3 min here).
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 
 import numpy as np
@@ -26,6 +25,7 @@ from coupling.bed import CouplingOptions
 from coupling.lees_edwards import measure_lees_edwards_ensemble
 from coupling.recommend import coupling_interval
 from liggghts.case import ShearedBedCase
+from pyutils.io import write_json_atomic
 
 #: gamma_dot -> (settle strain, average strain, samples per strain, intervals)
 PLANS = {1e-2: (1.0, 2.0, 4.0, (1, 2, 4, 5, 10, 20, 50)),
@@ -77,8 +77,7 @@ def main() -> None:
                   f"{row['mean_error']:.1e}  largest sample error {row['sample_error']:.1e}"
                   f"{mark}", flush=True)
     if args.json:
-        with open(args.json, "w") as stream:
-            json.dump(rows, stream, indent=1)
+        write_json_atomic(args.json, rows)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ compare figures of one run only.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import tempfile
 import time
@@ -32,6 +31,7 @@ from coupling.bed import CouplingOptions
 from coupling.lees_edwards import LeesEdwardsCoupledBed
 from coupling.recommend import coupling_interval
 from liggghts.case import ShearedBedCase
+from pyutils.io import write_json_atomic
 
 PECLET = (0.01, 1.0, 100.0)
 BIOT = (1e-4, 1e-2, 0.1, 1.0, 5.0, 25.0)
@@ -92,8 +92,7 @@ def main() -> None:
                       f"{figures['ipc']:6.1f}  outside/dem {figures['outside']:5.2f}  "
                       f"K/K=1 {figures['over_one']:4.2f}", flush=True)
     if args.json:
-        with open(args.json, "w") as stream:
-            json.dump(rows, stream, indent=1)
+        write_json_atomic(args.json, rows)
 
 
 if __name__ == "__main__":

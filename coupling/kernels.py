@@ -31,8 +31,6 @@ def receive(temperature, heat_flux, flux_time_step, positions, local_of_row, wri
     Returns (rows in A, rows in C, holding heat of the top wall, of the bottom wall, sum Q).
     """
     count = local_of_row.size
-    tops = 0
-    bottoms = 0
     total = 0.0
     inverse_interval = 1.0 / interval
     for row in range(count):
@@ -44,14 +42,8 @@ def receive(temperature, heat_flux, flux_time_step, positions, local_of_row, wri
         rate = heat * inverse_interval
         contact_out[row] = rate
         total += rate
-        y = positions[atom, 1]
-        height_out[row] = y
-        if y >= high:
-            top_out[tops] = row
-            tops += 1
-        elif y <= low:
-            bottom_out[bottoms] = row
-            bottoms += 1
+        height_out[row] = positions[atom, 1]
+    tops, bottoms = held_rows(height_out, low, high, top_out, bottom_out)
     wall_heat = np.zeros(2)
     for side in range(2):
         atoms = wall_top if side == 0 else wall_bottom
