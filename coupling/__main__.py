@@ -38,6 +38,7 @@ from pathlib import Path
 
 from pyutils.cli import EXIT_FAILED as EXIT_RUN
 from pyutils.cli import EXIT_REFUSED as EXIT_INPUT
+from parscale.integrators import one_step_integrators
 from pyutils.cli import main_wrapper
 
 
@@ -54,8 +55,9 @@ def _parser() -> argparse.ArgumentParser:
                                                            "CASE_DIR/pascal)")
     run.add_argument("--var", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                      help="set a LIGGGHTS index variable before the script (repeatable)")
-    run.add_argument("--integrator", choices=("crank_nicolson", "backward_euler",
-                                              "exponential"), default="crank_nicolson")
+    run.add_argument("--integrator", choices=one_step_integrators(), default=None,
+                     help="one of parscale's one-step integrators (default: "
+                          "coupling.deck.ParticleSettings', crank_nicolson)")
     run.add_argument("--scheme", default="compact4")
     run.add_argument("--no-vtk", action="store_true", help="no particles.vtu per output")
     run.add_argument("--ranks", type=_ranks, default=1, metavar="N",
@@ -206,8 +208,9 @@ def _work(arguments) -> int:
             warnings.simplefilter("always")
             summary = run_case(arguments.case, arguments.input, output=arguments.output,
                                variables=dict(arguments.var), vtk=not arguments.no_vtk,
-                               particles={"scheme": arguments.scheme,
-                                          "integrator": arguments.integrator}, comm=comm)
+                               particles={"scheme": arguments.scheme, **(
+                                   {"integrator": arguments.integrator}
+                                   if arguments.integrator else {})}, comm=comm)
         for warning in caught:
             say(f"warning: {warning.message}")
     except (InputError, LiggghtsInputError, ValueError) as error:

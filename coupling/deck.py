@@ -58,9 +58,9 @@ from liggghts.engine import Liggghts, LiggghtsInputError, preflight
 from parscale import ParticleHeatSolver, Particles
 from parscale import kernels as parscale_kernels
 from parscale.grid import SCHEMES
+from parscale.integrators import one_step_integrators
 from pyutils.io import FolderBusy, hold_folder, write_json_atomic, write_text_atomic
 
-INTEGRATORS = ("crank_nicolson", "backward_euler", "exponential")
 #: parscale's multi-threaded step (numba threads above parscale.kernels.PARALLEL_BYTES) called
 #: from inside LIGGGHTS' callback was measured 166 ms per step at 10,648 particles x 10 nodes
 #: against 1.0 ms single-threaded (benchmarks/deck_overhead.py, shared 2-core machine): the
@@ -90,8 +90,9 @@ class ParticleSettings:
     density        rho_p [kg/m3] > 0, or None: LIGGGHTS' own (rmass over the sphere's volume)
     heat_capacity  c_p [J/kg/K] > 0, or None: LIGGGHTS' thermalCapacity of the atom's type
     scheme         parscale scheme (compact4 default)
-    integrator     crank_nicolson (default: second order at the DEM step), backward_euler,
-                   exponential
+    integrator     a one-step integrator of parscale's registry
+                   (parscale.integrators.one_step_integrators): crank_nicolson (default:
+                   second order at the DEM step), backward_euler, exponential, ...
     initial        {atom id: node temperatures (nodes values) [K]} for atoms to start from a
                    profile; others start uniform at LIGGGHTS' Temp
     """
@@ -117,9 +118,10 @@ class ParticleSettings:
                 raise ValueError(f"{name} = {value!r}: allowed a finite number > 0")
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme = {self.scheme!r}: allowed {', '.join(SCHEMES)}")
-        if self.integrator not in INTEGRATORS:
+        allowed = one_step_integrators()  # parscale's registry: what holds a reset exactly
+        if self.integrator not in allowed:
             raise ValueError(f"integrator = {self.integrator!r}: allowed "
-                             f"{', '.join(INTEGRATORS)}")
+                             f"{', '.join(allowed)}")
 
 
 @dataclasses.dataclass
@@ -177,9 +179,8 @@ class CoupledDeck:
             particles = ParticleSettings(nodes=pascal.nodes, conductivity=pascal.conductivity,
                                          density=pascal.density,
                                          heat_capacity=pascal.heat_capacity,
-                                         scheme=particles.scheme if particles else "compact4",
-                                         integrator=(particles.integrator if particles
-                                                     else "crank_nicolson"),
+                                         scheme=(particles or ParticleSettings).scheme,
+                                         integrator=(particles or ParticleSettings).integrator,
                                          initial={i: p for i, (p, _) in pascal.initial.items()})
             self.boundary = _Boundary(pascal.boundary_code, pascal.heat_transfer_coefficient,
                                       {i: v for i, (_, v) in pascal.initial.items()},
@@ -640,11 +641,16 @@ class CoupledDeck:
             threshold = parscale_kernels.PARALLEL_BYTES
             if SINGLE_THREADED:
                 parscale_kernels.PARALLEL_BYTES = 1 << 62
+            exchanged = getattr(self.fluid, "exchanged", None) if self.boundary is None \
+                else None
+            before = solver.fluid_heat.copy() if exchanged is not None else None
             try:
                 solver.step(interval, heat_transfer_coefficient=alpha,
                             fluid_temperature=fluid_temperature, heat_rate=heat_rate)
             finally:
                 parscale_kernels.PARALLEL_BYTES = threshold
+            if exchanged is not None:  # two-way: the fluid receives what the particles gave
+                exchanged(self._view, before - solver.fluid_heat, interval)
             self.solver_time += _time.perf_counter() - stepping
             if kept_state is not None:  # atoms new in this call start now, not an interval ago
                 solver.state[:, new_rows] = kept_state
@@ -725,6 +731,7 @@ class CoupledDeck:
         if self.boundary is None:  # a fluid model (Python API)
             view = ParticleView(self._getters(local, solver), time=self.time,
                                 interval=0.0, geometry=self._geometry())
+            self._view = view
             alpha, fluid_temperature = self.fluid.heat_transfer(view)
             return alpha, fluid_temperature, None
         boundary = self.boundary

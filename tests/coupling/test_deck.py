@@ -158,6 +158,39 @@ def test_python_api_on_a_plain_deck(tmp_path):
     assert summary["exchanges"] == 4000
 
 
+@needs_liggghts
+def test_a_two_way_fluid_model_is_told_what_it_received(tmp_path):
+    """A fluid model with ``exchanged`` (two-way coupling, coupling.fluid_exchange) gets, every
+    exchange, the heat each particle gave it: in all, minus the particles' heat from the
+    fluid (before, CoupledDeck never called it and a two-way model was one-way here)."""
+    class TwoWay(ConstantExchange):
+        received, calls = 0.0, 0
+
+        def exchanged(self, particles, heat, interval):
+            assert heat.shape == particles.surface_temperature.shape and interval > 0
+            self.received += float(heat.sum())
+            self.calls += 1
+
+    case = _copy("poured_bed_gas_cooling", tmp_path)
+    shutil.rmtree(case / "pascal")
+    script = case / "in.liggghts"
+    lines = [line for line in script.read_text().splitlines() if "couple/pascal" not in line]
+    script.write_text("\n".join(lines) + "\n")
+    fluid = TwoWay(ALPHA, TF)
+    deck = CoupledDeck(script, ParticleSettings(nodes=10, conductivity=CONDUCTIVITY,
+                                                density=DENSITY, heat_capacity=CAPACITY),
+                       fluid, output=tmp_path / "out", output_step=0.02,
+                       variables=dict(SMALL, coolSteps=400), vtk=False, couple_before_run=-1)
+    try:
+        summary = deck.run()
+        ledger = deck.ledger()
+    finally:
+        deck.close()
+    assert fluid.calls == summary["exchanges"] == 400
+    assert ledger["from_fluid"] < 0  # hot particles, cooler gas
+    assert fluid.received == pytest.approx(-ledger["from_fluid"], rel=1e-12)
+
+
 # ---------------------------------------------------------------------- bad cases
 def _cli(*arguments):
     done = subprocess.run([sys.executable, "-m", "coupling", "run", *map(str, arguments)],
