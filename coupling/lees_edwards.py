@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 
 from coupling.bed import CouplingOptions
-from coupling.dem.lammps import LammpsChildError, LammpsSide
+from coupling.dem.lammps import LammpsChildError, LammpsHereSide, LammpsSide
 from coupling.fluid_exchange import FluidExchange
 from coupling.loop import CouplingLoop, case_list
 from coupling.measure import measure_ensemble
@@ -49,7 +49,9 @@ class LeesEdwardsCoupledBed(CouplingLoop):
     per thermal state) with a radial temperature profile in every particle; the public API
     of :class:`coupling.bed.CoupledBed` (``options.driver``, ``processor_grid`` and
     ``sort_every`` do not apply and are ignored), with ``snapshot(state)``,
-    ``energy_ledger(state)`` and ``snapshots()`` for the states.
+    ``energy_ledger(state)`` and ``snapshots()`` for the states. ``same_process``: LAMMPS in
+    this process (:class:`coupling.dem.lammps.LammpsHereSide`; only where LIGGGHTS is not, and
+    LIGGGHTS cannot open here afterwards), not in a child: the same numbers, no IPC.
 
     >>> case = ShearedBedCase(length_ratio=4, width_ratio=4, peclet=1.0, biot=2.0)
     >>> with LeesEdwardsCoupledBed(case, "run") as bed:            # doctest: +SKIP
@@ -62,7 +64,8 @@ class LeesEdwardsCoupledBed(CouplingLoop):
 
     def __init__(self, case, directory: str | Path, *,
                  fluid: FluidExchange | list | None = None,
-                 options: CouplingOptions | None = None, resume: dict | None = None):
+                 options: CouplingOptions | None = None, resume: dict | None = None,
+                 same_process: bool = False):
         cases = case_list(case)
         mechanics = cases[0].mechanics()
         for other in cases[1:]:
@@ -72,8 +75,8 @@ class LeesEdwardsCoupledBed(CouplingLoop):
                 raise ValueError(f"case: the thermal states of one bed must share their "
                                  f"mechanics; {', '.join(changed)} differ")
         self.directory = Path(directory)
-        super().__init__(cases, LammpsSide(cases[0], directory), options=options, fluid=fluid,
-                         resume=resume)
+        side = (LammpsHereSide if same_process else LammpsSide)(cases[0], directory)
+        super().__init__(cases, side, options=options, fluid=fluid, resume=resume)
 
     @property
     def child_pid(self) -> int | None:
@@ -97,7 +100,7 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
                          average_strain: float, samples_per_strain: float = 2.0,
                          options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                          progress: Callable[[str], None] | None = None,
-                         checkpoint_steps: int | None = None) -> dict:
+                         checkpoint_steps: int | None = None, same_process: bool = False) -> dict:
     """Run and reduce one Lees-Edwards point: :func:`coupling.measure.measure_point` (the same
     sampling, reduction and keys as for the rough-wall bed: q^cond of Eq. 10 from the surface
     temperatures, q^conv of Eqs. 9, 12-14 from the mean temperatures, Q^trans of Eq. 11,
@@ -108,14 +111,15 @@ def measure_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_
     return measure_lees_edwards_ensemble(
         [case], directory, settle_strain=settle_strain, average_strain=average_strain,
         samples_per_strain=samples_per_strain, options=options, fluid=fluid, bins=bins,
-        progress=progress, checkpoint_steps=checkpoint_steps)[0]
+        progress=progress, checkpoint_steps=checkpoint_steps, same_process=same_process)[0]
 
 
 def measure_lees_edwards_ensemble(cases, directory: str | Path, *, settle_strain: float,
                                   average_strain: float, samples_per_strain: float = 2.0,
                                   options: CouplingOptions | None = None, fluid=None,
                                   bins: int = 13, progress: Callable[[str], None] | None = None,
-                                  checkpoint_steps: int | None = None) -> list[dict]:
+                                  checkpoint_steps: int | None = None,
+                                  same_process: bool = False) -> list[dict]:
     """:func:`measure_lees_edwards` for K thermal states on one trajectory (``cases`` of one
     mechanics; ``fluid``: None or one model per state): one result per state
     (:func:`coupling.measure.measure_ensemble`)."""
@@ -126,7 +130,8 @@ def measure_lees_edwards_ensemble(cases, directory: str | Path, *, settle_strain
                                fluid=fluid, bins=bins, progress=progress,
                                bed_type=LeesEdwardsCoupledBed,
                                velocity_edges=np.linspace(*_box(cases[0]), 16),
-                               checkpoint_steps=checkpoint_steps)
+                               checkpoint_steps=checkpoint_steps,
+                               bed_arguments={"same_process": True} if same_process else None)
     for result in results:
         result["engine"] = "LAMMPS Lees-Edwards (fix deform xy erate remap v) + parscale"
     return results

@@ -92,23 +92,30 @@ class ExchangeBuffer:
             pass
 
 
-class _Child:
-    """LAMMPS with the Lees-Edwards bed of :func:`liggghts.lammps_bed.open_lammps`, atoms from the
-    buffer (positions, velocities) or from a restart file."""
+class LammpsBed:
+    """LAMMPS with the Lees-Edwards bed of :func:`liggghts.lammps_bed.open_lammps`, atoms from
+    ``buffer`` (positions, velocities) or from a restart file. Every n-th DEM step of
+    :meth:`run` it writes the positions and the box into the buffer and calls
+    :meth:`hand_over` (the coupling loop's turn: in the parent process through the protocol,
+    :class:`_Child`, or in this process, coupling.dem.lammps)."""
 
     FIX = "coupling_exchange"
 
-    def __init__(self, case_file: str, buffer_file: str, protocol, commands,
+    def __init__(self, case: ShearedBedCase, buffer: "ExchangeBuffer",
                  restart: str | None = None):
-        self.protocol, self.commands = protocol, commands
-        case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
         self.case = case
         self.interval = 1
-        count = (os.path.getsize(buffer_file) - buffer_size(0)) // (buffer_size(1)
-                                                                   - buffer_size(0))
-        self.count = count
-        self.buffer = ExchangeBuffer(buffer_file, count)
+        self.count = buffer.count
+        self.buffer = buffer
         self._open(restart)
+
+    def hand_over(self, step: int) -> bool:
+        """The loop's turn after DEM step ``step`` (buffer written); False stops the run."""
+        raise NotImplementedError
+
+    def failed(self, error: BaseException) -> None:
+        """An error during a run's callback (the run stops at the end of this step)."""
+        raise NotImplementedError
 
     def _open(self, restart: str | None) -> None:
         """LAMMPS from the buffer's atoms or from a restart file, with the exchange's fix and
@@ -177,20 +184,6 @@ class _Child:
         self.buffer.box[:] = (*low, high[0] - low[0], high[1] - low[1], high[2] - low[2], xy,
                               xz, yz)
 
-    # ------------------------------------------------------------------ protocol
-    def reply(self, *words) -> None:
-        self.protocol.write((" ".join(str(word) for word in words) + "\n").encode())
-
-    def error(self, error: BaseException) -> None:
-        message = f"{type(error).__name__}: {error}".strip()
-        self.reply("error", json.dumps(message))
-
-    def read(self) -> str:
-        line = self.commands.readline()
-        if not line:  # the parent closed our stdin or died: nothing left to do
-            os._exit(0)
-        return line.decode().strip()
-
     # ------------------------------------------------------------------ the coupling step
     def _on_step(self, caller, step, nlocal, tag_pointer, x_pointer, force_pointer) -> None:
         """post_force of every n-th step (and of a run's set-up, which is not a coupling
@@ -211,13 +204,12 @@ class _Child:
                 buffer.radius[rows] = self.view("radius")[:nlocal]
             self.write_box()
             waited = time.perf_counter()
-            self.reply("exchange", step)
-            answer = self.read()
+            go = self.hand_over(step)
             self.wait_time += time.perf_counter() - waited
-            if answer != "go":  # "stop": the parent failed in its part of the step
+            if not go:  # the loop failed in its part of the step
                 self._abort()
-        except Exception as error:  # noqa: BLE001 - every failure goes to the parent
-            self.error(error)
+        except Exception as error:  # noqa: BLE001 - every failure goes to the loop's side
+            self.failed(error)
             self._abort(reported=True)
         self.callback_time += time.perf_counter() - started
 
@@ -226,7 +218,9 @@ class _Child:
         self.lmp.force_timeout()  # a soft stop at the end of this step
 
     # ------------------------------------------------------------------ commands
-    def advance(self, steps: int, every: int, motion: bool) -> None:
+    def run(self, steps: int, every: int, motion: bool) -> str:
+        """``steps`` DEM steps, the loop's turn every ``every``: "done", "stopped" (the loop
+        said stop) or "failed" (an error went to :meth:`failed`)."""
         if every != self.interval:
             self._fix(every)
         self.motion, self.aborted = motion, False
@@ -237,18 +231,16 @@ class _Child:
         finally:
             if self.aborted:
                 self.lmp.command("timer timeout off")  # force_timeout would stop later runs
-        if self.aborted == "reported":
-            return
         if self.aborted:
-            self.reply("stopped", self.step)
-            return
+            return "failed" if self.aborted == "reported" else "stopped"
         natoms = int(self.lmp.get_natoms())
         if natoms != self.count:
             raise RuntimeError(f"LAMMPS holds {natoms} of {self.count} atoms after step "
                                f"{self.step}: atoms were lost")
-        self.reply("done", self.step, repr(self.callback_time), repr(self.wait_time))
+        return "done"
 
     def snapshot(self) -> None:
+        """x, v, radius and mass by id and the box into the buffer."""
         local = self._local()
         rows = self.view("id")[:local] - 1
         buffer = self.buffer
@@ -257,7 +249,54 @@ class _Child:
         buffer.radius[rows] = self.view("radius")[:local]
         buffer.mass[rows] = self.view("rmass")[:local]
         self.write_box()
-        self.reply("ok", self.step)
+
+    def reload(self, restart: str) -> None:
+        """Close LAMMPS and open it again from its ``write_restart`` file, as a resume does."""
+        self.lmp.close()
+        self._open(restart)
+
+    def close(self) -> None:
+        self.lmp.close()
+
+
+class _Child(LammpsBed):
+    """The LAMMPS side of the protocol (module docstring): the loop's turn is a message to the
+    parent and its answer."""
+
+    def __init__(self, case_file: str, buffer_file: str, protocol, commands,
+                 restart: str | None = None):
+        self.protocol, self.commands = protocol, commands
+        case = ShearedBedCase.from_mapping(json.loads(Path(case_file).read_text()))
+        count = (os.path.getsize(buffer_file) - buffer_size(0)) // (buffer_size(1)
+                                                                   - buffer_size(0))
+        super().__init__(case, ExchangeBuffer(buffer_file, count), restart)
+
+    def reply(self, *words) -> None:
+        self.protocol.write((" ".join(str(word) for word in words) + "\n").encode())
+
+    def error(self, error: BaseException) -> None:
+        message = f"{type(error).__name__}: {error}".strip()
+        self.reply("error", json.dumps(message))
+
+    def read(self) -> str:
+        line = self.commands.readline()
+        if not line:  # the parent closed our stdin or died: nothing left to do
+            os._exit(0)
+        return line.decode().strip()
+
+    def hand_over(self, step: int) -> bool:
+        self.reply("exchange", step)
+        return self.read() == "go"  # else "stop": the parent failed in its part of the step
+
+    def failed(self, error: BaseException) -> None:
+        self.error(error)
+
+    def advance(self, steps: int, every: int, motion: bool) -> None:
+        outcome = self.run(steps, every, motion)
+        if outcome == "stopped":
+            self.reply("stopped", self.step)
+        elif outcome == "done":
+            self.reply("done", self.step, repr(self.callback_time), repr(self.wait_time))
 
     def serve(self) -> None:
         while True:
@@ -269,17 +308,17 @@ class _Child:
                     self.advance(int(steps), int(every), motion == "1")
                 elif verb == "snapshot":
                     self.snapshot()
+                    self.reply("ok", self.step)
                 elif verb == "command":
                     self.lmp.command(rest)
                     self.reply("ok", self.step)
                 elif verb == "reload":
-                    self.lmp.close()
-                    self._open(rest)
+                    self.reload(rest)
                     self.reply("ok", self.step)
                 elif verb == "ping":
                     self.reply("pong")
                 elif verb == "quit":
-                    self.lmp.close()
+                    self.close()
                     self.buffer.close()
                     return
                 else:

@@ -145,14 +145,17 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
                      options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                      progress: Callable[[str], None] | None = None,
                      keep_last: bool = False, bed_type=CoupledBed, velocity_edges=None,
-                     checkpoint_steps: int | None = CHECKPOINT_STEPS) -> list[dict]:
+                     checkpoint_steps: int | None = CHECKPOINT_STEPS,
+                     bed_arguments: dict | None = None) -> list[dict]:
     """:func:`measure_point` for K thermal states on one trajectory: ``cases`` (one
     mechanics, :meth:`liggghts.case.ShearedBedCase.mechanics`) and ``fluid`` (None, or one
     model per state) in one bed of a ``bed_type`` with ``snapshots()``
     (:class:`coupling.lees_edwards.LeesEdwardsCoupledBed`); returns one result per state, each
     what :func:`measure_point` returns for it alone. The mechanics (contacts of the samples,
     structure, D*) is computed once and shared; each state's ``cpu_s`` is its share (1/K) of
-    the ensemble's, ``ensemble`` says how many states shared it."""
+    the ensemble's, ``ensemble`` says how many states shared it. ``bed_arguments``: more
+    keyword arguments of ``bed_type`` that do not change the numbers (not in the
+    checkpoint's fingerprint)."""
     cases = list(cases)
     if not cases:
         raise ValueError("cases must hold at least one case")
@@ -199,7 +202,7 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
     fingerprint = json.dumps(identity, sort_keys=True)
     resume = checkpoint.load(path, fingerprint) if can_checkpoint else None
     done, spent = 0, {"wall": 0.0, "parent": 0.0, "children": 0.0}
-    extra = {}
+    extra = dict(bed_arguments or {})
     if resume is not None:
         state = resume["sampling"]
         if "records" in state:
@@ -209,7 +212,7 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
             records = [sampling.Samples.from_state(state["samples"])]
             ledgers = [state["ledger_series"]]
         done, spent = state["done"], state["spent"]
-        extra = {"resume": resume}
+        extra["resume"] = resume
         if progress:
             progress(f"  resuming from {path} after chunk {done}/{len(plan)}")
     bed_case = cases if states > 1 or hasattr(bed_type, "snapshots") else case

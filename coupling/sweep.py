@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -218,7 +219,7 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
     return name, points
 
 
-def run_point(point: Point, directory: str | Path) -> dict:
+def run_point(point: Point, directory: str | Path, *, same_process: bool = False) -> dict:
     """Run one point (in this process) and return its JSON-ready result.
 
     The point checkpoints itself every ``CHECKPOINT_STEPS`` DEM steps (1e6, ~8 min on
@@ -227,24 +228,27 @@ def run_point(point: Point, directory: str | Path) -> dict:
     sweep, run again, resumes every unfinished point from there. ``cpu_s``: CPU seconds of
     this process and its children, over all sessions the point ran in."""
 
+    extra = {"same_process": same_process} if point.engine == "lees_edwards" else {}
     measure = measure_lees_edwards if point.engine == "lees_edwards" else measure_point
     result = measure(point.case, directory, settle_strain=point.settle_strain,
                      average_strain=point.average_strain,
                      samples_per_strain=point.samples_per_strain, options=point.options,
-                     checkpoint_steps=CHECKPOINT_STEPS)
+                     checkpoint_steps=CHECKPOINT_STEPS, **extra)
     result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
     return result
 
 
-def run_group(points: list[Point], directory: str | Path) -> list[dict]:
+def run_group(points: list[Point], directory: str | Path, *,
+              same_process: bool = False) -> list[dict]:
     """Run the points of one mechanics (:attr:`Point.mechanics_key`) as one ensemble of
     thermal states on one trajectory; one JSON-ready result per point, as :func:`run_point`
-    gives it alone (to round-off), ``cpu_s`` its share of the ensemble's."""
+    gives it alone (to round-off), ``cpu_s`` its share of the ensemble's. ``same_process``:
+    LAMMPS in this process (the same numbers, no IPC; only where LIGGGHTS never opens)."""
     first = points[0]
     results = measure_lees_edwards_ensemble(
         [point.case for point in points], directory, settle_strain=first.settle_strain,
         average_strain=first.average_strain, samples_per_strain=first.samples_per_strain,
-        options=first.options, checkpoint_steps=CHECKPOINT_STEPS)
+        options=first.options, checkpoint_steps=CHECKPOINT_STEPS, same_process=same_process)
     for result in results:
         result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
     return results
@@ -400,7 +404,12 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=1, help="parallel processes")
     args = parser.parse_args(argv)
     name, points = load_grid(args.grid)
-    results = run_sweep(points, args.out, workers=args.workers)
+    # a Lees-Edwards grid never opens LIGGGHTS: LAMMPS runs in the sweep's own processes
+    # (the same numbers as in a child, without its messages)
+    same = all(point.engine == "lees_edwards" for point in points)
+    results = run_sweep(points, args.out, workers=args.workers,
+                        runner=functools.partial(run_point, same_process=same),
+                        group_runner=functools.partial(run_group, same_process=same))
     write_summary(Path(args.out) / f"{name}.json", name, points, results)
     return 0
 

@@ -36,6 +36,12 @@ MPI_LIBRARY = "libmpi.so.40"  # OpenMPI 4.1, which Debian's LIGGGHTS was built a
 BINARY = "liggghts"
 
 
+def lammps_loaded_here() -> bool:
+    """Whether LAMMPS' MPICH is in this process (liggghts.lammps_bed.load_here): LIGGGHTS'
+    OpenMPI must not join it."""
+    return "libmpi.so.12" in Path("/proc/self/maps").read_text()
+
+
 class LiggghtsInputError(RuntimeError):
     """A deck or command that LIGGGHTS rejects; ``message`` is LIGGGHTS' ERROR line."""
 
@@ -169,7 +175,8 @@ class Liggghts:
     """One in-process LIGGGHTS instance, serial or on an mpi4py communicator.
 
     >>> import tempfile
-    >>> from liggghts.case import ShearedBedCase
+    >>> from liggghts.lammps_bed import lammps_loaded_here
+from liggghts.case import ShearedBedCase
     >>> from liggghts.deck import render_deck
     >>> folder = tempfile.TemporaryDirectory()
     >>> deck, packing = render_deck(ShearedBedCase(length_ratio=4, width_ratio=4), folder.name)
@@ -185,6 +192,9 @@ class Liggghts:
 
     def __init__(self, comm=None, *, log: str | os.PathLike | None = None,
                  screen: bool = False, arguments: Iterable[str] = ()):
+        if lammps_loaded_here():  # its MPICH and LIGGGHTS' OpenMPI crash in one process
+            raise RuntimeError("LIGGGHTS cannot open in this process: LAMMPS (MPICH) runs "
+                               "here (liggghts.lammps_bed.load_here)")
         self._lib = _library()
         args = ["liggghts", "-echo", "none", "-log", str(log) if log else "none"]
         if not screen:

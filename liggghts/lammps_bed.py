@@ -27,6 +27,7 @@ temperatures, made by the parent with :func:`liggghts.deck.initial_packing`).
 """
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
@@ -177,6 +178,28 @@ def _interpreter() -> tuple[str, dict]:
     for key in [key for key in environment if key.startswith(("OMPI_", "PMIX_"))]:
         del environment[key]
     return python, environment
+
+
+def load_here() -> None:
+    """Make PyPI's LAMMPS importable in this process (the project's venv): MPICH's
+    ``libmpi.so.12`` from the LAMMPS venv loaded globally, its site-packages appended to
+    ``sys.path`` (after this venv's own numpy). Refused (RuntimeError) once OpenMPI or
+    LIGGGHTS is in this process: the two MPIs cannot share one (platform notes); and once
+    LAMMPS is here, LIGGGHTS refuses to open (liggghts.engine.lammps_loaded_here)."""
+    maps = Path("/proc/self/maps").read_text()
+    if "libmpi.so.40" in maps or "libliggghts" in maps:
+        raise RuntimeError("LAMMPS cannot run in this process: OpenMPI or LIGGGHTS is loaded "
+                           "here already (run the Lees-Edwards bed in its child process)")
+    python, _ = _interpreter()
+    venv = Path(python).absolute().parent.parent
+    library = venv / "lib" / "libmpi.so.12"
+    site = venv / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages"
+    if not library.is_file() or not (site / "lammps").is_dir():
+        raise RuntimeError(f"no LAMMPS for this Python in {venv} ($LAMMPS_PYTHON): needs "
+                           f"{library} and {site / 'lammps'}")
+    ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
+    if str(site) not in sys.path:
+        sys.path.append(str(site))
 
 
 def lammps_available() -> bool:

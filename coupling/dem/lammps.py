@@ -37,7 +37,7 @@ from coupling.dem.side import Motion, Reading
 from coupling.lees_edwards_child import ExchangeBuffer
 from liggghts.case import ShearedBedCase
 from liggghts.deck import TYPE_BED, initial_packing
-from liggghts.lammps_bed import _box, _interpreter
+from liggghts.lammps_bed import _box, _interpreter, load_here
 from pyutils.io import write_atomic, write_text_atomic
 
 #: skin of the contact list's candidates in d_p (LAMMPS' ``neighbor 0.2 d_p bin``)
@@ -92,10 +92,7 @@ class LammpsSide:
     def start(self, restart: bytes | None = None) -> None:
         """The case's amorphous start packing (or the restart file's atoms) in LAMMPS."""
         case = self.case
-        python, environment = _interpreter()
-        if shutil.which(python) is None:
-            raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) cannot "
-                                   f"be started: no such executable")
+        self._check()
         self.directory.mkdir(parents=True, exist_ok=True)
         if restart is None:
             packing = initial_packing(case, boundary="periodic")  # no wall layers: periodic in y
@@ -114,14 +111,25 @@ class LammpsSide:
         else:
             restart_file = write_atomic(self.directory / "resume.restart",
                                         lambda path: Path(path).write_bytes(restart[:-8]))
-        self._start_child(python, environment, count, restart_file)
+        self._open(count, restart_file)
+        if self.heights is None:
+            self.motion()
+            self.heights = self._buffer.position[:, 1].copy()
         self.radius = self._buffer.radius.copy()
         #: the overlapping pairs, a Verlet list with LAMMPS' own skin (liggghts.lammps_bed)
         self.contacts = ContactList(self.radius, SKIN_RATIO * case.particle_diameter)
         self.steps = 0
 
-    def _start_child(self, python: str, environment: dict, count: int,
-                     restart: Path | None) -> None:
+    def _check(self) -> None:
+        """Before anything is made: can LAMMPS start?"""
+        python, _ = _interpreter()
+        if shutil.which(python) is None:
+            raise LammpsChildError(f"the LAMMPS interpreter {python!r} ($LAMMPS_PYTHON) cannot "
+                                   f"be started: no such executable")
+
+    def _open(self, count: int, restart: Path | None) -> None:
+        """Start the child on the buffer (or the restart file); its step number."""
+        python, environment = _interpreter()
         case_file = write_text_atomic(self.directory / "case.json",
                                       json.dumps(self.case.to_dict()))
         environment.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -153,12 +161,17 @@ class LammpsSide:
             self.close()
             raise
         self._start_step = int(words[1])
-        if self.heights is None:
-            self.motion()
-            self.heights = self._buffer.position[:, 1].copy()
 
     def close(self) -> None:
-        """Stop the child (quit, then kill after 10 s) and remove the shared buffer."""
+        """Stop LAMMPS and remove the shared buffer."""
+        self._close_dem()
+        if self._buffer is not None:
+            self._buffer.close()
+            self._buffer.path.unlink(missing_ok=True)
+            self._buffer = None
+
+    def _close_dem(self) -> None:
+        """Stop the child (quit, then kill after 10 s)."""
         process, self._process = self._process, None
         if process is not None:
             try:
@@ -173,10 +186,6 @@ class LammpsSide:
                 process.wait()
             process.stdout.close()
             self._finalizer.detach()
-        if self._buffer is not None:
-            self._buffer.close()
-            self._buffer.path.unlink(missing_ok=True)
-            self._buffer = None
 
     # ================================================================== the child's protocol
     def _send(self, line: str) -> None:
@@ -241,20 +250,12 @@ class LammpsSide:
         """``steps`` DEM steps in one LAMMPS run; ``exchange(Reading)`` every ``every``."""
         started = time.perf_counter()
         self._send(f"advance {int(steps)} {int(every)} {int(motion)}")
-        buffer = self._buffer
         while True:
             verb, words = self._receive()
             if verb == "exchange":
                 self.steps = int(words[0]) - self._start_step
-                extra = ({"positions": buffer.position, "velocities": buffer.velocity,
-                          "radii": buffer.radius} if motion else {})
-                contacts, found = self.contacts, time.perf_counter()
-                pairs = contacts.find(buffer.position, buffer.box)
-                self.timings["contacts"] += time.perf_counter() - found
-                reading = Reading(self.steps, buffer.position[:, 1], contacts.first[:pairs],
-                                  contacts.second[:pairs], contacts.distance[:pairs], extra)
                 try:
-                    exchange(reading)
+                    exchange(self._reading(motion))
                 except BaseException:
                     self._send("stop")
                     self._drain()
@@ -271,6 +272,18 @@ class LammpsSide:
             else:
                 raise LammpsChildError(f"LAMMPS child: unexpected {verb!r} {words}")
 
+    def _reading(self, motion: bool) -> Reading:
+        """Step 3 of Fig. 1 from the buffer the DEM has just written: heights, the contact
+        list (found here) and, when asked, positions, velocities and radii."""
+        buffer = self._buffer
+        extra = ({"positions": buffer.position, "velocities": buffer.velocity,
+                  "radii": buffer.radius} if motion else {})
+        contacts, found = self.contacts, time.perf_counter()
+        pairs = contacts.find(buffer.position, buffer.box)
+        self.timings["contacts"] += time.perf_counter() - found
+        return Reading(self.steps, buffer.position[:, 1], contacts.first[:pairs],
+                       contacts.second[:pairs], contacts.distance[:pairs], extra)
+
     def _drain(self) -> None:
         """After a failure here: wait until the child has stopped its run."""
         while True:
@@ -282,11 +295,18 @@ class LammpsSide:
                 self._send("stop")
 
 
+    def _snapshot(self) -> None:
+        self._send("snapshot")
+        self._expect("ok")
+
+    def _reload(self, restart: Path) -> None:
+        self._send(f"reload {restart}")
+        self._expect("ok")
+
     # ================================================================== snapshot, checkpoint
     def motion(self) -> Motion:
         """Every particle by row: LAMMPS' x (wrapped into [0, L_x)), v, radius, mass."""
-        self._send("snapshot")
-        self._expect("ok")
+        self._snapshot()
         buffer = self._buffer
         positions = buffer.position.copy()
         positions[:, 0] = np.mod(positions[:, 0], self.case.box_length)
@@ -305,9 +325,80 @@ class LammpsSide:
         self.command(f"write_restart {restart}")
         try:
             data = restart.read_bytes()
-            self._send(f"reload {restart}")
-            self._expect("ok")
+            self._reload(restart)
         finally:
             restart.unlink(missing_ok=True)
         self.contacts.reset()  # a resume starts with a fresh list too
         return data + np.int64(self.count).tobytes()
+
+
+class LammpsHereSide(LammpsSide):
+    """:class:`LammpsSide` with LAMMPS in this process (:func:`liggghts.lammps_bed.load_here`:
+    only where OpenMPI and LIGGGHTS are not, and LIGGGHTS refuses to open after it): LAMMPS
+    calls the loop straight from its ``fix external`` callback, with no messages and no
+    second process to wake (what the child costs: ~100 us an exchange,
+    benchmarks/ensemble_cost.py). The same trajectory and numbers as the child, bit for bit
+    (tests/coupling/test_ensemble.py)."""
+
+    def _check(self) -> None:
+        load_here()
+
+    def _open(self, count: int, restart: Path | None) -> None:
+        # why: lammps (MPICH) is importable only after load_here; never with LIGGGHTS
+        from coupling.lees_edwards_child import LammpsBed
+
+        side = self
+
+        class Here(LammpsBed):
+            def hand_over(self, step: int) -> bool:
+                side.steps = step - side._start_step
+                side._exchange(side._reading(side._motion))
+                return True
+
+            def failed(self, error: BaseException) -> None:
+                side._failure = error
+
+        self._failure = None
+        self._engine = Here(self.case, self._buffer,
+                            None if restart is None else str(Path(restart).resolve()))
+        self._start_step = self._engine.step
+
+    def run(self, steps: int, every: int, exchange, motion: bool) -> None:
+        self._exchange, self._motion, self._failure = exchange, motion, None
+        started = time.perf_counter()
+        engine = self._engine
+        outcome = engine.run(steps, every, motion)
+        self.steps = engine.step - self._start_step
+        self.child_timings["callback"] += engine.callback_time
+        self.child_timings["wait"] += engine.wait_time
+        self.timings["dem"] += time.perf_counter() - started - engine.callback_time
+        self.timings["exchange"] += engine.callback_time
+        if outcome == "failed":
+            failure, self._failure = self._failure, None
+            raise failure
+
+    def command(self, text: str) -> None:
+        if "\n" in text:
+            raise ValueError("command must be one line")
+        try:
+            self._engine.lmp.command(text)
+        except Exception as error:  # noqa: BLE001 - LAMMPS' own message, as from the child
+            raise LammpsChildError(f"LAMMPS: {error}") from None
+
+    def ping(self) -> float:
+        return 0.0
+
+    @property
+    def child_pid(self) -> int | None:
+        return None
+
+    def _snapshot(self) -> None:
+        self._engine.snapshot()
+
+    def _reload(self, restart: Path) -> None:
+        self._engine.reload(str(restart))
+
+    def _close_dem(self) -> None:
+        engine, self._engine = getattr(self, "_engine", None), None
+        if engine is not None:
+            engine.close()

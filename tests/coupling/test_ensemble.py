@@ -3,6 +3,9 @@
 the ensemble's measurement and checkpoint (coupling.measure)."""
 import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,10 +18,12 @@ from coupling.lees_edwards import (LeesEdwardsCoupledBed, measure_lees_edwards,
                                    measure_lees_edwards_ensemble)
 from coupling.loop import CouplingLoop
 from coupling.sweep import groups_of, load_grid, run_point, run_sweep
+from coupling_helpers import needs_liggghts
 from liggghts.case import THERMAL_FIELDS, ShearedBedCase
 from liggghts.deck import initial_packing
 from liggghts.lammps_bed import deck, lammps_available
 
+ROOT = Path(__file__).resolve().parents[2]
 needs_lammps = pytest.mark.skipif(not lammps_available(),
                                   reason="no LAMMPS interpreter (set LAMMPS_PYTHON)")
 
@@ -262,3 +267,54 @@ def test_the_sweep_runs_points_of_one_mechanics_on_one_trajectory(tmp_path):
     messages.clear()
     run_sweep(points, tmp_path / "out", progress=messages.append)
     assert "5 already done, 0 to run" in messages[0]
+
+
+HERE = """
+import json, sys
+from coupling.lees_edwards import measure_lees_edwards_ensemble
+from liggghts.case import ShearedBedCase
+from liggghts.engine import Liggghts
+cases = [ShearedBedCase(**{small!r}, **fields) for fields in {states!r}]
+plan = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0, checkpoint_steps=0)
+results = {{}}
+for same in (False, True):  # the child first: this process is LIGGGHTS-free until the end
+    results[same] = measure_lees_edwards_ensemble(cases, sys.argv[1] + str(same),
+                                                  same_process=same, **plan)
+try:
+    Liggghts()
+    refused = None
+except RuntimeError as error:
+    refused = str(error)
+print(json.dumps({{"child": results[False], "here": results[True], "refused": refused}}))
+"""
+
+
+@needs_lammps
+def test_lammps_in_this_process_gives_the_child_s_numbers_bit_for_bit(tmp_path):
+    """LAMMPS in the loop's own process (no messages, no second process) runs the child's
+    trajectory and numbers bit for bit, checkpointed and reloaded after every chunk; LIGGGHTS
+    then refuses to open there (the two MPIs crash in one process). In a fresh process: this
+    one may hold LIGGGHTS."""
+    script = HERE.format(small=SMALL, states=STATES[:2])
+    done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "run")],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    found = json.loads(done.stdout.strip().splitlines()[-1])
+    for child, here in zip(found["child"], found["here"]):
+        for key in ("conductive", "convective", "transferred"):
+            assert child["series"][key] == here["series"][key]
+        assert child["energy_ledger"] == here["energy_ledger"]
+        assert child["structure"]["q6_series"] == here["structure"]["q6_series"]
+        assert here["timings_s"]["ipc"] < 0.5 * child["timings_s"]["ipc"]
+    assert "LIGGGHTS cannot open in this process" in found["refused"]
+
+
+@pytest.mark.liggghts
+@needs_liggghts
+def test_lammps_is_refused_where_liggghts_runs(tmp_path):
+    script = ("from liggghts.engine import Liggghts\nfrom liggghts.lammps_bed import load_here\n"
+              "engine = Liggghts()\ntry:\n    load_here()\nexcept RuntimeError as error:\n"
+              "    print(error)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120, cwd=ROOT)
+    assert "LAMMPS cannot run in this process: OpenMPI or LIGGGHTS" in done.stdout, done.stderr
