@@ -12,12 +12,13 @@ the scene's interval, coupling.recommend.coupling_interval). After a warm-up of 
   dem        LAMMPS' run less its callbacks (the child);
   contacts   finding the overlapping pairs here (a Verlet list in the box's shearing frame);
   solve      steps 4-7 for all K states (fluid, parscale, A and C held);
-  ipc        the rest of the exchange: the child's copies, two messages, waking up;
+  ipc        the rest of the exchange: the child's copies, two messages, waking up (LAMMPS
+             in a child) or LAMMPS calling Python (``--where here``: in this process);
   outside    everything but the DEM, over the DEM time (target: <= 0.2 at K = 1);
 and the wall time of K states over that of K = 1 (target: <= 2 at K = 18).
 
 Usage: ``OPENBLAS_NUM_THREADS=1 LAMMPS_PYTHON=$PWD/.venv-lammps/bin/python .venv/bin/python
-benchmarks/ensemble_cost.py [--steps 4000] [--json out.json]``. The 2 vCPUs here are shared:
+benchmarks/ensemble_cost.py [--steps 4000] [--where child here] [--json out.json]``. The 2 vCPUs here are shared:
 compare figures of one run only.
 """
 from __future__ import annotations
@@ -45,11 +46,12 @@ def states(shear_rate: float, count: int) -> list[ShearedBedCase]:
             for peclet in PECLET for biot in BIOT][:count]
 
 
-def measure(cases, interval: int, steps: int) -> dict:
+def measure(cases, interval: int, steps: int, same_process: bool = False) -> dict:
     steps -= steps % interval
     with tempfile.TemporaryDirectory(prefix="ensemble-cost-") as folder:
         options = CouplingOptions(coupling_interval=interval)
-        with LeesEdwardsCoupledBed(cases, folder, options=options) as bed:
+        with LeesEdwardsCoupledBed(cases, folder, options=options,
+                                   same_process=same_process) as bed:
             warm = max(interval, 200 - 200 % interval)
             bed.advance(warm)
             before = dict(bed.timings)
@@ -70,6 +72,9 @@ def main() -> None:
     parser.add_argument("--shear-rates", type=float, nargs="+", default=[1e-2, 1e-4])
     parser.add_argument("--intervals", type=int, nargs="*", default=None,
                         help="coupling intervals (default: 1 and the scene's)")
+    parser.add_argument("--where", nargs="+", choices=("child", "here"),
+                        default=["child", "here"],
+                        help="LAMMPS in a child process, in this one, or both")
     parser.add_argument("--json", help="also write the figures here")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f}; us per DEM step, 8 x 15 x 8 d_p, "
@@ -78,15 +83,18 @@ def main() -> None:
     for shear_rate in args.shear_rates:
         scene = min(coupling_interval(case) for case in states(shear_rate, max(args.states)))
         intervals = args.intervals or sorted({1, scene})
-        for interval in intervals:
+        for where, interval in [(where, interval) for interval in intervals
+                                 for where in args.where]:
             reference = None
             for count in args.states:
-                figures = measure(states(shear_rate, count), interval, args.steps)
+                figures = measure(states(shear_rate, count), interval, args.steps,
+                                  same_process=where == "here")
                 reference = reference or figures["wall"]
                 figures.update(shear_rate=shear_rate, interval=interval, states=count,
-                               scene_interval=scene, over_one=figures["wall"] / reference)
+                               scene_interval=scene, over_one=figures["wall"] / reference,
+                               lammps=where)
                 rows.append(figures)
-                print(f"gamma_dot {shear_rate:g}  n {interval:4d}  K {count:2d}  "
+                print(f"gamma_dot {shear_rate:g}  {where:5s}  n {interval:4d}  K {count:2d}  "
                       f"wall {figures['wall']:7.1f}  dem {figures['dem']:6.1f}  contacts "
                       f"{figures['contacts']:5.1f}  solve {figures['solve']:6.1f}  ipc "
                       f"{figures['ipc']:6.1f}  outside/dem {figures['outside']:5.2f}  "

@@ -237,6 +237,10 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
                                 sampling={"records": [item.state() for item in records],
                                           "ledgers": ledgers, "done": index + 1,
                                           "spent": now})
+                if progress:
+                    progress(f"  checkpoint after {sum(steps for steps, _ in plan[:index + 1])}"
+                             f" of {sum(steps for steps, _ in plan)} DEM steps "
+                             f"({now['wall']:.0f} s of wall time so far)")
             if _after_chunk is not None:
                 _after_chunk(index + 1)
         if last is None:

@@ -245,10 +245,16 @@ def run_group(points: list[Point], directory: str | Path, *,
     gives it alone (to round-off), ``cpu_s`` its share of the ensemble's. ``same_process``:
     LAMMPS in this process (the same numbers, no IPC; only where LIGGGHTS never opens)."""
     first = points[0]
+
+    def say(message: str) -> None:
+        print(f"sweep: trajectory {first.mechanics_key} ({len(points)} points):{message}",
+              file=sys.stderr, flush=True)
+
     results = measure_lees_edwards_ensemble(
         [point.case for point in points], directory, settle_strain=first.settle_strain,
         average_strain=first.average_strain, samples_per_strain=first.samples_per_strain,
-        options=first.options, checkpoint_steps=CHECKPOINT_STEPS, same_process=same_process)
+        options=first.options, checkpoint_steps=CHECKPOINT_STEPS, same_process=same_process,
+        progress=say)
     for result in results:
         result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
     return results
