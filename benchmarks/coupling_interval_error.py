@@ -12,7 +12,8 @@ relative difference of the mean q_cond and the largest of a single sample, and t
 the scene asks for (coupling.recommend.coupling_interval), whose error must stay <= 1e-3.
 
 Usage: ``OPENBLAS_NUM_THREADS=1 LAMMPS_PYTHON=$PWD/.venv-lammps/bin/python .venv/bin/python
-benchmarks/coupling_interval_error.py [--json out.json]`` (about 3 min here).
+benchmarks/coupling_interval_error.py [--shear-rates 1e-4] [--peclets 0.01 1 --biots 0.1 5]
+[--intervals 1 4 12] [--json out.json]`` (about 3 min here; LAMMPS in this process).
 """
 from __future__ import annotations
 
@@ -33,18 +34,20 @@ PLANS = {1e-2: (1.0, 2.0, 4.0, (1, 2, 4, 5, 10, 20, 50)),
 CORNERS = [(0.01, 1e-4), (0.01, 25.0), (100.0, 1e-4), (100.0, 25.0)]
 
 
-def measure(shear_rate: float) -> list[dict]:
-    settle, average, per_strain, intervals = PLANS[shear_rate]
+def measure(shear_rate: float, states=CORNERS, intervals=None) -> list[dict]:
+    settle, average, per_strain, planned = PLANS[shear_rate]
+    intervals = intervals or planned
     base = ShearedBedCase(length_ratio=8, width_ratio=8, volume_fraction=0.60,
                           shear_rate_dimensionless=shear_rate)
     cases = [base.replace(peclet=pe, biot=bi, initial_profile="fin" if bi >= 0.1 else "linear")
-             for pe, bi in CORNERS]
+             for pe, bi in states]
     series = {}
     with tempfile.TemporaryDirectory(prefix="interval-error-") as folder:
         for n in intervals:
             results = measure_lees_edwards_ensemble(
                 cases, f"{folder}/{n}", settle_strain=settle, average_strain=average,
-                samples_per_strain=per_strain, options=CouplingOptions(coupling_interval=n))
+                samples_per_strain=per_strain, options=CouplingOptions(coupling_interval=n),
+                same_process=True)
             series[n] = [np.array(result["series"]["conductive"]) for result in results]
             assert all(len(values) == 8 for values in series[n])
     rows = []
@@ -65,11 +68,18 @@ def measure(shear_rate: float) -> list[dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--shear-rates", type=float, nargs="+", default=sorted(PLANS))
+    parser.add_argument("--peclets", type=float, nargs="+", help="with --biots: their grid "
+                                                                  "instead of Fig. 14's corners")
+    parser.add_argument("--biots", type=float, nargs="+")
+    parser.add_argument("--intervals", type=int, nargs="+", help="(1 first; dividing the "
+                                                                  "sample spacing)")
     parser.add_argument("--json", help="also write the figures here")
     args = parser.parse_args()
+    states = ([(pe, bi) for pe in args.peclets for bi in args.biots]
+              if args.peclets and args.biots else CORNERS)
     rows = []
     for shear_rate in args.shear_rates:
-        for row in measure(shear_rate):
+        for row in measure(shear_rate, states, args.intervals):
             rows.append(row)
             mark = " <- the scene's" if row["interval"] == row["scene_interval"] else ""
             print(f"gamma_dot {row['shear_rate']:g}  Pe {row['peclet']:g}  Bi {row['biot']:g}"

@@ -165,3 +165,20 @@ def coupling_interval(case) -> int:
     by_conduction = INTERVAL_CONDUCTION_NUMBER / case.contact_conduction_number
     by_strain = INTERVAL_STRAIN * case.steps_per_strain
     return int(max(1, min(INTERVAL_MAX, math.floor(min(by_conduction, by_strain) + 1e-9))))
+
+
+#: the measured error of coupling the Lees-Edwards bed every n DEM steps against every step on
+#: the same trajectory (benchmarks/coupling_interval_error.py; provenance inside)
+INTERVAL_REFERENCE = Path(__file__).resolve().parent / "lees_edwards_interval_reference.json"
+#: what a coupling interval may cost in q_cond, relative to coupling every DEM step (issue 20)
+INTERVAL_TOLERANCE = 1e-3
+
+
+def interval_reference(path: str | Path = INTERVAL_REFERENCE) -> dict:
+    """The measured coupling-interval errors: ``provenance`` and ``rows`` (gamma_dot, Pe, Bi,
+    n, the scene's n, mean and largest-sample relative q_cond error); each row with
+    ``passes``: whether its mean error is within :data:`INTERVAL_TOLERANCE`."""
+    data = json.loads(Path(path).read_text())
+    for row in data["rows"]:
+        row["passes"] = row["mean_error"] <= INTERVAL_TOLERANCE
+    return data

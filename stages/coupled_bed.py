@@ -33,7 +33,8 @@ from coupling.bed import CoupledBed, CouplingOptions  # noqa: E402
 from coupling.deck_examples import SCENES, run_example  # noqa: E402
 from coupling.measure import reduce_snapshot  # noqa: E402
 from coupling.output import save_snapshot, write_particles_vtk  # noqa: E402
-from coupling.recommend import describe_table, recommend_bed  # noqa: E402
+from coupling.recommend import (INTERVAL_TOLERANCE, describe_table,  # noqa: E402
+                                interval_reference, recommend_bed)
 from liggghts.case import ShearedBedCase  # noqa: E402
 from liggghts.lammps_bed import lammps_available  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
@@ -192,6 +193,77 @@ def coupling_interval_error(context, *, strain: float) -> tuple[list[str], dict]
     return lines, table
 
 
+def lees_edwards_interval(context) -> tuple[list[str], dict]:
+    """The coupling-interval error on the paper's Lees-Edwards bed at gamma_dot = 1e-2 and
+    1e-4 (measured rows, coupling.recommend.interval_reference): q_cond's error against
+    coupling every step on the same trajectory, per thermal state, the 1e-3 it may cost and
+    the interval coupling.recommend.coupling_interval chooses."""
+    data = interval_reference()
+    rows = data["rows"]
+    rates = sorted({row["shear_rate"] for row in rows}, reverse=True)
+    fig, axes = plt.subplots(1, len(rates), figsize=(5 * len(rates), 4), squeeze=False)
+    every_state = sorted({(row["peclet"], row["biot"]) for row in rows})
+    colours = plt.get_cmap("tab20")  # one colour per state, the same in every panel
+    style = {state: (colours(index % 20), "os^v"[(index // 10) % 4])
+             for index, state in enumerate(every_state)}
+    for ax, rate in zip(axes[0], rates):
+        mine = [row for row in rows if row["shear_rate"] == rate and row["interval"] > 1]
+        states = sorted({(row["peclet"], row["biot"]) for row in mine})
+        for peclet, biot in states:
+            curve = sorted((row for row in mine if (row["peclet"], row["biot"]) == (peclet,
+                                                                                     biot)),
+                           key=lambda row: row["interval"])
+            errors = [max(row["mean_error"], 1e-10) for row in curve]
+            colour, marker = style[(peclet, biot)]
+            line, = ax.loglog([row["interval"] for row in curve], errors, marker + "-", lw=1,
+                              ms=3, color=colour, label=f"Pe {peclet:g}, Bi {biot:g}")
+            scene = [row for row in curve if row["interval"] == row["scene_interval"]]
+            for row in scene:  # the interval the scene rule picks: a large open marker
+                ax.loglog(row["interval"], max(row["mean_error"], 1e-10), "o", ms=9,
+                          mfc="none", color=line.get_color())
+        intervals = sorted({row["interval"] for row in mine})
+        ax.set_xticks(intervals, [str(n) for n in intervals])
+        ax.minorticks_off()
+        ax.axhline(INTERVAL_TOLERANCE, color="k", ls="--", lw=1)
+        ax.text(ax.get_xlim()[0] * 1.1, INTERVAL_TOLERANCE * 1.3, "1e-3: what n may cost",
+                fontsize=7)
+        ax.set_xlabel("coupling interval n [DEM steps]")
+        ax.set_ylabel("|q_cond(n) / q_cond(1) - 1|")
+        ax.set_title(f"Lees-Edwards, 8 x 15 x 8 d_p, phi 0.60, gamma_dot {rate:g}",
+                     fontsize=9)
+    handles = {}
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    axes[0][-1].legend(handles.values(), handles.keys(), fontsize=6, loc="center left",
+                       bbox_to_anchor=(1.02, 0.5), title="circled: the rule's n",
+                       title_fontsize=6)
+    fig.tight_layout()
+    path = save_figure_atomic(fig, context.directory / "coupling_interval_lees_edwards.png")
+    plt.close(fig)
+    scene = [row for row in rows if row["interval"] == row["scene_interval"]]
+    lines = ["### Coupling every n DEM steps on the paper's Lees-Edwards bed", "",
+             "The same trajectory for every n (the heat does not act on the DEM), so the "
+             "difference of q_cond is the interval's alone. The rule "
+             "(`coupling.recommend.coupling_interval`, fixed before these were measured) picks "
+             "the circled n; it may cost 1e-3 of q_cond. Measured by "
+             f"`{data['provenance']['command']}` at {data['provenance']['commit']}. Sweeps "
+             "couple every step unless a grid sets `coupling_interval`.", "",
+             "| gamma_dot | Pe | Bi | the rule's n | q_cond error there | within 1e-3 |",
+             "|---:|---:|---:|---:|---:|:---:|"]
+    for row in sorted(scene, key=lambda row: (-row["shear_rate"], row["peclet"], row["biot"])):
+        lines.append(f"| {row['shear_rate']:g} | {row['peclet']:g} | {row['biot']:g} | "
+                     f"{row['interval']} | {row['mean_error']:.1e} | "
+                     f"{'yes' if row['passes'] else '**no**'} |")
+    failed = [row for row in scene if not row["passes"]]
+    lines += ["", f"The rule holds for {len(scene) - len(failed)} of {len(scene)} measured "
+              f"states" + (": it fails at low Pe and high Bi, where q_cond is a small "
+                           "remainder of the fluid's pinning of the surfaces." if failed
+                           else "."), "",
+              f"![coupling interval, Lees-Edwards]({context.relative(path)})", ""]
+    return lines, {"rows": scene, "failed": len(failed)}
+
+
 # ------------------------------------------------------------------------------ lumped vs 1-D
 def lumped_versus_radial(context, *, points, strain: float) -> tuple[list[str], dict]:
     rows = []
@@ -303,6 +375,8 @@ def run(context) -> str:
     lines, interval = coupling_interval_error(context, strain=plan["coupling_interval"]["strain"])
     timings["coupling_interval"] = time.process_time() - started
     sections += lines
+    lines, lees_edwards_interval_rows = lees_edwards_interval(context)
+    sections += lines
     started = time.process_time()
     lumped = plan["lumped_vs_1d"]
     points = [(pe, bi) for pe in lumped["peclets"] for bi in lumped["biots"]]
@@ -333,5 +407,6 @@ def run(context) -> str:
     write_json_atomic(context.directory / "summary.json",
                       {"figure8": fig8, "coupling_interval": {str(k): v for k, v in
                                                               interval.items()},
+                       "coupling_interval_lees_edwards": lees_edwards_interval_rows,
                        "lumped_vs_1d": models, "deck_scenes": scenes, "cpu_s": timings})
     return "\n".join(sections) + "\n"

@@ -49,3 +49,17 @@ def test_lumped_and_radial_particles_differ_only_at_high_pe_and_bi(context):
     low, high = rows
     assert abs(low["conductive_difference"]) < 1e-3
     assert abs(high["conductive_difference"]) > 0.05
+
+
+def test_the_lees_edwards_interval_chart_marks_where_the_rule_fails(context):
+    """The measured rows (coupling/lees_edwards_interval_reference.json) drawn per gamma_dot,
+    the rule's interval per state judged against 1e-3: it holds at Pe >= 1 and low Bi, fails
+    at Pe = 0.01 with Bi >= 1 at gamma_dot = 1e-4."""
+    lines, data = stage.lees_edwards_interval(context)
+    assert (context.directory / "coupling_interval_lees_edwards.png").stat().st_size > 20_000
+    judged = {(row["shear_rate"], row["peclet"], row["biot"]): row["passes"]
+              for row in data["rows"]}
+    assert judged[(1e-2, 100.0, 1e-4)] and judged[(1e-4, 0.01, 1e-4)]
+    assert not judged[(1e-4, 0.01, 25.0)] and not judged[(1e-4, 0.01, 5.0)]
+    assert 0 < data["failed"] < len(data["rows"])
+    assert any("| 0.0001 | 0.01 | 25 | 12 |" in line and "**no**" in line for line in lines)
