@@ -48,7 +48,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from coupling.sweep import GRIDS, finished, load_grid, run_sweep  # noqa: E402
+from coupling.sweep import GRIDS, finished, groups_of, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
 from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
@@ -58,7 +58,7 @@ from pyutils.paper_reference import paper_values  # noqa: E402
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
                "fig14d_paper", "fig12_paper", "fig12ce_paper", "fig13_paper", "fig15_paper",
                "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
-               "fig14a_stiff_paper", "fig14b_stiff_paper", "conventions_paper")
+               "fig12bdf_stiff_paper", "fig14a_stiff_paper", "conventions_paper")
 #: what each grid's points are for (the CPU table of the section)
 GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
                 "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3",
@@ -68,8 +68,9 @@ GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 
                 "fig15_paper": "15a (also above phi_c), 14a*", "fig15b_paper": "15b", "fig56_paper": "5, 6",
                 "fig11_paper": "11a, 11b, 10", "fig10_paper": "10",
                 "fig14ab_paper": "14a*, 14b* (gamma_dot 1e-3)",
+                "fig12bdf_stiff_paper": "12b, 12d, 12f, 14a, 14b (gamma_dot 1e-4, 8 x 8; one "
+                                        "trajectory per phi)",
                 "fig14a_stiff_paper": "14a, 12b, 12d (gamma_dot 1e-4, 8 x 8)",
-                "fig14b_stiff_paper": "14b (gamma_dot 1e-4, 8 x 8)",
                 "conventions_paper": "A/C thickness"}
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"]) for label, table
@@ -126,6 +127,16 @@ def _row(point, result) -> dict:
             "case": case, "profile": result.get("profile")}
 
 
+def _members(points) -> dict[str, list[str]]:
+    """The run folders a grid's sweep makes (coupling.sweep: a point alone in runs/<key>, a
+    trajectory of several in runs/<mechanics key>) -> the keys of their points."""
+    members = {}
+    for group in groups_of(points):
+        members[group[0].mechanics_key if len(group) > 1 else group[0].key] = \
+            [point.key for point in group]
+    return members
+
+
 def load_rows(name: str, out: Path, *, run: bool, progress=None) -> list[dict]:
     """The rows of grid ``name``: stored points from ``out`` (seeded from the reference runs),
     and, with ``run``, the missing ones computed (resumable)."""
@@ -136,10 +147,14 @@ def load_rows(name: str, out: Path, *, run: bool, progress=None) -> list[dict]:
         target = out / "points" / path.name
         if not target.exists():
             shutil.copyfile(path, target)
-    # a long point shipped part-way (its checkpoint): the sweep resumes it where it stopped
+    # a long point or trajectory (its points' mechanics key, coupling.sweep) shipped part-way
+    # (its checkpoint): the sweep resumes it where it stopped
+    members = _members(points)
     for path in sorted((REFERENCE_RUNS / name / "in_progress").glob("*.npz")):
         target = out / "runs" / path.stem / "checkpoint.npz"
-        if not (out / "points" / f"{path.stem}.json").exists() and not target.exists():
+        unfinished = [key for key in members.get(path.stem, [])
+                      if not (out / "points" / f"{key}.json").exists()]
+        if unfinished and not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, target)
     if run:
@@ -834,7 +849,9 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
         source = sweeps / name / "points"
         if not source.is_dir():
             continue
-        keys = {point.key for point in load_grid(GRIDS / f"{name}.toml")[1]}
+        points = load_grid(GRIDS / f"{name}.toml")[1]
+        keys = {point.key for point in points}
+        members = _members(points)
         target = REFERENCE_RUNS / name / "points"
         target.mkdir(parents=True, exist_ok=True)
         provenance_path = REFERENCE_RUNS / name / "provenance.json"
@@ -863,7 +880,8 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
         progress = REFERENCE_RUNS / name / "in_progress"
         shutil.rmtree(progress, ignore_errors=True)  # the project's own folder, rewritten
         for path in sorted((sweeps / name / "runs").glob("*/checkpoint.npz")):
-            if path.parent.name in keys and not (target / f"{path.parent.name}.json").exists():
+            if any(not (target / f"{key}.json").exists()
+                   for key in members.get(path.parent.name, [])):
                 progress.mkdir(exist_ok=True)
                 shutil.copyfile(path, progress / f"{path.parent.name}.npz")
         shipped = sorted(target.glob("*.json"))

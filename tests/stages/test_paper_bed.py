@@ -46,9 +46,12 @@ def test_reference_runs_belong_to_their_grid(name):
         assert result["contact_rule"] == "both_in_region"
         assert "structure" in result and isinstance(result["ordered"], bool)
         assert abs(result["energy_ledger"]["relative_residual"]) < 1e-9
-    # a checkpoint shipped part-way belongs to an unfinished point of the grid
+    # a checkpoint shipped part-way belongs to an unfinished point (or trajectory of points:
+    # coupling.sweep's mechanics key) of the grid
+    members = paper_bed._members(points)
     for path in sorted((paper_bed.REFERENCE_RUNS / name / "in_progress").glob("*.npz")):
-        assert path.stem in by_key and not (folder / f"{path.stem}.json").exists(), path
+        assert path.stem in members, path
+        assert any(not (folder / f"{key}.json").exists() for key in members[path.stem]), path
 
 
 def test_figure15_recognises_a_collapse_and_its_absence(tmp_path):
