@@ -365,3 +365,40 @@ def largest_displacement(positions, reference, origin, tilt_box):
         if squared > largest:
             largest = squared
     return np.sqrt(largest)
+
+
+@numba.njit(cache=True)
+def alpha_states(alpha_state, count, top, tops, bottom, bottoms, out):
+    """Step 4's alpha for K states that share their regions: alpha_state[k] on state k's rows,
+    0 on the held rows of A and C in every state (one pass for the batch)."""
+    for k in range(alpha_state.size):
+        offset = k * count
+        value = alpha_state[k]
+        for i in range(offset, offset + count):
+            out[i] = value
+        for j in range(tops):
+            out[top[j] + offset] = 0.0
+        for j in range(bottoms):
+            out[bottom[j] + offset] = 0.0
+
+
+@numba.njit(cache=True)
+def hold_states(state, top, tops, bottom, bottoms, count, temperature_top, temperature_bottom,
+                weights, unit_state, unit_content, heat_per_content, out):
+    """Step 6 for K states that share their regions: :func:`hold` of A (to
+    temperature_top[k]) and C (temperature_bottom[k]) in every state k, its heat added to
+    out[k, 0] and out[k, 1] (the same sums, in the same order, as one call per state and
+    side)."""
+    rows = np.empty(max(tops, bottoms, 1), np.int64)
+    for k in range(temperature_top.size):
+        offset = k * count
+        for side in range(2):
+            held = top if side == 0 else bottom
+            size = tops if side == 0 else bottoms
+            if size == 0:
+                continue
+            for j in range(size):
+                rows[j] = held[j] + offset
+            temperature = temperature_top[k] if side == 0 else temperature_bottom[k]
+            out[k, side] += hold(state, rows, size, temperature, weights, unit_state,
+                                 unit_content, heat_per_content)

@@ -109,6 +109,8 @@ class ThermalStates:
         self._alpha_state = np.array([fluid.heat_transfer_coefficient if self._constant
                                       else 0.0 for fluid in self.fluids])
         self.hold_heat = np.zeros((self.states, 2))  # [k] = (from A, from C) [J]
+        self._held_top = np.array([case.temperature_top for case in cases], float)
+        self._held_bottom = np.array([case.temperature_bottom for case in cases], float)
         self.contact_heat_total = np.zeros(self.states)
         self.stored_start = self.state_sum(self.solver.stored_heat)
         self.fluid_start = self.state_sum(self.solver.fluid_heat)
@@ -174,6 +176,11 @@ class ThermalStates:
     def _fluid(self, interval: float, motion: dict):
         """alpha (0 in A and C: the paper cools B only) and T_f per row, from each model."""
         alpha = self.alpha_rows
+        if self._constant and self._shared_bounds:  # one compiled pass for the batch
+            top, bottom = self._held[0]
+            kernels.alpha_states(self._alpha_state, self.count, top, top.size, bottom,
+                                 bottom.size, alpha)
+            return alpha, self._fluid_rows
         if self._constant:
             for k in range(self.states):
                 alpha[self.block(k)] = self._alpha_state[k]
@@ -206,6 +213,12 @@ class ThermalStates:
         """Reset A to T_top and C to T_bot (whole profile) in every state; book the heat:
         stored heat at the held temperature minus stored heat before (kernels.hold)."""
         state, weights = self.solver.state, self.solver.grid.heat_weights
+        if self._shared_bounds:  # one compiled call for the batch (the same sums)
+            top, bottom = self._held[0]
+            kernels.hold_states(state, top, top.size, bottom, bottom.size, self.count,
+                                self._held_top, self._held_bottom, weights, self._unit_state,
+                                self._unit_content, self._heat_per_content, self.hold_heat)
+            return
         rows = self._offset_buffer
         for k, case in enumerate(self.cases):
             for side, (held, temperature) in enumerate(zip(
