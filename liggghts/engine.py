@@ -175,8 +175,7 @@ class Liggghts:
     """One in-process LIGGGHTS instance, serial or on an mpi4py communicator.
 
     >>> import tempfile
-    >>> from liggghts.lammps_bed import lammps_loaded_here
-from liggghts.case import ShearedBedCase
+    >>> from liggghts.case import ShearedBedCase
     >>> from liggghts.deck import render_deck
     >>> folder = tempfile.TemporaryDirectory()
     >>> deck, packing = render_deck(ShearedBedCase(length_ratio=4, width_ratio=4), folder.name)
