@@ -253,6 +253,7 @@ class ParticleSteps:
         self._alpha_one = np.zeros(1)
         if not isinstance(case, ShearedBedCase):
             raise ValueError(f"case must be a liggghts.case.ShearedBedCase, got {type(case)}")
+        case.require_printed_contact_law("the rough-wall bed's LIGGGHTS")
         self.case = case
         self.options = options if options is not None else CouplingOptions()
         if not isinstance(self.options, CouplingOptions):

@@ -137,16 +137,29 @@ def contact_conductance(first, second, distance, pairs, radius, out):
 
 
 @numba.njit(cache=True)
-def contact_heat_states(first, second, conductance, pairs, surface, count, conductivity,
-                        out, totals):
+def area_law(first, second, distance, pairs, radius, reference_overlap, conductance, out):
+    """The conductance of a law proportional to the contact area, equal to Eq. 10's at the
+    overlap ``reference_overlap`` [m]: g sqrt(delta / delta_ref) (Eq. 10 goes as sqrt(A_co),
+    A_co as delta)."""
+    for p in range(pairs):
+        overlap = radius[first[p]] + radius[second[p]] - distance[p]
+        out[p] = conductance[p] * np.sqrt(overlap / reference_overlap) if overlap > 0.0 \
+            else 0.0
+
+
+@numba.njit(cache=True)
+def contact_heat_states(first, second, conductances, law, pairs, surface, count,
+                        conductivity, out, totals):
     """Contact heat rate Q [W] of every row of K = conductivity.size states on one contact
     list (Eq. 10 between surface temperatures): out[k count + i] = sum_j lambda_k g_ij
-    (T_j - T_i). Each pair adds to one row what it takes from the other, so the heat only
-    moves (totals[k], the sum over state k's rows, is round-off)."""
+    (T_j - T_i), g from row law[k] of ``conductances`` (one row per contact law). Each pair
+    adds to one row what it takes from the other, so the heat only moves (totals[k], the sum
+    over state k's rows, is round-off)."""
     out[:] = 0.0
     for k in range(conductivity.size):
         offset = k * count
         scale = conductivity[k]
+        conductance = conductances[law[k]]
         for p in range(pairs):
             i = first[p] + offset
             j = second[p] + offset

@@ -46,6 +46,10 @@ def reduce_snapshot(case: ShearedBedCase, snap: CoupledSnapshot, contacts=None) 
     box = [case.box_length, case.box_height, case.box_width]
     if contacts is None:
         contacts = bf.find_contacts(snap.positions, snap.radii, box)
+    if case.contact_law == "area":  # G = 2 lambda_p A_co / sqrt(A_ref): Eq. 10 of A^2/A_ref
+        contacts = dataclasses.replace(contacts, area=contacts.area ** 2 / bf.overlap_area(
+            2.0 * case.particle_radius - case.contact_reference_overlap
+            * case.particle_diameter, case.particle_radius, case.particle_radius))
     free = snap.types == 1  # bed particles (the rough-wall layers are held, in A and C)
     fluxes = sampling.snapshot_fluxes(case, snap.positions, snap.velocities, snap.radii,
                                       snap.masses, free, snap.surface_temperature,

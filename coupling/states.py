@@ -11,7 +11,8 @@ one compiled kernel call steps all of them:
   profiles, ledger and contact heat;
 * the contacts are shared: one list of pairs per coupling step, conductance lambda_k g_ij
   (Eq. 10 with the contact radius of LAMMPS' ``heat radius``: :func:`coupling.kernels.
-  contact_conductance`), contact heat Q = sum_j lambda_k g_ij (T_j - T_i) between the surface
+  contact_conductance`; or, ``contact_law = "area"``, proportional to A_co and equal to Eq. 10
+  at the case's reference overlap), contact heat Q = sum_j lambda_k g_ij (T_j - T_i) between the surface
   temperatures the states had at the start of the interval (explicit over the coupling
   interval, exactly antisymmetric, so heat only moves);
 * the numerics (nodes, scheme, integrator) are those of one :class:`coupling.bed.
@@ -102,7 +103,15 @@ class ThermalStates:
         self.contact_rows = np.zeros(rows)
         self.alpha_rows = np.zeros(rows)
         self._contact_totals = np.zeros(self.states)
-        self._conductance = np.zeros(0)
+        # the contact laws: row 0 Eq. 10 as printed, one row per area law's reference overlap
+        self._reference_overlaps = sorted({case.contact_reference_overlap
+                                           * case.particle_diameter for case in cases
+                                           if case.contact_law == "area"})
+        self._law = np.array([0 if case.contact_law == "sqrt_area" else 1
+                              + self._reference_overlaps.index(case.contact_reference_overlap
+                                                               * case.particle_diameter)
+                              for case in cases], dtype=np.int64)
+        self._conductance = np.zeros((1 + len(self._reference_overlaps), 0))
         self._fluid_rows = np.repeat([float(getattr(fluid, "fluid_temperature",
                                                     case.fluid_temperature))
                                       for fluid, case in zip(self.fluids, cases)], self.count)
@@ -152,12 +161,17 @@ class ThermalStates:
                                               self._bottoms[k])
             self._held[k] = (self._tops[k][:tops], self._bottoms[k][:bottoms])
         pairs = first.size
-        if self._conductance.size < pairs:
-            self._conductance = np.empty(max(pairs, 2 * self._conductance.size))
+        if self._conductance.shape[1] < pairs:
+            self._conductance = np.empty((self._conductance.shape[0],
+                                          max(pairs, 2 * self._conductance.shape[1])))
+        conductance = self._conductance
         kernels.contact_conductance(first, second, distance, pairs, self.radius,
-                                    self._conductance)
+                                    conductance[0])
+        for law, reference in enumerate(self._reference_overlaps, start=1):  # area laws
+            kernels.area_law(first, second, distance, pairs, self.radius, reference,
+                             conductance[0], conductance[law])
         state = self.solver.state
-        kernels.contact_heat_states(first, second, self._conductance, pairs, state[-1],
+        kernels.contact_heat_states(first, second, conductance, self._law, pairs, state[-1],
                                     self.count, self.conductivity, self.contact_rows,
                                     self._contact_totals)
         self.contact_heat_total += self._contact_totals * interval

@@ -50,6 +50,7 @@ class ShearedBed:
         the ledger then books what the caller wrote as "transferred" (minus its sum x dt).
         ``initial_temperature(y) -> T`` [m -> K], if given, replaces the case's starting profile
         inside region B (e.g. a measured steady profile of a softer run); A/C stay clamped."""
+        case.require_printed_contact_law("the rough-wall LIGGGHTS bed")
         self.case = case
         self.fluid_cooling = fluid_cooling
         self.directory = Path(directory)

@@ -49,7 +49,12 @@ START_VOLUME_FRACTION = {"amorphous": (0.30, 0.64), "lattice": (0.30, 0.64)}
 #: (Eq. 21); thermal_layer_ratio sets regions A and C, which are held thermally only.
 THERMAL_FIELDS = ("peclet", "biot", "thermal_conductivity", "temperature_top",
                   "temperature_bottom", "initial_profile", "initial_morphology",
-                  "thermal_layer_ratio")
+                  "thermal_layer_ratio", "contact_law", "contact_reference_overlap")
+#: fields added after points were stored: left out of :meth:`ShearedBedCase.to_dict` at
+#: their default, so that a stored point's parameters (and key) stay what they were
+LATER_FIELDS = {"contact_law": "sqrt_area", "contact_reference_overlap": 1e-2}
+#: the contact conductance laws (ShearedBedCase.contact_law)
+CONTACT_LAWS = ("sqrt_area", "area")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,6 +96,12 @@ class ShearedBedCase:
     initial_profile: str = "linear"
     #: g* used for the "fin" starting profile (Eq. 36, paper exponent convention)
     initial_morphology: float = 0.5
+    #: the contact conductance law: "sqrt_area" (Eq. 10 as printed, G = 2 lambda_p sqrt(A_co))
+    #: or "area" (G proportional to A_co, 2 lambda_p A_co / sqrt(A_ref), equal to Eq. 10 at
+    #: the overlap contact_reference_overlap; issue 21's test of Fig. 9a's slope 2)
+    contact_law: str = "sqrt_area"
+    #: delta / d_p at which the "area" law equals Eq. 10
+    contact_reference_overlap: float = 1e-2
     seed: int = 1
     #: start packing of the bed spheres (liggghts.deck.initial_packing): "amorphous" (random
     #: insertion + soft-sphere energy minimisation, Q6 ~ 0.05) or "lattice" (stacked square
@@ -132,6 +143,9 @@ class ShearedBedCase:
                      math.inf, low_open=True, high_open=True, unit="K (above temperature_bottom)")
         choice("initial_profile", self.initial_profile, ("linear", "fin", "uniform"))
         in_range("initial_morphology", self.initial_morphology, 0.0, 1e6, low_open=True)
+        choice("contact_law", self.contact_law, CONTACT_LAWS)
+        in_range("contact_reference_overlap", self.contact_reference_overlap, 0.0, 0.5,
+                 low_open=True, unit="d_p")
         in_range("strain_per_step_over_rate", self.strain_per_step_over_rate, 1e-3, 0.1)
         in_range("wall_spacing_ratio", self.wall_spacing_ratio, 0.5, 1.0)
         in_range("wall_roughness", self.wall_roughness, 0.0, 0.4)
@@ -188,7 +202,20 @@ class ShearedBedCase:
             raise ValueError(f"case file {path}: {error}") from None
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        data = dataclasses.asdict(self)
+        for name, default in LATER_FIELDS.items():
+            if data[name] == default:
+                del data[name]
+        return data
+
+    def require_printed_contact_law(self, where: str) -> None:
+        """ValueError unless contact_law is Eq. 10 as printed: ``where`` (a bed whose DEM
+        conducts by itself, LIGGGHTS or LAMMPS) knows no other law."""
+        if self.contact_law != "sqrt_area":
+            raise ValidationError("contact_law", f"{self.contact_law!r} needs the coupling "
+                                                 f"loop's contact heat (coupling.lees_edwards); "
+                                                 f"{where} conducts by Eq. 10 itself "
+                                                 f"('sqrt_area')")
 
     def mechanics(self) -> dict[str, Any]:
         """The fields that make the DEM trajectory (all but :data:`THERMAL_FIELDS`)."""

@@ -228,6 +228,8 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
     from liggghts.deck import initial_packing
     from liggghts.measure import reduce_snapshots
 
+    if heat:
+        case.require_printed_contact_law("the lumped LAMMPS bed")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     case_file = directory / "case.json"

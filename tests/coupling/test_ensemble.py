@@ -1,6 +1,7 @@
 """One trajectory, many thermal states: the coupling loop (coupling.loop) on the mocked DEM side
 (no solver) and on the real LAMMPS Lees-Edwards bed, the thermal states (coupling.states) and
 the ensemble's measurement and checkpoint (coupling.measure)."""
+import dataclasses
 import json
 import math
 import subprocess
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 from coupling import measure
-from coupling.bed import CouplingOptions
+from coupling.bed import CoupledBed, CouplingOptions
 from coupling.dem.mock import MockSide
 from coupling.dem.side import DemSide
 from coupling.lees_edwards import (LeesEdwardsCoupledBed, measure_lees_edwards,
@@ -71,6 +72,24 @@ def test_a_column_of_contacts_conducts_the_chain_rule_at_steady_state():
     assert abs(ledger["from_fluid"]) < 1e-12 * ledger["from_top"]  # Bi = 0
 
 
+def test_the_area_law_scales_the_conductance_by_the_square_root_of_the_overlap_ratio():
+    """A state with a conductance proportional to A_co (issue 21), equal to Eq. 10 at 4 times
+    the column's overlap, conducts half of Eq. 10's heat through the chain (G ~ sqrt(delta)
+    under Eq. 10, ~ delta under the area law): two laws, one trajectory."""
+    case, side = _column(peclet=1.0, biot=0.0)
+    area = case.replace(contact_law="area", contact_reference_overlap=0.04)
+    assert "contact_law" not in case.to_dict() and area.to_dict()["contact_law"] == "area"
+    with CouplingLoop([case, area], side,
+                      options=CouplingOptions(coupling_interval=100)) as loop:
+        loop.advance(1_000_000)
+        first, second = loop.snapshots()
+    steps = [np.diff(snap.surface_temperature[0:15]) for snap in (first, second)]
+    # the same temperature steps, the area law's contacts half as conductive: half the heat
+    assert np.allclose(steps[0], steps[1], rtol=1e-3)
+    assert loop.energy_ledger(1)["from_top"] == pytest.approx(
+        0.5 * loop.energy_ledger(0)["from_top"], rel=0.02)
+
+
 def test_a_state_in_an_ensemble_is_the_state_alone_on_the_mocked_side():
     """Three states in one loop give each state's numbers run alone (to round-off: one
     batch of per-row materials against a batch of one material); a two-way fluid model of
@@ -118,6 +137,8 @@ def test_states_of_different_mechanics_or_bad_input_are_refused(tmp_path):
         LeesEdwardsCoupledBed([case] * 3, tmp_path, fluid=[None, None])
     with pytest.raises(ValueError, match="non-empty list"):
         LeesEdwardsCoupledBed([], tmp_path)
+    with pytest.raises(ValueError, match="contact_law: 'area' needs the coupling loop"):
+        CoupledBed(case.replace(contact_law="area"), tmp_path)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -129,7 +150,7 @@ def test_the_thermal_fields_do_not_touch_the_mechanics():
                            temperature_top=600.0, temperature_bottom=250.0,
                            initial_profile="fin", initial_morphology=2.0,
                            thermal_layer_ratio=2.0)
-    assert set(THERMAL_FIELDS) <= set(case.to_dict())
+    assert set(THERMAL_FIELDS) <= {field.name for field in dataclasses.fields(case)}
     assert changed.mechanics() == case.mechanics() and changed != case
     first, second = (initial_packing(item, boundary="periodic") for item in (case, changed))
     assert np.array_equal(first.positions, second.positions)
