@@ -45,6 +45,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import stats
 
 from pyutils import bed_diffusion
 from pyutils import bed_fluxes as bf
@@ -171,6 +172,36 @@ def average(values, start: int, batches: int, weights=None) -> dict:
     return {"mean": result.mean, "standard_error": result.standard_error}
 
 
+#: a window drifts when the means of its two halves differ beyond this two-sided confidence
+#: (issue 21). A first rule, |difference| > 2 standard errors, treated the error as known; it
+#: is estimated from 4 batches a half, and on white noise of the windows' length that rule
+#: flagged 9 % (measured, 4,000 series), not 5 %: the threshold is Student's t instead
+DRIFT_CONFIDENCE = 0.95
+
+
+def window_drift(values, start: int, batches: int = 8) -> dict:
+    """Whether ``values[start:]`` (a flux series over the averaging window) drifts: the mean
+    of its second half less that of its first, the standard error of that difference (batch
+    means, ``batches // 2`` in each half), ``threshold`` (Student's t at DRIFT_CONFIDENCE,
+    two-sided, with the batches' 2 (batches // 2 - 1) degrees of freedom) and ``drifting``:
+    |difference| > threshold x its error. Too short a window (fewer than 4 samples a half)
+    is not judged (``drifting`` False, ``judged`` False)."""
+    window = np.asarray(values, float)[start:]
+    half = window.size // 2
+    if half < 4:
+        return {"difference": math.nan, "standard_error": math.nan, "drifting": False,
+                "judged": False}
+    each = max(batches // 2, 2)
+    first = bf.batch_means(window[:half], batches=each)
+    second = bf.batch_means(window[window.size - half:], batches=each)
+    difference = second.mean - first.mean
+    error = math.hypot(first.standard_error, second.standard_error)
+    threshold = float(stats.t.ppf(0.5 + DRIFT_CONFIDENCE / 2, 2 * (each - 1)))
+    return {"difference": float(difference), "standard_error": float(error),
+            "threshold": threshold, "drifting": bool(abs(difference) > threshold * error),
+            "judged": True}
+
+
 def velocity_profile(case, edges, velocity) -> dict:
     """Mean u_x(y) in the bins of ``edges`` [m], its slope over region B against gamma
     (homogeneous shear: 1) and the rms and largest deviation from the fitted line over the
@@ -230,6 +261,7 @@ def steady_average(case, samples: Samples, *, temperature_edges, velocity_edges=
         "series": {**{name: values.tolist() for name, values in normalised.items()},
                    "count": counts.tolist(), "transferred": samples.array("transferred").tolist()},
         "conductive_flux": average(normalised["conductive"], start, batches),
+        "conductive_drift": window_drift(normalised["conductive"], start, batches),
         "conductive_flux_midpoint": average(normalised["conductive_midpoint"], start, batches),
         "convective_flux": average(normalised["convective"], start, batches, counts),  # Eq. 14
         "total_flux": average(total, start, batches),

@@ -50,6 +50,7 @@ import numpy as np  # noqa: E402
 
 from coupling.sweep import GRIDS, finished, groups_of, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
+from pyutils.bed_sampling import DRIFT_CONFIDENCE, window_drift  # noqa: E402
 from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 from pyutils.paper_reference import paper_values  # noqa: E402
@@ -121,6 +122,10 @@ def _row(point, result) -> dict:
             # points stored before the peak rule of pyutils.bed_structure are judged by it too
             "ordered": bool(result.get("ordered", False))
             or structure.get("q6_max", 0.0) > Q6_PEAK_ORDERED,
+            # q_cond drifting over the averaging window (pyutils.bed_sampling.window_drift;
+            # judged from the stored series for points run before the test)
+            "drifting": (result.get("conductive_drift") or window_drift(
+                result["series"]["conductive"], result["steady_start_sample"]))["drifting"],
             "settle_strain": point.settle_strain, "average_strain": point.average_strain,
             "cpu_s": point_cpu(result),
             "residual": result["energy_ledger"]["relative_residual"],
@@ -175,11 +180,17 @@ def decade_slope(low: dict, high: dict) -> tuple[float, float]:
     return slope, relative / math.log(10.0) / abs(ratio)
 
 
+def usable(row) -> bool:
+    """A point the figures use: amorphous (not ordered) and steady over its window (q_cond not
+    drifting)."""
+    return not row["ordered"] and not row.get("drifting", False)
+
+
 def _structure_table(rows) -> list[str]:
     lines = ["| phi | gamma_dot | Pe | Bi | box [d_p] | q_cond/q_s (region B) | midpoint rule | "
-             "q_conv/q_s | Q6 | layering | Z | delta/d | slope/gamma | ordered | strain "
-             "settled + averaged | CPU [s] |",
-             "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---:|"]
+             "q_conv/q_s | Q6 | layering | Z | delta/d | slope/gamma | ordered | q_cond "
+             "drifts | strain settled + averaged | CPU [s] |",
+             "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|---:|"]
     for r in rows:
         layers = ("" if r["layer"] == 1.0 else f" (A, C {r['layer']:g} d_p)") + \
             ("" if r.get("seed", 1) == 1 else f", seed {r['seed']}")
@@ -190,22 +201,23 @@ def _structure_table(rows) -> list[str]:
             f"{r['convective']:.3g} ± {r['convective_error']:.1g} | {r['q6']:.3f} | "
             f"{r['layering']:.3f} | {r['coordination']:.2f} | {r['overlap']:.4f} | "
             f"{r['velocity_slope']:.2f} | {'**yes**' if r['ordered'] else 'no'} | "
+            f"{'**yes**' if r.get('drifting') else 'no'} | "
             f"{r['settle_strain']:g} + {r['average_strain']:g} | {r['cpu_s']:.0f} |")
     return lines
 
 
 def figure9(rows, directory: Path) -> tuple[list[str], dict]:
     """Fig. 9 a and b: slopes per decade, verdicts, chart."""
-    usable = [r for r in rows if not r["ordered"] and r["peclet"] == 0.01]
+    chosen_rows = [r for r in rows if usable(r) and r["peclet"] == 0.01]
     lines = ["#### Fig. 9: q_cond/q_s vs gamma_dot at Pe = 0.01 (Lees-Edwards, region B)", "",
              "| panel | phi | Bi | decade | box | slope ± s.e. | paper | verdict | slope of "
              "Z sqrt(delta/d) |", "|---|---:|---:|---|---|---:|---|---|---:|"]
     data = {}
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for ax, (panel, phi) in zip(axes, (("a", 0.58), ("b", 0.64))):
-        for biot in sorted({r["biot"] for r in usable if r["phi"] == phi}):
-            for lateral in sorted({r["lateral"] for r in usable}):
-                chosen = sorted((r for r in usable if r["phi"] == phi and r["biot"] == biot
+        for biot in sorted({r["biot"] for r in chosen_rows if r["phi"] == phi}):
+            for lateral in sorted({r["lateral"] for r in chosen_rows}):
+                chosen = sorted((r for r in chosen_rows if r["phi"] == phi and r["biot"] == biot
                                  and r["lateral"] == lateral), key=lambda r: r["gamma_dot"])
                 if not chosen:
                     continue
@@ -244,6 +256,13 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
         lines += ["", "Not used (crystallised, Q6 > threshold): " + "; ".join(
             f"phi {r['phi']:g}, gamma_dot {r['gamma_dot']:g}, Bi {r['biot']:g}, "
             f"{r['lateral']} x {r['lateral']} d_p (Q6 {r['q6']:.2f})" for r in excluded) + "."]
+    drifting = [r for r in rows if r.get("drifting") and not r["ordered"]]
+    if drifting:
+        lines += ["", f"Not used (q_cond drifts over the window: its halves differ at "
+                      f"{DRIFT_CONFIDENCE:.0%} confidence, Student's t on batch means): "
+                      + "; ".join(
+                          f"phi {r['phi']:g}, gamma_dot {r['gamma_dot']:g}, Bi {r['biot']:g}"
+                          for r in drifting) + "."]
     return lines + ["", f"![Fig. 9 on the paper's bed]({path.name})", ""], data
 
 
@@ -516,11 +535,12 @@ def paper_onset_biot(peclet: float) -> float:
 
 
 def _largest_box(rows) -> list[dict]:
-    """One row per (phi, gamma_dot, Pe, Bi): the largest lateral box that stayed amorphous."""
+    """One row per (phi, gamma_dot, Pe, Bi): the largest lateral box that stayed amorphous and
+    steady (:func:`usable`)."""
     chosen = {}
     for r in rows:
         key = (r["phi"], r["gamma_dot"], r["peclet"], r["biot"])
-        if not r["ordered"] and (key not in chosen or r["lateral"] > chosen[key]["lateral"]):
+        if usable(r) and (key not in chosen or r["lateral"] > chosen[key]["lateral"]):
             chosen[key] = r
     return list(chosen.values())
 
@@ -705,7 +725,7 @@ def figure56(rows, directory: Path) -> tuple[list[str], dict]:
     for name, (peclet, biot, paper) in PAPER_MORPHOLOGY.items():
         for gamma in (1e-3, 1e-2, 1e-1):
             chosen = [r for r in rows if r["phi"] == 0.64 and r["gamma_dot"] == gamma
-                      and r["peclet"] == peclet and r["biot"] == biot and not r["ordered"]
+                      and r["peclet"] == peclet and r["biot"] == biot and usable(r)
                       and r.get("profile")]
             if not chosen:
                 continue
@@ -745,8 +765,8 @@ def layer_thickness(rows) -> tuple[list[str], dict]:
     data = {}
     def same(r):
         return (r["phi"], r["gamma_dot"], r["peclet"], r["biot"], r["lateral"])
-    thin = {same(r): r for r in rows if r["layer"] == 1.0 and not r["ordered"]}
-    for thick in sorted((r for r in rows if r["layer"] == 2.0 and not r["ordered"]
+    thin = {same(r): r for r in rows if r["layer"] == 1.0 and usable(r)}
+    for thick in sorted((r for r in rows if r["layer"] == 2.0 and usable(r)
                          and same(r) in thin), key=same):
         one = thin[same(thick)]
         ratio = thick["conductive"] / one["conductive"]

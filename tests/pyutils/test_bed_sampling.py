@@ -88,3 +88,20 @@ def test_upgrade_labels_stored_midpoint_results_and_fills_the_profile_keys():
                                 "profile": {"mean_temperature": [340.0]}}, 350.0)
     assert coupled["profile"]["theta"] == [-10.0] and "conductive_flux_midpoint" not in coupled
     assert bf.CONTACT_RULES[0] == sampling.CONTACT_RULE
+
+
+def test_the_drift_test_flags_a_trend_and_five_percent_of_white_noise():
+    """pyutils.bed_sampling.window_drift (issue 21): a window whose halves differ beyond 95 %
+    (Student's t on batch means) drifts. On stationary white noise of a window's length it
+    flags 5 % (the first rule, 2 standard errors, flagged 9 %: its error is estimated from 4
+    batches a half); a trend of a few standard deviations over the window is flagged; a window
+    of fewer than 8 samples is not judged."""
+    window_drift = sampling.window_drift
+    rng = np.random.default_rng(7)
+    flagged = np.mean([window_drift(rng.normal(size=30), 0)["drifting"] for _ in range(3000)])
+    assert 0.035 < flagged < 0.065
+    trend = rng.normal(size=30) + np.linspace(0.0, 3.0, 30)
+    assert window_drift(trend, 0)["drifting"]
+    assert not window_drift(np.r_[np.full(20, 9.0), rng.normal(size=30)], 20)["drifting"]
+    short = window_drift(rng.normal(size=30), 23)
+    assert not short["judged"] and not short["drifting"]
