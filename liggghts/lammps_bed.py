@@ -197,6 +197,10 @@ def load_here() -> None:
     if not library.is_file() or not (site / "lammps").is_dir():
         raise RuntimeError(f"no LAMMPS for this Python in {venv} ($LAMMPS_PYTHON): needs "
                            f"{library} and {site / 'lammps'}")
+    # an OpenMPI job's variables, inherited from a parent that ran one, make MPICH's MPI_Init
+    # abort ("unsupported PMI version PMIx"): this process is in no such job (checked above)
+    for key in [key for key in os.environ if key.startswith(("OMPI_", "PMIX_"))]:
+        del os.environ[key]
     ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
     if str(site) not in sys.path:
         sys.path.append(str(site))

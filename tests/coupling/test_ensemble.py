@@ -4,6 +4,7 @@ the ensemble's measurement and checkpoint (coupling.measure)."""
 import dataclasses
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -317,8 +318,11 @@ def test_lammps_in_this_process_gives_the_child_s_numbers_bit_for_bit(tmp_path):
     then refuses to open there (the two MPIs crash in one process). In a fresh process: this
     one may hold LIGGGHTS."""
     script = HERE.format(small=SMALL, states=STATES[:2])
+    # as if started by a process that ran OpenMPI (mpi4py sets these): MPICH must not see them
+    environment = dict(os.environ, PMIX_RANK="0", PMIX_NAMESPACE="openmpi-job")
     done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "run")],
-                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+                          capture_output=True, text=True, timeout=600, cwd=ROOT,
+                          env=environment)
     assert done.returncode == 0, done.stderr[-3000:]
     found = json.loads(done.stdout.strip().splitlines()[-1])
     for child, here in zip(found["child"], found["here"]):
