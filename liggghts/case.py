@@ -152,15 +152,20 @@ class ShearedBedCase:
         integer("seed", self.seed, 1)
         number = self.contact_conduction_number
         if number >= 1.0:
+            law = ("Eq. 10" if self.contact_law == "sqrt_area" else
+                   f"the area law, equal to Eq. 10 at contact_reference_overlap = "
+                   f"{plain(self.contact_reference_overlap)}")
             raise ValueError(
                 f"strain_per_step_over_rate = {plain(self.strain_per_step_over_rate)} is outside "
                 f"the allowed range for peclet = {plain(self.peclet)} and "
-                f"shear_rate_dimensionless = {plain(self.shear_rate_dimensionless)}: LIGGGHTS' "
-                f"explicit Temp update of contact conduction (Eq. 10) would be unstable, "
+                f"shear_rate_dimensionless = {plain(self.shear_rate_dimensionless)}: the "
+                f"explicit contact conduction ({law}) would be unstable, "
                 f"dt sum G / (m c_p) = {number:.2f} >= 1 "
                 f"(estimated for {CONTACTS_BOUND} contacts at {OVERLAP_BOUND:.0%} overlap); "
                 f"use strain_per_step_over_rate < "
-                f"{self.strain_per_step_over_rate / number:.3g} or a larger peclet")
+                f"{self.strain_per_step_over_rate / number:.3g} or a larger peclet"
+                + ("" if self.contact_law == "sqrt_area" else
+                   " or a larger contact_reference_overlap"))
 
     @property
     def contact_conduction_number(self) -> float:
@@ -173,6 +178,8 @@ class ShearedBedCase:
             math.pi * radius * OVERLAP_BOUND * self.particle_diameter)
         heat_capacity = (self.particle_density * math.pi * self.particle_diameter ** 3 / 6.0
                          * self.heat_capacity)  # m c_p [J/K], c_p from Eq. 20
+        if self.contact_law == "area":  # G grows as sqrt(delta / delta_ref) beyond Eq. 10's
+            conductance *= math.sqrt(OVERLAP_BOUND / self.contact_reference_overlap)
         return self.time_step * conductance / heat_capacity
 
     # ------------------------------------------------------------------ construction

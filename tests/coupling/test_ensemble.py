@@ -139,7 +139,13 @@ def test_states_of_different_mechanics_or_bad_input_are_refused(tmp_path):
     with pytest.raises(ValueError, match="non-empty list"):
         LeesEdwardsCoupledBed([], tmp_path)
     with pytest.raises(ValueError, match="contact_law: 'area' needs the coupling loop"):
-        CoupledBed(case.replace(contact_law="area"), tmp_path)
+        CoupledBed(case.replace(peclet=1.0, contact_law="area"), tmp_path)
+    # the area law conducts more than Eq. 10 beyond its reference overlap: at Pe = 0.01 and
+    # gamma_dot = 0.1 (overlaps ~5 %) it is refused unless the reference is that large
+    with pytest.raises(ValueError, match=r"the area law, equal to Eq. 10 at "
+                                         r"contact_reference_overlap = 0.01\) would be unstable"):
+        case.replace(peclet=0.01, contact_law="area")
+    assert case.replace(peclet=0.01, contact_law="area", contact_reference_overlap=0.05)
     assert list(tmp_path.iterdir()) == []
 
 
