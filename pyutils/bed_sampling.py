@@ -202,6 +202,31 @@ def window_drift(values, start: int, batches: int = 8) -> dict:
             "judged": True}
 
 
+def paired_ratio(numerator, denominator, start: int, batches: int = 8) -> dict:
+    """mean(numerator) / mean(denominator) over ``[start:]`` of two flux series sampled on one
+    trajectory (two thermal states of an ensemble, coupling.states) and its standard error,
+    with their covariance: batch means of both series over the same batches, the error of
+    log(ratio) by the delta method, var(a)/a^2 + var(b)/b^2 - 2 cov(a, b)/(a b). Sampling
+    noise the two states share (the same contacts, the same structure) cancels; independent
+    runs would add it twice."""
+    a = np.asarray(numerator, float)[start:]
+    b = np.asarray(denominator, float)[start:]
+    if a.size != b.size or a.size < 2 * batches:
+        batches = max(min(a.size, b.size) // 2, 2)
+    size = min(a.size, b.size) // batches * batches
+    a_means = a[:size].reshape(batches, -1).mean(axis=1)
+    b_means = b[:size].reshape(batches, -1).mean(axis=1)
+    mean_a, mean_b = float(a.mean()), float(b.mean())
+    covariance = np.cov(a_means, b_means) / batches
+    relative = (covariance[0, 0] / mean_a ** 2 + covariance[1, 1] / mean_b ** 2
+                - 2.0 * covariance[0, 1] / (mean_a * mean_b))
+    ratio = mean_a / mean_b
+    return {"ratio": ratio, "standard_error": abs(ratio) * math.sqrt(max(relative, 0.0)),
+            "correlation": float(covariance[0, 1] / math.sqrt(covariance[0, 0]
+                                                              * covariance[1, 1]))
+            if covariance[0, 0] > 0 and covariance[1, 1] > 0 else math.nan}
+
+
 def velocity_profile(case, edges, velocity) -> dict:
     """Mean u_x(y) in the bins of ``edges`` [m], its slope over region B against gamma
     (homogeneous shear: 1) and the rms and largest deviation from the fitted line over the

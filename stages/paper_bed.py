@@ -50,7 +50,7 @@ import numpy as np  # noqa: E402
 
 from coupling.sweep import GRIDS, finished, groups_of, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
-from pyutils.bed_sampling import DRIFT_CONFIDENCE, window_drift  # noqa: E402
+from pyutils.bed_sampling import DRIFT_CONFIDENCE, paired_ratio, window_drift  # noqa: E402
 from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
 from pyutils.paper_reference import paper_values  # noqa: E402
@@ -128,6 +128,12 @@ def _row(point, result) -> dict:
                 result["series"]["conductive"], result["steady_start_sample"]))["drifting"],
             "settle_strain": point.settle_strain, "average_strain": point.average_strain,
             "cpu_s": point_cpu(result),
+            # points of one ensemble share a trajectory (coupling.sweep): their series pair up
+            "trajectory": json.dumps([case.mechanics(), point.settle_strain,
+                                      point.average_strain, point.samples_per_strain],
+                                     sort_keys=True) if result.get("ensemble") else None,
+            "series": result["series"]["conductive"],
+            "steady_start": result["steady_start_sample"],
             "residual": result["energy_ledger"]["relative_residual"],
             "case": case, "profile": result.get("profile")}
 
@@ -303,6 +309,13 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
             ratio = by_pe[100.0] / by_pe[0.01]
             errors = {r["peclet"]: r["conductive_error"] / r["conductive"] for r in chosen}
             ratio_error = ratio * math.hypot(errors[100.0], errors[0.01])
+            high, low = (next(r for r in chosen if r["peclet"] == pe) for pe in (100.0, 0.01))
+            paired = high.get("trajectory") is not None \
+                and high.get("trajectory") == low.get("trajectory")
+            if paired:  # two states of one trajectory: their shared noise cancels
+                pair = paired_ratio(high["series"], low["series"],
+                                    max(high["steady_start"], low["steady_start"]))
+                ratio, ratio_error = pair["ratio"], pair["standard_error"]
             if biot <= 0.1:
                 claim, ok = "little influence (ratio ~1)", 0.5 <= ratio <= 2.0
             elif panel == "a" and biot == 25.0:
@@ -316,11 +329,12 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
             else:
                 claim, ok = "strong growth at high Pe", ratio >= 3.0
             data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "ratio_error": ratio_error,
-                                                   "by_peclet": by_pe}
+                                                   "by_peclet": by_pe, "paired": paired}
             values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
                                for pe in (0.01, 1.0, 100.0))
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {biot:g} | {_boxes(chosen)} | "
-                         f"{values} | {ratio:.3g} ± {ratio_error:.2g} | {claim} | "
+                         f"{values} | {ratio:.3g} ± {ratio_error:.2g}"
+                         f"{' (paired)' if paired else ''} | {claim} | "
                          f"{'agrees' if ok else 'differs'} |")
         ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_cond / q_s",
                title=f"Fig. 14{panel}: phi = {phi:g}, gamma_dot = {gamma:g}")
@@ -849,8 +863,8 @@ def section(context) -> list[str]:
     lines += ["", "#### Every point with its structure", ""] + _structure_table(listed)
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in listed):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in listed):.1e}.", ""]
-    table = [{key: value for key, value in row.items() if key not in ("case", "profile")}
-             for row in listed]
+    table = [{key: value for key, value in row.items()
+              if key not in ("case", "profile", "series")} for row in listed]
     write_json_atomic(directory / "paper_bed.json", {"rows": table, "fig9": fig9,
                                                      "fig12": fig12, "fig14": fig14,
                                                      "fig13": fig13, "fig15": fig15,

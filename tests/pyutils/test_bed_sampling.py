@@ -105,3 +105,24 @@ def test_the_drift_test_flags_a_trend_and_five_percent_of_white_noise():
     assert not window_drift(np.r_[np.full(20, 9.0), rng.normal(size=30)], 20)["drifting"]
     short = window_drift(rng.normal(size=30), 23)
     assert not short["judged"] and not short["drifting"]
+
+
+def test_a_paired_ratio_cancels_the_noise_two_states_share():
+    """Two states of one trajectory see the same contacts: their q_cond series share noise.
+    The ratio of their means keeps its value, and its error (delta method with the batch
+    means' covariance) is far below that of two independent runs."""
+    rng = np.random.default_rng(3)
+    shared = rng.normal(scale=0.2, size=64)
+    high = 2.0 * (1.0 + shared) + rng.normal(scale=0.01, size=64)
+    low = 1.0 + shared + rng.normal(scale=0.01, size=64)
+    pair = sampling.paired_ratio(high, low, 0)
+    assert pair["ratio"] == pytest.approx(high.mean() / low.mean(), rel=1e-12)
+    independent = pair["ratio"] * np.hypot(*(bf.batch_means(x, batches=8).standard_error
+                                             / x.mean() for x in (high, low)))
+    assert pair["standard_error"] < 0.2 * independent and pair["correlation"] > 0.9
+    # two unrelated series: about the independent error
+    other = 1.0 + rng.normal(scale=0.2, size=64)
+    apart = sampling.paired_ratio(high, other, 0)
+    alone = apart["ratio"] * np.hypot(*(bf.batch_means(x, batches=8).standard_error
+                                        / x.mean() for x in (high, other)))
+    assert 0.5 * alone < apart["standard_error"] < 2.0 * alone
