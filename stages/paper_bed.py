@@ -59,7 +59,8 @@ from pyutils.paper_reference import paper_values  # noqa: E402
 PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
                "fig14d_paper", "fig12_paper", "fig12ce_paper", "fig13_paper", "fig15_paper",
                "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
-               "fig12bdf_stiff_paper", "fig14a_stiff_paper", "conventions_paper")
+               "fig12bdf_stiff_paper", "fig14a_stiff_paper", "fig9a_area_law",
+               "conventions_paper")
 #: what each grid's points are for (the CPU table of the section)
 GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
                 "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3",
@@ -72,6 +73,7 @@ GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 
                 "fig12bdf_stiff_paper": "12b, 12d, 12f, 14a, 14b (gamma_dot 1e-4, 8 x 8; one "
                                         "trajectory per phi)",
                 "fig14a_stiff_paper": "14a, 12b, 12d (gamma_dot 1e-4, 8 x 8)",
+                "fig9a_area_law": "9a under Eq. 10 and G ~ A_co (8 x 8)",
                 "conventions_paper": "A/C thickness"}
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"]) for label, table
@@ -128,6 +130,7 @@ def _row(point, result) -> dict:
                 result["series"]["conductive"], result["steady_start_sample"]))["drifting"],
             "settle_strain": point.settle_strain, "average_strain": point.average_strain,
             "cpu_s": point_cpu(result),
+            "law": case.contact_law,
             # points of one ensemble share a trajectory (coupling.sweep): their series pair up
             "trajectory": json.dumps([case.mechanics(), point.settle_strain,
                                       point.average_strain, point.samples_per_strain],
@@ -187,9 +190,10 @@ def decade_slope(low: dict, high: dict) -> tuple[float, float]:
 
 
 def usable(row) -> bool:
-    """A point the figures use: amorphous (not ordered) and steady over its window (q_cond not
-    drifting)."""
-    return not row["ordered"] and not row.get("drifting", False)
+    """A point the figures use: amorphous (not ordered), steady over its window (q_cond not
+    drifting) and conducting by Eq. 10 as printed (the area law has a section of its own)."""
+    return not row["ordered"] and not row.get("drifting", False) \
+        and row.get("law", "sqrt_area") == "sqrt_area"
 
 
 def _structure_table(rows) -> list[str]:
@@ -270,6 +274,54 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                           f"phi {r['phi']:g}, gamma_dot {r['gamma_dot']:g}, Bi {r['biot']:g}"
                           for r in drifting) + "."]
     return lines + ["", f"![Fig. 9 on the paper's bed]({path.name})", ""], data
+
+
+def area_law(rows, directory: Path) -> tuple[list[str], dict]:
+    """Issue 21's test of Fig. 9a's "constant slope of two": q_cond's slope per decade of
+    gamma_dot under Eq. 10 (G ~ sqrt(A_co)) and under G ~ A_co, both laws states of the same
+    trajectories (coupling/grids/fig9a_area_law.toml). Criterion, fixed before the runs: a law
+    gives the paper's slope where |slope - 2| <= 2 standard errors in both slow decades
+    (1e-2 -> 1e-3 -> 1e-4), the paper's "for low shear rates"."""
+    mine = [r for r in rows if not r["ordered"] and not r.get("drifting", False)]
+    lines = ["#### Fig. 9a's slope two: Eq. 10 against a conductance proportional to A_co", "",
+             "| law | Bi | decade | slope ± s.e. | within 2 s.e. of 2 |",
+             "|---|---:|---|---:|---|"]
+    data, verdicts = {}, {}
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for law in ("sqrt_area", "area"):
+        for biot in sorted({r["biot"] for r in mine if r["law"] == law}):
+            chosen = sorted((r for r in mine if r["law"] == law and r["biot"] == biot),
+                            key=lambda r: r["gamma_dot"])
+            if len(chosen) < 2:
+                continue
+            ax.errorbar([r["gamma_dot"] for r in chosen], [r["conductive"] for r in chosen],
+                        yerr=[r["conductive_error"] for r in chosen],
+                        fmt="o-" if law == "sqrt_area" else "s--",
+                        label=f"{'Eq. 10' if law == 'sqrt_area' else 'G ~ A_co'}, Bi {biot:g}")
+            slow = []
+            for low, high in zip(chosen, chosen[1:]):
+                slope, error = decade_slope(low, high)
+                decade = f"{low['gamma_dot']:g} -> {high['gamma_dot']:g}"
+                near = abs(slope - 2.0) <= 2.0 * error
+                if high["gamma_dot"] <= 1e-2:
+                    slow.append(near)
+                data[f"{law}/{biot:g}/{decade}"] = {"slope": slope, "standard_error": error}
+                lines.append(f"| {'Eq. 10' if law == 'sqrt_area' else 'G ~ A_co'} | {biot:g} | "
+                             f"{decade} | {slope:.2f} ± {error:.2f} | "
+                             f"{'yes' if near else 'no'} |")
+            verdicts[f"{law}/{biot:g}"] = bool(slow) and all(slow)
+    ax.set(xscale="log", yscale="log", xlabel="gamma_dot", ylabel="q_cond / q_s",
+           title="Fig. 9a, phi 0.58, Pe 0.01: two contact laws")
+    _legend(ax)
+    path = save_figure_atomic(fig, directory / "fig9a_area_law.png")
+    plt.close(fig)
+    if not verdicts:
+        return lines[:1] + ["", "Not run yet (coupling/grids/fig9a_area_law.toml).", ""], {}
+    gives = [key for key, ok in verdicts.items() if ok]
+    lines += ["", "Slope two in both slow decades: " + (", ".join(gives) if gives else "neither "
+              "law at any Bi") + ". The default stays Eq. 10 as printed.", "",
+              f"![Fig. 9a under two contact laws]({path.name})", ""]
+    return lines, {"slopes": data, "slope_two": verdicts}
 
 
 #: Fig. 14's panels: (panel, phi, gamma_dot); the paper's a and b are at gamma_dot = 1e-4, run
@@ -844,6 +896,7 @@ def section(context) -> list[str]:
         return lines + ["No points stored yet.", ""]
     fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper")
                                 for r in rows[name]], directory)
+    area_lines, area = area_law(rows["fig9a_area_law"], directory)
     fig14_lines, fig14 = figure14(every, directory)
     fig12_lines, fig12 = figure12(every, directory)
     fig13_lines, fig13 = figure13(every, directory)
@@ -852,7 +905,7 @@ def section(context) -> list[str]:
     fig56_lines, fig56 = figure56(every, directory)
     fig1011_lines, fig1011 = figure10_11(every, directory)
     layer_lines, layers = layer_thickness(listed)
-    lines += (fig56_lines + fig9_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
+    lines += (fig56_lines + fig9_lines + area_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
               + fig15_lines + fig15b_lines + layer_lines + box_size(every))
     lines += ["#### CPU time per grid (the figures' points)", "",
               "| grid | figure | points | CPU [s] |", "|---|---|---:|---:|"]
@@ -869,7 +922,7 @@ def section(context) -> list[str]:
                                                      "fig12": fig12, "fig14": fig14,
                                                      "fig13": fig13, "fig15": fig15,
                                                      "fig15b": fig15b, "fig56": fig56,
-                                                     "fig10_11": fig1011,
+                                                     "fig10_11": fig1011, "area_law": area,
                                                      "layer_thickness": layers})
     return lines
 

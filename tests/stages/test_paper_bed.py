@@ -197,3 +197,22 @@ def test_figure12_pe1_onset_is_judged_at_its_own_gamma_dot(tmp_path):
     assert data["0.6/1/0.001"]["onset_biot"] == pytest.approx(10 ** -1.5, rel=1e-9)
     panel = [line for line in lines if line.startswith("| f* |")]
     assert len(panel) == 1 and "between b* and d* (as the paper's trend)" in panel[0]
+
+
+def test_the_area_law_section_finds_which_law_gives_slope_two(tmp_path):
+    """Rows built with slope 1.5 under Eq. 10 and 2 under G ~ A_co (1 % errors): the section
+    says the area law gives the paper's slope and Eq. 10 does not; a drifting point is left
+    out."""
+    rows = []
+    for law, slope in (("sqrt_area", 1.5), ("area", 2.0)):
+        for gamma in (1e-1, 1e-2, 1e-3, 1e-4):
+            q = 0.1 * (gamma / 0.1) ** slope
+            rows.append({"law": law, "biot": 1e-4, "gamma_dot": gamma, "conductive": q,
+                         "conductive_error": 0.01 * q, "ordered": False, "drifting": False})
+    rows.append(dict(rows[0], gamma_dot=3e-2, conductive=1.0, drifting=True))
+    lines, data = paper_bed.area_law(rows, tmp_path)
+    assert data["slope_two"] == {"sqrt_area/0.0001": False, "area/0.0001": True}
+    assert data["slopes"]["area/0.0001/0.001 -> 0.01"]["slope"] == pytest.approx(2.0)
+    assert any("Slope two in both slow decades: area/0.0001" in line for line in lines)
+    assert (tmp_path / "fig9a_area_law.png").is_file()
+    assert paper_bed.area_law([], tmp_path)[1] == {}
