@@ -18,8 +18,8 @@ the scene's interval, coupling.recommend.coupling_interval). After a warm-up of 
 and the wall time of K states over that of K = 1 (target: <= 2 at K = 18).
 
 Usage: ``OPENBLAS_NUM_THREADS=1 LAMMPS_PYTHON=$PWD/.venv-lammps/bin/python .venv/bin/python
-benchmarks/ensemble_cost.py [--steps 4000] [--where child here] [--json out.json]``. The 2 vCPUs here are shared:
-compare figures of one run only.
+benchmarks/ensemble_cost.py [--steps 4000] [--where child here] [--json out.json]``.
+The 2 vCPUs here are shared: compare figures of one run only.
 """
 from __future__ import annotations
 

@@ -12,8 +12,8 @@ one compiled kernel call steps all of them:
 * the contacts are shared: one list of pairs per coupling step, conductance lambda_k g_ij
   (Eq. 10 with the contact radius of LAMMPS' ``heat radius``: :func:`coupling.kernels.
   contact_conductance`; or, ``contact_law = "area"``, proportional to A_co and equal to Eq. 10
-  at the case's reference overlap), contact heat Q = sum_j lambda_k g_ij (T_j - T_i) between the surface
-  temperatures the states had at the start of the interval (explicit over the coupling
+  at the case's reference overlap), contact heat Q = sum_j lambda_k g_ij (T_j - T_i) between
+  the surface temperatures the states had at the start of the interval (explicit over the coupling
   interval, exactly antisymmetric, so heat only moves);
 * the numerics (nodes, scheme, integrator) are those of one :class:`coupling.bed.
   CouplingOptions` for all states (one batch).

@@ -136,6 +136,7 @@ def _row(point, result) -> dict:
                                       point.average_strain, point.samples_per_strain],
                                      sort_keys=True) if result.get("ensemble") else None,
             "series": result["series"]["conductive"],
+            "series_midpoint": result["series"].get("conductive_midpoint"),
             "steady_start": result["steady_start_sample"],
             "residual": result["energy_ledger"]["relative_residual"],
             "case": case, "profile": result.get("profile")}
@@ -344,8 +345,9 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
     lines = ["#### Fig. 14: q_cond/q_s vs Pe (a, b at gamma_dot = 1e-4 where run; a*, b* at "
              "1e-3; c, d at 1e-2)", "",
              "| panel | phi | gamma_dot | Bi | box [d_p] | q_cond at Pe = 0.01, 1, 100 | "
-             "ratio Pe 100 / 0.01 ± error | paper | verdict |",
-             "|---|---:|---:|---:|---|---|---:|---|---|"]
+             "ratio Pe 100 / 0.01 ± error | paper | verdict | robustness (contact rule, "
+             "window) |",
+             "|---|---:|---:|---:|---|---|---:|---|---|---|"]
     data = {}
     fig, axes = plt.subplots(2, 3, figsize=(15, 8))
     for ax, (panel, phi, gamma) in zip(axes.flat, FIGURE14_PANELS):
@@ -368,26 +370,35 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
                 pair = paired_ratio(high["series"], low["series"],
                                     max(high["steady_start"], low["steady_start"]))
                 ratio, ratio_error = pair["ratio"], pair["standard_error"]
-            if biot <= 0.1:
-                claim, ok = "little influence (ratio ~1)", 0.5 <= ratio <= 2.0
-            elif panel == "a" and biot == 25.0:
-                # "in some cases (e.g., Fig. 14, panel a, Bi = 25) we observe changes up to
-                # three orders of magnitude": within half a decade of 1e3
-                claim, ok = "up to three orders of magnitude", \
-                    abs(math.log10(ratio) - 3.0) <= 0.5
-                if not ok:
-                    claim += (f" (measured: {math.log10(ratio):.1f} decades, "
-                              f"{'more' if ratio > 1e3 else 'fewer'})")
-            else:
-                claim, ok = "strong growth at high Pe", ratio >= 3.0
+            def claimed(value, panel=panel, biot=biot):  # the claim and its test
+                if biot <= 0.1:
+                    return "little influence (ratio ~1)", 0.5 <= value <= 2.0
+                if panel == "a" and biot == 25.0:
+                    # "in some cases (e.g., Fig. 14, panel a, Bi = 25) we observe changes up
+                    # to three orders of magnitude": within half a decade of 1e3
+                    return "up to three orders of magnitude", \
+                        abs(math.log10(value) - 3.0) <= 0.5
+                return "strong growth at high Pe", value >= 3.0
+
+            claim, ok = claimed(ratio)
+            if panel == "a" and biot == 25.0 and not ok:
+                claim += (f" (measured: {math.log10(ratio):.1f} decades, "
+                          f"{'more' if ratio > 1e3 else 'fewer'})")
+
+            def judged(variant, fraction, claimed=claimed):  # one choice's ratio, judged
+                values = {r["peclet"]: r["conductive"] for r in variant}
+                return claimed(values[100.0] / values[0.01])[1]
+
+            robust = robustness(judged, [high, low])
             data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "ratio_error": ratio_error,
-                                                   "by_peclet": by_pe, "paired": paired}
+                                                   "by_peclet": by_pe, "paired": paired,
+                                                   "robustness": robust}
             values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
                                for pe in (0.01, 1.0, 100.0))
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {biot:g} | {_boxes(chosen)} | "
                          f"{values} | {ratio:.3g} ± {ratio_error:.2g}"
                          f"{' (paired)' if paired else ''} | {claim} | "
-                         f"{'agrees' if ok else 'differs'} |")
+                         f"{'agrees' if ok else 'differs'} | {robust} |")
         ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_cond / q_s",
                title=f"Fig. 14{panel}: phi = {phi:g}, gamma_dot = {gamma:g}")
         _legend(ax)
@@ -425,6 +436,48 @@ def _onset_bracket(rows, fraction: float = 0.9):
     return None if low is None else (low["biot"], high["biot"])
 
 
+#: the choices the paper leaves open (issue 21): the onset's fall below the plateau, the
+#: contact rule, the averaging window
+ONSET_FRACTIONS = {"10 %": 0.9, "30 %": 0.7, "50 %": 0.5}
+RULES = ("region B", "midpoint")
+WINDOWS = ("MSER", "whole", "second half")
+
+
+def _variant(row, rule: str, window: str) -> dict:
+    """``row`` with q_cond taken under ``rule`` over ``window`` (from its stored series; the
+    MSER window's region-B mean is the row's own)."""
+    series = row.get("series") if rule == "region B" else row.get("series_midpoint")
+    if series is None:  # no series stored: the MSER window's means only
+        if window == "MSER":
+            value = row["conductive"] if rule == "region B" \
+                else row.get("conductive_midpoint", math.nan)
+            return dict(row, conductive=value)
+        return dict(row, conductive=math.nan)
+    values = np.asarray(series, float)
+    start = {"MSER": row.get("steady_start", 0), "whole": 0,
+             "second half": values.size // 2}[window]
+    return dict(row, conductive=float(values[start:].mean()))
+
+
+def robustness(verdict_of, rows) -> str:
+    """"robust" when ``verdict_of(rows, fraction)`` is the same under every onset fraction,
+    contact rule and window (:data:`ONSET_FRACTIONS`, :data:`RULES`, :data:`WINDOWS`), else
+    "fragile: " and the choices that flip it (relative to 10 %, region B, MSER)."""
+    base = verdict_of(rows, ONSET_FRACTIONS["10 %"])
+    flips = []
+    for name, fraction in ONSET_FRACTIONS.items():
+        for rule in RULES:
+            for window in WINDOWS:
+                variant = [_variant(row, rule, window) for row in rows]
+                if any(not math.isfinite(row["conductive"]) for row in variant):
+                    continue
+                if verdict_of(variant, fraction) != base:
+                    flips.append(", ".join(choice for choice, default in (
+                        (name, "10 %"), (rule, "region B"), (window, "MSER"))
+                        if choice != default))
+    return "robust" if not flips else "fragile: " + "; ".join(sorted(set(flips)))
+
+
 def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     """Fig. 12 a, c, e: q_cond vs Bi at Pe = 0.01, 100 and 1, gamma_dot = 1e-2: where it starts
     to fall (10 % below the low-Bi plateau) and how far (the paper states the onset at Pe = 0.01
@@ -437,7 +490,8 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
              "run; b*, d*, f* at 1e-3)", "",
              "| panel | phi | gamma_dot | Pe | Bi values | box [d_p] | q_cond at lowest / highest "
              "Bi | fall | onset Bi (10 % below the plateau) | paper | verdict (onset within half "
-             "a decade) |", "|---|---:|---:|---:|---|---|---|---:|---:|---|---|"]
+             "a decade) | robustness (onset 10/30/50 %, contact rule, window) |",
+             "|---|---:|---:|---:|---|---|---|---:|---:|---|---|---|"]
     data = {}
 
     def key(phi, peclet, gamma):  # the data's key of one curve
@@ -493,11 +547,19 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                         yerr=[r["conductive_error"] for r in chosen],
                         fmt={0.01: "o-", 1e-3: "s--"}.get(gamma, "^:"),
                         label=f"phi = {phi:g}, Pe = {peclet:g}, gamma_dot = {gamma:g}")
+            if stated and len(chosen) >= 3:
+                def judged(variant, fraction, paper=paper):  # the verdict's rule, one choice
+                    found = onset_biot(variant, fraction)
+                    return math.isfinite(found) and abs(math.log10(found / paper)) <= 0.5
+                robust = robustness(judged, chosen)
+            else:
+                robust = "-"
+            data[key(phi, peclet, gamma)]["robustness"] = robust
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {peclet:g} | {chosen[0]['biot']:g} "
                          f"... {chosen[-1]['biot']:g} ({len(chosen)}) | {_boxes(chosen)} | "
                          f"{chosen[0]['conductive']:.3g} / {chosen[-1]['conductive']:.3g} | "
                          f"{fall:.2g} | {onset:.2g} | "
-                         f"{f'~{paper:g}' if stated else 'not stated'} | {verdict} |")
+                         f"{f'~{paper:g}' if stated else 'not stated'} | {verdict} | {robust} |")
     ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s", title="Fig. 12")
     _legend(ax)
     path = save_figure_atomic(fig, directory / "fig12_paper_bed.png")

@@ -167,22 +167,23 @@ def test_figure14_reports_the_papers_own_gamma_dot_and_each_curves_boxes(tmp_pat
     assert data["0.6/0.001/25"]["ratio"] == pytest.approx(2.0)
     panel_a = [line for line in lines if line.startswith("| a |")]
     assert len(panel_a) == 2 and "| 8 |" in panel_a[0] and "| 6, 8 |" in panel_a[1]
-    assert panel_a[0].endswith("| agrees |") and panel_a[1].endswith("| agrees |")
+    assert all(line.endswith("| agrees | robust |") for line in panel_a)
     assert "| up to three orders of magnitude |" in panel_a[1]
     rows[3]["conductive"] = 3e-3  # 300x: the growth, but under 10^2.5
     lines, _ = paper_bed.figure14(rows, tmp_path)
     line = [line for line in lines if line.startswith("| a |")][1]
-    assert line.endswith("(measured: 2.5 decades, fewer) | differs |")
+    assert line.endswith("(measured: 2.5 decades, fewer) | differs | robust |")
     rows[2].update(conductive_error=1e-6)  # 10 % and 0 %: the ratio's error is 10 %
     _, data = paper_bed.figure14(rows, tmp_path)
     assert data["0.6/0.0001/25"]["ratio_error"] == pytest.approx(30.0)
-    assert [line for line in lines if line.startswith("| a* |")][0].endswith("| differs |")
+    assert [line for line in lines
+            if line.startswith("| a* |")][0].endswith("| differs | robust |")
     assert (tmp_path / "fig14_paper_bed.png").is_file()
     lines, data = paper_bed.figure12(rows, tmp_path)
     assert data["0.6/0.01/0.0001"]["fall"] == pytest.approx(1e-3)
     assert data["0.6/100/0.0001"]["fall"] == pytest.approx(0.25)
     panel_b = [line for line in lines if line.startswith("| b |")]
-    assert len(panel_b) == 1 and panel_b[0].endswith("| too few Bi for an onset |")
+    assert len(panel_b) == 1 and panel_b[0].endswith("| too few Bi for an onset | - |")
 
 
 def test_figure12_pe1_onset_is_judged_at_its_own_gamma_dot(tmp_path):
@@ -216,3 +217,32 @@ def test_the_area_law_section_finds_which_law_gives_slope_two(tmp_path):
     assert any("Slope two in both slow decades: area/0.0001" in line for line in lines)
     assert (tmp_path / "fig9a_area_law.png").is_file()
     assert paper_bed.area_law([], tmp_path)[1] == {}
+
+
+def test_a_verdict_says_which_open_choice_flips_it():
+    """Fig. 12's onset verdict under every onset fraction, contact rule and window: a curve
+    whose fall is steep agrees under all of them (robust); one that falls slowly through the
+    paper's half decade flips with the fraction, and one whose second half differs flips with
+    the window (fragile, naming the choice)."""
+    def curve(values, later=None):
+        rows = []
+        for index, (biot, q) in enumerate(values):
+            series = [q] * 8 + [later[index] if later else q] * 8
+            rows.append({"biot": biot, "conductive": q, "conductive_midpoint": q,
+                         "series": series, "series_midpoint": series, "steady_start": 0})
+        return rows
+
+    def judged(rows, fraction, paper=1e-2):
+        onset = paper_bed.onset_biot(rows, fraction)
+        return math.isfinite(onset) and abs(math.log10(onset / paper)) <= 0.5
+
+    steep = curve([(1e-4, 1.0), (1e-3, 1.0), (5e-3, 1.0), (2e-2, 1e-4), (1e-1, 1e-5)])
+    assert paper_bed.robustness(judged, steep) == "robust"  # onsets 5.1e-3 ... 5.5e-3
+    # 10 %: 4.4e-3 (agrees); 30 %: 0.036, 50 %: later (more than half a decade off)
+    slow = curve([(1e-4, 1.0), (1e-3, 1.0), (1e-2, 0.85), (1e-1, 0.6), (1.0, 0.45)])
+    assert paper_bed.robustness(judged, slow).startswith("fragile: 30 %; 30 %, midpoint")
+    # the steep fall in the window's first half only: its second half shows none
+    late = curve([(1e-4, 1.0), (1e-3, 1.0), (5e-3, 1.0), (2e-2, 1e-4), (1e-1, 1e-5)],
+                 later=[1.0] * 5)
+    verdict = paper_bed.robustness(judged, late)
+    assert verdict.startswith("fragile") and "; second half" in verdict  # the window alone
