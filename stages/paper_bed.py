@@ -389,7 +389,7 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
                 values = {r["peclet"]: r["conductive"] for r in variant}
                 return claimed(values[100.0] / values[0.01])[1]
 
-            robust = robustness(judged, [high, low])
+            robust = robustness(judged, [high, low], fractions=False)
             data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "ratio_error": ratio_error,
                                                    "by_peclet": by_pe, "paired": paired,
                                                    "robustness": robust}
@@ -444,38 +444,45 @@ WINDOWS = ("MSER", "whole", "second half")
 
 
 def _variant(row, rule: str, window: str) -> dict:
-    """``row`` with q_cond taken under ``rule`` over ``window`` (from its stored series; the
-    MSER window's region-B mean is the row's own)."""
+    """``row`` with q_cond taken under ``rule`` over ``window``: the stored means for the MSER
+    window, the stored series' means otherwise."""
+    if window == "MSER":
+        return dict(row, conductive=row["conductive"] if rule == "region B"
+                    else row.get("conductive_midpoint", math.nan))
     series = row.get("series") if rule == "region B" else row.get("series_midpoint")
-    if series is None:  # no series stored: the MSER window's means only
-        if window == "MSER":
-            value = row["conductive"] if rule == "region B" \
-                else row.get("conductive_midpoint", math.nan)
-            return dict(row, conductive=value)
+    if series is None:
         return dict(row, conductive=math.nan)
     values = np.asarray(series, float)
-    start = {"MSER": row.get("steady_start", 0), "whole": 0,
-             "second half": values.size // 2}[window]
+    start = 0 if window == "whole" else values.size // 2
     return dict(row, conductive=float(values[start:].mean()))
 
 
-def robustness(verdict_of, rows) -> str:
-    """"robust" when ``verdict_of(rows, fraction)`` is the same under every onset fraction,
-    contact rule and window (:data:`ONSET_FRACTIONS`, :data:`RULES`, :data:`WINDOWS`), else
-    "fragile: " and the choices that flip it (relative to 10 %, region B, MSER)."""
+def robustness(verdict_of, rows, *, fractions: bool = True) -> str:
+    """"robust" when ``verdict_of(rows, fraction)`` is the same under every onset fraction
+    (when ``fractions``), contact rule and window (:data:`ONSET_FRACTIONS`, :data:`RULES`,
+    :data:`WINDOWS`); else "fragile: " and each choice that flips it alone (from 10 %,
+    region B, MSER), and how many combinations more."""
     base = verdict_of(rows, ONSET_FRACTIONS["10 %"])
-    flips = []
-    for name, fraction in ONSET_FRACTIONS.items():
+    names = list(ONSET_FRACTIONS) if fractions else ["10 %"]
+    alone, combined = [], 0
+    for name in names:
         for rule in RULES:
             for window in WINDOWS:
                 variant = [_variant(row, rule, window) for row in rows]
                 if any(not math.isfinite(row["conductive"]) for row in variant):
                     continue
-                if verdict_of(variant, fraction) != base:
-                    flips.append(", ".join(choice for choice, default in (
-                        (name, "10 %"), (rule, "region B"), (window, "MSER"))
-                        if choice != default))
-    return "robust" if not flips else "fragile: " + "; ".join(sorted(set(flips)))
+                changed = [choice for choice, default in ((name, "10 %"), (rule, "region B"),
+                                                          (window, "MSER"))
+                           if choice != default]
+                if changed and verdict_of(variant, ONSET_FRACTIONS[name]) != base:
+                    if len(changed) == 1:
+                        alone.append(changed[0])
+                    else:
+                        combined += 1
+    if not alone and not combined:
+        return "robust"
+    return "fragile: " + (", ".join(alone) if alone else "no single choice") + (
+        f" (and {combined} combinations)" if combined else "")
 
 
 def figure12(rows, directory: Path) -> tuple[list[str], dict]:
@@ -547,12 +554,13 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                         yerr=[r["conductive_error"] for r in chosen],
                         fmt={0.01: "o-", 1e-3: "s--"}.get(gamma, "^:"),
                         label=f"phi = {phi:g}, Pe = {peclet:g}, gamma_dot = {gamma:g}")
-            if stated and len(chosen) >= 3:
+            resolved = not (bracket and bracket[1] / bracket[0] > 10.01)
+            if stated and len(chosen) >= 3 and resolved:
                 def judged(variant, fraction, paper=paper):  # the verdict's rule, one choice
                     found = onset_biot(variant, fraction)
                     return math.isfinite(found) and abs(math.log10(found / paper)) <= 0.5
                 robust = robustness(judged, chosen)
-            else:
+            else:  # no onset rule applied: too few Bi, a bracket not resolved, Pe = 1
                 robust = "-"
             data[key(phi, peclet, gamma)]["robustness"] = robust
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {peclet:g} | {chosen[0]['biot']:g} "

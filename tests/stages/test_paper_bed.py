@@ -240,9 +240,9 @@ def test_a_verdict_says_which_open_choice_flips_it():
     assert paper_bed.robustness(judged, steep) == "robust"  # onsets 5.1e-3 ... 5.5e-3
     # 10 %: 4.4e-3 (agrees); 30 %: 0.036, 50 %: later (more than half a decade off)
     slow = curve([(1e-4, 1.0), (1e-3, 1.0), (1e-2, 0.85), (1e-1, 0.6), (1.0, 0.45)])
-    assert paper_bed.robustness(judged, slow).startswith("fragile: 30 %; 30 %, midpoint")
+    assert paper_bed.robustness(judged, slow).startswith("fragile: 30 %, 50 %")
     # the steep fall in the window's first half only: its second half shows none
     late = curve([(1e-4, 1.0), (1e-3, 1.0), (5e-3, 1.0), (2e-2, 1e-4), (1e-1, 1e-5)],
                  later=[1.0] * 5)
     verdict = paper_bed.robustness(judged, late)
-    assert verdict.startswith("fragile") and "; second half" in verdict  # the window alone
+    assert verdict.startswith("fragile") and "second half" in verdict.split(" (")[0]
