@@ -208,7 +208,9 @@ class LammpsBed:
             self.wait_time += time.perf_counter() - waited
             if not go:  # the loop failed in its part of the step
                 self._abort()
-        except Exception as error:  # noqa: BLE001 - every failure goes to the loop's side
+        except BaseException as error:  # noqa: BLE001 - every failure goes to the loop's
+            # side, Ctrl-C too: an exception cannot leave a ctypes callback (it would be
+            # printed and dropped, and LAMMPS would run on)
             self.failed(error)
             self._abort(reported=True)
         self.callback_time += time.perf_counter() - started

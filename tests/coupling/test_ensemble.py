@@ -5,8 +5,10 @@ import dataclasses
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -349,3 +351,34 @@ def test_lammps_is_refused_where_liggghts_runs(tmp_path):
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=120, cwd=ROOT)
     assert "LAMMPS cannot run in this process: OpenMPI or LIGGGHTS" in done.stdout, done.stderr
+
+
+INTERRUPTED = """
+from coupling.lees_edwards import LeesEdwardsCoupledBed
+from liggghts.case import ShearedBedCase
+case = ShearedBedCase(length_ratio=4, width_ratio=4, shear_rate_dimensionless=1e-4)
+with LeesEdwardsCoupledBed(case, {folder!r}, same_process=True) as bed:
+    print("started", flush=True)
+    try:
+        bed.advance(2_000_000)
+    except KeyboardInterrupt:
+        print("interrupted at", bed.step_count, flush=True)
+        raise
+"""
+
+
+@needs_lammps
+def test_ctrl_c_stops_lammps_in_this_process(tmp_path):
+    """Ctrl-C during a run of LAMMPS in the loop's process stops it at the end of the step:
+    an exception cannot leave LAMMPS' ctypes callback (it was printed and dropped there, and
+    the run went on), so the callback stops the run and the side raises it afterwards."""
+    process = subprocess.Popen([sys.executable, "-c", INTERRUPTED.format(folder=str(tmp_path))],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               cwd=ROOT)
+    assert process.stdout.readline().strip() == "started"
+    time.sleep(2.0)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == -signal.SIGINT or "KeyboardInterrupt" in err, err[-2000:]
+    steps = int(out.split("interrupted at")[1])
+    assert 0 < steps < 2_000_000
