@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import resource
 import time
 from pathlib import Path
@@ -81,6 +82,20 @@ def _children_cpu() -> float:
     """CPU seconds of this process's finished and waited-for children (e.g. LAMMPS)."""
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
+
+
+def _live_child_cpu(bed) -> float:
+    """CPU seconds so far of the bed's running child (the LAMMPS child of the Lees-Edwards
+    bed; 0 without one): counted at a checkpoint, since a point interrupted later never
+    waits for that child, and RUSAGE_CHILDREN would miss its CPU."""
+    pid = getattr(bed, "child_pid", None)
+    if not pid:
+        return 0.0
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 #: DEM steps between two checkpoints of a point (the first chunk end past each multiple):
@@ -236,7 +251,8 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
             if index in saves:
                 now = {"wall": spent["wall"] + time.perf_counter() - started,
                        "parent": spent["parent"] + time.process_time() - cpu_started,
-                       "children": spent["children"] + _children_cpu() - children_started}
+                       "children": spent["children"] + _children_cpu() - children_started
+                       + _live_child_cpu(bed)}
                 checkpoint.save(path, fingerprint=fingerprint, **bed.checkpoint_parts(),
                                 sampling={"records": [item.state() for item in records],
                                           "ledgers": ledgers, "done": index + 1,

@@ -57,6 +57,8 @@ def test_a_point_killed_mid_way_resumes_to_the_numbers_of_an_uninterrupted_run(
     with np.load(stored) as parts:  # the format of coupling.checkpoint
         assert parts["dem_restart"].size > 10_000 and "solver.state" in parts.files
         assert json.loads(str(parts["sampling"]))["done"] == 5
+        if bed_type is LeesEdwardsCoupledBed:  # the running LAMMPS child's CPU is counted
+            assert json.loads(str(parts["sampling"]))["spent"]["children"] > 0.1
     monkeypatch.setattr(measure, "_after_chunk", None)
     # the checkpoint alone, in a fresh run folder (as stages.paper_bed ships a point that
     # outlived a session), resumes the same
