@@ -122,7 +122,7 @@ def test_homogeneous_shear_and_small_biot_agree_with_the_lumped_lammps_bed(tmp_p
     coupled bed (1-D particles) gives the mean temperature profile and conductive flux of
     lammps_bed's lumped LAMMPS run within their statistical errors. 5 x 15 x 5 d_p (the 4 x 4
     box forms a shear band, tests/liggghts/test_lammps.py), Pe = 0.01, coupled every step
-    (each particle's thermal time is ~4 DEM steps here: n = 20 lowers q_cond by 30 %)."""
+    (each particle's thermal time is ~4 DEM steps here)."""
     case = ShearedBedCase(length_ratio=5, width_ratio=5, peclet=0.01, biot=1e-4)
     coupled = measure_lees_edwards(case, tmp_path / "coupled", settle_strain=2.0,
                                    average_strain=8.0)
