@@ -48,7 +48,9 @@ def save(path: str | Path, *, fingerprint: str, dem_restart: bytes, solver: dict
 
     def write(temporary: str) -> None:
         with open(temporary, "wb") as stream:
-            np.savez(stream, **flat)
+            # compressed: an ensemble's sampling record (every state's samples, JSON) is most
+            # of it (K = 21 at 1,100 spheres: 16 of 19 MB, 4.3 MB compressed, 0.6 s)
+            np.savez_compressed(stream, **flat)
 
     return write_atomic(path, write)
 

@@ -299,25 +299,32 @@ def area_law(rows, directory: Path) -> tuple[list[str], dict]:
                         yerr=[r["conductive_error"] for r in chosen],
                         fmt="o-" if law == "sqrt_area" else "s--",
                         label=f"{'Eq. 10' if law == 'sqrt_area' else 'G ~ A_co'}, Bi {biot:g}")
-            slow = []
+            slow = {}
             for low, high in zip(chosen, chosen[1:]):
                 slope, error = decade_slope(low, high)
                 decade = f"{low['gamma_dot']:g} -> {high['gamma_dot']:g}"
                 near = abs(slope - 2.0) <= 2.0 * error
                 if high["gamma_dot"] <= 1e-2:
-                    slow.append(near)
+                    slow[high["gamma_dot"]] = near
                 data[f"{law}/{biot:g}/{decade}"] = {"slope": slope, "standard_error": error}
                 lines.append(f"| {'Eq. 10' if law == 'sqrt_area' else 'G ~ A_co'} | {biot:g} | "
                              f"{decade} | {slope:.2f} ± {error:.2f} | "
                              f"{'yes' if near else 'no'} |")
-            verdicts[f"{law}/{biot:g}"] = bool(slow) and all(slow)
+            # judged once both slow decades (-> 1e-3 and -> 1e-2) are measured
+            if len(slow) == 2:
+                verdicts[f"{law}/{biot:g}"] = all(slow.values())
     ax.set(xscale="log", yscale="log", xlabel="gamma_dot", ylabel="q_cond / q_s",
            title="Fig. 9a, phi 0.58, Pe 0.01: two contact laws")
     _legend(ax)
     path = save_figure_atomic(fig, directory / "fig9a_area_law.png")
     plt.close(fig)
-    if not verdicts:
+    if not data:
         return lines[:1] + ["", "Not run yet (coupling/grids/fig9a_area_law.toml).", ""], {}
+    if not verdicts:
+        return lines + ["", "Not judged yet: the decade 1e-4 -> 1e-3 is not measured "
+                        "(its trajectory is in progress).", "",
+                        f"![Fig. 9a under two contact laws]({path.name})", ""], \
+            {"slopes": data, "slope_two": {}}
     gives = [key for key, ok in verdicts.items() if ok]
     lines += ["", "Slope two in both slow decades: " + (", ".join(gives) if gives else "neither "
               "law at any Bi") + ". The default stays Eq. 10 as printed.", "",
