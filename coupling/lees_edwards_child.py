@@ -117,6 +117,11 @@ class LammpsBed:
         """An error during a run's callback (the run stops at the end of this step)."""
         raise NotImplementedError
 
+    #: set by a Ctrl-C handler during :meth:`run` (coupling.dem.lammps.LammpsHereSide): an
+    #: exception raised inside LAMMPS' ctypes callback is printed and dropped, even one that
+    #: lands on its first line, so Ctrl-C is a flag the callback reads
+    interrupted = False
+
     def _open(self, restart: str | None) -> None:
         """LAMMPS from the buffer's atoms or from a restart file, with the exchange's fix and
         the contact computes: the start, a resume and a ``reload`` run this same set-up, so a
@@ -190,6 +195,9 @@ class LammpsBed:
         step): heights and the contact list into the buffer, exchange with the parent."""
         if step <= self.last_coupled or self.aborted:
             return
+        if self.interrupted:  # Ctrl-C noted by run()'s handler: stop at the end of this step
+            self._abort()
+            return
         started = time.perf_counter()
         try:
             self.last_coupled = step
@@ -225,7 +233,7 @@ class LammpsBed:
         said stop) or "failed" (an error went to :meth:`failed`)."""
         if every != self.interval:
             self._fix(every)
-        self.motion, self.aborted = motion, False
+        self.motion, self.aborted, self.interrupted = motion, False, False
         self.callback_time = self.wait_time = 0.0
         self.last_coupled = self.step
         try:

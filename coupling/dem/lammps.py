@@ -25,7 +25,9 @@ import json
 import os
 import select
 import shutil
+import signal
 import subprocess
+import threading
 import time
 import weakref
 from pathlib import Path
@@ -367,7 +369,22 @@ class LammpsHereSide(LammpsSide):
         self._exchange, self._motion, self._failure = exchange, motion, None
         started = time.perf_counter()
         engine = self._engine
-        outcome = engine.run(steps, every, motion)
+        # Ctrl-C during the run: a flag for the callback (an exception raised in LAMMPS'
+        # ctypes callback is dropped), raised here once LAMMPS has stopped
+        handler = None
+        if threading.current_thread() is threading.main_thread() \
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            def note(signum, frame):
+                engine.interrupted = True
+            handler = signal.signal(signal.SIGINT, note)
+        try:
+            outcome = engine.run(steps, every, motion)
+        finally:
+            if handler is not None:
+                signal.signal(signal.SIGINT, handler)
+        if engine.interrupted:
+            self.steps = engine.step - self._start_step
+            raise KeyboardInterrupt
         self.steps = engine.step - self._start_step
         self.child_timings["callback"] += engine.callback_time
         self.child_timings["wait"] += engine.wait_time

@@ -355,9 +355,10 @@ def test_lammps_is_refused_where_liggghts_runs(tmp_path):
 
 INTERRUPTED = """
 import signal
-# Python's own Ctrl-C handler, as in a terminal (a parent that ignores SIGINT, as the suite's
-# process may, passes that on to its children)
+# Ctrl-C as in a terminal: Python's own handler, and SIGINT not blocked (a parent that ignores
+# or blocks it, as the suite's process may after OpenMPI, passes that on to its children)
 signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {{signal.SIGINT}})
 from coupling.lees_edwards import LeesEdwardsCoupledBed
 from liggghts.case import ShearedBedCase
 case = ShearedBedCase(length_ratio=4, width_ratio=4, shear_rate_dimensionless=1e-4)
