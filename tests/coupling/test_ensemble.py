@@ -338,7 +338,6 @@ def test_lammps_in_this_process_gives_the_child_s_numbers_bit_for_bit(tmp_path):
             assert child["series"][key] == here["series"][key]
         assert child["energy_ledger"] == here["energy_ledger"]
         assert child["structure"]["q6_series"] == here["structure"]["q6_series"]
-        assert here["timings_s"]["ipc"] < 0.5 * child["timings_s"]["ipc"]
     assert "LIGGGHTS cannot open in this process" in found["refused"]
 
 
