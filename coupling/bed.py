@@ -65,6 +65,27 @@ RUN_CHUNK = 20_000
 CALLBACK_FIX = "coupling_exchange"
 
 
+def checked_steps(steps, interval: int) -> int:
+    """``steps`` after checking it is a non-negative multiple of the coupling interval
+    ``interval`` (ValueError naming both otherwise): what every bed's ``advance`` takes."""
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
+            or steps % interval:
+        raise ValueError(f"steps = {plain(steps)} must be a non-negative multiple of "
+                         f"coupling_interval = {interval}")
+    return int(steps)
+
+
+def run_chunks(steps: int, interval: int):
+    """The DEM runs ``steps`` is done in: at most RUN_CHUNK steps each, every one a multiple
+    of the coupling interval."""
+    chunk = max(RUN_CHUNK - RUN_CHUNK % interval, interval)
+    done = 0
+    while done < steps:
+        block = min(steps - done, chunk)
+        yield block
+        done += block
+
+
 @dataclasses.dataclass(frozen=True)
 class CouplingOptions:
     """How the coupling runs (validated on construction; ValueError names the field).
@@ -224,8 +245,8 @@ class _Views:
 
 
 class ParticleSteps:
-    """Steps 3-5 of Fig. 1 and the energy ledger, the same for every coupled bed (rough walls
-    here, Lees-Edwards in coupling.lees_edwards): they see only the parscale rows. Needs
+    """Steps 3-5 of Fig. 1 and the energy ledger of the rough-wall bed (the Lees-Edwards bed
+    has them in coupling.loop and coupling.states): they see only the parscale rows. Needs
     ``fluid``, ``solver``, ``interval``, ``case``, ``hold_heat``, ``contact_heat_total``, the
     row arrays ``_alpha_rows``, ``_contact_rows``, ``_held_rows`` {"top", "bottom"},
     ``_unit_state``, ``_unit_content``, ``_heat_per_content``, ``_stored_start``,
@@ -237,15 +258,6 @@ class ParticleSteps:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-    def _check_steps(self, steps) -> int:
-        """The coupling interval n, after checking that ``steps`` is a multiple of it."""
-        n = self.options.coupling_interval
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
-                or steps % n:
-            raise ValueError(f"steps = {plain(steps)} must be a non-negative multiple of "
-                             f"coupling_interval = {n}")
-        return n
 
     def _configure(self, case, fluid, options) -> None:
         """Validate and keep the case, the fluid model and the options (ValueError names
@@ -536,22 +548,19 @@ class CoupledBed(ParticleSteps):
     # ================================================================== the coupling loop
     def advance(self, steps: int) -> None:
         """``steps`` DEM steps (a multiple of the coupling interval n), coupling every n."""
-        n = self._check_steps(steps)
+        n = self.options.coupling_interval
+        steps = checked_steps(steps, n)
         if self._callback is None:
-            for _ in range(int(steps) // n):
+            for _ in range(steps // n):
                 self.couple()
             return
         # callback driver: LIGGGHTS runs, and calls _on_dem_callback (steps 2-6) every n
-        chunk = max(RUN_CHUNK - RUN_CHUNK % n, n)
-        done = 0
-        while done < steps:
-            block = min(int(steps) - done, chunk)
+        for block in run_chunks(steps, n):
             started, coupling_before = time.perf_counter(), self.timings["coupling"]
             self.dem_step(block)
             self._callback.raise_pending()
             self.timings["dem"] += time.perf_counter() - started \
                 - (self.timings["coupling"] - coupling_before)
-            done += block
 
     def couple(self) -> None:
         """One coupling step: the sequence of the paper's Fig. 1."""

@@ -26,11 +26,10 @@ import time
 
 import numpy as np
 
-from coupling.bed import RUN_CHUNK, CoupledSnapshot, CouplingOptions
+from coupling.bed import CoupledSnapshot, CouplingOptions, checked_steps, run_chunks
 from coupling.dem.side import DemSide, Reading
 from coupling.states import ThermalStates
 from liggghts.case import ShearedBedCase
-from pyutils.validation import plain
 
 #: the fluid model fields that need the particles' motion from the DEM every coupling step
 MOTION_FIELDS = {"positions", "velocities", "radii"}
@@ -115,22 +114,15 @@ class CouplingLoop:
     def advance(self, steps: int) -> None:
         """``steps`` DEM steps (a multiple of the coupling interval n), coupling every n."""
         n = self.options.coupling_interval
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0 \
-                or steps % n:
-            raise ValueError(f"steps = {plain(steps)} must be a non-negative multiple of "
-                             f"coupling_interval = {n}")
+        steps = checked_steps(steps, n)
         if self.states is None:
             raise RuntimeError("the bed is not started (call start() or use it in a with "
                                "block)")
-        chunk = max(RUN_CHUNK - RUN_CHUNK % n, n)
-        done = 0
-        while done < steps:
-            block = min(int(steps) - done, chunk)
+        for block in run_chunks(steps, n):
             try:
                 self.side.run(block, n, self.exchange, self._motion)
             finally:
                 self.step_count = self._steps_before + self.side.steps
-            done += block
 
     def couple(self) -> None:
         """One coupling step: n DEM steps, then steps 3-7 of Fig. 1."""
