@@ -638,17 +638,12 @@ class CoupledDeck:
             new_rows = np.flatnonzero(fresh)
             kept_state = solver.state[:, new_rows].copy() if new_rows.size else None
             stepping = _time.perf_counter()
-            threshold = parscale_kernels.PARALLEL_BYTES
-            if SINGLE_THREADED:
-                parscale_kernels.PARALLEL_BYTES = 1 << 62
             exchanged = getattr(self.fluid, "exchanged", None) if self.boundary is None \
                 else None
             before = solver.fluid_heat.copy() if exchanged is not None else None
-            try:
+            with parscale_kernels.single_threaded(SINGLE_THREADED):
                 solver.step(interval, heat_transfer_coefficient=alpha,
                             fluid_temperature=fluid_temperature, heat_rate=heat_rate)
-            finally:
-                parscale_kernels.PARALLEL_BYTES = threshold
             if exchanged is not None:  # two-way: the fluid receives what the particles gave
                 exchanged(self._view, before - solver.fluid_heat, interval)
             self.solver_time += _time.perf_counter() - stepping

@@ -38,7 +38,7 @@ from liggghts.deck import initial_temperature
 from parscale import ParticleHeatSolver, Particles
 from parscale import kernels as parscale_kernels
 
-#: parscale's step single-threaded (its threshold raised for the call): a sweep runs one
+#: parscale's step single-threaded (parscale.kernels.single_threaded): a sweep runs one
 #: trajectory per core, and numba's threads of two such processes on two cores spun for CPU
 #: (two K = 21 ensembles: 21 min of CPU each without reaching 1e6 DEM steps, against ~0.6 ms
 #: a step single-threaded; coupling.deck measured the same inside LIGGGHTS' callback)
@@ -184,14 +184,9 @@ class ThermalStates:
         self.contact_heat_total += self._contact_totals * interval
         alpha, fluid_temperature = self._fluid(interval, motion or {})
         before = (self.solver.fluid_heat.copy() if any(self._exchanged) else None)
-        threshold = parscale_kernels.PARALLEL_BYTES
-        if SINGLE_THREADED:
-            parscale_kernels.PARALLEL_BYTES = 1 << 62
-        try:
+        with parscale_kernels.single_threaded(SINGLE_THREADED):
             self.solver.step(interval, heat_transfer_coefficient=alpha,
                              fluid_temperature=fluid_temperature, heat_rate=self.contact_rows)
-        finally:
-            parscale_kernels.PARALLEL_BYTES = threshold
         if before is not None:  # two-way: each fluid receives what its state gave
             given = before - self.solver.fluid_heat
             for k, exchanged in enumerate(self._exchanged):

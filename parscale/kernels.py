@@ -44,6 +44,7 @@ parallel the other chunks' blocks are advanced (not only those before it).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 
 import numpy as np
@@ -89,6 +90,21 @@ BLOCK = int(os.environ.get("PARSCALE_BLOCK", "512"))
 #: from about 5000 particles (0.4 MB), and at 1e4 backward Euler takes 7 instead of 10 ns per
 #: particle-step. The coupled bed (3600 x 10, 0.29 MB) stays serial.
 PARALLEL_BYTES = int(float(os.environ.get("PARSCALE_PARALLEL_BYTES", "4e5")))
+
+
+@contextlib.contextmanager
+def single_threaded(enabled: bool = True):
+    """Steps taken inside run on one thread (:data:`PARALLEL_BYTES` raised for the block,
+    put back after): for a caller whose process shares the cores with others, where numba's
+    second thread spins for a core it does not get (coupling.deck, coupling.states)."""
+    global PARALLEL_BYTES
+    kept = PARALLEL_BYTES
+    if enabled:
+        PARALLEL_BYTES = 1 << 62
+    try:
+        yield
+    finally:
+        PARALLEL_BYTES = kept
 #: scratch chunks: the most threads :func:`parallel_step` splits the blocks among
 #: (numba's thread count, capped by the cores this process may run on: a job pinned to one core
 #: of a shared node by its scheduler steps single-threaded)
