@@ -35,7 +35,8 @@ import numpy as np
 from coupling.bed import CouplingOptions
 from coupling.dem.lammps import LammpsChildError, LammpsHereSide, LammpsSide
 from coupling.fluid_exchange import FluidExchange
-from coupling.loop import CouplingLoop, case_list
+from coupling.loop import CouplingLoop
+from coupling.states import case_list
 from coupling.measure import measure_ensemble
 from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import _box

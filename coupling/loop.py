@@ -28,21 +28,10 @@ import numpy as np
 
 from coupling.bed import CoupledSnapshot, CouplingOptions, checked_steps, run_chunks
 from coupling.dem.side import DemSide, Reading
-from coupling.states import ThermalStates
-from liggghts.case import ShearedBedCase
+from coupling.states import ThermalStates, case_list, fluid_models
 
 #: the fluid model fields that need the particles' motion from the DEM every coupling step
 MOTION_FIELDS = {"positions", "velocities", "radii"}
-
-
-def case_list(case) -> list[ShearedBedCase]:
-    """``case`` (one :class:`~liggghts.case.ShearedBedCase` or a list of them, one per
-    thermal state) as a list; ValueError naming the argument otherwise."""
-    cases = list(case) if isinstance(case, (list, tuple)) else [case]
-    if not cases or not all(isinstance(item, ShearedBedCase) for item in cases):
-        raise ValueError(f"case must be a liggghts.case.ShearedBedCase (or a non-empty list "
-                         f"of them, one per thermal state), got {type(case)}")
-    return cases
 
 
 class CouplingLoop:
@@ -60,15 +49,7 @@ class CouplingLoop:
         self.options = options if options is not None else CouplingOptions()
         if not isinstance(self.options, CouplingOptions):
             raise ValueError("options must be a coupling.bed.CouplingOptions")
-        fluids = fluid if isinstance(fluid, (list, tuple)) else [fluid] * len(self.cases)
-        if len(fluids) != len(self.cases):
-            raise ValueError(f"fluid: {len(fluids)} models for {len(self.cases)} thermal "
-                             f"states (give one per state, or None)")
-        for model in fluids:
-            if model is not None and not callable(getattr(model, "heat_transfer", None)):
-                raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
-                                 "(see coupling.fluid_exchange.FluidExchange)")
-        self._fluids = list(fluids)
+        self._fluids = fluid_models(self.cases, fluid)  # checked before anything starts
         self.side = side
         self._resume = resume
         self.states: ThermalStates | None = None

@@ -45,35 +45,46 @@ from parscale import kernels as parscale_kernels
 SINGLE_THREADED = True
 
 
-class ThermalStates:
-    """The thermal states ``cases`` (a list of :class:`~liggghts.case.ShearedBedCase` of one
-    mechanics) of ``count`` particles of ``radius`` [m] (one value or one per particle), each
-    starting from its case's profile at ``heights`` [m] (liggghts.deck.initial_temperature).
-    ``fluids``: None (each case's constant alpha and T_f), one model per state, or one model
-    for a single state. ``options``: a :class:`coupling.bed.CouplingOptions` (nodes, scheme,
-    integrator)."""
+def case_list(case) -> list[ShearedBedCase]:
+    """``case`` (one :class:`~liggghts.case.ShearedBedCase` or a list of them, one per
+    thermal state) as a list; ValueError naming the argument otherwise."""
+    cases = list(case) if isinstance(case, (list, tuple)) else [case]
+    if not cases or not all(isinstance(item, ShearedBedCase) for item in cases):
+        raise ValueError(f"case must be a liggghts.case.ShearedBedCase (or a non-empty list "
+                         f"of them, one per thermal state), got {type(case)}")
+    return cases
 
-    def __init__(self, cases, count: int, radius, heights, *, options, fluids=None):
-        cases = list(cases)
-        if not cases or not all(isinstance(case, ShearedBedCase) for case in cases):
-            raise ValueError("case must be a liggghts.case.ShearedBedCase (or a non-empty "
-                             "list of them, one per thermal state)")
-        self.cases = cases
+
+def fluid_models(cases, fluid) -> list:
+    """One fluid model per state of ``cases``: ``fluid`` None (each case's constant alpha and
+    T_f, :meth:`~coupling.fluid_exchange.ConstantExchange.from_case`), one model for every
+    state, or a list of one per state (None there too); ValueError naming the argument."""
+    models = list(fluid) if isinstance(fluid, (list, tuple)) else [fluid] * len(cases)
+    if len(models) != len(cases):
+        raise ValueError(f"fluid: {len(models)} models for {len(cases)} thermal states "
+                         f"(give one per state, or None)")
+    models = [model if model is not None else ConstantExchange.from_case(case)
+              for model, case in zip(models, cases)]
+    for model in models:
+        if not callable(getattr(model, "heat_transfer", None)):
+            raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
+                             "(see coupling.fluid_exchange.FluidExchange)")
+    return models
+
+
+class ThermalStates:
+    """The thermal states ``cases`` (:func:`case_list`: cases of one mechanics) of ``count``
+    particles of ``radius`` [m] (one value or one per particle), each starting from its
+    case's profile at ``heights`` [m] (liggghts.deck.initial_temperature), with ``fluids``
+    (:func:`fluid_models`: one model per state). ``options``: a
+    :class:`coupling.bed.CouplingOptions` (nodes, scheme, integrator)."""
+
+    def __init__(self, cases, count: int, radius, heights, *, options, fluids):
+        self.cases = list(cases)
+        cases = self.cases
         self.states = len(cases)
         self.count = int(count)
-        if fluids is None:
-            fluids = [None] * self.states
-        elif not isinstance(fluids, (list, tuple)):
-            fluids = [fluids]
-        if len(fluids) != self.states:
-            raise ValueError(f"fluid: {len(fluids)} models for {self.states} thermal states "
-                             f"(give one per state, or None)")
-        self.fluids = [fluid if fluid is not None else ConstantExchange.from_case(case)
-                       for fluid, case in zip(fluids, cases)]
-        for fluid in self.fluids:
-            if not callable(getattr(fluid, "heat_transfer", None)):
-                raise ValueError("fluid must provide heat_transfer(particles) -> (alpha, T_f) "
-                                 "(see coupling.fluid_exchange.FluidExchange)")
+        self.fluids = list(fluids)
         self.fields = set().union(*(set(getattr(fluid, "fields", ParticleView.FIELDS))
                                     for fluid in self.fluids))
         self._constant = all(type(fluid) is ConstantExchange for fluid in self.fluids)
