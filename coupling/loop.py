@@ -124,10 +124,9 @@ class CouplingLoop:
         states), ``contacts`` (finding the contact list, step 3), ``ipc`` (what else the
         side spends to hand over its readings: messages, copies, waking up)."""
         side = self.side.timings
-        contacts = side.get("contacts", 0.0)
-        return {"dem": side["dem"], "coupling": self._coupling_time, "contacts": contacts,
-                "ipc": max(side.get("exchange", 0.0) - self._coupling_time - contacts, 0.0)
-                + side.get("ipc", 0.0)}
+        return {"dem": side["dem"], "coupling": self._coupling_time,
+                "contacts": side["contacts"],
+                "ipc": max(side["exchange"] - self._coupling_time - side["contacts"], 0.0)}
 
     # ================================================================== what the states show
     @property

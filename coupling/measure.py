@@ -242,7 +242,7 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
             steps, sample = plan[index]
             bed.advance(steps)
             if sample:
-                snaps = bed.snapshots() if hasattr(bed, "snapshots") else [bed.snapshot()]
+                snaps = _snapshots(bed)
                 _record(cases, snaps, records, ledgers, edges, velocity_edges, period)
                 last = snaps
                 taken = len(records[0])
@@ -264,7 +264,7 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
             if _after_chunk is not None:
                 _after_chunk(index + 1)
         if last is None:
-            last = bed.snapshots() if hasattr(bed, "snapshots") else [bed.snapshot()]
+            last = _snapshots(bed)
         final_ledgers = [bed.energy_ledger(k) if states > 1 else bed.energy_ledger()
                          for k in range(states)]
         timings = dict(bed.timings)
@@ -296,6 +296,11 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
             result["last_snapshot"] = last[k]
         results.append(result)
     return results
+
+
+def _snapshots(bed) -> list:
+    """One snapshot per thermal state (a bed of one state: its snapshot)."""
+    return bed.snapshots() if hasattr(bed, "snapshots") else [bed.snapshot()]
 
 
 def _reduce(case, record, ledger_series, edges, velocity_edges) -> dict:

@@ -234,8 +234,7 @@ def run_point(point: Point, directory: str | Path, *, same_process: bool = False
                      average_strain=point.average_strain,
                      samples_per_strain=point.samples_per_strain, options=point.options,
                      checkpoint_steps=CHECKPOINT_STEPS, **extra)
-    result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
-    return result
+    return _total_cpu(result)
 
 
 def run_group(points: list[Point], directory: str | Path, *,
@@ -255,9 +254,13 @@ def run_group(points: list[Point], directory: str | Path, *,
         average_strain=first.average_strain, samples_per_strain=first.samples_per_strain,
         options=first.options, checkpoint_steps=CHECKPOINT_STEPS, same_process=same_process,
         progress=say)
-    for result in results:
-        result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
-    return results
+    return [_total_cpu(result) for result in results]
+
+
+def _total_cpu(result: dict) -> dict:
+    """``result`` with ``cpu_s`` one number: this process's and its children's seconds."""
+    result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
+    return result
 
 
 def groups_of(points: list[Point]) -> list[list[Point]]:

@@ -29,7 +29,7 @@ class MockSide:
                                          2 * radius),
                          "bed_limits": (bottom, float(self.heights[-1] + radius)),
                          "region_b_bounds": None}
-        self.timings = {"dem": 0.0, "ipc": 0.0}
+        self.timings = {"dem": 0.0, "exchange": 0.0, "contacts": 0.0}
         self.steps = 0
         self.started = False
 

@@ -53,7 +53,8 @@ class DemSide(Protocol):
     Attributes: ``count`` (particles), ``radius`` (per row [m]), ``heights`` (y at the start
     or the restart [m]), ``geometry`` (box_lengths, bed_limits, region_b_bounds, for fluid
     models), ``periodic_in_y`` (y displacements unwrap with the box height), ``timings``
-    (wall seconds: ``dem``, ``ipc``), ``steps`` (DEM steps since :meth:`start`)."""
+    (wall seconds: ``dem``; ``exchange``, the hand-overs with the loop's step; ``contacts``,
+    finding the contacts), ``steps`` (DEM steps since :meth:`start`)."""
 
     count: int
     steps: int
