@@ -8,13 +8,12 @@ radial nodes, backward Euler, coupled every DEM step. One LIGGGHTS instance alte
              step, contact conduction included);
   coupled  : ``CoupledBed.advance(N)`` with the default callback driver: one ``run N`` in which
              LIGGGHTS calls the Fig. 1 exchange + parscale at every step (liggghts.callback);
-  run 1    : the older driver for comparison: per step ``run 1`` from Python, then the exchange,
 
-so that all see the same machine load; the per-step time of each block is recorded.
+so that both see the same machine load; the per-step time of each block is recorded.
 overhead = (coupled - DEM only) / DEM only, printed as the ratio of the medians and as the
 median over rounds of each adjacent (DEM only, coupled) pair, which is less sensitive to other
-jobs on the machine. A breakdown (named steps timed one by one after a ``run 1``, same load)
-shows where the coupled time goes.
+jobs on the machine. A breakdown (the loop's own timings of the coupled blocks: LIGGGHTS'
+steps, the side's read and write, the thermal step) shows where the coupled time goes.
 
 Usage: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/coupling_overhead.py
 [--lateral 14] [--steps 200] [--rounds 5] [--json out.json]``; one rank.
@@ -32,7 +31,9 @@ import numpy as np
 from coupling.bed import CoupledBed, CouplingOptions
 from liggghts.case import ShearedBedCase
 
-PHASES = ("run 1", "receive", "fluid", "parscale", "hold", "send")
+#: the coupled step by the loop's timings: LIGGGHTS' steps, the side's read and write, the
+#: thermal state's step (fluid, parscale, A and C held)
+PHASES = ("dem", "read and write", "thermal step")
 
 
 def _block(function, steps: int, cpu: list) -> float:
@@ -47,8 +48,8 @@ def _block(function, steps: int, cpu: list) -> float:
 def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 10) -> dict:
     case = ShearedBedCase(length_ratio=lateral, width_ratio=lateral, peclet=1.0, biot=2.0,
                           initial_profile="fin")
-    modes = {"dem": [], "coupled": [], "run1": []}
-    cpu = {"dem": [], "coupled": [], "run1": []}
+    modes = {"dem": [], "coupled": []}
+    cpu = {"dem": [], "coupled": []}
     phases = {name: [] for name in PHASES}
     with tempfile.TemporaryDirectory(prefix="coupling-overhead-") as folder:
         with CoupledBed(case, folder, options=CouplingOptions(nodes=nodes)) as bed:
@@ -57,42 +58,18 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
             def dem_only():
                 bed.engine.run(steps)
 
-            def run_one_driver():  # Python drives run 1, then the exchange (driver="run")
-                for _ in range(steps):
-                    bed.engine.run(1)
-                    bed.step_count += 1
-                    bed.exchange()
-
             for _ in range(rounds):
                 bed.coupling_enabled = False
                 modes["dem"].append(_block(dem_only, steps, cpu["dem"]))
-                bed.send_to_dem()  # Temp back to the surface temperatures after the DEM block
+                bed.side.write(bed.solver.state[-1])  # Temp back to the surfaces
                 bed.coupling_enabled = True
+                before = dict(bed.timings)
                 modes["coupled"].append(_block(lambda: bed.advance(steps), steps, cpu["coupled"]))
-                bed.coupling_enabled = False
-                modes["run1"].append(_block(run_one_driver, steps, cpu["run1"]))
-                # breakdown: the named steps of the exchange, timed one by one
-                totals = np.zeros(len(PHASES))
-                repeats = max(steps // 4, 10)
-                for _ in range(repeats):
-                    marks = [time.perf_counter()]
-                    bed.engine.run(1)
-                    marks.append(time.perf_counter())
-                    bed.receive_from_dem()
-                    marks.append(time.perf_counter())
-                    alpha, fluid_temperature = bed.fluid_exchange()
-                    marks.append(time.perf_counter())
-                    bed.particle_step(alpha, fluid_temperature)
-                    marks.append(time.perf_counter())
-                    bed.hold_regions()
-                    marks.append(time.perf_counter())
-                    bed.send_to_dem()
-                    marks.append(time.perf_counter())
-                    totals += np.diff(marks)
-                for name, value in zip(phases, totals / repeats):
-                    phases[name].append(value)
-                bed.coupling_enabled = True
-            atoms, bed_particles = bed.engine.natoms, bed._bed_ids.size
+                # where the coupled step goes: the loop's own timings of the block
+                after = bed.timings
+                for name, key in zip(PHASES, ("dem", "ipc", "coupling")):
+                    phases[name].append((after[key] - before[key]) / steps)
+            atoms, bed_particles = bed.engine.natoms, bed.side.count
             parscale_split = _parscale_split(bed)
     median = {name: statistics.median(values) for name, values in modes.items()}
     cpu_median = {name: statistics.median(values) for name, values in cpu.items()}
@@ -100,16 +77,12 @@ def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 1
     return {"atoms": atoms, "bed_particles": bed_particles, "nodes": nodes,
             "steps_per_block": steps, "rounds": rounds, "driver": "callback",
             "dem_only_us": [1e6 * t for t in dem], "coupled_us": [1e6 * t for t in coupled],
-            "run1_driver_us": [1e6 * t for t in modes["run1"]],
             "dem_only_median_us": 1e6 * median["dem"],
             "coupled_median_us": 1e6 * median["coupled"],
-            "run1_driver_median_us": 1e6 * median["run1"],
             "overhead_percent": 100.0 * (median["coupled"] - median["dem"]) / median["dem"],
             "overhead_percent_per_round": [100.0 * (c - d) / d for c, d in zip(coupled, dem)],
             "overhead_percent_paired_median": statistics.median(
                 100.0 * (c - d) / d for c, d in zip(coupled, dem)),
-            "run1_driver_overhead_percent": 100.0 * (median["run1"] - median["dem"])
-            / median["dem"],
             "cpu_median_us": {name: 1e6 * value for name, value in cpu_median.items()},
             "cpu_overhead_percent": 100.0 * (cpu_median["coupled"] - cpu_median["dem"])
             / cpu_median["dem"],
@@ -124,8 +97,9 @@ def _parscale_split(bed, repeats: int = 200) -> dict:
     """parscale.step vs its integrator alone (no input checks, guard or heat bookkeeping), on
     the bed's own arrays, repeated back to back (warm caches): where parscale's time goes."""
     solver = bed.solver
-    alpha, fluid_temperature = bed.fluid_exchange()
-    heat = bed._contact_rows.copy()
+    alpha = bed.alpha_rows.copy()
+    fluid_temperature = bed.case.fluid_temperature
+    heat = bed.states.contact_rows.copy()
     started = time.perf_counter()
     for _ in range(repeats):
         solver.step(bed.interval, heat_transfer_coefficient=alpha,
@@ -159,8 +133,6 @@ def main(argv=None) -> dict:
           + ", ".join(f"{t:.0f}" for t in result["dem_only_us"]) + ")")
     print(f"coupled    : {result['coupled_median_us']:8.0f} us/step (median; blocks "
           + ", ".join(f"{t:.0f}" for t in result["coupled_us"]) + ")")
-    print(f"run 1 drv  : {result['run1_driver_median_us']:8.0f} us/step (median; Python drives "
-          f"run 1 per step: {result['run1_driver_overhead_percent']:.1f} % overhead)")
     print(f"overhead   : {result['overhead_percent']:8.1f} % of the DEM step (ratio of the "
           f"medians); {result['overhead_percent_paired_median']:.1f} % (median of the paired "
           f"rounds: " + ", ".join(f"{p:.1f}" for p in result["overhead_percent_per_round"])

@@ -39,6 +39,7 @@ from pathlib import Path
 from pyutils.cli import EXIT_FAILED as EXIT_RUN
 from pyutils.cli import EXIT_REFUSED as EXIT_INPUT
 from parscale.integrators import one_step_integrators
+from coupling.options import DEFAULT_INTEGRATOR
 from pyutils.cli import main_wrapper
 
 
@@ -56,8 +57,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--var", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                      help="set a LIGGGHTS index variable before the script (repeatable)")
     run.add_argument("--integrator", choices=one_step_integrators(), default=None,
-                     help="one of parscale's one-step integrators (default: "
-                          "coupling.deck.ParticleSettings', crank_nicolson)")
+                     help="one of parscale's one-step integrators (default: the "
+                          "coupling's one, coupling.options.DEFAULT_INTEGRATOR = "
+                          f"{DEFAULT_INTEGRATOR})")
     run.add_argument("--scheme", default="compact4")
     run.add_argument("--no-vtk", action="store_true", help="no particles.vtu per output")
     run.add_argument("--ranks", type=_ranks, default=1, metavar="N",

@@ -53,6 +53,7 @@ import numpy as np
 
 from coupling import pascal_case as pc
 from coupling.fluid_exchange import ParticleView
+from coupling.options import DEFAULT_INTEGRATOR
 from liggghts import callback as dem_callback
 from liggghts.engine import Liggghts, LiggghtsInputError, preflight
 from parscale import ParticleHeatSolver, Particles
@@ -91,8 +92,9 @@ class ParticleSettings:
     heat_capacity  c_p [J/kg/K] > 0, or None: LIGGGHTS' thermalCapacity of the atom's type
     scheme         parscale scheme (compact4 default)
     integrator     a one-step integrator of parscale's registry
-                   (parscale.integrators.one_step_integrators): crank_nicolson (default:
-                   second order at the DEM step), backward_euler, exponential, ...
+                   (parscale.integrators.one_step_integrators): the coupling's one default
+                   (coupling.options.DEFAULT_INTEGRATOR, backward_euler), crank_nicolson,
+                   exponential, ...
     initial        {atom id: node temperatures (nodes values) [K]} for atoms to start from a
                    profile; others start uniform at LIGGGHTS' Temp
     """
@@ -102,7 +104,7 @@ class ParticleSettings:
     density: float | None = None
     heat_capacity: float | None = None
     scheme: str = "compact4"
-    integrator: str = "crank_nicolson"
+    integrator: str = DEFAULT_INTEGRATOR
     initial: dict | None = None
 
     def __post_init__(self):

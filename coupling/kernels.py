@@ -94,13 +94,12 @@ def hold(state, rows, count, held_temperature, weights, unit_state, unit_content
 
 
 @numba.njit(cache=True)
-def send(state, local_of_row, temperature, written, wall_top, wall_bottom, temperature_top,
+def send(surface, local_of_row, temperature, written, wall_top, wall_bottom, temperature_top,
          temperature_bottom):
-    """Step 6 for a rank holding every bed atom: surface temperatures (the last state row)
-    into LIGGGHTS' Temp by row, kept in ``written`` for the next step 2; walls held."""
-    surface = state.shape[0] - 1
+    """Step 7 for a rank holding every bed atom: the surface temperatures by row into
+    LIGGGHTS' Temp, kept in ``written`` for the next reading; walls held."""
     for row in range(local_of_row.size):
-        value = state[surface, row]
+        value = surface[row]
         written[row] = value
         temperature[local_of_row[row]] = value
     for k in range(wall_top.size):

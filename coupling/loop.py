@@ -13,8 +13,9 @@ trajectory (:mod:`coupling.states`):
 5. the particles step (one parscale batch for all states, contact heat of Eq. 10 on the
    shared contacts);
 6. the regions A and C are held;
-7. the surface temperatures stay with the states: the DEM side never sees them (the contact
-   heat is computed here, once per state, from the contact list);
+7. the surface temperatures are written back to a DEM side that conducts itself (LIGGGHTS'
+   rough-wall bed: :attr:`DemSide.conducts`, one state); on the others they stay with the
+   states (the contact heat is computed here, once per state, from the contact list);
 8. checkpoint (:meth:`~CouplingLoop.checkpoint_parts`, between advances);
 9. finish (:meth:`~CouplingLoop.close`).
 
@@ -22,25 +23,54 @@ Steps 3-7 are :meth:`~CouplingLoop.exchange`; nothing else in the loop knows whi
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
-from coupling.bed import CoupledSnapshot, CouplingOptions, checked_steps, run_chunks
 from coupling.dem.side import DemSide, Reading
+from coupling.fluid_exchange import ParticleView
+from coupling.options import CouplingOptions, checked_steps, run_chunks
 from coupling.states import ThermalStates, case_list, fluid_models
+from liggghts.deck import TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP
 
 #: the fluid model fields that need the particles' motion from the DEM every coupling step
 MOTION_FIELDS = {"positions", "velocities", "radii"}
+
+
+@dataclasses.dataclass
+class CoupledSnapshot:
+    """All particles at one time, rows sorted by atom id (rank 0). Atoms without a profile
+    (the rough-wall layers, types 2, 3) have surface = centre = mean = their held temperature;
+    ``profiles`` only for the coupled particles."""
+
+    step: int
+    time: float
+    ids: np.ndarray
+    types: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+    masses: np.ndarray
+    surface_temperature: np.ndarray
+    centre_temperature: np.ndarray
+    mean_temperature: np.ndarray
+    profile_ids: np.ndarray  # ids of the coupled particles, order of the profile columns
+    profiles: np.ndarray  # (nodes, coupled particles) node temperatures [K]
+    node_radius: np.ndarray  # r/R of the profile nodes
+    ledger: dict
 
 
 class CouplingLoop:
     """Fig. 1 between a :class:`~coupling.dem.side.DemSide` and K thermal states.
 
     ``cases``: the states' cases (one mechanics); ``side``: the DEM side (not started);
-    ``options``: :class:`coupling.bed.CouplingOptions` (coupling_interval n, nodes, scheme,
-    integrator); ``fluid``: None, one model, or one per state; ``resume``: the parts of a
-    :mod:`coupling.checkpoint` to go on from. A context manager (start, close)."""
+    ``options``: :class:`coupling.options.CouplingOptions` (coupling_interval n, nodes,
+    scheme, integrator); ``fluid``: None, one model, or one per state; ``resume``: the parts
+    of a :mod:`coupling.checkpoint` to go on from. A context manager (start, close).
+
+    Under MPI (a side with ``rank``) the thermal states live on rank 0; elsewhere the
+    snapshots and ledgers are None."""
 
     def __init__(self, case, side: DemSide, *, options: CouplingOptions | None = None,
                  fluid=None, resume: dict | None = None):
@@ -48,11 +78,19 @@ class CouplingLoop:
         self.case = self.cases[0]
         self.options = options if options is not None else CouplingOptions()
         if not isinstance(self.options, CouplingOptions):
-            raise ValueError("options must be a coupling.bed.CouplingOptions")
+            raise ValueError("options must be a coupling.options.CouplingOptions")
         self._fluids = fluid_models(self.cases, fluid)  # checked before anything starts
+        self._conducts = bool(getattr(side, "conducts", False))
+        if self._conducts and len(self.cases) > 1:
+            raise ValueError(f"case: {len(self.cases)} thermal states on a DEM side that "
+                             f"conducts itself ({type(side).__name__}: between one set of "
+                             f"surface temperatures); give one case")
+        self._motion = bool(set().union(*(set(getattr(model, "fields", ParticleView.FIELDS))
+                                          for model in self._fluids)) & MOTION_FIELDS)
         self.side = side
         self._resume = resume
         self.states: ThermalStates | None = None
+        self._started = False
         self.step_count = 0
         self.coupling_count = 0
         self._coupling_time = 0.0
@@ -63,27 +101,43 @@ class CouplingLoop:
         """Coupling interval n dt [s]."""
         return self.options.coupling_interval * self.case.time_step
 
+    @property
+    def rank(self) -> int:
+        return int(getattr(self.side, "rank", 0))
+
     def start(self) -> "CouplingLoop":
         resume = self._resume
         self.side.start(None if resume is None else resume["dem_restart"])
         try:
-            heights = self.side.heights if resume is None \
-                else np.array(resume["bed"]["heights"], float)
-            self.states = ThermalStates(self.cases, self.side.count, self.side.radius, heights,
-                                        options=self.options, fluids=self._fluids)
-            self.states.geometry = self.side.geometry
-            self._motion = bool(self.states.fields & MOTION_FIELDS)
-            if resume is not None:
-                bed = resume["bed"]
-                self.states.restore(resume["solver"], bed)
-                self.step_count, self.coupling_count = int(bed["step_count"]), \
-                    int(bed["coupling_count"])
+            if self.rank == 0:
+                self._start_states(resume)
+            if self._conducts:  # the DEM conducts from the states' surfaces from step one
+                self.side.write(self._surface() if self.rank == 0 else None)
             #: DEM steps before the side began counting (a resumed run's)
             self._steps_before = self.step_count - self.side.steps
+            self._started = True
         except BaseException:
             self.side.close()
             raise
         return self
+
+    def _start_states(self, resume: dict | None) -> None:
+        heights = self.side.heights if resume is None \
+            else np.array(resume["bed"]["heights"], float)
+        self.states = ThermalStates(self.cases, self.side.count, self.side.radius, heights,
+                                    options=self.options, fluids=self._fluids)
+        self.states.geometry = self.side.geometry
+        if getattr(self.side, "profile_ids", None) is not None:
+            self.states.ids = np.asarray(self.side.profile_ids)
+        if resume is not None:
+            bed = resume["bed"]
+            self.states.restore(resume["solver"], bed)
+            self.step_count, self.coupling_count = int(bed["step_count"]), \
+                int(bed["coupling_count"])
+
+    def _surface(self) -> np.ndarray:
+        """State 0's surface temperatures by row (a view of parscale's state)."""
+        return self.states.solver.state[-1, :self.states.count]
 
     def __enter__(self):
         return self.start()
@@ -96,7 +150,7 @@ class CouplingLoop:
         """``steps`` DEM steps (a multiple of the coupling interval n), coupling every n."""
         n = self.options.coupling_interval
         steps = checked_steps(steps, n)
-        if self.states is None:
+        if not self._started:
             raise RuntimeError("the bed is not started (call start() or use it in a with "
                                "block)")
         for block in run_chunks(steps, n):
@@ -113,9 +167,10 @@ class CouplingLoop:
     def exchange(self, reading: Reading) -> None:
         """Steps 3-7 of Fig. 1 for every thermal state, after the DEM advanced n steps."""
         started = time.perf_counter()
-        self.states.exchange(self.interval, reading.heights, reading.first, reading.second,
-                             reading.distance, reading.motion)
+        self.states.exchange(self.interval, reading)
         self.coupling_count += 1
+        if self._conducts:
+            self.side.write(self._surface())
         self._coupling_time += time.perf_counter() - started
 
     @property
@@ -144,30 +199,46 @@ class CouplingLoop:
         """alpha [W m-2 K-1] of every particle row of state 0 at the last coupling step."""
         return self.states.alpha_rows[self.states.block(0)]
 
-    def energy_ledger(self, state: int = 0) -> dict:
-        return self.states.energy_ledger(state)
+    def energy_ledger(self, state: int = 0) -> dict | None:
+        """Heat since start [J] of ``state`` (:meth:`coupling.states.ThermalStates.
+        energy_ledger`; None off rank 0)."""
+        return None if self.states is None else self.states.energy_ledger(state)
 
-    def snapshot(self, state: int = 0) -> CoupledSnapshot:
-        """Every particle by atom id (row + 1): the DEM side's mechanics and the temperatures
-        and radial profiles of ``state``."""
+    def snapshot(self, state: int = 0) -> CoupledSnapshot | None:
+        """Every particle by atom id: the DEM side's mechanics and the temperatures and
+        radial profiles of ``state`` (None off rank 0; call on every rank)."""
         return self.snapshots([state])[0]
 
-    def snapshots(self, states=None) -> list[CoupledSnapshot]:
-        """One :class:`~coupling.bed.CoupledSnapshot` per state (all by default), sharing
-        one reading of the mechanics (its arrays are shared, read-only)."""
+    def snapshots(self, states=None) -> list[CoupledSnapshot | None]:
+        """One :class:`CoupledSnapshot` per state (all by default), sharing one reading of
+        the mechanics (its arrays are shared, read-only); call on every rank."""
         motion = self.side.motion()
+        if self.states is None:  # off rank 0 (the side gathered to rank 0)
+            return [None] * (len(self.cases) if states is None else len(states))
         for array in (motion.positions, motion.velocities, motion.radii, motion.masses):
             array.setflags(write=False)
-        ids = np.arange(1, self.side.count + 1)
-        types = np.ones(ids.size, dtype=int)
+        ids = np.arange(1, motion.radii.size + 1)
+        types = np.full(ids.size, TYPE_BED) if motion.types is None else motion.types
+        rows = ids - 1 if motion.profile_ids is None else motion.profile_ids - 1
+        profile_ids = rows + 1
         node_radius = self.states.solver.node_radius.copy()
         snaps = []
         for state in (range(self.states.states) if states is None else states):
-            temperatures = self.states.temperatures(state)
+            temperatures, case = self.states.temperatures(state), self.cases[state]
+            fields = {}
+            for name in ("surface", "centre", "mean"):
+                if rows.size == ids.size:
+                    fields[name] = temperatures[name]
+                    continue
+                values = np.where(types == TYPE_WALL_TOP, case.temperature_top,
+                                  np.where(types == TYPE_WALL_BOTTOM,
+                                           case.temperature_bottom, 0.0))
+                values[rows] = temperatures[name]
+                fields[name] = values
             snaps.append(CoupledSnapshot(
                 self.step_count, self.step_count * self.case.time_step, ids, types,
                 motion.positions, motion.velocities, motion.radii, motion.masses,
-                temperatures["surface"], temperatures["centre"], temperatures["mean"], ids,
+                fields["surface"], fields["centre"], fields["mean"], profile_ids,
                 temperatures["profiles"], node_radius, self.energy_ledger(state)))
         return snaps
 
@@ -183,4 +254,5 @@ class CouplingLoop:
 
     # ================================================================== 9. finish
     def close(self) -> None:
+        self._started = False
         self.side.close()

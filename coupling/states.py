@@ -142,7 +142,9 @@ class ThermalStates:
         self.stored_start = self.state_sum(self.solver.stored_heat)
         self.fluid_start = self.state_sum(self.solver.fluid_heat)
         self.time = 0.0
+        #: what fluid models see: the box (the DEM side's geometry) and the rows' atom ids
         self.geometry = {}
+        self.ids = np.arange(1, self.count + 1)
 
     # ------------------------------------------------------------------ rows of a state
     def block(self, state: int) -> slice:
@@ -164,12 +166,12 @@ class ThermalStates:
         return exchange.region_of(self.heights, self._bounds[state])
 
     # ------------------------------------------------------------------ steps 4-6 of Fig. 1
-    def exchange(self, interval: float, heights: np.ndarray, first: np.ndarray,
-                 second: np.ndarray, distance: np.ndarray, motion: dict | None = None) -> None:
-        """One coupling interval [s] for every state: regions from ``heights``, contact heat
-        on the pairs (``first``, ``second``: particle rows; ``distance``: centre distances
-        [m]), alpha and T_f from each fluid model, the particle step, A and C held."""
-        self.heights = heights
+    def exchange(self, interval: float, reading) -> None:
+        """One coupling interval [s] for every state from a :class:`coupling.dem.side.
+        Reading`: regions from its heights, contact heat on its pairs (or, from a side that
+        conducts itself, its ``contact_heat``: one state), alpha and T_f from each fluid
+        model, the particle step, A and C held."""
+        heights = self.heights = reading.heights
         for k in range(self.states):  # the regions A and C (one pass when all share them)
             if k and self._shared_bounds:
                 self._held[k] = self._held[0]
@@ -178,6 +180,30 @@ class ThermalStates:
             tops, bottoms = kernels.held_rows(heights, low, high, self._tops[k],
                                               self._bottoms[k])
             self._held[k] = (self._tops[k][:tops], self._bottoms[k][:bottoms])
+        if reading.contact_heat is None:
+            self._contact_heat(interval, reading.first, reading.second, reading.distance)
+        else:  # the DEM conducted (one state): its heat, and what held its own A and C
+            top, bottom = reading.held_heat
+            self.contact_rows[:] = reading.contact_heat
+            self.hold_heat[0] += (top, bottom)
+            self.contact_heat_total[0] += float(reading.contact_heat.sum()) * interval \
+                - top - bottom
+        alpha, fluid_temperature = self._fluid(interval, reading.motion)
+        before = (self.solver.fluid_heat.copy() if any(self._exchanged) else None)
+        with parscale_kernels.single_threaded(SINGLE_THREADED):
+            self.solver.step(interval, heat_transfer_coefficient=alpha,
+                             fluid_temperature=fluid_temperature, heat_rate=self.contact_rows)
+        if before is not None:  # two-way: each fluid receives what its state gave
+            given = before - self.solver.fluid_heat
+            for k, exchanged in enumerate(self._exchanged):
+                if exchanged is not None:
+                    exchanged(self._views[k], given[self.block(k)], interval)
+        self.time += interval
+        self._hold()
+
+    def _contact_heat(self, interval: float, first, second, distance) -> None:
+        """Q per row of every state on the shared pairs (Eq. 10, or the area law), between
+        the surface temperatures at the start of the interval."""
         pairs = first.size
         if self._conductance.shape[1] < pairs:
             self._conductance = np.empty((self._conductance.shape[0],
@@ -193,18 +219,6 @@ class ThermalStates:
                                     self.count, self.conductivity, self.contact_rows,
                                     self._contact_totals)
         self.contact_heat_total += self._contact_totals * interval
-        alpha, fluid_temperature = self._fluid(interval, motion or {})
-        before = (self.solver.fluid_heat.copy() if any(self._exchanged) else None)
-        with parscale_kernels.single_threaded(SINGLE_THREADED):
-            self.solver.step(interval, heat_transfer_coefficient=alpha,
-                             fluid_temperature=fluid_temperature, heat_rate=self.contact_rows)
-        if before is not None:  # two-way: each fluid receives what its state gave
-            given = before - self.solver.fluid_heat
-            for k, exchanged in enumerate(self._exchanged):
-                if exchanged is not None:
-                    exchanged(self._views[k], given[self.block(k)], interval)
-        self.time += interval
-        self._hold()
 
     def _fluid(self, interval: float, motion: dict):
         """alpha (0 in A and C: the paper cools B only) and T_f per row, from each model."""
@@ -267,7 +281,7 @@ class ThermalStates:
         """State ``state``'s particles as its fluid model sees them (positions, velocities
         and radii when the DEM side sent them: ``motion``)."""
         block, solver = self.block(state), self.solver
-        getters = {"ids": lambda: np.arange(1, self.count + 1),
+        getters = {"ids": lambda: self.ids,
                    "surface_temperature": lambda: solver.state[-1, block],
                    "mean_temperature": lambda: solver.mean_temperature[block],
                    "region": lambda: self.region(state)}

@@ -256,7 +256,7 @@ def fluid_bed_point(case, variant: str, directory: Path, *, settle_strain: float
         if isinstance(fluid, FluidColumn):  # the state the OpenFOAM comparison starts from
             rows = snap.profile_ids - 1
             final = {"positions": snap.positions[rows], "radii": snap.radii[rows],
-                     "alpha": bed._alpha_rows.copy(), "surface": bed.solver.surface_temperature,
+                     "alpha": bed.alpha_rows.copy(), "surface": bed.solver.surface_temperature,
                      "fluid_temperature": fluid.temperature.copy(),
                      "voidage": fluid.voidage.copy()}
     times = np.asarray(times)

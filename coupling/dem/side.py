@@ -6,8 +6,10 @@ step before it goes on. It knows nothing of temperatures: the heat never acts on
 mechanics, so one side can carry many thermal states (:mod:`coupling.states`).
 
 Sides: :class:`coupling.dem.lammps.LammpsSide` (the paper's Lees-Edwards bed, LAMMPS in a
-child process) and :class:`coupling.dem.mock.MockSide` (scripted contacts, for the loop's
-unit tests). Adding a side is one module here that implements :class:`DemSide`.
+child process, or :class:`~coupling.dem.lammps.LammpsHereSide` in this one),
+:class:`coupling.dem.liggghts.LiggghtsBedSide` (the rough-wall bed in LIGGGHTS, which conducts
+itself) and :class:`coupling.dem.mock.MockSide` (scripted contacts, for the loop's unit tests).
+Adding a side is one module here that implements :class:`DemSide`.
 """
 from __future__ import annotations
 
@@ -24,7 +26,12 @@ class Reading:
     ``step``: DEM steps since the side's start; ``heights``: y [m]; ``first``, ``second``:
     rows of the two particles of every contact (overlapping pairs), ``distance``: their
     centre distance [m]; ``motion``: ``positions``, ``velocities``, ``radii`` when the loop
-    asked for them (a fluid model that reads them), else empty."""
+    asked for them (a fluid model that reads them), else empty.
+
+    A side that conducts itself (:attr:`DemSide.conducts`: the DEM integrates Eq. 10 from the
+    surface temperatures the loop wrote back) gives no pairs but ``contact_heat``, the heat
+    rate Q [W] every row received over the interval, and ``held_heat``, the heat [J] that held
+    its own particles of A and C (rough-wall layers) at their temperatures over it."""
 
     step: int
     heights: np.ndarray
@@ -32,18 +39,24 @@ class Reading:
     second: np.ndarray
     distance: np.ndarray
     motion: dict = dataclasses.field(default_factory=dict)
+    contact_heat: np.ndarray | None = None
+    held_heat: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclasses.dataclass
 class Motion:
-    """Every particle by row at one time (a snapshot's mechanics): positions (x wrapped
-    into the box), velocities [m s-1], radii [m], masses [kg]."""
+    """Every particle at one time (a snapshot's mechanics), by atom id: positions (x wrapped
+    into the box), velocities [m s-1], radii [m], masses [kg]. ``types`` (None: all bed
+    particles, liggghts.deck.TYPE_BED) and ``profile_ids``, the atom ids of the coupled rows in
+    row order (None: 1..N), where the side has atoms without a profile (held wall layers)."""
 
     step: int
     positions: np.ndarray
     velocities: np.ndarray
     radii: np.ndarray
     masses: np.ndarray
+    types: np.ndarray | None = None
+    profile_ids: np.ndarray | None = None
 
 
 @runtime_checkable
@@ -54,7 +67,13 @@ class DemSide(Protocol):
     or the restart [m]), ``geometry`` (box_lengths, bed_limits, region_b_bounds, for fluid
     models), ``periodic_in_y`` (y displacements unwrap with the box height), ``timings``
     (wall seconds: ``dem``; ``exchange``, the hand-overs with the loop's step; ``contacts``,
-    finding the contacts), ``steps`` (DEM steps since :meth:`start`)."""
+    finding the contacts), ``steps`` (DEM steps since :meth:`start`).
+
+    Optional: ``conducts`` (True: the DEM conducts between the surfaces itself; its readings
+    carry ``contact_heat`` and the loop writes the surface temperatures back with
+    ``write(surface)`` after every exchange and at the start; one thermal state), ``rank``
+    (under MPI: the loop's thermal state lives on rank 0; there ``exchange`` is called),
+    ``profile_ids`` (atom ids of the rows)."""
 
     count: int
     steps: int

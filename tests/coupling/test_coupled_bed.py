@@ -37,18 +37,23 @@ def test_contact_heat_is_liggghts_heatflux_and_temp_holds_the_surface(coupled):
     """n = 1: parscale's Q is LIGGGHTS' heatFlux (Eq. 10) by id; after the step Temp is the
     parscale surface temperature, so LIGGGHTS' own Temp update never persists."""
     case, bed = coupled
-    engine = bed.engine
-    bed.coupling_enabled = False  # step by hand: the callback driver would exchange itself
-    bed.dem_step()
-    bed.coupling_enabled = True
-    heat_flux = engine.gather(engine.fix_vector("heatFlux").copy())
-    bed.receive_from_dem()
-    rows = bed._bed_ids - 1
-    assert np.max(np.abs(heat_flux[rows] - bed._contact_rows)) < 1e-9 * np.max(np.abs(heat_flux))
-    alpha, fluid_temperature = bed.fluid_exchange()
-    bed.particle_step(alpha, fluid_temperature)
-    bed.hold_regions()
-    bed.send_to_dem()
+    engine, side = bed.engine, bed.side
+    read, seen = side.read, {}
+
+    def spy():  # inside LIGGGHTS' callback: this step's heatFlux before the side reads it
+        flux, ids = engine.fix_vector("heatFlux").copy(), engine.atom("id").copy()
+        by_id = np.zeros(ids.max() + 1)
+        by_id[ids] = flux
+        reading = read()
+        seen.update(flux=by_id[side.profile_ids], contact=reading.contact_heat.copy())
+        return reading
+
+    side.read = spy
+    try:
+        bed.advance(1)
+    finally:
+        del side.read
+    assert np.max(np.abs(seen["flux"] - seen["contact"])) < 1e-9 * np.max(np.abs(seen["flux"]))
     snap = bed.snapshot()
     temperature = engine.gather(engine.fix_vector("Temp").copy())
     assert np.array_equal(temperature, snap.surface_temperature)
@@ -105,7 +110,7 @@ def test_a_correlation_plugs_in_without_touching_the_loop(tmp_path):
         bed.advance(100)
         ledger = bed.energy_ledger()
         voidage = fluid.last_voidage
-        alpha = bed._alpha_rows[bed._alpha_rows > 0]
+        alpha = bed.alpha_rows[bed.alpha_rows > 0]
     assert abs(ledger["residual"]) < 1e-10 * abs(ledger["from_top"])
     # slabs of the dense bed: voidage around 1 - 0.64, so Nu varies between particles
     assert 0.2 < voidage.min() < 0.45 and voidage.max() < 0.7

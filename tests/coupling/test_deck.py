@@ -63,7 +63,9 @@ def test_parscale_case_follows_crank_series(tmp_path):
     summary = run_case(case, variables=dict(SMALL, coolSteps=8000, dumpEvery=23000))
     error, times, count = _crank_error(case / "pascal")
     assert (times, count) == (4, 40)
-    assert error <= 1e-5, error
+    # the coupling's default, backward Euler (first order at dt = 1e-5 s): measured 2.2e-5;
+    # the spatial error alone (Crank-Nicolson, below) 1e-5
+    assert error <= 3e-5, error
     assert summary["exchanges"] == 8000 and summary["steps"] == 8000
     assert abs(summary["ledger"]["relative_residual"]) <= 1e-12
     assert summary["ledger"]["from_liggghts"] == 0.0  # LIGGGHTS thermalConductivity 0: none
@@ -83,6 +85,19 @@ def test_parscale_case_follows_crank_series(tmp_path):
         assert heat_av == pytest.approx(mean[ident][0], abs=1e-3)
         assert temp_min == pytest.approx(last[ident][0], abs=1e-3)
     assert temp < temp_min  # cooling: the surface is colder than the centre
+
+
+@needs_liggghts
+def test_crank_nicolson_leaves_the_spatial_error_of_the_crank_series(tmp_path):
+    """The same case with ``--integrator crank_nicolson`` (second order in time): 1e-5, the
+    10-node spatial error alone (its bound was 1e-5 while it was the default), about half of
+    backward Euler's."""
+    case = _copy("poured_bed_gas_cooling", tmp_path)
+    _heat_json(case, range(1, 41), T0, TF)
+    run_case(case, variables=dict(SMALL, coolSteps=8000, dumpEvery=23000),
+             particles={"integrator": "crank_nicolson"})
+    error, _, _ = _crank_error(case / "pascal")
+    assert error <= 1.2e-5, error
 
 
 @needs_liggghts
@@ -154,7 +169,8 @@ def test_python_api_on_a_plain_deck(tmp_path):
     finally:
         deck.close()
     error, times, count = _crank_error(tmp_path / "out")  # LIGGGHTS' Temp: 400 K
-    assert (times, count) == (2, 40) and error <= 1e-5, error
+    # backward Euler, the default (measured 1.4e-5; Crank-Nicolson held 1e-5)
+    assert (times, count) == (2, 40) and error <= 2e-5, error
     assert summary["exchanges"] == 4000
 
 

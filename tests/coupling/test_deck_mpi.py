@@ -102,15 +102,16 @@ def test_two_ranks_give_the_one_rank_profiles_by_id(tmp_path):
             worst[name] = max(worst.get(name, 0.0), max(float(np.max(np.abs(first[i]
                                                                              - second[i])))
                                                         for i in first))
-        # and the right answer for every id: its own Crank series (Crank-Nicolson at 10 DEM
-        # steps per exchange: measured 3.4e-5 at 0.005 s, 2.2e-5 at 0.01 s, max over nodes
-        # and ids; a profile of the neighbouring id would be off by 2.5e-3 or more)
+        # and the right answer for every id: its own Crank series (backward Euler, the
+        # coupling's default, at 10 DEM steps per exchange: measured 2.5e-4 at 0.005 s, max
+        # over nodes and ids; Crank-Nicolson gave 3.4e-5; a profile of the neighbouring id
+        # would be off by 2.5e-3 or more)
         exact = sphere_cooling_theta(np.linspace(0, 1, 10), CONDUCTIVITY / (DENSITY * CAPACITY)
                                      * float(time) / RADIUS**2, biot)
         profiles = _table(tmp_path / "two", time, "heat")
         error = max(float(np.max(np.abs((profiles[i][:10] - _gas(i)) / (_start(i) - _gas(i))
                                         - exact))) for i in profiles)
-        assert error < 1e-4, (time, error)
+        assert error < 5e-4, (time, error)
         print(f"{time} s: largest |theta - Crank| {error:.2e}")
     print(f"1 vs 2 ranks, max |difference| by id: {worst}")  # measured: 0 K for all three
     assert worst["heat"] < 1e-9 and worst["heatAv"] < 1e-9 and worst["heatFlux"] < 1e-12

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from coupling import exchange
-from coupling.bed import CouplingOptions, _LocalMap
+from coupling.bed import CouplingOptions
+from coupling.dem.liggghts import _LocalMap
 from coupling.fluid_exchange import (ConstantExchange, CorrelationExchange, GunnExchange,
                                      ParticleView, slab_voidage)
 from pyutils.correlations import Nu_packed_bed_Gunn, Nu_sphere_Ranz_Marshall

@@ -82,7 +82,7 @@ def test_hold_books_the_heat_of_the_reset_and_send_writes_the_surface():
     local_of_row = rng.permutation(particles + 3)[:particles].astype(np.int64)
     walls = np.setdiff1d(np.arange(particles + 3), local_of_row)
     temperature, written = np.zeros(particles + 3), np.zeros(particles)
-    kernels.send(state, local_of_row, temperature, written, walls[:1], walls[1:], 400.0, 300.0)
+    kernels.send(state[-1], local_of_row, temperature, written, walls[:1], walls[1:], 400.0, 300.0)
     assert np.array_equal(temperature[local_of_row], state[-1])
     assert np.array_equal(written, state[-1])
     assert temperature[walls[0]] == 400.0 and np.all(temperature[walls[1:]] == 300.0)
