@@ -51,6 +51,8 @@ from typing import Callable
 
 import numpy as np
 
+from coupling import kernels
+from coupling.dem.liggghts import _Views
 from coupling import pascal_case as pc
 from coupling.fluid_exchange import ParticleView
 from coupling.options import DEFAULT_INTEGRATOR
@@ -302,7 +304,8 @@ class CoupledDeck:
             self._feed(lines[:split], "head")
             dem_callback.shim()
             self._callback = dem_callback.ExternalCallback(
-                self.engine, fix_id, self._exchange if self.comm is None else self._exchange_mpi,
+                self.engine, fix_id,
+                self._exchange_serial if self.comm is None else self._exchange_mpi,
                 clear_force=False)
             self._feed(lines[split:], "tail")
             self._callback.raise_pending()
@@ -622,23 +625,26 @@ class CoupledDeck:
         temperature = self._atoms.fix("Temp")
         flux = self._atoms.fix("heatFlux")
         if self._local_ids is None or self._local_ids.size != nlocal \
-                or not np.array_equal(self._local_ids, ids):
+                or not kernels.same(self._local_ids, ids):
             fresh = self._remap(ids, temperature, step)
-            self._local_ids = np.array(ids)
+            self._local_ids = np.array(ids, dtype=np.int64)
+            self._none_fresh = np.zeros(self.ids.size, dtype=bool)
+            self._contact = np.empty(self.ids.size)
         else:
-            fresh = np.zeros(self.ids.size, dtype=bool)
+            fresh = self._none_fresh
         local = self._local_of_row
         solver = self.solver
         interval = elapsed * dt
         if interval > 0:
-            accumulated = temperature[local] + flux[local] * dt / self._capacity_rows
-            contact = np.where(fresh, 0.0, self._capacity_rows
-                               * (accumulated - self._reference) / interval)
+            contact = self._contact
+            contact_sum = kernels.script_contact_heat(temperature, flux, local,
+                                                      self._capacity_rows, self._reference,
+                                                      fresh, dt, interval, contact)
             alpha, fluid_temperature, fixed_rate = self._surface(local, solver)
             self._reset(local)
             heat_rate = contact if fixed_rate is None else contact + fixed_rate
-            new_rows = np.flatnonzero(fresh)
-            kept_state = solver.state[:, new_rows].copy() if new_rows.size else None
+            new_rows = np.flatnonzero(fresh) if fresh is not self._none_fresh else ()
+            kept_state = solver.state[:, new_rows].copy() if len(new_rows) else None
             stepping = _time.perf_counter()
             exchanged = getattr(self.fluid, "exchanged", None) if self.boundary is None \
                 else None
@@ -653,7 +659,7 @@ class CoupledDeck:
                 solver.state[:, new_rows] = kept_state
                 solver.boundary_heat[new_rows] = 0.0
                 solver._extra_heat[new_rows] = 0.0
-            self.heat["from_liggghts"] += float(contact.sum()) * interval
+            self.heat["from_liggghts"] += contact_sum * interval
             if fixed_rate is not None:
                 self.heat["from_boundary"] += float(np.sum(np.broadcast_to(
                     fixed_rate, fresh.shape)[~fresh])) * interval
@@ -661,17 +667,24 @@ class CoupledDeck:
             self.time += interval
             self.steps_coupled += elapsed
             self.exchanges += 1
-        surface = solver.surface_temperature
         # existing rows: less this step's heatFlux, which final_integrate adds back; new rows
         # (and the first call, maybe a run's set-up): Temp = T_s, their accumulator starts here
-        correction = np.where(fresh | first, 0.0, flux[local] * dt / self._capacity_rows)
-        temperature[local] = surface - correction
-        self._reference = surface
+        kernels.script_write(solver.state[-1], temperature, flux, local, self._capacity_rows,
+                             fresh, first, dt, self._reference)
         self._push(local, solver)
         if self.output_step is not None and interval > 0 \
                 and pc.output_due(self.time, self.output_step, self.outputs_written):
             self._write_output()
         self.coupling_time += _time.perf_counter() - started
+
+    def _exchange_serial(self, step: int, nlocal: int, ids: np.ndarray) -> None:
+        """The exchange on this process's atoms, with LIGGGHTS' per-atom arrays viewed once
+        while it reallocates none (coupling.dem.liggghts._Views)."""
+        self._atoms.trust((self._callback.atom_capacity(), nlocal))
+        try:
+            self._exchange(step, nlocal, ids)
+        finally:
+            self._atoms.trust(None)
 
     def _exchange_mpi(self, step: int, nlocal: int, ids: np.ndarray) -> None:
         """The exchange on a communicator: every rank sends its atoms' fields to rank 0, rank 0
@@ -866,11 +879,17 @@ class CoupledDeck:
 
 
 class _LocalAtoms:
-    """Per-atom fields of this rank's atoms, live views of LIGGGHTS' memory (serial)."""
+    """Per-atom fields of this rank's atoms, live views of LIGGGHTS' memory (serial); inside
+    LIGGGHTS' callback (:meth:`trust`) a fix's view is built once while LIGGGHTS reallocates
+    no per-atom array."""
 
     def __init__(self, engine: Liggghts):
         self.atom = engine.atom
-        self.fix = engine.fix_vector
+        self._views = _Views(engine)
+        self.trust = self._views.trust
+
+    def fix(self, name: str) -> np.ndarray:
+        return self._views.get("fix", name)
 
 
 class _GatheredAtoms:

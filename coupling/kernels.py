@@ -118,6 +118,44 @@ def same(first, second):
     return True
 
 
+# ---------------------------------------------------------------------- any LIGGGHTS script
+@numba.njit(cache=True)
+def script_contact_heat(temperature, heat_flux, local_of_row, heat_capacity_rows, reference,
+                        fresh, time_step, interval, out):
+    """coupling.deck's reading: per row (atom ``local_of_row[r]``) the heat rate LIGGGHTS put
+    into it over the interval, Q = (m c_p (Temp - T_ref) + heatFlux dt) / interval (Temp's
+    accumulator plus this step's heatFlux, which LIGGGHTS adds only after the callback); 0
+    for rows ``fresh`` in this call (their accumulator starts now). Returns sum Q."""
+    total = 0.0
+    inverse_interval = 1.0 / interval
+    for row in range(local_of_row.size):
+        if fresh[row]:
+            out[row] = 0.0
+            continue
+        atom = local_of_row[row]
+        rate = (heat_capacity_rows[row] * (temperature[atom] - reference[row])
+                + heat_flux[atom] * time_step) * inverse_interval
+        out[row] = rate
+        total += rate
+    return total
+
+
+@numba.njit(cache=True)
+def script_write(surface, temperature, heat_flux, local_of_row, heat_capacity_rows, fresh,
+                 first, time_step, reference):
+    """coupling.deck's write-back: Temp = T_s less this step's heatFlux dt / (m c_p), which
+    LIGGGHTS' final_integrate adds back (rows ``fresh`` and the ``first`` call: Temp = T_s);
+    ``reference`` keeps T_s, where the next interval's accumulator starts."""
+    for row in range(local_of_row.size):
+        value = surface[row]
+        reference[row] = value
+        atom = local_of_row[row]
+        if first or fresh[row]:
+            temperature[atom] = value
+        else:
+            temperature[atom] = value - heat_flux[atom] * time_step / heat_capacity_rows[row]
+
+
 # ---------------------------------------------------------------------- thermal ensembles
 # (coupling.states: K thermal states of one trajectory, rows k * count + i of one batch)
 
