@@ -73,6 +73,11 @@ def preflight(deck: str | os.PathLike, *, timeout: float = 120.0, ranks: int = 1
         wrapper.write_text(f"log {Path(scratch) / 'log.preflight'}\n"
                            f"include {deck}\n" + "".join(f"{line}\n" for line in extra_commands))
         command = [BINARY, "-in", str(wrapper), "-echo", "screen"]
+        # LIGGGHTS' stdout on a pipe is block-buffered and error->one ends in MPI_Abort, which
+        # discards the buffer, ERROR line included: line-buffered (coreutils' stdbuf) it
+        # reaches us (a seed that is not a prime > 10000 was "exited with status 1")
+        if shutil.which("stdbuf") is not None:
+            command = ["stdbuf", "-oL", "-eL"] + command
         if ranks > 1:
             command = ["mpirun", "--oversubscribe", "-np", str(ranks)] + command
             if os.geteuid() == 0:

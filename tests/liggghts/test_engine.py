@@ -92,6 +92,36 @@ def test_bad_deck_raises_with_liggghts_message_and_the_process_survives(tmp_path
         assert engine.natoms == 2
 
 
+SEED_DECK = """\
+atom_style granular
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+region domain block 0 0.1 0 0.1 0 0.1 units box
+create_box 1 domain
+neighbor 0.002 bin
+fix m1 all property/global youngsModulus peratomtype 5.e6
+fix m2 all property/global poissonsRatio peratomtype 0.45
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep 1e-5
+fix pts1 all particletemplate/sphere 1001 atom_type 1 density constant 2500 radius constant 0.0015
+"""
+
+
+def test_an_error_one_reaches_the_user_through_the_pipe(tmp_path):
+    """error->one ends in MPI_Abort, which discards a block-buffered stdout: the pre-flight
+    must still name LIGGGHTS' own reason (it was 'liggghts exited with status 1')."""
+    deck = tmp_path / "in.seed"
+    deck.write_text(SEED_DECK)
+    with pytest.raises(LiggghtsInputError, match="ERROR on proc 0: Random number generation"):
+        preflight(deck)
+
+
 def test_triclinic_box_drops_periodic_contacts_platform_fact(tmp_path):
     """Why the default shear is wall-driven: with `region prism` (even zero tilt) LIGGGHTS 3.8
     makes no ghost atoms, so a pair overlapping across the periodic x boundary feels no force
