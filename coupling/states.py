@@ -303,8 +303,8 @@ class ThermalStates:
         from the fluid, the sum of all contact heat, and the residual stored - (top + bottom
         + fluid), which is round-off."""
         block = self.block(state)
-        stored = float(self.solver.stored_heat[block].sum()) - self.stored_start[state]
-        fluid = float(self.solver.fluid_heat[block].sum()) - self.fluid_start[state]
+        stored = float(self.solver.stored_heat[block].sum() - self.stored_start[state])
+        fluid = float(self.solver.fluid_heat[block].sum() - self.fluid_start[state])
         top, bottom = (float(value) for value in self.hold_heat[state])
         scale = abs(top) + abs(bottom) + abs(fluid)
         residual = exchange.energy_residual(stored, top, bottom, fluid)

@@ -9,6 +9,7 @@ A grid file (TOML) names the sweep, the settings common to all points and the gr
     samples_per_strain = 2.0
     initial_profile = "auto"    # "auto": fin (Eq. 36) for Bi >= 0.1, linear below
     engine = "lees_edwards"     # the paper's shear (LAMMPS, default) or "walls" (LIGGGHTS)
+    checkpoint_steps = 1000000  # DEM steps between a point's checkpoints (default 1e6)
 
     [sweep.base]                # liggghts.case.ShearedBedCase fields shared by all points
     length_ratio = 4
@@ -35,11 +36,15 @@ checkpoints and resumes as one point does); each point is still stored and repor
 Each finished point is written atomically to ``<out>/points/<key>.json`` together with the
 parameters that made it (``key`` is a hash of them), so an interrupted sweep resumes without
 redoing finished points (a file whose parameters differ is recomputed). Groups run in
-``workers`` separate processes (LIGGGHTS instances never share a process); progress lines give
-the points done, the CPU time spent and an estimate of the time left from the measured cost
-per particle-step.
+Dask workers (:mod:`coupling.cluster`; LIGGGHTS instances never share a process at once);
+progress lines give the points done, the time spent and an estimate of the time left from the
+measured cost per particle-step, and the Dask dashboard's address when one is served. A worker
+that dies takes nothing with it: its task runs again on another worker and resumes from the
+group's checkpoint; finished points are never redone.
 
-CLI: ``python -m coupling.sweep GRID.toml --out DIR [--workers N]``. A stored point is reused
+CLI: ``python -m coupling.sweep GRID.toml --out DIR [--workers N | --scheduler ADDRESS]``: the
+tasks run on Dask (:mod:`coupling.cluster`), an embedded cluster sized to the machine by
+default, a researcher's cluster with ``--scheduler``. A stored point is reused
 only if it passes :func:`result_problem` (finite required fields); a damaged one is named and
 recomputed. ``--out`` must be new, empty or an earlier sweep's folder (never another folder),
 and no other sweep may be writing into it (refused: :func:`pyutils.io.exclusive`).
@@ -53,13 +58,14 @@ import hashlib
 import itertools
 import json
 import math
-import multiprocessing
 import sys
 import time
 import tomllib
+import uuid
 from pathlib import Path
 from typing import Callable
 
+from coupling import cluster
 from coupling.bed import CouplingOptions
 from coupling.lees_edwards import measure_lees_edwards, measure_lees_edwards_ensemble
 from coupling.measure import CHECKPOINT_STEPS, measure_point
@@ -72,7 +78,8 @@ from pyutils.validation import integer, plain, positive
 
 GRIDS = Path(__file__).resolve().parent / "grids"
 _SWEEP_KEYS = {"name", "settle_strain", "average_strain", "samples_per_strain",
-               "initial_profile", "engine", "base", "options", "grid", "points"}
+               "initial_profile", "engine", "checkpoint_steps", "base", "options", "grid",
+               "points"}
 #: the bed a point runs in: the paper's Lees-Edwards shear (LAMMPS, coupling.lees_edwards) or
 #: LIGGGHTS between rough walls (coupling.bed)
 ENGINES = ("lees_edwards", "walls")
@@ -116,15 +123,22 @@ class Point:
     average_strain: float
     samples_per_strain: float
     engine: str = "lees_edwards"
+    #: DEM steps between a point's checkpoints (where they fall is part of the trajectory:
+    #: a point's key holds it unless it is the default)
+    checkpoint_steps: int = CHECKPOINT_STEPS
 
     def parameters(self) -> dict:
         """What makes the result (the resume key): options that cannot change it are left out
         (the driver: callback and run give the same numbers to round-off, tested)."""
         options = {key: value for key, value in dataclasses.asdict(self.options).items()
                    if key not in RESULT_NEUTRAL_OPTIONS}
-        return {"case": self.case.to_dict(), "options": options,
-                "settle_strain": self.settle_strain, "average_strain": self.average_strain,
-                "samples_per_strain": self.samples_per_strain, "engine": self.engine}
+        parameters = {"case": self.case.to_dict(), "options": options,
+                      "settle_strain": self.settle_strain,
+                      "average_strain": self.average_strain,
+                      "samples_per_strain": self.samples_per_strain, "engine": self.engine}
+        if self.checkpoint_steps != CHECKPOINT_STEPS:  # the stored keys stay as they were
+            parameters["checkpoint_steps"] = self.checkpoint_steps
+        return parameters
 
     @property
     def key(self) -> str:
@@ -177,6 +191,8 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
     average = positive("sweep.average_strain", sweep.get("average_strain", 20.0))
     samples = positive("sweep.samples_per_strain", sweep.get("samples_per_strain", 2.0))
     profile = sweep.get("initial_profile", "auto")
+    checkpoint_steps = integer("sweep.checkpoint_steps",
+                               sweep.get("checkpoint_steps", CHECKPOINT_STEPS), 1, 10**12)
     for table in ("base", "options", "grid"):
         if not isinstance(sweep.get(table, {}), dict):
             raise ValueError(f"grid file {path}: sweep.{table} must be a table ([sweep.{table}])")
@@ -215,15 +231,16 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
             case = ShearedBedCase.from_mapping(fields)
         except (ValueError, TypeError) as error:
             raise ValueError(f"grid file {path}: point {combo}: {error}") from None
-        points.append(Point(case, options, settle, average, samples, engine))
+        points.append(Point(case, options, settle, average, samples, engine,
+                            checkpoint_steps))
     return name, points
 
 
 def run_point(point: Point, directory: str | Path, *, same_process: bool = False) -> dict:
     """Run one point (in this process) and return its JSON-ready result.
 
-    The point checkpoints itself every ``CHECKPOINT_STEPS`` DEM steps (1e6, ~8 min on
-    8 x 15 x 8 d_p here) into
+    The point checkpoints itself every ``point.checkpoint_steps`` DEM steps (default 1e6,
+    ~8 min on 8 x 15 x 8 d_p here) into
     ``directory/checkpoint.npz`` (:func:`coupling.measure.measure_point`); an interrupted
     sweep, run again, resumes every unfinished point from there. ``cpu_s``: CPU seconds of
     this process and its children, over all sessions the point ran in."""
@@ -233,7 +250,7 @@ def run_point(point: Point, directory: str | Path, *, same_process: bool = False
     result = measure(point.case, directory, settle_strain=point.settle_strain,
                      average_strain=point.average_strain,
                      samples_per_strain=point.samples_per_strain, options=point.options,
-                     checkpoint_steps=CHECKPOINT_STEPS, **extra)
+                     checkpoint_steps=point.checkpoint_steps, **extra)
     return _total_cpu(result)
 
 
@@ -252,7 +269,8 @@ def run_group(points: list[Point], directory: str | Path, *,
     results = measure_lees_edwards_ensemble(
         [point.case for point in points], directory, settle_strain=first.settle_strain,
         average_strain=first.average_strain, samples_per_strain=first.samples_per_strain,
-        options=first.options, checkpoint_steps=CHECKPOINT_STEPS, same_process=same_process,
+        options=first.options, checkpoint_steps=first.checkpoint_steps,
+        same_process=same_process,
         progress=say)
     return [_total_cpu(result) for result in results]
 
@@ -272,7 +290,12 @@ def groups_of(points: list[Point]) -> list[list[Point]]:
 
 
 def _worker(arguments):
+    """One task: a group's points, run and stored (what is stored already is returned as it
+    is: a task that ran again after its worker died never redoes a finished point)."""
     group, out, runner, group_runner = arguments
+    stored = [finished(point, out) for point in group]
+    if all(result is not None for result in stored):
+        return [(point.key, result) for point, result in zip(group, stored)]
     if len(group) == 1 or group_runner is None:
         results = [runner(point, Path(out) / "runs" / point.key) for point in group]
     else:
@@ -327,21 +350,28 @@ def _legacy_sweep(folder: Path) -> bool:
 def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
               runner: Callable[[Point, Path], dict] = run_point,
               group_runner: Callable[[list[Point], Path], list[dict]] | None = None,
-              progress: Callable[[str], None] | None = None) -> dict[str, dict]:
+              progress: Callable[[str], None] | None = None, scheduler: str | None = None,
+              task_cores: int = 1) -> dict[str, dict]:
     """Run every point not finished yet; returns {key: result} for all points. The points of
     one mechanics run together through ``group_runner`` (default :func:`run_group` with the
-    default ``runner``; with another ``runner`` and no ``group_runner`` each point alone)."""
+    default ``runner``; with another ``runner`` and no ``group_runner`` each point alone).
+
+    Each group is one Dask task (:mod:`coupling.cluster`) declaring ``task_cores`` cores: on
+    an embedded cluster of ``workers`` workers (1: a thread of this process), or on the
+    workers of the Dask scheduler at ``scheduler``."""
     integer("workers", workers, 1, 64)
+    integer("task_cores", task_cores, 1, 64)
     if group_runner is None and runner is run_point:
         group_runner = run_group
     adopt_folder(out, _legacy_sweep)  # made before stamps: points/ runs/ and summaries only
     out = claim_folder(out, keep=True)  # a sweep's own folder resumes; the user's is refused
     with exclusive(out):  # a second sweep into the same folder is refused: no mixed points
-        return _run_sweep(points, out, workers, runner, group_runner, progress)
+        return _run_sweep(points, out, workers, runner, group_runner, progress, scheduler,
+                          task_cores)
 
 
-def _run_sweep(points, out: Path, workers, runner, group_runner,
-               progress) -> dict[str, dict]:
+def _run_sweep(points, out: Path, workers, runner, group_runner, progress, scheduler,
+               task_cores) -> dict[str, dict]:
     (out / "points").mkdir(parents=True, exist_ok=True)
     say = progress or (lambda message: print(message, file=sys.stderr, flush=True))
     results, todo = {}, []
@@ -352,38 +382,33 @@ def _run_sweep(points, out: Path, workers, runner, group_runner,
         else:
             results[point.key] = stored
     groups = groups_of(todo) if group_runner is not None else [[point] for point in todo]
+    where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} worker(s)"
     say(f"sweep: {len(points)} points, {len(results)} already done, {len(todo)} to run"
         + (f" on {len(groups)} trajectories" if len(groups) < len(todo) else "")
-        + f", {workers} worker(s)")
+        + f", {where}")
     if not todo:
         return results
-    started = time.perf_counter()
     # a group costs one trajectory (its thermal states ride on it)
     cost_of = {group[0].key: max(point.cost for point in group) for group in groups}
     cost_done, cost_left = 0.0, sum(cost_of.values())
-    tasks = [(group, str(out), runner, group_runner) for group in groups]
-    if workers == 1:
-        iterator = map(_worker, tasks)
-        pool = None
-    else:
-        pool = multiprocessing.get_context("spawn").Pool(workers, maxtasksperchild=1)
-        iterator = pool.imap_unordered(_worker, tasks)
+    tag = uuid.uuid4().hex[:8]  # one sweep's tasks, never another's cached result
+    done = cluster.run_tasks(_worker, [(group, str(out), runner, group_runner)
+                                       for group in groups],
+                             keys=[f"sweep-{group[0].mechanics_key}-{tag}" for group in groups],
+                             scheduler=scheduler, workers=min(workers, len(groups)),
+                             task_cores=task_cores, say=say)
+    started = time.perf_counter()
     count = 0
-    try:
-        for finished_group in iterator:
-            for key, result in finished_group:
-                results[key] = result
-            count += len(finished_group)
-            cost = cost_of[finished_group[0][0]]
-            cost_done += cost
-            cost_left -= cost
-            elapsed = time.perf_counter() - started
-            say(f"sweep: {count}/{len(todo)} run ({len(results)}/{len(points)} in all), "
-                f"{elapsed:.0f} s so far, {_time_left(elapsed, cost_done, cost_left)}")
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
+    for finished_group in done:
+        for key, result in finished_group:
+            results[key] = result
+        count += len(finished_group)
+        cost = cost_of[finished_group[0][0]]
+        cost_done += cost
+        cost_left -= cost
+        elapsed = time.perf_counter() - started
+        say(f"sweep: {count}/{len(todo)} run ({len(results)}/{len(points)} in all), "
+            f"{elapsed:.0f} s so far, {_time_left(elapsed, cost_done, cost_left)}")
     return results
 
 
@@ -410,13 +435,24 @@ def main(argv=None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("grid", help="grid file (TOML), e.g. coupling/grids/fig12_paper.toml")
     parser.add_argument("--out", required=True, help="output folder (points/, runs/)")
-    parser.add_argument("--workers", type=int, default=1, help="parallel processes")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes of the embedded Dask cluster (default: one "
+                             "per core a task needs, sized to this machine)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="send the tasks to this Dask scheduler (tcp://host:8786 or a "
+                             "scheduler file) instead of an embedded cluster")
     args = parser.parse_args(argv)
     name, points = load_grid(args.grid)
     # a Lees-Edwards grid never opens LIGGGHTS: LAMMPS runs in the sweep's own processes
-    # (the same numbers as in a child, without its messages)
+    # (the same numbers as in a child, without its messages), one core a task
     same = all(point.engine == "lees_edwards" for point in points)
-    results = run_sweep(points, args.out, workers=args.workers,
+    task_cores = 1
+    if args.scheduler is not None and args.workers is not None:
+        raise ValueError("--workers sizes the embedded cluster: with --scheduler the "
+                         "scheduler's workers run the tasks (give one of the two)")
+    workers = args.workers if args.workers is not None else cluster.default_workers(task_cores)
+    results = run_sweep(points, args.out, workers=workers, scheduler=args.scheduler,
+                        task_cores=task_cores,
                         runner=functools.partial(run_point, same_process=same),
                         group_runner=functools.partial(run_group, same_process=same))
     write_summary(Path(args.out) / f"{name}.json", name, points, results)

@@ -48,6 +48,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from coupling.cluster import default_workers  # noqa: E402
 from coupling.sweep import GRIDS, finished, groups_of, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
 from pyutils.bed_sampling import DRIFT_CONFIDENCE, paired_ratio, window_drift  # noqa: E402
@@ -173,7 +174,10 @@ def load_rows(name: str, out: Path, *, run: bool, progress=None) -> list[dict]:
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, target)
     if run:
-        results = run_sweep(points, out, progress=progress)
+        # the sweep's one path (coupling.cluster): an embedded Dask cluster sized to the
+        # machine, two cores a task (the LAMMPS child and its parent)
+        results = run_sweep(points, out, progress=progress, task_cores=2,
+                            workers=default_workers(2))
     else:
         results = {point.key: stored for point in points
                    if (stored := finished(point, out)) is not None}
