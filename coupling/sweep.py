@@ -398,17 +398,20 @@ def _run_sweep(points, out: Path, workers, runner, group_runner, progress, sched
                              scheduler=scheduler, workers=min(workers, len(groups)),
                              task_cores=task_cores, say=say)
     started = time.perf_counter()
-    count = 0
+    count, cpu = 0, 0.0
     for finished_group in done:
         for key, result in finished_group:
             results[key] = result
+            spent = result.get("cpu_s") if isinstance(result, dict) else None
+            cpu += float(spent) if isinstance(spent, (int, float)) else 0.0
         count += len(finished_group)
         cost = cost_of[finished_group[0][0]]
         cost_done += cost
         cost_left -= cost
         elapsed = time.perf_counter() - started
         say(f"sweep: {count}/{len(todo)} run ({len(results)}/{len(points)} in all), "
-            f"{elapsed:.0f} s so far, {_time_left(elapsed, cost_done, cost_left)}")
+            f"{elapsed:.0f} s so far, {cpu:.0f} s of CPU, "
+            f"{_time_left(elapsed, cost_done, cost_left)}")
     return results
 
 
