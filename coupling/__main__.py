@@ -54,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="the LIGGGHTS script in CASE_DIR (default in.liggghts)")
     run.add_argument("--output", "-o", metavar="DIR", help="output folder (default "
                                                            "CASE_DIR/pascal)")
+    run.add_argument("--force", action="store_true",
+                     help="replace this command's own earlier output there (only what its "
+                          "coupling_outputs.json lists; never the user's files)")
     run.add_argument("--var", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                      help="set a LIGGGHTS index variable before the script (repeatable)")
     run.add_argument("--integrator", choices=one_step_integrators(), default=None,
@@ -115,9 +118,11 @@ def _output_folder(arguments) -> Path:
 def _supervise(arguments, argv: list[str]) -> int:
     """Run the worker (under mpirun for --ranks > 1) and explain a death by LIGGGHTS."""
     from pyutils.io import exclusive
+    from coupling.deck import output_in_case
     output = _output_folder(arguments)
+    inside = output_in_case(output, Path(arguments.case) / arguments.input)
     if output.is_dir():  # another run writing there: refused before anything starts
-        with exclusive(output, inside=True):  # (the worker takes the lock for the run)
+        with exclusive(output, inside=inside):  # (the worker takes the lock for the run)
             pass
     command = [sys.executable, "-m", "coupling", *argv, "--worker"]
     if arguments.ranks > 1:
@@ -148,7 +153,7 @@ def _supervise(arguments, argv: list[str]) -> int:
     if status != "running":  # the worker said what happened (or never started a run)
         return code if code in (EXIT_RUN, EXIT_INPUT, 130) else EXIT_RUN
     try:
-        with exclusive(output, inside=True):  # "running" and unlocked: the worker died in it
+        with exclusive(output, inside=inside):  # "running", unlocked: the worker died in it
             message, inside_run = _liggghts_death(output, output / PROGRESS, arguments.input,
                                                   code)
             write_status(output, "failed", message)
@@ -210,6 +215,7 @@ def _work(arguments) -> int:
             warnings.simplefilter("always")
             summary = run_case(arguments.case, arguments.input, output=arguments.output,
                                variables=dict(arguments.var), vtk=not arguments.no_vtk,
+                               force=arguments.force,
                                particles={"scheme": arguments.scheme, **(
                                    {"integrator": arguments.integrator}
                                    if arguments.integrator else {})}, comm=comm)
@@ -224,6 +230,9 @@ def _work(arguments) -> int:
     if rank != 0:
         return 0
     ledger = summary["ledger"]
+    if summary.get("replaced"):
+        print(f"replaced the earlier run's output: {', '.join(summary['replaced'])}",
+              file=sys.stderr)
     print(f"done: {summary['exchanges']} exchanges over {summary['steps']} DEM steps "
           f"({summary['time']:.6g} s), {summary['atoms_final']} atoms, {summary['outputs']} "
           f"output times; heat ledger residual {ledger['relative_residual']:.2e} (relative)")

@@ -43,6 +43,7 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 import tempfile
 import time as _time
 import warnings
@@ -62,7 +63,8 @@ from parscale import ParticleHeatSolver, Particles
 from parscale import kernels as parscale_kernels
 from parscale.grid import SCHEMES
 from parscale.integrators import one_step_integrators
-from pyutils.io import FolderBusy, hold_folder, write_json_atomic, write_text_atomic
+from pyutils.io import (FolderBusy, FolderNotOurs, claim_folder, hold_folder, scratch_folder,
+                        write_json_atomic, write_text_atomic)
 
 #: parscale's multi-threaded step (numba threads above parscale.kernels.PARALLEL_BYTES) called
 #: from inside LIGGGHTS' callback was measured 166 ms per step at 10,648 particles x 10 nodes
@@ -74,6 +76,26 @@ CALLBACK_FIX = "coupling_deck"
 STATUS = "coupling_status.json"
 #: in the output folder: the script command being executed (rank 0), for the CLI's supervisor
 PROGRESS = ".coupling_progress.json"
+#: in the output folder: what this command wrote there (so that it replaces only its own)
+MANIFEST = "coupling_outputs.json"
+#: the files a run writes into its output folder besides time folders
+RUN_FILES = (STATUS, PROGRESS, MANIFEST, "coupling_summary.json", "log.screen", "log.liggghts",
+             ".in.coupled_head", ".in.coupled_tail")
+
+
+def output_in_case(output: str | os.PathLike, script: str | os.PathLike) -> bool:
+    """Whether ``output`` is the ParScale case's own ``pascal/`` beside ``script`` (the user's
+    folder: time folders go in beside the user's files, the lock inside it) rather than an
+    output folder of the project's (claimed as every other command's, the lock beside it)."""
+    return Path(output).resolve() == (Path(script).resolve().parent / pc.PASCAL).resolve()
+
+
+def _time_name(name: str) -> float | None:
+    try:
+        value = float(name)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) and value >= 0 and name == f"{value:.12g}" else None
 
 
 def write_status(output: Path, status: str, message: str | None = None) -> None:
@@ -158,8 +180,13 @@ class CoupledDeck:
                  output_step: float | None = None, vtk: bool = True, log: bool = True,
                  pascal: pc.PascalSettings | None = None, variables: dict | None = None,
                  couple_before_run: int = 0,
-                 progress: Callable[[str], None] | None = None, comm=None):
+                 progress: Callable[[str], None] | None = None, comm=None,
+                 force: bool = False):
         self.comm = comm if comm is not None and comm.Get_size() > 1 else None
+        #: replace this command's own earlier output in the output folder (never the user's)
+        self.force = bool(force)
+        #: what an earlier run had left and this one replaced (``force``)
+        self.replaced: list[str] = []
         self.rank = 0 if self.comm is None else self.comm.Get_rank()
         self.script_path = Path(script).resolve()
         self.script = pc.read_script(self.script_path)
@@ -252,8 +279,8 @@ class CoupledDeck:
         try:
             try:
                 summary = self._run()
-            except FolderBusy:
-                raise  # another run's folder: its status is not ours to write
+            except FolderNotOurs:
+                raise  # another run's or the user's folder: its status is not ours to write
             except BaseException as error:
                 if self.rank == 0 and self.output.is_dir():
                     write_status(self.output, "failed", f"{type(error).__name__}: {error}")
@@ -275,14 +302,15 @@ class CoupledDeck:
         error = None
         if self.rank == 0:
             try:
-                self.output.mkdir(parents=True, exist_ok=True)
+                inside = output_in_case(self.output, self.script_path)
+                if inside:
+                    self.output.mkdir(parents=True, exist_ok=True)
                 # one run at a time writes this output (a case run twice at once: refused)
-                self._lock = hold_folder(self.output, inside=True)
-                if summary_path.exists():
-                    summary_path.unlink()  # ours: a stale summary must not mark this complete
+                self._lock = hold_folder(self.output, inside=inside)
+                self._claim_output(inside)
                 write_status(self.output, "running")
                 self._preflight()
-            except (LiggghtsInputError, OSError, FolderBusy) as caught:
+            except (LiggghtsInputError, OSError, FolderNotOurs) as caught:
                 error = caught
         if self.comm is not None:
             error = self.comm.bcast(error, root=0)
@@ -325,6 +353,64 @@ class CoupledDeck:
             return summary
         return self._finish(summary_path, finished - started, finished)
 
+    def _claim_output(self, inside: bool) -> None:
+        """The output rule, before anything runs. A folder of the project's (``-o DIR``): new,
+        empty, or an earlier output (replaced whole with ``force``). The case's ``pascal/``
+        (the user's): this run's files and time folders go in beside the user's, never over
+        one this command did not write (MANIFEST says what it wrote); an earlier run's are
+        replaced only with ``force`` (and named in :attr:`replaced`); a time folder of the
+        user's that this run would write is refused."""
+        if not inside:
+            claim_folder(self.output, force=self.force)
+            self._entries = []
+            self._record()
+            return
+        out = self.output
+        try:
+            ours = set(json.loads((out / MANIFEST).read_text())["entries"])
+        except (OSError, ValueError, KeyError, TypeError):
+            ours = set()
+        earlier = sorted(name for name in ours if (out / name).exists()
+                         and (name in RUN_FILES or _time_name(name) is not None
+                              or name.endswith(".vol_avg")))
+        theirs = [name for name in RUN_FILES if (out / name).exists() and name not in ours]
+        if theirs:
+            raise FolderNotOurs(f"{out / theirs[0]} was not written by this command (it is "
+                                f"not in {MANIFEST}): refusing to replace it; move it, or "
+                                f"write elsewhere with -o DIR")
+        step = self.output_step
+        clashes = sorted((entry.name for entry in out.iterdir() if entry.is_dir()
+                          and entry.name not in ours and entry.name != "0"
+                          and (_time_name(entry.name) or 0) > 0 and step is not None
+                          and abs(_time_name(entry.name) / step
+                                  - round(_time_name(entry.name) / step)) < 1e-6),
+                         key=float)
+        if clashes:
+            raise FolderNotOurs(f"{out} holds time folder(s) {', '.join(clashes[:5])} that "
+                                f"this command did not write (a ParScale run's, or yours) and "
+                                f"that this run would write (outputTimeStep {step:g} s): "
+                                f"move them, or write elsewhere with -o DIR")
+        if earlier and not self.force:
+            shown = ", ".join(earlier[:8]) + (", ..." if len(earlier) > 8 else "")
+            raise FolderNotOurs(f"{out} holds an earlier run's output of this command "
+                                f"({shown}): pass --force to replace it (only what "
+                                f"{MANIFEST} lists), or write elsewhere with -o DIR")
+        for name in earlier:  # force: this command's own, as its manifest lists them
+            target = out / name
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            else:
+                target.unlink()
+        self.replaced = earlier
+        self._entries = []
+        self._record()
+
+    def _record(self, *names: str) -> None:
+        """Add ``names`` to what this run wrote into the output (MANIFEST, atomically)."""
+        self._entries = sorted(set(self._entries) | set(names) | set(RUN_FILES))
+        write_json_atomic(self.output / MANIFEST, {
+            "made_by": "python -m coupling run (coupling.deck)", "entries": self._entries})
+
     def _finish(self, summary_path: Path, wall: float, finished: float) -> dict:
         coupled_wall = finished - self._first_exchange_at if self._first_exchange_at else 0.0
         if self.solver is None:
@@ -359,7 +445,8 @@ class CoupledDeck:
                    "run_walls": self.run_walls, "pushed": self.script.pushed,
                    "pulled": self.script.pulled,
                    "ranks": 1 if self.comm is None else self.comm.Get_size(),
-                   "rank_changes": self.rank_changes, "radius_json": radius_json}
+                   "rank_changes": self.rank_changes, "radius_json": radius_json,
+                   "replaced": self.replaced}
         write_json_atomic(summary_path, summary)
         return summary
 
@@ -843,7 +930,13 @@ class CoupledDeck:
         keys = [str(int(i)) for i in self.ids]
         folder_name = f"{self.time:.12g}"
         final_folder = self.output / folder_name
-        scratch = Path(tempfile.mkdtemp(prefix=f".{folder_name}.", dir=self.output))
+        if final_folder.exists() or final_folder.is_symlink():  # not ours: never replaced
+            raise FolderNotOurs(f"{final_folder} exists and was not written by this run: "
+                                f"refusing to replace it (move it, or write elsewhere with "
+                                f"-o DIR)")
+        self._record(folder_name, *([f"{name}.vol_avg"] if self.pascal is not None
+                                    and self.pascal.write_volume_average else []))
+        scratch = scratch_folder(self.output, f".{folder_name}.")
         write_json_atomic(scratch / f"{name}.json", {"name": name, "data": {
             k: [*map(float, profiles[:, r]), float(boundary[r])] for r, k in enumerate(keys)}},
             indent=None)
@@ -853,12 +946,7 @@ class CoupledDeck:
             k: [float(rate[r])] for r, k in enumerate(keys)}}, indent=None)
         if self.vtk:
             self._write_vtk(scratch / "particles.vtu", profiles, mean)
-        if final_folder.exists():  # ours from an earlier run of this case: replace files
-            for item in scratch.iterdir():
-                os.replace(item, final_folder / item.name)
-            scratch.rmdir()
-        else:
-            os.replace(scratch, final_folder)
+        os.replace(scratch, final_folder)
         if self.pascal is not None and self.pascal.write_volume_average:
             with open(self.output / f"{name}.vol_avg", "a") as stream:
                 stream.write(f"{self.time:g} \t {float(np.mean(mean)):g} \n")

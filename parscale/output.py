@@ -41,7 +41,7 @@ import shutil
 from pathlib import Path
 
 from parscale.errors import InputError
-from pyutils.io import FolderBusy, hold_folder
+from pyutils.io import FolderBusy, hold_folder, resolved
 
 MANIFEST = ".parscale_output.json"
 STAGING_MARK = ".parscale_staging"  # inside every staging folder: parscale made it
@@ -88,7 +88,7 @@ class ResultSet:
 
     def __init__(self, target: str | os.PathLike, *, in_place: bool = False,
                  overwrite: bool = False, field: str = "--output"):
-        self.target = Path(target)
+        self.target = resolved(target)  # a link (a scratch disk): the rule is its target's
         self.in_place, self.overwrite, self.field = in_place, overwrite, field
         if in_place:
             self.staging = self.target / ".parscale_partial"

@@ -137,6 +137,21 @@ def _umask() -> int:
     return mask
 
 
+def resolved(path: str | os.PathLike) -> Path:
+    """``path`` absolute with its symbolic links resolved (once, before any rule applies: an
+    output folder linked to a scratch disk is its target; a dangling link gives its target's
+    path, made where the link points)."""
+    return Path(os.path.realpath(path))
+
+
+def scratch_folder(parent: str | os.PathLike, prefix: str) -> Path:
+    """A new hidden working folder in ``parent`` (``tempfile.mkdtemp``) with the mode the umask
+    gives a folder (mkdtemp makes 0700), to be renamed into place when complete."""
+    folder = Path(tempfile.mkdtemp(dir=parent, prefix=prefix))
+    os.chmod(folder, 0o777 & ~_umask())
+    return folder
+
+
 def _stamp(folder: Path) -> None:
     (folder / STAMP).write_text("made by particlebed-heat; the project may replace this "
                                 "folder (and only folders with this file)\n")
@@ -170,9 +185,11 @@ def claim_folder(path: str | os.PathLike, *, force: bool = False, keep: bool = F
     * stamped, neither: :class:`FolderNotOurs` (an earlier result is not replaced silently;
       a CLI passes ``force`` from its ``--force``).
 
-    Call it before any solver starts, so that a refusal costs nothing.
+    Call it before any solver starts, so that a refusal costs nothing. A symbolic link (a
+    scratch disk linked in) is resolved once and the rule applies to its target, which is
+    emptied or made in place: the link stays.
     """
-    path = Path(path)
+    path = resolved(path)
     if path.exists() and not path.is_dir():
         raise FolderNotOurs(f"{path} exists and is not a folder: choose another output folder")
     if path.is_dir() and any(path.iterdir()):
@@ -206,7 +223,7 @@ def atomic_folder(path: str | os.PathLike, *, force: bool = False) -> Iterator[P
     so a refusal costs nothing, and again before the rename); the old set is renamed aside and
     deleted after the new one is in place. The folder is stamped with :data:`STAMP`.
     """
-    path = Path(path).absolute()
+    path = resolved(path)  # a link: the set replaces its target, the link stays
     _check_replaceable(path, force)
     path.parent.mkdir(parents=True, exist_ok=True)
     for leftover in path.parent.glob(f".{path.name}.partial-*"):

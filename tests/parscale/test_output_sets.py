@@ -356,3 +356,22 @@ def test_a_second_run_into_the_same_output_is_refused_before_solving(case_folder
         assert "--output" in capsys.readouterr().err and not output.exists()
     assert cli.main(["run", str(case_folder), "-q"]) == 0  # free again
     assert not any(p.name.endswith("particlebed-lock") for p in case_folder.iterdir())
+
+
+def test_an_output_folder_that_is_a_symlink_is_its_target(case_folder, tmp_path):
+    """Scratch disks are linked in (issue 24 item 3): ``-o LINK --overwrite`` to its own
+    earlier result, and ``-o LINK`` to an empty folder, write the set into the link's target
+    (the link stays) and never leave the finished solve only in a hidden partial folder."""
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(scratch, target_is_directory=True)
+    assert cli.main(["run", str(case_folder), "-q", "--output", str(link)]) == 0
+    first = sorted(p.name for p in scratch.iterdir())
+    assert first and link.is_symlink() and link.resolve() == scratch.resolve()
+    set_output_step(case_folder, 2.5)
+    assert cli.main(["run", str(case_folder), "-q", "--output", str(link), "--overwrite"]) == 0
+    assert link.is_symlink() and (scratch / ".parscale_output.json").is_file()
+    assert not [p for p in tmp_path.iterdir() if "parscale-partial" in p.name
+                or "parscale-old" in p.name]
+    assert json.loads((scratch / ".parscale_output.json").read_text())["entries"] != first

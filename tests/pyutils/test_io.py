@@ -108,3 +108,27 @@ def test_a_folder_held_by_another_run_is_refused_and_freed_when_that_run_dies(tm
     assert io.lock_file(out) == tmp_path / ".sweep.particlebed-lock"
     assert io.lock_file(out, inside=True) == out / ".particlebed-lock"
     assert not io.lock_file(out).exists()  # a released lock leaves no file behind
+
+
+def test_a_symlinked_folder_is_claimed_and_replaced_as_its_target(tmp_path):
+    """--force on a link to a project folder empties the target (the link stays); a link to
+    a user's folder is refused like the folder itself (issue 24 item 3)."""
+    from pyutils.io import FolderNotOurs, atomic_folder, claim_folder
+
+    target = claim_folder(tmp_path / "made")
+    (target / "old.txt").write_text("old")
+    link = tmp_path / "link"
+    link.symlink_to(target, target_is_directory=True)
+    claimed = claim_folder(link, force=True)
+    assert link.is_symlink() and claimed == target.resolve()
+    assert not (target / "old.txt").exists()
+    with atomic_folder(link, force=True) as folder:
+        (folder / "new.txt").write_text("new")
+    assert link.is_symlink() and (link / "new.txt").read_text() == "new"
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "mine.txt").write_text("mine")
+    (tmp_path / "userlink").symlink_to(user, target_is_directory=True)
+    with pytest.raises(FolderNotOurs, match="not made by this project"):
+        claim_folder(tmp_path / "userlink", force=True)
+    assert (user / "mine.txt").read_text() == "mine"

@@ -1,0 +1,102 @@
+"""`python -m coupling run` keeps the output rule (issue 24, items 1, 2, 11), with the real
+LIGGGHTS: time folders go into the case's pascal/ beside the user's files and never over one
+it did not write; -o DIR must be new, empty or the project's; a rerun replaces its own earlier
+output only with --force, names it, and leaves no stale time folder; modes follow the umask."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.coupling.coupling_helpers import needs_liggghts
+
+pytestmark = needs_liggghts
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "liggghts" / "examples" / "poured_bed_gas_cooling"
+SMALL = ("--var", "nParticles", "40", "--var", "settleSteps", "100", "--var", "coolSteps",
+         "300")
+
+
+def _case(folder: Path, step: float = 0.001) -> Path:
+    shutil.copytree(EXAMPLE, folder)
+    pascal = folder / "pascal" / "in.pascal"
+    text = pascal.read_text()
+    assert "outputTimeStep 0.02" in text
+    pascal.write_text(text.replace("outputTimeStep 0.02", f"outputTimeStep {step:g}"))
+    return folder
+
+
+def _run(case: Path, *arguments, umask: int | None = None) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "coupling", "run", str(case), "--no-vtk", *SMALL,
+               *arguments]
+    return subprocess.run(command, capture_output=True, text=True, cwd=ROOT, timeout=600,
+                          preexec_fn=(lambda: os.umask(umask)) if umask is not None else None)
+
+
+def _times(folder: Path) -> list[str]:
+    return sorted((entry.name for entry in folder.iterdir() if entry.is_dir()
+                   and entry.name.replace(".", "", 1).isdigit() and entry.name != "0"),
+                  key=float)
+
+
+def test_a_users_own_time_folder_is_never_overwritten(tmp_path):
+    case = _case(tmp_path / "case")
+    mine = case / "pascal" / "0.001"
+    mine.mkdir()
+    (mine / "heat.json").write_text('{"mine": true}')
+    done = _run(case)
+    assert done.returncode == 2, done.stderr
+    assert "0.001" in done.stderr and "did not write" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert json.loads((mine / "heat.json").read_text()) == {"mine": True}
+    assert not (case / "pascal" / "coupling_summary.json").exists()
+
+
+def test_output_dir_must_be_new_empty_or_ours(tmp_path):
+    case = _case(tmp_path / "case")
+    user = tmp_path / "mine"
+    user.mkdir()
+    (user / "notes.txt").write_text("keep")
+    done = _run(case, "-o", str(user))
+    assert done.returncode == 2 and "was not made by this project" in done.stderr, done.stderr
+    assert sorted(p.name for p in user.iterdir()) == ["notes.txt"]
+    afile = tmp_path / "a_file"
+    afile.write_text("x")
+    done = _run(case, "-o", str(afile))
+    assert done.returncode == 2 and "is not a folder" in done.stderr
+    assert "Traceback" not in done.stderr and afile.read_text() == "x"
+    fresh = tmp_path / "fresh"
+    done = _run(case, "-o", str(fresh))
+    assert done.returncode == 0, done.stderr
+    assert _times(fresh) and (fresh / "coupling_summary.json").is_file()
+    again = _run(case, "-o", str(fresh))  # the project's own earlier result: --force only
+    assert again.returncode == 2 and "--force" in again.stderr
+
+
+def test_a_rerun_replaces_only_its_own_output_and_leaves_nothing_stale(tmp_path):
+    case = _case(tmp_path / "case")
+    pascal = case / "pascal"
+    inputs = sorted(p.name for p in pascal.iterdir())
+    first = _run(case, umask=0o022)
+    assert first.returncode == 0, first.stderr
+    before = _times(pascal)
+    assert len(before) >= 3
+    assert all((pascal / name).stat().st_mode & 0o777 == 0o755 for name in before)
+    again = _run(case)
+    assert again.returncode == 2 and "earlier run's output" in again.stderr
+    # a finer output step, forced: the earlier folders go, the new set stands alone
+    (pascal / "in.pascal").write_text((pascal / "in.pascal").read_text().replace(
+        "outputTimeStep 0.001", "outputTimeStep 0.0015"))
+    forced = _run(case, "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert "replaced the earlier run's output" in forced.stderr and before[0] in forced.stderr
+    summary = json.loads((pascal / "coupling_summary.json").read_text())
+    after = _times(pascal)
+    assert len(after) == summary["outputs"]  # complete, no stale folder of the first run
+    assert all(abs(float(name) / 0.0015 - round(float(name) / 0.0015)) < 1e-6
+               for name in after)
+    assert json.loads((pascal / "coupling_status.json").read_text())["status"] == "complete"
+    # the user's inputs are all still there
+    assert set(inputs) <= {p.name for p in pascal.iterdir()}
