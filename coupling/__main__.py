@@ -40,7 +40,7 @@ from pyutils.cli import EXIT_FAILED as EXIT_RUN
 from pyutils.cli import EXIT_REFUSED as EXIT_INPUT
 from parscale.integrators import one_step_integrators
 from coupling.options import DEFAULT_INTEGRATOR
-from pyutils.cli import main_wrapper
+from pyutils.cli import describe_os_error, main_wrapper
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -226,6 +226,10 @@ def _work(arguments) -> int:
         return EXIT_INPUT
     except (DivergenceError, RuntimeError) as error:
         say(f"error: the run stopped: {error}")
+        return EXIT_RUN
+    except OSError as error:  # the machine (a full disk, a read-only folder), not the case
+        say(f"error: {describe_os_error(error, _output_folder(arguments))}; "
+            f"coupling_status.json: failed")
         return EXIT_RUN
     if rank != 0:
         return 0

@@ -63,6 +63,7 @@ from parscale import ParticleHeatSolver, Particles
 from parscale import kernels as parscale_kernels
 from parscale.grid import SCHEMES
 from parscale.integrators import one_step_integrators
+from pyutils.cli import describe_os_error
 from pyutils.io import (FolderBusy, FolderNotOurs, claim_folder, hold_folder, scratch_folder,
                         write_json_atomic, write_text_atomic)
 
@@ -103,7 +104,16 @@ def write_status(output: Path, status: str, message: str | None = None) -> None:
     record = {"status": status, "complete": status == "complete"}
     if message is not None:
         record["message"] = message
-    write_json_atomic(Path(output) / STATUS, record)
+    path = Path(output) / STATUS
+    try:
+        write_json_atomic(path, record)
+    except OSError:
+        if status != "failed" or not path.is_file():
+            raise
+        # a full disk has no room for the atomic copy: rewrite the small file in place
+        # (truncating frees its blocks first), so that the set never stays "running"
+        with open(path, "w") as stream:
+            stream.write(json.dumps(record) + "\n")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -283,7 +293,10 @@ class CoupledDeck:
                 raise  # another run's or the user's folder: its status is not ours to write
             except BaseException as error:
                 if self.rank == 0 and self.output.is_dir():
-                    write_status(self.output, "failed", f"{type(error).__name__}: {error}")
+                    text = describe_os_error(error, self.output) \
+                        if isinstance(error, OSError) \
+                        else f"{type(error).__name__}: {error}"
+                    write_status(self.output, "failed", text)
                 raise
             if self.rank == 0:
                 write_status(self.output, "complete")
@@ -927,7 +940,6 @@ class CoupledDeck:
             else fluid_temperature, dtype=float), self.ids.shape)
         rate = solver.surface_heat_rate + np.broadcast_to(np.asarray(heat_rate, dtype=float),
                                                           self.ids.shape)
-        keys = [str(int(i)) for i in self.ids]
         folder_name = f"{self.time:.12g}"
         final_folder = self.output / folder_name
         if final_folder.exists() or final_folder.is_symlink():  # not ours: never replaced
@@ -937,6 +949,19 @@ class CoupledDeck:
         self._record(folder_name, *([f"{name}.vol_avg"] if self.pascal is not None
                                     and self.pascal.write_volume_average else []))
         scratch = scratch_folder(self.output, f".{folder_name}.")
+        try:
+            self._write_time_folder(scratch, name, profiles, boundary, mean, rate)
+        except BaseException:  # a full disk: the partial folder would keep it full
+            shutil.rmtree(scratch, ignore_errors=True)
+            raise
+        os.replace(scratch, final_folder)
+        if self.pascal is not None and self.pascal.write_volume_average:
+            with open(self.output / f"{name}.vol_avg", "a") as stream:
+                stream.write(f"{self.time:g} \t {float(np.mean(mean)):g} \n")
+
+    def _write_time_folder(self, scratch: Path, name: str, profiles, boundary, mean,
+                           rate) -> None:
+        keys = [str(int(i)) for i in self.ids]
         write_json_atomic(scratch / f"{name}.json", {"name": name, "data": {
             k: [*map(float, profiles[:, r]), float(boundary[r])] for r, k in enumerate(keys)}},
             indent=None)
@@ -946,10 +971,6 @@ class CoupledDeck:
             k: [float(rate[r])] for r, k in enumerate(keys)}}, indent=None)
         if self.vtk:
             self._write_vtk(scratch / "particles.vtu", profiles, mean)
-        os.replace(scratch, final_folder)
-        if self.pascal is not None and self.pascal.write_volume_average:
-            with open(self.output / f"{name}.vol_avg", "a") as stream:
-                stream.write(f"{self.time:g} \t {float(np.mean(mean)):g} \n")
 
     def _write_vtk(self, path: Path, profiles: np.ndarray, mean: np.ndarray) -> None:
         import meshio  # only when VTK output is asked for (its import costs ~0.3 s at start-up)

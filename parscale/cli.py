@@ -46,6 +46,7 @@ from parscale.errors import DivergenceError, InputError, StabilityError
 from parscale.grid import SCHEMES
 from parscale.integrators import INTEGRATORS
 from parscale.output import ResultSet
+from pyutils.cli import describe_os_error
 from pyutils.io import _to_json
 
 EXIT_INPUT = 2
@@ -103,6 +104,17 @@ def main(argv: list[str] | None = None) -> int:
     except (StabilityError, DivergenceError) as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_RUN
+    except OSError as error:  # the machine (a full disk, a read-only folder), not the case
+        result_set = getattr(args, "result_set", None)
+        if result_set is not None:  # the partial set would keep the disk full
+            try:
+                result_set.discard()
+            except OSError:
+                pass
+        where = None if result_set is None else result_set.target
+        print(f"error: {describe_os_error(error, where)}; nothing was written",
+              file=sys.stderr)
+        return EXIT_RUN
     except KeyboardInterrupt:
         kept = getattr(args, "checkpoint_path", None)
         where = (f"; checkpoint kept at {kept}, rerun the same command to continue"
@@ -141,6 +153,7 @@ def _run(args: argparse.Namespace) -> int:
         writer = parscale_public.ParScaleWriter(parscale_case, args.output,
                                                 overwrite=args.overwrite, extras=args.extras)
         result_set, output = writer.result_set, writer.target
+        args.result_set = result_set
         writer.check()
         resume = _resume(result_set, args)
         writer.begin(resume=resume)
@@ -159,6 +172,7 @@ def _run(args: argparse.Namespace) -> int:
         _announce(case, str(path), args.quiet)
         output = Path(args.output) if args.output else Path(f"{path.stem}_output")
         result_set = ResultSet(output, overwrite=args.overwrite)
+        args.result_set = result_set
         result_set.check()
         resume = _resume(result_set, args)
         result_set.begin(resume=resume)

@@ -8,6 +8,10 @@
     130  interrupted (Ctrl-C): one line on stderr, what was finished (checkpoints, finished
          sweep points) is kept
 
+The machine rather than the input at fault (a full disk, a read-only or forbidden folder: an
+``OSError``) is a failed run (1), told in one line naming the path and the cause
+(:func:`describe_os_error`).
+
 Use::
 
     @main_wrapper("python -m coupling.sweep")
@@ -19,6 +23,7 @@ The wrapped ``main`` returns the exit code instead of raising; a failure prints 
 """
 from __future__ import annotations
 
+import errno
 import functools
 import os
 import sys
@@ -30,13 +35,31 @@ EXIT_REFUSED = 2
 EXIT_INTERRUPTED = 130
 
 
+#: what the user can do about the machine's refusals
+_OS_HINTS = {errno.ENOSPC: "the disk is full: free space or write elsewhere",
+             errno.EDQUOT: "the disk quota is used up: free space or write elsewhere",
+             errno.EROFS: "the file system is read-only: write elsewhere",
+             errno.EACCES: "no permission to write there: write elsewhere",
+             errno.EPERM: "not permitted: write elsewhere"}
+
+
+def describe_os_error(error: OSError, where=None) -> str:
+    """One line for an ``OSError``: the path(s) (``where``, the folder being written, when
+    the error names none: a failed ``write`` does not), the system's cause and what to do."""
+    paths = " -> ".join(str(name) for name in (error.filename, error.filename2)
+                        if name is not None) or (str(where) if where is not None else "")
+    cause = error.strerror or str(error)
+    hint = _OS_HINTS.get(error.errno)
+    return f"{paths + ': ' if paths else ''}{cause}" + (f" ({hint})" if hint else "")
+
+
 def exit_code(error: BaseException) -> int | None:
     """The convention's code for ``error`` (None: not covered, a bug)."""
     if isinstance(error, KeyboardInterrupt):
         return EXIT_INTERRUPTED
     if isinstance(error, ValueError):
         return EXIT_REFUSED
-    if isinstance(error, RuntimeError):
+    if isinstance(error, (RuntimeError, OSError)):
         return EXIT_FAILED
     return None
 
@@ -59,7 +82,8 @@ def main_wrapper(prog: str) -> Callable[[Callable[..., int | None]], Callable[..
                     print(f"{prog}: interrupted (Ctrl-C); finished results are kept",
                           file=sys.stderr, flush=True)
                 else:
-                    print(f"{prog}: error: {error}", file=sys.stderr, flush=True)
+                    text = describe_os_error(error) if isinstance(error, OSError) else error
+                    print(f"{prog}: error: {text}", file=sys.stderr, flush=True)
                 return code
         return wrapped
     return decorate

@@ -100,3 +100,31 @@ def test_a_rerun_replaces_only_its_own_output_and_leaves_nothing_stale(tmp_path)
     assert json.loads((pascal / "coupling_status.json").read_text())["status"] == "complete"
     # the user's inputs are all still there
     assert set(inputs) <= {p.name for p in pascal.iterdir()}
+
+
+def test_a_full_disk_fails_the_run_in_one_line_and_marks_it(tmp_path):
+    """Issue 24 item 4: the disk fills during the run: one line naming the folder and the
+    cause, exit 1, coupling_status.json 'failed' with the message, no partial time folder."""
+    from machine_faults import full_disk
+
+    case = _case(tmp_path / "case")
+    with full_disk(tmp_path / "disk", size="1m", leave=40 * 1024) as disk:
+        out = disk / "out"
+        done = _run(case, "-o", str(out))
+        assert done.returncode == 1, done.stderr
+        assert "No space left on device" in done.stderr and str(out) in done.stderr
+        assert "Traceback" not in done.stderr
+        status = json.loads((out / "coupling_status.json").read_text())
+        assert status["status"] == "failed" and "No space left" in status["message"]
+        assert not [p.name for p in out.iterdir() if p.name.startswith(".0")]  # no partial
+        assert not (out / "coupling_summary.json").exists()
+
+
+def test_a_read_only_output_folder_is_one_line(tmp_path):
+    from machine_faults import read_only
+
+    case = _case(tmp_path / "case")
+    with read_only(tmp_path / "ro") as folder:
+        done = _run(case, "-o", str(folder / "out"))
+        assert done.returncode == 1, done.stderr
+        assert "Read-only file system" in done.stderr and "Traceback" not in done.stderr
