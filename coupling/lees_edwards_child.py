@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from liggghts.case import ShearedBedCase
+from liggghts.input_syntax import input_path
 from liggghts.lammps_bed import deck, open_lammps  # lammps itself: inside open_lammps
 
 #: the shared per-atom arrays, rows by atom id - 1: name -> columns (float64)
@@ -350,7 +351,8 @@ def open_restart(case, restart: str):
         if line.startswith(("units", "atom_style", "atom_modify", "boundary", "region")):
             continue  # in the restart file ("newton off" is not: without it the contact
             # history of pair granular, restored from the file, is read as newton on)
-        lines.append(f"read_restart {restart}" if line.startswith("create_box") else line)
+        lines.append(f"read_restart {input_path(restart)}" if line.startswith("create_box")
+                     else line)
     lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     lmp.commands_string("\n".join(lines))
     lmp.commands_string(f"""

@@ -31,6 +31,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from liggghts.input_syntax import input_path
+
 LIBRARY = "libliggghts.so.3"
 MPI_LIBRARY = "libmpi.so.40"  # OpenMPI 4.1, which Debian's LIGGGHTS was built against
 BINARY = "liggghts"
@@ -70,8 +72,9 @@ def preflight(deck: str | os.PathLike, *, timeout: float = 120.0, ranks: int = 1
         raise LiggghtsInputError(f"the '{BINARY}' binary is not on PATH (Debian package liggghts)")
     with tempfile.TemporaryDirectory(prefix="liggghts-preflight-") as scratch:
         wrapper = Path(scratch) / "preflight.in"
-        wrapper.write_text(f"log {Path(scratch) / 'log.preflight'}\n"
-                           f"include {deck}\n" + "".join(f"{line}\n" for line in extra_commands))
+        wrapper.write_text(f"log {input_path(Path(scratch) / 'log.preflight')}\n"
+                           f"include {input_path(deck)}\n"
+                           + "".join(f"{line}\n" for line in extra_commands))
         command = [BINARY, "-in", str(wrapper), "-echo", "screen"]
         # LIGGGHTS' stdout on a pipe is block-buffered and error->one ends in MPI_Abort, which
         # discards the buffer, ERROR line included: line-buffered (coreutils' stdbuf) it

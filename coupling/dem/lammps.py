@@ -39,6 +39,7 @@ from coupling.dem.side import Motion, Reading
 from coupling.lees_edwards_child import ExchangeBuffer
 from liggghts.case import ShearedBedCase
 from liggghts.deck import TYPE_BED, initial_packing
+from liggghts.input_syntax import input_path
 from liggghts.lammps_bed import _box, _interpreter, load_here
 from pyutils.io import write_atomic, write_text_atomic
 
@@ -324,7 +325,7 @@ class LammpsSide:
         when its checkpoints came; reloaded, a resumed run is the uninterrupted run, bit for
         bit (tests/coupling/test_checkpoint.py)."""
         restart = (self.directory / ".checkpoint.restart").resolve()
-        self.command(f"write_restart {restart}")
+        self.command(f"write_restart {input_path(restart)}")
         try:
             data = restart.read_bytes()
             self._reload(restart)

@@ -37,6 +37,7 @@ from coupling.options import CouplingOptions
 from liggghts import callback as dem_callback
 from liggghts.case import ShearedBedCase
 from liggghts.deck import TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP, deck_text, render_deck
+from liggghts.input_syntax import input_path
 from liggghts.engine import Liggghts
 from pyutils.io import write_atomic, write_text_atomic
 from pyutils.validation import plain
@@ -54,7 +55,8 @@ def restart_deck_text(case: ShearedBedCase, restart: str) -> str:
     for line in deck_text(case, "unused.data", heat=True).splitlines():
         if line.startswith(("atom_style", "atom_modify", "boundary", "units")):
             continue
-        lines.append(f"read_restart {restart}" if line.startswith("read_data") else line)
+        lines.append(f"read_restart {input_path(restart)}" if line.startswith("read_data")
+                     else line)
     return "\n".join(lines) + "\n"
 
 
@@ -188,7 +190,7 @@ class LiggghtsBedSide:
                      "deck, then", "# the coupling's own settings"]
             if options.processor_grid:
                 lines.append(f"processors {options.processor_grid}")
-            lines.append(f"include {deck.name}")
+            lines.append(f"include {input_path(deck.name)}")
             if options.sort_every:
                 lines.append(f"atom_modify sort {options.sort_every} "
                              f"{plain(case.particle_diameter)}")
@@ -450,7 +452,7 @@ class LiggghtsBedSide:
         if self.comm is not None:
             raise RuntimeError("checkpoint_parts: a serial bed only (comm=None)")
         restart = (self.directory / ".checkpoint.restart").resolve()
-        self.engine.command(f"write_restart {restart}")
+        self.engine.command(f"write_restart {input_path(restart)}")
         try:
             data = restart.read_bytes()
         finally:
