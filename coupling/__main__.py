@@ -31,6 +31,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import warnings
@@ -40,7 +41,7 @@ from pyutils.cli import EXIT_FAILED as EXIT_RUN
 from pyutils.cli import EXIT_REFUSED as EXIT_INPUT
 from parscale.integrators import one_step_integrators
 from coupling.options import DEFAULT_INTEGRATOR
-from pyutils.cli import describe_os_error, main_wrapper
+from pyutils.cli import Terminated, describe_os_error, main_wrapper
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -136,32 +137,70 @@ def _supervise(arguments, argv: list[str]) -> int:
             command.insert(1, "--allow-run-as-root")
     environment = {key: value for key, value in os.environ.items()
                    if not key.startswith(_MPI_ENVIRONMENT)}
-    worker = subprocess.Popen(command, env=environment)
+    # its own session: a signal to the supervisor (Ctrl-C, SIGTERM) is forwarded to the
+    # worker's whole tree (mpirun and its ranks), never left running behind it
+    worker = subprocess.Popen(command, env=environment, start_new_session=True)
+    from coupling.deck import PROGRESS, STATUS, write_status
     try:
         code = worker.wait()
-    except KeyboardInterrupt:
-        worker.wait()
+    except KeyboardInterrupt as interrupt:  # SIGINT, or SIGTERM (pyutils.cli.Terminated)
+        _stop_tree(worker, signal.SIGTERM if isinstance(interrupt, Terminated)
+                   else signal.SIGINT)
+        _mark_interrupted(output, STATUS, write_status, inside)
         raise
     if code == 0:
         return 0
-    from coupling.deck import PROGRESS, STATUS, write_status
     from pyutils.io import FolderBusy, exclusive
     try:
         status = json.loads((output / STATUS).read_text())["status"]
     except (OSError, ValueError, KeyError, TypeError):
         status = None
     if status != "running":  # the worker said what happened (or never started a run)
-        return code if code in (EXIT_RUN, EXIT_INPUT, 130) else EXIT_RUN
+        return code if code in (EXIT_RUN, EXIT_INPUT, 130, 143) else EXIT_RUN
     try:
         with exclusive(output, inside=inside):  # "running", unlocked: the worker died in it
             message, inside_run = _liggghts_death(output, output / PROGRESS, arguments.input,
                                                   code)
             write_status(output, "failed", message)
     except FolderBusy:  # "running" is another run's (it took the folder first): not ours
-        return code if code in (EXIT_RUN, EXIT_INPUT, 130) else EXIT_RUN
+        return code if code in (EXIT_RUN, EXIT_INPUT, 130, 143) else EXIT_RUN
     print(f"error: {message}; the output in {output} is incomplete (coupling_status.json: "
           f"failed, no coupling_summary.json)", file=sys.stderr)
     return EXIT_RUN if inside_run else EXIT_INPUT
+
+
+#: how long a worker has to stop after the forwarded signal before it is killed [s]
+STOP_TIMEOUT = 30.0
+
+
+def _stop_tree(worker: subprocess.Popen, signum: int) -> None:
+    """Forward ``signum`` to the worker's process group; kill the group if it lingers."""
+    try:
+        os.killpg(worker.pid, signum)
+        worker.wait(timeout=STOP_TIMEOUT)
+    except ProcessLookupError:
+        pass
+    except subprocess.TimeoutExpired:
+        os.killpg(worker.pid, signal.SIGKILL)
+        worker.wait()
+
+
+def _mark_interrupted(output: Path, status_name: str, write_status, inside: bool) -> None:
+    """A set the stopped worker left ``running`` is ``interrupted`` (its complete time
+    folders stay; no summary)."""
+    from pyutils.io import FolderBusy, exclusive
+    try:
+        status = json.loads((output / status_name).read_text())["status"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return
+    if status != "running":
+        return
+    try:
+        with exclusive(output, inside=inside):
+            write_status(output, "interrupted", "stopped by a signal before the end; the time "
+                                                "folders written before it are complete")
+    except (FolderBusy, OSError):
+        pass
 
 
 def _liggghts_death(output: Path, progress_path: Path, script: str, code: int
@@ -195,6 +234,30 @@ def _liggghts_death(output: Path, progress_path: Path, script: str, code: int
     return f"{where}: {error} (at: {text}{after})", inside_run
 
 
+def _stop_on_signals(output: Path, rank: int) -> None:
+    """In the worker: SIGINT or SIGTERM ends the run at once (LIGGGHTS cannot be stopped in
+    the middle of a ``run`` from its callback, where Python sees the signal): the set is
+    marked ``interrupted`` (rank 0, only in a folder this run claimed) and the process exits
+    130 or 143. The time folders written before are complete (each appears in one rename)."""
+    from coupling.deck import MANIFEST, write_status
+
+    def stop(signum, frame):
+        if rank == 0 and (output / MANIFEST).is_file():
+            try:
+                write_status(output, "interrupted",
+                             f"stopped by {signal.Signals(signum).name} before the end; the "
+                             f"time folders written before it are complete")
+            except OSError:
+                pass
+            print(f"python -m coupling: {signal.Signals(signum).name}: the run stopped; "
+                  f"{output / 'coupling_status.json'}: interrupted", file=sys.stderr,
+                  flush=True)
+        os._exit(130 if signum == signal.SIGINT else 143)
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop)
+
+
 def _work(arguments) -> int:
     """The run itself (every rank of an MPI job; rank 0 reports)."""
     comm = None
@@ -202,6 +265,7 @@ def _work(arguments) -> int:
         from mpi4py import MPI
         comm = MPI.COMM_WORLD if MPI.COMM_WORLD.Get_size() > 1 else None
     rank = 0 if comm is None else comm.Get_rank()
+    _stop_on_signals(_output_folder(arguments), rank)
     from coupling.deck import run_case
     from liggghts.engine import LiggghtsInputError
     from parscale.errors import DivergenceError, InputError

@@ -108,7 +108,8 @@ def run_tasks(function, tasks: list, *, keys: list[str], scheduler: str | None =
             yield dask.delayed(function, pure=False)(task).compute(scheduler="synchronous")
         return
     with client(scheduler, workers=workers, task_cores=task_cores) as connected:
-        link = dashboard(connected)
+        # the embedded cluster serves its dashboard only where bokeh is (the optional extra)
+        link = dashboard(connected) if scheduler or _dashboard_address() else None
         if link and say is not None:
             say(f"sweep: Dask dashboard at {link}")
         futures = [connected.submit(function, task, key=key, pure=False,
@@ -122,9 +123,10 @@ def run_tasks(function, tasks: list, *, keys: list[str], scheduler: str | None =
 
 
 def dashboard(connected) -> str | None:
-    """The dashboard's address, where one is served."""
+    """The dashboard's address, where one is served (the link is a template otherwise)."""
     try:
-        link = connected.dashboard_link
-    except (AttributeError, KeyError):
+        if "dashboard" not in connected.scheduler_info().get("services", {}):
+            return None
+        return connected.dashboard_link or None
+    except (AttributeError, KeyError, OSError):
         return None
-    return link or None

@@ -7,6 +7,9 @@
          project's, a missing or unreadable input file; argparse's usage errors are 2 too)
     130  interrupted (Ctrl-C): one line on stderr, what was finished (checkpoints, finished
          sweep points) is kept
+    143  terminated (SIGTERM, a batch system's or a user's kill): as Ctrl-C, with the same
+         clean-up (:class:`Terminated` is raised where the program is, so ``with`` blocks close
+         their clusters, children and locks)
 
 The machine rather than the input at fault (a full disk, a read-only or forbidden folder: an
 ``OSError``) is a failed run (1), told in one line naming the path and the cause
@@ -26,13 +29,24 @@ from __future__ import annotations
 import errno
 import functools
 import os
+import signal
 import sys
+import threading
 from typing import Callable
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_REFUSED = 2
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C's KeyboardInterrupt (so every clean-up path runs)."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
 
 
 #: what the user can do about the machine's refusals
@@ -55,6 +69,8 @@ def describe_os_error(error: OSError, where=None) -> str:
 
 def exit_code(error: BaseException) -> int | None:
     """The convention's code for ``error`` (None: not covered, a bug)."""
+    if isinstance(error, Terminated):
+        return EXIT_TERMINATED
     if isinstance(error, KeyboardInterrupt):
         return EXIT_INTERRUPTED
     if isinstance(error, ValueError):
@@ -69,6 +85,9 @@ def main_wrapper(prog: str) -> Callable[[Callable[..., int | None]], Callable[..
     def decorate(main: Callable[..., int | None]) -> Callable[..., int]:
         @functools.wraps(main)
         def wrapped(*args, **kwargs) -> int:
+            if threading.current_thread() is threading.main_thread() \
+                    and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+                signal.signal(signal.SIGTERM, _terminate)  # SIGTERM cleans up as Ctrl-C does
             try:
                 return int(main(*args, **kwargs) or 0)
             except SystemExit as exit_:  # argparse (2 on usage errors, 0 on --help)
@@ -78,9 +97,11 @@ def main_wrapper(prog: str) -> Callable[[Callable[..., int | None]], Callable[..
                 code = exit_code(error)
                 if code is None or os.environ.get("PARTICLEBED_TRACEBACK"):
                     raise
-                if code == EXIT_INTERRUPTED:
-                    print(f"{prog}: interrupted (Ctrl-C); finished results are kept",
-                          file=sys.stderr, flush=True)
+                if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+                    how = "terminated (SIGTERM)" if code == EXIT_TERMINATED \
+                        else "interrupted (Ctrl-C)"
+                    print(f"{prog}: {how}; finished results are kept", file=sys.stderr,
+                          flush=True)
                 else:
                     text = describe_os_error(error) if isinstance(error, OSError) else error
                     print(f"{prog}: error: {text}", file=sys.stderr, flush=True)

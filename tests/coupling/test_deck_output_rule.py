@@ -128,3 +128,47 @@ def test_a_read_only_output_folder_is_one_line(tmp_path):
         done = _run(case, "-o", str(folder / "out"))
         assert done.returncode == 1, done.stderr
         assert "Read-only file system" in done.stderr and "Traceback" not in done.stderr
+
+
+def _wait_for(condition, seconds: float = 120.0) -> bool:
+    import time
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_signals_to_the_supervisor_stop_the_whole_run(tmp_path):
+    """Issue 24 item 7: SIGTERM (or SIGINT) to ``coupling run`` alone stops its worker tree
+    (nothing runs on), keeps the complete time folders, marks the set 'interrupted' (never
+    'complete') and exits 143 (130)."""
+    import signal
+    import time
+
+    import psutil
+
+    for signum, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
+        case = _case(tmp_path / f"case{code}")
+        pascal = case / "pascal"
+        command = [sys.executable, "-m", "coupling", "run", str(case), "--no-vtk", "--var",
+                   "nParticles", "40", "--var", "settleSteps", "100", "--var", "coolSteps",
+                   "400000"]
+        supervisor = subprocess.Popen(command, cwd=ROOT, text=True, stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE)
+        assert _wait_for(lambda: len(_times(pascal)) >= 2), supervisor.stderr
+        tree = psutil.Process(supervisor.pid).children(recursive=True)
+        assert tree  # the worker
+        supervisor.send_signal(signum)
+        _, errors = supervisor.communicate(timeout=60)
+        assert supervisor.returncode == code, errors
+        assert "Traceback" not in errors
+        time.sleep(0.5)
+        assert not [process for process in tree if process.is_running()
+                    and process.status() != psutil.STATUS_ZOMBIE]
+        status = json.loads((pascal / "coupling_status.json").read_text())
+        assert status["status"] == "interrupted" and not status["complete"]
+        assert not (pascal / "coupling_summary.json").exists()
+        for name in _times(pascal):  # what was written is complete
+            assert (pascal / name / "heat.json").is_file()

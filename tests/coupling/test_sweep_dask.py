@@ -19,12 +19,12 @@ from coupling_helpers import needs_liggghts
 pytestmark = [pytest.mark.liggghts, needs_liggghts]
 ROOT = Path(__file__).resolve().parents[2]
 DASK = Path(sys.executable).with_name("dask")
-#: ~16,000 DEM steps a point (4 x 15 x 4 d_p), a checkpoint every 2,000
+#: 400 DEM steps a strain unit (4 x 15 x 4 d_p), a checkpoint every 2,000
 GRID = """
 [sweep]
 name = "tiny_dask"
 settle_strain = 0.0
-average_strain = 40.0
+average_strain = {average}
 samples_per_strain = 1.0
 engine = "walls"
 checkpoint_steps = 2000
@@ -69,7 +69,7 @@ def test_a_killed_worker_costs_nothing_and_changes_nothing(tmp_path):
     from distributed import Client
 
     grid = tmp_path / "grid.toml"
-    grid.write_text(GRID.format(biot="[1e-4, 2.0, 5.0]"))
+    grid.write_text(GRID.format(biot="[1e-4, 2.0, 5.0]", average=40.0))
     scheduler_file = tmp_path / "scheduler.json"
     started = []
     try:
@@ -131,7 +131,7 @@ def test_a_killed_worker_costs_nothing_and_changes_nothing(tmp_path):
     # the uninterrupted run of the same point (its parameters, its key), serially
     biot = points[killed_key]["parameters"]["case"]["biot"]
     alone = tmp_path / "grid_alone.toml"
-    alone.write_text(GRID.format(biot=f"[{biot!r}]"))
+    alone.write_text(GRID.format(biot=f"[{biot!r}]", average=40.0))
     reference = _sweep(alone, tmp_path / "alone", "--workers", "1")
     assert reference.returncode == 0, reference.stderr[-3000:]
     uninterrupted = json.loads((tmp_path / "alone" / "points" / f"{killed_key}.json")
@@ -142,3 +142,33 @@ def test_a_killed_worker_costs_nothing_and_changes_nothing(tmp_path):
     assert _same(killed, uninterrupted)
     assert killed["conductive_flux"]["mean"] != 0.0
     shutil.rmtree(out / "runs", ignore_errors=True)
+
+
+def test_sigterm_stops_the_embedded_cluster_and_the_sweep_resumes(tmp_path):
+    """Issue 24 item 7 for sweeps: SIGTERM to ``coupling.sweep`` on its embedded cluster
+    (two worker processes) exits 143 and leaves no worker running; run again, it resumes
+    from the checkpoints and finishes."""
+    import psutil
+
+    grid = tmp_path / "grid.toml"
+    grid.write_text(GRID.format(biot="[1e-4, 2.0]", average=160.0))
+    out = tmp_path / "out"
+    sweep = _sweep(grid, out, "--workers", "2", wait=False)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("runs/*/checkpoint.npz")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert list(out.glob("runs/*/checkpoint.npz")), "no checkpoint was written"
+    tree = psutil.Process(sweep.pid).children(recursive=True)
+    assert len(tree) >= 2
+    sweep.send_signal(signal.SIGTERM)
+    _, errors = sweep.communicate(timeout=120)
+    assert sweep.returncode == 143, errors[-2000:]
+    assert "terminated (SIGTERM)" in errors and "Traceback" not in errors
+    time.sleep(1.0)
+    assert not [process for process in tree if process.is_running()
+                and process.status() != psutil.STATUS_ZOMBIE]
+    again = _sweep(grid, out, "--workers", "2")
+    assert again.returncode == 0, again.stderr[-2000:]
+    stored = [json.loads(path.read_text())["result"] for path in (out / "points").glob("*.json")]
+    assert len(stored) == 2
+    assert any(result["resumed_from_chunk"] for result in stored)  # went on from a checkpoint
