@@ -279,7 +279,7 @@ def _work(arguments) -> int:
             warnings.simplefilter("always")
             summary = run_case(arguments.case, arguments.input, output=arguments.output,
                                variables=dict(arguments.var), vtk=not arguments.no_vtk,
-                               force=arguments.force,
+                               force=arguments.force, progress=say,
                                particles={"scheme": arguments.scheme, **(
                                    {"integrator": arguments.integrator}
                                    if arguments.integrator else {})}, comm=comm)

@@ -191,7 +191,7 @@ class CoupledDeck:
                  pascal: pc.PascalSettings | None = None, variables: dict | None = None,
                  couple_before_run: int = 0,
                  progress: Callable[[str], None] | None = None, comm=None,
-                 force: bool = False):
+                 force: bool = False, progress_every: float = 10.0):
         self.comm = comm if comm is not None and comm.Get_size() > 1 else None
         #: replace this command's own earlier output in the output folder (never the user's)
         self.force = bool(force)
@@ -244,7 +244,12 @@ class CoupledDeck:
             self.script_path.parent / "coupling_output"
         self.vtk = vtk
         self.log = log
+        #: told a progress line (run, step, simulated time, exchanges, time left) at most
+        #: every ``progress_every`` seconds of wall time during a coupled run (rank 0)
         self.progress = progress
+        self.progress_every = float(progress_every)
+        self._run_target = None  # (first step, steps, command, started) of the current run
+        self._last_progress = 0.0
         #: LIGGGHTS index variables set before the script (a script's 'variable x index v'
         #: keeps the value given here): reduced sizes without editing the script
         self.variables = {str(k): str(v) for k, v in (variables or {}).items()}
@@ -348,6 +353,7 @@ class CoupledDeck:
                 self.engine, fix_id,
                 self._exchange_serial if self.comm is None else self._exchange_mpi,
                 clear_force=False)
+            self._head_runs = len(self.run_walls)
             self._feed(lines[split:], "tail")
             self._callback.raise_pending()
         finally:
@@ -426,9 +432,24 @@ class CoupledDeck:
 
     def _finish(self, summary_path: Path, wall: float, finished: float) -> dict:
         coupled_wall = finished - self._first_exchange_at if self._first_exchange_at else 0.0
-        if self.solver is None:
-            raise RuntimeError("the coupling was never called: the script has no run after "
-                               "the coupling fix")
+        if self.solver is None and not getattr(self, "_stored_gone", False):
+            steps = sum(steps for steps, _ in self.run_walls[self._head_runs:])
+            if self.last_step is None and steps == 0:
+                raise RuntimeError("the coupling was never called: the script has no run "
+                                   "after the coupling fix")
+            if self.exchanges == 0 and self.last_step is not None and not self.ids.size:
+                raise RuntimeError(f"no atoms at any coupling step: the {steps} DEM steps "
+                                   f"after the coupling fix never had an atom to couple")
+            raise RuntimeError(f"no coupling exchange happened: the runs after the coupling "
+                               f"fix made {steps} DEM steps, fewer than couple_every = "
+                               f"{self.couple_every}")
+        if self.exchanges == 0:
+            warnings.warn(f"no coupling exchange happened (couple_every = "
+                          f"{self.couple_every} DEM steps): the profiles are the start's")
+        if self.solver is None:  # every atom left (lost, deleted): the ledger up to then
+            warnings.warn(f"every atom left LIGGGHTS (lost or deleted) by step "
+                          f"{self.last_step}: {self.removed_count} removed with their stored "
+                          f"heat; the summary holds the ledger up to then, no profiles")
         self._write_output(final=True)
         radius_json = None
         if self.pascal is not None and self.pascal.radius:
@@ -529,12 +550,48 @@ class CoupledDeck:
                 self._progress(line)
             if is_run:
                 step, started = self.engine.timestep_number, _time.perf_counter()
+                self._run_target = self._steps_of(line, step, started)
             self.engine.command(line)
             if is_run:  # (DEM steps, wall seconds) of each run command, for benchmarks
                 self.run_walls.append((self.engine.timestep_number - step,
                                        _time.perf_counter() - started))
                 if getattr(self, "_callback", None) is not None:
                     self._callback.raise_pending()
+
+    def _steps_of(self, line: str, step: int, started: float):
+        """(first step, steps, command, wall start) of the ``run`` in ``line``, its step count
+        evaluated by LIGGGHTS itself (a ``${variable}`` too); None where it cannot be told."""
+        words = line.split()
+        if len(words) < 2:
+            return None
+        try:
+            total = int(float(words[1]))
+        except ValueError:
+            try:
+                self.engine.command(f"variable _coupling_run_steps equal {words[1]}")
+                total = int(round(self.engine.variable("_coupling_run_steps")))
+            except (KeyError, LiggghtsInputError, RuntimeError):
+                return None
+        if "upto" in words[2:]:
+            total -= step
+        return (step, max(total, 0), line, started)
+
+    def _report(self, step: int) -> None:
+        """One progress line, at most every ``progress_every`` seconds (rank 0)."""
+        now = _time.perf_counter()
+        if self.progress is None or now - self._last_progress < self.progress_every:
+            return
+        self._last_progress = now
+        text = f"progress: t = {self.time:.6g} s, {self.exchanges} exchanges"
+        target = self._run_target
+        if target is not None and target[1] > 0:
+            first, total, line, started = target
+            done = min(max(step - first, 0), total)
+            text += f"; {line.split()[0]} {done}/{total} steps ({100 * done / total:.0f} %)"
+            if done > 0:
+                left = (now - started) * (total - done) / done
+                text += f", about {left:.0f} s left in this run"
+        self.progress(text)
 
     def _progress(self, line: str | None) -> None:
         """Record the script command LIGGGHTS is about to execute (PROGRESS in the output)."""
@@ -775,6 +832,7 @@ class CoupledDeck:
         if self.output_step is not None and interval > 0 \
                 and pc.output_due(self.time, self.output_step, self.outputs_written):
             self._write_output()
+        self._report(step)
         self.coupling_time += _time.perf_counter() - started
 
     def _exchange_serial(self, step: int, nlocal: int, ids: np.ndarray) -> None:

@@ -172,3 +172,50 @@ def test_signals_to_the_supervisor_stop_the_whole_run(tmp_path):
         assert not (pascal / "coupling_summary.json").exists()
         for name in _times(pascal):  # what was written is complete
             assert (pascal / name / "heat.json").is_file()
+
+
+def test_a_run_reports_its_progress(tmp_path):
+    """Issue 24 item 10: exchanges done, simulated time, the run's steps (a ${variable}
+    evaluated by LIGGGHTS) and the wall time left, at most every progress_every seconds."""
+    from coupling.deck import run_case
+
+    case = _case(tmp_path / "case")
+    lines = []
+    run_case(case, variables={"nParticles": 40, "settleSteps": 100, "coolSteps": 3000},
+             vtk=False, progress=lines.append, progress_every=0.0)
+    assert len(lines) >= 3000  # one per exchange at progress_every 0
+    assert lines[-1].startswith("progress: t = 0.03 s, 3000 exchanges; run 3000/3000 steps")
+    middle = lines[len(lines) // 2]
+    assert "1500/3000 steps (50 %)" in middle and "s left in this run" in middle
+    quiet = []
+    run_case(_case(tmp_path / "again"), variables={"nParticles": 40, "settleSteps": 100,
+                                                    "coolSteps": 3000},
+             vtk=False, progress=quiet.append)  # the CLI's default: every 10 s
+    assert len(quiet) <= 2
+
+
+def test_what_happened_is_said_when_no_exchange_or_no_atom_is_left(tmp_path):
+    """Issue 24 item 9: couple_every beyond the run is named as such (not 'no run after the
+    coupling fix'); a deck that deletes all its atoms finishes with its ledger and says so."""
+    case = _case(tmp_path / "sparse")
+    script = case / "in.liggghts"
+    text = script.read_text()
+    assert "couple_every 1\n" in text
+    script.write_text(text.replace("couple_every 1\n", "couple_every 1000000000\n"))
+    done = _run(case)
+    assert done.returncode == 1, done.stderr
+    assert "no coupling exchange happened" in done.stderr and "couple_every = 1000000000" \
+        in done.stderr and "no run after" not in done.stderr
+    case = _case(tmp_path / "emptied")
+    script = case / "in.liggghts"
+    text = script.read_text()
+    marker = "run           ${coolSteps}\n"
+    assert marker in text
+    script.write_text(text.replace(marker, marker + "delete_atoms  group all compress no\n"
+                                   "run           100\n"))
+    done = _run(case)
+    assert done.returncode == 0, done.stderr
+    assert "every atom left LIGGGHTS" in done.stderr
+    summary = json.loads((case / "pascal" / "coupling_summary.json").read_text())
+    assert summary["atoms_final"] == 0 and summary["removed"] == 40
+    assert abs(summary["ledger"]["relative_residual"]) < 1e-9
