@@ -68,6 +68,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-vtk", action="store_true", help="no particles.vtu per output")
     run.add_argument("--ranks", type=_ranks, default=1, metavar="N",
                      help="MPI ranks of LIGGGHTS (mpirun -np N; default 1)")
+    run.add_argument("--oversubscribe", action="store_true",
+                     help="allow more --ranks than this machine's cores (they share cores)")
     run.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     return parser
 
@@ -107,6 +109,12 @@ def main(argv=None) -> int:
     if _under_mpi():
         print("error: run it without mpirun and give the ranks with --ranks N (the command "
               "starts mpirun itself)", file=sys.stderr)
+        return EXIT_INPUT
+    cores = len(os.sched_getaffinity(0))
+    if arguments.ranks > cores and not arguments.oversubscribe:
+        print(f"error: --ranks {arguments.ranks} is more than this machine's {cores} cores "
+              f"(ranks would share cores and the load could take the machine down); give at "
+              f"most {cores}, or --oversubscribe to share them knowingly", file=sys.stderr)
         return EXIT_INPUT
     return _supervise(arguments, argv)
 

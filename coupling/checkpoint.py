@@ -70,7 +70,15 @@ def load(path: str | Path, fingerprint: str) -> dict | None:
                                                 else stored[key].item())
                         for key in stored.files if key.startswith(prefix + ".")}
 
-            return {"dem_restart": stored["dem_restart"].tobytes(), "solver": part("solver"),
-                    "bed": part("bed"), "sampling": json.loads(str(stored["sampling"]))}
+            parts = {"dem_restart": stored["dem_restart"].tobytes(), "solver": part("solver"),
+                     "bed": part("bed"), "sampling": json.loads(str(stored["sampling"]))}
     except (OSError, ValueError, KeyError):  # unreadable: start afresh (it gets replaced)
         return None
+    for prefix in ("solver", "bed"):  # a readable file with NaN temperatures is damaged
+        for key, value in parts[prefix].items():
+            array = np.asarray(value)
+            if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
+                raise ValueError(f"checkpoint {path} is damaged: {prefix}.{key} holds "
+                                 f"non-finite values; delete it to run the point from its "
+                                 f"start")
+    return parts

@@ -70,6 +70,7 @@ from coupling.bed import CouplingOptions
 from coupling.lees_edwards import measure_lees_edwards, measure_lees_edwards_ensemble
 from coupling.measure import CHECKPOINT_STEPS, measure_point
 from liggghts.case import ShearedBedCase
+from liggghts.lammps_bed import require_lammps
 from pyutils.bed_sampling import upgrade
 from pyutils.cli import main_wrapper
 from pyutils.io import (adopt_folder, claim_folder, exclusive, finite_or_none,
@@ -372,7 +373,15 @@ def run_sweep(points: list[Point], out: str | Path, *, workers: int = 1,
 
 def _run_sweep(points, out: Path, workers, runner, group_runner, progress, scheduler,
                task_cores) -> dict[str, dict]:
-    (out / "points").mkdir(parents=True, exist_ok=True)
+    folder = out / "points"
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{folder} is a file, not the sweep's folder of points: move it away")
+    folder.mkdir(parents=True, exist_ok=True)
+    for point in points:  # a point's file must be a file (its result is written there)
+        path = folder / f"{point.key}.json"
+        if path.exists() and not path.is_file():
+            raise ValueError(f"{path} is not a file (a point's result goes there): move it "
+                             f"away")
     say = progress or (lambda message: print(message, file=sys.stderr, flush=True))
     results, todo = {}, []
     for point in points:
@@ -449,6 +458,8 @@ def main(argv=None) -> int:
     # a Lees-Edwards grid never opens LIGGGHTS: LAMMPS runs in the sweep's own processes
     # (the same numbers as in a child, without its messages), one core a task
     same = all(point.engine == "lees_edwards" for point in points)
+    if any(point.engine == "lees_edwards" for point in points):
+        require_lammps()  # refused before the output folder is made
     task_cores = 1
     if args.scheduler is not None and args.workers is not None:
         raise ValueError("--workers sizes the embedded cluster: with --scheduler the "

@@ -47,6 +47,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     settle = _strain("settle", args.settle, zero_allowed=True)
     average = _strain("average", args.average, zero_allowed=False)
+    if args.engine == "lammps":
+        from liggghts.lammps_bed import require_lammps
+        require_lammps()  # before the folder is made: a refusal leaves nothing behind
     out = Path(args.out or args.case.with_suffix(""))
     _lock = hold_folder(out)  # held to the end; before --force empties it, never under a run
     out = claim_folder(out, force=args.force)

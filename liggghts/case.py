@@ -202,7 +202,12 @@ class ShearedBedCase:
             data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
         except (json.JSONDecodeError, tomllib.TOMLDecodeError) as error:
             raise ValueError(f"case file {path}: cannot be parsed: {error}") from None
+        if not isinstance(data, dict) or not data:
+            raise ValueError(f"case file {path}: empty; it needs a [case] table with the "
+                             f"case's fields (an empty file would run every default unseen)")
         data = data.get("case", data)
+        if not isinstance(data, dict):
+            raise ValueError(f"case file {path}: [case] must be a table of the case's fields")
         try:
             return cls.from_mapping(data)
         except (ValueError, TypeError) as error:

@@ -28,6 +28,7 @@ temperatures, made by the parent with :func:`liggghts.deck.initial_packing`).
 from __future__ import annotations
 
 import ctypes
+import importlib.util
 import json
 import math
 import os
@@ -178,6 +179,27 @@ def _interpreter() -> tuple[str, dict]:
     for key in [key for key in environment if key.startswith(("OMPI_", "PMIX_"))]:
         del environment[key]
     return python, environment
+
+
+def require_lammps() -> None:
+    """Refuse (ValueError, exit 2) before anything is written when PyPI's LAMMPS cannot run:
+    ``$LAMMPS_PYTHON`` unset with no ``lammps`` in this interpreter, not an executable, or
+    unable to import ``lammps``."""
+    python = os.environ.get("LAMMPS_PYTHON")
+    hint = ("set LAMMPS_PYTHON to the python of the LAMMPS venv (tools/setup.sh makes it: "
+            "LAMMPS_PYTHON=$PWD/.venv-lammps/bin/python)")
+    if python is None:
+        if importlib.util.find_spec("lammps") is None:
+            raise ValueError(f"the Lees-Edwards engine needs LAMMPS from PyPI and this "
+                             f"interpreter has none: {hint}")
+        return
+    if not (Path(python).is_file() and os.access(python, os.X_OK)):
+        raise ValueError(f"LAMMPS_PYTHON = {python} is not an executable file: {hint}")
+    done = subprocess.run([python, "-c", "import lammps"], capture_output=True, text=True,
+                          timeout=120, env=_interpreter()[1])
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["?"])[-1]
+        raise ValueError(f"LAMMPS_PYTHON = {python} cannot import lammps ({last}): {hint}")
 
 
 def load_here() -> None:

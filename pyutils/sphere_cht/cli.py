@@ -4,12 +4,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 
 from pyutils.cli import main_wrapper
 from pyutils.sphere_cht.case import generate_case
 from pyutils.sphere_cht.parameters import SphereChtParameters
 from pyutils.sphere_cht.run import run_case
+from pyutils.validation import integer
 
 
 @main_wrapper("python -m pyutils.sphere_cht")
@@ -32,6 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     chosen = {field.name: getattr(args, field.name) for field in dataclasses.fields(SphereChtParameters)
               if getattr(args, field.name) is not None}
     parameters = SphereChtParameters(**chosen)  # ValueError: refused (exit 2)
+    if args.run:  # every argument checked before anything is written, by its own name
+        integer("-np", args.np, 1, os.cpu_count() or 1)
     if not args.run:
         print(generate_case(parameters, args.directory, force=args.force))
         return 0

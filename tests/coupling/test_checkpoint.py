@@ -130,3 +130,17 @@ def test_checkpoints_fall_on_dem_steps_not_wall_time():
     for bad in (-1, 2.5):
         with pytest.raises(ValueError, match="checkpoint_steps"):
             measure.checkpoint_chunks(chunks, bad)
+
+
+def test_a_checkpoint_with_nan_temperatures_is_named_damaged(tmp_path):
+    """Issue 24 item 12: not 'integrator unstable' later, but the file named as damaged."""
+    from coupling import checkpoint as stored
+
+    path = tmp_path / "checkpoint.npz"
+    state = np.full((10, 4), 300.0)
+    state[3, 2] = np.nan
+    stored.save(path, fingerprint="f", dem_restart=b"r", solver={"state": state},
+                bed={"step_count": 5}, sampling={"done": 1})
+    with pytest.raises(ValueError, match="is damaged: solver.state holds non-finite"):
+        stored.load(path, "f")
+    assert stored.load(path, "another") is None  # another point's: ignored as before

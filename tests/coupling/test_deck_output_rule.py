@@ -219,3 +219,12 @@ def test_what_happened_is_said_when_no_exchange_or_no_atom_is_left(tmp_path):
     summary = json.loads((case / "pascal" / "coupling_summary.json").read_text())
     assert summary["atoms_final"] == 0 and summary["removed"] == 40
     assert abs(summary["ledger"]["relative_residual"]) < 1e-9
+
+
+def test_more_ranks_than_cores_are_refused_unless_asked(tmp_path):
+    """Issue 24 item 6: --ranks 1000 on this machine would oversubscribe it (the load reached
+    290 and the run hung): refused in one line, exit 2, before anything starts."""
+    case = _case(tmp_path / "case")
+    done = _run(case, "--ranks", "1000")
+    assert done.returncode == 2 and "--oversubscribe" in done.stderr, done.stderr
+    assert not (case / "pascal" / "coupling_status.json").exists()

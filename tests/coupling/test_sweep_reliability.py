@@ -4,6 +4,7 @@ the summary is strict JSON, names stay inside --out, CLI errors are messages wit
 The runner here is a stand-in that returns a fixed result (the sweep's bookkeeping is pure
 logic); test_sweep_and_outputs runs real points through LIGGGHTS."""
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -195,3 +196,21 @@ def test_a_second_sweep_into_a_folder_being_written_is_refused(tmp_path):
     runner = _Runner()
     run_sweep(points, out, runner=runner, progress=lambda m: None)
     assert len(runner.ran) == len(points) - 1  # resumed: the first point was kept
+
+
+def test_a_points_folder_or_a_point_file_of_the_wrong_kind_is_refused(tmp_path):
+    """Issue 24 item 12: refused in one line (exit 2) before anything runs, not a traceback."""
+    _, points = _grid(tmp_path)
+    out = tmp_path / "out"
+    run_sweep(points[:1], out, runner=_Runner(), progress=lambda m: None)
+    (out / "points" / f"{points[1].key}.json").mkdir()
+    runner = _Runner()
+    with pytest.raises(ValueError, match="is not a file"):
+        run_sweep(points, out, runner=runner, progress=lambda m: None)
+    assert runner.ran == []
+    other = tmp_path / "other"
+    run_sweep(points[:1], other, runner=_Runner(), progress=lambda m: None)
+    shutil.rmtree(other / "points")
+    (other / "points").write_text("not a folder")
+    with pytest.raises(ValueError, match="is a file, not the sweep's folder"):
+        run_sweep(points, other, runner=_Runner(), progress=lambda m: None)

@@ -94,3 +94,23 @@ def test_rate_study_refuses_bad_input(arguments, message):
     done = subprocess.run([sys.executable, "-m", "liggghts.rate_study", *arguments], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+
+
+def test_an_empty_case_file_and_a_missing_lammps_are_refused_before_any_folder(tmp_path):
+    """Issue 24 items 12, 13: an empty case TOML names the missing [case] table; --engine
+    lammps without a working $LAMMPS_PYTHON is one line, exit 2, and no half folder."""
+    import os
+
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    done = _cli(empty)
+    assert done.returncode == 2 and "[case] table" in done.stderr
+    assert not (tmp_path / "empty").exists()
+    case = tmp_path / "small.toml"
+    case.write_text(SMALL)
+    environment = dict(os.environ, LAMMPS_PYTHON=str(tmp_path / "no-python"))
+    done = subprocess.run([sys.executable, "-m", "liggghts", str(case), "--engine", "lammps",
+                           "--average", "0.2"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300, env=environment)
+    assert done.returncode == 2 and "LAMMPS_PYTHON" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "small").exists()
