@@ -406,7 +406,10 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
             robust = robustness(judged, [high, low], fractions=False)
             data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "ratio_error": ratio_error,
                                                    "by_peclet": by_pe, "paired": paired,
-                                                   "robustness": robust}
+                                                   "robustness": robust, "panel": panel,
+                                                   "phi": phi, "gamma_dot": gamma,
+                                                   "biot": biot, "claim": claim,
+                                                   "verdict": "agrees" if ok else "differs"}
             values = ", ".join(f"{by_pe[pe]:.3g}" if pe in by_pe else "-"
                                for pe in (0.01, 1.0, 100.0))
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {biot:g} | {_boxes(chosen)} | "
@@ -576,7 +579,9 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                 robust = robustness(judged, chosen)
             else:  # no onset rule applied: too few Bi, a bracket not resolved, Pe = 1
                 robust = "-"
-            data[key(phi, peclet, gamma)]["robustness"] = robust
+            data[key(phi, peclet, gamma)].update(
+                robustness=robust, verdict=verdict, panel=panel, phi=phi, gamma_dot=gamma,
+                peclet=peclet, paper=paper if stated else None)
             lines.append(f"| {panel} | {phi:g} | {gamma:g} | {peclet:g} | {chosen[0]['biot']:g} "
                          f"... {chosen[-1]['biot']:g} ({len(chosen)}) | {_boxes(chosen)} | "
                          f"{chosen[0]['conductive']:.3g} / {chosen[-1]['conductive']:.3g} | "
@@ -989,6 +994,7 @@ def section(context) -> list[str]:
     fig56_lines, fig56 = figure56(every, directory)
     fig1011_lines, fig1011 = figure10_11(every, directory)
     layer_lines, layers = layer_thickness(listed)
+    lines += slow_verdicts(fig12, fig14, area, rows)
     lines += (fig56_lines + fig9_lines + area_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
               + fig15_lines + fig15b_lines + layer_lines + box_size(every))
     lines += ["#### CPU time per grid (the figures' points)", "",
@@ -1009,6 +1015,45 @@ def section(context) -> list[str]:
                                                      "fig10_11": fig1011, "area_law": area,
                                                      "layer_thickness": layers})
     return lines
+
+
+def slow_verdicts(fig12: dict, fig14: dict, area: dict, rows: dict) -> list[str]:
+    """The verdicts at the paper's gamma_dot = 1e-4, where its headline claims live, as one
+    table (issue 21): each curve's or ratio's verdict, how robust it is to the choices the
+    paper leaves open (onset threshold, contact rule, window), and the CPU of its grid."""
+    cpu = {name: sum(r["cpu_s"] for r in rows.get(name, [])) for name in rows}
+    table = ["#### The slow panels (gamma_dot = 1e-4) at a glance", "",
+             "| figure | phi | Pe / Bi | paper | ours | verdict | robustness | CPU [s] "
+             "(grid) |", "|---|---:|---|---|---|---|---|---:|"]
+    grid12 = cpu.get("fig12bdf_stiff_paper", 0.0)
+    for item in sorted((v for v in fig12.values() if v.get("gamma_dot") == 1e-4),
+                       key=lambda v: (v["panel"], v["phi"])):
+        onset = item["onset_biot"]
+        ours = f"onset Bi {onset:.2g}" if math.isfinite(onset) else \
+            f"fall {item['fall']:.2g} over Bi {item['biot'][0]:g}-{item['biot'][-1]:g}"
+        paper = f"onset Bi ~{item['paper']:g}" if item.get("paper") else "not stated"
+        table.append(f"| 12{item['panel']} | {item['phi']:g} | Pe {item['peclet']:g} | {paper} "
+                     f"| {ours} | {item['verdict']} | {item['robustness']} | {grid12:.0f} |")
+    for item in sorted((v for v in fig14.values() if v.get("gamma_dot") == 1e-4),
+                       key=lambda v: (v["panel"], v["phi"], v["biot"])):
+        table.append(f"| 14{item['panel']} | {item['phi']:g} | Bi {item['biot']:g} | "
+                     f"{item['claim']} | Pe 100 / 0.01 = {item['ratio']:.3g} ± "
+                     f"{item['ratio_error']:.2g}{' (paired)' if item['paired'] else ''} | "
+                     f"{item['verdict']} | {item['robustness']} | {grid12:.0f} |")
+    slopes = area.get("slopes", {})
+    for law, name in (("sqrt_area", "Eq. 10"), ("area", "G ~ A_co")):
+        found = slopes.get(f"{law}/0.0001/0.0001 -> 0.001")
+        if found:
+            close = abs(found["slope"] - 2.0) <= 2 * found["standard_error"]
+            table.append(f"| 9a, {name} | 0.58 | Pe 0.01, Bi 1e-4 | slope 2 | "
+                         f"{found['slope']:.2f} ± {found['standard_error']:.2f} "
+                         f"(gamma_dot 1e-4 -> 1e-3) | {'agrees' if close else 'differs'} | "
+                         f"within 2 s.e. of 2 | {cpu.get('fig9a_area_law', 0.0):.0f} |")
+    if len(table) == 4:
+        return []
+    return table + ["", "Verdicts as in the figures' sections below; \"fragile\" names the "
+                        "choice that flips one. Points flagged ordered or drifting are left "
+                        "out.", ""]
 
 
 def ship(sweeps: Path, *, commit: str, command: str) -> None:
