@@ -68,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--integrator", choices=INTEGRATORS,
                      help="override the case's integrator")
     run.add_argument("--scheme", choices=SCHEMES, help="override the case's radial scheme")
+    run.add_argument("--input", metavar="NAME", default=None,
+                     help="the ParScale input file in CASE (default: in.file, or the folder's "
+                          "one in.* file: ParScale reads any name from stdin)")
     run.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
     run.add_argument("--restart", action="store_true",
                      help="ignore a checkpoint left by an interrupted run of this case "
@@ -144,8 +147,11 @@ def _run(args: argparse.Namespace) -> int:
             and not Path(args.output).is_dir():
         raise InputError("--output", f"{args.output} is a file; allowed: a folder (new, empty, "
                                      f"or an earlier parscale result with --overwrite)")
-    if parscale_public.is_parscale_case(path):
-        parscale_case = parscale_public.load(path, **overrides)
+    if args.input is not None and not parscale_public.is_parscale_case(path, args.input):
+        raise InputError("--input", f"{path / args.input} is not a file: give the name of "
+                                    f"the ParScale input file in {path}")
+    if parscale_public.is_parscale_case(path, args.input):
+        parscale_case = parscale_public.load(path, input_name=args.input, **overrides)
         for note in parscale_case.notes:
             print(f"note: {note}", file=sys.stderr)
         case = parscale_case.case

@@ -94,11 +94,34 @@ _PHYSICS_OPTIONS = ("solveConvectiveFlux", "updatePhaseFraction", "averagePhaseF
 EXPONENTIAL_GROUPS = 256
 
 
-def is_parscale_case(path: str | Path) -> bool:
-    """True for a folder holding ``in.file`` (or the ``in.file`` itself)."""
+def input_file(path: str | Path, name: str | None = None) -> Path | None:
+    """The ParScale input of ``path`` (None: not a ParScale case). ParScale reads its input
+    from stdin, so the file may have any name (its own verification case calls it
+    ``in.file_convective``): ``path`` itself when it is a file ``in.*`` beside ``0/`` or
+    ``settings/`` (or named ``in.file``); in a folder, ``name`` if given, else ``in.file``,
+    else its one ``in.*`` file when the folder has ParScale's ``0/`` or ``settings/``."""
     path = Path(path)
-    return (path.is_dir() and (path / IN_FILE).is_file()) or \
-        (path.is_file() and path.name == IN_FILE)
+    if path.is_file():
+        layout = (path.parent / "0").is_dir() or (path.parent / "settings").is_dir()
+        named = path.name == IN_FILE or (path.name.startswith("in.") and layout
+                                         and path.suffix not in (".toml", ".json"))
+        return path if named else None
+    if not path.is_dir():
+        return None
+    if name is not None:
+        return path / name if (path / name).is_file() else None
+    if (path / IN_FILE).is_file():
+        return path / IN_FILE
+    if (path / "0").is_dir() or (path / "settings").is_dir():
+        found = sorted(child for child in path.glob("in.*") if child.is_file())
+        if len(found) == 1:
+            return found[0]
+    return None
+
+
+def is_parscale_case(path: str | Path, name: str | None = None) -> bool:
+    """True for a ParScale case: a folder with its input file, or the file (:func:`input_file`)."""
+    return input_file(path, name) is not None
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -124,8 +147,8 @@ class ParScaleCase:
 
 
 # ---------------------------------------------------------------------- reading
-def load(folder: str | Path, *, integrator: str | None = None, scheme: str | None = None
-         ) -> ParScaleCase:
+def load(folder: str | Path, *, integrator: str | None = None, scheme: str | None = None,
+         input_name: str | None = None) -> ParScaleCase:
     """Read a ParScale-PUBLIC case folder; every problem raises :class:`InputError` naming the
     file (and line or key) before anything runs.
 
@@ -135,17 +158,17 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
     fall into at most :data:`EXPONENTIAL_GROUPS` distinct groups, else ``bdf2`` at ``timeStep``.
     ``integrator`` / ``scheme`` override the choice (the scheme defaults to ``compact4``).
     """
-    folder = Path(folder)
-    if folder.is_file() and folder.name == IN_FILE:
-        folder = folder.parent
-    if not (folder / IN_FILE).is_file():
-        raise InputError("case", f"{folder} is not a ParScale case folder (no {IN_FILE})")
-    commands = _parse_in_file(folder / IN_FILE)
+    source = input_file(folder, input_name)
+    if source is None:
+        wanted = input_name or f"{IN_FILE} (or one in.* file beside 0/ and settings/)"
+        raise InputError("case", f"{folder} is not a ParScale case folder (no {wanted})")
+    folder, in_file = source.parent, source.name
+    commands = _parse_in_file(source, name=in_file)
     nodes, count = commands["nodes"], commands["count"]
     try:  # before 0/*.json is read into memory
         _check_memory(count, nodes, 0)
     except InputError as error:
-        raise InputError(f"{IN_FILE}:particle_data number_particles",
+        raise InputError(f"{in_file}:particle_data number_particles",
                          str(error).split(": ", 1)[1]) from None
     equation = commands["equation"]
     ids, radius = _read_radius(folder, count)
@@ -211,18 +234,18 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
                                      np.broadcast_to(surface.get("heat_transfer_coefficient", 0.0),
                                                      radius.shape)]), axis=1).shape[1]
         integrator = "exponential" if groups <= EXPONENTIAL_GROUPS else DEFAULT_INTEGRATOR
-    sources = {"particles.count": f"{IN_FILE}:particle_data number_particles",
+    sources = {"particles.count": f"{in_file}:particle_data number_particles",
                "particles.radius": "0/radius.json",
                "particles.conductivity": f"settings/model_{equation}ThermalConductivity_*.json",
                "particles.density": f"settings/model_{equation}Density_*.json",
                "particles.heat_capacity": f"settings/model_{equation}Capacity_*.json",
-               "grid.nodes": f"{IN_FILE}:particle_mesh nGridPoints",
-               "integrator.time_step": f"{IN_FILE}:control timeStep",
+               "grid.nodes": f"{in_file}:particle_mesh nGridPoints",
+               "integrator.time_step": f"{in_file}:control timeStep",
                "initial_temperature": f"0/{equation}.json",
                "surface.heat_transfer_coefficient": f"settings/model_{equation}TransferCoeff.json",
                "surface.fluid_temperature": bc_field, "surface.heat_rate": bc_field,
-               "end_time": f"{IN_FILE}:control run",
-               "output_times": f"{IN_FILE}:control outputTimeStep"}
+               "end_time": f"{in_file}:control run",
+               "output_times": f"{in_file}:control outputTimeStep"}
     # the lumped model holds one temperature per particle: the volume average of the profile
     initial = profile @ weights / weights.sum() if scheme == "lumped" else profile.T
     try:
@@ -239,7 +262,7 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
         raise InputError(field, field + str(error)[len(error.field):]) from None
     write_json, notes = _read_settings(folder, integrator, equation, boundary, code)
     if commands["late_models"]:  # read here in any order; ParScale itself does not
-        notes.append(f"{IN_FILE}: model propertiesThermo {', '.join(commands['late_models'])} "
+        notes.append(f"{in_file}: model propertiesThermo {', '.join(commands['late_models'])} "
                      f"after the modelEqn line: ParScale itself binds only the property models "
                      f"listed before it (it stops with a segmentation fault in its first step); "
                      f"put the 'model' lines first")
@@ -721,7 +744,7 @@ class ParScaleWriter:
         self.case = parscale_case
         target = Path(output) if output is not None else parscale_case.folder
         in_place = target.resolve() == parscale_case.folder.resolve() \
-            or (target / IN_FILE).is_file()
+            or is_parscale_case(target)
         self.result_set = ResultSet(target, in_place=in_place, overwrite=overwrite)
         self.extras = extras
         self.entries: list[str] = []

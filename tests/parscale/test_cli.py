@@ -85,6 +85,27 @@ def test_parscale_output_goes_into_the_case_folder_by_default(tmp_path):
     assert cli.main(["run", str(folder / "in.file"), "-q", "-o", str(tmp_path / "again")]) == 0
 
 
+def test_a_parscale_input_file_by_any_name(tmp_path, capsys):
+    """Issue 24 item 14: ParScale reads its input from stdin, so its own verification case
+    names it in.file_convective: DIR/in.ANYTHING, the folder with its one in.* file, and
+    --input NAME all run it, with the same profiles as in.file."""
+    reference = tmp_path / "reference"
+    shutil.copytree(PARSCALE_EXAMPLE, reference)
+    assert cli.main(["run", str(reference), "-q"]) == 0
+    folder = tmp_path / "case"
+    shutil.copytree(PARSCALE_EXAMPLE, folder)
+    (folder / "in.file").rename(folder / "in.file_convective")
+    assert cli.main(["run", str(folder / "in.file_convective"), "-q"]) == 0
+    assert (folder / "10.000000" / "heat.json").read_bytes() == \
+        (reference / "10.000000" / "heat.json").read_bytes()
+    assert cli.main(["run", str(folder), "-q", "--overwrite"]) == 0  # its one in.* file
+    assert cli.main(["run", str(folder), "-q", "--overwrite", "--input",
+                     "in.file_convective"]) == 0
+    capsys.readouterr()
+    assert cli.main(["run", str(folder), "-q", "--input", "in.other"]) == 2
+    assert "--input" in capsys.readouterr().err
+
+
 def test_native_example_writes_csv_and_json_with_the_case_echoed(tmp_path, capsys):
     output = tmp_path / "native"
     assert cli.main(["run", str(NATIVE_EXAMPLE), "--output", str(output)]) == 0
