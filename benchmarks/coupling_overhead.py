@@ -21,7 +21,6 @@ Usage: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/coupling_overhead.py
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import tempfile
 import time

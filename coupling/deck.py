@@ -64,7 +64,7 @@ from parscale import kernels as parscale_kernels
 from parscale.grid import SCHEMES
 from parscale.integrators import one_step_integrators
 from pyutils.cli import describe_os_error
-from pyutils.io import (FolderBusy, FolderNotOurs, claim_folder, hold_folder, scratch_folder,
+from pyutils.io import (FolderNotOurs, claim_folder, hold_folder, scratch_folder,
                         write_json_atomic, write_text_atomic)
 
 #: parscale's multi-threaded step (numba threads above parscale.kernels.PARALLEL_BYTES) called

@@ -71,7 +71,7 @@ import numpy as np
 
 from coupling.fluid import FluidColumn
 from coupling.openfoam_fluid import CASE_TOOLS, TEMPLATE, _dictionary, read_temperature
-from pyutils.io import adopt_folder, claim_folder, write_text_atomic
+from pyutils.io import adopt_folder, claim_folder, copy_template, write_text_atomic
 from pyutils.openfoam import OpenFOAMError, environment, generated_case
 from pyutils.validation import positive
 
@@ -130,7 +130,7 @@ class OpenFOAMFluidColumn(FluidColumn):
         self._env = environment()
         adopt_folder(self.directory, generated_case)  # a case generated before the stamps
         directory = claim_folder(self.directory, force=True)  # replaces only a case it made
-        shutil.copytree(TEMPLATE, directory, dirs_exist_ok=True)
+        copy_template(TEMPLATE, directory)
         (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
         n, dx, dz = self.cells, self.dx, self.dz
         cross = self.renewal_rate > 0

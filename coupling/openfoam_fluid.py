@@ -23,14 +23,13 @@ import copy
 import json
 import math
 import re
-import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 
 from coupling.fluid import FluidColumn, sphere_split
-from pyutils.io import adopt_folder, claim_folder, write_text_atomic
+from pyutils.io import adopt_folder, claim_folder, copy_template, write_text_atomic
 from pyutils.openfoam import generated_case, run_allrun
 from pyutils.validation import integer
 
@@ -86,7 +85,7 @@ def write_case(column: FluidColumn, constant, coefficient, directory: str | Path
     integer("intervals", intervals, 1)
     adopt_folder(directory, generated_case)  # a case generated before the stamps
     directory = claim_folder(directory, force=True)  # replaces only a case it made
-    shutil.copytree(template, directory, dirs_exist_ok=True)
+    copy_template(template, directory)
     (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
     n = column.cells
     voidage = float(column.voidage[0])

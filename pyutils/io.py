@@ -144,6 +144,25 @@ def resolved(path: str | os.PathLike) -> Path:
     return Path(os.path.realpath(path))
 
 
+def copy_template(source: str | os.PathLike, target: str | os.PathLike, *,
+                  ignore=None) -> Path:
+    """``shutil.copytree`` of a template into ``target`` (which may exist) with the modes the
+    umask gives new files (0666, or 0777 for an executable such as ``Allrun``, less the umask)
+    and folders, not the template's own modes."""
+    mask = _umask()
+
+    def copy(source_file, target_file):
+        shutil.copyfile(source_file, target_file)
+        executable = os.stat(source_file).st_mode & 0o111
+        os.chmod(target_file, (0o777 if executable else 0o666) & ~mask)
+        return target_file
+
+    shutil.copytree(source, target, ignore=ignore, copy_function=copy, dirs_exist_ok=True)
+    for folder, _, _ in os.walk(target):
+        os.chmod(folder, 0o777 & ~mask)
+    return Path(target)
+
+
 def scratch_folder(parent: str | os.PathLike, prefix: str) -> Path:
     """A new hidden working folder in ``parent`` (``tempfile.mkdtemp``) with the mode the umask
     gives a folder (mkdtemp makes 0700), to be renamed into place when complete."""

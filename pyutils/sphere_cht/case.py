@@ -6,7 +6,7 @@ import os
 import shutil
 from pathlib import Path
 
-from pyutils.io import adopt_folder, claim_folder, write_json_atomic
+from pyutils.io import adopt_folder, claim_folder, copy_template, write_json_atomic
 from pyutils.openfoam import CASES, generated_case
 from pyutils.sphere_cht.mesh import blockmesh_entries, blockmesh_entries_3d, mesh_counts
 from pyutils.sphere_cht.parameters import (DIAMETER, FLUID_DENSITY, FLUID_HEAT_CAPACITY,
@@ -56,8 +56,7 @@ def generate_case(parameters: SphereChtParameters, directory: str | os.PathLike,
     parameters.validate()
     adopt_folder(directory, generated_case)  # a case generated before the stamps
     directory = claim_folder(directory, force=force)
-    shutil.copytree(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS),
-                    dirs_exist_ok=True)
+    copy_template(template, directory, ignore=shutil.ignore_patterns(*_RUN_OUTPUTS))
     (directory / ".tools").write_text(str(CASE_TOOLS) + "\n")
 
     blockmesh = (blockmesh_entries_3d(parameters) if parameters.geometry == "3d"

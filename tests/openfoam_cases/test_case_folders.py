@@ -129,3 +129,19 @@ def test_a_bad_process_count_is_refused_by_its_own_name_before_anything_is_writt
     done = _cli(tmp_path / "case", "--run", "-np", "0")
     assert done.returncode == 2 and "-np = 0 is outside the allowed range" in done.stderr
     assert "nprocs" not in done.stderr and not (tmp_path / "case").exists()
+
+
+def test_a_generated_case_takes_the_umasks_modes(tmp_path):
+    """Issue 24 item 11: under umask 077 the template's 644/755 modes must not leak out."""
+    import os
+    import stat
+
+    done = subprocess.run([sys.executable, "-c", "import os, sys; os.umask(0o077); "
+                           "from pyutils.sphere_cht.cli import main; "
+                           f"sys.exit(main([{str(tmp_path / 'case')!r}]))"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    modes = {path.relative_to(tmp_path).as_posix(): stat.S_IMODE(path.stat().st_mode)
+             for path in (tmp_path / "case").rglob("*")}
+    assert modes and all(mode & 0o077 == 0 for mode in modes.values()), modes
+    assert stat.S_IMODE(os.stat(tmp_path / "case" / "Allrun").st_mode) == 0o700
