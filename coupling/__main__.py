@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import shutil
@@ -147,7 +148,9 @@ def _supervise(arguments, argv: list[str]) -> int:
                    if not key.startswith(_MPI_ENVIRONMENT)}
     # its own session: a signal to the supervisor (Ctrl-C, SIGTERM) is forwarded to the
     # worker's whole tree (mpirun and its ranks), never left running behind it
-    worker = subprocess.Popen(command, env=environment, start_new_session=True)
+    limit = _memory_limit(arguments.ranks)
+    worker = subprocess.Popen(command, env=environment, start_new_session=True,
+                              preexec_fn=lambda: _limit_memory(limit))
     from coupling.deck import PROGRESS, STATUS, write_status
     try:
         code = worker.wait()
@@ -168,13 +171,39 @@ def _supervise(arguments, argv: list[str]) -> int:
     try:
         with exclusive(output, inside=inside):  # "running", unlocked: the worker died in it
             message, inside_run = _liggghts_death(output, output / PROGRESS, arguments.input,
-                                                  code)
+                                                  code, limit)
             write_status(output, "failed", message)
     except FolderBusy:  # "running" is another run's (it took the folder first): not ours
         return code if code in (EXIT_RUN, EXIT_INPUT, 130, 143) else EXIT_RUN
     print(f"error: {message}; the output in {output} is incomplete (coupling_status.json: "
           f"failed, no coupling_summary.json)", file=sys.stderr)
     return EXIT_RUN if inside_run else EXIT_INPUT
+
+
+#: the share of this machine's memory a run's processes may address together
+MEMORY_SHARE = 0.9
+
+
+def _memory_limit(ranks: int) -> int | None:
+    """Bytes each worker process may address (RLIMIT_AS): MEMORY_SHARE of the machine's memory
+    over the ranks, so that a script that asks for too much (``--var nParticles 1e9`` drove
+    LIGGGHTS to 24 GB and the kernel's OOM killer) fails alone instead of taking the machine."""
+    try:
+        with open("/proc/meminfo") as stream:
+            info = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in stream
+                    if line.startswith(("MemTotal:", "MemAvailable:"))}
+        usable = min(MEMORY_SHARE * info["MemTotal"], info.get("MemAvailable", math.inf))
+    except (OSError, KeyError, ValueError):
+        return None
+    return int(usable / max(ranks, 1))
+
+
+def _limit_memory(limit: int | None) -> None:
+    if limit is not None:
+        import resource
+        soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+        cap = limit if hard == resource.RLIM_INFINITY else min(limit, hard)
+        resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
 
 
 #: how long a worker has to stop after the forwarded signal before it is killed [s]
@@ -211,8 +240,8 @@ def _mark_interrupted(output: Path, status_name: str, write_status, inside: bool
         pass
 
 
-def _liggghts_death(output: Path, progress_path: Path, script: str, code: int
-                    ) -> tuple[str, bool]:
+def _liggghts_death(output: Path, progress_path: Path, script: str, code: int,
+                    limit: int | None = None) -> tuple[str, bool]:
     """What ended the worker: LIGGGHTS' ERROR line (log.screen) or a signal, the script line
     and command it was executing, and whether it counts as a failed run (LIGGGHTS stopped
     inside a ``run``, or a signal) rather than a bad command (exit 2)."""
@@ -226,15 +255,19 @@ def _liggghts_death(output: Path, progress_path: Path, script: str, code: int
         screen = ""
     line, text = progress.get("line"), progress.get("command") or "?"
     errors = re.findall(r"^(ERROR[^\n]*)$", screen, re.MULTILINE)
+    memory = "" if limit is None else (
+        f"; each of its processes may address {limit / 2**30:.3g} GiB (the memory available "
+        f"at the start, at most {MEMORY_SHARE:.0%} of this machine's, over the ranks), and an "
+        f"allocation beyond it (too many particles, say) ends LIGGGHTS so")
     if code < 0 or code >= 128:  # killed (out of memory, a crash): not the script's fault
         signal = -code if code < 0 else code - 128
-        error, inside_run = f"the run was killed by signal {signal}", True
+        error, inside_run = f"the run was killed by signal {signal}{memory}", True
     elif errors:  # without LIGGGHTS' source location
         error = re.sub(r" \([^()]*\.(cpp|h):\d+\)$", "", errors[-1])
         inside_run = text.split()[0] == "run" if text.split() else False
     else:
         error = f"LIGGGHTS ended the run (exit status {code}) without an ERROR line in " \
-                f"log.screen"
+                f"log.screen{memory}"
         inside_run = True
     where = f"{Path(script).name}:{line}" if line else Path(script).name
     done = progress.get("exchanges")

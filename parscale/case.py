@@ -142,8 +142,10 @@ def memory_estimate(count: int, nodes: int, outputs: int = 0) -> float:
     integrators' buffers (~8 arrays of nodes x particles), the per-particle constants, the
     capped series (3 x SERIES_VALUES) and ``outputs`` profiles kept in memory (none for the
     CLI, whose writers stream them; :func:`simulate` keeps them unless ``keep_profiles`` is
-    False)."""
-    return 8.0 * count * (nodes * (8 + outputs) + 24) + 3 * 8.0 * SERIES_VALUES
+    False), and the grid's dense nodes x nodes operators (mass, stiffness and their factors:
+    ~6 matrices, one grid for all particles)."""
+    return 8.0 * count * (nodes * (8 + outputs) + 24) + 3 * 8.0 * SERIES_VALUES \
+        + 6 * 8.0 * nodes ** 2
 
 
 def available_memory() -> float:
@@ -171,7 +173,10 @@ def _check_memory(count: int, nodes: int, outputs: int) -> None:
     need, have = memory_estimate(count, nodes, outputs), available_memory()
     if need > have:
         kept = f" x {outputs} output times" if outputs else ""
-        raise InputError("particles.count", f"{count} particles x {nodes} nodes{kept} need "
+        # the field to change: the nodes where the grid's operators (nodes^2) dominate
+        field = "grid.nodes" if 6 * nodes ** 2 > count * nodes * (8 + outputs) \
+            else "particles.count"
+        raise InputError(field, f"{count} particles x {nodes} nodes{kept} need "
                                             f"about {need / 2**30:.3g} GiB, "
                                             f"{have / 2**30:.3g} GiB are available; allowed: "
                                             f"fewer particles or nodes")

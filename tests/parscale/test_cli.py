@@ -264,3 +264,14 @@ def test_usage_errors_and_the_recommend_stub(capsys, monkeypatch):
     if real_find_spec("parscale.recommend") is not None:  # handed over, options unparsed
         assert cli.main(["recommend", "--help"]) == 0
         assert "--biot" in capsys.readouterr().out
+
+
+def test_a_grid_too_large_for_memory_is_refused_by_its_field(tmp_path, capsys):
+    """Issue 24 item 6: nodes = 1e8 allocated a nodes^2 matrix (MemoryError traceback): the
+    estimate counts the grid's operators and names grid.nodes, before anything is written."""
+    case = tmp_path / "big.toml"
+    case.write_text(NATIVE_EXAMPLE.read_text().replace("nodes = 25", "nodes = 100000000"))
+    assert cli.main(["run", str(case), "-q", "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "grid.nodes" in err and "GiB are available" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
