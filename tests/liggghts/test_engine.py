@@ -92,32 +92,17 @@ def test_bad_deck_raises_with_liggghts_message_and_the_process_survives(tmp_path
         assert engine.natoms == 2
 
 
-SEED_DECK = """\
-atom_style granular
-atom_modify map array
-boundary f f f
-newton off
-communicate single vel yes
-units si
-region domain block 0 0.1 0 0.1 0 0.1 units box
-create_box 1 domain
-neighbor 0.002 bin
-fix m1 all property/global youngsModulus peratomtype 5.e6
-fix m2 all property/global poissonsRatio peratomtype 0.45
-fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
-fix m4 all property/global coefficientFriction peratomtypepair 1 0.5
-pair_style gran model hertz tangential history
-pair_coeff * *
-timestep 1e-5
-fix pts1 all particletemplate/sphere 1001 atom_type 1 density constant 2500 radius constant 0.0015
-"""
+#: a particle template whose seed is not a prime above 10,000 (LIGGGHTS' error->one)
+SEED_LINE = ("fix pts1 all particletemplate/sphere 1001 atom_type 1 density constant 2500 "
+             "radius constant 0.0015\n")
 
 
 def test_an_error_one_reaches_the_user_through_the_pipe(tmp_path):
     """error->one ends in MPI_Abort, which discards a block-buffered stdout: the pre-flight
     must still name LIGGGHTS' own reason (it was 'liggghts exited with status 1')."""
     deck = tmp_path / "in.seed"
-    deck.write_text(SEED_DECK)
+    deck.write_text(TWO_SPHERES.format(distance=2.0, conductivity=1.0, capacity=1.0,
+                                       time_step=1e-3) + SEED_LINE)
     with pytest.raises(LiggghtsInputError, match="ERROR on proc 0: Random number generation"):
         preflight(deck)
 
