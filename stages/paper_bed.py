@@ -49,6 +49,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from coupling.cluster import default_workers  # noqa: E402
+from stages import paper_panels  # noqa: E402
 from coupling.sweep import GRIDS, finished, groups_of, load_grid, run_sweep  # noqa: E402
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
 from pyutils.bed_sampling import DRIFT_CONFIDENCE, paired_ratio, window_drift  # noqa: E402
@@ -363,17 +364,13 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
              "window) |",
              "|---|---:|---:|---:|---|---|---:|---|---|---|"]
     data = {}
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
-    for ax, (panel, phi, gamma) in zip(axes.flat, FIGURE14_PANELS):
+    for panel, phi, gamma in FIGURE14_PANELS:
         mine = [r for r in usable if r["phi"] == phi and r["gamma_dot"] == gamma]
         for biot in sorted({r["biot"] for r in mine}):
             chosen = sorted((r for r in mine if r["biot"] == biot), key=lambda r: r["peclet"])
             by_pe = {r["peclet"]: r["conductive"] for r in chosen}
             if 0.01 not in by_pe or 100.0 not in by_pe:
                 continue
-            ax.errorbar([r["peclet"] for r in chosen], [r["conductive"] for r in chosen],
-                        yerr=[r["conductive_error"] for r in chosen], fmt="o-",
-                        label=f"Bi = {biot:g}")
             ratio = by_pe[100.0] / by_pe[0.01]
             errors = {r["peclet"]: r["conductive_error"] / r["conductive"] for r in chosen}
             ratio_error = ratio * math.hypot(errors[100.0], errors[0.01])
@@ -416,12 +413,12 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
                          f"{values} | {ratio:.3g} ± {ratio_error:.2g}"
                          f"{' (paired)' if paired else ''} | {claim} | "
                          f"{'agrees' if ok else 'differs'} | {robust} |")
-        ax.set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_cond / q_s",
-               title=f"Fig. 14{panel}: phi = {phi:g}, gamma_dot = {gamma:g}")
-        _legend(ax)
-    path = save_figure_atomic(fig, directory / "fig14_paper_bed.png")
-    plt.close(fig)
-    return lines + ["", f"![Fig. 14 on the paper's bed]({path.name})", ""], data
+    path = directory / "fig14_paper_bed.png"
+    paper_panels.figure14(_panel_rows(rows), usable_row, path)
+    return lines + ["", f"![Fig. 14 on the paper's bed, panel for panel]({path.name})", "",
+                    "Panels a-d as the paper's (phi and gamma_dot per panel, a curve per Bi), "
+                    "a*, b* at our gamma_dot = 1e-3; hollow points are ordered or drifting "
+                    "and left out of the verdicts.", ""], data
 
 
 def _first_fall(rows, fraction: float = 0.9):
@@ -523,7 +520,6 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
 
     #: the Pe = 1 panels and the Pe = 0.01 / 100 panels at their gamma_dot they lie between
     between = {"e": "a and c", "f": "b and d", "f*": "b* and d*"}
-    fig, ax = plt.subplots(figsize=(5.5, 4))
     low_pe, high_pe = FIG12["onset_biot_low_peclet"], FIG12["onset_biot_high_peclet"]
     for panel, gamma, peclet, paper in (("a", 0.01, 0.01, low_pe), ("c", 0.01, 100.0, high_pe),
                                         ("e", 0.01, 1.0, math.nan),
@@ -567,10 +563,6 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
             data[key(phi, peclet, gamma)] = {
                 "onset_biot": onset, "fall": fall, "biot": [r["biot"] for r in chosen],
                 "conductive": [r["conductive"] for r in chosen]}
-            ax.errorbar([r["biot"] for r in chosen], [r["conductive"] for r in chosen],
-                        yerr=[r["conductive_error"] for r in chosen],
-                        fmt={0.01: "o-", 1e-3: "s--"}.get(gamma, "^:"),
-                        label=f"phi = {phi:g}, Pe = {peclet:g}, gamma_dot = {gamma:g}")
             resolved = not (bracket and bracket[1] / bracket[0] > 10.01)
             if stated and len(chosen) >= 3 and resolved:
                 def judged(variant, fraction, paper=paper):  # the verdict's rule, one choice
@@ -587,11 +579,13 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                          f"{chosen[0]['conductive']:.3g} / {chosen[-1]['conductive']:.3g} | "
                          f"{fall:.2g} | {onset:.2g} | "
                          f"{f'~{paper:g}' if stated else 'not stated'} | {verdict} | {robust} |")
-    ax.set(xscale="log", yscale="log", xlabel="Bi", ylabel="q_cond / q_s", title="Fig. 12")
-    _legend(ax)
-    path = save_figure_atomic(fig, directory / "fig12_paper_bed.png")
-    plt.close(fig)
-    return lines + ["", f"![Fig. 12 on the paper's bed]({path.name})", ""], data
+    path = directory / "fig12_paper_bed.png"
+    paper_panels.figure12(_panel_rows(rows), usable_row, {0.01: low_pe, 100.0: high_pe},
+                          path)
+    return lines + ["", f"![Fig. 12 on the paper's bed, panel for panel]({path.name})", "",
+                    "Panels a-f as the paper's (Pe per row, gamma_dot per column, a curve per "
+                    "phi), b*, d*, f* at our gamma_dot = 1e-3; hollow points are ordered or "
+                    "drifting and left out of the verdicts; red: the paper's onsets.", ""], data
 
 
 def _log_rms_about_fit(x, y) -> float:
@@ -687,6 +681,23 @@ def paper_onset_biot(peclet: float) -> float:
         math.log10(FIG12["onset_biot_high_peclet"])
     fraction = (min(max(math.log10(peclet), -2.0), 2.0) + 2.0) / 4.0  # Pe 0.01 ... 100
     return 10.0 ** (low + fraction * (high - low))
+
+
+def usable_row(row) -> bool:
+    """:func:`usable` (the name the figures' local lists of rows shadow)."""
+    return usable(row)
+
+
+def _panel_rows(rows) -> list[dict]:
+    """One row per (phi, gamma_dot, Pe, Bi) for the charts: the figures' own (the largest
+    usable box), else the largest flagged one (drawn hollow), Eq. 10's law only."""
+    chosen = {(r["phi"], r["gamma_dot"], r["peclet"], r["biot"]): r for r in _largest_box(rows)}
+    for r in sorted(rows, key=lambda r: r["lateral"]):
+        key = (r["phi"], r["gamma_dot"], r["peclet"], r["biot"])
+        if key not in chosen or not usable(chosen[key]):
+            if r.get("law", "sqrt_area") == "sqrt_area":
+                chosen[key] = r
+    return list(chosen.values())
 
 
 def _largest_box(rows) -> list[dict]:
