@@ -155,8 +155,11 @@ def test_signals_to_the_supervisor_stop_the_whole_run(tmp_path):
         command = [sys.executable, "-m", "coupling", "run", str(case), "--no-vtk", "--var",
                    "nParticles", "40", "--var", "settleSteps", "100", "--var", "coolSteps",
                    "400000"]
+        # as from a terminal: a test run in the background (``./Alltest &``) inherits SIGINT
+        # ignored, which Python then keeps
         supervisor = subprocess.Popen(command, cwd=ROOT, text=True, stdout=subprocess.PIPE,
-                                      stderr=subprocess.PIPE)
+                                      stderr=subprocess.PIPE, preexec_fn=lambda: signal.signal(
+                                          signal.SIGINT, signal.SIG_DFL))
         assert _wait_for(lambda: len(_times(pascal)) >= 2), supervisor.stderr
         tree = psutil.Process(supervisor.pid).children(recursive=True)
         assert tree  # the worker
