@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -1017,6 +1018,10 @@ def section(context) -> list[str]:
     lines += ["", "#### Every point with its structure", ""] + _structure_table(listed)
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in listed):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in listed):.1e}.", ""]
+    # the charts as the summary (in results/) and the report refer to them
+    lines = [re.sub(r"\]\(([^/()]+\.png)\)",
+                    lambda match: f"]({context.relative(directory / match.group(1))})", line)
+             if line.startswith("![") else line for line in lines]
     table = [{key: value for key, value in row.items()
               if key not in ("case", "profile", "series")} for row in listed]
     write_json_atomic(directory / "paper_bed.json", {"rows": table, "fig9": fig9,

@@ -6,10 +6,11 @@ top="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$top"
 
 # Debian packages the stack needs: the real OpenFOAM and LIGGGHTS, OpenMPI, Mesa EGL for off-screen
-# rendering, g++ and OpenMPI's headers for the LIGGGHTS callback shim (liggghts/callback.py), and
+# rendering, g++ and OpenMPI's headers for the LIGGGHTS callback shim (liggghts/callback.py),
+# Chromium for the report's browser test (tests/stages/test_report.py: headless, no network), and
 # what a bare Debian needs to build a venv.
 system_packages=(openfoam liggghts libliggghts-dev openmpi-bin libopenmpi-dev g++
-                 libegl1 libegl-mesa0 libgl1-mesa-dri
+                 libegl1 libegl-mesa0 libgl1-mesa-dri chromium
                  python3 python3-venv python3-dev build-essential)
 
 missing=()
