@@ -37,6 +37,8 @@ Each figure gets a table, a chart and a verdict against the paper's own sentence
 """
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import re
@@ -55,7 +57,7 @@ from coupling.sweep import GRIDS, finished, groups_of, load_grid, run_sweep  # n
 from pyutils.bed_analytical import fit_morphology  # noqa: E402
 from pyutils.bed_sampling import DRIFT_CONFIDENCE, paired_ratio, window_drift  # noqa: E402
 from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
-from pyutils.io import save_figure_atomic, write_json_atomic  # noqa: E402
+from pyutils.io import save_figure_atomic, write_json_atomic, write_text_atomic  # noqa: E402
 from pyutils.paper_reference import paper_values  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
@@ -206,24 +208,24 @@ def usable(row) -> bool:
         and row.get("law", "sqrt_area") == "sqrt_area"
 
 
-def _structure_table(rows) -> list[str]:
-    lines = ["| phi | gamma_dot | Pe | Bi | box [d_p] | q_cond/q_s (region B) | midpoint rule | "
-             "q_conv/q_s | Q6 | layering | Z | delta/d | slope/gamma | ordered | q_cond "
-             "drifts | strain settled + averaged | CPU [s] |",
-             "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|---:|"]
+#: the columns of points.csv (a row of the section's rows each)
+STRUCTURE_COLUMNS = ("phi", "gamma_dot", "peclet", "biot", "lateral", "layer", "seed", "law",
+                     "conductive", "conductive_error", "conductive_midpoint", "convective",
+                     "convective_error", "q6", "layering", "coordination", "overlap",
+                     "velocity_slope", "ordered", "drifting", "settle_strain", "average_strain",
+                     "cpu_s")
+
+
+def _structure_csv(rows, path: Path) -> Path:
+    """Every point with its structure as CSV (the table the summary links; issue 23: full
+    tables beside the summary, not in it)."""
+    stream = io.StringIO()
+    writer = csv.writer(stream)
+    writer.writerow(STRUCTURE_COLUMNS)
     for r in rows:
-        layers = ("" if r["layer"] == 1.0 else f" (A, C {r['layer']:g} d_p)") + \
-            ("" if r.get("seed", 1) == 1 else f", seed {r['seed']}")
-        lines.append(
-            f"| {r['phi']:g} | {r['gamma_dot']:g} | {r['peclet']:g} | {r['biot']:g} | "
-            f"{r['lateral']} x 15 x {r['lateral']}{layers} | {r['conductive']:.3g} ± "
-            f"{r['conductive_error']:.1g} | {r['conductive_midpoint']:.3g} | "
-            f"{r['convective']:.3g} ± {r['convective_error']:.1g} | {r['q6']:.3f} | "
-            f"{r['layering']:.3f} | {r['coordination']:.2f} | {r['overlap']:.4f} | "
-            f"{r['velocity_slope']:.2f} | {'**yes**' if r['ordered'] else 'no'} | "
-            f"{'**yes**' if r.get('drifting') else 'no'} | "
-            f"{r['settle_strain']:g} + {r['average_strain']:g} | {r['cpu_s']:.0f} |")
-    return lines
+        writer.writerow([r.get(name, "sqrt_area" if name == "law" else "") for name in
+                         STRUCTURE_COLUMNS])
+    return write_text_atomic(path, stream.getvalue())
 
 
 def figure9(rows, directory: Path) -> tuple[list[str], dict]:
@@ -1015,7 +1017,14 @@ def section(context) -> list[str]:
         if rows[name]:
             lines.append(f"| `coupling/grids/{name}.toml` | {GRID_FIGURES.get(name, '')} | "
                          f"{len(rows[name])} | {sum(r['cpu_s'] for r in rows[name]):.0f} |")
-    lines += ["", "#### Every point with its structure", ""] + _structure_table(listed)
+    table_path = _structure_csv(listed, directory / "points.csv")
+    ordered = sum(bool(r["ordered"]) for r in listed)
+    drifting = sum(bool(r.get("drifting")) for r in listed)
+    lines += ["", "#### Every point with its structure", "",
+              f"{len(listed)} points ({ordered} ordered, {drifting} drifting over their window: "
+              f"left out of the figures), one row each with its structure (Q6, layering, Z, "
+              f"overlap, velocity slope), strain and CPU: "
+              f"[points.csv]({context.relative(table_path)})."]
     lines += ["", f"CPU time of these points: {sum(r['cpu_s'] for r in listed):.0f} s; largest "
                   f"energy residual {max(abs(r['residual']) for r in listed):.1e}.", ""]
     # the charts as the summary (in results/) and the report refer to them
