@@ -288,6 +288,95 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
     return lines + ["", f"![Fig. 9 on the paper's bed]({path.name})", ""], data
 
 
+def area_and_uniform(rows, eq10_rows) -> tuple[list[str], dict]:
+    """Issue 21 items 3 and 4 on fig12bdf's phi = 0.60 trajectory at gamma_dot = 1e-4 (every
+    state paired with its Eq. 10 twin of fig12bdf_stiff_paper, the same trajectory): Figs. 12
+    b, d, f and 14 a under a conductance proportional to A_co, and whether the paper's uniform
+    start reaches the q_cond of the linear/fin start (criterion fixed before the run: the
+    means differ by less than 2 combined standard errors)."""
+    twins = {(r["peclet"], r["biot"]): r for r in eq10_rows
+             if r["phi"] == 0.60 and r["gamma_dot"] == 1e-4 and r["law"] == "sqrt_area"
+             and r["case"].initial_profile != "uniform" and r["lateral"] == 8}
+    area = sorted((r for r in rows if r["law"] == "area"), key=lambda r: (r["peclet"], r["biot"]))
+    uniform = [r for r in rows if r["law"] == "sqrt_area"
+               and r["case"].initial_profile == "uniform"]
+    if not area and not uniform:
+        return [], {}
+    lines = ["#### Figs. 12 and 14 under the area law; the steady state from a uniform start "
+             "(phi 0.60, gamma_dot 1e-4)", "",
+             "Both on fig12bdf_stiff_paper's phi 0.60 trajectory (the same mechanics, so the "
+             "same trajectory): each state is paired with its Eq. 10 twin there.", ""]
+    data = {"area": {}, "uniform": {}}
+    if area:
+        lines += ["| Pe | Bi | q_cond, Eq. 10 | q_cond, G ~ A_co | area / Eq. 10 (paired) |",
+                  "|---:|---:|---:|---:|---:|"]
+        for r in area:
+            twin = twins.get((r["peclet"], r["biot"]))
+            if twin is None:
+                continue
+            pair = paired_ratio(r["series"], twin["series"],
+                                max(r["steady_start"], twin["steady_start"]))
+            data["area"][f"{r['peclet']:g}/{r['biot']:g}"] = {
+                "eq10": twin["conductive"], "area": r["conductive"], "ratio": pair["ratio"],
+                "ratio_error": pair["standard_error"], "usable": usable_row(
+                    {**r, "law": "sqrt_area"})}
+            lines.append(f"| {r['peclet']:g} | {r['biot']:g} | {twin['conductive']:.3g} | "
+                         f"{r['conductive']:.3g} ± {r['conductive_error']:.1g} | "
+                         f"{pair['ratio']:.3g} ± {pair['standard_error']:.2g} |")
+        lines += ["", "| figure | Pe | onset Bi, Eq. 10 | onset Bi, G ~ A_co | paper |",
+                  "|---|---:|---:|---:|---|"]
+        for panel, peclet, paper in (("12b", 0.01, FIG12["onset_biot_low_peclet"]),
+                                     ("12d", 100.0, FIG12["onset_biot_high_peclet"]),
+                                     ("12f", 1.0, math.nan)):
+            laws = []
+            for chosen in ([r for r in area if r["peclet"] == peclet],
+                           [twins[key] for key in sorted(twins) if key[0] == peclet]):
+                chosen = sorted((r for r in chosen if usable_row({**r, "law": "sqrt_area"})),
+                                key=lambda r: r["biot"])
+                laws.append(onset_biot(chosen) if len(chosen) >= 3 else math.nan)
+            data["area"][f"onset/{peclet:g}"] = {"eq10": laws[1], "area": laws[0]}
+            lines.append(f"| {panel} | {peclet:g} | {laws[1]:.2g} | {laws[0]:.2g} | "
+                         f"{f'~{paper:g}' if math.isfinite(paper) else 'not stated'} |")
+        lines += ["", "| figure | Bi | Pe 100 / 0.01, Eq. 10 | Pe 100 / 0.01, G ~ A_co |",
+                  "|---|---:|---:|---:|"]
+        for biot in sorted({r["biot"] for r in area}):
+            ratios = []
+            for source in ({r["peclet"]: r for r in area if r["biot"] == biot},
+                           {key[0]: row for key, row in twins.items() if key[1] == biot}):
+                if 0.01 in source and 100.0 in source:
+                    high, low = source[100.0], source[0.01]
+                    ratios.append(paired_ratio(high["series"], low["series"],
+                                               max(high["steady_start"], low["steady_start"])))
+                else:
+                    ratios.append(None)
+            shown = [f"{q['ratio']:.3g} ± {q['standard_error']:.2g}" if q else "-"
+                     for q in ratios]
+            lines.append(f"| 14a | {biot:g} | {shown[1]} | {shown[0]} |")
+        lines.append("")
+    if uniform:
+        lines += ["| Pe | Bi | q_cond from the case's start | from a uniform start | "
+                  "difference / combined s.e. | same q_cond (< 2 s.e.) | drifting |",
+                  "|---:|---:|---|---|---:|---|---|"]
+        for r in sorted(uniform, key=lambda r: r["biot"]):
+            twin = twins.get((r["peclet"], r["biot"]))
+            if twin is None:
+                continue
+            combined = math.hypot(r["conductive_error"], twin["conductive_error"])
+            ratio = abs(r["conductive"] - twin["conductive"]) / combined if combined > 0 \
+                else math.inf
+            same = ratio < 2.0
+            data["uniform"][f"{r['peclet']:g}/{r['biot']:g}"] = {
+                "start": twin["case"].initial_profile, "case_start": twin["conductive"],
+                "uniform": r["conductive"], "z": ratio, "same": same}
+            lines.append(f"| {r['peclet']:g} | {r['biot']:g} | {twin['conductive']:.3g} ± "
+                         f"{twin['conductive_error']:.1g} ({twin['case'].initial_profile}) | "
+                         f"{r['conductive']:.3g} ± {r['conductive_error']:.1g} | {ratio:.2f} | "
+                         f"{'yes' if same else '**no**'} | "
+                         f"{'yes' if r.get('drifting') else 'no'} |")
+        lines.append("")
+    return lines, data
+
+
 def area_law(rows, directory: Path) -> tuple[list[str], dict]:
     """Issue 21's test of Fig. 9a's "constant slope of two": q_cond's slope per decade of
     gamma_dot under Eq. 10 (G ~ sqrt(A_co)) and under G ~ A_co, both laws states of the same
@@ -1000,6 +1089,8 @@ def section(context) -> list[str]:
     fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper")
                                 for r in rows[name]], directory)
     area_lines, area = area_law(rows["fig9a_area_law"], directory)
+    pair_lines, pairs = area_and_uniform(rows["fig12bdf_area_uniform"],
+                                         rows["fig12bdf_stiff_paper"])
     fig14_lines, fig14 = figure14(every, directory)
     fig12_lines, fig12 = figure12(every, directory)
     fig13_lines, fig13 = figure13(every, directory)
@@ -1009,7 +1100,7 @@ def section(context) -> list[str]:
     fig1011_lines, fig1011 = figure10_11(every, directory)
     layer_lines, layers = layer_thickness(listed)
     lines += slow_verdicts(fig12, fig14, area, rows)
-    lines += (fig56_lines + fig9_lines + area_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
+    lines += (fig56_lines + fig9_lines + area_lines + pair_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
               + fig15_lines + fig15b_lines + layer_lines + box_size(every))
     lines += ["#### CPU time per grid (the figures' points)", "",
               "| grid | figure | points | CPU [s] |", "|---|---|---:|---:|"]
@@ -1038,6 +1129,7 @@ def section(context) -> list[str]:
                                                      "fig13": fig13, "fig15": fig15,
                                                      "fig15b": fig15b, "fig56": fig56,
                                                      "fig10_11": fig1011, "area_law": area,
+                                                     "area_and_uniform": pairs,
                                                      "layer_thickness": layers})
     return lines
 
