@@ -54,7 +54,7 @@ import numpy as np  # noqa: E402
 from coupling.cluster import default_workers  # noqa: E402
 from stages import paper_panels  # noqa: E402
 from coupling.sweep import GRIDS, finished, groups_of, load_grid, run_sweep  # noqa: E402
-from pyutils.bed_analytical import fit_morphology  # noqa: E402
+from pyutils.bed_analytical import fin_profile, fit_morphology  # noqa: E402
 from pyutils.bed_sampling import DRIFT_CONFIDENCE, paired_ratio, window_drift  # noqa: E402
 from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic, write_text_atomic  # noqa: E402
@@ -269,6 +269,12 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                     lines.append(f"| {panel} | {phi:g} | {biot:g} | {decade} | {lateral} x 15 x "
                                  f"{lateral} | {slope:.2f} ± {error:.2f} | {claim} | "
                                  f"{'agrees' if ok else 'differs'} | {structure:.2f} |")
+        if panel == "a" and ax.lines:  # the paper's "constant slope of two", as a guide
+            x0 = min(min(line.get_xdata()) for line in ax.lines)
+            y0 = min(min(line.get_ydata()) for line in ax.lines)
+            guide = np.array([x0, x0 * 100.0])
+            ax.plot(guide, y0 * (guide / x0) ** 2, "--", color="crimson", lw=1,
+                    label="paper: slope 2")
         ax.set(xscale="log", yscale="log", xlabel="gamma_dot", ylabel="q_cond / q_s",
                title=f"Fig. 9{panel}: phi = {phi:g}, Pe = 0.01")
         _legend(ax)
@@ -759,7 +765,41 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
     name = "fig15_paper_bed.png" if panel == "a" else f"fig15{panel}_paper_bed.png"
     path = save_figure_atomic(fig, directory / name)
     plt.close(fig)
-    return lines + ["", f"![Fig. 15{panel} on the paper's bed]({path.name})", ""], data
+    lines += ["", f"![Fig. 15{panel} on the paper's bed]({path.name})", ""]
+    if panel == "b":
+        peclet_lines, data["peclet"] = figure15b_peclet(rows)
+        lines += peclet_lines
+    return lines, data
+
+
+def figure15b_peclet(rows) -> tuple[list[str], dict]:
+    """Fig. 15b's claim at Pe = 100 (Pi = 50): "conductive heat fluxes are still of comparable
+    magnitude to that observed for Bi = 1e-4". The criterion (fixed in fig15b_peclet.toml
+    before its run): q_cond(Bi 2, Pe 100) within a factor 2 of q_cond(Bi 1e-4, Pe 0.01) at the
+    same phi and gamma_dot; Pe = 1 beside it."""
+    chosen = {(r["phi"], r["gamma_dot"], r["peclet"], r["biot"]): r for r in _largest_box(rows)}
+    cases = sorted({(phi, gamma) for phi, gamma, peclet, biot in chosen
+                    if biot == 2.0 and peclet == 100.0})
+    if not cases:
+        return [], {}
+    lines = ["Fig. 15b's claim at Pe = 100 (Pi = 50): \"conductive heat fluxes are still of "
+             "comparable magnitude to that observed for Bi = 1e-4\" (within a factor 2, fixed "
+             "before the run):", "",
+             "| phi | gamma_dot | q_cond Bi 1e-4, Pe 0.01 | Bi 2, Pe 0.01 | Bi 2, Pe 1 | Bi 2, "
+             "Pe 100 | Pe 100 / (Bi 1e-4) | verdict |", "|---:|---:|---:|---:|---:|---:|---:|---|"]
+    data = {}
+    for phi, gamma in cases:
+        low = chosen.get((phi, gamma, 0.01, 1e-4))
+        values = [chosen.get((phi, gamma, pe, 2.0)) for pe in (0.01, 1.0, 100.0)]
+        if low is None:
+            continue
+        ratio = values[2]["conductive"] / low["conductive"]
+        ok = 0.5 <= ratio <= 2.0
+        data[f"{phi:g}/{gamma:g}"] = {"ratio": ratio, "verdict": "agrees" if ok else "differs"}
+        shown = [f"{v['conductive']:.3g}" if v else "-" for v in values]
+        lines.append(f"| {phi:g} | {gamma:g} | {low['conductive']:.3g} | {' | '.join(shown)} | "
+                     f"{ratio:.2f} | {'agrees' if ok else 'differs'} |")
+    return lines + [""], data
 
 
 def paper_onset_biot(peclet: float) -> float:
@@ -1004,6 +1044,10 @@ def figure56(rows, directory: Path) -> tuple[list[str], dict]:
                                            "high": fit.high} for label, fit in fits.items()}}
             ax.plot(y, theta, "o-" if gamma == 1e-3 else "x:",
                     label=f"{name}: Pe = {peclet:g}, Bi = {biot:g}, gamma_dot = {gamma:g}")
+            if gamma == 1e-3:  # the paper's value on the chart: Eq. 36 with its g*
+                fine = np.linspace(0.0, height, 200)
+                ax.plot(fine, fin_profile(fine, biot, paper, height, *ends), "--",
+                        color="crimson", lw=1, label=f"paper, {name}: Eq. 36, g* = {paper:g}")
             lines.append(f"| {name} | {gamma:g} | {peclet:g} | {biot:g} | {row['lateral']} x 15 x "
                          f"{row['lateral']} | {_g(fits['all'])} | {_g(fits['inner'])} | "
                          f"{paper:g} | " + ", ".join(f"{t:.1f}" for t in theta) + " |")
