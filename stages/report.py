@@ -37,6 +37,9 @@ SENTENCES = {
     "14 high Bi": "\"the dimensionless heat flux for higher Biot numbers strongly depends on the "
                   "Peclet number\"",
     "9a slope": "\"a constant slope of two\" (Fig. 9 a, q_cond against gamma_dot)",
+    "15b Pe 100": "\"considering the data for Pe = 100 (i.e., Pi = 50) we observe that "
+                  "conductive heat fluxes are still of comparable magnitude to that observed "
+                  "for Bi = 10^-4\" (Fig. 15 b; within a factor 2)",
 }
 #: the anchor of each figure's section (markdown-it gives headings none: added here)
 FIGURE_ANCHORS = {"12": "fig12", "14": "fig14", "9a": "fig9a"}
@@ -105,6 +108,12 @@ def verdict_rows(results: Path) -> list[dict]:
                              f"{found['standard_error']:.2f}",
                      "verdict": "agrees" if close else "differs",
                      "robustness": "within 2 s.e. of 2"})
+    for key, item in data.get("fig15b", {}).get("peclet", {}).items():
+        phi, gamma = key.split("/")
+        rows.append({"figure": "15b", "anchor": "fig15b", "sentence": SENTENCES["15b Pe 100"],
+                     "ours": f"phi {phi}, gamma_dot {gamma}: q_cond(Bi 2, Pe 100) / "
+                             f"q_cond(Bi 1e-4) = {item['ratio']:.2f}",
+                     "verdict": item["verdict"], "robustness": "-"})
     total = sum(float(row.get("cpu_s", 0.0)) for row in data.get("rows", []))
     for row in rows:
         row["cpu"] = total
@@ -134,6 +143,7 @@ def _verdict_table(rows: list[dict]) -> str:
 def _anchored(text: str) -> str:
     """The figure headings of the paper section get the anchors the verdict rows link to."""
     for heading, anchor in (("<h4>Fig. 12:", "fig12"), ("<h4>Fig. 14:", "fig14"),
+                            ("<h4>Fig. 15b:", "fig15b"),
                             ("<h4>Fig. 9a&#x27;s slope two", "fig9a"),
                             ("<h4>Fig. 9a's slope two", "fig9a")):
         text = text.replace(heading, heading.replace("<h4>", f"<h4 id=\"{anchor}\">"), 1)
