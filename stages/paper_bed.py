@@ -1131,7 +1131,9 @@ def section(context) -> list[str]:
              f"steady window.", ""]
     if not every:
         return lines + ["No points stored yet.", ""]
-    fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper")
+    # Fig. 9 b's slowest decade: fig12bdf's phi 0.64 trajectory holds Pe 0.01, Bi 1e-4 at 1e-4
+    fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper",
+                                               "fig12bdf_stiff_paper")
                                 for r in rows[name]], directory)
     area_lines, area = area_law(rows["fig9a_area_law"], directory)
     pair_lines, pairs = area_and_uniform(rows["fig12bdf_area_uniform"],
