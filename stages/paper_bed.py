@@ -65,7 +65,8 @@ PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
                "fig14d_paper", "fig12_paper", "fig12ce_paper", "fig13_paper", "fig15_paper",
                "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
                "fig12bdf_stiff_paper", "fig14a_stiff_paper", "fig9a_area_law",
-               "fig12bdf_area_uniform", "fig15b_peclet", "conventions_paper")
+               "fig12bdf_area_uniform", "fig15b_peclet", "fig14b_uniform_control",
+               "conventions_paper")
 #: what each grid's points are for (the CPU table of the section)
 GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
                 "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3",
@@ -79,6 +80,8 @@ GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 
                                         "trajectory per phi)",
                 "fig14a_stiff_paper": "14a, 12b, 12d (gamma_dot 1e-4, 8 x 8)",
                 "fig15b_peclet": "15b at Pe 1 and 100 (fig15b_paper's trajectories)",
+                "fig14b_uniform_control": "control of 12b/d/f, 14b at phi 0.64, gamma_dot "
+                                          "1e-4: the uniform start (fig12bdf's trajectory)",
                 "fig12bdf_area_uniform": "12b, 12d, 12f, 14a under the area law; uniform "
                                          "start (phi 0.60, gamma_dot 1e-4, fig12bdf's "
                                          "trajectory)",
