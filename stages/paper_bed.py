@@ -313,9 +313,10 @@ def area_and_uniform(rows, eq10_rows) -> tuple[list[str], dict]:
     if not area and not uniform:
         return [], {}
     lines = ["#### Figs. 12 and 14 under the area law; the steady state from a uniform start "
-             "(phi 0.60, gamma_dot 1e-4)", "",
-             "Both on fig12bdf_stiff_paper's phi 0.60 trajectory (the same mechanics, so the "
-             "same trajectory): each state is paired with its Eq. 10 twin there.", ""]
+             "(gamma_dot 1e-4)", "",
+             "On fig12bdf_stiff_paper's trajectories (the same mechanics, so the same "
+             "trajectory: phi 0.60 for the area law and the uniform start, phi 0.64 for the "
+             "uniform-start control): each state is paired with its Eq. 10 twin there.", ""]
     data = {"area": {}, "uniform": {}}
     if area:
         lines += ["| Pe | Bi | q_cond, Eq. 10 | q_cond, G ~ A_co | area / Eq. 10 (paired) |",
@@ -364,27 +365,39 @@ def area_and_uniform(rows, eq10_rows) -> tuple[list[str], dict]:
             lines.append(f"| 14a | {biot:g} | {shown[1]} | {shown[0]} |")
         lines.append("")
     if uniform:
-        lines += ["| Pe | Bi | q_cond from the case's start | from a uniform start | "
-                  "difference / combined s.e. | same q_cond (< 2 s.e.) | drifting |",
-                  "|---:|---:|---|---|---:|---|---|"]
-        for r in sorted(uniform, key=lambda r: r["biot"]):
-            twin = twins.get((r["peclet"], r["biot"]))
-            if twin is None:
-                continue
-            combined = math.hypot(r["conductive_error"], twin["conductive_error"])
-            ratio = abs(r["conductive"] - twin["conductive"]) / combined if combined > 0 \
-                else math.inf
-            same = ratio < 2.0
-            data["uniform"][f"{r['peclet']:g}/{r['biot']:g}"] = {
-                "start": twin["case"].initial_profile, "case_start": twin["conductive"],
-                "uniform": r["conductive"], "z": ratio, "same": same}
-            lines.append(f"| {r['peclet']:g} | {r['biot']:g} | {twin['conductive']:.3g} ± "
-                         f"{twin['conductive_error']:.1g} ({twin['case'].initial_profile}) | "
-                         f"{r['conductive']:.3g} ± {r['conductive_error']:.1g} | {ratio:.2f} | "
-                         f"{'yes' if same else '**no**'} | "
-                         f"{'yes' if r.get('drifting') else 'no'} |")
-        lines.append("")
+        uniform_lines, data["uniform"] = uniform_start(uniform, eq10_rows)
+        lines += uniform_lines
     return lines, data
+
+
+def uniform_start(uniform, eq10_rows) -> tuple[list[str], dict]:
+    """Issue 21 item 4: each state run from the paper's uniform start beside its twin from the
+    case's start on the same trajectory (gamma_dot 1e-4); the criterion, fixed in the grids
+    before their runs: the same q_cond within 2 combined standard errors."""
+    twins = {(r["phi"], r["peclet"], r["biot"]): r for r in eq10_rows
+             if r["gamma_dot"] == 1e-4 and r["law"] == "sqrt_area" and r["lateral"] == 8
+             and r["case"].initial_profile != "uniform"}
+    lines = ["| phi | Pe | Bi | q_cond from the case's start | from a uniform start | "
+             "difference / combined s.e. | same q_cond (< 2 s.e.) | drifting |",
+             "|---:|---:|---:|---|---|---:|---|---|"]
+    data = {}
+    for r in sorted(uniform, key=lambda r: (r["phi"], r["peclet"], r["biot"])):
+        twin = twins.get((r["phi"], r["peclet"], r["biot"]))
+        if twin is None:
+            continue
+        combined = math.hypot(r["conductive_error"], twin["conductive_error"])
+        ratio = abs(r["conductive"] - twin["conductive"]) / combined if combined > 0 \
+            else math.inf
+        same = ratio < 2.0
+        data[f"{r['phi']:g}/{r['peclet']:g}/{r['biot']:g}"] = {
+            "start": twin["case"].initial_profile, "case_start": twin["conductive"],
+            "uniform": r["conductive"], "z": ratio, "same": same}
+        lines.append(f"| {r['phi']:g} | {r['peclet']:g} | {r['biot']:g} | "
+                     f"{twin['conductive']:.3g} ± {twin['conductive_error']:.1g} "
+                     f"({twin['case'].initial_profile}) | {r['conductive']:.3g} ± "
+                     f"{r['conductive_error']:.1g} | {ratio:.2f} | "
+                     f"{'yes' if same else '**no**'} | {'yes' if r.get('drifting') else 'no'} |")
+    return lines + [""], data
 
 
 def area_law(rows, directory: Path) -> tuple[list[str], dict]:
@@ -1139,7 +1152,8 @@ def section(context) -> list[str]:
                                                "fig12bdf_stiff_paper")
                                 for r in rows[name]], directory)
     area_lines, area = area_law(rows["fig9a_area_law"], directory)
-    pair_lines, pairs = area_and_uniform(rows["fig12bdf_area_uniform"],
+    pair_lines, pairs = area_and_uniform(rows["fig12bdf_area_uniform"]
+                                         + rows["fig14b_uniform_control"],
                                          rows["fig12bdf_stiff_paper"])
     fig14_lines, fig14 = figure14(every, directory)
     fig12_lines, fig12 = figure12(every, directory)
