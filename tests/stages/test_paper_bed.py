@@ -246,3 +246,24 @@ def test_a_verdict_says_which_open_choice_flips_it():
                  later=[1.0] * 5)
     verdict = paper_bed.robustness(judged, late)
     assert verdict.startswith("fragile") and "second half" in verdict.split(" (")[0]
+
+
+def test_the_uniform_start_check_pairs_twins_and_can_fail():
+    """Issue 21 item 4: a uniform-start state against its twin of the same (phi, Pe, Bi) and
+    trajectory; the criterion (fixed in the grids before their runs) is < 2 combined s.e."""
+    from types import SimpleNamespace
+
+    def row(q, error, start, biot=1e-3, phi=0.6):
+        return {"phi": phi, "peclet": 1.0, "biot": biot, "gamma_dot": 1e-4, "lateral": 8,
+                "law": "sqrt_area", "conductive": q, "conductive_error": error,
+                "case": SimpleNamespace(initial_profile=start), "drifting": False}
+
+    twins = [row(6.8e-4, 4e-5, "linear"), row(4.4e-5, 1e-5, "fin", biot=5.0)]
+    uniform = [row(5.2e-4, 4e-5, "uniform"), row(4.5e-5, 1e-5, "uniform", biot=5.0),
+               row(1e-3, 1e-5, "uniform", phi=0.64)]  # no twin: left out
+    lines, data = paper_bed.uniform_start(uniform, twins)
+    assert set(data) == {"0.6/1/0.001", "0.6/1/5"}
+    assert data["0.6/1/0.001"]["same"] is False  # 2.8 s.e. apart
+    assert data["0.6/1/0.001"]["z"] == pytest.approx(1.6e-4 / math.hypot(4e-5, 4e-5))
+    assert data["0.6/1/5"]["same"] is True
+    assert sum("**no**" in line for line in lines) == 1
