@@ -1163,7 +1163,7 @@ def section(context) -> list[str]:
     fig56_lines, fig56 = figure56(every, directory)
     fig1011_lines, fig1011 = figure10_11(every, directory)
     layer_lines, layers = layer_thickness(listed)
-    lines += slow_verdicts(fig12, fig14, area, rows)
+    lines += slow_verdicts(fig12, fig14, area, rows, pairs.get("uniform"))
     lines += (fig56_lines + fig9_lines + area_lines + pair_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
               + fig15_lines + fig15b_lines + layer_lines + box_size(every))
     lines += ["#### CPU time per grid (the figures' points)", "",
@@ -1198,7 +1198,8 @@ def section(context) -> list[str]:
     return lines
 
 
-def slow_verdicts(fig12: dict, fig14: dict, area: dict, rows: dict) -> list[str]:
+def slow_verdicts(fig12: dict, fig14: dict, area: dict, rows: dict,
+                  uniform: dict | None = None) -> list[str]:
     """The verdicts at the paper's gamma_dot = 1e-4, where its headline claims live, as one
     table (issue 21): each curve's or ratio's verdict, how robust it is to the choices the
     paper leaves open (onset threshold, contact rule, window), and the CPU of its grid."""
@@ -1232,9 +1233,17 @@ def slow_verdicts(fig12: dict, fig14: dict, area: dict, rows: dict) -> list[str]
                          f"within 2 s.e. of 2 | {cpu.get('fig9a_area_law', 0.0):.0f} |")
     if len(table) == 4:
         return []
-    return table + ["", "Verdicts as in the figures' sections below; \"fragile\" names the "
-                        "choice that flips one. Points flagged ordered or drifting are left "
-                        "out.", ""]
+    notes = ["", "Verdicts as in the figures' sections below; \"fragile\" names the choice "
+                 "that flips one. Points flagged ordered or drifting are left out."]
+    failed = [key for key, item in (uniform or {}).items() if not item["same"]]
+    if uniform:
+        notes.append(f"Steady state (the paper's uniform start against the case's start, on "
+                     f"the same trajectory): {len(uniform) - len(failed)} of {len(uniform)} "
+                     f"states agree within 2 s.e."
+                     + (f"; not relaxed in the run: phi/Pe/Bi = {', '.join(failed)}: the "
+                        f"verdicts at those states rest on a start not yet forgotten"
+                        if failed else "") + ".")
+    return table + notes + [""]
 
 
 def ship(sweeps: Path, *, commit: str, command: str) -> None:
