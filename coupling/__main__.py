@@ -42,6 +42,7 @@ from pyutils.cli import EXIT_FAILED as EXIT_RUN
 from pyutils.cli import EXIT_REFUSED as EXIT_INPUT
 from parscale.integrators import one_step_integrators
 from coupling.options import DEFAULT_INTEGRATOR
+from pyutils import machine
 from pyutils.cli import Terminated, describe_os_error, main_wrapper
 
 
@@ -111,7 +112,7 @@ def main(argv=None) -> int:
         print("error: run it without mpirun and give the ranks with --ranks N (the command "
               "starts mpirun itself)", file=sys.stderr)
         return EXIT_INPUT
-    cores = len(os.sched_getaffinity(0))
+    cores = machine.cores()
     if arguments.ranks > cores and not arguments.oversubscribe:
         print(f"error: --ranks {arguments.ranks} is more than this machine's {cores} cores "
               f"(ranks would share cores and the load could take the machine down); give at "
@@ -151,22 +152,18 @@ def _supervise(arguments, argv: list[str]) -> int:
     limit = _memory_limit(arguments.ranks)
     worker = subprocess.Popen(command, env=environment, start_new_session=True,
                               preexec_fn=lambda: _limit_memory(limit))
-    from coupling.deck import PROGRESS, STATUS, write_status
+    from coupling.deck import PROGRESS, write_status
     try:
         code = worker.wait()
     except KeyboardInterrupt as interrupt:  # SIGINT, or SIGTERM (pyutils.cli.Terminated)
         _stop_tree(worker, signal.SIGTERM if isinstance(interrupt, Terminated)
                    else signal.SIGINT)
-        _mark_interrupted(output, STATUS, write_status, inside)
+        _mark_interrupted(output, inside)
         raise
     if code == 0:
         return 0
     from pyutils.io import FolderBusy, exclusive
-    try:
-        status = json.loads((output / STATUS).read_text())["status"]
-    except (OSError, ValueError, KeyError, TypeError):
-        status = None
-    if status != "running":  # the worker said what happened (or never started a run)
+    if _status(output) != "running":  # the worker said what happened (or never started a run)
         return code if code in (EXIT_RUN, EXIT_INPUT, 130, 143) else EXIT_RUN
     try:
         with exclusive(output, inside=inside):  # "running", unlocked: the worker died in it
@@ -188,14 +185,8 @@ def _memory_limit(ranks: int) -> int | None:
     """Bytes each worker process may address (RLIMIT_AS): MEMORY_SHARE of the machine's memory
     over the ranks, so that a script that asks for too much (``--var nParticles 1e9`` drove
     LIGGGHTS to 24 GB and the kernel's OOM killer) fails alone instead of taking the machine."""
-    try:
-        with open("/proc/meminfo") as stream:
-            info = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in stream
-                    if line.startswith(("MemTotal:", "MemAvailable:"))}
-        usable = min(MEMORY_SHARE * info["MemTotal"], info.get("MemAvailable", math.inf))
-    except (OSError, KeyError, ValueError):
-        return None
-    return int(usable / max(ranks, 1))
+    usable = min(MEMORY_SHARE * machine.total_memory(), machine.available_memory())
+    return int(usable / max(ranks, 1)) if math.isfinite(usable) else None
 
 
 def _limit_memory(limit: int | None) -> None:
@@ -222,15 +213,21 @@ def _stop_tree(worker: subprocess.Popen, signum: int) -> None:
         worker.wait()
 
 
-def _mark_interrupted(output: Path, status_name: str, write_status, inside: bool) -> None:
+def _status(output: Path) -> str | None:
+    """What ``coupling_status.json`` in ``output`` says (None: no readable status)."""
+    from coupling.deck import STATUS
+    try:
+        return json.loads((output / STATUS).read_text())["status"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _mark_interrupted(output: Path, inside: bool) -> None:
     """A set the stopped worker left ``running`` is ``interrupted`` (its complete time
     folders stay; no summary)."""
+    from coupling.deck import write_status
     from pyutils.io import FolderBusy, exclusive
-    try:
-        status = json.loads((output / status_name).read_text())["status"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return
-    if status != "running":
+    if _status(output) != "running":
         return
     try:
         with exclusive(output, inside=inside):

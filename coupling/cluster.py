@@ -24,11 +24,12 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import logging
-import os
 from pathlib import Path
 
 import dask
 from distributed import Client, LocalCluster, as_completed
+
+from pyutils.machine import cores
 
 #: the worker resource a task declares: the cores it keeps busy
 RESOURCE = "cores"
@@ -36,17 +37,9 @@ RESOURCE = "cores"
 WORKER_TIMEOUT = 120.0
 
 
-def machine_cores() -> int:
-    """Cores this process may use (the scheduler affinity, else the CPU count)."""
-    try:
-        return max(len(os.sched_getaffinity(0)), 1)
-    except AttributeError:  # not Linux
-        return max(os.cpu_count() or 1, 1)
-
-
 def default_workers(task_cores: int) -> int:
     """Workers of an embedded cluster sized to the machine: one per ``task_cores`` cores."""
-    return max(machine_cores() // max(task_cores, 1), 1)
+    return max(cores() // max(task_cores, 1), 1)
 
 
 def worker_command(scheduler: str, task_cores: int) -> str:

@@ -53,7 +53,7 @@ from typing import Callable
 import numpy as np
 
 from coupling import kernels
-from coupling.dem.liggghts import _Views
+from coupling.dem.liggghts import LiggghtsViews
 from coupling import pascal_case as pc
 from coupling.fluid_exchange import ParticleView
 from coupling.options import DEFAULT_INTEGRATOR
@@ -397,13 +397,13 @@ class CoupledDeck:
             raise FolderNotOurs(f"{out / theirs[0]} was not written by this command (it is "
                                 f"not in {MANIFEST}): refusing to replace it; move it, or "
                                 f"write elsewhere with -o DIR")
-        step = self.output_step
-        clashes = sorted((entry.name for entry in out.iterdir() if entry.is_dir()
-                          and entry.name not in ours and entry.name != "0"
-                          and (_time_name(entry.name) or 0) > 0 and step is not None
-                          and abs(_time_name(entry.name) / step
-                                  - round(_time_name(entry.name) / step)) < 1e-6),
-                         key=float)
+        step, clashes = self.output_step, []
+        for entry in out.iterdir():  # a time folder of the user's that this run would write
+            time = _time_name(entry.name)
+            if step is not None and time and entry.is_dir() and entry.name not in ours \
+                    and abs(time / step - round(time / step)) < 1e-6:
+                clashes.append(entry.name)
+        clashes.sort(key=float)
         if clashes:
             raise FolderNotOurs(f"{out} holds time folder(s) {', '.join(clashes[:5])} that "
                                 f"this command did not write (a ParScale run's, or yours) and "
@@ -837,7 +837,7 @@ class CoupledDeck:
 
     def _exchange_serial(self, step: int, nlocal: int, ids: np.ndarray) -> None:
         """The exchange on this process's atoms, with LIGGGHTS' per-atom arrays viewed once
-        while it reallocates none (coupling.dem.liggghts._Views)."""
+        while it reallocates none (coupling.dem.liggghts.LiggghtsViews)."""
         self._atoms.trust((self._callback.atom_capacity(), nlocal))
         try:
             self._exchange(step, nlocal, ids)
@@ -1052,7 +1052,7 @@ class _LocalAtoms:
 
     def __init__(self, engine: Liggghts):
         self.atom = engine.atom
-        self._views = _Views(engine)
+        self._views = LiggghtsViews(engine)
         self.trust = self._views.trust
 
     def fix(self, name: str) -> np.ndarray:

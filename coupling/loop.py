@@ -29,9 +29,8 @@ import time
 import numpy as np
 
 from coupling.dem.side import DemSide, Reading
-from coupling.fluid_exchange import ParticleView
 from coupling.options import CouplingOptions, checked_steps, run_chunks
-from coupling.states import ThermalStates, case_list, fluid_models
+from coupling.states import ThermalStates, case_list, fluid_fields, fluid_models
 from liggghts.deck import TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP
 
 #: the fluid model fields that need the particles' motion from the DEM every coupling step
@@ -85,8 +84,7 @@ class CouplingLoop:
             raise ValueError(f"case: {len(self.cases)} thermal states on a DEM side that "
                              f"conducts itself ({type(side).__name__}: between one set of "
                              f"surface temperatures); give one case")
-        self._motion = bool(set().union(*(set(getattr(model, "fields", ParticleView.FIELDS))
-                                          for model in self._fluids)) & MOTION_FIELDS)
+        self._motion = bool(fluid_fields(self._fluids) & MOTION_FIELDS)
         self.side = side
         self._resume = resume
         self.states: ThermalStates | None = None

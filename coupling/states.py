@@ -15,7 +15,7 @@ one compiled kernel call steps all of them:
   at the case's reference overlap), contact heat Q = sum_j lambda_k g_ij (T_j - T_i) between
   the surface temperatures the states had at the start of the interval (explicit over the coupling
   interval, exactly antisymmetric, so heat only moves);
-* the numerics (nodes, scheme, integrator) are those of one :class:`coupling.bed.
+* the numerics (nodes, scheme, integrator) are those of one :class:`coupling.options.
   CouplingOptions` for all states (one batch).
 
 Energy, per state (asserted in tests/coupling/test_ensemble.py):
@@ -72,12 +72,18 @@ def fluid_models(cases, fluid) -> list:
     return models
 
 
+def fluid_fields(models) -> set:
+    """The particle fields the fluid ``models`` read (:attr:`ParticleView.FIELDS` for a model
+    that does not say)."""
+    return set().union(*(set(getattr(model, "fields", ParticleView.FIELDS)) for model in models))
+
+
 class ThermalStates:
     """The thermal states ``cases`` (:func:`case_list`: cases of one mechanics) of ``count``
     particles of ``radius`` [m] (one value or one per particle), each starting from its
     case's profile at ``heights`` [m] (liggghts.deck.initial_temperature), with ``fluids``
     (:func:`fluid_models`: one model per state). ``options``: a
-    :class:`coupling.bed.CouplingOptions` (nodes, scheme, integrator)."""
+    :class:`coupling.options.CouplingOptions` (nodes, scheme, integrator)."""
 
     def __init__(self, cases, count: int, radius, heights, *, options, fluids):
         self.cases = list(cases)
@@ -85,8 +91,7 @@ class ThermalStates:
         self.states = len(cases)
         self.count = int(count)
         self.fluids = list(fluids)
-        self.fields = set().union(*(set(getattr(fluid, "fields", ParticleView.FIELDS))
-                                    for fluid in self.fluids))
+        self.fields = fluid_fields(self.fluids)
         self._constant = all(type(fluid) is ConstantExchange for fluid in self.fluids)
         self._exchanged = [getattr(fluid, "exchanged", None) for fluid in self.fluids]
         self.radius = np.broadcast_to(np.asarray(radius, float), (self.count,)).copy()

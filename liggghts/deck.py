@@ -28,7 +28,6 @@ TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP = 1, 2, 3
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
 
-
 @dataclasses.dataclass
 class Packing:
     """Initial state, rows ordered by atom id (id = row + 1)."""

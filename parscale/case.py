@@ -60,6 +60,7 @@ from parscale.grid import DEFAULT_SCHEME, SCHEMES
 from parscale.integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 from parscale.particles import Particles, per_particle
 from parscale.solver import ParticleHeatSolver
+from pyutils.machine import available_memory
 from pyutils.validation import choice, integer, positive, real
 
 BOUNDARIES = ("convective", "neumann")
@@ -145,28 +146,12 @@ def memory_estimate(count: int, nodes: int, outputs: int = 0) -> float:
     False), and the grid's dense nodes x nodes operators (mass, stiffness and their factors:
     ~6 matrices, one grid for all particles)."""
     return 8.0 * count * (nodes * (8 + outputs) + 24) + 3 * 8.0 * SERIES_VALUES \
-        + 6 * 8.0 * nodes ** 2
+        + _grid_bytes(nodes)
 
 
-def available_memory() -> float:
-    """Bytes of memory available now (MemAvailable; the cgroup limit where lower)."""
-    available = math.inf
-    try:
-        with open("/proc/meminfo") as stream:
-            for line in stream:
-                if line.startswith("MemAvailable:"):
-                    available = float(line.split()[1]) * 1024
-                    break
-    except OSError:
-        pass
-    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
-        try:
-            text = Path(path).read_text().strip()
-        except OSError:
-            continue
-        if text.isdigit():
-            available = min(available, float(text))
-    return available
+def _grid_bytes(nodes: int) -> float:
+    """The grid's dense nodes x nodes operators: ~6 matrices, one grid for all particles."""
+    return 6 * 8.0 * nodes ** 2
 
 
 def _check_memory(count: int, nodes: int, outputs: int) -> None:
@@ -174,7 +159,7 @@ def _check_memory(count: int, nodes: int, outputs: int) -> None:
     if need > have:
         kept = f" x {outputs} output times" if outputs else ""
         # the field to change: the nodes where the grid's operators (nodes^2) dominate
-        field = "grid.nodes" if 6 * nodes ** 2 > count * nodes * (8 + outputs) \
+        field = "grid.nodes" if _grid_bytes(nodes) > 8.0 * count * nodes * (8 + outputs) \
             else "particles.count"
         raise InputError(field, f"{count} particles x {nodes} nodes{kept} need "
                                             f"about {need / 2**30:.3g} GiB, "

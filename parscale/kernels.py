@@ -105,6 +105,8 @@ def single_threaded(enabled: bool = True):
         yield
     finally:
         PARALLEL_BYTES = kept
+
+
 #: scratch chunks: the most threads :func:`parallel_step` splits the blocks among
 #: (numba's thread count, capped by the cores this process may run on: a job pinned to one core
 #: of a shared node by its scheduler steps single-threaded)

@@ -205,11 +205,15 @@ def decade_slope(low: dict, high: dict) -> tuple[float, float]:
     return slope, relative / math.log(10.0) / abs(ratio)
 
 
+def steady(row) -> bool:
+    """A point amorphous (not ordered) and steady over its window (q_cond not drifting)."""
+    return not row["ordered"] and not row.get("drifting", False)
+
+
 def usable(row) -> bool:
-    """A point the figures use: amorphous (not ordered), steady over its window (q_cond not
-    drifting) and conducting by Eq. 10 as printed (the area law has a section of its own)."""
-    return not row["ordered"] and not row.get("drifting", False) \
-        and row.get("law", "sqrt_area") == "sqrt_area"
+    """A point the figures use: :func:`steady` and conducting by Eq. 10 as printed (the area
+    law has a section of its own)."""
+    return steady(row) and row.get("law", "sqrt_area") == "sqrt_area"
 
 
 #: the columns of points.csv (a row of the section's rows each)
@@ -329,8 +333,7 @@ def area_and_uniform(rows, eq10_rows) -> tuple[list[str], dict]:
                                 max(r["steady_start"], twin["steady_start"]))
             data["area"][f"{r['peclet']:g}/{r['biot']:g}"] = {
                 "eq10": twin["conductive"], "area": r["conductive"], "ratio": pair["ratio"],
-                "ratio_error": pair["standard_error"], "usable": usable_row(
-                    {**r, "law": "sqrt_area"})}
+                "ratio_error": pair["standard_error"], "usable": steady(r)}
             lines.append(f"| {r['peclet']:g} | {r['biot']:g} | {twin['conductive']:.3g} | "
                          f"{r['conductive']:.3g} ± {r['conductive_error']:.1g} | "
                          f"{pair['ratio']:.3g} ± {pair['standard_error']:.2g} |")
@@ -342,7 +345,7 @@ def area_and_uniform(rows, eq10_rows) -> tuple[list[str], dict]:
             laws = []
             for chosen in ([r for r in area if r["peclet"] == peclet],
                            [twins[key] for key in sorted(twins) if key[0] == peclet]):
-                chosen = sorted((r for r in chosen if usable_row({**r, "law": "sqrt_area"})),
+                chosen = sorted((r for r in chosen if steady(r)),
                                 key=lambda r: r["biot"])
                 laws.append(onset_biot(chosen) if len(chosen) >= 3 else math.nan)
             data["area"][f"onset/{peclet:g}"] = {"eq10": laws[1], "area": laws[0]}
@@ -471,7 +474,7 @@ def _boxes(rows) -> str:
 def figure14(rows, directory: Path) -> tuple[list[str], dict]:
     """Fig. 14 c, d (gamma_dot = 1e-2), a, b (1e-4) where run, and a*, b* (the same phi at 1e-3,
     towards the paper's 1e-4): q_cond vs Pe per Bi; the ratio Pe 100 / Pe 0.01."""
-    usable = _largest_box(rows)
+    kept = _largest_box(rows)
     lines = ["#### Fig. 14: q_cond/q_s vs Pe (a, b at gamma_dot = 1e-4 where run; a*, b* at "
              "1e-3; c, d at 1e-2)", "",
              "| panel | phi | gamma_dot | Bi | box [d_p] | q_cond at Pe = 0.01, 1, 100 | "
@@ -480,7 +483,7 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
              "|---|---:|---:|---:|---|---|---:|---|---|---|"]
     data = {}
     for panel, phi, gamma in FIGURE14_PANELS:
-        mine = [r for r in usable if r["phi"] == phi and r["gamma_dot"] == gamma]
+        mine = [r for r in kept if r["phi"] == phi and r["gamma_dot"] == gamma]
         for biot in sorted({r["biot"] for r in mine}):
             chosen = sorted((r for r in mine if r["biot"] == biot), key=lambda r: r["peclet"])
             by_pe = {r["peclet"]: r["conductive"] for r in chosen}
@@ -529,7 +532,7 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
                          f"{' (paired)' if paired else ''} | {claim} | "
                          f"{'agrees' if ok else 'differs'} | {robust} |")
     path = directory / "fig14_paper_bed.png"
-    paper_panels.figure14(_panel_rows(rows), usable_row, path)
+    paper_panels.figure14(_panel_rows(rows), usable, path)
     return lines + ["", f"![Fig. 14 on the paper's bed, panel for panel]({path.name})", "",
                     "Panels a-d as the paper's (phi and gamma_dot per panel, a curve per Bi), "
                     "a*, b* at our gamma_dot = 1e-3; hollow points are ordered or drifting "
@@ -621,7 +624,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
     panels b, d, f (gamma_dot = 1e-4) where run, and the same at 1e-3 (b*, d*, f*: towards
     them): the fall from the lowest to the highest Bi, an onset where three or more Bi were
     run."""
-    usable = _largest_box(rows)
+    kept = _largest_box(rows)
     lines = ["#### Fig. 12: q_cond/q_s vs Bi (a, c, e at gamma_dot = 1e-2; b, d, f at 1e-4 where "
              "run; b*, d*, f* at 1e-3)", "",
              "| panel | phi | gamma_dot | Pe | Bi values | box [d_p] | q_cond at lowest / highest "
@@ -644,7 +647,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                                         ("b*", 1e-3, 0.01, low_pe),
                                         ("d*", 1e-3, 100.0, high_pe),
                                         ("f*", 1e-3, 1.0, math.nan)):
-        mine = [r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == peclet]
+        mine = [r for r in kept if r["gamma_dot"] == gamma and r["peclet"] == peclet]
         for phi in sorted({r["phi"] for r in mine}):
             chosen = sorted((r for r in mine if r["phi"] == phi), key=lambda r: r["biot"])
             if len(chosen) < 2 or chosen[0]["biot"] > 1e-3:
@@ -695,7 +698,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
                          f"{fall:.2g} | {onset:.2g} | "
                          f"{f'~{paper:g}' if stated else 'not stated'} | {verdict} | {robust} |")
     path = directory / "fig12_paper_bed.png"
-    paper_panels.figure12(_panel_rows(rows), usable_row, {0.01: low_pe, 100.0: high_pe},
+    paper_panels.figure12(_panel_rows(rows), usable, {0.01: low_pe, 100.0: high_pe},
                           path)
     return lines + ["", f"![Fig. 12 on the paper's bed, panel for panel]({path.name})", "",
                     "Panels a-f as the paper's (Pe per row, gamma_dot per column, a curve per "
@@ -830,11 +833,6 @@ def paper_onset_biot(peclet: float) -> float:
         math.log10(FIG12["onset_biot_high_peclet"])
     fraction = (min(max(math.log10(peclet), -2.0), 2.0) + 2.0) / 4.0  # Pe 0.01 ... 100
     return 10.0 ** (low + fraction * (high - low))
-
-
-def usable_row(row) -> bool:
-    """:func:`usable` (the name the figures' local lists of rows shadow)."""
-    return usable(row)
 
 
 def _panel_rows(rows) -> list[dict]:

@@ -83,7 +83,7 @@ class _LocalMap:
             self.local_of_row[self.rows] = self.bed
 
 
-class _Views:
+class LiggghtsViews:
     """Per-atom views of LIGGGHTS memory, rebuilt only when LIGGGHTS moved the array or the
     number of local atoms changed. Building a numpy view through ctypes costs ~10 us, the
     check ~2 us; per coupling step that matters (benchmarks/coupling_overhead.py). Uses the
@@ -260,7 +260,7 @@ class LiggghtsBedSide:
                                         case.top_wall_centre - case.particle_radius),
                          "region_b_bounds": case.region_b_bounds}
         self._map: _LocalMap | None = None
-        self._views = _Views(engine)
+        self._views = LiggghtsViews(engine)
         #: dt while LIGGGHTS has computed this step's heatFlux but not yet added it to Temp
         #: (callback driver, at post_force); 0 after a whole run (run driver)
         self._pending_flux_step = 0.0

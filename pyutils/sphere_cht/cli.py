@@ -4,10 +4,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
 
 from pyutils.cli import main_wrapper
+from pyutils.machine import cores
 from pyutils.sphere_cht.case import generate_case
 from pyutils.sphere_cht.parameters import SphereChtParameters
 from pyutils.sphere_cht.run import run_case
@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
               if getattr(args, field.name) is not None}
     parameters = SphereChtParameters(**chosen)  # ValueError: refused (exit 2)
     if args.run:  # every argument checked before anything is written, by its own name
-        integer("-np", args.np, 1, os.cpu_count() or 1)
+        integer("-np", args.np, 1, cores())
     if not args.run:
         print(generate_case(parameters, args.directory, force=args.force))
         return 0
