@@ -40,13 +40,16 @@ class ParticleView:
     ``velocities`` (n x 3) [m s-1], ``radii`` [m], ``surface_temperature``,
     ``mean_temperature`` [K], ``region`` (+1 A, 0 B, -1 C); plus ``time`` [s], ``interval``
     (the coupling interval n dt) [s] and ``geometry`` (dict: box_lengths (L_x, L_y, L_z),
-    bed_limits (y of the inner wall faces), region_b_bounds)."""
+    bed_limits (y of the inner wall faces), region_b_bounds). ``property(name)``: a per-atom
+    property a LIGGGHTS script declares (``fix property/atom``, e.g. heatFluid), per row, or
+    None where the DEM side has none of that name."""
 
     FIELDS = ("ids", "positions", "velocities", "radii", "surface_temperature",
               "mean_temperature", "region")
 
     def __init__(self, getters: dict[str, Callable[[], np.ndarray]], *, time: float,
-                 interval: float, geometry: dict, checked: bool = False):
+                 interval: float, geometry: dict, checked: bool = False,
+                 properties: Callable[[str], np.ndarray | None] | None = None):
         if not checked:  # (a coupling loop passes the getters it has checked before)
             unknown = set(getters) - set(self.FIELDS)
             if unknown:
@@ -57,6 +60,11 @@ class ParticleView:
         self.time = time
         self.interval = interval
         self.geometry = geometry
+        self._properties = properties
+
+    def property(self, name: str) -> np.ndarray | None:
+        """The per-atom property ``name`` of the DEM side per row (None: not declared)."""
+        return None if self._properties is None else self._properties(name)
 
     def __getattr__(self, name: str) -> np.ndarray:
         if name in ParticleView.FIELDS:

@@ -431,3 +431,67 @@ def output_due(time: float, output_step: float, written: int) -> bool:
 
 def finite(value) -> bool:
     return isinstance(value, (int, float)) and math.isfinite(value)
+
+
+class PascalBoundary:
+    """The surface condition of ``pascal/`` (``modelEqn ... BC1``) as a fluid model of the
+    coupling loop (:class:`coupling.fluid_exchange.FluidExchange`), for the atoms of a LIGGGHTS
+    ``script``:
+
+    * BC1 2 (convective): alpha from model_heatTransferCoeff.json (or the atom's
+      ``heatTransCoeff`` where the script declares it and sets it), T_f from 0/heat.json's
+      boundary value by id (or the atom's ``heatFluid``, set);
+    * BC1 0 (Neumann): no exchange with a fluid; :meth:`heat_rate` gives the listed heat rate
+      [W] of each atom, which the particle step adds to its surface.
+
+    Atoms not listed in 0/heat.json take the value all listed ones share; where those differ
+    an unlisted atom is refused (:class:`CaseError` naming the id), unless heatFluid gives it."""
+
+    fields = ("ids",)
+    #: the box is not needed (the coupling loop skips reading it)
+    needs_geometry = False
+
+    def __init__(self, settings: PascalSettings, script: DeckScript):
+        self.code = settings.boundary_code
+        self.alpha = settings.heat_transfer_coefficient
+        self.per_id = {i: v for i, (_, v) in settings.initial.items()}
+        self.default = settings.default_boundary_value
+        self._fluid_declared = script.properties.get("heatFluid") is not None
+        self._cache: tuple[np.ndarray, np.ndarray] | None = None
+
+    def values(self, ids: np.ndarray) -> np.ndarray:
+        """The boundary value (T_f [K] or heat rate [W]) of every row of ``ids``."""
+        cached = self._cache
+        if cached is not None and cached[0].size == ids.size and np.array_equal(cached[0], ids):
+            return cached[1]
+        values = np.empty(ids.size)
+        for row, ident in enumerate(ids.tolist()):
+            value = self.per_id.get(int(ident), self.default)
+            if value is None:
+                if self._fluid_declared and self.code == 2:
+                    value = np.nan  # must come from heatFluid
+                else:
+                    raise CaseError(f"{PASCAL}/0/heat.json",
+                                    f"atom id {ident} is not listed and the listed "
+                                    f"boundary values differ, so it has no "
+                                    f"{'fluid temperature' if self.code == 2 else 'heat rate'}"
+                                    f"; list it, or give all particles one value, or define "
+                                    f"fix property/atom heatFluid")
+            values[row] = value
+        self._cache = (np.array(ids), values)
+        return values
+
+    def heat_transfer(self, particles):
+        """(alpha, T_f) per row; (0, 300 K) under BC1 0, whose heat is :meth:`heat_rate`."""
+        if self.code != 2:
+            return 0.0, 300.0
+        values = self.values(particles.ids)
+        alpha, per_atom = self.alpha, particles.property("heatTransCoeff")
+        if per_atom is not None:
+            alpha = np.where(per_atom > NOT_SET, per_atom, self.alpha)
+        fluid = particles.property("heatFluid")
+        return alpha, values if fluid is None else np.where(fluid > NOT_SET, fluid, values)
+
+    def heat_rate(self, particles) -> np.ndarray | None:
+        """The fixed heat rate [W] per row under BC1 0 (None under BC1 2)."""
+        return None if self.code == 2 else self.values(particles.ids)
