@@ -67,6 +67,11 @@ def _parser() -> argparse.ArgumentParser:
                           "coupling's one, coupling.options.DEFAULT_INTEGRATOR = "
                           f"{DEFAULT_INTEGRATOR})")
     run.add_argument("--scheme", default="compact4")
+    run.add_argument("--fluid", metavar="FLUID.toml", default=None,
+                     help="a fluid model in place of pascal/'s alpha and T_f: a TOML file "
+                          "with a [fluid] table, model = \"column\" (the 1-D fluid over the "
+                          "script's box, two-way: it warms with what the particles give it; "
+                          "coupling.fluid.read_fluid) or \"constant\"")
     run.add_argument("--no-vtk", action="store_true", help="no particles.vtu per output")
     run.add_argument("--ranks", type=_ranks, default=1, metavar="N",
                      help="MPI ranks of LIGGGHTS (mpirun -np N; default 1)")
@@ -118,6 +123,14 @@ def main(argv=None) -> int:
               f"(ranks would share cores and the load could take the machine down); give at "
               f"most {cores}, or --oversubscribe to share them knowingly", file=sys.stderr)
         return EXIT_INPUT
+    if arguments.fluid is not None:  # a bad fluid file is refused before anything runs
+        from coupling.fluid import read_fluid
+        from pyutils.validation import ValidationError
+        try:
+            read_fluid(arguments.fluid)
+        except (ValidationError, OSError) as error:
+            print(f"error: --fluid {arguments.fluid}: {error}", file=sys.stderr)
+            return EXIT_INPUT
     return _supervise(arguments, argv)
 
 
@@ -313,9 +326,14 @@ def _work(arguments) -> int:
             print(text, file=sys.stderr, flush=True)
 
     try:
+        fluid = None
+        if arguments.fluid is not None:
+            from coupling.fluid import read_fluid
+            fluid = read_fluid(arguments.fluid)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             summary = run_case(arguments.case, arguments.input, output=arguments.output,
+                               fluid=fluid,
                                variables=dict(arguments.var), vtk=not arguments.no_vtk,
                                force=arguments.force, progress=say,
                                particles={"scheme": arguments.scheme, **(
@@ -342,6 +360,10 @@ def _work(arguments) -> int:
     print(f"done: {summary['exchanges']} exchanges over {summary['steps']} DEM steps "
           f"({summary['time']:.6g} s), {summary['atoms_final']} atoms, {summary['outputs']} "
           f"output times; heat ledger residual {ledger['relative_residual']:.2e} (relative)")
+    fluid = summary.get("fluid_ledger")
+    if fluid is not None:
+        print(f"fluid: {fluid['change']:.6g} J stored since the start, {fluid['particles']:.6g}"
+              f" J from the particles (residual {fluid['residual']:.2e} J)")
     return 0
 
 

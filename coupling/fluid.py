@@ -747,3 +747,106 @@ class FluidColumn:
         np.add.at(matrix, (rows, (rows - 1) % n), lower)
         np.add.at(matrix, (rows, (rows + 1) % n), upper)
         return np.linalg.solve(matrix, rhs)
+
+
+# ---------------------------------------------------------------------------- from a file
+class BoxColumn:
+    """A :class:`FluidColumn` over the box a DEM side reports, built at the first exchange
+    (a LIGGGHTS script's box is known only once it runs): bottom and top from the view's
+    ``geometry["bed_limits"]``, the cross-section L_x L_z from its ``box_lengths``, d_p the
+    largest particle's diameter. ``fluid``: the column's other arguments (cells, the fluid's
+    properties, boundary, correlation, ...), checked here on a stand-in box before anything
+    runs; the geometry's own limits (cells within [3, H/d_p]) are checked when it is built."""
+
+    fields = FluidColumn.fields
+
+    def __init__(self, **fluid):
+        import inspect
+
+        for name in ("bottom", "top", "cross_section", "particle_diameter"):
+            if name in fluid:
+                raise ValidationError(name, f"{name}: set by the script's box (omit it)")
+        allowed = [name for name in inspect.signature(FluidColumn).parameters
+                   if name not in ("bottom", "top", "cross_section", "particle_diameter")]
+        unknown = sorted(set(fluid) - set(allowed))
+        if unknown:
+            raise ValidationError("fluid", f"[fluid] key(s) {unknown}: not an argument of the "
+                                           f"fluid column; allowed: {', '.join(allowed)}")
+        # the fluid's own fields, validated now (names the field and its range)
+        FluidColumn(bottom=0.0, top=float(MINIMUM_CELLS_ACROSS_BED), cross_section=1.0,
+                    particle_diameter=1.0, **{**fluid, "cells": MINIMUM_CELLS_ACROSS_BED})
+        if "cells" in fluid:
+            integer("cells", fluid["cells"], MINIMUM_CELLS_ACROSS_BED, 10 ** 6)
+        self.options = dict(fluid)
+        self.column: FluidColumn | None = None
+
+    def _built(self, particles) -> FluidColumn:
+        if self.column is None:
+            geometry = particles.geometry
+            bottom, top = geometry["bed_limits"]
+            lengths = geometry["box_lengths"]
+            options = dict(self.options)
+            diameter = 2.0 * float(np.max(particles.radii))
+            options.setdefault("cells", max(MINIMUM_CELLS_ACROSS_BED,
+                                            int((top - bottom) // diameter + 1e-9)))
+            self.column = FluidColumn(bottom=bottom, top=top,
+                                      cross_section=lengths[0] * lengths[2],
+                                      particle_diameter=diameter, **options)
+        return self.column
+
+    def heat_transfer(self, particles):
+        return self._built(particles).heat_transfer(particles)
+
+    def exchanged(self, particles, heat_to_fluid, interval: float) -> None:
+        self._built(particles).exchanged(particles, heat_to_fluid, interval)
+
+    def energy_ledger(self) -> dict | None:
+        return None if self.column is None else self.column.energy_ledger()
+
+    def __repr__(self) -> str:
+        return f"BoxColumn({', '.join(f'{k}={v!r}' for k, v in self.options.items())})"
+
+
+#: the fluid models a file can name (:func:`read_fluid`)
+FLUID_FILE_MODELS = ("constant", "column")
+
+
+def read_fluid(path):
+    """The fluid model of a TOML file's ``[fluid]`` table (``python -m coupling run --fluid``):
+
+    * ``model = "constant"``: ``heat_transfer_coefficient`` [W m-2 K-1], ``fluid_temperature``
+      [K] (:class:`coupling.fluid_exchange.ConstantExchange`: a gas that never warms);
+    * ``model = "column"``: a :class:`BoxColumn` (the 1-D fluid of this module over the
+      script's box, two-way: it warms with what the particles give it), every other key one
+      of :class:`FluidColumn`'s arguments (``cells``, ``density``, ``heat_capacity``,
+      ``conductivity``, ``viscosity``, ``initial_temperature``, ``boundary``, ``correlation``,
+      ...).
+
+    A bad file raises :class:`~pyutils.validation.ValidationError` naming the field."""
+    import tomllib
+    from pathlib import Path
+
+    from coupling.fluid_exchange import ConstantExchange
+
+    path = Path(path)
+    try:
+        table = tomllib.loads(path.read_text()).get("fluid")
+    except tomllib.TOMLDecodeError as error:
+        raise ValidationError("fluid", f"{path}: not TOML ({error})") from None
+    if not isinstance(table, dict):
+        raise ValidationError("fluid", f"{path}: no [fluid] table")
+    table = dict(table)
+    model = choice("model", table.pop("model", None), FLUID_FILE_MODELS)
+    if model == "constant":
+        unknown = set(table) - {"heat_transfer_coefficient", "fluid_temperature"}
+        if unknown:
+            raise ValidationError("fluid", f"{path}: unknown key(s) {sorted(unknown)} for "
+                                           f"model = \"constant\" (heat_transfer_coefficient, "
+                                           f"fluid_temperature)")
+        try:
+            return ConstantExchange(table["heat_transfer_coefficient"],
+                                    table["fluid_temperature"])
+        except KeyError as missing:
+            raise ValidationError(str(missing.args[0]), f"{path}: {missing.args[0]} is "
+                                                        f"missing") from None
+    return BoxColumn(**table)

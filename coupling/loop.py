@@ -68,26 +68,38 @@ class CouplingLoop:
     scheme, integrator); ``fluid``: None, one model, or one per state; ``resume``: the parts
     of a :mod:`coupling.checkpoint` to go on from. A context manager (start, close).
 
+    ``states``: the thermal state built by the caller instead of the cases' (a LIGGGHTS
+    script's changing population, :class:`coupling.population.PopulationState`, with its own
+    fluid model; ``case`` None); ``on_exchange(reading)``: called after every exchange (a
+    driver's writer: a script's time folders and progress lines).
+
     Under MPI (a side with ``rank``) the thermal states live on rank 0; elsewhere the
     snapshots and ledgers are None."""
 
     def __init__(self, case, side: DemSide, *, options: CouplingOptions | None = None,
-                 fluid=None, resume: dict | None = None):
-        self.cases = case_list(case)
-        self.case = self.cases[0]
+                 fluid=None, resume: dict | None = None, states=None, on_exchange=None):
         self.options = options if options is not None else CouplingOptions()
         if not isinstance(self.options, CouplingOptions):
             raise ValueError("options must be a coupling.options.CouplingOptions")
-        self._fluids = fluid_models(self.cases, fluid)  # checked before anything starts
         self._conducts = bool(getattr(side, "conducts", False))
-        if self._conducts and len(self.cases) > 1:
-            raise ValueError(f"case: {len(self.cases)} thermal states on a DEM side that "
-                             f"conducts itself ({type(side).__name__}: between one set of "
-                             f"surface temperatures); give one case")
-        self._motion = bool(fluid_fields(self._fluids) & MOTION_FIELDS)
+        #: the side runs its own script (coupling.dem.script): drive() instead of advance()
+        self._drives = bool(getattr(side, "drives", False))
+        self._given_states = states
+        if states is None:  # K thermal states of the cases' mechanics (coupling.states)
+            self.cases = case_list(case)
+            self.case = self.cases[0]
+            self._fluids = fluid_models(self.cases, fluid)  # checked before anything starts
+            if self._conducts and len(self.cases) > 1:
+                raise ValueError(f"case: {len(self.cases)} thermal states on a DEM side that "
+                                 f"conducts itself ({type(side).__name__}: between one set "
+                                 f"of surface temperatures); give one case")
+            self._motion = bool(fluid_fields(self._fluids) & MOTION_FIELDS)
+        else:  # a state built by the caller (a script's population: coupling.population)
+            self.cases, self.case, self._fluids, self._motion = [], case, [], False
         self.side = side
         self._resume = resume
-        self.states: ThermalStates | None = None
+        self._on_exchange = on_exchange
+        self.states = None
         self._started = False
         self.step_count = 0
         self.coupling_count = 0
@@ -109,8 +121,9 @@ class CouplingLoop:
         try:
             if self.rank == 0:
                 self._start_states(resume)
-            if self._conducts:  # the DEM conducts from the states' surfaces from step one
-                self.side.write(self._surface() if self.rank == 0 else None)
+            if self._conducts and not self._drives:  # the DEM conducts from the states'
+                # surfaces from step one (a script's first reading maps its atoms: interval 0)
+                self.side.write(self.states.surface if self.rank == 0 else None)
             #: DEM steps before the side began counting (a resumed run's)
             self._steps_before = self.step_count - self.side.steps
             self._started = True
@@ -120,6 +133,9 @@ class CouplingLoop:
         return self
 
     def _start_states(self, resume: dict | None) -> None:
+        if self._given_states is not None:
+            self.states = self._given_states
+            return
         heights = self.side.heights if resume is None \
             else np.array(resume["bed"]["heights"], float)
         self.states = ThermalStates(self.cases, self.side.count, self.side.radius, heights,
@@ -133,10 +149,6 @@ class CouplingLoop:
             self.step_count, self.coupling_count = int(bed["step_count"]), \
                 int(bed["coupling_count"])
 
-    def _surface(self) -> np.ndarray:
-        """State 0's surface temperatures by row (a view of parscale's state)."""
-        return self.states.solver.state[-1, :self.states.count]
-
     def __enter__(self):
         return self.start()
 
@@ -148,6 +160,8 @@ class CouplingLoop:
         """``steps`` DEM steps (a multiple of the coupling interval n), coupling every n."""
         n = self.options.coupling_interval
         steps = checked_steps(steps, n)
+        if self._drives:
+            raise RuntimeError(f"{type(self.side).__name__} runs its own script: drive() it")
         if not self._started:
             raise RuntimeError("the bed is not started (call start() or use it in a with "
                                "block)")
@@ -157,6 +171,17 @@ class CouplingLoop:
             finally:
                 self.step_count = self._steps_before + self.side.steps
 
+    def drive(self) -> None:
+        """A side that drives (a LIGGGHTS script's own ``run`` commands): the whole script,
+        the side calling the exchange back every couple_every DEM steps."""
+        if not self._started:
+            raise RuntimeError("the loop is not started (call start() or use it in a with "
+                               "block)")
+        try:
+            self.side.drive(self.exchange)
+        finally:
+            self.step_count = self.side.steps
+
     def couple(self) -> None:
         """One coupling step: n DEM steps, then steps 3-7 of Fig. 1."""
         self.advance(self.options.coupling_interval)
@@ -165,10 +190,13 @@ class CouplingLoop:
     def exchange(self, reading: Reading) -> None:
         """Steps 3-7 of Fig. 1 for every thermal state, after the DEM advanced n steps."""
         started = time.perf_counter()
-        self.states.exchange(self.interval, reading)
+        interval = self.interval if reading.interval is None else reading.interval
+        self.states.exchange(interval, reading)
         self.coupling_count += 1
         if self._conducts:
-            self.side.write(self._surface())
+            self.side.write(self.states.surface, self.states.solver)
+        if self._on_exchange is not None:  # a writer of the driver's (a script's output)
+            self._on_exchange(reading)
         self._coupling_time += time.perf_counter() - started
 
     @property

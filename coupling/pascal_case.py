@@ -481,6 +481,10 @@ class PascalBoundary:
         self._cache = (np.array(ids), values)
         return values
 
+    def __repr__(self) -> str:
+        return (f"PascalBoundary(BC1 {self.code}, heat_transfer_coefficient={self.alpha!r}, "
+                f"{len(self.per_id)} atoms listed)")
+
     def heat_transfer(self, particles):
         """(alpha, T_f) per row; (0, 300 K) under BC1 0, whose heat is :meth:`heat_rate`."""
         if self.code != 2:

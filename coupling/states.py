@@ -152,6 +152,12 @@ class ThermalStates:
         self.ids = np.arange(1, self.count + 1)
 
     # ------------------------------------------------------------------ rows of a state
+    @property
+    def surface(self) -> np.ndarray:
+        """State 0's surface temperatures by row (a view of parscale's state): what a DEM
+        side that conducts itself gets written back (one state)."""
+        return self.solver.state[-1, :self.count]
+
     def block(self, state: int) -> slice:
         """The batch rows of ``state``."""
         if not 0 <= state < self.states:

@@ -407,9 +407,10 @@ class LiggghtsBedSide:
                 self._motion_local().items()}
 
     # ------------------------------------------------------------------ 7. write back
-    def write(self, surface: np.ndarray | None) -> None:
+    def write(self, surface: np.ndarray | None, solver=None) -> None:
         """The bed particles' surface temperatures [K] by row (rank 0; None elsewhere) into
-        LIGGGHTS' Temp by atom id; the walls get their held temperatures."""
+        LIGGGHTS' Temp by atom id; the walls get their held temperatures (``solver``, the
+        particles' batch, is not needed here)."""
         if self.comm is not None:
             surface = self.comm.bcast(surface if self.rank == 0 else None, root=0)
         local = self._local_map()

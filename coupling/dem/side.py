@@ -31,7 +31,9 @@ class Reading:
     A side that conducts itself (:attr:`DemSide.conducts`: the DEM integrates Eq. 10 from the
     surface temperatures the loop wrote back) gives no pairs but ``contact_heat``, the heat
     rate Q [W] every row received over the interval, and ``held_heat``, the heat [J] that held
-    its own particles of A and C (rough-wall layers) at their temperatures over it."""
+    its own particles of A and C (rough-wall layers) at their temperatures over it.
+    ``interval`` [s]: the DEM time since the last exchange where the side's own runs make it
+    vary (a script's, :mod:`coupling.dem.script`); None: the loop's n dt."""
 
     step: int
     heights: np.ndarray
@@ -41,6 +43,7 @@ class Reading:
     motion: dict = dataclasses.field(default_factory=dict)
     contact_heat: np.ndarray | None = None
     held_heat: tuple[float, float] = (0.0, 0.0)
+    interval: float | None = None
 
 
 @dataclasses.dataclass

@@ -207,6 +207,34 @@ def test_a_two_way_fluid_model_is_told_what_it_received(tmp_path):
     assert fluid.received == pytest.approx(-ledger["from_fluid"], rel=1e-12)
 
 
+@needs_liggghts
+def test_a_two_way_fluid_through_the_command(tmp_path):
+    """``python -m coupling run CASE --fluid column.toml``: the 1-D fluid column over the
+    script's box (coupling.fluid.BoxColumn) warms with what the particles give it, through the
+    loop's one call of ``exchanged``: what the column booked from the particles is what the
+    particles lost to the fluid, and its own ledger closes. A one-way model would leave the
+    column's change at 0. A key the column does not take is refused before anything runs."""
+    case = _copy("poured_bed_gas_cooling", tmp_path)
+    fluid = tmp_path / "column fluid.toml"
+    fluid.write_text('[fluid]\nmodel = "column"\ncells = 3\ndensity = 1.2\n'
+                     'heat_capacity = 1000.0\nconductivity = 0.026\nviscosity = 1.8e-5\n'
+                     'initial_temperature = 300.0\n')
+    variables = [item for name, value in dict(SMALL, coolSteps=400).items()
+                 for item in ("--var", name, value)]
+    code, error = _cli(case, "--fluid", fluid, *variables, "--no-vtk")
+    assert code == 0, error
+    summary = json.loads((case / "pascal" / "coupling_summary.json").read_text())
+    ledger, column = summary["ledger"], summary["fluid_ledger"]
+    assert summary["fluid"].startswith("BoxColumn(") and summary["exchanges"] == 400
+    assert ledger["from_fluid"] < 0 < column["change"]  # hot spheres warm the gas
+    assert column["particles"] == pytest.approx(-ledger["from_fluid"], rel=1e-9)
+    assert abs(column["residual"]) <= 1e-9 * column["change"]
+    assert abs(ledger["relative_residual"]) <= 1e-9
+    fluid.write_text('[fluid]\nmodel = "column"\ncolour = 3\n')
+    code, error = _cli(case, "--fluid", fluid, "--force")
+    assert code == 2 and "colour" in error and "allowed: cells" in error, error
+
+
 # ---------------------------------------------------------------------- bad cases
 def _cli(*arguments):
     done = subprocess.run([sys.executable, "-m", "coupling", "run", *map(str, arguments)],
