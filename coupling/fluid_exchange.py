@@ -73,8 +73,10 @@ class ParticleView:
                 getters = self.__dict__["_getters"]
                 if name not in getters:
                     raise AttributeError(f"particle field {name!r} is not provided here")
-                value = np.array(getters[name]())
-                value.setflags(write=False)
+                value = getters[name]()
+                if not (isinstance(value, np.ndarray) and not value.flags.writeable):
+                    value = np.array(value)  # a copy the model cannot write through
+                    value.setflags(write=False)
                 cache[name] = value
             return cache[name]
         raise AttributeError(name)

@@ -462,7 +462,8 @@ class PascalBoundary:
     def values(self, ids: np.ndarray) -> np.ndarray:
         """The boundary value (T_f [K] or heat rate [W]) of every row of ``ids``."""
         cached = self._cache
-        if cached is not None and cached[0].size == ids.size and np.array_equal(cached[0], ids):
+        if cached is not None and (cached[0] is ids or (
+                cached[0].size == ids.size and np.array_equal(cached[0], ids))):
             return cached[1]
         values = np.empty(ids.size)
         for row, ident in enumerate(ids.tolist()):
@@ -478,7 +479,7 @@ class PascalBoundary:
                                     f"; list it, or give all particles one value, or define "
                                     f"fix property/atom heatFluid")
             values[row] = value
-        self._cache = (np.array(ids), values)
+        self._cache = (ids if not ids.flags.writeable else np.array(ids), values)
         return values
 
     def __repr__(self) -> str:

@@ -198,7 +198,8 @@ class PopulationState:
             self.heat["inserted"] += float(solver.stored_heat[new_rows].sum())
             self.inserted_count += int(new_ids.size)
         self.solver = solver
-        self.ids = population.ids
+        self.ids = population.ids  # read-only: fluid models see it without a copy
+        self.ids.setflags(write=False)
 
     def _profile_for(self, ident: int, temperature: float) -> np.ndarray:
         nodes = self.settings.nodes
