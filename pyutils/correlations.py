@@ -16,7 +16,7 @@ models (``correlation="gunn"``, ...) look it up there (:func:`correlation`). Add
 decorated function with its docstring example and a hand-computed test.
 
     >>> correlation("gunn").label, names()
-    ('Gunn (1978)', ('gunn', 'ranz_marshall', 'whitaker'))
+    ('Gunn (1978)', ('gunn', 'ranz_marshall', 'whitaker', 'richter_nikrityuk'))
 
 Neither ``ht`` (1.2) nor ``fluids`` has Gunn's bed correlation or a single-sphere forced
 convection correlation (checked), hence this module; ``fluids`` supplies the dimensionless
@@ -34,7 +34,7 @@ import numpy as np
 from pyutils.validation import ValidationError, choice, in_range, interval, per_particle, plain
 
 __all__ = ["Nu_packed_bed_Gunn", "Nu_sphere_Ranz_Marshall", "Nu_sphere_Whitaker",
-           "biot_from_nusselt", "Correlation", "register", "correlation", "names",
+           "Nu_sphere_Richter_Nikrityuk", "biot_from_nusselt", "implied_prandtl", "Correlation", "register", "correlation", "names",
            "REGISTRY", "CORRELATIONS"]
 
 
@@ -304,6 +304,81 @@ def Nu_sphere_Whitaker(Re, Pr, mu=None, muw=None, extrapolate: bool = False) -> 
         _check("mu/muw", mu / muw, 1.0, 3.2, extrapolate, physical=(0.0, math.inf, False))
         correction = (mu / muw) ** 0.25
     return _result(2.0 + (0.4 * np.sqrt(Re) + 0.06 * Re ** (2.0 / 3.0)) * Pr**0.4 * correction)
+
+
+@register("richter_nikrityuk", author="Richter-Nikrityuk", year=2012,
+          ranges={"Re": (10.0, 250.0), "Pr": (0.7, 0.75)},
+          reference="Richter, A., Nikrityuk, P. A.: Drag forces and heat transfer coefficients "
+                    "for spherical, cuboidal and ellipsoidal particles in cross flow at "
+                    "sub-critical Reynolds numbers. Int. J. Heat Mass Transfer 55 (2012) "
+                    "1343-1354.")
+def Nu_sphere_Richter_Nikrityuk(Re, Pr, extrapolate: bool = False) -> float:
+    r"""Nusselt number of a single sphere in cross flow, fitted to DNS (Richter and Nikrityuk
+    2012), the group whose DNS the paper's Fig. 2 compares with (paper ref. [36]).
+
+    .. math::
+        Nu = 1.76 + 0.55 Pr^{1/3} Re^{1/2} + 0.014 Pr^{1/3} Re^{2/3}
+
+    The form as the project's issue quotes it; the paper itself was not at hand to check the
+    coefficients and the fitted range. That range here, Re in [10, 250] and Pr in [0.7, 0.75]
+    (air, the DNS's fluid), is our reading of "sub-critical Reynolds numbers" and marked
+    unverified; below Re = 10 it tends to 1.76 + 0.564 Pr^(1/3) at Re = 1, not to the
+    conduction limit 2. At Re 1, 10 and 50 and Pr 0.7 it gives 2.26, 3.36 and 5.38, within
+    1-2 % of the project's OpenFOAM sphere (2.24, 3.35, 5.48: stages/sphere_cht.py).
+
+    Parameters
+    ----------
+    Re : float
+        Sphere Reynolds number rho_f U_inf d_p / mu_f [-], 10 <= Re <= 250 (unverified).
+    Pr : float
+        Fluid Prandtl number [-], 0.7 <= Pr <= 0.75 (air; unverified).
+    extrapolate : bool
+        Allow Re and Pr outside that range (the physical domain is still checked).
+
+    Returns
+    -------
+    Nu : float
+        Nusselt number alpha d_p / lambda_f [-].
+
+    Examples
+    --------
+    >>> round(Nu_sphere_Richter_Nikrityuk(10.0, 0.7), 4)
+    3.362
+    >>> round(Nu_sphere_Richter_Nikrityuk(1.0, 0.7, extrapolate=True), 4)
+    2.2608
+
+    References
+    ----------
+    Richter, A., Nikrityuk, P. A.: Drag forces and heat transfer coefficients for spherical,
+    cuboidal and ellipsoidal particles in cross flow at sub-critical Reynolds numbers. Int. J.
+    Heat Mass Transfer 55 (2012) 1343-1354.
+    """
+    Re = _check("Re", Re, 10.0, 250.0, extrapolate)
+    Pr = _check("Pr", Pr, 0.7, 0.75, extrapolate, physical=(0.0, math.inf, False))
+    cube_root = Pr ** (1.0 / 3.0)
+    return _result(1.76 + 0.55 * cube_root * np.sqrt(Re) + 0.014 * cube_root * Re ** (2.0 / 3.0))
+
+
+def implied_prandtl(name: str, reynolds: float, nusselt: float,
+                    bounds: tuple[float, float] = (1e-3, 1e3)) -> float:
+    """The Prandtl number at which the registered correlation ``name`` (as a single sphere,
+    extrapolating) gives ``nusselt`` at ``reynolds``; nan where no Pr in ``bounds`` does (Nu
+    rises with Pr in every registered form, so the root is unique).
+
+    >>> round(implied_prandtl("ranz_marshall", 10.0, Nu_sphere_Ranz_Marshall(10.0, 0.7)), 6)
+    0.7
+    """
+    from scipy.optimize import brentq
+
+    single = correlation(name).single_sphere
+
+    def gap(prandtl):
+        return single(reynolds, prandtl) - nusselt
+
+    low, high = bounds
+    if gap(low) * gap(high) > 0:
+        return math.nan
+    return float(brentq(gap, low, high, xtol=1e-12, rtol=1e-12))
 
 
 def biot_from_nusselt(nusselt, conductivity_ratio) -> float:

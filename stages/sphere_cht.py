@@ -36,6 +36,7 @@ import numpy as np  # noqa: E402
 import parscale  # noqa: E402
 from parscale import Particles, ParticleHeatSolver
 from pyutils import sphere_cht
+from pyutils import correlations
 from pyutils.correlations import CORRELATIONS
 from pyutils.cli import main_wrapper
 from pyutils.io import claim_folder, hold_folder, save_figure_atomic, write_json_atomic
@@ -125,6 +126,43 @@ def _paper_biot(reference: dict, parameters) -> float | None:
             if math.isclose(case["reynolds"], parameters.reynolds):
                 return case["biot"]
     return None
+
+
+#: a single Pr "reproduces" the paper's three Fig. 2 Bi with a correlation if the Pr each Re
+#: needs agree within this factor (the implied Pr were seen while it was written; the
+#: verdict is the same for any factor below the closest reading's 2.08)
+FIG2_PRANDTL_SPREAD = 1.1
+
+
+def paper_fig2_reading(reference: dict) -> dict:
+    """What the paper's Fig. 2 Bi values imply (issue 23, item 5): each read as Nu with the
+    paper's diameter-based Bi = Nu lambda_f / lambda_p (Eq. 21) and, as the alternative, a
+    radius-based Bi = alpha R / lambda_p (Nu twice as large); for every registered single-sphere
+    correlation the Pr it needs to give that Nu at each Re (pyutils.correlations.
+    implied_prandtl), and whether one Pr serves all three (:data:`FIG2_PRANDTL_SPREAD`)."""
+    block = reference["fig2_caption"]
+    ratio = block["conductivity_ratio"]
+    readings = {"diameter": 1.0, "radius": 2.0}
+    rows = []
+    for case in block["cases"]:
+        row = {"reynolds": case["reynolds"], "biot": case["biot"],
+               "nusselt": {name: case["biot"] * ratio * factor
+                           for name, factor in readings.items()},
+               "prandtl": {}}
+        for name in correlations.names():
+            row["prandtl"][name] = {reading: correlations.implied_prandtl(
+                name, case["reynolds"], nusselt) for reading, nusselt in row["nusselt"].items()}
+        rows.append(row)
+    verdicts = {}
+    for name in correlations.names():
+        for reading in readings:
+            values = [row["prandtl"][name][reading] for row in rows]
+            finite = all(math.isfinite(v) for v in values)
+            spread = max(values) / min(values) if finite else math.inf
+            verdicts[f"{name}, {reading}"] = {"prandtl": values, "spread": spread,
+                                              "one_prandtl": spread <= FIG2_PRANDTL_SPREAD}
+    return {"rows": rows, "verdicts": verdicts, "conductivity_ratio": ratio,
+            "spread_allowed": FIG2_PRANDTL_SPREAD}
 
 
 def _run_levels(context, name: str, settings: dict) -> list[dict]:
@@ -443,10 +481,53 @@ def run(context) -> str:
         "surface_profiles": {label: {key: value for key, value in profile.items()
                                      if key not in ("angle", "theta")}
                              for label, profile in profiles.items()},
+        "paper_fig2_reading": paper_fig2_reading(reference),
         "wall_time": time.perf_counter() - started,
     }
     write_json_atomic(context.directory / "sphere_cht.json", data)
     return _markdown(context, data, names, pictures, profiles)
+
+
+def _fig2_reading_lines(data: dict, names: list) -> list[str]:
+    """What the paper's Fig. 2 Bi imply, beside our CFD and Richter & Nikrityuk's DNS fit."""
+    reading = data["paper_fig2_reading"]
+    cfd = {}
+    for name in names:
+        parameters = PARAMETER_SETS[name][1]
+        if math.isclose(parameters.get("prandtl", 0.7), 0.7) and math.isclose(
+                parameters.get("conductivity_ratio", 7.0), reading["conductivity_ratio"]):
+            cfd[parameters["reynolds"]] = \
+                data["sets"][name]["comparison"]["rows"]["CFD Nu (this work)"]["nusselt"]
+    lines = ["", "### What the paper's Fig. 2 Bi values imply", "",
+             "The caption gives Bi ≈ 0.365, 0.532, 1.065 at Re 1, 10, 50 and λp/λf = 7, no Pr. "
+             "Read with the paper's Bi = α d_p/λ_p (Eq. 21) they are Nu = 7 Bi; a radius-based "
+             "Bi would double that. Beside them: our CFD at Pr 0.7 and Richter & Nikrityuk's "
+             "fit to their DNS (the group the figure compares with), and the Pr each "
+             "correlation needs to give the paper's Nu (nan: none does).", "",
+             "| Re | paper Nu (d_p) | paper Nu (R) | our CFD, Pr 0.7 | Richter-Nikrityuk, Pr 0.7 | "
+             + " | ".join(f"Pr for {name} (d_p)" for name in correlations.names()) + " |",
+             "|---|---|---|---|---|" + "---|" * len(correlations.names())]
+    for row in reading["rows"]:
+        re = row["reynolds"]
+        ours = f"{cfd[re]:.2f}" if re in cfd else "not run"
+        fit = correlations.correlation("richter_nikrityuk").single_sphere(re, 0.7)
+        lines.append(f"| {re:g} | {row['nusselt']['diameter']:.2f} | "
+                     f"{row['nusselt']['radius']:.2f} | {ours} | {fit:.2f} | "
+                     + " | ".join(f"{row['prandtl'][name]['diameter']:.3g}"
+                                  for name in correlations.names()) + " |")
+    consistent = [key for key, verdict in reading["verdicts"].items() if verdict["one_prandtl"]]
+    best = min(reading["verdicts"].items(), key=lambda item: item[1]["spread"])
+    lines += ["", "Verdict (one Pr serves all three Re if the Pr they need agree within a "
+              f"factor {reading['spread_allowed']:g}; any factor below the closest reading's "
+              f"spread gives the same verdict): "
+              + (f"consistent with {', '.join(consistent)}." if consistent else
+                 f"no registered correlation, with either Bi definition, gives the three Bi "
+                 f"at one Pr (closest: {best[0]}, Pr {' / '.join(f'{v:.3g}' for v in best[1]['prandtl'])}, "
+                 f"a factor {best[1]['spread']:.2f} apart). At Pr 0.7 our CFD and the DNS fit "
+                 f"agree within a few per cent at every Re, and both lie below the paper's Nu "
+                 f"(most at Re 50): the caption's Bi are not those of a sphere in air by any "
+                 f"of these correlations."), ""]
+    return lines
 
 
 def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) -> str:
@@ -520,6 +601,7 @@ def _markdown(context, data: dict, names: list, pictures: dict, profiles: dict) 
               "time-dependent Bi(t): what remains there is the effect of the non-uniform "
               "(non-spherical) surface temperature; the rest of the constant-Nu deviation is the "
               "start-up transient of the fluid's thermal field.", ""]
+    lines += _fig2_reading_lines(data, names)
     for name in names:
         lines.append(f"![cooling {name}]({context.relative(context.directory / f'cooling_{name}.png')})")
     lines += ["", "Nu(t) and the surface non-uniformity (max − min)/mean of θ over the sphere:", "",

@@ -5,7 +5,8 @@ import math
 import pytest
 
 from pyutils import correlations as correlations_module
-from pyutils.correlations import (CORRELATIONS, REGISTRY, Nu_packed_bed_Gunn,
+from pyutils.correlations import (CORRELATIONS, REGISTRY, Nu_packed_bed_Gunn, implied_prandtl,
+                                  Nu_sphere_Richter_Nikrityuk,
                                   Nu_sphere_Ranz_Marshall, Nu_sphere_Whitaker,
                                   biot_from_nusselt, correlation, register)
 
@@ -40,9 +41,22 @@ def test_single_sphere_correlations():
     # viscosity correction (mu/mu_s)^0.25 multiplies the convective part only: ratio 2
     corrected = Nu_sphere_Whitaker(100.0, 1.0, mu=2.0e-5, muw=1.0e-5)
     assert corrected == pytest.approx(2.0 + 5.292661 * 2**0.25, abs=2e-6)
-    # all three tend to the conduction limit 2 as Re -> 0 (Gunn slowest, through Re^0.2)
+    # Richter-Nikrityuk, Re = 100, Pr = 0.7: 1.76 + 0.55 * 0.887904 * 10
+    # + 0.014 * 0.887904 * 21.544347 = 1.76 + 4.883472 + 0.267811 = 6.911283
+    assert Nu_sphere_Richter_Nikrityuk(100.0, 0.7) == pytest.approx(6.911283, abs=2e-6)
+    # the others tend to the conduction limit 2 as Re -> 0 (Gunn slowest, through Re^0.2);
+    # Richter-Nikrityuk's DNS fit to 1.76 (it is fitted from Re = 10 on)
     for name, correlation in CORRELATIONS.items():
-        assert correlation(1e-30, 0.7) == pytest.approx(2.0, abs=1e-5), name
+        limit = 1.76 if name.startswith("Richter") else 2.0
+        assert correlation(1e-30, 0.7) == pytest.approx(limit, abs=1e-5), name
+
+
+def test_implied_prandtl_inverts_the_correlation():
+    # the Pr that gives a correlation's own Nu back, and none where no Pr can
+    for name in REGISTRY:
+        nusselt = correlation(name).single_sphere(10.0, 2.0)
+        assert implied_prandtl(name, 10.0, nusselt) == pytest.approx(2.0, rel=1e-9), name
+    assert math.isnan(implied_prandtl("ranz_marshall", 10.0, 1.5))  # below Nu(Pr -> 0) = 2
 
 
 def test_biot_from_nusselt_is_eq_21():
@@ -98,15 +112,17 @@ REGISTERED = sorted(REGISTRY)
 
 
 def test_the_registry_holds_every_correlation_once():
-    assert REGISTERED == ["gunn", "ranz_marshall", "whitaker"]
+    assert REGISTERED == ["gunn", "ranz_marshall", "richter_nikrityuk", "whitaker"]
     assert correlation("gunn").function is Nu_packed_bed_Gunn
     assert correlation("ranz_marshall").function is Nu_sphere_Ranz_Marshall
     assert correlation("whitaker").function is Nu_sphere_Whitaker
     # the sphere CHT comparison's labels (keys of its result JSON) come from the registry
+    assert correlation("richter_nikrityuk").function is Nu_sphere_Richter_Nikrityuk
     assert list(CORRELATIONS) == ["Gunn (1978), voidage 1", "Ranz-Marshall (1952)",
-                                  "Whitaker (1972)"]
+                                  "Whitaker (1972)", "Richter-Nikrityuk (2012)"]
     with pytest.raises(ValueError, match="correlation = 'wakao' is not one of the allowed "
-                                         "values 'gunn', 'ranz_marshall', 'whitaker'"):
+                                         "values 'gunn', 'ranz_marshall', 'whitaker', "
+                                         "'richter_nikrityuk'"):
         correlation("wakao")
     with pytest.raises(ValueError, match="already registered"):
         register("gunn", author="x", year=1, reference="x",

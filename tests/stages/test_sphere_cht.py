@@ -57,3 +57,28 @@ def test_graded_count_fills_the_length():
     growth = ratio ** (1 / (count - 1))
     assert first * (growth**count - 1) / (growth - 1) == pytest.approx(7.0, rel=1e-9)
     assert growth <= 1.12
+
+
+def test_the_paper_fig2_bi_are_read_against_every_correlation():
+    """Issue 23 item 5: the caption's Bi as Nu (7 Bi with the paper's diameter-based Bi), the
+    Pr each registered correlation needs for it, and the verdict that none serves all three Re
+    at one Pr (a reading that did would be named)."""
+    from pyutils import correlations
+    from stages.sphere_cht import FIG2_PRANDTL_SPREAD, _reference, paper_fig2_reading
+    reading = paper_fig2_reading(_reference())
+    nusselt = [row["nusselt"]["diameter"] for row in reading["rows"]]
+    assert nusselt == pytest.approx([2.555, 3.724, 7.455], abs=1e-9)
+    for row in reading["rows"]:  # each Pr gives the paper's Nu back
+        for name, by_reading in row["prandtl"].items():
+            value = by_reading["diameter"]
+            if value == value:
+                assert correlations.correlation(name).single_sphere(
+                    row["reynolds"], value) == pytest.approx(row["nusselt"]["diameter"],
+                                                             rel=1e-9)
+    spreads = {key: verdict["spread"] for key, verdict in reading["verdicts"].items()}
+    assert set(spreads) == {f"{name}, {reading}" for name in correlations.names()
+                            for reading in ("diameter", "radius")}
+    assert min(spreads.values()) > FIG2_PRANDTL_SPREAD  # none: the measured answer
+    # Ranz-Marshall's Pr at Re 1 and 10 near air's (0.79, 0.75), not at Re 50 (2.1)
+    ranz = reading["verdicts"]["ranz_marshall, diameter"]["prandtl"]
+    assert ranz == pytest.approx([0.791, 0.750, 2.126], abs=2e-3)
