@@ -37,7 +37,7 @@ def paper_values(section: str, *, source: bool = True) -> dict:
     >>> paper_values("fig7")
     Traceback (most recent call last):
     ...
-    ValueError: paper section 'fig7' is not in forgber2017.toml; known: fig10, fig11, fig12, fig15_rescaling, fig5, fig6, fig9, rognon, sphere_cht, table5, table6
+    ValueError: paper section 'fig7' is not in forgber2017.toml; known: checks, fig10, fig11, fig12, fig15_rescaling, fig5, fig6, fig9, rognon, sphere_cht, table5, table6
     """
     tables = _tables()
     if section not in tables:

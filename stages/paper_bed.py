@@ -58,6 +58,7 @@ from pyutils.bed_analytical import fin_profile, fit_morphology  # noqa: E402
 from pyutils.bed_sampling import DRIFT_CONFIDENCE, paired_ratio, window_drift  # noqa: E402
 from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
 from pyutils.io import save_figure_atomic, write_json_atomic, write_text_atomic  # noqa: E402
+from pyutils import paper_checks as checks  # noqa: E402
 from pyutils.paper_reference import paper_values  # noqa: E402
 
 #: the like-for-like grids, in the order they are reported
@@ -261,11 +262,12 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                         top = high["gamma_dot"] >= 0.1
                         paper = FIG9["slope_panel_a"]
                         claim = f"below {paper:g} (intermediate regime)" if top else f"{paper:g}"
-                        ok = slope < paper if top else abs(slope - paper) <= max(3 * error, 0.3)
+                        ok = checks.slope_below(slope, paper) if top else \
+                            checks.slope_agrees(slope, error, paper)
                     else:
                         paper = FIG9["slope_panel_b"]
                         claim = f"{paper:g} (flat)"
-                        ok = abs(slope - paper) <= max(3 * error, 0.3)
+                        ok = checks.slope_agrees(slope, error, paper)
                     data[f"{phi:g}/{biot:g}/{lateral}/{decade}"] = {"slope": slope,
                                                                     "standard_error": error}
                     # Eq. 10 conducts through sqrt(A_co) ~ sqrt(delta): q_cond ~ Z sqrt(delta)
@@ -388,10 +390,10 @@ def uniform_start(uniform, eq10_rows) -> tuple[list[str], dict]:
         twin = twins.get((r["phi"], r["peclet"], r["biot"]))
         if twin is None:
             continue
-        combined = math.hypot(r["conductive_error"], twin["conductive_error"])
-        ratio = abs(r["conductive"] - twin["conductive"]) / combined if combined > 0 \
-            else math.inf
-        same = ratio < 2.0
+        ratio = checks.combined_z(r["conductive"], r["conductive_error"], twin["conductive"],
+                                  twin["conductive_error"])
+        same = checks.same_within_errors(r["conductive"], r["conductive_error"],
+                                         twin["conductive"], twin["conductive_error"])
         data[f"{r['phi']:g}/{r['peclet']:g}/{r['biot']:g}"] = {
             "start": twin["case"].initial_profile, "case_start": twin["conductive"],
             "uniform": r["conductive"], "z": ratio, "same": same}
@@ -429,7 +431,7 @@ def area_law(rows, directory: Path) -> tuple[list[str], dict]:
             for low, high in zip(chosen, chosen[1:]):
                 slope, error = decade_slope(low, high)
                 decade = f"{low['gamma_dot']:g} -> {high['gamma_dot']:g}"
-                near = abs(slope - 2.0) <= 2.0 * error
+                near = checks.near_slope(slope, error, 2.0)
                 if high["gamma_dot"] <= 1e-2:
                     slow[high["gamma_dot"]] = near
                 data[f"{law}/{biot:g}/{decade}"] = {"slope": slope, "standard_error": error}
@@ -501,13 +503,13 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
                 ratio, ratio_error = pair["ratio"], pair["standard_error"]
             def claimed(value, panel=panel, biot=biot):  # the claim and its test
                 if biot <= 0.1:
-                    return "little influence (ratio ~1)", 0.5 <= value <= 2.0
+                    return "little influence (ratio ~1)", checks.little_influence(value)
                 if panel == "a" and biot == 25.0:
                     # "in some cases (e.g., Fig. 14, panel a, Bi = 25) we observe changes up
                     # to three orders of magnitude": within half a decade of 1e3
                     return "up to three orders of magnitude", \
-                        abs(math.log10(value) - 3.0) <= 0.5
-                return "strong growth at high Pe", value >= 3.0
+                        checks.orders_of_magnitude(value, 3.0)
+                return "strong growth at high Pe", checks.strong_growth(value)
 
             claim, ok = claimed(ratio)
             if panel == "a" and biot == 25.0 and not ok:
@@ -655,7 +657,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
             fall = chosen[-1]["conductive"] / chosen[0]["conductive"]
             stated = math.isfinite(paper)  # panel e: the paper gives no onset
             onset = onset_biot(chosen) if len(chosen) >= 3 else math.nan
-            ok = math.isfinite(onset) and abs(math.log10(onset / paper)) <= 0.5
+            ok = checks.onset_agrees(onset, paper)
             verdict = ("agrees" if ok else "differs") if len(chosen) >= 3 else \
                 "too few Bi for an onset"
             bracket = _onset_bracket(chosen)
@@ -685,7 +687,7 @@ def figure12(rows, directory: Path) -> tuple[list[str], dict]:
             if stated and len(chosen) >= 3 and resolved:
                 def judged(variant, fraction, paper=paper):  # the verdict's rule, one choice
                     found = onset_biot(variant, fraction)
-                    return math.isfinite(found) and abs(math.log10(found / paper)) <= 0.5
+                    return checks.onset_agrees(found, paper)
                 robust = robustness(judged, chosen)
             else:  # no onset rule applied: too few Bi, a bracket not resolved, Pe = 1
                 robust = "-"
@@ -762,7 +764,7 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
         x, y = gamma / distance ** EXPONENT_B, flux / distance ** EXPONENT_A
         before, after = _log_rms_about_fit(gamma, flux), _log_rms_about_fit(x, y)
         phis = sorted({r["phi"] for r in chosen})
-        collapses = math.isfinite(after) and after <= 0.5 * before
+        collapses = checks.collapses(after, before)
         best_a, best_scatter = _best_exponent_a(x, flux, distance)
         data[side] = {"scatter_before": before, "scatter_after": after, "phi": phis,
                       "best_a": best_a, "scatter_best_a": best_scatter}
@@ -813,7 +815,7 @@ def figure15b_peclet(rows) -> tuple[list[str], dict]:
         if low is None:
             continue
         ratio = values[2]["conductive"] / low["conductive"]
-        ok = 0.5 <= ratio <= 2.0
+        ok = checks.comparable(ratio)
         data[f"{phi:g}/{gamma:g}"] = {"ratio": ratio, "verdict": "agrees" if ok else "differs"}
         shown = [f"{v['conductive']:.3g}" if v else "-" for v in values]
         lines.append(f"| {phi:g} | {gamma:g} | {low['conductive']:.3g} | {' | '.join(shown)} | "
@@ -960,8 +962,8 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
         data[f"fig{panel}"] = {"minimum_phi": lowest["phi"], "jump_above_minimum": jump,
                                "basis": basis}
         # within 0.03 of the paper's minimum, and at least a third of its tenfold rise
-        ok = abs(lowest["phi"] - FIG11["minimum_volume_fraction"]) <= 0.03 \
-            and jump >= FIG11["rise_above_minimum"] / 3
+        ok = checks.minimum_agrees(lowest["phi"], jump, FIG11["minimum_volume_fraction"],
+                                   FIG11["rise_above_minimum"])
         verdicts.append(
             f"| Fig. {panel} (gamma_dot = {gamma:g}, Pe = 100): minimum of q_conv at phi ~ 0.58, "
             f"about 10x above it | {basis}: minimum at phi = {lowest['phi']:g}; largest above it "
@@ -984,7 +986,7 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
         # the paper's 1.5x (lower phi) within a factor of 2 either way, but above 1.1; flat
         # within a factor of 2 at the higher phi
         softer = FIG10["softer_over_stiffer"]
-        ok = max(1.1, softer / 2) <= ratio <= 2 * softer if phi < 0.6 else 0.5 <= ratio <= 2.0
+        ok = checks.softer_ratio_agrees(ratio, softer) if phi < 0.6 else checks.flat(ratio)
         verdicts.append(f"| Fig. 10 (phi = {phi:g}, Pe = 100): {claim} | {basis} at gamma_dot "
                         f"{high['gamma_dot']:g} / {low['gamma_dot']:g} = {ratio:.2f} | "
                         f"{'agrees' if ok else 'differs'} |")
@@ -1224,7 +1226,7 @@ def slow_verdicts(fig12: dict, fig14: dict, area: dict, rows: dict,
     for law, name in (("sqrt_area", "Eq. 10"), ("area", "G ~ A_co")):
         found = slopes.get(f"{law}/0.0001/0.0001 -> 0.001")
         if found:
-            close = abs(found["slope"] - 2.0) <= 2 * found["standard_error"]
+            close = checks.near_slope(found["slope"], found["standard_error"], 2.0)
             table.append(f"| 9a, {name} | 0.58 | Pe 0.01, Bi 1e-4 | slope 2 | "
                          f"{found['slope']:.2f} ± {found['standard_error']:.2f} "
                          f"(gamma_dot 1e-4 -> 1e-3) | {'agrees' if close else 'differs'} | "
