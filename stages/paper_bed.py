@@ -38,6 +38,7 @@ Each figure gets a table, a chart and a verdict against the paper's own sentence
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -61,33 +62,16 @@ from pyutils.io import save_figure_atomic, write_json_atomic, write_text_atomic 
 from pyutils import paper_checks as checks  # noqa: E402
 from pyutils.paper_reference import paper_values  # noqa: E402
 
-#: the like-for-like grids, in the order they are reported
-PAPER_GRIDS = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
-               "fig14d_paper", "fig12_paper", "fig12ce_paper", "fig13_paper", "fig15_paper",
-               "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper", "fig14ab_paper",
-               "fig12bdf_stiff_paper", "fig14a_stiff_paper", "fig9a_area_law",
-               "fig12bdf_area_uniform", "fig15b_peclet", "fig14b_uniform_control",
-               "conventions_paper")
-#: what each grid's points are for (the CPU table of the section)
-GRID_FIGURES = {"fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
-                "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3",
-                "fig14_paper": "14c, 12a/c",
-                "fig14d_paper": "14d, 12, 13b", "fig12_paper": "12a, 12c, 12e",
-                "fig12ce_paper": "12c, 12e (phi 0.50-0.58)", "fig13_paper": "13",
-                "fig15_paper": "15a (also above phi_c), 14a*", "fig15b_paper": "15b", "fig56_paper": "5, 6",
-                "fig11_paper": "11a, 11b, 10", "fig10_paper": "10",
-                "fig14ab_paper": "14a*, 14b* (gamma_dot 1e-3)",
-                "fig12bdf_stiff_paper": "12b, 12d, 12f, 14a, 14b (gamma_dot 1e-4, 8 x 8; one "
-                                        "trajectory per phi)",
-                "fig14a_stiff_paper": "14a, 12b, 12d (gamma_dot 1e-4, 8 x 8)",
-                "fig15b_peclet": "15b at Pe 1 and 100 (fig15b_paper's trajectories)",
-                "fig14b_uniform_control": "control of 12b/d/f, 14b at phi 0.64, gamma_dot "
-                                          "1e-4: the uniform start (fig12bdf's trajectory)",
-                "fig12bdf_area_uniform": "12b, 12d, 12f, 14a under the area law; uniform "
-                                         "start (phi 0.60, gamma_dot 1e-4, fig12bdf's "
-                                         "trajectory)",
-                "fig9a_area_law": "9a under Eq. 10 and G ~ A_co (8 x 8)",
-                "conventions_paper": "A/C thickness"}
+#: which grid's row is listed where two grids hold the same point (the same phi, gamma_dot, Pe,
+#: Bi, box, A/C and seed, maybe another strain plan): the earlier grid's, unless only the later
+#: measured D*. A grid a figure check declares (:func:`figure_check`) that is not here comes
+#: after these.
+GRID_PRECEDENCE = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_paper",
+                   "fig14d_paper", "fig12_paper", "fig12ce_paper", "fig13_paper", "fig15_paper",
+                   "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper",
+                   "fig14ab_paper", "fig12bdf_stiff_paper", "fig14a_stiff_paper",
+                   "fig9a_area_law", "fig12bdf_area_uniform", "fig15b_peclet",
+                   "fig14b_uniform_control", "conventions_paper")
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"]) for label, table
                     in (("Fig. 5", paper_values("fig5")), ("Fig. 6", paper_values("fig6")))}
@@ -1120,14 +1104,158 @@ def box_size(rows) -> list[str]:
     return lines + [""] if pairs else []
 
 
+# ====================================================================== the figure checks
+@dataclasses.dataclass(frozen=True)
+class Inputs:
+    """What a figure check reads: ``grids`` (each grid's rows), ``every`` (the figures'
+    points: each point once, A and C 1 d_p thick), ``listed`` (each point once), the charts'
+    ``directory``, and ``results`` (the data of the checks registered before it, by name)."""
+
+    grids: dict
+    every: list
+    listed: list
+    directory: Path
+    results: dict
+
+
+@dataclasses.dataclass(frozen=True)
+class FigureCheck:
+    """One comparison with the paper: ``function(inputs) -> (Markdown lines, data)``, the
+    ``grids`` it brings (grid name -> what its points are for, the CPU table), and its
+    ``position`` in the section (ascending; registration order is the order they run)."""
+
+    name: str
+    function: object
+    grids: dict
+    position: int
+
+
+#: name -> FigureCheck, in the order they run (a check may read earlier ones' results)
+CHECKS: dict[str, FigureCheck] = {}
+
+
+def figure_check(name: str, *, position: int, grids: dict | None = None):
+    """Register a figure check under ``name`` (its key in paper_bed.json): the decorated
+    ``function(inputs: Inputs) -> (lines, data)`` runs in :func:`section`, its lines go to
+    ``position``; ``grids`` (name -> description) are loaded for it. Adding a comparison is
+    this one function and its grid file (``coupling/grids/<name>.toml``)."""
+    def add(function):
+        if name in CHECKS:
+            raise ValueError(f"figure check {name!r} is already registered")
+        CHECKS[name] = FigureCheck(name, function, dict(grids or {}), position)
+        return function
+    return add
+
+
+def paper_grids() -> tuple[str, ...]:
+    """Every grid the checks bring, in :data:`GRID_PRECEDENCE` (then registration) order."""
+    declared = [grid for check in CHECKS.values() for grid in check.grids]
+    return tuple(dict.fromkeys([*(g for g in GRID_PRECEDENCE if g in declared), *declared]))
+
+
+def _grid_rows(inputs: Inputs, *names: str) -> list:
+    return [row for name in names for row in inputs.grids.get(name, [])]
+
+
+@figure_check("fig9", position=30, grids={
+    "fig9_paper": "9a, 9b (6 x 6)", "fig9b_paper": "9b, box size (8 x 8)",
+    "fig9a_stiff_paper": "9a at gamma_dot 1e-4, box at 1e-3"})
+def _check_fig9(inputs: Inputs):
+    # Fig. 9 b's slowest decade: fig12bdf's phi 0.64 trajectory holds Pe 0.01, Bi 1e-4 at 1e-4
+    return figure9(_grid_rows(inputs, "fig9_paper", "fig9b_paper", "fig9a_stiff_paper",
+                              "fig12bdf_stiff_paper"), inputs.directory)
+
+
+@figure_check("area_law", position=40, grids={
+    "fig9a_area_law": "9a under Eq. 10 and G ~ A_co (8 x 8)"})
+def _check_area_law(inputs: Inputs):
+    return area_law(inputs.grids.get("fig9a_area_law", []), inputs.directory)
+
+
+@figure_check("area_and_uniform", position=50, grids={
+    "fig12bdf_area_uniform": "12b, 12d, 12f, 14a under the area law; uniform start (phi 0.60, "
+                             "gamma_dot 1e-4, fig12bdf's trajectory)",
+    "fig14b_uniform_control": "control of 12b/d/f, 14b at phi 0.64, gamma_dot 1e-4: the "
+                              "uniform start (fig12bdf's trajectory)"})
+def _check_area_and_uniform(inputs: Inputs):
+    return area_and_uniform(_grid_rows(inputs, "fig12bdf_area_uniform",
+                                       "fig14b_uniform_control"),
+                            inputs.grids.get("fig12bdf_stiff_paper", []))
+
+
+@figure_check("fig14", position=100, grids={
+    "fig14_paper": "14c, 12a/c", "fig14d_paper": "14d, 12, 13b",
+    "fig14ab_paper": "14a*, 14b* (gamma_dot 1e-3)",
+    "fig12bdf_stiff_paper": "12b, 12d, 12f, 14a, 14b (gamma_dot 1e-4, 8 x 8; one trajectory "
+                            "per phi)",
+    "fig14a_stiff_paper": "14a, 12b, 12d (gamma_dot 1e-4, 8 x 8)"})
+def _check_fig14(inputs: Inputs):
+    return figure14(inputs.every, inputs.directory)
+
+
+@figure_check("fig12", position=80, grids={
+    "fig12_paper": "12a, 12c, 12e", "fig12ce_paper": "12c, 12e (phi 0.50-0.58)"})
+def _check_fig12(inputs: Inputs):
+    return figure12(inputs.every, inputs.directory)
+
+
+@figure_check("fig13", position=90, grids={"fig13_paper": "13"})
+def _check_fig13(inputs: Inputs):
+    return figure13(inputs.every, inputs.directory)
+
+
+@figure_check("fig15", position=110, grids={"fig15_paper": "15a (also above phi_c), 14a*"})
+def _check_fig15(inputs: Inputs):
+    return figure15(inputs.every, inputs.directory, "a")
+
+
+@figure_check("fig15b", position=120, grids={
+    "fig15b_paper": "15b", "fig15b_peclet": "15b at Pe 1 and 100 (fig15b_paper's "
+                                            "trajectories)"})
+def _check_fig15b(inputs: Inputs):
+    return figure15(inputs.every, inputs.directory, "b")
+
+
+@figure_check("fig56", position=20, grids={"fig56_paper": "5, 6"})
+def _check_fig56(inputs: Inputs):
+    return figure56(inputs.every, inputs.directory)
+
+
+@figure_check("fig10_11", position=60, grids={"fig11_paper": "11a, 11b, 10",
+                                               "fig10_paper": "10"})
+def _check_fig10_11(inputs: Inputs):
+    return figure10_11(inputs.every, inputs.directory)
+
+
+@figure_check("layer_thickness", position=130, grids={"conventions_paper": "A/C thickness"})
+def _check_layer_thickness(inputs: Inputs):
+    return layer_thickness(inputs.listed)
+
+
+@figure_check("box_size", position=140)
+def _check_box_size(inputs: Inputs):
+    return box_size(inputs.every), {}
+
+
+@figure_check("statements", position=10)
+def _check_statements(inputs: Inputs):
+    """Every tested statement as one record (the report's verdict table reads them from
+    paper_bed.json); the slow panels' table of them leads the section."""
+    results = inputs.results
+    records = statements(results["fig12"], results["fig14"], results["area_law"],
+                         results["fig15b"], inputs.grids)
+    return slow_verdicts(records, results["area_and_uniform"].get("uniform")), records
+
+
 def section(context) -> list[str]:
     """The section of the coupled_bed stage: quick mode reports the reference runs, full mode
     runs (or resumes) the grids."""
     directory = context.directory / "paper_bed"
+    grids = paper_grids()
     rows = {name: load_rows(name, directory / "sweeps" / name, run=context.full,
-                            progress=context.progress) for name in PAPER_GRIDS}
+                            progress=context.progress) for name in grids}
     unique = {}  # a point shared by two grids (the same parameters) is listed once
-    for row in (row for name in PAPER_GRIDS for row in rows[name]):
+    for row in (row for name in grids for row in rows[name]):
         key = (row["phi"], row["gamma_dot"], row["peclet"], row["biot"], row["lateral"],
                row["layer"], row["seed"])
         # the same point run twice: the run that measured D* is listed
@@ -1147,30 +1275,18 @@ def section(context) -> list[str]:
              f"steady window.", ""]
     if not every:
         return lines + ["No points stored yet.", ""]
-    # Fig. 9 b's slowest decade: fig12bdf's phi 0.64 trajectory holds Pe 0.01, Bi 1e-4 at 1e-4
-    fig9_lines, fig9 = figure9([r for name in ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper",
-                                               "fig12bdf_stiff_paper")
-                                for r in rows[name]], directory)
-    area_lines, area = area_law(rows["fig9a_area_law"], directory)
-    pair_lines, pairs = area_and_uniform(rows["fig12bdf_area_uniform"]
-                                         + rows["fig14b_uniform_control"],
-                                         rows["fig12bdf_stiff_paper"])
-    fig14_lines, fig14 = figure14(every, directory)
-    fig12_lines, fig12 = figure12(every, directory)
-    fig13_lines, fig13 = figure13(every, directory)
-    fig15_lines, fig15 = figure15(every, directory, "a")
-    fig15b_lines, fig15b = figure15(every, directory, "b")
-    fig56_lines, fig56 = figure56(every, directory)
-    fig1011_lines, fig1011 = figure10_11(every, directory)
-    layer_lines, layers = layer_thickness(listed)
-    lines += slow_verdicts(fig12, fig14, area, rows, pairs.get("uniform"))
-    lines += (fig56_lines + fig9_lines + area_lines + pair_lines + fig1011_lines + fig12_lines + fig13_lines + fig14_lines
-              + fig15_lines + fig15b_lines + layer_lines + box_size(every))
+    results, parts = {}, {}
+    for check in CHECKS.values():  # in registration order: a check may read earlier results
+        parts[check.name], results[check.name] = check.function(
+            Inputs(rows, every, listed, directory, results))
+    for check in sorted(CHECKS.values(), key=lambda check: check.position):
+        lines += parts[check.name]
     lines += ["#### CPU time per grid (the figures' points)", "",
               "| grid | figure | points | CPU [s] |", "|---|---|---:|---:|"]
-    for name in PAPER_GRIDS:
+    described = {grid: text for check in CHECKS.values() for grid, text in check.grids.items()}
+    for name in grids:
         if rows[name]:
-            lines.append(f"| `coupling/grids/{name}.toml` | {GRID_FIGURES.get(name, '')} | "
+            lines.append(f"| `coupling/grids/{name}.toml` | {described[name]} | "
                          f"{len(rows[name])} | {sum(r['cpu_s'] for r in rows[name]):.0f} |")
     table_path = _structure_csv(listed, directory / "points.csv")
     ordered = sum(bool(r["ordered"]) for r in listed)
@@ -1188,49 +1304,84 @@ def section(context) -> list[str]:
              if line.startswith("![") else line for line in lines]
     table = [{key: value for key, value in row.items()
               if key not in ("case", "profile", "series")} for row in listed]
-    write_json_atomic(directory / "paper_bed.json", {"rows": table, "fig9": fig9,
-                                                     "fig12": fig12, "fig14": fig14,
-                                                     "fig13": fig13, "fig15": fig15,
-                                                     "fig15b": fig15b, "fig56": fig56,
-                                                     "fig10_11": fig1011, "area_law": area,
-                                                     "area_and_uniform": pairs,
-                                                     "layer_thickness": layers})
+    write_json_atomic(directory / "paper_bed.json", {
+        "rows": table, **results})
     return lines
 
 
-def slow_verdicts(fig12: dict, fig14: dict, area: dict, rows: dict,
-                  uniform: dict | None = None) -> list[str]:
-    """The verdicts at the paper's gamma_dot = 1e-4, where its headline claims live, as one
-    table (issue 21): each curve's or ratio's verdict, how robust it is to the choices the
-    paper leaves open (onset threshold, contact rule, window), and the CPU of its grid."""
+def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict) -> list[dict]:
+    """One record per tested statement of the paper, from the figure checks' data: ``figure``
+    (panel), ``anchor`` (its section), ``statement`` (which sentence:
+    :data:`stages.report.SENTENCES`), ``phi``, ``gamma_dot``, ``condition`` (Pe or Bi),
+    ``paper`` (its claim, short), ``ours``, ``verdict``, ``robustness``, ``grid`` and ``cpu``
+    (the CPU of the grid that holds it). The one builder behind the slow panels' table and the
+    report's verdict table."""
     cpu = {name: sum(r["cpu_s"] for r in rows.get(name, [])) for name in rows}
-    table = ["#### The slow panels (gamma_dot = 1e-4) at a glance", "",
-             "| figure | phi | Pe / Bi | paper | ours | verdict | robustness | CPU [s] "
-             "(grid) |", "|---|---:|---|---|---|---|---|---:|"]
-    grid12 = cpu.get("fig12bdf_stiff_paper", 0.0)
-    for item in sorted((v for v in fig12.values() if v.get("gamma_dot") == 1e-4),
-                       key=lambda v: (v["panel"], v["phi"])):
+    slow = cpu.get("fig12bdf_stiff_paper", 0.0)
+    records = []
+    for item in sorted((v for v in fig12.values() if "verdict" in v),
+                       key=lambda v: (v["gamma_dot"], v["panel"], v["phi"])):
         onset = item["onset_biot"]
         ours = f"onset Bi {onset:.2g}" if math.isfinite(onset) else \
             f"fall {item['fall']:.2g} over Bi {item['biot'][0]:g}-{item['biot'][-1]:g}"
-        paper = f"onset Bi ~{item['paper']:g}" if item.get("paper") else "not stated"
-        table.append(f"| 12{item['panel']} | {item['phi']:g} | Pe {item['peclet']:g} | {paper} "
-                     f"| {ours} | {item['verdict']} | {item['robustness']} | {grid12:.0f} |")
-    for item in sorted((v for v in fig14.values() if v.get("gamma_dot") == 1e-4),
-                       key=lambda v: (v["panel"], v["phi"], v["biot"])):
-        table.append(f"| 14{item['panel']} | {item['phi']:g} | Bi {item['biot']:g} | "
-                     f"{item['claim']} | Pe 100 / 0.01 = {item['ratio']:.3g} ± "
-                     f"{item['ratio_error']:.2g}{' (paired)' if item['paired'] else ''} | "
-                     f"{item['verdict']} | {item['robustness']} | {grid12:.0f} |")
+        statement = {0.01: "12 onset Pe 0.01", 100.0: "12 onset Pe 100"}.get(
+            item["peclet"], "12 onset Pe 1")
+        records.append({
+            "figure": f"12{item['panel']}", "anchor": "fig12", "statement": statement,
+            "phi": item["phi"], "gamma_dot": item["gamma_dot"],
+            "condition": f"Pe {item['peclet']:g}",
+            "paper": f"onset Bi ~{item['paper']:g}" if item.get("paper") else "not stated",
+            "ours": ours, "verdict": item["verdict"], "robustness": item["robustness"],
+            "cpu": slow if item["gamma_dot"] == 1e-4 else None})
+    for item in sorted((v for v in fig14.values() if "verdict" in v),
+                       key=lambda v: (v["gamma_dot"], v["panel"], v["phi"], v["biot"])):
+        statement = "14 low Bi" if item["biot"] <= 0.1 else \
+            "14 Bi 25" if item["panel"] == "a" and item["biot"] == 25.0 else "14 high Bi"
+        records.append({
+            "figure": f"14{item['panel']}", "anchor": "fig14", "statement": statement,
+            "phi": item["phi"], "gamma_dot": item["gamma_dot"],
+            "condition": f"Bi {item['biot']:g}", "paper": item["claim"],
+            "ours": f"Pe 100 / 0.01 = {item['ratio']:.3g} ± {item['ratio_error']:.2g}"
+                    + (" (paired)" if item.get("paired") else ""),
+            "verdict": item["verdict"], "robustness": item.get("robustness", "-"),
+            "cpu": slow if item["gamma_dot"] == 1e-4 else None})
     slopes = area.get("slopes", {})
     for law, name in (("sqrt_area", "Eq. 10"), ("area", "G ~ A_co")):
         found = slopes.get(f"{law}/0.0001/0.0001 -> 0.001")
         if found:
             close = checks.near_slope(found["slope"], found["standard_error"], 2.0)
-            table.append(f"| 9a, {name} | 0.58 | Pe 0.01, Bi 1e-4 | slope 2 | "
-                         f"{found['slope']:.2f} ± {found['standard_error']:.2f} "
-                         f"(gamma_dot 1e-4 -> 1e-3) | {'agrees' if close else 'differs'} | "
-                         f"within 2 s.e. of 2 | {cpu.get('fig9a_area_law', 0.0):.0f} |")
+            records.append({
+                "figure": f"9a, {name}", "anchor": "fig9a", "statement": "9a slope",
+                "phi": 0.58, "gamma_dot": 1e-4, "condition": "Pe 0.01, Bi 1e-4",
+                "paper": "slope 2",
+                "ours": f"{found['slope']:.2f} ± {found['standard_error']:.2f} "
+                        f"(gamma_dot 1e-4 -> 1e-3)",
+                "verdict": "agrees" if close else "differs",
+                "robustness": "within 2 s.e. of 2", "cpu": cpu.get("fig9a_area_law", 0.0)})
+    for key, item in sorted(fig15b.get("peclet", {}).items()):
+        phi, gamma = (float(part) for part in key.split("/"))
+        records.append({
+            "figure": "15b", "anchor": "fig15b", "statement": "15b Pe 100", "phi": phi,
+            "gamma_dot": gamma, "condition": "Bi 2, Pe 100",
+            "paper": "comparable to Bi 1e-4 (factor 2)",
+            "ours": f"q_cond(Bi 2, Pe 100) / q_cond(Bi 1e-4) = {item['ratio']:.2f}",
+            "verdict": item["verdict"], "robustness": "-", "cpu": None})
+    return records
+
+
+def slow_verdicts(records: list[dict], uniform: dict | None = None) -> list[str]:
+    """The verdicts at the paper's gamma_dot = 1e-4, where its headline claims live, as one
+    table (issue 21): the :func:`statements` there, each with how robust it is to the choices
+    the paper leaves open (onset threshold, contact rule, window) and the CPU of its grid."""
+    table = ["#### The slow panels (gamma_dot = 1e-4) at a glance", "",
+             "| figure | phi | Pe / Bi | paper | ours | verdict | robustness | CPU [s] "
+             "(grid) |", "|---|---:|---|---|---|---|---|---:|"]
+    order = {"fig12": 0, "fig14": 1, "fig9a": 2}
+    chosen = [r for r in records if r["gamma_dot"] == 1e-4 and r["anchor"] in order]
+    for record in sorted(chosen, key=lambda r: order[r["anchor"]]):
+        table.append(f"| {record['figure']} | {record['phi']:g} | {record['condition']} | "
+                     f"{record['paper']} | {record['ours']} | {record['verdict']} | "
+                     f"{record['robustness']} | {record['cpu']:.0f} |")
     if len(table) == 4:
         return []
     notes = ["", "Verdicts as in the figures' sections below; \"fragile\" names the choice "
@@ -1251,7 +1402,7 @@ def ship(sweeps: Path, *, commit: str, command: str) -> None:
     provenance file (used once per batch of reference runs, by hand). Points already shipped
     are kept as they are; the provenance lists each batch (commit, command, the keys it
     added), so points of earlier batches keep theirs."""
-    for name in PAPER_GRIDS:
+    for name in paper_grids():
         source = sweeps / name / "points"
         if not source.is_dir():
             continue

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import html
 import json
-import math
 from pathlib import Path
 
 from markdown_it import MarkdownIt
@@ -67,57 +66,21 @@ window.addEventListener("load", function () {
 
 
 def verdict_rows(results: Path) -> list[dict]:
-    """One row per statement of the paper tested by the paper figures (paper_bed.json): the
-    figure, the sentence, our number, the verdict, its robustness, the CPU of its grid."""
+    """One row per statement of the paper tested by the paper figures: the records of
+    :func:`stages.paper_bed.statements` in paper_bed.json (the figure, our number, the
+    verdict, its robustness) with the paper's sentence; ``cpu``: the figures' points in all."""
     path = results / PAPER_JSON
     if not path.is_file():
         return []
     data = json.loads(path.read_text())
-    rows = []
-    for item in data.get("fig12", {}).values():
-        if "verdict" not in item or item["verdict"].startswith("too few"):
-            continue
-        onset = item.get("onset_biot")
-        ours = f"onset Bi {onset:.2g}" if isinstance(onset, (int, float)) and \
-            math.isfinite(onset) else f"fall {item['fall']:.2g} over the Bi run"
-        statement = {0.01: "12 onset Pe 0.01", 100.0: "12 onset Pe 100"}.get(
-            item["peclet"], "12 onset Pe 1")
-        rows.append({"figure": f"12{item['panel']}", "anchor": "fig12",
-                     "sentence": SENTENCES[statement],
-                     "ours": f"phi {item['phi']:g}, gamma_dot {item['gamma_dot']:g}: {ours}",
-                     "verdict": item["verdict"], "robustness": item.get("robustness", "-")})
-    for item in data.get("fig14", {}).values():
-        if "verdict" not in item:
-            continue
-        statement = "14 low Bi" if item["biot"] <= 0.1 else \
-            "14 Bi 25" if item["panel"] == "a" and item["biot"] == 25.0 else "14 high Bi"
-        rows.append({"figure": f"14{item['panel']}", "anchor": "fig14",
-                     "sentence": SENTENCES[statement],
-                     "ours": f"phi {item['phi']:g}, gamma_dot {item['gamma_dot']:g}, Bi "
-                             f"{item['biot']:g}: Pe 100 / 0.01 = {item['ratio']:.3g} ± "
-                             f"{item['ratio_error']:.2g}",
-                     "verdict": item["verdict"], "robustness": item.get("robustness", "-")})
-    for key, found in data.get("area_law", {}).get("slopes", {}).items():
-        law, biot, decade = key.split("/")
-        if biot != "0.0001" or not decade.startswith("0.0001"):
-            continue
-        close = abs(found["slope"] - 2.0) <= 2 * found["standard_error"]
-        rows.append({"figure": "9a", "anchor": "fig9a", "sentence": SENTENCES["9a slope"],
-                     "ours": f"{'Eq. 10' if law == 'sqrt_area' else 'G ~ A_co'}, Bi 1e-4, "
-                             f"gamma_dot {decade}: slope {found['slope']:.2f} ± "
-                             f"{found['standard_error']:.2f}",
-                     "verdict": "agrees" if close else "differs",
-                     "robustness": "within 2 s.e. of 2"})
-    for key, item in data.get("fig15b", {}).get("peclet", {}).items():
-        phi, gamma = key.split("/")
-        rows.append({"figure": "15b", "anchor": "fig15b", "sentence": SENTENCES["15b Pe 100"],
-                     "ours": f"phi {phi}, gamma_dot {gamma}: q_cond(Bi 2, Pe 100) / "
-                             f"q_cond(Bi 1e-4) = {item['ratio']:.2f}",
-                     "verdict": item["verdict"], "robustness": "-"})
     total = sum(float(row.get("cpu_s", 0.0)) for row in data.get("rows", []))
-    for row in rows:
-        row["cpu"] = total
-    return rows
+    return [{"figure": record["figure"], "anchor": record["anchor"],
+             "sentence": SENTENCES[record["statement"]],
+             "ours": f"phi {record['phi']:g}, gamma_dot {record['gamma_dot']:g}, "
+                     f"{record['condition']}: {record['ours']}",
+             "verdict": record["verdict"], "robustness": record["robustness"], "cpu": total}
+            for record in data.get("statements", [])
+            if not record["verdict"].startswith("too few")]  # not a verdict: no onset to judge
 
 
 def _verdict_table(rows: list[dict]) -> str:

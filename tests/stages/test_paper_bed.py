@@ -32,7 +32,7 @@ def test_onset_biot_interpolates_in_log_biot():
     assert math.isnan(paper_bed.onset_biot(rows[:2]))
 
 
-@pytest.mark.parametrize("name", paper_bed.PAPER_GRIDS)
+@pytest.mark.parametrize("name", paper_bed.paper_grids())
 def test_reference_runs_belong_to_their_grid(name):
     _, points = load_grid(GRIDS / f"{name}.toml")
     by_key = {point.key: point for point in points}
