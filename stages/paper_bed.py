@@ -3,7 +3,8 @@ region B alone (issue 10), like for like with Forgber et al. (2017).
 
 The points are the sweeps of ``coupling/grids/*_paper.toml``. Finished points ship as reference
 runs in ``coupling/reference_runs/<grid>/`` (one JSON per point, as the sweep stores it, plus
-``provenance.json``: command, commit, CPU time), so quick mode reports them without rerunning;
+``provenance.json``: command, commit, CPU time; ``tools/ship_reference_runs.py`` copies them
+there), so quick mode reports them without rerunning;
 full mode resumes each sweep from them and runs what is missing; a point that outlived a session
 ships its checkpoint (``in_progress/<key>.npz``, :mod:`coupling.checkpoint`) and full mode
 resumes it from there. A point whose bed crystallised
@@ -1395,55 +1396,3 @@ def slow_verdicts(records: list[dict], uniform: dict | None = None) -> list[str]
                         f"verdicts at those states rest on a start not yet forgotten"
                         if failed else "") + ".")
     return table + notes + [""]
-
-
-def ship(sweeps: Path, *, commit: str, command: str) -> None:
-    """Copy finished sweep points from ``sweeps/<grid>/points`` into the reference runs with a
-    provenance file (used once per batch of reference runs, by hand). Points already shipped
-    are kept as they are; the provenance lists each batch (commit, command, the keys it
-    added), so points of earlier batches keep theirs."""
-    for name in paper_grids():
-        source = sweeps / name / "points"
-        if not source.is_dir():
-            continue
-        points = load_grid(GRIDS / f"{name}.toml")[1]
-        keys = {point.key for point in points}
-        members = _members(points)
-        target = REFERENCE_RUNS / name / "points"
-        target.mkdir(parents=True, exist_ok=True)
-        provenance_path = REFERENCE_RUNS / name / "provenance.json"
-        provenance = json.loads(provenance_path.read_text()) if provenance_path.is_file() \
-            else {}
-        batches = provenance.get("batches")
-        if batches is None and provenance:  # a provenance file from before the batches
-            batches = [{"commit": provenance["commit"], "command": provenance["command"],
-                        "points": sorted(path.stem for path in target.glob("*.json"))}]
-        batches = batches or []
-        added = []
-        for path in sorted(source.glob("*.json")):
-            if path.stem not in keys or (target / path.name).exists():
-                continue  # a point of an earlier version of the grid, or shipped already
-            stored = json.loads(path.read_text())
-            result = stored["result"]
-            # points of the first sweeps (before the one sampling pipeline) name the
-            # midpoint-rule flux differently; their conductive_flux is region B's already
-            if "conductive_midpoint_flux" in result:
-                result["conductive_flux_midpoint"] = result.pop("conductive_midpoint_flux")
-                result.setdefault("contact_rule", "both_in_region")
-            write_json_atomic(target / path.name, stored)
-            added.append(path.stem)
-        if added:
-            batches.append({"commit": commit, "command": command, "points": added})
-        progress = REFERENCE_RUNS / name / "in_progress"
-        shutil.rmtree(progress, ignore_errors=True)  # the project's own folder, rewritten
-        for path in sorted((sweeps / name / "runs").glob("*/checkpoint.npz")):
-            if any(not (target / f"{key}.json").exists()
-                   for key in members.get(path.parent.name, [])):
-                progress.mkdir(exist_ok=True)
-                shutil.copyfile(path, progress / f"{path.parent.name}.npz")
-        shipped = sorted(target.glob("*.json"))
-        cpu = sum(point_cpu(json.loads(path.read_text())["result"]) for path in shipped)
-        write_json_atomic(provenance_path, {
-            "grid": f"coupling/grids/{name}.toml", "points": len(shipped), "of": len(keys),
-            "cpu_s": cpu, "batches": batches,
-            "machine": "2 cores, shared with other jobs (wall times are not comparable)"})
