@@ -202,6 +202,9 @@ def usable(row) -> bool:
     return steady(row) and row.get("law", "sqrt_area") == "sqrt_area"
 
 
+usable_point = usable  # for the functions whose own ``usable`` is their list of points
+
+
 #: the columns of points.csv (a row of the section's rows each)
 STRUCTURE_COLUMNS = ("phi", "gamma_dot", "peclet", "biot", "lateral", "layer", "seed", "law",
                      "conductive", "conductive_error", "conductive_midpoint", "convective",
@@ -229,17 +232,13 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
              "| panel | phi | Bi | decade | box | slope ± s.e. | paper | verdict | slope of "
              "Z sqrt(delta/d) |", "|---|---:|---:|---|---|---:|---|---|---:|"]
     data = {}
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, (panel, phi) in zip(axes, (("a", 0.58), ("b", 0.64))):
+    for panel, phi in (("a", 0.58), ("b", 0.64)):
         for biot in sorted({r["biot"] for r in chosen_rows if r["phi"] == phi}):
             for lateral in sorted({r["lateral"] for r in chosen_rows}):
                 chosen = sorted((r for r in chosen_rows if r["phi"] == phi and r["biot"] == biot
                                  and r["lateral"] == lateral), key=lambda r: r["gamma_dot"])
                 if not chosen:
                     continue
-                ax.errorbar([r["gamma_dot"] for r in chosen], [r["conductive"] for r in chosen],
-                            yerr=[r["conductive_error"] for r in chosen], fmt="o-",
-                            label=f"Bi = {biot:g}, {lateral} x {lateral} d_p")
                 for low, high in zip(chosen, chosen[1:]):
                     slope, error = decade_slope(low, high)
                     decade = f"{low['gamma_dot']:g} -> {high['gamma_dot']:g}"
@@ -263,17 +262,8 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                     lines.append(f"| {panel} | {phi:g} | {biot:g} | {decade} | {lateral} x 15 x "
                                  f"{lateral} | {slope:.2f} ± {error:.2f} | {claim} | "
                                  f"{'agrees' if ok else 'differs'} | {structure:.2f} |")
-        if panel == "a" and ax.lines:  # the paper's "constant slope of two", as a guide
-            x0 = min(min(line.get_xdata()) for line in ax.lines)
-            y0 = min(min(line.get_ydata()) for line in ax.lines)
-            guide = np.array([x0, x0 * 100.0])
-            ax.plot(guide, y0 * (guide / x0) ** 2, "--", color="crimson", lw=1,
-                    label="paper: slope 2")
-        ax.set(xscale="log", yscale="log", xlabel="gamma_dot", ylabel="q_cond / q_s",
-               title=f"Fig. 9{panel}: phi = {phi:g}, Pe = 0.01")
-        _legend(ax)
-    path = save_figure_atomic(fig, directory / "fig9_paper_bed.png")
-    plt.close(fig)
+    path = directory / "fig9_paper_bed.png"
+    paper_panels.figure9(_panel_rows(rows), usable, FIG9["slope_panel_a"], path)
     excluded = [r for r in rows if r["ordered"]]
     if excluded:
         lines += ["", "Not used (crystallised, Q6 > threshold): " + "; ".join(
@@ -736,7 +726,6 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
              "collapses best (b = 7/5) and its scatter |",
              "|---|---|---|---:|---:|---:|---|---|"]
     data = {}
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for side, chosen in (("phi < phi_c", [r for r in usable
                                           if r["phi"] < CRITICAL_VOLUME_FRACTION]),
                          ("phi > phi_c", [r for r in usable
@@ -759,18 +748,10 @@ def figure15(rows, directory: Path, panel: str = "a") -> tuple[list[str], dict]:
                      f"{', '.join(f'{g:g}' for g in sorted(set(gamma)))} | {len(chosen)} | "
                      f"{before:.2f} | {after:.2f} | {verdict} | "
                      f"{best_a:.2f} ({best_scatter:.2f}) |")
-        for phi in phis:
-            mask = np.array([r["phi"] == phi for r in chosen])
-            axes[0].loglog(gamma[mask], flux[mask], "o-", label=f"phi = {phi:g}")
-            axes[1].loglog(x[mask], y[mask], "o", label=f"phi = {phi:g}")
-    axes[0].set(xlabel="gamma_dot", ylabel="q_cond / q_s", title=f"as measured, Bi = {biot:g}")
-    axes[1].set(xlabel="gamma_dot / |phi - phi_c|^b", ylabel="(q_cond/q_s) / |phi - phi_c|^a",
-                title=f"Fig. 15{panel} rescaling")
-    for ax in axes:
-        _legend(ax)
     name = "fig15_paper_bed.png" if panel == "a" else f"fig15{panel}_paper_bed.png"
-    path = save_figure_atomic(fig, directory / name)
-    plt.close(fig)
+    path = directory / name
+    paper_panels.figure15(_panel_rows(rows), usable_point, CRITICAL_VOLUME_FRACTION, EXPONENT_A,
+                          EXPONENT_B, biot, panel, path)
     lines += ["", f"![Fig. 15{panel} on the paper's bed]({path.name})", ""]
     if panel == "b":
         peclet_lines, data["peclet"] = figure15b_peclet(rows)
@@ -855,15 +836,8 @@ def figure13(rows, directory: Path) -> tuple[list[str], dict]:
              "highest / lowest Pe | paper | verdict (falls by more than 2 s.e.) |",
              "|---|---:|---:|---|---:|---|---|"]
     data = {}
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, (panel, phi) in zip(axes, (("a", 0.58), ("b", 0.64))):
+    for panel, phi in (("a", 0.58), ("b", 0.64)):
         mine = [r for r in usable if r["phi"] == phi]
-        for peclet in sorted({r["peclet"] for r in mine}):
-            chosen = sorted((r for r in mine if r["peclet"] == peclet),
-                            key=lambda r: r["biot"] / r["peclet"])
-            ax.errorbar([r["biot"] / peclet for r in chosen], [r["conductive"] for r in chosen],
-                        yerr=[r["conductive_error"] for r in chosen], fmt="o-",
-                        label=f"Pe = {peclet:g}")
         by_pi = {}
         for r in mine:
             by_pi.setdefault(round(math.log10(r["biot"] / r["peclet"]), 3), []).append(r)
@@ -888,11 +862,8 @@ def figure13(rows, directory: Path) -> tuple[list[str], dict]:
                 claim, verdict = "falls with Pe", "agrees" if falls else "differs"
             lines.append(f"| {panel} | {phi:g} | {10 ** exponent:g} | {values} | {ratio:.3g} | "
                          f"{claim} | {verdict} |")
-        ax.set(xscale="log", yscale="log", xlabel="Pi^-1 = Bi / Pe", ylabel="q_cond / q_s",
-               title=f"Fig. 13{panel}: phi = {phi:g}, gamma_dot = 1e-2")
-        _legend(ax)
-    path = save_figure_atomic(fig, directory / "fig13_paper_bed.png")
-    plt.close(fig)
+    path = directory / "fig13_paper_bed.png"
+    paper_panels.figure13(_panel_rows(rows), usable_point, path)
     return lines + ["", f"![Fig. 13 on the paper's bed]({path.name})", ""], data
 
 
@@ -980,30 +951,11 @@ def figure10_11(rows, directory: Path) -> tuple[list[str], dict]:
         ratios = np.array([p["convective"] / p["estimate"] for p in measured])
         data["measured_over_estimate"] = {"median": float(np.median(ratios)),
                                           "min": float(ratios.min()), "max": float(ratios.max())}
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for gamma in sorted({r["gamma_dot"] for r in usable}, reverse=True):
-        series = [r for r in usable if r["gamma_dot"] == gamma and r["peclet"] == 100.0]
-        if series:
-            axes[0].errorbar([r["phi"] for r in series], [r["convective"] for r in series],
-                             yerr=[r["convective_error"] for r in series], fmt="o-",
-                             label=f"measured, gamma_dot = {gamma:g}")
-            axes[0].plot([r["phi"] for r in series],
-                         [4 * r["phi"] * r["diffusivity"] * 100.0 for r in series], "x--",
-                         label=f"4 phi D* Pe, gamma_dot = {gamma:g}")
-    axes[0].set(yscale="log", xlabel="phi", ylabel="q_conv / q_s",
-                title="Fig. 11: Pe = 100, Bi = 1e-4")
-    for r in usable:
-        axes[1].plot(r["peclet"], r["convective"], "o", color="C0" if r["phi"] < 0.6 else "C1")
-    pe = np.array([1.0, 100.0])
-    axes[1].plot(pe, ROGNON["convective_coefficient"] * 0.1 * pe, "k:",
-                 label="Rognon 1e-2 gamma_dot Pe, gamma_dot 0.1")
-    axes[1].set(xscale="log", yscale="log", xlabel="Pe", ylabel="q_conv / q_s",
-                title="Fig. 10: phi < 0.6 (blue), > 0.6 (orange)")
-    for ax in axes:
-        _legend(ax)
-    path = save_figure_atomic(fig, directory / "fig10_11_paper_bed.png")
-    plt.close(fig)
-    return lines + verdicts + ["", f"![Figs. 10, 11 on the paper's bed]({path.name})", ""], data
+    paper_panels.figure10_11([r for r in _panel_rows(rows) if r["peclet"] >= 1.0],
+                             usable_point, ROGNON["convective_coefficient"],
+                             directory / "fig10_11_paper_bed.png")
+    return lines + verdicts + ["", "![Fig. 10 on the paper's bed](fig10_paper_bed.png)", "",
+                               "![Fig. 11 on the paper's bed](fig11_paper_bed.png)", ""], data
 
 
 def _g(fit) -> str:
@@ -1021,8 +973,9 @@ def figure56(rows, directory: Path) -> tuple[list[str], dict]:
              "left out) | paper g* (at 1e-3) | theta at the 13 bins [K] |",
              "|---|---:|---:|---:|---|---:|---:|---:|---|"]
     data = {}
-    fig, ax = plt.subplots(figsize=(5.5, 4))
+    profiles = {}
     for name, (peclet, biot, paper) in PAPER_MORPHOLOGY.items():
+        profiles[name] = []
         for gamma in (1e-3, 1e-2, 1e-1):
             chosen = [r for r in rows if r["phi"] == 0.64 and r["gamma_dot"] == gamma
                       and r["peclet"] == peclet and r["biot"] == biot and usable(r)
@@ -1043,20 +996,17 @@ def figure56(rows, directory: Path) -> tuple[list[str], dict]:
                          "theta": theta.tolist(),
                          **{f"g_{label}": {"morphology": fit.morphology, "low": fit.low,
                                            "high": fit.high} for label, fit in fits.items()}}
-            ax.plot(y, theta, "o-" if gamma == 1e-3 else "x:",
-                    label=f"{name}: Pe = {peclet:g}, Bi = {biot:g}, gamma_dot = {gamma:g}")
+            paper_curve = None
             if gamma == 1e-3:  # the paper's value on the chart: Eq. 36 with its g*
                 fine = np.linspace(0.0, height, 200)
-                ax.plot(fine, fin_profile(fine, biot, paper, height, *ends), "--",
-                        color="crimson", lw=1, label=f"paper, {name}: Eq. 36, g* = {paper:g}")
+                paper_curve = (fine, fin_profile(fine, biot, paper, height, *ends))
+            profiles[name].append((gamma, y, theta, paper_curve,
+                                   f"Pe = {peclet:g}, Bi = {biot:g}, paper g* = {paper:g}"))
             lines.append(f"| {name} | {gamma:g} | {peclet:g} | {biot:g} | {row['lateral']} x 15 x "
                          f"{row['lateral']} | {_g(fits['all'])} | {_g(fits['inner'])} | "
                          f"{paper:g} | " + ", ".join(f"{t:.1f}" for t in theta) + " |")
-    ax.set(xlabel="y* (region B)", ylabel="theta = T - T_f [K]",
-           title="Figs. 5, 6: phi = 0.64")
-    _legend(ax)
-    path = save_figure_atomic(fig, directory / "fig56_paper_bed.png")
-    plt.close(fig)
+    path = directory / "fig56_paper_bed.png"
+    paper_panels.figure56(profiles, path)
     return lines + ["", f"![Figs. 5, 6 on the paper's bed]({path.name})", ""], data
 
 

@@ -267,3 +267,24 @@ def test_the_uniform_start_check_pairs_twins_and_can_fail():
     assert data["0.6/1/0.001"]["z"] == pytest.approx(1.6e-4 / math.hypot(4e-5, 4e-5))
     assert data["0.6/1/5"]["same"] is True
     assert sum("**no**" in line for line in lines) == 1
+
+
+def test_the_paper_panels_draw_a_curve_per_the_papers_variable_and_say_when_empty(tmp_path):
+    """Fig. 9 and Fig. 13 as the paper draws them: one curve per Bi (per Pe) in each panel, a
+    flagged point still drawn (hollow), a panel without points left without curves (it says so
+    in words); Figs. 10 and 11 go to files of their own."""
+    from stages import paper_panels
+    rows = [_point(0.58, g, 0.01, biot, 1e-3 * g, 1e-5) for g in (1e-3, 1e-2, 1e-1)
+            for biot in (1e-4, 10.0)] + [_point(0.58, 1e-4, 0.01, 1e-4, 1e-7, ordered=True)]
+    curves = paper_panels.figure9(rows, paper_bed.usable, 2.0, tmp_path / "fig9.png")
+    assert curves == {"a": 2, "b": 0}
+    rows = [_point(0.64, 0.01, pe, biot, 0.1) for pe in (0.01, 1.0, 100.0)
+            for biot in (1e-3, 1e-1)]
+    assert paper_panels.figure13(rows, paper_bed.usable, tmp_path / "fig13.png") == \
+        {"a": 0, "b": 3}
+    assert (tmp_path / "fig9.png").stat().st_size > 20_000
+    paper_bed.figure10_11([_point(0.54, g, pe, 1e-4, 0.1, convective=0.1 * pe,
+                                  convective_error=0.01)
+                           for g in (0.1, 0.01) for pe in (1.0, 100.0)], tmp_path)
+    assert (tmp_path / "fig10_paper_bed.png").is_file()
+    assert (tmp_path / "fig11_paper_bed.png").is_file()
