@@ -3,8 +3,9 @@
 One page (with the images beside it in ``results/``, no network): up front, a verdict table
 with one row per statement of the paper (figure, the paper's sentence, our number, verdict,
 robustness, CPU of its grid), each row linked to its figure; then every stage's section as the
-summary holds it (tables, charts). ``results/summary.md`` stays the plain-text summary and
-links here.
+summary holds it (tables, charts). ``results/summary.md`` (:func:`plain_summary`) stays the
+plain-text summary, under 15 kB: the verdicts in one short table, the sections with their long
+tables as CSV files beside it (``results/tables/``), and a link here.
 
 Made by :func:`write_report` from what the stages wrote (their ``section.md``, checked by
 :func:`stages.allrun.checked_section`, and the paper figures' ``paper_bed.json``), like the
@@ -13,13 +14,15 @@ its tables), not by hand.
 """
 from __future__ import annotations
 
+import csv
 import html
+import io
 import json
 from pathlib import Path
 
 from markdown_it import MarkdownIt
 
-from pyutils.io import write_text_atomic
+from pyutils.io import atomic_folder, write_text_atomic
 
 #: where the paper figures' numbers are, under results/
 PAPER_JSON = Path("coupled_bed") / "paper_bed" / "paper_bed.json"
@@ -130,3 +133,121 @@ def write_report(results: Path, sections: list[tuple[str, str]]) -> Path:
             f"<style>{_STYLE}</style><script>{_CHECK}</script></head><body>\n"
             + "\n".join(body) + "\n</body></html>\n")
     return write_text_atomic(results / "index.html", page)
+
+
+# ------------------------------------------------------------------ the plain-text summary
+#: the summary's size limit (issue 23): the report and the sections hold the rest
+SUMMARY_LIMIT_BYTES = 15_000
+#: the longest first sentence a subsection keeps in the summary
+_LEAD_CHARACTERS = 150
+
+
+def _slug(text: str, limit: int = 40) -> str:
+    slug = "".join(c if c.isalnum() else "-" for c in text.lower())
+    return "-".join(part for part in slug.split("-") if part)[:limit].strip("-") or "table"
+
+
+def _cells(line: str) -> list[str]:
+    return [cell.strip() for cell in line.strip().strip("|").split("|")]
+
+
+def section_tables(stage: str, markdown: str) -> dict[str, list[list[str]]]:
+    """Every Markdown table of a section as rows of cells (header first), by the CSV name it
+    gets: ``<stage>-<nn>-<its heading>.csv``."""
+    tables, heading, lines, position = {}, stage, markdown.split("\n"), 0
+    while position < len(lines):
+        line = lines[position]
+        if line.startswith("#"):
+            heading = line.lstrip("#").strip()
+        if not line.startswith("|"):
+            position += 1
+            continue
+        end = position
+        while end < len(lines) and lines[end].startswith("|"):
+            end += 1
+        block, position = lines[position:end], end
+        name = f"{stage}-{len(tables) + 1:02d}-{_slug(heading)}.csv"
+        tables[name] = [_cells(block[0])] + [_cells(row) for row in block[2:]]
+    return tables
+
+
+def _lead(paragraphs: list[str]) -> str:
+    """The first sentence of a subsection's first paragraph of prose (no table, no image)."""
+    for paragraph in paragraphs:
+        text = " ".join(paragraph.split())
+        if not text or text.startswith(("|", "![", "#")):
+            continue
+        end = text.find(". ")
+        sentence = text if end < 0 else text[:end + 1]
+        return sentence if len(sentence) <= _LEAD_CHARACTERS else \
+            sentence[:_LEAD_CHARACTERS].rsplit(" ", 1)[0] + " ..."
+    return ""
+
+
+def _digest(stage: str, markdown: str, tables: list[str]) -> list[str]:
+    """A stage's section in a few lines: its heading and mode line, one line per subsection
+    (heading and lead sentence), and where the whole of it is."""
+    blocks = [block.strip() for block in markdown.split("\n\n")]
+    heading = next((b for b in blocks if b.startswith("## ")), f"## {stage}")
+    mode = next((b for b in blocks if b.startswith("_") and "mode" in b), "")
+    warnings = [b for b in blocks if b.startswith("**") and ":**" in b]
+    out = [heading.split("\n")[0], ""] + ([mode, ""] if mode else []) + warnings
+    first = next((i for i, b in enumerate(blocks) if b.startswith("###")), len(blocks))
+    intro = _lead([b for b in blocks[:first] if b not in (heading, mode, *warnings)
+                   and not b.startswith("_")])
+    out += [intro, ""] if intro else []
+    subsections, current = [], None
+    for block in blocks:
+        if block.startswith("###"):
+            current = [block.split("\n")[0].lstrip("#").strip(), ["\n".join(
+                block.split("\n")[1:])]]
+            subsections.append(current)
+        elif current is not None:
+            current[1].append(block)
+    for title, paragraphs in subsections:
+        lead = _lead(paragraphs)
+        out.append(f"- **{title}**" + (f": {lead}" if lead else ""))
+    where = [f"[{stage}/section.md]({stage}/section.md)",
+             f"[the report](index.html#stage-{stage})"]
+    if tables:
+        where.append(f"{len(tables)} tables as CSV (`tables/{stage}-*.csv`)")
+    return out + ["", "Whole section: " + ", ".join(where) + ".", ""]
+
+
+def plain_summary(results: Path, sections: list[tuple[str, str]]) -> Path:
+    """``results/summary.md``, the plain-text summary (under :data:`SUMMARY_LIMIT_BYTES`): the
+    paper verdicts as one short table, then each stage in a few lines (its subsections, lead
+    sentences, and where the whole is); every table of every section as CSV beside it
+    (``results/tables/``, written whole or not at all). The charts, the paper's sentences and
+    the full sections are in ``index.html`` (and each stage's ``section.md``)."""
+    rows = verdict_rows(results)
+    parts = ["# Results", "",
+             "Regenerated by `./Allrun`. The report to look at, with the charts, the paper's "
+             "sentences, the structure of every bed point and every table: "
+             "[index.html](index.html); this file is its plain-text digest, and the tables "
+             "are CSV files in `tables/`.", ""]
+    if rows:
+        counts = {}
+        for row in rows:
+            key = "agrees" if row["verdict"] == "agrees" else \
+                "differs" if row["verdict"].startswith("differs") else "other"
+            counts[key] = counts.get(key, 0) + 1
+        parts += ["## Does it reproduce the paper?", "",
+                  f"{len(rows)} statements of the paper tested: {counts.get('agrees', 0)} "
+                  f"agree, {counts.get('differs', 0)} differ, {counts.get('other', 0)} are "
+                  "otherwise (unresolved onsets, no trend to compare); the sentences and how "
+                  "robust each verdict is: the report's first table.", "",
+                  "| figure | ours | verdict |", "|---|---|---|"]
+        parts += [f"| {row['figure']} | {row['ours']} | {row['verdict']} |" for row in rows]
+        parts.append("")
+    tables: dict[str, list[list[str]]] = {}
+    for name, markdown in sections:
+        mine = section_tables(name, markdown)
+        tables.update(mine)
+        parts += _digest(name, markdown, list(mine))
+    with atomic_folder(results / "tables", force=True) as folder:
+        for name, table in tables.items():
+            buffer = io.StringIO()
+            csv.writer(buffer, lineterminator="\n").writerows(table)
+            (folder / name).write_text(buffer.getvalue())
+    return write_text_atomic(results / "summary.md", "\n".join(parts))
