@@ -106,3 +106,10 @@ def collapses(after: float, before: float) -> bool:
     """Fig. 15a's rescaling collapses the points if their log-scatter about one power law
     falls to at most ``collapse_factor`` of the unscaled scatter."""
     return math.isfinite(after) and after <= TOLERANCES["collapse_factor"] * before
+
+
+def morphology_agrees(ours: float, paper: float) -> bool:
+    """Figs. 5 and 6: our fitted g* (Eq. 36) within a factor ``morphology_factor`` of the
+    paper's, either way (the paper adjusted g* by eye to its profile: Sect. 3)."""
+    factor = TOLERANCES["morphology_factor"]
+    return math.isfinite(ours) and ours > 0 and paper / factor <= ours <= paper * factor

@@ -72,7 +72,7 @@ GRID_PRECEDENCE = ("fig9_paper", "fig9b_paper", "fig9a_stiff_paper", "fig14_pape
                    "fig15b_paper", "fig56_paper", "fig11_paper", "fig10_paper",
                    "fig14ab_paper", "fig12bdf_stiff_paper", "fig14a_stiff_paper",
                    "fig9a_area_law", "fig12bdf_area_uniform", "fig15b_peclet",
-                   "fig14b_uniform_control", "conventions_paper")
+                   "fig14b_uniform_control", "conventions_paper", "fig12bdf_long_relax")
 #: Figs. 5 and 6 (gamma_dot = 1e-3, phi = 0.64): (Pe, Bi) -> the paper's g*
 PAPER_MORPHOLOGY = {label: (table["peclet"], table["biot"], table["morphology"]) for label, table
                     in (("Fig. 5", paper_values("fig5")), ("Fig. 6", paper_values("fig6")))}
@@ -378,6 +378,66 @@ def uniform_start(uniform, eq10_rows) -> tuple[list[str], dict]:
                      f"{r['conductive_error']:.1g} | {ratio:.2f} | "
                      f"{'yes' if same else '**no**'} | {'yes' if r.get('drifting') else 'no'} |")
     return lines + [""], data
+
+
+def long_relaxation(rows, stiff_rows) -> tuple[list[str], dict]:
+    """Issue 21 item 4's failed uniform-start check (phi 0.60, gamma_dot 1e-4): the same
+    mechanics settled 20 strain units instead of 5 (coupling/grids/fig12bdf_long_relax.toml),
+    both starts on one trajectory. Criteria, fixed in the grid before its run: "relaxed" where
+    the uniform and the linear start give the same q_cond within 2 combined standard errors;
+    fig12bdf's low-Bi verdicts "steady" where the linear start here gives
+    fig12bdf_stiff_paper's q_cond (5 + 10 strain units) within 2 combined standard errors."""
+    short = {(r["peclet"], r["biot"]): r for r in stiff_rows
+             if r["phi"] == 0.60 and r["gamma_dot"] == 1e-4 and r["law"] == "sqrt_area"
+             and r["lateral"] == 8 and r["case"].initial_profile != "uniform"}
+    starts = {}
+    for r in rows:
+        starts.setdefault((r["peclet"], r["biot"]), {})[r["case"].initial_profile] = r
+    pairs = {key: found for key, found in sorted(starts.items())
+             if "uniform" in found and "linear" in found}
+    if not pairs:
+        return [], {}
+    lines = ["#### The uniform start at phi 0.60, relaxed longer (gamma_dot 1e-4)", "",
+             "fig12bdf_area_uniform's uniform start at phi 0.60 missed its linear-start twin "
+             "after 5 + 10 strain units; here the same mechanics settles 20 strain units, then "
+             "averages 10 (coupling/grids/fig12bdf_long_relax.toml, criteria fixed before the "
+             "run).", "",
+             "| Pe | Bi | q_cond, linear start | uniform start | difference / combined s.e. | "
+             "relaxed (< 2) | fig12bdf_stiff_paper (5 + 10 strain) | difference / s.e. | "
+             "steady (< 2) |", "|---:|---:|---|---|---:|---|---|---:|---|"]
+    data = {}
+    for (peclet, biot), found in pairs.items():
+        linear, uniform = found["linear"], found["uniform"]
+        z_start = checks.combined_z(uniform["conductive"], uniform["conductive_error"],
+                                    linear["conductive"], linear["conductive_error"])
+        relaxed = checks.same_within_errors(uniform["conductive"], uniform["conductive_error"],
+                                            linear["conductive"], linear["conductive_error"])
+        item = {"linear": linear["conductive"], "linear_error": linear["conductive_error"],
+                "uniform": uniform["conductive"], "uniform_error": uniform["conductive_error"],
+                "z": z_start, "relaxed": relaxed,
+                "drifting": bool(linear.get("drifting") or uniform.get("drifting"))}
+        twin = short.get((peclet, biot))
+        shown = "- | - | -"
+        if twin is not None:
+            item["short"], item["short_error"] = twin["conductive"], twin["conductive_error"]
+            item["z_short"] = checks.combined_z(linear["conductive"], linear["conductive_error"],
+                                                twin["conductive"], twin["conductive_error"])
+            item["steady"] = checks.same_within_errors(
+                linear["conductive"], linear["conductive_error"], twin["conductive"],
+                twin["conductive_error"])
+            shown = (f"{twin['conductive']:.3g} ± {twin['conductive_error']:.1g} | "
+                     f"{item['z_short']:.2f} | {'yes' if item['steady'] else '**no**'}")
+        data[f"{peclet:g}/{biot:g}"] = item
+        lines.append(f"| {peclet:g} | {biot:g} | {linear['conductive']:.3g} ± "
+                     f"{linear['conductive_error']:.1g} | {uniform['conductive']:.3g} ± "
+                     f"{uniform['conductive_error']:.1g} | {z_start:.2f} | "
+                     f"{'yes' if relaxed else '**no**'} | {shown} |")
+    relaxed = sum(item["relaxed"] for item in data.values())
+    steady_count = sum(bool(item.get("steady")) for item in data.values())
+    compared = sum("steady" in item for item in data.values())
+    lines += ["", f"Relaxed: {relaxed} of {len(data)} states; fig12bdf's phi 0.60 low-Bi "
+                  f"q_cond steady: {steady_count} of {compared}.", ""]
+    return lines, data
 
 
 def area_law(rows, directory: Path) -> tuple[list[str], dict]:
@@ -966,13 +1026,18 @@ def figure56(rows, directory: Path) -> tuple[list[str], dict]:
     """Figs. 5 and 6: the mean profile theta(y*) = T - T_f over B and g* (Eq. 36, the paper's
     exponent convention, end values held at A and C) fitted to all 13 bins and without the two
     edge bins (how much g* rests on them), at the paper's gamma_dot = 1e-3 and, where run, at
-    1e-2 and 1e-1 (how g* depends on gamma_dot)."""
+    1e-2 and 1e-1 (how g* depends on gamma_dot). The paper does not say how its g* was
+    "adjusted": beside the held ends, a fit with free ends (a temperature jump at B's edges is
+    not read as curvature). The verdict at 1e-3 (``paper_checks.morphology_agrees``) is the
+    held-end fit's, and "robust" only if the edge-bin and free-end fits give it too."""
     lines = ["#### Figs. 5, 6: mean temperature profile and g* at phi = 0.64 (the paper's "
              "gamma_dot = 1e-3; 1e-2 and 1e-1 beside it)",
              "", "| figure | gamma_dot | Pe | Bi | box | g* [interval] (all bins) | g* (edge bins "
-             "left out) | paper g* (at 1e-3) | theta at the 13 bins [K] |",
-             "|---|---:|---:|---:|---|---:|---:|---:|---|"]
+             "left out) | g* (free ends) | paper g* (at 1e-3) | verdict | robustness (edge "
+             "bins, ends) | theta at the 13 bins [K] |",
+             "|---|---:|---:|---:|---|---:|---:|---:|---:|---|---|---|"]
     data = {}
+    variants = {"all": "held ends", "inner": "edge bins left out", "free": "free ends"}
     profiles = {}
     for name, (peclet, biot, paper) in PAPER_MORPHOLOGY.items():
         profiles[name] = []
@@ -991,11 +1056,21 @@ def figure56(rows, directory: Path) -> tuple[list[str], dict]:
                     case.temperature_top - case.fluid_temperature)
             fits = {label: fit_morphology(y[part], theta[part], biot, height, *ends)
                     for label, part in (("all", slice(None)), ("inner", slice(1, -1)))}
+            fits["free"] = fit_morphology(y, theta, biot, height, *ends, free_ends=True)
             key = name if gamma == 1e-3 else f"{name} at gamma_dot {gamma:g}"
-            data[key] = {"paper": paper, "gamma_dot": gamma, "y_star": y.tolist(),
+            judged = {label: checks.morphology_agrees(fit.morphology, paper)
+                      for label, fit in fits.items()}
+            flips = [variants[label] for label in ("inner", "free")
+                     if judged[label] != judged["all"]]
+            verdict = "agrees" if judged["all"] else "differs"
+            robust = "robust" if not flips else "fragile: " + ", ".join(flips)
+            data[key] = {"paper": paper, "gamma_dot": gamma, "peclet": peclet, "biot": biot,
+                         "lateral": row["lateral"], "y_star": y.tolist(),
                          "theta": theta.tolist(),
                          **{f"g_{label}": {"morphology": fit.morphology, "low": fit.low,
                                            "high": fit.high} for label, fit in fits.items()}}
+            if gamma == 1e-3:
+                data[key].update(verdict=verdict, robustness=robust)
             paper_curve = None
             if gamma == 1e-3:  # the paper's value on the chart: Eq. 36 with its g*
                 fine = np.linspace(0.0, height, 200)
@@ -1004,10 +1079,16 @@ def figure56(rows, directory: Path) -> tuple[list[str], dict]:
                                    f"Pe = {peclet:g}, Bi = {biot:g}, paper g* = {paper:g}"))
             lines.append(f"| {name} | {gamma:g} | {peclet:g} | {biot:g} | {row['lateral']} x 15 x "
                          f"{row['lateral']} | {_g(fits['all'])} | {_g(fits['inner'])} | "
-                         f"{paper:g} | " + ", ".join(f"{t:.1f}" for t in theta) + " |")
+                         f"{_g(fits['free'])} | {paper:g} | "
+                         + (f"{verdict} | {robust} | " if gamma == 1e-3 else "- | - | ")
+                         + ", ".join(f"{t:.1f}" for t in theta) + " |")
     path = directory / "fig56_paper_bed.png"
     paper_panels.figure56(profiles, path)
-    return lines + ["", f"![Figs. 5, 6 on the paper's bed]({path.name})", ""], data
+    notes = ["", "Verdict: our g* within a factor 2 of the paper's (the paper adjusted its g* to "
+             "the profile and does not say how; the factor was chosen after the held and "
+             "free-end g* of Fig. 5 were first seen, issue 21). Robust: the fits without the "
+             "edge bins and with free ends give the same verdict."]
+    return lines + notes + ["", f"![Figs. 5, 6 on the paper's bed]({path.name})", ""], data
 
 
 def layer_thickness(rows) -> tuple[list[str], dict]:
@@ -1134,6 +1215,14 @@ def _check_area_and_uniform(inputs: Inputs):
                             inputs.grids.get("fig12bdf_stiff_paper", []))
 
 
+@figure_check("long_relax", position=55, grids={
+    "fig12bdf_long_relax": "steady state of fig12bdf's phi 0.60 at low Bi: 20 strain units "
+                           "settled, both starts (gamma_dot 1e-4)"})
+def _check_long_relax(inputs: Inputs):
+    return long_relaxation(inputs.grids.get("fig12bdf_long_relax", []),
+                           inputs.grids.get("fig12bdf_stiff_paper", []))
+
+
 @figure_check("fig14", position=100, grids={
     "fig14_paper": "14c, 12a/c", "fig14d_paper": "14d, 12, 13b",
     "fig14ab_paper": "14a*, 14b* (gamma_dot 1e-3)",
@@ -1194,7 +1283,7 @@ def _check_statements(inputs: Inputs):
     paper_bed.json); the slow panels' table of them leads the section."""
     results = inputs.results
     records = statements(results["fig12"], results["fig14"], results["area_law"],
-                         results["fig15b"], inputs.grids)
+                         results["fig15b"], inputs.grids, results["fig56"])
     return slow_verdicts(records, results["area_and_uniform"].get("uniform")), records
 
 
@@ -1260,7 +1349,8 @@ def section(context) -> list[str]:
     return lines
 
 
-def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict) -> list[dict]:
+def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict,
+               fig56: dict | None = None) -> list[dict]:
     """One record per tested statement of the paper, from the figure checks' data: ``figure``
     (panel), ``anchor`` (its section), ``statement`` (which sentence:
     :data:`stages.report.SENTENCES`), ``phi``, ``gamma_dot``, ``condition`` (Pe or Bi),
@@ -1317,6 +1407,19 @@ def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict) -
             "paper": "comparable to Bi 1e-4 (factor 2)",
             "ours": f"q_cond(Bi 2, Pe 100) / q_cond(Bi 1e-4) = {item['ratio']:.2f}",
             "verdict": item["verdict"], "robustness": "-", "cpu": None})
+    for name, item in sorted((fig56 or {}).items()):
+        if "verdict" not in item:  # only the paper's gamma_dot = 1e-3 is judged
+            continue
+        held, free = item["g_all"]["morphology"], item["g_free"]["morphology"]
+        records.append({
+            "figure": name.removeprefix("Fig. "), "anchor": "fig56",
+            "statement": f"{name.removeprefix('Fig. ')[0]} g*", "phi": 0.64,
+            "gamma_dot": item["gamma_dot"],
+            "condition": f"Pe {item['peclet']:g}, Bi {item['biot']:g}",
+            "paper": f"g* = {item['paper']:g}",
+            "ours": f"g* = {held:.3g} (ends held), {free:.3g} (free ends)",
+            "verdict": item["verdict"], "robustness": item["robustness"],
+            "cpu": sum(r["cpu_s"] for r in rows.get("fig56_paper", []))})
     return records
 
 

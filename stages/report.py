@@ -42,9 +42,13 @@ SENTENCES = {
     "15b Pe 100": "\"considering the data for Pe = 100 (i.e., Pi = 50) we observe that "
                   "conductive heat fluxes are still of comparable magnitude to that observed "
                   "for Bi = 10^-4\" (Fig. 15 b; within a factor 2)",
+    "5 g*": "Fig. 5 a: \"Pe = 0.01, Bi = 10^-4, g* = 1500\" (g* of Eq. 36 adjusted to the "
+            "profile; within a factor 2)",
+    "6 g*": "Fig. 6 a: \"Pe = 100, Bi = 2, g* = 0.5\" (g* of Eq. 36 adjusted to the profile; "
+            "within a factor 2)",
 }
 #: the anchor of each figure's section (markdown-it gives headings none: added here)
-FIGURE_ANCHORS = {"12": "fig12", "14": "fig14", "9a": "fig9a"}
+FIGURE_ANCHORS = {"12": "fig12", "14": "fig14", "9a": "fig9a", "5": "fig56", "6": "fig56"}
 
 _STYLE = """
 body { font-family: sans-serif; max-width: 1250px; margin: 1em auto; padding: 0 1em;
@@ -109,7 +113,7 @@ def _verdict_table(rows: list[dict]) -> str:
 def _anchored(text: str) -> str:
     """The figure headings of the paper section get the anchors the verdict rows link to."""
     for heading, anchor in (("<h4>Fig. 12:", "fig12"), ("<h4>Fig. 14:", "fig14"),
-                            ("<h4>Fig. 15b:", "fig15b"),
+                            ("<h4>Fig. 15b:", "fig15b"), ("<h4>Figs. 5, 6:", "fig56"),
                             ("<h4>Fig. 9a&#x27;s slope two", "fig9a"),
                             ("<h4>Fig. 9a's slope two", "fig9a")):
         text = text.replace(heading, heading.replace("<h4>", f"<h4 id=\"{anchor}\">"), 1)

@@ -59,3 +59,9 @@ def test_fig15b_fig11_fig10():
 def test_fig15_collapse():
     assert checks.collapses(0.5, 1.0) and not checks.collapses(0.51, 1.0)
     assert not checks.collapses(math.nan, 1.0)
+
+
+def test_fig56_morphology():
+    assert checks.morphology_agrees(750.0, 1500.0) and checks.morphology_agrees(3000.0, 1500.0)
+    assert not checks.morphology_agrees(749.0, 1500.0) and not checks.morphology_agrees(3001.0, 1500.0)
+    assert not checks.morphology_agrees(math.nan, 0.5) and not checks.morphology_agrees(0.0, 0.5)
