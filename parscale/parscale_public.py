@@ -53,11 +53,14 @@ that vary by node it is a constant-property approximation. Where ParScale weight
 density with the liquid *heat capacity* (a slip in ``updateProperties``), the liquid density is
 used here.
 
-Output, in ParScale's layout: one folder per output time named with the time (``%.12g``:
-``2``, ``0.5``, ``1e-05``), holding ``heat.json`` in the input's shape (N node temperatures then
+Output, in ParScale's layout: one folder per output time named as ParScale names them
+(``%.6f``: ``2.000000``, ``0.500000``), holding ``heat.json`` in the input's shape (N node temperatures then
 the boundary value, unchanged, per particle id), plus ``heatAv.json`` (volume-averaged
 temperature) and ``heatFlux.json`` (heat rate into the particle through its surface, W), each
-``{"name": ..., "data": {"<id>": [value]}}`` as in ParScale's 0/ folder; ``heat.vol_avg`` (time,
+``{"name": ..., "data": {"<id>": [value]}}`` as in ParScale's 0/ folder; where a species
+equation (active or ``inactive``) names the gas or liquid phase, that phase's
+``gasPhaseFraction.json`` / ``liquidPhaseFraction.json`` as read from 0/ (ParScale writes its
+phase fraction fields with every output); ``heat.vol_avg`` (time,
 mean over particles of the volume-averaged temperature) where ``writeVolAvgProp`` is set; and
 ``parscale_case.json``, the native case the folder was mapped onto.
 """
@@ -142,6 +145,11 @@ class ParScaleCase:
     phase_properties: dict[str, dict[str, float]]
     write_json: bool = True  # settings/parscale.json input.writeJSON
     write_debug: bool = False  # modelEqn ... writeDebugContainers: also <eq>Flux.json
+    #: the phase fraction tables ParScale writes into every time folder (as read from
+    #: 0/<phase>PhaseFraction.json, N or N + 1 values per particle), keyed "gasPhaseFraction" /
+    #: "liquidPhaseFraction": ParScale keeps a phase's fraction field, and writes it with each
+    #: output, where a species equation (active or not) lives in that phase
+    written_fractions: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     #: settings read but without a meaning here, each with the reason (the CLI prints them)
     notes: tuple[str, ...] = ()
 
@@ -173,7 +181,11 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
     equation = commands["equation"]
     ids, radius = _read_radius(folder, count)
     profile, boundary = _read_field(folder, equation, ids, nodes)
-    fractions = {phase: _read_fraction(folder, phase, ids, nodes) for phase in ("gas", "liquid")}
+    tables = {phase: _read_fraction(folder, phase, ids, nodes) for phase in ("gas", "liquid")}
+    fractions = {phase: None if table is None else table[:, :nodes]
+                 for phase, table in tables.items()}
+    written = {f"{phase}PhaseFraction": tables[phase] for phase in commands["species_phases"]
+               if tables[phase] is not None}
     present = {phase: fractions[phase] is not None and bool(np.any(fractions[phase] > 0))
                for phase in fractions}
     gas = fractions["gas"] if fractions["gas"] is not None else np.zeros((count, nodes))
@@ -271,7 +283,8 @@ def load(folder: str | Path, *, integrator: str | None = None, scheme: str | Non
                         write_volume_average=commands["write_volume_average"],
                         output_step=output_step, phase_fractions=average,
                         phase_properties=properties, write_json=write_json,
-                        write_debug=commands["write_debug"], notes=tuple(notes))
+                        write_debug=commands["write_debug"], written_fractions=written,
+                        notes=tuple(notes))
 
 
 def _read_settings(folder: Path, integrator: str, equation: str, boundary: np.ndarray,
@@ -351,7 +364,7 @@ def _parse_in_file(path: Path, *, coupling: str = "none", name: str = IN_FILE
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling = {coupling!r}: allowed {', '.join(COUPLINGS)}")
     found: dict[str, Any] = {"models": set(), "write_volume_average": False,
-                             "late_models": []}
+                             "late_models": [], "species_phases": []}
     heat = None
     try:
         lines = path.read_text().splitlines()
@@ -401,6 +414,10 @@ def _parse_in_file(path: Path, *, coupling: str = "none", name: str = IN_FILE
                 found["late_models"].append(args[1])
         elif command == "modelEqn":
             equation = _parse_model_eqn(args, where)
+            if len(args) >= 2 and "heat" not in args[1]:  # ParScale: a species equation
+                for phase in ("gas", "liquid"):  # its phase, a word among its options
+                    if phase in args[2:] and phase not in found["species_phases"]:
+                        found["species_phases"].append(phase)
             if equation is not None:
                 if heat is not None:
                     raise InputError(where, f"a second active heat equation "
@@ -670,7 +687,7 @@ def _read_fraction(folder: Path, phase: str, ids: tuple[str, ...], nodes: int):
         return None
     data = _data_table(document, relative, name)
     _same_ids(data, ids, relative)
-    table = _rows(data, ids, f"{relative}:data", (nodes, nodes + 1))[:, :nodes]
+    table = _rows(data, ids, f"{relative}:data", (nodes, nodes + 1))
     bad = np.flatnonzero(np.any((table < 0) | (table > 1), axis=1))
     if bad.size:
         raise InputError(f"{relative}:data.{ids[bad[0]]}", "phase fractions must lie in [0, 1]")
@@ -750,6 +767,7 @@ class ParScaleWriter:
         self.entries: list[str] = []
         self._prefixes = None  # jsonfast.Prefixes of the particle ids, made at the first write
         self._id_text = None
+        self._fractions = None  # the phase fraction files' data, formatted at the first write
         self._weights = _shell_volumes(parscale_case.case.nodes)
         self._weights = self._weights / self._weights.sum()
         self.seconds = 0.0  # spent writing time folders during the solve
@@ -774,6 +792,14 @@ class ParScaleWriter:
                          .encode())
             stream.write(table)
             stream.write(b"\n}\n}\n")
+
+    def _fraction_text(self) -> dict[str, bytes]:
+        """The data of each written phase fraction file, formatted once: the fractions do not
+        change in a heat-only run (``updatePhaseFraction`` is refused)."""
+        if self._fractions is None:
+            self._fractions = {stem: bytes(jsonfast.table(self._prefixes, table))
+                               for stem, table in self.case.written_fractions.items()}
+        return self._fractions
 
     def write(self, index: int, time: float, solver) -> None:
         """The output folder of ``time`` (called by :func:`parscale.case.simulate`)."""
@@ -801,6 +827,8 @@ class ParScaleWriter:
         write("id", self._id_text)
         write(name, jsonfast.table(self._prefixes, table))
         write(f"{name}Av", jsonfast.table(self._prefixes, mean[:, None]))
+        for stem, text in self._fraction_text().items():
+            write(stem, text)
         if case.write_debug or self.extras:
             rate = solver.surface_heat_rate + np.asarray(case.case.surface_data()["heat_rate"])
             write(f"{name}Flux", jsonfast.table(

@@ -53,21 +53,35 @@ static char *put_double(char *out, double v) {
     return out;
 }
 
-/* rows of: prefixes[offsets[r]:offsets[r+1]] v, v, ... ']' joined by ",\n"; returns length */
+/* rows of: prefixes[offsets[r]:offsets[r+1]] v, v, ... ']' joined by ",\n"; returns length.
+ * A row whose values are the bytes of the previous row's copies that row's text (identical
+ * particles, common in replicated cases, cost a memcpy instead of their formatting). */
 int64_t format_table(const char *prefixes, const int64_t *offsets, const double *values,
                      int64_t rows, int64_t columns, char *out) {
     char *start = out;
+    const char *previous = NULL;  /* the previous row's values text, and its length */
+    size_t previous_length = 0;
+    const size_t row_bytes = (size_t)columns * sizeof(double);
     for (int64_t r = 0; r < rows; ++r) {
         if (r > 0) { *out++ = ','; *out++ = '\n'; }
         int64_t length = offsets[r + 1] - offsets[r];
         memcpy(out, prefixes + offsets[r], (size_t)length);
         out += length;
         const double *row = values + r * columns;
+        if (previous != NULL && memcmp(row, row - columns, row_bytes) == 0) {
+            memmove(out, previous, previous_length);  /* earlier in the same buffer */
+            previous = out;
+            out += previous_length;
+            continue;
+        }
+        char *text = out;
         for (int64_t c = 0; c < columns; ++c) {
             if (c > 0) { *out++ = ','; *out++ = ' '; }
             out = put_double(out, row[c]);
         }
         *out++ = ']';
+        previous = text;
+        previous_length = (size_t)(out - text);
     }
     return (int64_t)(out - start);
 }

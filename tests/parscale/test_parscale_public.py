@@ -335,3 +335,39 @@ def test_one_reader_for_stand_alone_and_coupled_command_files(folder):
         parscale_public._parse_in_file(path, coupling="liggghts", name="pascal/in.pascal")
     with pytest.raises(ValueError, match="coupling = 'json'"):
         parscale_public._parse_in_file(path, coupling="json")
+
+
+def test_phase_fractions_written_with_every_output_where_a_species_equation_names_the_phase(
+        folder, tmp_path):
+    """ParScale keeps a gas (liquid) fraction field where a species equation, active or not,
+    lives in that phase, and writes it into every time folder (its heatConductionTransientBC
+    case: gasPhaseFraction.json and liquidPhaseFraction.json beside heat.json). The files hold
+    the fractions as read from 0/ (unchanged: updatePhaseFraction is refused)."""
+    edit_in_file(folder, "number_particles 1", "number_particles 2")
+    write_data(folder, "radius", {"1": [5e-3], "2": [4e-3]})
+    write_data(folder, "heat", {"1": [800.0] * NODES + [300.0], "2": [700.0] * NODES + [300.0]})
+    gas = {"1": [0.1] * NODES + [0.0], "2": np.linspace(0.0, 0.2, NODES).tolist() + [0.0]}
+    liquid = {"1": [0.0] * NODES, "2": [0.05] * NODES}  # N values: written as read
+    write_data(folder, "gasPhaseFraction", gas)
+    write_data(folder, "liquidPhaseFraction", liquid)
+    for phase, values in (("gas", (0.03, 1.2, 1000.0)), ("liquid", (0.6, 998.0, 4180.0))):
+        for stem, value in zip(("ThermalConductivity", "Density", "Capacity"), values):
+            write_model(folder, f"heat{stem}_{phase}", value)
+            declare(folder, f"heat{stem}_{phase}")
+    edit_in_file(folder, "control run 10", "control run 2")
+    plain = tmp_path / "plain"
+    parscale_public.run(folder, plain)  # no species equation: no fraction files (as ParScale)
+    assert not list(plain.glob("*/*PhaseFraction.json"))
+    append(folder, "modelEqn 1DSpherical species gas BC0 1 BC1 2 inactive\n"
+                   "modelEqn 1DSpherical liquidSpecies liquid BC0 1 BC1 1 inactive\n")
+    out = tmp_path / "out"
+    parscale_public.run(folder, out)
+    for name, expected in (("gasPhaseFraction", gas), ("liquidPhaseFraction", liquid)):
+        for time_folder in ("1.000000", "2.000000"):
+            document = json.loads((out / time_folder / f"{name}.json").read_text())
+            assert document["name"] == name and float(document["time"]) == float(time_folder)
+            assert set(document["data"]) == set(expected)
+            for key, values in expected.items():  # 15 significant digits, as heat.json
+                np.testing.assert_allclose(document["data"][key], values, rtol=1e-14, atol=0)
+    heat = json.loads((out / "2.000000" / "heat.json").read_text())["data"]
+    assert heat == json.loads((plain / "2.000000" / "heat.json").read_text())["data"]
