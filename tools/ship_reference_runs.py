@@ -81,7 +81,7 @@ def ship(sweeps: Path, *, commit: str, command: str,
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("sweeps", type=Path, metavar="SWEEPS")
     parser.add_argument("--commit", required=True, help="the commit the points ran at")
     parser.add_argument("--command", required=True, help="the command that ran them")
