@@ -79,8 +79,17 @@ def shim() -> ctypes.CDLL:
         lib.coupling_set_fix_external_callback.restype = ctypes.c_int
         lib.coupling_atom_nmax.argtypes = [ctypes.c_void_p]
         lib.coupling_atom_nmax.restype = ctypes.c_int
+        lib.coupling_line_buffered.argtypes = [ctypes.c_void_p]
+        lib.coupling_line_buffered.restype = ctypes.c_int
         _shim = lib
     return _shim
+
+
+def line_buffered(engine) -> None:
+    """Make ``engine``'s screen and log files line-buffered: error->one prints its ERROR line
+    and calls MPI_Abort, which does not flush stdio, so into a ``-screen FILE`` the reason was
+    lost (tests/coupling/test_deck_cli.py: a seed that is not a prime above 10,000 mid-script)."""
+    shim().coupling_line_buffered(engine._handle)
 
 
 def available() -> bool:

@@ -154,6 +154,7 @@ class LiggghtsScriptSide:
                              "script), not from a checkpoint of the coupling loop")
         self.engine = Liggghts(self.comm, screen=True, arguments=["-screen", str(self.screen)],
                                log=self.log)
+        dem_callback.line_buffered(self.engine)  # error->one's ERROR line reaches log.screen
         self._atoms = _LocalAtoms(self.engine)
 
     # ------------------------------------------------------------------ 2. the script drives

@@ -5,6 +5,8 @@
 // only in 2020). This one function is that missing piece: with it, LIGGGHTS calls the
 // coupling layer inside one "run N" at post_force of every n-th step, instead of Python
 // driving "run 1" per step (whose setup costs ~6 % of a 4000-particle step).
+#include <cstdio>
+
 #include "lammps.h"
 #include "atom.h"
 #include "modify.h"
@@ -33,4 +35,19 @@ extern "C" int coupling_atom_nmax(void *handle)
 {
   LAMMPS *lmp = static_cast<LAMMPS *>(handle);
   return (lmp && lmp->atom) ? lmp->atom->nmax : -1;
+}
+
+// Line-buffers LIGGGHTS' screen and log files. error->one prints its ERROR line with fprintf
+// and then calls MPI_Abort, which ends the process without flushing stdio: into a fully
+// buffered file (-screen FILE) the reason was lost ("exited with status 1", a seed that is
+// not a prime > 10000). glibc's setvbuf(_IOLBF) with no buffer keeps the stream's buffer and
+// only makes every newline flush it, so this is safe after LIGGGHTS has written its banner.
+extern "C" int coupling_line_buffered(void *handle)
+{
+  LAMMPS *lmp = static_cast<LAMMPS *>(handle);
+  if (!lmp) return -1;
+  FILE *streams[] = {lmp->screen, lmp->logfile};
+  for (FILE *stream : streams)
+    if (stream) setvbuf(stream, NULL, _IOLBF, 0);
+  return 0;
 }

@@ -70,6 +70,24 @@ def test_bad_command_after_the_first_coupled_run_is_named(tmp_path):
         == ["0", "0.001", "0.002", "0.003"]
 
 
+def test_an_error_one_of_liggghts_reaches_the_user(tmp_path):
+    """error->one prints LIGGGHTS' reason and calls MPI_Abort, which discards a fully buffered
+    log.screen: a seed that is not a prime above 10,000, after the coupled run (where the
+    pre-flight does not look), was "LIGGGHTS ended the run (exit status 1) without an ERROR
+    line". The worker's screen is line-buffered, so the reason and the script line arrive."""
+    seed = ("fix           sphere2 all particletemplate/sphere 1001 atom_type 1 density "
+            "constant 1000 radius constant ${radius}\n")
+    case, text = _case(tmp_path / "case", after=seed)
+    done = _cli(case, "nParticles", 20, "settleSteps", 100, "coolSteps", 100)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    expected = (f"in.liggghts:{_line_of(text, 'fix           sphere2')}: ERROR on proc 0: "
+                f"Random number generation: It is required that the random seed value is > "
+                f"10000 and a prime number. (at: {seed.strip()}, after 100 coupling exchanges)")
+    assert f"error: {expected}; the output in" in done.stderr, done.stderr
+    _assert_failed(case, expected)
+
+
 def test_liggghts_stopping_inside_a_run_is_a_failed_run(tmp_path):
     """Atoms pulled through a removed floor with 'thermo_modify lost error': LIGGGHTS stops
     inside the coupled run: exit 1 (the run failed), the run command named."""
