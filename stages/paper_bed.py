@@ -1283,7 +1283,7 @@ def _check_statements(inputs: Inputs):
     paper_bed.json); the slow panels' table of them leads the section."""
     results = inputs.results
     records = statements(results["fig12"], results["fig14"], results["area_law"],
-                         results["fig15b"], inputs.grids, results["fig56"])
+                         results["fig15b"], inputs.grids, results["fig56"], every=inputs.every)
     return slow_verdicts(records, results["area_and_uniform"].get("uniform")), records
 
 
@@ -1350,15 +1350,22 @@ def section(context) -> list[str]:
 
 
 def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict,
-               fig56: dict | None = None) -> list[dict]:
+               fig56: dict | None = None, every: list | None = None) -> list[dict]:
     """One record per tested statement of the paper, from the figure checks' data: ``figure``
     (panel), ``anchor`` (its section), ``statement`` (which sentence:
     :data:`stages.report.SENTENCES`), ``phi``, ``gamma_dot``, ``condition`` (Pe or Bi),
-    ``paper`` (its claim, short), ``ours``, ``verdict``, ``robustness``, ``grid`` and ``cpu``
-    (the CPU of the grid that holds it). The one builder behind the slow panels' table and the
-    report's verdict table."""
+    ``paper`` (its claim, short), ``ours``, ``verdict``, ``robustness``, ``cpu`` (the CPU of
+    the grid that holds it, where one grid does) and ``points_cpu`` (the CPU of the points it
+    rests on, from ``every``: each point once, its share of a shared trajectory). The one
+    builder behind the slow panels' table and the report's verdict table."""
     cpu = {name: sum(r["cpu_s"] for r in rows.get(name, [])) for name in rows}
     slow = cpu.get("fig12bdf_stiff_paper", 0.0)
+    every = every or []
+
+    def spent(phi, gamma_dot, keep) -> float:
+        return float(sum(r["cpu_s"] for r in every if r["phi"] == phi
+                         and r["gamma_dot"] == gamma_dot and keep(r)))
+
     records = []
     for item in sorted((v for v in fig12.values() if "verdict" in v),
                        key=lambda v: (v["gamma_dot"], v["panel"], v["phi"])):
@@ -1373,7 +1380,9 @@ def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict,
             "condition": f"Pe {item['peclet']:g}",
             "paper": f"onset Bi ~{item['paper']:g}" if item.get("paper") else "not stated",
             "ours": ours, "verdict": item["verdict"], "robustness": item["robustness"],
-            "cpu": slow if item["gamma_dot"] == 1e-4 else None})
+            "cpu": slow if item["gamma_dot"] == 1e-4 else None,
+            "points_cpu": spent(item["phi"], item["gamma_dot"],
+                                lambda r, pe=item["peclet"]: r["peclet"] == pe)})
     for item in sorted((v for v in fig14.values() if "verdict" in v),
                        key=lambda v: (v["gamma_dot"], v["panel"], v["phi"], v["biot"])):
         statement = "14 low Bi" if item["biot"] <= 0.1 else \
@@ -1385,7 +1394,10 @@ def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict,
             "ours": f"Pe 100 / 0.01 = {item['ratio']:.3g} ± {item['ratio_error']:.2g}"
                     + (" (paired)" if item.get("paired") else ""),
             "verdict": item["verdict"], "robustness": item.get("robustness", "-"),
-            "cpu": slow if item["gamma_dot"] == 1e-4 else None})
+            "cpu": slow if item["gamma_dot"] == 1e-4 else None,
+            "points_cpu": spent(item["phi"], item["gamma_dot"],
+                                lambda r, bi=item["biot"]: r["biot"] == bi
+                                and r["peclet"] in (0.01, 100.0))})
     slopes = area.get("slopes", {})
     for law, name in (("sqrt_area", "Eq. 10"), ("area", "G ~ A_co")):
         found = slopes.get(f"{law}/0.0001/0.0001 -> 0.001")
@@ -1398,7 +1410,8 @@ def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict,
                 "ours": f"{found['slope']:.2f} ± {found['standard_error']:.2f} "
                         f"(gamma_dot 1e-4 -> 1e-3)",
                 "verdict": "agrees" if close else "differs",
-                "robustness": "within 2 s.e. of 2", "cpu": cpu.get("fig9a_area_law", 0.0)})
+                "robustness": "within 2 s.e. of 2", "cpu": cpu.get("fig9a_area_law", 0.0),
+                "points_cpu": cpu.get("fig9a_area_law", 0.0)})
     for key, item in sorted(fig15b.get("peclet", {}).items()):
         phi, gamma = (float(part) for part in key.split("/"))
         records.append({
@@ -1406,7 +1419,9 @@ def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict,
             "gamma_dot": gamma, "condition": "Bi 2, Pe 100",
             "paper": "comparable to Bi 1e-4 (factor 2)",
             "ours": f"q_cond(Bi 2, Pe 100) / q_cond(Bi 1e-4) = {item['ratio']:.2f}",
-            "verdict": item["verdict"], "robustness": "-", "cpu": None})
+            "verdict": item["verdict"], "robustness": "-", "cpu": None,
+            "points_cpu": spent(phi, gamma, lambda r: r["biot"] == 1e-4 or (
+                r["biot"] == 2.0 and r["peclet"] == 100.0))})
     for name, item in sorted((fig56 or {}).items()):
         if "verdict" not in item:  # only the paper's gamma_dot = 1e-3 is judged
             continue
@@ -1419,7 +1434,7 @@ def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict,
             "paper": f"g* = {item['paper']:g}",
             "ours": f"g* = {held:.3g} (ends held), {free:.3g} (free ends)",
             "verdict": item["verdict"], "robustness": item["robustness"],
-            "cpu": sum(r["cpu_s"] for r in rows.get("fig56_paper", []))})
+            "cpu": cpu.get("fig56_paper", 0.0), "points_cpu": cpu.get("fig56_paper", 0.0)})
     return records
 
 

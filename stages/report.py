@@ -85,7 +85,8 @@ def verdict_rows(results: Path) -> list[dict]:
              "sentence": SENTENCES[record["statement"]],
              "ours": f"phi {record['phi']:g}, gamma_dot {record['gamma_dot']:g}, "
                      f"{record['condition']}: {record['ours']}",
-             "verdict": record["verdict"], "robustness": record["robustness"], "cpu": total}
+             "verdict": record["verdict"], "robustness": record["robustness"], "cpu": total,
+             "points_cpu": record.get("points_cpu")}
             for record in data.get("statements", [])
             if not record["verdict"].startswith("too few")]  # not a verdict: no onset to judge
 
@@ -94,7 +95,7 @@ def _verdict_table(rows: list[dict]) -> str:
     if not rows:
         return "<p>No paper figures were made yet (run <code>./Allrun coupled_bed</code>).</p>"
     cells = ["<table id=\"verdicts\"><thead><tr><th>figure</th><th>the paper</th><th>ours"
-             "</th><th>verdict</th><th>robustness</th></tr></thead><tbody>"]
+             "</th><th>verdict</th><th>robustness</th><th>CPU [s]</th></tr></thead><tbody>"]
     for row in rows:
         kind = "agrees" if row["verdict"] == "agrees" else \
             "differs" if row["verdict"].startswith("differs") else "other"
@@ -102,12 +103,19 @@ def _verdict_table(rows: list[dict]) -> str:
                      f"{html.escape(row['figure'])}</a></td>"
                      f"<td>{html.escape(row['sentence'])}</td><td>{html.escape(row['ours'])}"
                      f"</td><td>{html.escape(row['verdict'])}</td>"
-                     f"<td>{html.escape(str(row['robustness']))}</td></tr>")
+                     f"<td>{html.escape(str(row['robustness']))}</td>"
+                     f"<td>{_seconds(row.get('points_cpu'))}</td></tr>")
     cells.append("</tbody></table>")
     cpu = rows[0]["cpu"]
     cells.append(f"<p>{len(rows)} statements; the paper figures' points cost {cpu:.0f} s of "
-                 f"CPU in all (per grid: the CPU table of the paper section below).</p>")
+                 f"CPU in all (per grid: the CPU table of the paper section below). A row's "
+                 f"CPU is that of the points it rests on (a point on a shared trajectory counts "
+                 f"its share).</p>")
     return "\n".join(cells)
+
+
+def _seconds(value) -> str:
+    return "-" if value is None else f"{float(value):.0f}"
 
 
 def _anchored(text: str) -> str:

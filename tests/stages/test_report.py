@@ -59,6 +59,10 @@ def test_the_report_opens_in_a_browser_with_every_image_and_a_row_per_statement(
     assert table.count("<tr") - 1 == len(statements)  # a row per statement, the header aside
     for anchor in {row["anchor"] for row in statements}:  # each row links to its figure
         assert f'id="{anchor}"' in dom
+    # each row's CPU: that of the points it rests on, a number of seconds
+    cpu = re.findall(r"<td>([^<]*)</td></tr>", table)
+    assert len(cpu) == len(statements) and all(value.isdigit() for value in cpu), cpu
+    assert all(row["points_cpu"] > 0 for row in statements)
 
 
 def test_a_broken_page_fails_the_same_checks(tmp_path):
