@@ -147,24 +147,47 @@ INTERVAL_CONDUCTION_NUMBER = 0.01
 INTERVAL_STRAIN = 1e-3
 #: and never more DEM steps than this
 INTERVAL_MAX = 1000
+#: ... and, added after the first 80 rows were measured (lees_edwards_interval_reference.json:
+#: every error there lies below 1.6 n / tau_f), n at most this fraction of a particle's
+#: exchange time with the fluid tau_f = 2/3 Pi steps-per-strain (Pi = Pe / Bi, Eq. 22; in
+#: DEM steps): 1.6 x 6e-4 < 1e-3. Fixed before it was tried on scenes it was not read from
+#: (benchmarks/coupling_interval_error.py --validate)
+INTERVAL_EXCHANGE_FRACTION = 6e-4
 
 
 def coupling_interval(case) -> int:
     """DEM steps per coupling step that the scene of ``case`` (a
     :class:`liggghts.case.ShearedBedCase`) needs, no fewer: the largest n with n times the
-    contact conduction number <= :data:`INTERVAL_CONDUCTION_NUMBER` and n times the strain
-    per step <= :data:`INTERVAL_STRAIN` (at most :data:`INTERVAL_MAX`, at least 1). For an
-    ensemble, the smallest of its states'. Measured against coupling every step on the same
-    trajectory (benchmarks/coupling_interval_error.py, coupling/README.md).
+    contact conduction number <= :data:`INTERVAL_CONDUCTION_NUMBER`, n times the strain
+    per step <= :data:`INTERVAL_STRAIN` and n <= :data:`INTERVAL_EXCHANGE_FRACTION` times the
+    exchange time with the fluid (at most :data:`INTERVAL_MAX`, at least 1). For an
+    ensemble, the smallest of its states' (:func:`ensemble_interval`). Measured against
+    coupling every step on the same trajectory (benchmarks/coupling_interval_error.py,
+    coupling/README.md).
 
     >>> from liggghts.case import ShearedBedCase
-    >>> [coupling_interval(ShearedBedCase(peclet=pe, shear_rate_dimensionless=rate))
+    >>> [coupling_interval(ShearedBedCase(peclet=pe, biot=1e-4, shear_rate_dimensionless=rate))
     ...  for rate in (1e-2, 1e-4) for pe in (0.01, 100.0)]
     [1, 4, 12, 400]
+    >>> coupling_interval(ShearedBedCase(peclet=0.01, biot=25.0, shear_rate_dimensionless=1e-4))
+    1
     """
     by_conduction = INTERVAL_CONDUCTION_NUMBER / case.contact_conduction_number
     by_strain = INTERVAL_STRAIN * case.steps_per_strain
-    return int(max(1, min(INTERVAL_MAX, math.floor(min(by_conduction, by_strain) + 1e-9))))
+    by_exchange = INTERVAL_EXCHANGE_FRACTION * exchange_steps(case)
+    return int(max(1, min(INTERVAL_MAX, math.floor(min(by_conduction, by_strain, by_exchange)
+                                                   + 1e-9))))
+
+
+def exchange_steps(case) -> float:
+    """tau_f = 2/3 Pi steps-per-strain: a particle's exchange time with the fluid in DEM steps
+    (m c_p / (alpha S) = rho c_p d_p / (6 alpha), over the DEM step; inf without fluid)."""
+    return 2.0 / 3.0 * case.pi_number * case.steps_per_strain
+
+
+def ensemble_interval(cases) -> int:
+    """The coupling interval of K thermal states on one trajectory: the smallest state's."""
+    return min(coupling_interval(case) for case in cases)
 
 
 #: the measured error of coupling the Lees-Edwards bed every n DEM steps against every step on

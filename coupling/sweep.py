@@ -16,7 +16,9 @@ A grid file (TOML) names the sweep, the settings common to all points and the gr
     width_ratio = 4
 
     [sweep.options]             # coupling.bed.CouplingOptions fields
-    coupling_interval = 1
+    coupling_interval = 1       # DEM steps per coupling step (default 1), or "scene": each
+                                # trajectory at the smallest coupling.recommend.
+                                # coupling_interval of its states (Lees-Edwards engine)
 
     [sweep.grid]                # the Cartesian product of these lists
     peclet = [0.01, 100.0]
@@ -69,6 +71,7 @@ from coupling import cluster
 from coupling.bed import CouplingOptions
 from coupling.lees_edwards import measure_lees_edwards, measure_lees_edwards_ensemble
 from coupling.measure import CHECKPOINT_STEPS, measure_point
+from coupling.recommend import ensemble_interval
 from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import require_lammps
 from pyutils.bed_sampling import upgrade
@@ -202,8 +205,16 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
         raise ValueError(f"grid file {path}: sweep.engine = {engine!r} is not one of "
                          f"{', '.join(ENGINES)}")
     base = dict(sweep.get("base", {}))
+    option_fields = dict(sweep.get("options", {}))
+    scene = option_fields.get("coupling_interval") == SCENE
+    if scene:
+        if engine != "lees_edwards":
+            raise ValueError(f"grid file {path}: sweep.options.coupling_interval = \"scene\" "
+                             f"is measured on the Lees-Edwards bed only (sweep.engine = "
+                             f"\"lees_edwards\"); give the rough-wall bed an integer")
+        option_fields["coupling_interval"] = 1  # resolved per trajectory below
     try:
-        options = CouplingOptions(**sweep.get("options", {}))
+        options = CouplingOptions(**option_fields)
     except TypeError as error:
         raise ValueError(f"grid file {path}: sweep.options: {error}") from None
     grid = sweep.get("grid", {})
@@ -234,7 +245,23 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
             raise ValueError(f"grid file {path}: point {combo}: {error}") from None
         points.append(Point(case, options, settle, average, samples, engine,
                             checkpoint_steps))
-    return name, points
+    return name, (scene_intervals(points) if scene else points)
+
+
+#: ``[sweep.options] coupling_interval = "scene"``: each trajectory couples every n DEM steps,
+#: n the smallest of its states' coupling.recommend.coupling_interval
+SCENE = "scene"
+
+
+def scene_intervals(points: list[Point]) -> list[Point]:
+    """``points`` with each trajectory's coupling interval the scene's
+    (:func:`coupling.recommend.ensemble_interval` of its states): the points are grouped by
+    mechanics first, so the states of one trajectory keep one interval (and one ensemble);
+    the resolved integer is what the points' keys hold."""
+    interval = {id(point): ensemble_interval([member.case for member in group])
+                for group in groups_of(points) for point in group}
+    return [dataclasses.replace(point, options=dataclasses.replace(
+        point.options, coupling_interval=interval[id(point)])) for point in points]
 
 
 def run_point(point: Point, directory: str | Path, *, same_process: bool = False) -> dict:

@@ -248,7 +248,8 @@ def lees_edwards_interval(context) -> tuple[list[str], dict]:
              "(`coupling.recommend.coupling_interval`, fixed before these were measured) picks "
              "the circled n; it may cost 1e-3 of q_cond. Measured by "
              f"`{data['provenance']['command']}` at {data['provenance']['commit']}. Sweeps "
-             "couple every step unless a grid sets `coupling_interval`.", "",
+             "couple every step unless a grid sets `coupling_interval` (an integer, or "
+             "`\"scene\"`: each trajectory at its states' smallest rule n).", "",
              "| gamma_dot | Pe | Bi | the rule's n | q_cond error there | within 1e-3 |",
              "|---:|---:|---:|---:|---:|:---:|"]
     for row in sorted(scene, key=lambda row: (-row["shear_rate"], row["peclet"], row["biot"])):
@@ -256,12 +257,31 @@ def lees_edwards_interval(context) -> tuple[list[str], dict]:
                      f"{row['interval']} | {row['mean_error']:.1e} | "
                      f"{'yes' if row['passes'] else '**no**'} |")
     failed = [row for row in scene if not row["passes"]]
-    lines += ["", f"The rule holds for {len(scene) - len(failed)} of {len(scene)} measured "
-              f"states" + (": it fails at low Pe and high Bi, where q_cond is a small "
-                           "remainder of the fluid's pinning of the surfaces." if failed
-                           else "."), "",
-              f"![coupling interval, Lees-Edwards]({context.relative(path)})", ""]
-    return lines, {"rows": scene, "failed": len(failed)}
+    lines += ["", f"The first rule (circled) holds for {len(scene) - len(failed)} of "
+              f"{len(scene)} measured states" + (": it fails at low Pe and high Bi, where "
+                                                 "q_cond is a small remainder of the fluid's "
+                                                 "pinning of the surfaces." if failed
+                                                 else "."), ""]
+    checked = data.get("validation", {})
+    if checked.get("rows"):
+        held = [row for row in checked["rows"] if row["mean_error"] <= INTERVAL_TOLERANCE]
+        lines += ["Since then the rule also keeps n below 6e-4 of a particle's exchange "
+                  "time with the fluid (tau_f = 2/3 Pi steps per strain unit; read from "
+                  "these rows: every error above lies below 1.6 n / tau_f). On scenes it "
+                  f"was not read from ({checked['provenance']['bed']}; criterion fixed "
+                  f"before the run: {checked['provenance']['criterion']}) it holds for "
+                  f"{len(held)} of {len(checked['rows'])} states:", "",
+                  "| gamma_dot | phi | Pe | Bi | the rule's n | q_cond error there | "
+                  "within 1e-3 |", "|---:|---:|---:|---:|---:|---:|:---:|"]
+        for row in checked["rows"]:
+            lines.append(f"| {row['shear_rate']:g} | {row['volume_fraction']:g} | "
+                         f"{row['peclet']:g} | {row['biot']:g} | {row['interval']} | "
+                         f"{row['mean_error']:.1e} | "
+                         f"{'yes' if row['mean_error'] <= INTERVAL_TOLERANCE else '**no**'} |")
+        lines.append("")
+    lines += [f"![coupling interval, Lees-Edwards]({context.relative(path)})", ""]
+    return lines, {"rows": scene, "failed": len(failed),
+                   "validation": checked.get("rows", [])}
 
 
 # ------------------------------------------------------------------------------ lumped vs 1-D

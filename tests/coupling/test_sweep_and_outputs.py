@@ -51,6 +51,32 @@ def test_grid_file_expands_and_rejects_bad_fields(tmp_path):
         load_grid(path)
 
 
+def test_a_scene_interval_is_one_per_trajectory_the_smallest_of_its_states(tmp_path):
+    """coupling_interval = "scene": each trajectory couples at its states' smallest
+    coupling.recommend.coupling_interval (at gamma_dot 1e-4: Pe 1 at Bi 25 asks 6 steps, Pe
+    100 400; Pe 0.01 at Bi 25 asks 1), so the states of one trajectory stay one ensemble; the
+    points' keys hold the integer; the rough-wall bed, where it was not measured, refuses it."""
+    path = tmp_path / "grid.toml"
+    text = (GRID.replace('engine = "walls"', 'engine = "lees_edwards"')
+            .replace("peclet = 1.0", "shear_rate_dimensionless = 1e-4")
+            .replace("biot = [1e-4, 2.0]", "biot = [1e-4, 25.0]\npeclet = [PECLETS]")
+            .replace("[sweep.base]", "[sweep.options]\ncoupling_interval = \"scene\"\n\n"
+                                     "[sweep.base]"))
+    for peclets, expected in (("1.0, 100.0", 6), ("100.0", 400), ("0.01, 100.0", 1)):
+        path.write_text(text.replace("PECLETS", peclets))
+        _, points = load_grid(path)
+        assert {p.options.coupling_interval for p in points} == {expected}
+        assert len({p.mechanics_key for p in points}) == 1
+        fixed = path.read_text().replace('coupling_interval = "scene"',
+                                         f"coupling_interval = {expected}")
+        path.write_text(fixed)
+        assert [p.key for p in load_grid(path)[1]] == [p.key for p in points]
+    path.write_text(GRID.replace("[sweep.base]", "[sweep.options]\ncoupling_interval = "
+                                                 "\"scene\"\n\n[sweep.base]"))
+    with pytest.raises(ValueError, match="measured on the Lees-Edwards bed only"):
+        load_grid(path)
+
+
 @pytest.mark.liggghts
 @needs_liggghts
 def test_sweep_runs_in_parallel_and_resumes_without_redoing_points(tmp_path):

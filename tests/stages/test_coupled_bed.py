@@ -4,6 +4,8 @@ import json
 import pytest
 
 from coupling_helpers import needs_liggghts
+from coupling.recommend import coupling_interval
+from liggghts.case import ShearedBedCase
 from stages import coupled_bed as stage
 from stages.allrun import STAGES, StageContext
 
@@ -63,3 +65,13 @@ def test_the_lees_edwards_interval_chart_marks_where_the_rule_fails(context):
     assert not judged[(1e-4, 0.01, 25.0)] and not judged[(1e-4, 0.01, 5.0)]
     assert 0 < data["failed"] < len(data["rows"])
     assert any("| 0.0001 | 0.01 | 25 | 12 |" in line and "**no**" in line for line in lines)
+    # the rule with its exchange-time limit, on 10 states of scenes it was not read from
+    checked = data["validation"]
+    assert len(checked) == 10 and {row["shear_rate"] for row in checked} == {1e-3, 1e-4}
+    assert all(row["mean_error"] <= 1e-3 for row in checked)  # measured <= 2.3e-4
+    assert any("it holds for 10 of 10 states" in line for line in lines)
+    for row in checked:  # the stored n is the rule's (lowered to a divisor of 1,200 steps)
+        case = ShearedBedCase(length_ratio=8, width_ratio=8, peclet=row["peclet"],
+                              biot=row["biot"], volume_fraction=row["volume_fraction"],
+                              shear_rate_dimensionless=row["shear_rate"])
+        assert row["interval"] <= coupling_interval(case) < 1.1 * row["interval"] + 1
