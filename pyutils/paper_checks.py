@@ -21,17 +21,22 @@ from pyutils.paper_reference import paper_values
 TOLERANCES = paper_values("checks", source=False)
 
 
-def slope_agrees(slope: float, error: float, paper: float) -> bool:
+def slope_agrees(slope: float, error: float, paper: float, floor: bool = True) -> bool:
     """Fig. 9: a log-log slope agrees with the paper's if |slope - paper| <= max(k s.e.,
-    floor) (``slope_standard_errors``, ``slope_floor``)."""
-    return abs(slope - paper) <= max(TOLERANCES["slope_standard_errors"] * error,
-                                     TOLERANCES["slope_floor"])
+    floor) (``slope_standard_errors``, ``slope_floor``); ``floor=False``: k s.e. alone (the
+    sharper alternative a verdict's robustness is told against)."""
+    allowed = TOLERANCES["slope_standard_errors"] * error
+    return abs(slope - paper) <= (max(allowed, TOLERANCES["slope_floor"]) if floor
+                                  else allowed)
 
 
-def slope_below(slope: float, paper: float) -> bool:
+def slope_below(slope: float, paper: float, error: float | None = None) -> bool:
     """Fig. 9a's "only at the highest studied shear rate this is not true any more": the top
-    decade's slope lies below the paper's."""
-    return slope < paper
+    decade's slope lies below the paper's; with ``error``, by at least
+    ``below_standard_errors`` standard errors (the alternative that can fail on noise)."""
+    if error is None:
+        return slope < paper
+    return slope < paper - TOLERANCES["below_standard_errors"] * error
 
 
 def near_slope(slope: float, error: float, target: float = 2.0) -> bool:
@@ -58,9 +63,11 @@ def orders_of_magnitude(ratio: float, orders: float = 3.0) -> bool:
     return ratio > 0 and abs(math.log10(ratio) - orders) <= TOLERANCES["orders_decades"]
 
 
-def strong_growth(ratio: float) -> bool:
-    """Fig. 14 at Bi > 0.1, "strong growth at high Pe": the ratio at least ``strong_growth``."""
-    return ratio >= TOLERANCES["strong_growth"]
+def strong_growth(ratio: float, error: float | None = None) -> bool:
+    """Fig. 14 at Bi > 0.1, "strong growth at high Pe": the ratio at least ``strong_growth``;
+    with ``error`` (its standard error), still so ``growth_standard_errors`` s.e. below it."""
+    spread = 0.0 if error is None else TOLERANCES["growth_standard_errors"] * error
+    return ratio - spread >= TOLERANCES["strong_growth"]
 
 
 def combined_z(value: float, error: float, other: float, other_error: float) -> float:

@@ -229,8 +229,9 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
     """Fig. 9 a and b: slopes per decade, verdicts, chart."""
     chosen_rows = [r for r in rows if usable(r) and r["peclet"] == 0.01]
     lines = ["#### Fig. 9: q_cond/q_s vs gamma_dot at Pe = 0.01 (Lees-Edwards, region B)", "",
-             "| panel | phi | Bi | decade | box | slope ± s.e. | paper | verdict | slope of "
-             "Z sqrt(delta/d) |", "|---|---:|---:|---|---|---:|---|---|---:|"]
+             "| panel | phi | Bi | decade | box | slope ± s.e. | paper | verdict | against "
+             "the sharper tolerance | slope of Z sqrt(delta/d) |",
+             "|---|---:|---:|---|---|---:|---|---|---|---:|"]
     data = {}
     for panel, phi in (("a", 0.58), ("b", 0.64)):
         for biot in sorted({r["biot"] for r in chosen_rows if r["phi"] == phi}):
@@ -248,12 +249,19 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                         claim = f"below {paper:g} (intermediate regime)" if top else f"{paper:g}"
                         ok = checks.slope_below(slope, paper) if top else \
                             checks.slope_agrees(slope, error, paper)
+                        sharp = checks.slope_below(slope, paper, error) if top else \
+                            checks.slope_agrees(slope, error, paper, floor=False)
+                        sharper = "below by 2 s.e." if top else "3 s.e., no 0.3 floor"
                     else:
                         paper = FIG9["slope_panel_b"]
                         claim = f"{paper:g} (flat)"
                         ok = checks.slope_agrees(slope, error, paper)
-                    data[f"{phi:g}/{biot:g}/{lateral}/{decade}"] = {"slope": slope,
-                                                                    "standard_error": error}
+                        sharp = checks.slope_agrees(slope, error, paper, floor=False)
+                        sharper = "3 s.e., no 0.3 floor"
+                    tolerance = "robust" if sharp == ok else f"fragile: {sharper}"
+                    data[f"{phi:g}/{biot:g}/{lateral}/{decade}"] = {
+                        "slope": slope, "standard_error": error,
+                        "verdict": "agrees" if ok else "differs", "tolerance": tolerance}
                     # Eq. 10 conducts through sqrt(A_co) ~ sqrt(delta): q_cond ~ Z sqrt(delta)
                     structure = math.log10(
                         high["coordination"] * math.sqrt(high["overlap"])
@@ -261,7 +269,8 @@ def figure9(rows, directory: Path) -> tuple[list[str], dict]:
                         high["gamma_dot"] / low["gamma_dot"])
                     lines.append(f"| {panel} | {phi:g} | {biot:g} | {decade} | {lateral} x 15 x "
                                  f"{lateral} | {slope:.2f} ± {error:.2f} | {claim} | "
-                                 f"{'agrees' if ok else 'differs'} | {structure:.2f} |")
+                                 f"{'agrees' if ok else 'differs'} | {tolerance} | "
+                                 f"{structure:.2f} |")
     path = directory / "fig9_paper_bed.png"
     paper_panels.figure9(_panel_rows(rows), usable, FIG9["slope_panel_a"], path)
     excluded = [r for r in rows if r["ordered"]]
@@ -516,7 +525,7 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
              "1e-3; c, d at 1e-2)", "",
              "| panel | phi | gamma_dot | Bi | box [d_p] | q_cond at Pe = 0.01, 1, 100 | "
              "ratio Pe 100 / 0.01 ± error | paper | verdict | robustness (contact rule, "
-             "window) |",
+             "window; strong growth: 3x at 2 s.e.) |",
              "|---|---:|---:|---:|---|---|---:|---|---|---|"]
     data = {}
     for panel, phi, gamma in FIGURE14_PANELS:
@@ -556,6 +565,11 @@ def figure14(rows, directory: Path) -> tuple[list[str], dict]:
                 return claimed(values[100.0] / values[0.01])[1]
 
             robust = robustness(judged, [high, low], fractions=False)
+            if biot > 0.1 and not (panel == "a" and biot == 25.0) \
+                    and checks.strong_growth(ratio, ratio_error) != ok:
+                # the sharper tolerance: a ratio of 3 still 2 s.e. below the measured one
+                robust = ("fragile: " if robust == "robust" else robust + "; ") \
+                    + "3x at 2 s.e."
             data[f"{phi:g}/{gamma:g}/{biot:g}"] = {"ratio": ratio, "ratio_error": ratio_error,
                                                    "by_peclet": by_pe, "paired": paired,
                                                    "robustness": robust, "panel": panel,

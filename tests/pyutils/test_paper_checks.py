@@ -19,6 +19,10 @@ def test_slopes():
     assert checks.slope_agrees(1.71, 0.01, 2.0) and not checks.slope_agrees(1.69, 0.01, 2.0)
     assert checks.slope_agrees(1.45, 0.2, 2.0) and not checks.slope_agrees(1.35, 0.2, 2.0)
     assert checks.slope_below(1.99, 2.0) and not checks.slope_below(2.0, 2.0)
+    # the sharper alternatives: no floor; below by 2 s.e.
+    assert checks.slope_agrees(1.7, 0.1, 2.0, floor=False) \
+        and not checks.slope_agrees(1.71, 0.01, 2.0, floor=False)
+    assert checks.slope_below(1.79, 2.0, 0.1) and not checks.slope_below(1.81, 2.0, 0.1)
     # no floor for a contact law's slope two: 2 s.e.
     assert checks.near_slope(1.9, 0.06) and not checks.near_slope(1.86, 0.06)
     assert not checks.near_slope(1.46, 0.05)  # Eq. 10's measured slope (issue 21)
@@ -36,6 +40,7 @@ def test_ratios_of_fig14():
     assert checks.orders_of_magnitude(10 ** 2.5) and checks.orders_of_magnitude(10 ** 3.5)
     assert not checks.orders_of_magnitude(10 ** 2.49) and not checks.orders_of_magnitude(0.0)
     assert checks.strong_growth(3.0) and not checks.strong_growth(2.99)
+    assert checks.strong_growth(5.0, 1.0) and not checks.strong_growth(5.0, 1.01)
 
 
 def test_same_within_errors():
