@@ -5,7 +5,8 @@ paper g* = 1500) and Pe = 100, Bi = 2 (fin profile, paper g* = 0.5), at gamma_do
 paper. Here gamma_dot = 1e-1 and 1e-2 in both engines, and the paper's 1e-3 for the 6 x 6
 LIGGGHTS beds (the gamma_dot study below), to show whether the profile changes with gamma_dot
 (it does: liggghts/README.md). LIGGGHTS with rough-wall shear (no
-Lees-Edwards in this build). Quick mode (133 s measured, LAMMPS included): 4 x 15 x 4 d_p
+Lees-Edwards in this build; the LIGGGHTS beds run on the coupling's one loop with lumped
+particles, coupling.lumped). Quick mode (133 s measured, LAMMPS included): 4 x 15 x 4 d_p
 beds (too narrow for Fig. 6: its g* comes out about 2x the 6 x 6 value), both gamma_dots for
 Fig. 5, gamma_dot = 1e-1 for Fig. 6; full mode (~40 min): 6 x 15 x 6 d_p, both gamma_dots for
 both figures, longer averages, plus ~40 min for the two 1e-3 runs. SHEARED_BED_REUSE=1 reuses
@@ -33,7 +34,8 @@ import numpy as np  # noqa: E402
 
 from liggghts.case import ShearedBedCase, figure_spec  # noqa: E402
 from liggghts.lammps_bed import lammps_available, run_lees_edwards  # noqa: E402
-from liggghts.measure import analytic_curve, measure_point, morphology_fits  # noqa: E402
+from coupling.lumped import measure_lumped_point  # noqa: E402
+from liggghts.measure import analytic_curve, morphology_fits  # noqa: E402
 from liggghts.rate_study import (continued, cooling_ratio, relaxation_fit,  # noqa: E402
                                  run_from_profile, settled, window_profiles)
 from pyutils.bed_sampling import upgrade  # noqa: E402
@@ -76,8 +78,9 @@ def run(context) -> str:
             results[key] = stored
             continue
         if engine == "liggghts":
-            result = measure_point(case, folder, settle_strain=settle, average_strain=average,
-                                   progress=context.progress)
+            # the one loop with lumped particles (coupling.lumped): issue 4's point
+            result = measure_lumped_point(case, folder, settle_strain=settle,
+                                          average_strain=average, progress=context.progress)
             result["engine"] = "LIGGGHTS rough walls"
         else:
             result = run_lees_edwards(case, folder, settle_strain=settle,

@@ -31,7 +31,7 @@ def test_stage_writes_results_charts_and_a_section(tmp_path, monkeypatch):
     assert result["total_flux"]["mean"] == pytest.approx(result["boundary_flux"], rel=0.25)
     # reuse: a second call with SHEARED_BED_REUSE=1 does not run LIGGGHTS again
     monkeypatch.setenv("SHEARED_BED_REUSE", "1")
-    monkeypatch.setattr(stage, "measure_point", lambda *a, **k: pytest.fail("re-ran"))
+    monkeypatch.setattr(stage, "measure_lumped_point", lambda *a, **k: pytest.fail("re-ran"))
     assert stage.run(context).count("| fig") >= 4
 
 
