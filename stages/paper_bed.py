@@ -446,6 +446,22 @@ def long_relaxation(rows, stiff_rows) -> tuple[list[str], dict]:
     compared = sum("steady" in item for item in data.values())
     lines += ["", f"Relaxed: {relaxed} of {len(data)} states; fig12bdf's phi 0.60 low-Bi "
                   f"q_cond steady: {steady_count} of {compared}.", ""]
+    twins = [(found["linear"], short[key]) for key, found in pairs.items() if key in short]
+    if twins:  # the later window against the earlier one of the same trajectory: structure
+        late, early = twins[0]
+        q_ratios = [a["conductive"] / b["conductive"] for a, b in twins]
+        data["structure"] = {"coordination": late["coordination"],
+                             "coordination_short": early["coordination"],
+                             "overlap": late["overlap"], "overlap_short": early["overlap"],
+                             "q_ratio": q_ratios}
+        lines += [f"Over strain units 20-30 the linear start's q_cond is "
+                  f"{min(q_ratios):.2f}-{max(q_ratios):.2f}x that over 5-15 "
+                  f"(fig12bdf_stiff_paper, the same trajectory earlier); region B's "
+                  f"coordination there is {late['coordination']:.2f} against "
+                  f"{early['coordination']:.2f} "
+                  f"({late['coordination'] / early['coordination']:.2f}x) and the mean "
+                  f"overlap {late['overlap'] / early['overlap']:.2f}x: the bed's contacts, "
+                  f"not the thermal start, move q_cond between the two windows.", ""]
     return lines, data
 
 
@@ -1298,7 +1314,8 @@ def _check_statements(inputs: Inputs):
     results = inputs.results
     records = statements(results["fig12"], results["fig14"], results["area_law"],
                          results["fig15b"], inputs.grids, results["fig56"], every=inputs.every)
-    return slow_verdicts(records, results["area_and_uniform"].get("uniform")), records
+    return slow_verdicts(records, results["area_and_uniform"].get("uniform"),
+                         results.get("long_relax")), records
 
 
 def section(context) -> list[str]:
@@ -1452,7 +1469,8 @@ def statements(fig12: dict, fig14: dict, area: dict, fig15b: dict, rows: dict,
     return records
 
 
-def slow_verdicts(records: list[dict], uniform: dict | None = None) -> list[str]:
+def slow_verdicts(records: list[dict], uniform: dict | None = None,
+                  longer: dict | None = None) -> list[str]:
     """The verdicts at the paper's gamma_dot = 1e-4, where its headline claims live, as one
     table (issue 21): the :func:`statements` there, each with how robust it is to the choices
     the paper leaves open (onset threshold, contact rule, window) and the CPU of its grid."""
@@ -1477,4 +1495,14 @@ def slow_verdicts(records: list[dict], uniform: dict | None = None) -> list[str]
                      + (f"; not relaxed in the run: phi/Pe/Bi = {', '.join(failed)}: the "
                         f"verdicts at those states rest on a start not yet forgotten"
                         if failed else "") + ".")
+    states = {key: item for key, item in (longer or {}).items() if "relaxed" in item}
+    if states:
+        relaxed = sum(item["relaxed"] for item in states.values())
+        steady = sum(bool(item.get("steady")) for item in states.values())
+        notes.append(f"Settled 20 strain units instead of 5 (fig12bdf_long_relax, phi 0.60, Pe "
+                     f"{', '.join(key.split('/')[0] for key in states)} at Bi "
+                     f"{next(iter(states)).split('/')[1]}), the uniform start relaxes to the "
+                     f"linear one in {relaxed} of {len(states)} states, and the linear start "
+                     f"gives the 5 + 10 window's q_cond within 2 s.e. in {steady} of "
+                     f"{len(states)} (below: the later window's bed has more contacts).")
     return table + notes + [""]

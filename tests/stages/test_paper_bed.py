@@ -269,6 +269,31 @@ def test_the_uniform_start_check_pairs_twins_and_can_fail():
     assert sum("**no**" in line for line in lines) == 1
 
 
+def test_the_longer_relaxation_check_judges_both_criteria_and_names_the_structure():
+    """fig12bdf_long_relax's criteria (fixed in its grid): uniform vs linear start here, and
+    the linear start here vs fig12bdf_stiff_paper's, each < 2 combined s.e.; the region-B
+    coordination of the two windows beside the q_cond ratio."""
+    from types import SimpleNamespace
+
+    def row(q, error, start, peclet, z=0.7):
+        return {"phi": 0.6, "peclet": peclet, "biot": 1e-3, "gamma_dot": 1e-4, "lateral": 8,
+                "law": "sqrt_area", "conductive": q, "conductive_error": error,
+                "case": SimpleNamespace(initial_profile=start), "drifting": False,
+                "coordination": z, "overlap": 1.2e-5}
+
+    longer = [row(9e-4, 1e-4, "linear", 1.0), row(8.5e-4, 1e-4, "uniform", 1.0),
+              row(9e-4, 1e-4, "linear", 100.0), row(5e-4, 1e-4, "uniform", 100.0)]
+    short = [row(7.2e-4, 4e-5, "linear", 1.0, z=0.5), row(3e-4, 4e-5, "linear", 100.0, z=0.5)]
+    lines, data = paper_bed.long_relaxation(longer, short)
+    assert data["1/0.001"]["relaxed"] and not data["100/0.001"]["relaxed"]  # 0.35, 2.8 s.e.
+    assert data["1/0.001"]["steady"] and not data["100/0.001"]["steady"]  # 1.67, 5.6 s.e.
+    assert any("Relaxed: 1 of 2 states" in line and "steady: 1 of 2" in line for line in lines)
+    assert data["structure"]["coordination"] / data["structure"]["coordination_short"] \
+        == pytest.approx(1.4)
+    assert any("coordination there is 0.70 against 0.50 (1.40x)" in line for line in lines)
+    assert paper_bed.long_relaxation([], short) == ([], {})
+
+
 def test_the_paper_panels_draw_a_curve_per_the_papers_variable_and_say_when_empty(tmp_path):
     """Fig. 9 and Fig. 13 as the paper draws them: one curve per Bi (per Pe) in each panel, a
     flagged point still drawn (hollow), a panel without points left without curves (it says so
