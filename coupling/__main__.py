@@ -3,8 +3,8 @@
 CASE_DIR holds the LIGGGHTS script (``in.liggghts`` or ``--input``) with ``fix ... couple/pascal``
 and ParScale's ``pascal/`` folder (``in.pascal`` with ``coupling liggghts``, ``settings/``,
 ``0/``); see :mod:`coupling.pascal_case` and :mod:`coupling.deck`. Output (default: into
-``pascal/``, as ParScale): a folder per output time with heat.json, heatAv.json, heatFlux.json
-and particles.vtu, plus ``coupling_summary.json`` (written last: the run completed) and
+``pascal/``, as ParScale): a folder per output time, named as ParScale names it
+(``%.6f``: ``0.020000``), with heat.json, heatAv.json, heatFlux.json and particles.vtu, plus ``coupling_summary.json`` (written last: the run completed) and
 LIGGGHTS' logs. The same as the console script ``particlebed run``.
 
 ``--ranks N`` runs LIGGGHTS on N MPI ranks (``mpirun``); rank 0 holds the profiles

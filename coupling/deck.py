@@ -49,6 +49,7 @@ from coupling.population import PopulationState
 from liggghts.engine import LiggghtsInputError, preflight
 from parscale.grid import SCHEMES
 from parscale.integrators import one_step_integrators
+from parscale.parscale_public import time_folder_name
 from pyutils.cli import describe_os_error
 from pyutils.io import (FolderNotOurs, claim_folder, hold_folder, scratch_folder,
                         write_json_atomic, write_text_atomic)
@@ -60,6 +61,8 @@ STATUS = "coupling_status.json"
 PROGRESS = ".coupling_progress.json"
 #: in the output folder: what this command wrote there (so that it replaces only its own)
 MANIFEST = "coupling_outputs.json"
+#: the shortest output interval whose time folders keep distinct ParScale names (%.6f)
+MINIMUM_OUTPUT_STEP = 1e-6
 #: the files a run writes into its output folder besides time folders
 RUN_FILES = (STATUS, PROGRESS, MANIFEST, "coupling_summary.json", "log.screen", "log.liggghts",
              ".in.coupled_head", ".in.coupled_tail")
@@ -73,11 +76,14 @@ def output_in_case(output: str | os.PathLike, script: str | os.PathLike) -> bool
 
 
 def _time_name(name: str) -> float | None:
+    """The time of a time folder's name: ParScale's (``%.6f``, what this command writes) or
+    ``%.12g`` (what it wrote before it named them as ParScale does); None for other names."""
     try:
         value = float(name)
     except ValueError:
         return None
-    return value if math.isfinite(value) and value >= 0 and name == f"{value:.12g}" else None
+    return value if math.isfinite(value) and value >= 0 and name in (
+        time_folder_name(value), f"{value:.12g}") else None
 
 
 def write_status(output: Path, status: str, message: str | None = None) -> None:
@@ -213,6 +219,10 @@ class CoupledDeck:
         if output_step is not None and not (isinstance(output_step, (int, float))
                                             and math.isfinite(output_step) and output_step > 0):
             raise ValueError(f"output_step = {output_step!r}: allowed a number > 0 s")
+        if output_step is not None and output_step < MINIMUM_OUTPUT_STEP:
+            raise ValueError(f"outputTimeStep {output_step:g} s: the time folders are named "
+                             f"as ParScale names them, with six decimals (%.6f), so two "
+                             f"output times would share one; allowed: >= 1e-6 s")
         self.output_step = output_step
         self.output = Path(output) if output is not None else \
             self.script_path.parent / "coupling_output"
@@ -587,7 +597,7 @@ class CoupledDeck:
             else fluid_temperature, dtype=float), self.ids.shape)
         rate = solver.surface_heat_rate + np.broadcast_to(np.asarray(heat_rate, dtype=float),
                                                           self.ids.shape)
-        folder_name = f"{self.time:.12g}"
+        folder_name = time_folder_name(self.time)  # ParScale's name (%.6f: 0.020000)
         final_folder = self.output / folder_name
         if final_folder.exists() or final_folder.is_symlink():  # not ours: never replaced
             raise FolderNotOurs(f"{final_folder} exists and was not written by this run: "

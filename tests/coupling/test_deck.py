@@ -72,9 +72,9 @@ def test_parscale_case_follows_crank_series(tmp_path):
     assert summary["ids_never_seen"] == []
     # the pushed per-atom properties as the script's own dump sees them: heatAv is the
     # profile's mean, TempMin its centre, Temp its surface (last exchange = last step)
-    last = json.loads((case / "pascal" / "0.08" / "heat.json").read_text())["data"]
-    mean = json.loads((case / "pascal" / "0.08" / "heatAv.json").read_text())["data"]
-    assert (case / "pascal" / "0.08" / "particles.vtu").is_file()
+    last = json.loads((case / "pascal" / "0.080000" / "heat.json").read_text())["data"]
+    mean = json.loads((case / "pascal" / "0.080000" / "heatAv.json").read_text())["data"]
+    assert (case / "pascal" / "0.080000" / "particles.vtu").is_file()
     rows = {}
     dump = (case / "post").glob("bed_23000.dump")
     for line in next(dump).read_text().splitlines()[9:]:

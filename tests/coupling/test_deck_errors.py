@@ -67,7 +67,7 @@ def test_bad_command_after_the_first_coupled_run_is_named(tmp_path):
     # the time folders written before the error are there, but the set is marked failed
     assert sorted(p.name for p in (case / "pascal").iterdir() if re.fullmatch(r"[\d.e-]+",
                                                                             p.name)) \
-        == ["0", "0.001", "0.002", "0.003"]
+        == ["0", "0.001000", "0.002000", "0.003000"]
 
 
 def test_an_error_one_of_liggghts_reaches_the_user(tmp_path):

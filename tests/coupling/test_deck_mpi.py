@@ -91,7 +91,7 @@ def test_two_ranks_give_the_one_rank_profiles_by_id(tmp_path):
           f"on 1 rank, {two['wall_time_s']:.1f} s on 2")
     assert two["rank_changes"] >= 10, two["rank_changes"]  # atoms crossed ranks
     assert one["exchanges"] == two["exchanges"] == 100 and two["atoms_final"] == COUNT
-    times = ("0.005", "0.01")
+    times = ("0.005000", "0.010000")
     biot = ALPHA * RADIUS / CONDUCTIVITY * 2
     worst = {}
     for time in times:
@@ -118,8 +118,8 @@ def test_two_ranks_give_the_one_rank_profiles_by_id(tmp_path):
     # what LIGGGHTS holds: Temp, heatAv and TempMin of each id sent back to the rank that owns it
     first, second = _dump(tmp_path / "one"), _dump(tmp_path / "two")
     assert first.keys() == second.keys() == set(range(1, COUNT + 1))
-    last = _table(tmp_path / "two", "0.01", "heat")
-    mean = _table(tmp_path / "two", "0.01", "heatAv")
+    last = _table(tmp_path / "two", "0.010000", "heat")
+    mean = _table(tmp_path / "two", "0.010000", "heatAv")
     for i in second:  # the dump writes 6 significant digits (%g): 1e-3 K at 350 K
         assert np.max(np.abs(first[i] - second[i])) < 1e-9
         assert np.allclose(second[i], [last[i][9], mean[i][0], last[i][0]], rtol=0, atol=2e-3)
@@ -210,7 +210,7 @@ def test_two_ranks_with_contact_conduction_across_the_ranks(tmp_path):
     one, two = results[1], results[2]
     print(f"lattice: wall {one['wall_time_s']:.1f} s on 1 rank, {two['wall_time_s']:.1f} s on 2")
     assert one["exchanges"] == two["exchanges"] == 200
-    heat = {r: _table(tmp_path / f"r{r}", "0.002", "heat") for r in (1, 2)}
+    heat = {r: _table(tmp_path / f"r{r}", "0.002000", "heat") for r in (1, 2)}
     change = max(float(np.max(np.abs(v[:10] - _lattice_start(i)))) for i, v in heat[1].items())
     difference = max(float(np.max(np.abs(heat[1][i] - heat[2][i]))) for i in heat[1])
     print(f"lattice with conduction: largest change {change:.3g} K, 1 vs 2 ranks "

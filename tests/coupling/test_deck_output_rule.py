@@ -231,3 +231,30 @@ def test_more_ranks_than_cores_are_refused_unless_asked(tmp_path):
     done = _run(case, "--ranks", "1000")
     assert done.returncode == 2 and "--oversubscribe" in done.stderr, done.stderr
     assert not (case / "pascal" / "coupling_status.json").exists()
+
+
+def test_time_folders_have_parscales_names_and_an_earlier_runs_are_still_known(tmp_path):
+    """ParScale names a time folder sprintf("%.6f", t) (parscale.parscale_public.
+    time_folder_name); so does coupling run, and it still recognises the %.12g names it wrote
+    before (for --force); an outputTimeStep below 1e-6 s, whose names would repeat, is refused
+    before anything runs, naming the field."""
+    from coupling.deck import _time_name
+
+    assert _time_name("0.020000") == 0.02 and _time_name("0.02") == 0.02
+    assert _time_name("0") == 0.0 and _time_name("0.0200") is None
+    assert _time_name("1e-3") is None and _time_name("notes") is None
+    case = _case(tmp_path / "case", step=5e-7)
+    done = _run(case)
+    assert done.returncode == 2, done.stderr
+    assert "outputTimeStep 5e-07 s" in done.stderr and ">= 1e-6 s" in done.stderr
+    assert "Traceback" not in done.stderr and _times(case / "pascal") == []
+    # an earlier run's folder under the old name, listed in its manifest: replaced with --force
+    case = _case(tmp_path / "earlier", step=0.001)
+    old = case / "pascal" / "0.001"
+    old.mkdir()
+    (case / "pascal" / "coupling_outputs.json").write_text(json.dumps(
+        {"made_by": "python -m coupling run (coupling.deck)",
+         "entries": ["0.001", "coupling_outputs.json"]}))
+    done = _run(case, "--force")
+    assert done.returncode == 0, done.stderr
+    assert not old.exists() and _times(case / "pascal")[:2] == ["0.001000", "0.002000"]
