@@ -88,7 +88,8 @@ def shim() -> ctypes.CDLL:
 def line_buffered(engine) -> None:
     """Make ``engine``'s screen and log files line-buffered: error->one prints its ERROR line
     and calls MPI_Abort, which does not flush stdio, so into a ``-screen FILE`` the reason was
-    lost (tests/coupling/test_deck_cli.py: a seed that is not a prime above 10,000 mid-script)."""
+    lost (tests/coupling/test_deck_errors.py: a seed that is not a prime above 10,000 after
+    the coupled run)."""
     shim().coupling_line_buffered(engine._handle)
 
 
