@@ -35,6 +35,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import warnings
 from pathlib import Path
 
@@ -164,10 +165,14 @@ def _supervise(arguments, argv: list[str]) -> int:
     # worker's whole tree (mpirun and its ranks), never left running behind it
     limit = _memory_limit(arguments.ranks)
     worker = subprocess.Popen(command, env=environment, start_new_session=True,
-                              preexec_fn=lambda: _limit_memory(limit))
+                              preexec_fn=lambda: _limit_memory(limit), stderr=subprocess.PIPE)
+    relay = threading.Thread(target=relay_stderr, args=(worker.stderr, sys.stderr),
+                             daemon=True)
+    relay.start()
     from coupling.deck import PROGRESS, write_status
     try:
         code = worker.wait()
+        relay.join(timeout=10.0)
     except KeyboardInterrupt as interrupt:  # SIGINT, or SIGTERM (pyutils.cli.Terminated)
         _stop_tree(worker, signal.SIGTERM if isinstance(interrupt, Terminated)
                    else signal.SIGINT)
@@ -188,6 +193,46 @@ def _supervise(arguments, argv: list[str]) -> int:
     print(f"error: {message}; the output in {output} is incomplete (coupling_status.json: "
           f"failed, no coupling_summary.json)", file=sys.stderr)
     return EXIT_RUN if inside_run else EXIT_INPUT
+
+
+def relay_stderr(source, target) -> None:
+    """Copy the worker's stderr to ``target`` line by line, as it comes, less Open MPI's
+    MPI_ABORT notice (a block between lines of dashes: "MPI_ABORT was invoked on rank 0 ...
+    NOTE: invoking MPI_ABORT causes Open MPI to kill all MPI processes ..."), which LIGGGHTS'
+    error->one leaves before the supervisor's own one-line explanation of the same death."""
+    held: list[bytes] = []
+    for line in iter(source.readline, b""):
+        dashes = line.strip().startswith(b"-----") and not line.strip().strip(b"-")
+        if held:
+            held.append(line)
+            if dashes:  # the block is closed: drop it if it is the abort notice
+                if not any(b"MPI_ABORT was invoked" in item for item in held):
+                    _write(target, b"".join(held))
+                held = []
+            continue
+        if dashes:
+            held = [line]
+            continue
+        _write(target, line)
+    if held:
+        _write(target, b"".join(held))
+    source.close()
+
+
+def _write(target, data: bytes) -> None:
+    """``data`` to ``target``; a target that cannot take it (closed, a full disk) is skipped,
+    so that the relay keeps draining the pipe and the worker never blocks on its stderr."""
+    try:
+        stream = getattr(target, "buffer", None)
+        if stream is not None:
+            target.flush()
+            stream.write(data)
+            stream.flush()
+        else:
+            target.write(data.decode(errors="replace"))
+            target.flush()
+    except (OSError, ValueError):
+        pass
 
 
 #: the share of this machine's memory a run's processes may address together

@@ -85,7 +85,27 @@ def test_an_error_one_of_liggghts_reaches_the_user(tmp_path):
                 f"Random number generation: It is required that the random seed value is > "
                 f"10000 and a prime number. (at: {seed.strip()}, after 100 coupling exchanges)")
     assert f"error: {expected}; the output in" in done.stderr, done.stderr
+    assert "MPI_ABORT" not in done.stderr  # Open MPI's notice of the same death: not relayed
     _assert_failed(case, expected)
+
+
+def test_the_worker_stderr_is_relayed_less_open_mpis_abort_notice():
+    """The supervisor copies the worker's stderr line by line, less the block between lines
+    of dashes that names MPI_ABORT; any other such block, and an unclosed one, pass."""
+    import io
+
+    from coupling.__main__ import relay_stderr
+
+    dashes = b"-" * 74 + b"\n"
+    stream = (b"progress: 10 exchanges\n" + dashes + b"MPI_ABORT was invoked on rank 0 in "
+              b"communicator MPI_COMM_WORLD\nwith errorcode 1.\n" + dashes + dashes
+              + b"a note of another kind\n" + dashes + b"last line\n" + dashes + b"open\n")
+    target = io.StringIO()
+    relay_stderr(io.BytesIO(stream), target)
+    text = target.getvalue()
+    assert "MPI_ABORT" not in text and "errorcode" not in text
+    assert text == ("progress: 10 exchanges\n" + dashes.decode() + "a note of another kind\n"
+                    + dashes.decode() + "last line\n" + dashes.decode() + "open\n")
 
 
 def test_liggghts_stopping_inside_a_run_is_a_failed_run(tmp_path):
