@@ -2,24 +2,23 @@
 
 The rough-wall LIGGGHTS bed with lumped particles: :class:`coupling.bed.CoupledBed` with
 ``CouplingOptions(scheme="lumped")`` (one temperature per particle, stepped by parscale inside
-the Fig. 1 loop, contact heat from LIGGGHTS' heat/gran, A and C held by the loop), sampled as
-issue 4's driver samples (``settle_strain``, then a snapshot every 1/``samples_per_strain``
-strain units) and reduced by the same :func:`liggghts.measure.reduce_snapshots` (profile, g*
-fits, region B's energy balance, structure). It replaces :class:`liggghts.bed.ShearedBed`'s
-own per-step loop (LIGGGHTS integrating Temp, ``run 1`` per step) for the coupling layer's
-users; that driver stays in ``liggghts/`` for the LIGGGHTS-only commands and as the reference
-the loop is tested against (region B equal to 1e-9 at Bi = 0: tests/coupling/test_lumped.py).
+the Fig. 1 loop, contact heat from LIGGGHTS' heat/gran, A and C held by the loop), sampled and
+reduced by :func:`liggghts.measure.measure_point` itself (its plan: ``settle_strain``, then a
+snapshot every 1/``samples_per_strain`` strain units; its reduction: profile, g* fits, region
+B's energy balance, structure). It replaces :class:`liggghts.bed.ShearedBed`'s own per-step
+loop (LIGGGHTS integrating Temp, ``run 1`` per step) for the coupling layer's users; that
+driver stays in ``liggghts/`` for the LIGGGHTS-only commands and as the reference the loop is
+tested against (region B equal to round-off at Bi = 0: tests/coupling/test_lumped.py).
 """
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Callable
 
 from coupling.bed import CoupledBed, CouplingOptions
 from liggghts.bed import Snapshot
 from liggghts.case import ShearedBedCase
-from liggghts.measure import reduce_snapshots
+from liggghts.measure import measure_point
 
 #: the loop's options for issue 4's bed: lumped particles, coupled every DEM step
 LUMPED = CouplingOptions(scheme="lumped")
@@ -43,27 +42,17 @@ def measure_lumped_point(case: ShearedBedCase, directory: str | Path, *, settle_
                          average_strain: float, samples_per_strain: float = 2.0,
                          bins: int = 13, progress: Callable[[str], None] | None = None,
                          options: CouplingOptions = LUMPED) -> dict:
-    """Run and reduce one lumped point on the loop; the JSON-ready dict of
-    :func:`liggghts.measure.measure_point` (serial), plus ``loop`` (how it ran)."""
+    """Run and reduce one lumped point on the loop: :func:`liggghts.measure.measure_point`
+    (its sampling plan and reduction) on :class:`~coupling.bed.CoupledBed` with ``options``
+    (serial), plus ``loop`` (how it ran)."""
     if options.scheme != "lumped":
         raise ValueError(f"options.scheme = {options.scheme!r}: this is the lumped point "
                          f"(coupling.measure.measure_point runs the radial model)")
-    started = time.perf_counter()
-    steps_per_strain = case.steps_per_strain
-    every = max(int(round(steps_per_strain / samples_per_strain)), 1)
-    samples = max(int(round(average_strain * samples_per_strain)), 4)
-    snapshots = []
-    with CoupledBed(case, directory, options=options) as bed:
-        bed.advance(int(round(settle_strain * steps_per_strain)))
-        for index in range(samples):
-            bed.advance(every)
-            snapshots.append(lumped_snapshot(bed.snapshot()))
-            if progress and index % max(samples // 4, 1) == 0:
-                progress(f"  sample {index}/{samples}")
-        steps = bed.step_count
-    result = reduce_snapshots(case, snapshots, bins=bins,
-                              wall_time=time.perf_counter() - started,
-                              settle_strain=settle_strain, steps=steps)
+    result = measure_point(case, directory, settle_strain=settle_strain,
+                           average_strain=average_strain, samples_per_strain=samples_per_strain,
+                           bins=bins, progress=progress, as_snapshot=lumped_snapshot,
+                           bed=lambda bed_case, folder: CoupledBed(bed_case, folder,
+                                                                  options=options))
     result["loop"] = {"bed": "coupling.bed.CoupledBed", "scheme": options.scheme,
                       "integrator": options.integrator,
                       "coupling_interval": options.coupling_interval}

@@ -31,27 +31,34 @@ from pyutils.bed_analytical import fin_profile, fit_morphology
 
 def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain: float,
                   average_strain: float, samples_per_strain: float = 2.0, bins: int = 13,
-                  comm=None, progress: Callable[[str], None] | None = None) -> dict | None:
-    """Run and reduce one point; returns a JSON-ready dict on rank 0 (None elsewhere)."""
+                  comm=None, progress: Callable[[str], None] | None = None,
+                  bed=None, as_snapshot=None) -> dict | None:
+    """Run and reduce one point; returns a JSON-ready dict on rank 0 (None elsewhere).
+
+    ``bed(case, directory)``: the bed to sample instead of issue 4's
+    ``ShearedBed(case, directory, comm=comm)``, a context manager with ``advance(steps)``,
+    ``snapshot()`` and ``step_count``; ``as_snapshot``: what turns its snapshot into a
+    :class:`~liggghts.bed.Snapshot` (the coupling loop's lumped bed: coupling.lumped)."""
     started = time.perf_counter()
     steps_per_strain = case.steps_per_strain
     every = max(int(round(steps_per_strain / samples_per_strain)), 1)
     samples = max(int(round(average_strain * samples_per_strain)), 4)
-    with ShearedBed(case, directory, comm=comm) as bed:
-        bed.advance(int(round(settle_strain * steps_per_strain)))
+    sampled = ShearedBed(case, directory, comm=comm) if bed is None else bed(case, directory)
+    with sampled:
+        sampled.advance(int(round(settle_strain * steps_per_strain)))
         snapshots = []
         for index in range(samples):
-            bed.advance(every)
-            snapshot = bed.snapshot()
+            sampled.advance(every)
+            snapshot = sampled.snapshot()
             if snapshot is not None:
-                snapshots.append(snapshot)
+                snapshots.append(snapshot if as_snapshot is None else as_snapshot(snapshot))
             if progress and index % max(samples // 4, 1) == 0:
                 progress(f"  sample {index}/{samples}")
     if comm is not None and comm.Get_rank() != 0:
         return None
     wall = time.perf_counter() - started
     return reduce_snapshots(case, snapshots, bins=bins, wall_time=wall,
-                            settle_strain=settle_strain, steps=bed.step_count)
+                            settle_strain=settle_strain, steps=sampled.step_count)
 
 
 def reduce_snapshots(case: ShearedBedCase, snapshots, *, bins: int = 13, wall_time=math.nan,
