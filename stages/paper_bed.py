@@ -359,6 +359,14 @@ def area_and_uniform(rows, eq10_rows) -> tuple[list[str], dict]:
     return lines, data
 
 
+def _same_q_cond(row, other) -> tuple[float, bool]:
+    """Two rows' q_cond: their difference in combined standard errors, and whether they give
+    the same (pyutils.paper_checks.same_within_errors)."""
+    values = (row["conductive"], row["conductive_error"], other["conductive"],
+              other["conductive_error"])
+    return checks.combined_z(*values), checks.same_within_errors(*values)
+
+
 def uniform_start(uniform, eq10_rows) -> tuple[list[str], dict]:
     """Issue 21 item 4: each state run from the paper's uniform start beside its twin from the
     case's start on the same trajectory (gamma_dot 1e-4); the criterion, fixed in the grids
@@ -374,10 +382,7 @@ def uniform_start(uniform, eq10_rows) -> tuple[list[str], dict]:
         twin = twins.get((r["phi"], r["peclet"], r["biot"]))
         if twin is None:
             continue
-        ratio = checks.combined_z(r["conductive"], r["conductive_error"], twin["conductive"],
-                                  twin["conductive_error"])
-        same = checks.same_within_errors(r["conductive"], r["conductive_error"],
-                                         twin["conductive"], twin["conductive_error"])
+        ratio, same = _same_q_cond(r, twin)
         data[f"{r['phi']:g}/{r['peclet']:g}/{r['biot']:g}"] = {
             "start": twin["case"].initial_profile, "case_start": twin["conductive"],
             "uniform": r["conductive"], "z": ratio, "same": same}
@@ -417,10 +422,7 @@ def long_relaxation(rows, stiff_rows) -> tuple[list[str], dict]:
     data = {}
     for (peclet, biot), found in pairs.items():
         linear, uniform = found["linear"], found["uniform"]
-        z_start = checks.combined_z(uniform["conductive"], uniform["conductive_error"],
-                                    linear["conductive"], linear["conductive_error"])
-        relaxed = checks.same_within_errors(uniform["conductive"], uniform["conductive_error"],
-                                            linear["conductive"], linear["conductive_error"])
+        z_start, relaxed = _same_q_cond(uniform, linear)
         item = {"linear": linear["conductive"], "linear_error": linear["conductive_error"],
                 "uniform": uniform["conductive"], "uniform_error": uniform["conductive_error"],
                 "z": z_start, "relaxed": relaxed,
@@ -429,11 +431,7 @@ def long_relaxation(rows, stiff_rows) -> tuple[list[str], dict]:
         shown = "- | - | -"
         if twin is not None:
             item["short"], item["short_error"] = twin["conductive"], twin["conductive_error"]
-            item["z_short"] = checks.combined_z(linear["conductive"], linear["conductive_error"],
-                                                twin["conductive"], twin["conductive_error"])
-            item["steady"] = checks.same_within_errors(
-                linear["conductive"], linear["conductive_error"], twin["conductive"],
-                twin["conductive_error"])
+            item["z_short"], item["steady"] = _same_q_cond(linear, twin)
             shown = (f"{twin['conductive']:.3g} ± {twin['conductive_error']:.1g} | "
                      f"{item['z_short']:.2f} | {'yes' if item['steady'] else '**no**'}")
         data[f"{peclet:g}/{biot:g}"] = item
