@@ -104,11 +104,15 @@ the same order.
 """
 from __future__ import annotations
 
+import inspect
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 from scipy.linalg import solve_banded
 
+from coupling.fluid_exchange import ConstantExchange
 from pyutils import correlations
 from pyutils.validation import (ValidationError, choice, in_range, integer, per_particle,
                                 positive, real)
@@ -761,8 +765,6 @@ class BoxColumn:
     fields = FluidColumn.fields
 
     def __init__(self, **fluid):
-        import inspect
-
         for name in ("bottom", "top", "cross_section", "particle_diameter"):
             if name in fluid:
                 raise ValidationError(name, f"{name}: set by the script's box (omit it)")
@@ -823,11 +825,6 @@ def read_fluid(path):
       ...).
 
     A bad file raises :class:`~pyutils.validation.ValidationError` naming the field."""
-    import tomllib
-    from pathlib import Path
-
-    from coupling.fluid_exchange import ConstantExchange
-
     path = Path(path)
     try:
         table = tomllib.loads(path.read_text()).get("fluid")
