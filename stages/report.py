@@ -91,14 +91,19 @@ def verdict_rows(results: Path) -> list[dict]:
             if not record["verdict"].startswith("too few")]  # not a verdict: no onset to judge
 
 
+def verdict_kind(verdict: str) -> str:
+    """"agrees", "differs" (with any qualifier) or "other" (unresolved, no trend to judge)."""
+    return "agrees" if verdict == "agrees" else \
+        "differs" if verdict.startswith("differs") else "other"
+
+
 def _verdict_table(rows: list[dict]) -> str:
     if not rows:
         return "<p>No paper figures were made yet (run <code>./Allrun coupled_bed</code>).</p>"
     cells = ["<table id=\"verdicts\"><thead><tr><th>figure</th><th>the paper</th><th>ours"
              "</th><th>verdict</th><th>robustness</th><th>CPU [s]</th></tr></thead><tbody>"]
     for row in rows:
-        kind = "agrees" if row["verdict"] == "agrees" else \
-            "differs" if row["verdict"].startswith("differs") else "other"
+        kind = verdict_kind(row["verdict"])
         cells.append(f"<tr class=\"{kind}\"><td><a href=\"#{row['anchor']}\">"
                      f"{html.escape(row['figure'])}</a></td>"
                      f"<td>{html.escape(row['sentence'])}</td><td>{html.escape(row['ours'])}"
@@ -241,8 +246,7 @@ def plain_summary(results: Path, sections: list[tuple[str, str]]) -> Path:
     if rows:
         counts = {}
         for row in rows:
-            key = "agrees" if row["verdict"] == "agrees" else \
-                "differs" if row["verdict"].startswith("differs") else "other"
+            key = verdict_kind(row["verdict"])
             counts[key] = counts.get(key, 0) + 1
         parts += ["## Does it reproduce the paper?", "",
                   f"{len(rows)} statements of the paper tested: {counts.get('agrees', 0)} "
