@@ -368,7 +368,7 @@ def implied_prandtl(name: str, reynolds: float, nusselt: float,
     >>> round(implied_prandtl("ranz_marshall", 10.0, Nu_sphere_Ranz_Marshall(10.0, 0.7)), 6)
     0.7
     """
-    from scipy.optimize import brentq
+    from scipy.optimize import brentq  # why: 0.48 s to import, for this inversion only
 
     single = correlation(name).single_sphere
 
