@@ -4,7 +4,8 @@ CASE_DIR holds the LIGGGHTS script (``in.liggghts`` or ``--input``) with ``fix .
 and ParScale's ``pascal/`` folder (``in.pascal`` with ``coupling liggghts``, ``settings/``,
 ``0/``); see :mod:`coupling.pascal_case` and :mod:`coupling.deck`. Output (default: into
 ``pascal/``, as ParScale): a folder per output time, named as ParScale names it
-(``%.6f``: ``0.020000``), with heat.json, heatAv.json, heatFlux.json and particles.vtu, plus ``coupling_summary.json`` (written last: the run completed) and
+(``%.6f``: ``0.020000``), with heat.json, heatAv.json, heatFlux.json and particles.vtu, plus
+``coupling_summary.json`` (written last: the run completed) and
 LIGGGHTS' logs. The same as the console script ``particlebed run``.
 
 ``--ranks N`` runs LIGGGHTS on N MPI ranks (``mpirun``); rank 0 holds the profiles
@@ -195,6 +196,11 @@ def _supervise(arguments, argv: list[str]) -> int:
     return EXIT_RUN if inside_run else EXIT_INPUT
 
 
+#: the most lines a block between dashed lines is held back to see if it is Open MPI's
+#: MPI_ABORT notice (7 lines with its dashes)
+NOTICE_LINES = 20
+
+
 def relay_stderr(source, target) -> None:
     """Copy the worker's stderr to ``target`` line by line, as it comes, less Open MPI's
     MPI_ABORT notice (a block between lines of dashes: "MPI_ABORT was invoked on rank 0 ...
@@ -208,6 +214,9 @@ def relay_stderr(source, target) -> None:
             if dashes:  # the block is closed: drop it if it is the abort notice
                 if not any(b"MPI_ABORT was invoked" in item for item in held):
                     _write(target, b"".join(held))
+                held = []
+            elif len(held) > NOTICE_LINES:  # longer than Open MPI's notice: not one, pass on
+                _write(target, b"".join(held))
                 held = []
             continue
         if dashes:

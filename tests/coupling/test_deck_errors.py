@@ -106,6 +106,23 @@ def test_the_worker_stderr_is_relayed_less_open_mpis_abort_notice():
     assert "MPI_ABORT" not in text and "errorcode" not in text
     assert text == ("progress: 10 exchanges\n" + dashes.decode() + "a note of another kind\n"
                     + dashes.decode() + "last line\n" + dashes.decode() + "open\n")
+    # a dashed line that opens no notice holds back at most NOTICE_LINES lines
+    long = dashes + b"".join(b"line %d\n" % i for i in range(40))
+    target = io.StringIO()
+
+    class Watched(io.BytesIO):  # what the relay had passed on before each read
+        seen: list[str] = []
+
+        def readline(self, *args):
+            self.seen.append(target.getvalue())
+            return super().readline(*args)
+
+    source = Watched(long)
+    relay_stderr(source, target)
+    assert target.getvalue() == long.decode()
+    # held while it might be the notice (the dashes and 19 lines read), then passed on
+    # while the stream still runs (20 lines read: more than a notice has)
+    assert source.seen[20] == "" and source.seen[21].count("line ") == 20
 
 
 def test_liggghts_stopping_inside_a_run_is_a_failed_run(tmp_path):
