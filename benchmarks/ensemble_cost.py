@@ -5,7 +5,10 @@ particle solve.
 The bed: the paper's 8 x 15 x 8 d_p at phi = 0.60 (1,100 spheres), gamma_dot = 1e-2 and 1e-4;
 K = 1, 4 and 18 states (Fig. 12's panel set: Pe 0.01, 1, 100 x Bi 1e-4 ... 25, the first K),
 10 nodes, compact4, backward Euler; coupled every n DEM steps (``--intervals``, default 1 and
-the scene's interval, coupling.recommend.coupling_interval). After a warm-up of one block,
+the scene's interval, coupling.recommend.coupling_interval), and (``n own``) each state at
+its own scene interval on a trajectory read every n = the smallest of them (coupling.states.
+MultirateStates; the intervals as coupling.sweep resolves ``coupling_interval = "scene"``
+for the paper's plan, 5 + 10 strain units, 2 samples a strain unit). After a warm-up of one block,
 ``--steps`` DEM steps are timed; per DEM step it prints (microseconds):
 
   wall       the whole step;
@@ -30,7 +33,8 @@ import time
 
 from coupling.bed import CouplingOptions
 from coupling.lees_edwards import LeesEdwardsCoupledBed
-from coupling.recommend import coupling_interval
+from coupling.measure import compatible_interval
+from coupling.recommend import coupling_interval, ensemble_interval
 from liggghts.case import ShearedBedCase
 from pyutils.io import write_json_atomic
 
@@ -46,12 +50,21 @@ def states(shear_rate: float, count: int) -> list[ShearedBedCase]:
             for peclet in PECLET for biot in BIOT][:count]
 
 
-def measure(cases, interval: int, steps: int, same_process: bool = False) -> dict:
+def own_intervals(cases) -> tuple[int, list[int]]:
+    """(the reading interval, each state's interval) as coupling.sweep.scene_intervals
+    resolves them for the paper's plan."""
+    base = ensemble_interval(cases)
+    return base, [compatible_interval(case, 5.0, 10.0, 2.0, base, coupling_interval(case))
+                  for case in cases]
+
+
+def measure(cases, interval: int, steps: int, same_process: bool = False,
+            state_intervals=None) -> dict:
     steps -= steps % interval
     with tempfile.TemporaryDirectory(prefix="ensemble-cost-") as folder:
         options = CouplingOptions(coupling_interval=interval)
-        with LeesEdwardsCoupledBed(cases, folder, options=options,
-                                   same_process=same_process) as bed:
+        with LeesEdwardsCoupledBed(cases, folder, options=options, same_process=same_process,
+                                   state_intervals=state_intervals) as bed:
             warm = max(interval, 200 - 200 % interval)
             bed.advance(warm)
             before = dict(bed.timings)
@@ -76,6 +89,9 @@ def main() -> None:
                         default=["child", "here"],
                         help="LAMMPS in a child process, in this one, or both")
     parser.add_argument("--json", help="also write the figures here")
+    parser.add_argument("--own", action=argparse.BooleanOptionalAction, default=True,
+                        help="also each state at its own scene interval (rows 'n own'; "
+                             "K/K=1 against one state read as often)")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f}; us per DEM step, 8 x 15 x 8 d_p, "
           f"phi 0.60")
@@ -99,6 +115,26 @@ def main() -> None:
                       f"{figures['contacts']:5.1f}  solve {figures['solve']:6.1f}  ipc "
                       f"{figures['ipc']:6.1f}  outside/dem {figures['outside']:5.2f}  "
                       f"K/K=1 {figures['over_one']:4.2f}", flush=True)
+        for where in args.where if args.own else ():  # each state at its own interval
+            reference = None
+            for count in args.states:
+                cases = states(shear_rate, count)
+                base, own = own_intervals(cases)
+                if reference is None or base != reference[0]:  # K = 1 read as often
+                    reference = (base, measure(cases[:1], base, args.steps,
+                                               same_process=where == "here")["wall"])
+                figures = measure(cases, base, args.steps, same_process=where == "here",
+                                  state_intervals=own if count > 1 else None)
+                figures.update(shear_rate=shear_rate, interval=base, states=count,
+                               scene_interval=base, state_intervals=own,
+                               over_one=figures["wall"] / reference[1], lammps=where)
+                rows.append(figures)
+                print(f"gamma_dot {shear_rate:g}  {where:5s}  n own  K {count:2d}  "
+                      f"wall {figures['wall']:7.1f}  dem {figures['dem']:6.1f}  contacts "
+                      f"{figures['contacts']:5.1f}  solve {figures['solve']:6.1f}  ipc "
+                      f"{figures['ipc']:6.1f}  outside/dem {figures['outside']:5.2f}  "
+                      f"K/K=1 {figures['over_one']:4.2f}  (read every {base}; states "
+                      f"{', '.join(map(str, sorted(set(own))))})", flush=True)
     if args.json:
         write_json_atomic(args.json, rows)
 

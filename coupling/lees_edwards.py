@@ -66,7 +66,7 @@ class LeesEdwardsCoupledBed(CouplingLoop):
     def __init__(self, case, directory: str | Path, *,
                  fluid: FluidExchange | list | None = None,
                  options: CouplingOptions | None = None, resume: dict | None = None,
-                 same_process: bool = False):
+                 same_process: bool = False, state_intervals=None):
         cases = case_list(case)
         mechanics = cases[0].mechanics()
         for other in cases[1:]:
@@ -77,7 +77,8 @@ class LeesEdwardsCoupledBed(CouplingLoop):
                                  f"mechanics; {', '.join(changed)} differ")
         self.directory = Path(directory)
         side = (LammpsHereSide if same_process else LammpsSide)(cases[0], directory)
-        super().__init__(cases, side, options=options, fluid=fluid, resume=resume)
+        super().__init__(cases, side, options=options, fluid=fluid, resume=resume,
+                         state_intervals=state_intervals)
 
     @property
     def child_pid(self) -> int | None:
@@ -120,10 +121,12 @@ def measure_lees_edwards_ensemble(cases, directory: str | Path, *, settle_strain
                                   options: CouplingOptions | None = None, fluid=None,
                                   bins: int = 13, progress: Callable[[str], None] | None = None,
                                   checkpoint_steps: int | None = None,
-                                  same_process: bool = False) -> list[dict]:
+                                  same_process: bool = False,
+                                  state_intervals=None) -> list[dict]:
     """:func:`measure_lees_edwards` for K thermal states on one trajectory (``cases`` of one
     mechanics; ``fluid``: None or one model per state): one result per state
-    (:func:`coupling.measure.measure_ensemble`)."""
+    (:func:`coupling.measure.measure_ensemble`; ``state_intervals``: each state's own
+    coupling interval, there)."""
     cases = case_list(cases)
     results = measure_ensemble(cases, directory, settle_strain=settle_strain,
                                average_strain=average_strain,
@@ -132,7 +135,8 @@ def measure_lees_edwards_ensemble(cases, directory: str | Path, *, settle_strain
                                bed_type=LeesEdwardsCoupledBed,
                                velocity_edges=np.linspace(*_box(cases[0]), 16),
                                checkpoint_steps=checkpoint_steps,
-                               bed_arguments={"same_process": True} if same_process else None)
+                               bed_arguments={"same_process": True} if same_process else None,
+                               state_intervals=state_intervals)
     for result in results:
         result["engine"] = "LAMMPS Lees-Edwards (fix deform xy erate remap v) + parscale"
     return results

@@ -30,7 +30,8 @@ import numpy as np
 
 from coupling.dem.side import DemSide, Reading
 from coupling.options import CouplingOptions, checked_steps, run_chunks
-from coupling.states import ThermalStates, case_list, fluid_fields, fluid_models
+from coupling.states import (MultirateStates, ThermalStates, case_list, fluid_fields,
+                             fluid_models)
 from liggghts.deck import TYPE_BED, TYPE_WALL_BOTTOM, TYPE_WALL_TOP
 
 #: the fluid model fields that need the particles' motion from the DEM every coupling step
@@ -73,11 +74,16 @@ class CouplingLoop:
     fluid model; ``case`` None); ``on_exchange(reading)``: called after every exchange (a
     driver's writer: a script's time folders and progress lines).
 
+    ``state_intervals``: the DEM steps between two steps of each state (multiples of the
+    loop's coupling_interval n, which is how often the loop reads the DEM;
+    :class:`coupling.states.MultirateStates`); None: every state every n steps.
+
     Under MPI (a side with ``rank``) the thermal states live on rank 0; elsewhere the
     snapshots and ledgers are None."""
 
     def __init__(self, case, side: DemSide, *, options: CouplingOptions | None = None,
-                 fluid=None, resume: dict | None = None, states=None, on_exchange=None):
+                 fluid=None, resume: dict | None = None, states=None, on_exchange=None,
+                 state_intervals=None):
         self.options = options if options is not None else CouplingOptions()
         if not isinstance(self.options, CouplingOptions):
             raise ValueError("options must be a coupling.options.CouplingOptions")
@@ -94,8 +100,23 @@ class CouplingLoop:
                                  f"conducts itself ({type(side).__name__}: between one set "
                                  f"of surface temperatures); give one case")
             self._motion = bool(fluid_fields(self._fluids) & MOTION_FIELDS)
+            self._intervals = state_intervals
+            if self._intervals is not None:
+                if self._conducts:
+                    raise ValueError(f"state_intervals: {type(side).__name__} conducts "
+                                     f"itself between one set of surface temperatures; it "
+                                     f"couples its one state every coupling_interval steps")
+                self._intervals = MultirateStates.check(  # checked before anything starts
+                    state_intervals, len(self.cases), self.options.coupling_interval)
+                if len(set(self._intervals)) == 1 and \
+                        self._intervals[0] == self.options.coupling_interval:
+                    self._intervals = None  # one rate: the plain batch (the same numbers)
         else:  # a state built by the caller (a script's population: coupling.population)
             self.cases, self.case, self._fluids, self._motion = [], case, [], False
+            self._intervals = None
+            if state_intervals is not None:
+                raise ValueError("state_intervals: only for the thermal states the loop "
+                                 "builds from cases")
         self.side = side
         self._resume = resume
         self._on_exchange = on_exchange
@@ -138,8 +159,14 @@ class CouplingLoop:
             return
         heights = self.side.heights if resume is None \
             else np.array(resume["bed"]["heights"], float)
-        self.states = ThermalStates(self.cases, self.side.count, self.side.radius, heights,
-                                    options=self.options, fluids=self._fluids)
+        if self._intervals is None:
+            self.states = ThermalStates(self.cases, self.side.count, self.side.radius,
+                                        heights, options=self.options, fluids=self._fluids)
+        else:  # each state at its own interval (one batch per interval)
+            self.states = MultirateStates(self.cases, self.side.count, self.side.radius,
+                                          heights, options=self.options, fluids=self._fluids,
+                                          intervals=self._intervals,
+                                          base=self.options.coupling_interval)
         self.states.geometry = self.side.geometry
         if getattr(self.side, "profile_ids", None) is not None:
             self.states.ids = np.asarray(self.side.profile_ids)
@@ -212,7 +239,11 @@ class CouplingLoop:
     # ================================================================== what the states show
     @property
     def solver(self):
-        """The parscale batch of every state's particles (rows k N + i)."""
+        """The parscale batch of every state's particles (rows k N + i); states at their own
+        intervals are one batch per interval: ask them by state (snapshots, ledgers)."""
+        if isinstance(self.states, MultirateStates):
+            raise AttributeError("solver: the states step at their own intervals, one batch "
+                                 "each; read a state's snapshot() or energy_ledger(state)")
         return self.states.solver
 
     @property
@@ -223,7 +254,7 @@ class CouplingLoop:
     @property
     def alpha_rows(self) -> np.ndarray:
         """alpha [W m-2 K-1] of every particle row of state 0 at the last coupling step."""
-        return self.states.alpha_rows[self.states.block(0)]
+        return self.states.alpha_of(0)
 
     def energy_ledger(self, state: int = 0) -> dict | None:
         """Heat since start [J] of ``state`` (:meth:`coupling.states.ThermalStates.
@@ -247,7 +278,7 @@ class CouplingLoop:
         types = np.full(ids.size, TYPE_BED) if motion.types is None else motion.types
         rows = ids - 1 if motion.profile_ids is None else motion.profile_ids - 1
         profile_ids = rows + 1
-        node_radius = self.states.solver.node_radius.copy()
+        node_radius = self.states.node_radius.copy()
         snaps = []
         for state in (range(self.states.states) if states is None else states):
             temperatures, case = self.states.temperatures(state), self.cases[state]

@@ -159,13 +159,40 @@ def measure_point(case: ShearedBedCase, directory: str | Path, *, settle_strain:
                             checkpoint_steps=checkpoint_steps)[0]
 
 
+def sampling_plan(case: ShearedBedCase, settle_strain: float, average_strain: float,
+                  samples_per_strain: float, interval: int) -> tuple[int, int, int]:
+    """(settling steps, DEM steps between samples, samples) of a point coupled every
+    ``interval`` DEM steps: each a multiple of the interval (settling rounded to one, the
+    sample interval to the nearest, at least one interval; at least 4 samples)."""
+    steps_per_strain = case.steps_per_strain
+    every = max(int(round(steps_per_strain / samples_per_strain / interval)), 1) * interval
+    samples = max(int(round(average_strain * steps_per_strain / every)), 4)
+    settle = int(round(settle_strain * steps_per_strain / interval)) * interval
+    return settle, every, samples
+
+
+def compatible_interval(case: ShearedBedCase, settle_strain: float, average_strain: float,
+                        samples_per_strain: float, base: int, largest: int) -> int:
+    """The largest coupling interval, a multiple of ``base`` and at most ``largest`` DEM
+    steps, whose :func:`sampling_plan` is the plan at ``base``: a state coupled so in an
+    ensemble read every ``base`` steps (:class:`coupling.states.MultirateStates`) is sampled
+    where it is sampled alone. ``base`` itself at worst."""
+    plan = sampling_plan(case, settle_strain, average_strain, samples_per_strain, base)
+    for value in range(max(largest, base) // base * base, base, -base):
+        if sampling_plan(case, settle_strain, average_strain, samples_per_strain,
+                         value) == plan:
+            return value
+    return base
+
+
 def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
                      average_strain: float, samples_per_strain: float = 2.0,
                      options: CouplingOptions | None = None, fluid=None, bins: int = 13,
                      progress: Callable[[str], None] | None = None,
                      keep_last: bool = False, bed_type=CoupledBed, velocity_edges=None,
                      checkpoint_steps: int | None = CHECKPOINT_STEPS,
-                     bed_arguments: dict | None = None) -> list[dict]:
+                     bed_arguments: dict | None = None,
+                     state_intervals=None) -> list[dict]:
     """:func:`measure_point` for K thermal states on one trajectory: ``cases`` (one
     mechanics, :meth:`liggghts.case.ShearedBedCase.mechanics`) and ``fluid`` (None, or one
     model per state) in one bed of a ``bed_type`` with ``snapshots()``
@@ -174,7 +201,11 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
     structure, D*) is computed once and shared; each state's ``cpu_s`` is its share (1/K) of
     the ensemble's, ``ensemble`` says how many states shared it. ``bed_arguments``: more
     keyword arguments of ``bed_type`` that do not change the numbers (not in the
-    checkpoint's fingerprint)."""
+    checkpoint's fingerprint). ``state_intervals``: each state's coupling interval [DEM
+    steps] (:class:`coupling.states.MultirateStates`; multiples of ``options``'
+    coupling_interval, which then is how often the bed is read), each giving this
+    sampling plan (:func:`sampling_plan`), so that each state's result is the one it gives
+    alone at its own interval; each result's ``options`` names its state's."""
     cases = list(cases)
     if not cases:
         raise ValueError("cases must hold at least one case")
@@ -189,10 +220,23 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
     positive("samples_per_strain", samples_per_strain)
     options = options or CouplingOptions()
     n = options.coupling_interval
-    steps_per_strain = case.steps_per_strain
-    every = max(int(round(steps_per_strain / samples_per_strain / n)), 1) * n
-    samples = max(int(round(average_strain * steps_per_strain / every)), 4)
-    settle = int(round(settle_strain * steps_per_strain / n)) * n
+    settle, every, samples = sampling_plan(case, settle_strain, average_strain,
+                                           samples_per_strain, n)
+    intervals = [n] * states if state_intervals is None else list(state_intervals)
+    if state_intervals is not None:
+        if len(intervals) != states:
+            raise ValueError(f"state_intervals: {len(intervals)} intervals for {states} "
+                             f"states (give one per state)")
+        for value in intervals:
+            own = sampling_plan(case, settle_strain, average_strain, samples_per_strain,
+                                value) if isinstance(value, int) and value > 0 else None
+            if own != (settle, every, samples):
+                raise ValueError(
+                    f"state_intervals: {value!r} DEM steps gives another sampling plan "
+                    f"than the bed's (settle, sample interval, samples: {own} against "
+                    f"{(settle, every, samples)}); allowed: the divisors of {every} and "
+                    f"{settle or every} that are multiples of {n} "
+                    f"(coupling.measure.compatible_interval)")
     # the chunks: settling in pieces of one sample interval, then one chunk per sample
     plan = [(every, False)] * (settle // every) + ([(settle % every, False)] if settle % every
                                                    else []) + [(every, True)] * samples
@@ -218,10 +262,17 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
     if hasattr(bed_type, "snapshots"):  # the loop's beds (coupling.loop): contact-list heat
         identity.update(cases=[item.to_dict() for item in cases], loop=1,
                         fluid=[repr(model) for model in fluids])
+        if state_intervals is not None:
+            identity["state_intervals"] = intervals
+    if state_intervals is not None and not hasattr(bed_type, "snapshots"):
+        raise ValueError(f"state_intervals: bed_type {bed_type.__name__} carries one thermal "
+                         f"state at one interval")
     fingerprint = json.dumps(identity, sort_keys=True)
     resume = checkpoint.load(path, fingerprint) if can_checkpoint else None
     done, spent = 0, {"wall": 0.0, "parent": 0.0, "children": 0.0}
     extra = dict(bed_arguments or {})
+    if state_intervals is not None:
+        extra["state_intervals"] = intervals
     if resume is not None:
         state = resume["sampling"]
         if "records" in state:
@@ -278,7 +329,7 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
         result = _reduce(item, records[k], ledgers[k], edges[k], velocity_edges)
         result = {
             "case": item.to_dict(), "derived": item.summary(),
-            "options": {"coupling_interval": options.coupling_interval,
+            "options": {"coupling_interval": intervals[k],
                         "nodes": options.nodes, "scheme": options.scheme,
                         "integrator": options.integrator},
             "fluid": repr(fluids[k]) if fluids[k] is not None else "constant (case)",

@@ -301,6 +301,15 @@ class ThermalStates:
                 getters[name] = (lambda values: (lambda: values))(motion[name])
         return ParticleView(getters, time=self.time, interval=interval, geometry=self.geometry)
 
+    @property
+    def node_radius(self) -> np.ndarray:
+        """r/R of the profile nodes."""
+        return self.solver.node_radius
+
+    def alpha_of(self, state: int) -> np.ndarray:
+        """alpha [W m-2 K-1] of every particle of ``state`` at the last coupling step."""
+        return self.alpha_rows[self.block(state)]
+
     def temperatures(self, state: int) -> dict:
         """Surface, centre and mean temperatures [K] and profiles (nodes x N) of ``state``."""
         block, solver = self.block(state), self.solver
@@ -340,3 +349,130 @@ class ThermalStates:
         for name in ("contact_heat_total", "stored_start", "fluid_start"):
             setattr(self, name, np.array(accumulators[name], float).reshape(self.states))
         self.time = float(accumulators["time"])
+
+
+class MultirateStates:
+    """K thermal states of one trajectory, each coupled at its own interval: state k every
+    ``intervals[k]`` DEM steps (each a multiple of the loop's ``base`` interval n), so a state
+    whose scene allows a long interval (:func:`coupling.recommend.coupling_interval`) does not
+    step at the pace of the ensemble's most demanding one.
+
+    The states of one interval are one :class:`ThermalStates` batch (one kernel call); at the
+    loop's j-th exchange (every n steps) the batch of interval r n steps when j is a multiple
+    of r, over (r n) dt, on that exchange's reading. A state so is the state run alone at its
+    own interval on the same trajectory: the same readings (the contacts at the same steps),
+    the same interval, the same arithmetic (tests: within 1e-9 relative). What the loop and
+    the measurement read (ledgers, temperatures, regions) is addressed by the state's index
+    as in :class:`ThermalStates`; the sampling plan must fall on every state's interval
+    (:func:`coupling.measure.sampling_plan`)."""
+
+    def __init__(self, cases, count: int, radius, heights, *, options, fluids, intervals,
+                 base: int):
+        self.cases = list(cases)
+        self.states = len(self.cases)
+        self.count = int(count)
+        intervals = self.check(intervals, self.states, base)
+        self.intervals = intervals
+        self.base = int(base)
+        self.time_step = float(self.cases[0].time_step)
+        self._groups = []  # (ratio r, state indices, ThermalStates)
+        self._where = [None] * self.states  # state -> (group, index in it)
+        for value in sorted(set(intervals)):
+            members = [k for k in range(self.states) if intervals[k] == value]
+            batch = ThermalStates([self.cases[k] for k in members], count, radius, heights,
+                                  options=options, fluids=[fluids[k] for k in members])
+            for local, k in enumerate(members):
+                self._where[k] = (len(self._groups), local)
+            self._groups.append((value // self.base, members, batch))
+        self.exchanges = 0  # the loop's exchanges so far (every n DEM steps)
+
+    @staticmethod
+    def check(intervals, states: int, base: int) -> list[int]:
+        """``intervals`` as integers; ValueError naming the field unless there is one per
+        state, each a multiple of ``base`` (the loop's coupling_interval)."""
+        values = list(intervals)
+        if len(values) != states:
+            raise ValueError(f"state_intervals: {len(values)} intervals for {states} thermal "
+                             f"states (give one per state)")
+        for value in values:
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+                    or value < base or value % base:
+                raise ValueError(f"state_intervals: {value!r} is not a whole multiple of the "
+                                 f"loop's coupling_interval {base} DEM steps; allowed: "
+                                 f"{base}, {2 * base}, {3 * base}, ...")
+        return [int(value) for value in values]
+
+    def _batch(self, state: int) -> tuple[ThermalStates, int]:
+        if not 0 <= state < self.states:
+            raise IndexError(f"state = {state} is outside 0..{self.states - 1}")
+        group, local = self._where[state]
+        return self._groups[group][2], local
+
+    # ------------------------------------------------------------------ the loop's side
+    @property
+    def geometry(self) -> dict:
+        return self._groups[0][2].geometry
+
+    @geometry.setter
+    def geometry(self, value: dict) -> None:
+        for _, _, batch in self._groups:
+            batch.geometry = value
+
+    @property
+    def ids(self) -> np.ndarray:
+        return self._groups[0][2].ids
+
+    @ids.setter
+    def ids(self, value) -> None:
+        for _, _, batch in self._groups:
+            batch.ids = value
+
+    @property
+    def node_radius(self) -> np.ndarray:
+        return self._groups[0][2].solver.node_radius
+
+    def exchange(self, interval: float, reading) -> None:
+        """The loop's exchange (every n DEM steps): each batch whose interval r n has passed
+        steps over (r n) dt on this reading (``interval``, the loop's n dt, is not used: the
+        batch's interval is computed as a state alone computes it)."""
+        self.exchanges += 1
+        for ratio, _, batch in self._groups:
+            if self.exchanges % ratio == 0:
+                batch.exchange(ratio * self.base * self.time_step, reading)
+
+    # ------------------------------------------------------------------ what a state shows
+    def region(self, state: int = 0) -> np.ndarray:
+        batch, local = self._batch(state)
+        return batch.region(local)
+
+    def alpha_of(self, state: int) -> np.ndarray:
+        batch, local = self._batch(state)
+        return batch.alpha_of(local)
+
+    def temperatures(self, state: int) -> dict:
+        batch, local = self._batch(state)
+        return batch.temperatures(local)
+
+    def energy_ledger(self, state: int = 0) -> dict:
+        batch, local = self._batch(state)
+        return batch.energy_ledger(local)
+
+    # ------------------------------------------------------------------ checkpoint
+    def checkpoint(self) -> tuple[dict, dict]:
+        """Each batch's (parscale, accumulators) under ``g<i>.``, and the exchange count."""
+        solver, accumulators = {}, {"exchanges": self.exchanges,
+                                    "heights": self._groups[0][2].heights.copy()}
+        for index, (_, _, batch) in enumerate(self._groups):
+            parts, sums = batch.checkpoint()
+            solver.update({f"g{index}.{key}": value for key, value in parts.items()})
+            accumulators.update({f"g{index}.{key}": value for key, value in sums.items()})
+        return solver, accumulators
+
+    def restore(self, solver: dict, accumulators: dict) -> None:
+        for index, (_, _, batch) in enumerate(self._groups):
+            prefix = f"g{index}."
+            batch.restore({key[len(prefix):]: value for key, value in solver.items()
+                           if key.startswith(prefix)},
+                          {key[len(prefix):]: value for key, value in accumulators.items()
+                           if key.startswith(prefix)})
+        self.exchanges = int(accumulators["exchanges"])

@@ -17,8 +17,8 @@ A grid file (TOML) names the sweep, the settings common to all points and the gr
 
     [sweep.options]             # coupling.bed.CouplingOptions fields
     coupling_interval = 1       # DEM steps per coupling step (default 1), or "scene": each
-                                # trajectory at the smallest coupling.recommend.
-                                # coupling_interval of its states (Lees-Edwards engine)
+                                # point at its coupling.recommend.coupling_interval, on the
+                                # trajectory of its mechanics (Lees-Edwards engine)
 
     [sweep.grid]                # the Cartesian product of these lists
     peclet = [0.01, 100.0]
@@ -70,8 +70,8 @@ from typing import Callable
 from coupling import cluster
 from coupling.bed import CouplingOptions
 from coupling.lees_edwards import measure_lees_edwards, measure_lees_edwards_ensemble
-from coupling.measure import CHECKPOINT_STEPS, measure_point
-from coupling.recommend import ensemble_interval
+from coupling.measure import CHECKPOINT_STEPS, compatible_interval, measure_point
+from coupling.recommend import coupling_interval, ensemble_interval
 from liggghts.case import ShearedBedCase
 from liggghts.lammps_bed import require_lammps
 from pyutils.bed_sampling import upgrade
@@ -130,6 +130,9 @@ class Point:
     #: DEM steps between a point's checkpoints (where they fall is part of the trajectory:
     #: a point's key holds it unless it is the default)
     checkpoint_steps: int = CHECKPOINT_STEPS
+    #: the coupling interval is the scene's (``coupling_interval = "scene"``): the point
+    #: shares its trajectory with points of other intervals (not in the key)
+    scene: bool = False
 
     def parameters(self) -> dict:
         """What makes the result (the resume key): options that cannot change it are left out
@@ -158,6 +161,10 @@ class Point:
             return self.key
         parameters = self.parameters()
         parameters["case"] = self.case.mechanics()
+        if self.scene:  # each state at its own interval on the one trajectory
+            parameters["options"] = {key: value for key, value in parameters["options"].items()
+                                     if key != "coupling_interval"}
+            parameters["scene"] = True
         text = json.dumps(parameters, sort_keys=True)
         return "m" + hashlib.sha1(text.encode()).hexdigest()[:15]
 
@@ -244,22 +251,30 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
         except (ValueError, TypeError) as error:
             raise ValueError(f"grid file {path}: point {combo}: {error}") from None
         points.append(Point(case, options, settle, average, samples, engine,
-                            checkpoint_steps))
+                            checkpoint_steps, scene))
     return name, (scene_intervals(points) if scene else points)
 
 
-#: ``[sweep.options] coupling_interval = "scene"``: each trajectory couples every n DEM steps,
-#: n the smallest of its states' coupling.recommend.coupling_interval
+#: ``[sweep.options] coupling_interval = "scene"``: each point couples at its scene's interval
+#: (coupling.recommend.coupling_interval), on the trajectory it shares with its mechanics
 SCENE = "scene"
 
 
 def scene_intervals(points: list[Point]) -> list[Point]:
-    """``points`` with each trajectory's coupling interval the scene's
-    (:func:`coupling.recommend.ensemble_interval` of its states): the points are grouped by
-    mechanics first, so the states of one trajectory keep one interval (and one ensemble);
-    the resolved integer is what the points' keys hold."""
-    interval = {id(point): ensemble_interval([member.case for member in group])
-                for group in groups_of(points) for point in group}
+    """``points`` with each one's coupling interval the scene's: a trajectory is read every
+    n DEM steps, n the smallest of its states' :func:`coupling.recommend.coupling_interval`
+    (:func:`~coupling.recommend.ensemble_interval`), and each state steps at the largest
+    multiple of n up to its own scene's interval that keeps the sampling plan
+    (:func:`coupling.measure.compatible_interval`: sampled where it is sampled alone). The
+    resolved integer is what each point's key holds; the point equals the point run alone
+    at it (:class:`coupling.states.MultirateStates`)."""
+    interval = {}
+    for group in groups_of(points):
+        base = ensemble_interval([member.case for member in group])
+        for point in group:
+            interval[id(point)] = compatible_interval(
+                point.case, point.settle_strain, point.average_strain,
+                point.samples_per_strain, base, coupling_interval(point.case))
     return [dataclasses.replace(point, options=dataclasses.replace(
         point.options, coupling_interval=interval[id(point)])) for point in points]
 
@@ -294,12 +309,14 @@ def run_group(points: list[Point], directory: str | Path, *,
         print(f"sweep: trajectory {first.mechanics_key} ({len(points)} points):{message}",
               file=sys.stderr, flush=True)
 
+    intervals = [point.options.coupling_interval for point in points]
+    base = min(intervals)  # the trajectory is read every base steps, each state at its own
     results = measure_lees_edwards_ensemble(
         [point.case for point in points], directory, settle_strain=first.settle_strain,
         average_strain=first.average_strain, samples_per_strain=first.samples_per_strain,
-        options=first.options, checkpoint_steps=first.checkpoint_steps,
-        same_process=same_process,
-        progress=say)
+        options=dataclasses.replace(first.options, coupling_interval=base),
+        checkpoint_steps=first.checkpoint_steps, same_process=same_process, progress=say,
+        state_intervals=None if len(set(intervals)) == 1 else intervals)
     return [_total_cpu(result) for result in results]
 
 

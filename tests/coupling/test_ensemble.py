@@ -132,6 +132,48 @@ def test_a_state_in_an_ensemble_is_the_state_alone_on_the_mocked_side():
     assert fluids[1].received == pytest.approx(-alone[1][1]["from_fluid"], rel=1e-12)
 
 
+def test_states_at_their_own_intervals_are_the_states_alone_at_those_intervals():
+    """Three states read every 2 DEM steps, stepping every 2, 6 and 8 (one batch per
+    interval: coupling.states.MultirateStates), give each state's numbers run alone at its
+    own interval, also across a checkpoint and resume; the intervals are checked first."""
+    cases = [_column(**fields)[0] for fields in STATES]
+    intervals = [2, 6, 8]
+    alone = []
+    for case, interval in zip(cases, intervals):
+        with CouplingLoop(case, _column()[1],
+                          options=CouplingOptions(coupling_interval=interval)) as loop:
+            loop.advance(2400)
+            alone.append((loop.snapshot(), loop.energy_ledger()))
+    options = CouplingOptions(coupling_interval=2)
+    with CouplingLoop(cases, _column()[1], options=options, state_intervals=intervals) as loop:
+        loop.advance(1200)
+        parts = loop.checkpoint_parts()
+        loop.advance(1200)
+        together = [(snap, loop.energy_ledger(k)) for k, snap in enumerate(loop.snapshots())]
+        with pytest.raises(AttributeError, match="own intervals"):
+            loop.solver
+    with CouplingLoop(cases, _column()[1], options=options, state_intervals=intervals,
+                      resume=parts) as loop:
+        loop.advance(1200)
+        resumed = [(snap, loop.energy_ledger(k)) for k, snap in enumerate(loop.snapshots())]
+    for (snap, ledger), (joint, joint_ledger), (again, again_ledger) in zip(alone, together,
+                                                                          resumed):
+        assert np.allclose(snap.profiles, joint.profiles, rtol=1e-11, atol=0)
+        assert np.array_equal(joint.profiles, again.profiles)
+        for key in ("stored_change", "from_top", "from_bottom", "from_fluid"):
+            assert joint_ledger[key] == pytest.approx(ledger[key], rel=1e-12, abs=1e-9)
+            assert again_ledger[key] == joint_ledger[key]
+        assert abs(joint_ledger["relative_residual"]) < 1e-10
+    # the intervals act: a state stepped every 8 steps is not the state stepped every 2
+    with CouplingLoop(cases[2], _column()[1], options=options) as loop:
+        loop.advance(2400)
+        assert not np.allclose(loop.snapshot().profiles, together[2][0].profiles, rtol=1e-9)
+    for bad, message in (([2, 6], "2 intervals for 3"), ([2, 5, 8], "not a whole multiple"),
+                         ([2, 6, 8.0], "not a whole multiple"), ([0, 2, 2], "multiple")):
+        with pytest.raises(ValueError, match=message):
+            CouplingLoop(cases, _column()[1], options=options, state_intervals=bad)
+
+
 def test_states_of_different_mechanics_or_bad_input_are_refused(tmp_path):
     case = ShearedBedCase(**SMALL)
     with pytest.raises(ValueError, match="share their mechanics; volume_fraction differ"):
@@ -202,6 +244,37 @@ def test_a_state_in_an_ensemble_equals_the_state_alone_on_the_real_bed(tmp_path)
     # the states are not the same numbers: Pe and Bi act
     fluxes = [result["conductive_flux"]["mean"] for result in together]
     assert len({round(value, 6) for value in fluxes}) == 3
+
+
+@needs_lammps
+def test_states_at_their_own_intervals_equal_the_states_alone_on_the_real_bed(tmp_path):
+    """Three states on one trajectory read every DEM step, stepping every 1, 4 and 10 steps:
+    the states at 4 and 10 give q_cond, q_conv and the ledger of the state measured alone
+    at that interval within 1e-9 relative, and each result names its own interval; an
+    interval whose sampling plan is not the bed's (7 steps: a sample every 98 steps, not
+    100) is refused before anything runs."""
+    cases = [ShearedBedCase(**SMALL, **fields) for fields in STATES]
+    plan = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0)
+    assert measure.compatible_interval(cases[0], 0.5, 2.0, 4.0, 1, 12) == 10
+    with pytest.raises(ValueError, match="state_intervals: 7 DEM steps gives another"):
+        measure_lees_edwards_ensemble(cases, tmp_path / "bad", **plan,
+                                      state_intervals=[1, 4, 7])
+    assert not (tmp_path / "bad").exists()
+    together = measure_lees_edwards_ensemble(cases, tmp_path / "ensemble", **plan,
+                                             state_intervals=[1, 4, 10])
+    assert [result["options"]["coupling_interval"] for result in together] == [1, 4, 10]
+    for index, interval in ((1, 4), (2, 10)):
+        alone = measure_lees_edwards(cases[index], tmp_path / f"alone{index}", **plan,
+                                     options=CouplingOptions(coupling_interval=interval))
+        joint = together[index]
+        for key in ("conductive", "convective", "transferred"):
+            a, b = np.array(alone["series"][key]), np.array(joint["series"][key])
+            assert a.size == b.size == 8
+            assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a)), key
+        for key in ("from_top", "from_bottom", "from_fluid", "stored_change"):
+            assert joint["energy_ledger"][key] == pytest.approx(alone["energy_ledger"][key],
+                                                                rel=1e-9)
+        assert joint["structure"]["q6_series"] == alone["structure"]["q6_series"]
 
 
 @needs_lammps
@@ -297,6 +370,48 @@ def test_the_sweep_runs_points_of_one_mechanics_on_one_trajectory(tmp_path):
     messages.clear()
     run_sweep(points, tmp_path / "out", progress=messages.append)
     assert "5 already done, 0 to run" in messages[0]
+
+
+SCENE = """
+[sweep]
+name = "scene"
+settle_strain = 0.0
+average_strain = 0.25
+samples_per_strain = 10.0
+engine = "lees_edwards"
+
+[sweep.options]
+coupling_interval = "scene"
+
+[sweep.base]
+length_ratio = 4
+width_ratio = 4
+shear_rate_dimensionless = 0.01
+biot = 1e-4
+
+[sweep.grid]
+peclet = [0.01, 1.0]
+"""
+
+
+@needs_lammps
+def test_a_scene_sweep_runs_each_point_at_its_own_interval_on_one_trajectory(tmp_path):
+    """coupling_interval = "scene" at gamma_dot 1e-2: Pe 0.01 couples every DEM step, Pe 1
+    every 4; both ride one trajectory (read every step), and the point at 4 is the point
+    run alone at 4 (its key's interval) within 1e-9."""
+    path = tmp_path / "grid.toml"
+    path.write_text(SCENE)
+    _, points = load_grid(path)
+    assert [point.options.coupling_interval for point in points] == [1, 4]
+    messages = []
+    results = run_sweep(points, tmp_path / "out", progress=messages.append)
+    assert "2 to run on 1 trajectories" in messages[0]
+    assert [results[point.key]["options"]["coupling_interval"] for point in points] == [1, 4]
+    assert [results[point.key]["ensemble"]["states"] for point in points] == [2, 2]
+    alone = run_point(points[1], tmp_path / "alone")
+    for key in ("conductive_flux", "convective_flux", "total_flux"):
+        assert results[points[1].key][key]["mean"] == pytest.approx(alone[key]["mean"],
+                                                                    rel=1e-9)
 
 
 HERE = """

@@ -51,30 +51,42 @@ def test_grid_file_expands_and_rejects_bad_fields(tmp_path):
         load_grid(path)
 
 
-def test_a_scene_interval_is_one_per_trajectory_the_smallest_of_its_states(tmp_path):
-    """coupling_interval = "scene": each trajectory couples at its states' smallest
-    coupling.recommend.coupling_interval (at gamma_dot 1e-4: Pe 1 at Bi 25 asks 6 steps, Pe
-    100 400; Pe 0.01 at Bi 25 asks 1), so the states of one trajectory stay one ensemble; the
-    points' keys hold the integer; the rough-wall bed, where it was not measured, refuses it."""
+def test_a_scene_interval_is_each_point_s_own_on_one_trajectory_per_mechanics(tmp_path):
+    """coupling_interval = "scene": a trajectory is read every n DEM steps, n the smallest of
+    its states' coupling.recommend.coupling_interval (at gamma_dot 1e-4: Pe 1 at Bi 25 asks
+    6 steps, Pe 100 400; Pe 0.01 at Bi 25 asks 1, at Bi 1e-4 12), and each point steps at the
+    largest multiple of n up to its own that keeps the sampling plan (40,000 DEM steps a
+    sample at n = 1: 12 becomes 10; 40,002 at n = 6: 400 becomes 354); the states of one
+    mechanics stay one trajectory; each point's key is the key of the point with that integer;
+    the rough-wall bed, where it was not measured, refuses it."""
     path = tmp_path / "grid.toml"
     text = (GRID.replace('engine = "walls"', 'engine = "lees_edwards"')
             .replace("peclet = 1.0", "shear_rate_dimensionless = 1e-4")
             .replace("biot = [1e-4, 2.0]", "biot = [1e-4, 25.0]\npeclet = [PECLETS]")
             .replace("[sweep.base]", "[sweep.options]\ncoupling_interval = \"scene\"\n\n"
                                      "[sweep.base]"))
-    for peclets, expected in (("1.0, 100.0", 6), ("100.0", 400), ("0.01, 100.0", 1)):
+    for peclets, expected in (("1.0, 100.0", [354, 354, 6, 354]), ("100.0", [400, 400]),
+                              ("0.01, 100.0", [10, 400, 1, 400])):
         path.write_text(text.replace("PECLETS", peclets))
         _, points = load_grid(path)
-        assert {p.options.coupling_interval for p in points} == {expected}
+        assert [p.options.coupling_interval for p in points] == expected
         assert len({p.mechanics_key for p in points}) == 1
-        fixed = path.read_text().replace('coupling_interval = "scene"',
-                                         f"coupling_interval = {expected}")
-        path.write_text(fixed)
-        assert [p.key for p in load_grid(path)[1]] == [p.key for p in points]
+        for point in points:
+            own = point.options.coupling_interval
+            fixed = path.read_text().replace('coupling_interval = "scene"',
+                                             f"coupling_interval = {own}")
+            same = [other for other in load_grid(_write(tmp_path / "fixed.toml", fixed))[1]
+                    if other.case == point.case]
+            assert [other.key for other in same] == [point.key]
     path.write_text(GRID.replace("[sweep.base]", "[sweep.options]\ncoupling_interval = "
                                                  "\"scene\"\n\n[sweep.base]"))
     with pytest.raises(ValueError, match="measured on the Lees-Edwards bed only"):
         load_grid(path)
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
 
 
 @pytest.mark.liggghts
