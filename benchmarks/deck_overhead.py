@@ -153,6 +153,11 @@ def main() -> None:
     print(f"  of which parscale step {solver * 1e3:.3f} ms, rest of the exchange "
           f"{rest * 1e3:.3f} ms")
     print(f"overhead (coupled / alone - 1): {best_coupled / best_alone - 1:+.1%}")
+    # the two shares of the overhead: the particles' own step inside the run (what the
+    # exchange costs however thin its glue: benchmarks/parscale_kernel_floor.py for how far
+    # that step is from the bare arithmetic) and everything else
+    print(f"shares: the parscale step is {solver / best_alone:.1%} of the DEM step; "
+          f"reading and writing LIGGGHTS' Temp and the rest {rest / best_alone:.1%}")
 
 
 if __name__ == "__main__":
