@@ -322,6 +322,23 @@ def test_an_ensemble_killed_mid_way_resumes_bit_for_bit(tmp_path, monkeypatch):
             assert first["series"][key] == second["series"][key]
         assert first["energy_ledger"] == second["energy_ledger"]
 
+    # the same with the states at their own intervals (one batch each in the checkpoint)
+    own = dict(plan, state_intervals=[1, 4])
+    monkeypatch.setattr(measure, "_after_chunk", None)
+    straight = measure_lees_edwards_ensemble(cases, tmp_path / "own-straight", **own)
+    monkeypatch.setattr(measure, "_after_chunk", stop)
+    with pytest.raises(Interrupted):
+        measure_lees_edwards_ensemble(cases, tmp_path / "own-resumed", **own)
+    with np.load(tmp_path / "own-resumed" / "checkpoint.npz") as parts:
+        assert parts["solver.g0.state"].shape[1] == parts["solver.g1.state"].shape[1] == 293
+    monkeypatch.setattr(measure, "_after_chunk", None)
+    resumed = measure_lees_edwards_ensemble(cases, tmp_path / "own-resumed", **own)
+    for first, second in zip(straight, resumed):
+        assert second["resumed_from_chunk"] == 5
+        for key in ("conductive", "convective", "transferred"):
+            assert first["series"][key] == second["series"][key]
+        assert first["energy_ledger"] == second["energy_ledger"]
+
 
 SWEEP = """
 [sweep]
