@@ -16,9 +16,10 @@ A grid file (TOML) names the sweep, the settings common to all points and the gr
     width_ratio = 4
 
     [sweep.options]             # coupling.bed.CouplingOptions fields
-    coupling_interval = 1       # DEM steps per coupling step (default 1), or "scene": each
+    coupling_interval = "scene" # DEM steps per coupling step, or "scene" (the default of
+                                # the Lees-Edwards engine; the rough-wall bed's is 1): each
                                 # point at its coupling.recommend.coupling_interval, on the
-                                # trajectory of its mechanics (Lees-Edwards engine)
+                                # trajectory of its mechanics
 
     [sweep.grid]                # the Cartesian product of these lists
     peclet = [0.01, 100.0]
@@ -213,6 +214,8 @@ def load_grid(path: str | Path) -> tuple[str, list[Point]]:
                          f"{', '.join(ENGINES)}")
     base = dict(sweep.get("base", {}))
     option_fields = dict(sweep.get("options", {}))
+    if engine == "lees_edwards":  # the default there: the scene's interval
+        option_fields.setdefault("coupling_interval", SCENE)
     scene = option_fields.get("coupling_interval") == SCENE
     if scene:
         if engine != "lees_edwards":
@@ -306,7 +309,7 @@ def run_group(points: list[Point], directory: str | Path, *,
     first = points[0]
 
     def say(message: str) -> None:
-        print(f"sweep: trajectory {first.mechanics_key} ({len(points)} points):{message}",
+        print(f"sweep: trajectory {group_name(points)} ({len(points)} points):{message}",
               file=sys.stderr, flush=True)
 
     intervals = [point.options.coupling_interval for point in points]
@@ -324,6 +327,17 @@ def _total_cpu(result: dict) -> dict:
     """``result`` with ``cpu_s`` one number: this process's and its children's seconds."""
     result["cpu_s"] = float(result["cpu_s"]["parent"] + result["cpu_s"]["children"])
     return result
+
+
+def group_name(group: list[Point]) -> str:
+    """The folder (``runs/<name>``) and task name of a group: its points' mechanics key, or,
+    where all of them couple at one interval, the key of that interval's points (what a
+    sweep named before the scene's intervals: an interrupted group resumes from its
+    checkpoint there)."""
+    first = group[0]
+    if first.scene and len({point.options.coupling_interval for point in group}) == 1:
+        return dataclasses.replace(first, scene=False).mechanics_key
+    return first.mechanics_key
 
 
 def groups_of(points: list[Point]) -> list[list[Point]]:
@@ -344,7 +358,7 @@ def _worker(arguments):
     if len(group) == 1 or group_runner is None:
         results = [runner(point, Path(out) / "runs" / point.key) for point in group]
     else:
-        results = group_runner(group, Path(out) / "runs" / group[0].mechanics_key)
+        results = group_runner(group, Path(out) / "runs" / group_name(group))
     for point, result in zip(group, results):
         problem = result_problem(result)
         if problem is not None:  # a diverged or broken run is never stored as done
@@ -434,6 +448,14 @@ def _run_sweep(points, out: Path, workers, runner, group_runner, progress, sched
             todo.append(point)
         else:
             results[point.key] = stored
+    every_step = [point for point in todo if point.scene and point.options.coupling_interval
+                  != 1 and finished(dataclasses.replace(point, options=dataclasses.replace(
+                      point.options, coupling_interval=1)), out) is not None]
+    if every_step:  # a sweep begun before the scene's interval was the default
+        say(f"sweep: {len(every_step)} of the points to run are stored coupled every DEM step "
+            f"(coupling_interval = 1), but this grid couples at the scene's interval "
+            f"(coupling_interval = \"scene\", the Lees-Edwards default): they are run at "
+            f"it; to reuse the stored ones, name [sweep.options] coupling_interval = 1")
     groups = groups_of(todo) if group_runner is not None else [[point] for point in todo]
     where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} worker(s)"
     say(f"sweep: {len(points)} points, {len(results)} already done, {len(todo)} to run"
@@ -447,7 +469,7 @@ def _run_sweep(points, out: Path, workers, runner, group_runner, progress, sched
     tag = uuid.uuid4().hex[:8]  # one sweep's tasks, never another's cached result
     done = cluster.run_tasks(_worker, [(group, str(out), runner, group_runner)
                                        for group in groups],
-                             keys=[f"sweep-{group[0].mechanics_key}-{tag}" for group in groups],
+                             keys=[f"sweep-{group_name(group)}-{tag}" for group in groups],
                              scheduler=scheduler, workers=min(workers, len(groups)),
                              task_cores=task_cores, say=say)
     started = time.perf_counter()

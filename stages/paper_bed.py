@@ -55,7 +55,8 @@ import numpy as np  # noqa: E402
 
 from coupling.cluster import default_workers  # noqa: E402
 from stages import paper_panels  # noqa: E402
-from coupling.sweep import GRIDS, finished, groups_of, load_grid, run_sweep  # noqa: E402
+from coupling.sweep import (GRIDS, finished, group_name, groups_of, load_grid,  # noqa: E402
+                            run_sweep)
 from pyutils.bed_analytical import fin_profile, fit_morphology  # noqa: E402
 from pyutils.bed_sampling import DRIFT_CONFIDENCE, paired_ratio, window_drift  # noqa: E402
 from pyutils.bed_structure import Q6_PEAK_ORDERED  # noqa: E402
@@ -145,7 +146,7 @@ def _members(points) -> dict[str, list[str]]:
     trajectory of several in runs/<mechanics key>) -> the keys of their points."""
     members = {}
     for group in groups_of(points):
-        members[group[0].mechanics_key if len(group) > 1 else group[0].key] = \
+        members[group_name(group) if len(group) > 1 else group[0].key] = \
             [point.key for point in group]
     return members
 

@@ -58,7 +58,8 @@ def test_a_scene_interval_is_each_point_s_own_on_one_trajectory_per_mechanics(tm
     largest multiple of n up to its own that keeps the sampling plan (40,000 DEM steps a
     sample at n = 1: 12 becomes 10; 40,002 at n = 6: 400 becomes 354); the states of one
     mechanics stay one trajectory; each point's key is the key of the point with that integer;
-    the rough-wall bed, where it was not measured, refuses it."""
+    it is the Lees-Edwards default; the rough-wall bed, where it was not measured, refuses
+    it."""
     path = tmp_path / "grid.toml"
     text = (GRID.replace('engine = "walls"', 'engine = "lees_edwards"')
             .replace("peclet = 1.0", "shear_rate_dimensionless = 1e-4")
@@ -78,6 +79,12 @@ def test_a_scene_interval_is_each_point_s_own_on_one_trajectory_per_mechanics(tm
             same = [other for other in load_grid(_write(tmp_path / "fixed.toml", fixed))[1]
                     if other.case == point.case]
             assert [other.key for other in same] == [point.key]
+    # the default of a Lees-Edwards grid is the scene's; the rough-wall bed's is 1
+    path.write_text(text.replace("PECLETS", "0.01, 100.0")
+                    .replace('[sweep.options]\ncoupling_interval = "scene"\n', ""))
+    assert [p.options.coupling_interval for p in load_grid(path)[1]] == [10, 400, 1, 400]
+    path.write_text(GRID)
+    assert {p.options.coupling_interval for p in load_grid(path)[1]} == {1}
     path.write_text(GRID.replace("[sweep.base]", "[sweep.options]\ncoupling_interval = "
                                                  "\"scene\"\n\n[sweep.base]"))
     with pytest.raises(ValueError, match="measured on the Lees-Edwards bed only"):

@@ -214,3 +214,21 @@ def test_a_points_folder_or_a_point_file_of_the_wrong_kind_is_refused(tmp_path):
     (other / "points").write_text("not a folder")
     with pytest.raises(ValueError, match="is a file, not the sweep's folder"):
         run_sweep(points, other, runner=_Runner(), progress=lambda m: None)
+
+
+def test_a_sweep_begun_at_every_step_is_told_why_its_points_run_again(tmp_path):
+    """Points stored coupled every DEM step (coupling_interval = 1) under a grid that now
+    names no interval (the Lees-Edwards default: the scene's) are not reused (their key
+    holds 1), and the sweep says how many and how to reuse them."""
+    text = GRID.replace("length_ratio = 4", "length_ratio = 4\nshear_rate_dimensionless = 1e-4")
+    _, every_step = _grid(tmp_path, text.replace("[sweep.base]", "[sweep.options]\n"
+                                                 "coupling_interval = 1\n\n[sweep.base]"))
+    out = tmp_path / "out"
+    run_sweep(every_step, out, runner=_Runner(), progress=lambda m: None)
+    _, points = _grid(tmp_path, text)
+    assert all(point.options.coupling_interval > 1 for point in points)
+    messages, runner = [], _Runner()
+    run_sweep(points, out, runner=runner, progress=messages.append)
+    assert len(runner.ran) == 3
+    assert any("3 of the points to run are stored coupled every DEM step" in message
+               and "coupling_interval = 1" in message for message in messages)
