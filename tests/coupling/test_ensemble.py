@@ -293,51 +293,46 @@ def test_the_trajectory_does_not_depend_on_the_heat_or_the_coupling_interval(tmp
     assert np.array_equal(positions[0], positions[2])
 
 
+class _Interrupted(Exception):
+    pass
+
+
+def _killed_and_resumed(cases, folder, monkeypatch, **plan):
+    """(straight run, the checkpoint's arrays after a kill after chunk 5, the resumed run)."""
+    monkeypatch.setattr(measure, "_after_chunk", None)
+    straight = measure_lees_edwards_ensemble(cases, folder / "straight", **plan)
+
+    def stop(chunks):
+        if chunks == 5:
+            raise _Interrupted
+
+    monkeypatch.setattr(measure, "_after_chunk", stop)
+    with pytest.raises(_Interrupted):
+        measure_lees_edwards_ensemble(cases, folder / "resumed", **plan)
+    with np.load(folder / "resumed" / "checkpoint.npz") as parts:
+        stored = {key: parts[key] for key in parts.files}
+    monkeypatch.setattr(measure, "_after_chunk", None)
+    resumed = measure_lees_edwards_ensemble(cases, folder / "resumed", **plan)
+    for first, second in zip(straight, resumed):
+        assert second["resumed_from_chunk"] == 5
+        for key in ("conductive", "convective", "transferred"):
+            assert first["series"][key] == second["series"][key]
+        assert first["energy_ledger"] == second["energy_ledger"]
+    return stored
+
+
 @needs_lammps
 def test_an_ensemble_killed_mid_way_resumes_bit_for_bit(tmp_path, monkeypatch):
     cases = [ShearedBedCase(**SMALL, **fields) for fields in STATES[:2]]
     plan = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0,
                 checkpoint_steps=0)
-    straight = measure_lees_edwards_ensemble(cases, tmp_path / "straight", **plan)
-
-    class Interrupted(Exception):
-        pass
-
-    def stop(chunks):
-        if chunks == 5:
-            raise Interrupted
-
-    monkeypatch.setattr(measure, "_after_chunk", stop)
-    with pytest.raises(Interrupted):
-        measure_lees_edwards_ensemble(cases, tmp_path / "resumed", **plan)
-    stored = tmp_path / "resumed" / "checkpoint.npz"
-    with np.load(stored) as parts:
-        assert parts["solver.state"].shape[1] == 2 * 293  # both states in one batch
-        assert len(json.loads(str(parts["sampling"]))["records"]) == 2
-    monkeypatch.setattr(measure, "_after_chunk", None)
-    resumed = measure_lees_edwards_ensemble(cases, tmp_path / "resumed", **plan)
-    for first, second in zip(straight, resumed):
-        assert second["resumed_from_chunk"] == 5
-        for key in ("conductive", "convective", "transferred"):
-            assert first["series"][key] == second["series"][key]
-        assert first["energy_ledger"] == second["energy_ledger"]
-
+    parts = _killed_and_resumed(cases, tmp_path / "one", monkeypatch, **plan)
+    assert parts["solver.state"].shape[1] == 2 * 293  # both states in one batch
+    assert len(json.loads(str(parts["sampling"]))["records"]) == 2
     # the same with the states at their own intervals (one batch each in the checkpoint)
-    own = dict(plan, state_intervals=[1, 4])
-    monkeypatch.setattr(measure, "_after_chunk", None)
-    straight = measure_lees_edwards_ensemble(cases, tmp_path / "own-straight", **own)
-    monkeypatch.setattr(measure, "_after_chunk", stop)
-    with pytest.raises(Interrupted):
-        measure_lees_edwards_ensemble(cases, tmp_path / "own-resumed", **own)
-    with np.load(tmp_path / "own-resumed" / "checkpoint.npz") as parts:
-        assert parts["solver.g0.state"].shape[1] == parts["solver.g1.state"].shape[1] == 293
-    monkeypatch.setattr(measure, "_after_chunk", None)
-    resumed = measure_lees_edwards_ensemble(cases, tmp_path / "own-resumed", **own)
-    for first, second in zip(straight, resumed):
-        assert second["resumed_from_chunk"] == 5
-        for key in ("conductive", "convective", "transferred"):
-            assert first["series"][key] == second["series"][key]
-        assert first["energy_ledger"] == second["energy_ledger"]
+    parts = _killed_and_resumed(cases, tmp_path / "own", monkeypatch, **plan,
+                                state_intervals=[1, 4])
+    assert parts["solver.g0.state"].shape[1] == parts["solver.g1.state"].shape[1] == 293
 
 
 SWEEP = """
