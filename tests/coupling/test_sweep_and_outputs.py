@@ -167,3 +167,17 @@ def test_bed_recommend_follows_the_measured_differences():
         recommend_bed(1.0, -1.0)
     with pytest.raises(ValueError, match="tolerance"):
         recommend_bed(1.0, 1.0, tolerance=2.0)
+
+
+def test_every_shipped_point_is_a_point_of_its_grid():
+    """The shipped grids name coupling_interval = 1 (the Lees-Edwards default is the
+    scene's): every stored point of coupling/reference_runs keeps its key in its grid."""
+    from coupling.sweep import GRIDS
+    references = GRIDS.parent / "reference_runs"
+    checked = 0
+    for grid in sorted(GRIDS.glob("*.toml")):
+        name, points = load_grid(grid)
+        stored = {path.stem for path in (references / name / "points").glob("*.json")}
+        assert stored <= {point.key for point in points}, name
+        checked += len(stored)
+    assert checked >= 273
