@@ -144,6 +144,11 @@ class LammpsBed:
         self._extract = ctypes.CDLL(lmp.lib._name).lammps_extract_atom
         self._extract.argtypes, self._extract.restype = [ctypes.c_void_p, ctypes.c_char_p], \
             ctypes.c_void_p
+        # ... and of lammps_extract_global (write_box)
+        self._global = ctypes.CDLL(lmp.lib._name).lammps_extract_global
+        self._global.argtypes, self._global.restype = [ctypes.c_void_p, ctypes.c_char_p], \
+            ctypes.c_void_p
+        self._box_views = None
         if restart is None:  # a restart holds the atoms already; a run 0 there would also
             lmp.command("run 0")  # advance the contact history once more than a straight run
         local = self._local()
@@ -185,10 +190,23 @@ class LammpsBed:
         return cached[1]
 
     def write_box(self) -> None:
-        """The box now into the buffer: origin, L_x, L_y, L_z, xy, xz, yz."""
-        low, high, xy, yz, xz, _, _ = self.lmp.extract_box()
-        self.buffer.box[:] = (*low, high[0] - low[0], high[1] - low[1], high[2] - low[2], xy,
-                              xz, yz)
+        """The box now into the buffer: origin, L_x, L_y, L_z, xy, xz, yz (views of the
+        Domain's boxlo, boxhi, xy, xz, yz, rebuilt only when boxlo moved: an address check,
+        ~1 us, where lmp.extract_box builds lists and tuples, ~8-13 us)."""
+        address = self._global(self.lmp.lmp, b"boxlo")
+        if self._box_views is None or self._box_views[0] != address:
+            where = self._global
+            handle = self.lmp.lmp
+            self._box_views = (address, np.ctypeslib.as_array(
+                (ctypes.c_double * 3).from_address(address)), np.ctypeslib.as_array(
+                (ctypes.c_double * 3).from_address(where(handle, b"boxhi"))),
+                [np.ctypeslib.as_array((ctypes.c_double * 1).from_address(where(handle, name)))
+                 for name in (b"xy", b"xz", b"yz")])
+        _, low, high, (xy, xz, yz) = self._box_views
+        box = self.buffer.box
+        box[:3] = low
+        box[3:6] = high - low
+        box[6], box[7], box[8] = xy[0], xz[0], yz[0]
 
     # ------------------------------------------------------------------ the coupling step
     def _on_step(self, caller, step, nlocal, tag_pointer, x_pointer, force_pointer) -> None:
