@@ -314,6 +314,9 @@ def run_group(points: list[Point], directory: str | Path, *,
 
     intervals = [point.options.coupling_interval for point in points]
     base = min(intervals)  # the trajectory is read every base steps, each state at its own
+    if len(set(intervals)) > 1:
+        say(f" read every {base} DEM steps, its points coupled every "
+            f"{', '.join(str(value) for value in sorted(set(intervals)))} (the scene's)")
     results = measure_lees_edwards_ensemble(
         [point.case for point in points], directory, settle_strain=first.settle_strain,
         average_strain=first.average_strain, samples_per_strain=first.samples_per_strain,

@@ -407,7 +407,7 @@ peclet = [0.01, 1.0]
 
 
 @needs_lammps
-def test_a_scene_sweep_runs_each_point_at_its_own_interval_on_one_trajectory(tmp_path):
+def test_a_scene_sweep_runs_each_point_at_its_own_interval_on_one_trajectory(tmp_path, capfd):
     """coupling_interval = "scene" at gamma_dot 1e-2: Pe 0.01 couples every DEM step, Pe 1
     every 4; both ride one trajectory (read every step), and the point at 4 is the point
     run alone at 4 (its key's interval) within 1e-9."""
@@ -420,6 +420,7 @@ def test_a_scene_sweep_runs_each_point_at_its_own_interval_on_one_trajectory(tmp
     assert "2 to run on 1 trajectories" in messages[0]
     assert [results[point.key]["options"]["coupling_interval"] for point in points] == [1, 4]
     assert [results[point.key]["ensemble"]["states"] for point in points] == [2, 2]
+    assert "read every 1 DEM steps, its points coupled every 1, 4" in capfd.readouterr().err
     alone = run_point(points[1], tmp_path / "alone")
     for key in ("conductive_flux", "convective_flux", "total_flux"):
         assert results[points[1].key][key]["mean"] == pytest.approx(alone[key]["mean"],
