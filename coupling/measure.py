@@ -222,14 +222,16 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
     n = options.coupling_interval
     settle, every, samples = sampling_plan(case, settle_strain, average_strain,
                                            samples_per_strain, n)
-    intervals = [n] * states if state_intervals is None else list(state_intervals)
+    intervals = [n] * states if state_intervals is None else \
+        [int(value) if isinstance(value, np.integer) else value for value in state_intervals]
     if state_intervals is not None:
         if len(intervals) != states:
             raise ValueError(f"state_intervals: {len(intervals)} intervals for {states} "
                              f"states (give one per state)")
         for value in intervals:
+            whole = isinstance(value, int) and not isinstance(value, bool) and value > 0
             own = sampling_plan(case, settle_strain, average_strain, samples_per_strain,
-                                value) if isinstance(value, int) and value > 0 else None
+                                value) if whole else None
             if own != (settle, every, samples):
                 raise ValueError(
                     f"state_intervals: {value!r} DEM steps gives another sampling plan "
