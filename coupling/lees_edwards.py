@@ -53,6 +53,11 @@ class LeesEdwardsCoupledBed(CouplingLoop):
     ``energy_ledger(state)`` and ``snapshots()`` for the states. ``same_process``: LAMMPS in
     this process (:class:`coupling.dem.lammps.LammpsHereSide`; only where LIGGGHTS is not, and
     LIGGGHTS cannot open here afterwards), not in a child: the same numbers, no IPC.
+    ``lammps_conducts`` (default: where it can): one state coupled every DEM step with Eq. 10
+    as printed takes its contact heat from LAMMPS' own ``heat radius`` conduction between the
+    surface temperatures the loop writes back (:class:`coupling.dem.lammps.LammpsSide`
+    ``conducts``: the same numbers to round-off, no contact list here); False: the contact
+    list, as for K states.
 
     >>> case = ShearedBedCase(length_ratio=4, width_ratio=4, peclet=1.0, biot=2.0)
     >>> with LeesEdwardsCoupledBed(case, "run") as bed:            # doctest: +SKIP
@@ -66,7 +71,8 @@ class LeesEdwardsCoupledBed(CouplingLoop):
     def __init__(self, case, directory: str | Path, *,
                  fluid: FluidExchange | list | None = None,
                  options: CouplingOptions | None = None, resume: dict | None = None,
-                 same_process: bool = False, state_intervals=None):
+                 same_process: bool = False, state_intervals=None,
+                 lammps_conducts: bool | None = None):
         cases = case_list(case)
         mechanics = cases[0].mechanics()
         for other in cases[1:]:
@@ -76,7 +82,17 @@ class LeesEdwardsCoupledBed(CouplingLoop):
                 raise ValueError(f"case: the thermal states of one bed must share their "
                                  f"mechanics; {', '.join(changed)} differ")
         self.directory = Path(directory)
-        side = (LammpsHereSide if same_process else LammpsSide)(cases[0], directory)
+        interval = (options or CouplingOptions()).coupling_interval
+        alone = len(cases) == 1 and interval == 1 and (state_intervals is None or list(
+            state_intervals) == [1]) and cases[0].contact_law == "sqrt_area"
+        if lammps_conducts is None:
+            lammps_conducts = alone
+        elif lammps_conducts and not alone:
+            raise ValueError("lammps_conducts: LAMMPS conducts for one thermal state coupled "
+                             "every DEM step with Eq. 10 as printed (contact_law "
+                             "\"sqrt_area\"); here the contact list is needed")
+        side = (LammpsHereSide if same_process else LammpsSide)(cases[0], directory,
+                                                                 conducts=lammps_conducts)
         super().__init__(cases, side, options=options, fluid=fluid, resume=resume,
                          state_intervals=state_intervals)
 

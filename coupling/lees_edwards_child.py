@@ -2,9 +2,10 @@
 
 Runs in the LAMMPS interpreter (``$LAMMPS_PYTHON``, MPICH: it cannot share a process with
 LIGGGHTS' OpenMPI) and imports only numpy, lammps and the deck of :mod:`liggghts.lammps_bed`
-(the Lees-Edwards box: triclinic, ``fix deform xy erate gamma remap v``). LAMMPS' own
-temperature is uniform and unused: the heat of every thermal state lives in the parent, which
-computes the contact heat (Eq. 10) from the contact list sent here.
+(the Lees-Edwards box: triclinic, ``fix deform xy erate gamma remap v``). The heat of every
+thermal state lives in the parent, which computes the contact heat (Eq. 10) from the contact
+list sent here; LAMMPS' own temperature is uniform and unused, except where LAMMPS conducts
+(below: one state coupled every step).
 
 Per coupling step (``fix external pf/callback n``, post_force of every n-th DEM step, inside one
 ``run``) the child writes by atom id into the shared :class:`ExchangeBuffer` the positions
@@ -16,8 +17,9 @@ Protocol: one line per message, commands on stdin, replies on the original stdou
 else that writes to stdout is sent to stderr, the run directory's log):
 
 =========================  =====================================================================
-``advance N EVERY MOTION``  run N steps; every EVERY-th ``exchange STEP`` -> ``go`` |     
-                           ``stop``; ends with ``done STEP CALLBACK_S WAIT_S`` or ``stopped STEP``
+``advance N EVERY MOTION    run N steps; every EVERY-th ``exchange STEP`` -> ``go`` |
+CONDUCTS``                 ``stop``; ends with ``done STEP CALLBACK_S WAIT_S`` or ``stopped STEP``;
+                           CONDUCTS 1 (EVERY 1): LAMMPS conducts (below)
 ``snapshot``               x, v, radius, mass by id into the buffer; ``ok STEP``
 ``command TEXT``           one LAMMPS command between runs; ``ok STEP``
 ``reload RESTART``         close LAMMPS and open it again from its ``write_restart`` file, as a
@@ -25,6 +27,14 @@ else that writes to stdout is sent to stderr, the run directory's log):
 ``ping``                   ``pong`` (IPC latency)
 ``quit``                   close LAMMPS and exit
 =========================  =====================================================================
+
+Where LAMMPS conducts (one thermal state coupled every step: :class:`coupling.dem.lammps.
+LammpsSide` ``conducts``), its pair style's own ``heat radius`` conduction is Eq. 10 (the same
+pairs and heat as the parent's contact list to round-off, ~1e-14: tests/coupling/
+test_ensemble.py): at each exchange the child sends LAMMPS' heatflow of the step (and zeroes
+it, so heat/flow's final_integrate leaves the temperature alone) and, after ``go``, writes the
+parent's surface temperatures into LAMMPS' temperature, between which the next step conducts;
+a run's set-up writes them too (the set-up's own heatflow is dropped).
 
 Any failure answers ``error "MESSAGE"`` (a JSON string) and the child waits for the next
 command; end of stdin (the parent closed or died) ends the child, also in the middle of a run.
@@ -49,7 +59,8 @@ from liggghts.input_syntax import input_path
 from liggghts.lammps_bed import deck, open_lammps  # lammps itself: inside open_lammps
 
 #: the shared per-atom arrays, rows by atom id - 1: name -> columns (float64)
-FIELDS = (("position", 3), ("velocity", 3), ("radius", 1), ("mass", 1))
+FIELDS = (("position", 3), ("velocity", 3), ("radius", 1), ("mass", 1), ("temperature", 1),
+          ("heatflow", 1))
 #: and the box: origin (xlo, ylo, zlo), then L_x, L_y, L_z, xy, xz, yz (the tilted prism)
 BOX_VALUES = 9
 
@@ -62,8 +73,9 @@ def buffer_size(count: int) -> int:
 class ExchangeBuffer:
     """Per-atom float64 arrays by atom id in one memory-mapped file both processes map.
 
-    ``position`` (n x 3), ``velocity`` (n x 3), ``radius``, ``mass`` and ``box`` (origin,
-    edge lengths, tilts: :data:`BOX_VALUES`): the child writes."""
+    ``position`` (n x 3), ``velocity`` (n x 3), ``radius``, ``mass``, ``heatflow`` and
+    ``box`` (origin, edge lengths, tilts: :data:`BOX_VALUES`): the child writes;
+    ``temperature``: the parent writes (where LAMMPS conducts)."""
 
     def __init__(self, path: str | Path, count: int, *, create: bool = False):
         self.path = Path(path)
@@ -138,6 +150,7 @@ class LammpsBed:
         self.last_coupled = self.step  # the set-up below is no coupling step
         self.aborted = False
         self.motion = False
+        self.conducts = False
         self.callback_time = self.wait_time = 0.0
         self._views: dict = {}
         # our own prototype of lammps_extract_atom (the wrapper changes its restype per call)
@@ -213,6 +226,8 @@ class LammpsBed:
         """post_force of every n-th step (and of a run's set-up, which is not a coupling
         step): heights and the contact list into the buffer, exchange with the parent."""
         if step <= self.last_coupled or self.aborted:
+            if self.conducts and not self.aborted:  # a run's set-up: T_s for its first step
+                self._temperatures(nlocal)
             return
         if self.interrupted:  # Ctrl-C noted by run()'s handler: stop at the end of this step
             self._abort()
@@ -230,11 +245,16 @@ class LammpsBed:
                 buffer.velocity[rows] = self.view("v")[:nlocal]
                 buffer.radius[rows] = self.view("radius")[:nlocal]
             self.write_box()
+            if self.conducts:  # the step's contact heat (Eq. 10: LAMMPS' heat radius)
+                flow = self.view("heatflow")
+                buffer.heatflow[rows] = flow[:nlocal]
             waited = time.perf_counter()
             go = self.hand_over(step)
             self.wait_time += time.perf_counter() - waited
             if not go:  # the loop failed in its part of the step
                 self._abort()
+            elif self.conducts:  # the surface temperatures the next step conducts between
+                self._temperatures(nlocal)
         except BaseException as error:  # noqa: BLE001 - every failure goes to the loop's
             # side, Ctrl-C too: an exception cannot leave a ctypes callback (it would be
             # printed and dropped, and LAMMPS would run on)
@@ -242,17 +262,29 @@ class LammpsBed:
             self._abort(reported=True)
         self.callback_time += time.perf_counter() - started
 
+    def _temperatures(self, nlocal: int) -> None:
+        """LAMMPS' temperature = the parent's surface temperatures (buffer, by id); heatflow
+        0, so that heat/flow's final_integrate of this step changes nothing."""
+        rows = self.view("id")[:nlocal] - 1
+        self.view("temperature")[:nlocal] = self.buffer.temperature[rows]
+        self.view("heatflow")[:nlocal] = 0.0
+
     def _abort(self, reported: bool = False) -> None:
         self.aborted = "reported" if reported else "stopped"
         self.lmp.force_timeout()  # a soft stop at the end of this step
 
     # ------------------------------------------------------------------ commands
-    def run(self, steps: int, every: int, motion: bool) -> str:
+    def run(self, steps: int, every: int, motion: bool, conducts: bool = False) -> str:
         """``steps`` DEM steps, the loop's turn every ``every``: "done", "stopped" (the loop
-        said stop) or "failed" (an error went to :meth:`failed`)."""
+        said stop) or "failed" (an error went to :meth:`failed`). ``conducts``: LAMMPS
+        conducts between the parent's surface temperatures (every step only)."""
+        if conducts and every != 1:
+            raise ValueError(f"LAMMPS conducts for a loop coupled every DEM step, not every "
+                             f"{every}")
         if every != self.interval:
             self._fix(every)
         self.motion, self.aborted, self.interrupted = motion, False, False
+        self.conducts = bool(conducts)
         self.callback_time = self.wait_time = 0.0
         self.last_coupled = self.step
         try:
@@ -320,8 +352,8 @@ class _Child(LammpsBed):
     def failed(self, error: BaseException) -> None:
         self.error(error)
 
-    def advance(self, steps: int, every: int, motion: bool) -> None:
-        outcome = self.run(steps, every, motion)
+    def advance(self, steps: int, every: int, motion: bool, conducts: bool) -> None:
+        outcome = self.run(steps, every, motion, conducts)
         if outcome == "stopped":
             self.reply("stopped", self.step)
         elif outcome == "done":
@@ -333,8 +365,8 @@ class _Child(LammpsBed):
             verb, _, rest = line.partition(" ")
             try:
                 if verb == "advance":
-                    steps, every, motion = rest.split()
-                    self.advance(int(steps), int(every), motion == "1")
+                    steps, every, motion, conducts = rest.split()
+                    self.advance(int(steps), int(every), motion == "1", conducts == "1")
                 elif verb == "snapshot":
                     self.snapshot()
                     self.reply("ok", self.step)

@@ -13,7 +13,8 @@ atom id and tells this process ``exchange STEP``; here the contact list is found
 (:func:`coupling.kernels.box_contacts`: every overlapping pair, through periodic and sheared
 images, as LAMMPS' own ``heat radius`` conduction sees them, tested against LAMMPS' heatflow)
 and the loop steps every thermal state on it, then answers ``go``. LAMMPS' own temperature
-is uniform and unused: the heat does not act on the mechanics.
+is uniform and unused (the heat does not act on the mechanics), except for one state coupled
+every step, where LAMMPS conducts (:class:`LammpsSide` ``conducts``).
 
 IPC: the buffer, plus a one-line message each way per coupling step through the child's
 stdin/stdout. A failure in the child raises :class:`LammpsChildError` here with the child's
@@ -47,6 +48,8 @@ from pyutils.io import write_atomic, write_text_atomic
 SKIN_RATIO = 0.2
 #: how long this process waits for one message of the child before it gives up [s]
 REPLY_TIMEOUT = 900.0
+_NO_PAIRS = np.zeros(0, dtype=np.int64)
+_NO_DISTANCES = np.zeros(0)
 
 
 class LammpsChildError(RuntimeError):
@@ -66,13 +69,20 @@ def _end_child(process: subprocess.Popen) -> None:
 
 class LammpsSide:
     """The Lees-Edwards bed of ``case`` (its mechanics) in a LAMMPS child, run in
-    ``directory``; a :class:`coupling.dem.side.DemSide`."""
+    ``directory``; a :class:`coupling.dem.side.DemSide`.
+
+    ``conducts``: LAMMPS conducts between the surface temperatures the loop writes back
+    (one thermal state, coupled every DEM step): its pair style's ``heat radius`` conduction
+    is Eq. 10 on the same pairs (to round-off, ~1e-14), so the reading carries LAMMPS' heat
+    of the step instead of a contact list, and no list is kept here (what the list and the
+    contact heat cost: ~60-110 us a step at 1,100 spheres, benchmarks/ensemble_cost.py)."""
 
     #: the box is periodic in y (coupling.measure unwraps displacements with its height)
     periodic_in_y = True
 
-    def __init__(self, case: ShearedBedCase, directory: str | Path):
+    def __init__(self, case: ShearedBedCase, directory: str | Path, *, conducts: bool = False):
         self.case = case
+        self.conducts = bool(conducts)
         self.directory = Path(directory)
         self._process: subprocess.Popen | None = None
         self._buffer: ExchangeBuffer | None = None
@@ -252,7 +262,8 @@ class LammpsSide:
     def run(self, steps: int, every: int, exchange, motion: bool) -> None:
         """``steps`` DEM steps in one LAMMPS run; ``exchange(Reading)`` every ``every``."""
         started = time.perf_counter()
-        self._send(f"advance {int(steps)} {int(every)} {int(motion)}")
+        self._check_every(every)
+        self._send(f"advance {int(steps)} {int(every)} {int(motion)} {int(self.conducts)}")
         while True:
             verb, words = self._receive()
             if verb == "exchange":
@@ -275,17 +286,31 @@ class LammpsSide:
             else:
                 raise LammpsChildError(f"LAMMPS child: unexpected {verb!r} {words}")
 
+    def _check_every(self, every: int) -> None:
+        if self.conducts and every != 1:
+            raise ValueError(f"coupling_interval: LAMMPS conducts for a loop coupled every "
+                             f"DEM step, not every {every}")
+
     def _reading(self, motion: bool) -> Reading:
         """Step 3 of Fig. 1 from the buffer the DEM has just written: heights, the contact
-        list (found here) and, when asked, positions, velocities and radii."""
+        list (found here; or, where LAMMPS conducts, its heat of the step) and, when asked,
+        positions, velocities and radii."""
         buffer = self._buffer
         extra = ({"positions": buffer.position, "velocities": buffer.velocity,
                   "radii": buffer.radius} if motion else {})
+        if self.conducts:
+            return Reading(self.steps, buffer.position[:, 1], _NO_PAIRS, _NO_PAIRS,
+                           _NO_DISTANCES, extra, contact_heat=buffer.heatflow)
         contacts, found = self.contacts, time.perf_counter()
         pairs = contacts.find(buffer.position, buffer.box)
         self.timings["contacts"] += time.perf_counter() - found
         return Reading(self.steps, buffer.position[:, 1], contacts.first[:pairs],
                        contacts.second[:pairs], contacts.distance[:pairs], extra)
+
+    def write(self, surface: np.ndarray, solver=None) -> None:
+        """The surface temperatures [K] by row, which LAMMPS conducts between next (where it
+        conducts)."""
+        self._buffer.temperature[:] = surface
 
     def _drain(self) -> None:
         """After a failure here: wait until the child has stopped its run."""
@@ -367,6 +392,7 @@ class LammpsHereSide(LammpsSide):
         self._start_step = self._engine.step
 
     def run(self, steps: int, every: int, exchange, motion: bool) -> None:
+        self._check_every(every)
         self._exchange, self._motion, self._failure = exchange, motion, None
         started = time.perf_counter()
         engine = self._engine
@@ -379,7 +405,7 @@ class LammpsHereSide(LammpsSide):
                 engine.interrupted = True
             handler = signal.signal(signal.SIGINT, note)
         try:
-            outcome = engine.run(steps, every, motion)
+            outcome = engine.run(steps, every, motion, self.conducts)
         finally:
             if handler is not None:
                 signal.signal(signal.SIGINT, handler)

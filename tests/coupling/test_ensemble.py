@@ -278,6 +278,40 @@ def test_states_at_their_own_intervals_equal_the_states_alone_on_the_real_bed(tm
 
 
 @needs_lammps
+def test_lammps_conducting_one_state_gives_the_contact_list_s_numbers(tmp_path):
+    """One state coupled every DEM step: LAMMPS' own heat radius conduction between the
+    surface temperatures the loop writes back (the default there) gives the contact list's
+    profiles within 1e-12 and its ledger within 1e-12, across a checkpoint (LAMMPS reloaded),
+    on the same trajectory, with no contact list kept; it is refused where the list is
+    needed (K states, an interval). (LAMMPS in this process conducting: the test below.)"""
+    case = ShearedBedCase(**SMALL, peclet=1.0, biot=2.0, initial_profile="fin")
+    runs = []
+    for conducts in (False, None):
+        with LeesEdwardsCoupledBed(case, tmp_path / str(conducts),
+                                   lammps_conducts=conducts) as bed:
+            assert bed.side.conducts is (conducts is None)
+            bed.advance(300)
+            bed.checkpoint_parts()
+            bed.advance(300)
+            runs.append((bed.snapshot(), bed.energy_ledger(), bed.timings["contacts"]))
+    (listed, ledger, _), (conducted, conducted_ledger, contacts) = runs
+    assert np.array_equal(listed.positions, conducted.positions)
+    assert np.allclose(conducted.profiles, listed.profiles, rtol=1e-12, atol=0)
+    assert not np.allclose(conducted.profiles, conducted.profiles[:, :1], rtol=1e-6)
+    for key in ("stored_change", "from_top", "from_bottom", "from_fluid"):
+        assert conducted_ledger[key] == pytest.approx(ledger[key], rel=1e-12, abs=1e-12)
+    # the contact heat only moves heat: its sum is round-off on both paths
+    scale = abs(ledger["stored_change"])
+    assert abs(conducted_ledger["contact_sum"]) < 1e-12 * scale > abs(ledger["contact_sum"])
+    assert abs(conducted_ledger["relative_residual"]) < 1e-10 and contacts == 0.0
+    for cases, options in (([case, case.replace(biot=1.0)], None),
+                           ([case], CouplingOptions(coupling_interval=4))):
+        with pytest.raises(ValueError, match="lammps_conducts: LAMMPS conducts for one"):
+            LeesEdwardsCoupledBed(cases, tmp_path / "refused", options=options,
+                                  lammps_conducts=True)
+
+
+@needs_lammps
 def test_the_trajectory_does_not_depend_on_the_heat_or_the_coupling_interval(tmp_path):
     """The heat never acts on the mechanics: other thermal states and another coupling
     interval leave every particle where it was, bit for bit."""
@@ -434,25 +468,28 @@ from liggghts.case import ShearedBedCase
 from liggghts.engine import Liggghts
 cases = [ShearedBedCase(**{small!r}, **fields) for fields in {states!r}]
 plan = dict(settle_strain=0.5, average_strain=2.0, samples_per_strain=4.0, checkpoint_steps=0)
-results = {{}}
+results, alone = {{}}, {{}}
 for same in (False, True):  # the child first: this process is LIGGGHTS-free until the end
     results[same] = measure_lees_edwards_ensemble(cases, sys.argv[1] + str(same),
                                                   same_process=same, **plan)
+    alone[same] = measure_lees_edwards_ensemble(cases[:1], sys.argv[1] + "alone" + str(same),
+                                                same_process=same, **plan)  # LAMMPS conducts
 try:
     Liggghts()
     refused = None
 except RuntimeError as error:
     refused = str(error)
-print(json.dumps({{"child": results[False], "here": results[True], "refused": refused}}))
+print(json.dumps({{"child": results[False] + alone[False], "here": results[True] + alone[True],
+                  "refused": refused}}))
 """
 
 
 @needs_lammps
 def test_lammps_in_this_process_gives_the_child_s_numbers_bit_for_bit(tmp_path):
     """LAMMPS in the loop's own process (no messages, no second process) runs the child's
-    trajectory and numbers bit for bit, checkpointed and reloaded after every chunk; LIGGGHTS
-    then refuses to open there (the two MPIs crash in one process). In a fresh process: this
-    one may hold LIGGGHTS."""
+    trajectory and numbers bit for bit, checkpointed and reloaded after every chunk, for two
+    states and for one (where LAMMPS conducts); LIGGGHTS then refuses to open there (the two
+    MPIs crash in one process). In a fresh process: this one may hold LIGGGHTS."""
     script = HERE.format(small=SMALL, states=STATES[:2])
     # as if started by a process that ran OpenMPI (mpi4py sets these): MPICH must not see them
     environment = dict(os.environ, PMIX_RANK="0", PMIX_NAMESPACE="openmpi-job")

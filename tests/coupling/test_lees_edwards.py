@@ -48,7 +48,9 @@ def test_energy_is_conserved_with_the_real_lammps(coupled):
     assert ledger["from_top"] > 0 > ledger["from_bottom"]  # hot A feeds, cold C drains
     assert ledger["from_fluid"] != 0.0
     assert bed.step_count == 600 and bed.coupling_count == 600
-    assert set(bed.timings) == {"dem", "coupling", "contacts", "ipc"} and min(bed.timings.values()) > 0
+    assert set(bed.timings) == {"dem", "coupling", "contacts", "ipc"}
+    assert min(bed.timings[key] for key in ("dem", "coupling", "ipc")) > 0
+    assert bed.side.conducts and bed.timings["contacts"] == 0.0  # one state: LAMMPS conducts
 
 
 @needs_lammps
@@ -90,7 +92,7 @@ def test_the_contact_list_is_lammps_own(tmp_path):
             super().exchange(reading)
 
     dump = tmp_path / "pairs.txt"
-    with Recording(case, tmp_path) as bed:
+    with Recording(case, tmp_path, lammps_conducts=False) as bed:  # the list, not LAMMPS
         bed.command("compute pairs all property/local patom1 patom2 cutoff radius")
         bed.command("compute distance all pair/local dist cutoff radius")
         bed.command(f"dump pairs all local 100 {dump} c_pairs[1] c_pairs[2] c_distance")
