@@ -151,6 +151,7 @@ class LammpsBed:
         self.aborted = False
         self.motion = False
         self.conducts = False
+        self._order = None  # (ids, rows, flat x/y/z indices) of LAMMPS' local order
         self.callback_time = self.wait_time = 0.0
         self._views: dict = {}
         # our own prototype of lammps_extract_atom (the wrapper changes its restype per call)
@@ -238,11 +239,11 @@ class LammpsBed:
             if nlocal != self.count:
                 raise RuntimeError(f"LAMMPS holds {nlocal} of {self.count} atoms at step "
                                    f"{step}: atoms were lost")
-            rows = self.view("id")[:nlocal] - 1
+            rows, flat = self._rows(nlocal)
             buffer = self.buffer
-            buffer.position[rows] = self.view("x")[:nlocal]
+            buffer.position.reshape(-1)[flat] = self.view("x")[:nlocal].reshape(-1)
             if self.motion:
-                buffer.velocity[rows] = self.view("v")[:nlocal]
+                buffer.velocity.reshape(-1)[flat] = self.view("v")[:nlocal].reshape(-1)
                 buffer.radius[rows] = self.view("radius")[:nlocal]
             self.write_box()
             if self.conducts:  # the step's contact heat (Eq. 10: LAMMPS' heat radius)
@@ -262,10 +263,22 @@ class LammpsBed:
             self._abort(reported=True)
         self.callback_time += time.perf_counter() - started
 
+    def _rows(self, nlocal: int) -> tuple[np.ndarray, np.ndarray]:
+        """The buffer rows (atom id - 1) of LAMMPS' local atoms and the flat indices of their
+        x, y, z there, kept while LAMMPS keeps its order (it sorts every 1,000 steps): one
+        gather of n x 3 values by flat index costs ~5 us, a row-indexed one ~12-19 us."""
+        ids = self.view("id")[:nlocal]
+        cached = self._order
+        if cached is None or cached[0].size != nlocal or not np.array_equal(cached[0], ids):
+            rows = ids - 1
+            cached = self._order = (ids.copy(), rows,
+                                    (3 * rows[:, None] + np.arange(3)).reshape(-1))
+        return cached[1], cached[2]
+
     def _temperatures(self, nlocal: int) -> None:
         """LAMMPS' temperature = the parent's surface temperatures (buffer, by id); heatflow
         0, so that heat/flow's final_integrate of this step changes nothing."""
-        rows = self.view("id")[:nlocal] - 1
+        rows, _ = self._rows(nlocal)
         self.view("temperature")[:nlocal] = self.buffer.temperature[rows]
         self.view("heatflow")[:nlocal] = 0.0
 
