@@ -13,7 +13,8 @@ for the paper's plan, 5 + 10 strain units, 2 samples a strain unit). After a war
 
   wall       the whole step;
   dem        LAMMPS' run less its callbacks (the child);
-  contacts   finding the overlapping pairs here (a Verlet list in the box's shearing frame);
+  contacts   finding the overlapping pairs here (a Verlet list in the box's shearing frame;
+             0 for one state coupled every step, where LAMMPS conducts: coupling.dem.lammps);
   solve      steps 4-7 for all K states (fluid, parscale, A and C held);
   ipc        the rest of the exchange: the child's copies, two messages, waking up (LAMMPS
              in a child) or LAMMPS calling Python (``--where here``: in this process);
