@@ -228,7 +228,7 @@ class LammpsBed:
         step): heights and the contact list into the buffer, exchange with the parent."""
         if step <= self.last_coupled or self.aborted:
             if self.conducts and not self.aborted:  # a run's set-up: T_s for its first step
-                self._temperatures(nlocal)
+                self._temperatures(self._rows(nlocal)[0], nlocal)
             return
         if self.interrupted:  # Ctrl-C noted by run()'s handler: stop at the end of this step
             self._abort()
@@ -255,7 +255,7 @@ class LammpsBed:
             if not go:  # the loop failed in its part of the step
                 self._abort()
             elif self.conducts:  # the surface temperatures the next step conducts between
-                self._temperatures(nlocal)
+                self._temperatures(rows, nlocal)
         except BaseException as error:  # noqa: BLE001 - every failure goes to the loop's
             # side, Ctrl-C too: an exception cannot leave a ctypes callback (it would be
             # printed and dropped, and LAMMPS would run on)
@@ -275,10 +275,10 @@ class LammpsBed:
                                     (3 * rows[:, None] + np.arange(3)).reshape(-1))
         return cached[1], cached[2]
 
-    def _temperatures(self, nlocal: int) -> None:
-        """LAMMPS' temperature = the parent's surface temperatures (buffer, by id); heatflow
-        0, so that heat/flow's final_integrate of this step changes nothing."""
-        rows, _ = self._rows(nlocal)
+    def _temperatures(self, rows: np.ndarray, nlocal: int) -> None:
+        """LAMMPS' temperature = the parent's surface temperatures (buffer ``rows``: those of
+        the local atoms, :meth:`_rows`); heatflow 0, so that heat/flow's final_integrate of
+        this step changes nothing."""
         self.view("temperature")[:nlocal] = self.buffer.temperature[rows]
         self.view("heatflow")[:nlocal] = 0.0
 

@@ -32,6 +32,7 @@ import numpy as np
 
 from coupling import checkpoint
 from coupling.bed import CoupledBed, CoupledSnapshot, CouplingOptions
+from coupling.states import MultirateStates
 from liggghts.case import ShearedBedCase
 from pyutils import bed_fluxes as bf
 from pyutils import bed_sampling as sampling
@@ -223,22 +224,16 @@ def measure_ensemble(cases, directory: str | Path, *, settle_strain: float,
     settle, every, samples = sampling_plan(case, settle_strain, average_strain,
                                            samples_per_strain, n)
     intervals = [n] * states if state_intervals is None else \
-        [int(value) if isinstance(value, np.integer) else value for value in state_intervals]
-    if state_intervals is not None:
-        if len(intervals) != states:
-            raise ValueError(f"state_intervals: {len(intervals)} intervals for {states} "
-                             f"states (give one per state)")
-        for value in intervals:
-            whole = isinstance(value, int) and not isinstance(value, bool) and value > 0
-            own = sampling_plan(case, settle_strain, average_strain, samples_per_strain,
-                                value) if whole else None
-            if own != (settle, every, samples):
-                raise ValueError(
-                    f"state_intervals: {value!r} DEM steps gives another sampling plan "
-                    f"than the bed's (settle, sample interval, samples: {own} against "
-                    f"{(settle, every, samples)}); allowed: the divisors of {every} and "
-                    f"{settle or every} that are multiples of {n} "
-                    f"(coupling.measure.compatible_interval)")
+        MultirateStates.check(state_intervals, states, n)  # one per state, multiples of n
+    for value in intervals if state_intervals is not None else ():
+        own = sampling_plan(case, settle_strain, average_strain, samples_per_strain, value)
+        if own != (settle, every, samples):
+            raise ValueError(
+                f"state_intervals: {value!r} DEM steps gives another sampling plan than the "
+                f"bed's (settle, sample interval, samples: {own} against "
+                f"{(settle, every, samples)}); allowed: the divisors of {every} and "
+                f"{settle or every} that are multiples of {n} "
+                f"(coupling.measure.compatible_interval)")
     # the chunks: settling in pieces of one sample interval, then one chunk per sample
     plan = [(every, False)] * (settle // every) + ([(settle % every, False)] if settle % every
                                                    else []) + [(every, True)] * samples
