@@ -1,10 +1,12 @@
 """Coupling overhead of ParScale's coupling mode (coupling.deck) against LIGGGHTS alone.
 
-The same LIGGGHTS script twice in this process, alternately (A B A B ...): a static bed of
-touching spheres on a simple cubic lattice (N = n^3, contact conduction on, a hot floor), once
-alone and once with ``fix ... couple/pascal couple_every 1`` (radial profiles, 10 nodes,
-coupled every DEM step). Prints the wall time per DEM step of each and their ratio, and the
-split of the coupled step (parscale step vs the rest of the exchange).
+The same LIGGGHTS script three times in this process, in turn (A B C A B C ...): a static bed
+of touching spheres on a simple cubic lattice (N = n^3, contact conduction on, a hot floor),
+alone, and with ``fix ... couple/pascal couple_every 1`` (radial profiles, 10 nodes, coupled
+every DEM step) with the exchange inside LIGGGHTS' call (``overlap=False``) and beside
+LIGGGHTS' next step (the default: coupling.dem.script). Prints the wall time per DEM step of
+each, their ratios, the split of the inside exchange (parscale step vs the rest) and what the
+beside one still holds LIGGGHTS' thread for.
 
     .venv/bin/python benchmarks/deck_overhead.py [--side 22] [--steps 300] [--repeats 2]
 
@@ -107,6 +109,23 @@ def _alone(folder: Path, variables: dict) -> float:
         engine.close()
 
 
+def _coupled(folder: Path, variables: dict, integrator: str, overlap: bool):
+    """(wall s per step of the last run, the summary, the exchanges run beside LIGGGHTS)."""
+    import warnings
+    from coupling.deck import CoupledDeck
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        deck = CoupledDeck.from_case(folder, variables=variables, vtk=False, overlap=overlap,
+                                     particles={"integrator": integrator})
+        try:
+            summary = deck.run()
+            beside = deck.side.overlapped
+        finally:
+            deck.close()
+    steps, seconds = summary["run_walls"][-1]  # the last run: after the warm-up
+    return seconds / steps, summary, beside
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(allow_abbrev=False)
     parser.add_argument("--side", type=int, default=22)
@@ -114,49 +133,53 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--integrator", default="backward_euler")
     arguments = parser.parse_args()
-    from coupling.deck import run_case
     variables = {"side": arguments.side, "steps": arguments.steps}
-    alone, coupled, split = [], [], []
-    import warnings
+    alone, inside, beside, split, shares = [], [], [], [], []
     with tempfile.TemporaryDirectory(prefix="deck-overhead-") as scratch:
         warm = Path(scratch) / "warm-up"  # compile the parscale kernel in this process first
         _write_case(warm, True, 3)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            run_case(warm, variables={"side": 3, "steps": 5}, vtk=False,
-                     particles={"integrator": arguments.integrator})
-        for repeat in range(arguments.repeats):
+        _coupled(warm, {"side": 3, "steps": 5}, arguments.integrator, False)
+        for repeat in range(arguments.repeats):  # A B C A B C ...
             folder = Path(scratch) / f"alone{repeat}"
             _write_case(folder, False, arguments.side)
             alone.append(_alone(folder, variables) / arguments.steps)
-            folder = Path(scratch) / f"coupled{repeat}"
+            folder = Path(scratch) / f"inside{repeat}"
             _write_case(folder, True, arguments.side)
-            import warnings
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                summary = run_case(folder, variables=variables, vtk=False,
-                                   particles={"integrator": arguments.integrator})
-            steps, seconds = summary["run_walls"][-1]  # the last run: after the warm-up
-            coupled.append(seconds / steps)
+            seconds, summary, _ = _coupled(folder, variables, arguments.integrator, False)
+            inside.append(seconds)
             split.append((summary["solver_time_s"] / summary["steps"],
                           (summary["coupling_time_s"] - summary["solver_time_s"])
                           / summary["steps"]))
+            folder = Path(scratch) / f"beside{repeat}"
+            _write_case(folder, True, arguments.side)
+            seconds, summary, count = _coupled(folder, variables, arguments.integrator, True)
+            beside.append(seconds)
+            shares.append((summary["run_exchange_s"][-1] / summary["run_walls"][-1][0],
+                           count / summary["exchanges"]))
     count = arguments.side ** 3
-    best_alone, best_coupled = min(alone), min(coupled)
+    best_alone, best_inside, best_beside = min(alone), min(inside), min(beside)
     print(f"{count} spheres, 10 nodes, coupled every step, {arguments.steps} steps, "
           f"integrator {arguments.integrator}, best of {arguments.repeats}")
-    print(f"LIGGGHTS alone   {best_alone * 1e3:8.3f} ms/step   (all: "
-          f"{', '.join(f'{t * 1e3:.3f}' for t in alone)})")
-    print(f"coupled          {best_coupled * 1e3:8.3f} ms/step   (all: "
-          f"{', '.join(f'{t * 1e3:.3f}' for t in coupled)})")
+
+    def row(name, times):
+        print(f"{name:34s} {min(times) * 1e3:8.3f} ms/step   (all: "
+              f"{', '.join(f'{t * 1e3:.3f}' for t in times)})")
+    row("LIGGGHTS alone", alone)
+    row("coupled, exchange inside the call", inside)
     solver, rest = min(split)
     print(f"  of which parscale step {solver * 1e3:.3f} ms, rest of the exchange "
-          f"{rest * 1e3:.3f} ms")
-    print(f"overhead (coupled / alone - 1): {best_coupled / best_alone - 1:+.1%}")
-    # the two shares of the overhead: the particles' own step inside the run (what the
+          f"{rest * 1e3:.3f} ms (over all coupled steps)")
+    row("coupled, exchange beside (default)", beside)
+    held, fraction = min(shares)
+    print(f"  {fraction:.1%} of the exchanges beside LIGGGHTS' next step; LIGGGHTS' thread "
+          f"held {held * 1e3:.3f} ms per step of the timed run (its reading, the hand-over, "
+          f"the join, the write-back)")
+    print(f"overhead inside (coupled / alone - 1): {best_inside / best_alone - 1:+.1%}")
+    print(f"overhead beside (coupled / alone - 1): {best_beside / best_alone - 1:+.1%}")
+    # the two shares of the inside overhead: the particles' own step inside the run (what the
     # exchange costs however thin its glue: benchmarks/parscale_kernel_floor.py for how far
     # that step is from the bare arithmetic) and everything else
-    print(f"shares: the parscale step is {solver / best_alone:.1%} of the DEM step; "
+    print(f"shares inside: the parscale step is {solver / best_alone:.1%} of the DEM step; "
           f"reading and writing LIGGGHTS' Temp and the rest {rest / best_alone:.1%}")
 
 

@@ -55,6 +55,8 @@ from pyutils.io import (FolderNotOurs, claim_folder, hold_folder, scratch_folder
                         write_json_atomic, write_text_atomic)
 
 CALLBACK_FIX = "coupling_deck"
+#: the fix before the heat fix at which an exchange run beside LIGGGHTS is joined (overlap)
+JOIN_FIX = "coupling_deck_join"
 #: in the output folder: where the result set stands (running, failed, complete)
 STATUS = "coupling_status.json"
 #: in the output folder: the script command being executed (rank 0), for the CLI's supervisor
@@ -168,8 +170,11 @@ class CoupledDeck:
                  pascal: pc.PascalSettings | None = None, variables: dict | None = None,
                  couple_before_run: int = 0,
                  progress: Callable[[str], None] | None = None, comm=None,
-                 force: bool = False, progress_every: float = 10.0):
+                 force: bool = False, progress_every: float = 10.0, overlap: bool = True):
         self.comm = comm if comm is not None and comm.Get_size() > 1 else None
+        #: serial: run the exchange of a quiet step beside LIGGGHTS' next step (the same
+        #: numbers; coupling.dem.script); False: every exchange inside LIGGGHTS' call
+        self.overlap = bool(overlap)
         #: replace this command's own earlier output in the output folder (never the user's)
         self.force = bool(force)
         #: what an earlier run had left and this one replaced (``force``)
@@ -318,8 +323,10 @@ class CoupledDeck:
             error = self.comm.bcast(error, root=0)
         if error is not None:
             raise error
+        lines, join = self._with_join(lines)
         split = next(i for i, line in enumerate(lines)
-                     if line.startswith("fix ") and " external pf/callback " in line) + 1
+                     if line.startswith("fix ") and " external pf/callback " in line
+                     and line.split()[1] != JOIN_FIX) + 1
         started = _time.perf_counter()
         self._origin = {command.text: command for command in self.script.commands}
         self.outputs_written = 0
@@ -328,7 +335,9 @@ class CoupledDeck:
             lines[:split], lines[split:], lines[split - 1].split()[1], script=self.script,
             folder=self.script_path.parent, screen=self.output / "log.screen",
             log=self.output / "log.liggghts" if self.log else None, scratch=self.output,
-            comm=self.comm, on_command=self._progress)
+            comm=self.comm, on_command=self._progress, join_fix=join,
+            copied=self._copied_fields(), waits=self._writes_next)
+        self.side.reads_geometry = bool(getattr(self.fluid, "needs_geometry", True))
         self.state = PopulationState(self.particles, self.fluid, pascal=self.pascal)
         self.loop = CouplingLoop(None, self.side, states=self.state,
                                  on_exchange=self._after_exchange)
@@ -490,7 +499,8 @@ class CoupledDeck:
                    "wall_time_s": wall, "coupled_wall_time_s": coupled_wall,
                    "coupling_time_s": side.timings["exchange"],
                    "solver_time_s": state.solver_time,
-                   "run_walls": side.run_walls, "pushed": self.script.pushed,
+                   "run_walls": side.run_walls, "run_exchange_s": side.run_exchange,
+                   "exchanges_beside": side.overlapped, "pushed": self.script.pushed,
                    "pulled": self.script.pulled,
                    "ranks": 1 if self.comm is None else self.comm.Get_size(),
                    "rank_changes": side.rank_changes, "radius_json": radius_json,
@@ -506,6 +516,32 @@ class CoupledDeck:
         if loop is not None:
             loop.close()
         self.engine = None
+
+    def _with_join(self, lines: list[str]) -> tuple[list[str], str | None]:
+        """``lines`` with the join fix of an exchange run beside LIGGGHTS before the script's
+        first fix (so that LIGGGHTS calls it before any fix that reads Temp at post_force:
+        a wall with a temperature, the heat fix), and its id; serial, a script without
+        jumps. Else ``lines`` and None."""
+        first = next((i for i, line in enumerate(lines) if line.split()[:1] == ["fix"]), None)
+        if not self.overlap or self.comm is not None or first is None or any(
+                line.split()[0] in ("jump", "label") for line in lines if line.split()):
+            return lines, None
+        return lines[:first] + [f"group {pc.EMPTY_GROUP} subtract all all",
+                                f"fix {JOIN_FIX} {pc.EMPTY_GROUP} external pf/callback 1 1"] \
+            + lines[first:], JOIN_FIX
+
+    def _copied_fields(self) -> tuple[str, ...]:
+        """LIGGGHTS' atom fields the fluid model reads (copied for an overlapped exchange)."""
+        from coupling.states import fluid_fields
+        names = {"positions": "x", "velocities": "v", "radii": "radius"}
+        fields = fluid_fields([self.fluid]) if self.fluid is not None else set(names)
+        return tuple(names[field] for field in sorted(fields) if field in names)
+
+    def _writes_next(self, interval: float) -> bool:
+        """Whether the exchange of ``interval`` [s] will write a time folder (its atoms'
+        positions are read then: it runs inside LIGGGHTS' call)."""
+        return self.output_step is not None and pc.output_due(
+            self.state.time + interval, self.output_step, self.outputs_written)
 
     def _prefix(self) -> list[str]:
         return [f"variable {name} index {value}" for name, value in self.variables.items()]

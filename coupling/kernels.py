@@ -156,6 +156,16 @@ def script_write(surface, temperature, heat_flux, local_of_row, heat_capacity_ro
             temperature[atom] = value - heat_flux[atom] * time_step / heat_capacity_rows[row]
 
 
+@numba.njit(cache=True)
+def script_write_beside(surface, temperature, local_of_row, reference):
+    """The write-back of an exchange run beside LIGGGHTS (coupling.dem.script), before the
+    next step's contact conduction: Temp = T_s (LIGGGHTS has added the last heatFlux
+    already); ``reference`` keeps T_s."""
+    for row in range(local_of_row.size):
+        reference[row] = surface[row]
+        temperature[local_of_row[row]] = surface[row]
+
+
 # ---------------------------------------------------------------------- thermal ensembles
 # (coupling.states: K thermal states of one trajectory, rows k * count + i of one batch)
 

@@ -41,6 +41,11 @@ CALLBACK_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int64, ctypes.c
 _shim: ctypes.CDLL | None = None
 
 
+class _Gate(ctypes.Structure):
+    """The shim's CouplingGate: LIGGGHTS' call reaches ``target`` only while ``armed``."""
+    _fields_ = [("target", CALLBACK_TYPE), ("armed", ctypes.c_int)]
+
+
 class CallbackUnavailable(RuntimeError):
     """The shim cannot be built here (no g++, no LIGGGHTS or MPI headers)."""
 
@@ -81,6 +86,11 @@ def shim() -> ctypes.CDLL:
         lib.coupling_atom_nmax.restype = ctypes.c_int
         lib.coupling_line_buffered.argtypes = [ctypes.c_void_p]
         lib.coupling_line_buffered.restype = ctypes.c_int
+        lib.coupling_set_gated_callback.argtypes = [ctypes.c_void_p, ctypes.c_char_p,
+                                                    ctypes.c_void_p]
+        lib.coupling_set_gated_callback.restype = ctypes.c_int
+        lib.coupling_step_reads.argtypes = [ctypes.c_void_p]
+        lib.coupling_step_reads.restype = ctypes.c_longlong
         _shim = lib
     return _shim
 
@@ -91,6 +101,23 @@ def line_buffered(engine) -> None:
     lost (tests/coupling/test_deck_errors.py: a seed that is not a prime above 10,000 after
     the coupled run)."""
     shim().coupling_line_buffered(engine._handle)
+
+
+#: :func:`step_reads` bits: output at this step, the run's last step, an end_of_step fix due
+READS_OUTPUT, READS_LAST_STEP, READS_END_OF_STEP = 1, 2, 4
+
+
+def step_reads(engine) -> tuple[int, int]:
+    """At post_force (inside a callback): (what could read the atoms' fields after this step's
+    callback and before the next step's forces, as :data:`READS_OUTPUT` | ... bits, 0 for
+    nothing; the number of neighbour list builds so far, which changes whenever LIGGGHTS
+    may have moved, added or deleted atoms in its arrays)."""
+    value = _step_reads(engine._handle)
+    return value & 7, value >> 3
+
+
+def _step_reads(handle) -> int:
+    return shim().coupling_step_reads(handle)
 
 
 def available() -> bool:
@@ -117,11 +144,13 @@ class ExternalCallback:
     (int32, local order, valid during the call). ``fexternal`` (the force the fix adds to the
     atoms of its group) is kept at zero; ``clear_force=False`` skips that for a fix whose group
     is empty (``group ID subtract all all``), which adds no force at all; ``pass_ids=False``
-    passes None instead of the ids view (a caller with its own id map saves the check).
+    passes None instead of the ids view (a caller with its own id map saves the check);
+    ``gated=True``: LIGGGHTS' calls reach ``function`` only while :meth:`arm` says so (the
+    others cost no Python).
     """
 
     def __init__(self, engine, fix_id: str, function: Callable[[int, int, np.ndarray], None],
-                 *, clear_force: bool = True, pass_ids: bool = True):
+                 *, clear_force: bool = True, pass_ids: bool = True, gated: bool = False):
         self.function = function
         self.clear_force = clear_force
         self.pass_ids = pass_ids
@@ -132,8 +161,15 @@ class ExternalCallback:
         self._c_function = CALLBACK_TYPE(self._call)  # kept alive: LIGGGHTS holds the pointer
         self._handle = engine._handle
         self._nmax = shim().coupling_atom_nmax
-        status = shim().coupling_set_fix_external_callback(engine._handle, fix_id.encode(),
-                                                           self._c_function, None)
+        self._gate = None
+        if gated:  # called by LIGGGHTS every Ncall-th step, reaching Python only when armed
+            self._gate = _Gate(self._c_function, 0)
+            status = shim().coupling_set_gated_callback(engine._handle, fix_id.encode(),
+                                                        ctypes.addressof(self._gate))
+        else:
+            status = shim().coupling_set_fix_external_callback(engine._handle,
+                                                               fix_id.encode(),
+                                                               self._c_function, None)
         if status != 0:
             reason = {-1: "no LIGGGHTS instance", -2: f"no fix with id {fix_id!r}",
                       -3: f"fix {fix_id!r} is not of style external"}.get(status, str(status))
@@ -161,6 +197,10 @@ class ExternalCallback:
             self.function(int(step), int(nlocal), view)
         except BaseException as caught:  # noqa: BLE001 - re-raised by raise_pending
             self.error = caught
+
+    def arm(self, armed: bool) -> None:
+        """A gated callback (``gated=True``): whether LIGGGHTS' next calls reach Python."""
+        self._gate.armed = int(armed)
 
     def atom_capacity(self) -> int:
         """LIGGGHTS' atom->nmax: per-atom arrays (x, v, the fixes' Temp, heatFlux ...) are

@@ -34,6 +34,7 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import os
+import threading
 import time
 from pathlib import Path
 from typing import Callable
@@ -114,8 +115,31 @@ class LiggghtsScriptSide:
 
     def __init__(self, head: list[str], tail: list[str], fix_id: str, *, script: pc.DeckScript,
                  folder: Path, screen: Path, log: Path | None, scratch: Path, comm=None,
-                 on_command: Callable[[str | None], None] | None = None):
+                 on_command: Callable[[str | None], None] | None = None,
+                 join_fix: str | None = None, copied: tuple[str, ...] = ("x", "v", "radius"),
+                 waits: Callable[[float], bool] | None = None):
         self.head, self.tail, self.fix_id = head, tail, fix_id
+        #: overlap (serial): the id of a ``fix external`` defined before the heat fix, at
+        #: whose post_force (the next step's, before its contact conduction) an exchange run
+        #: beside LIGGGHTS is joined and written back; None: every exchange inside the call
+        self.join_fix = join_fix if comm is None else None
+        #: the atom fields an overlapped exchange may read (copied in the call)
+        self.copied = tuple(copied)
+        #: ``waits(interval)``: True where the driver's writer reads this exchange's atoms
+        #: (a time folder due): that exchange runs inside the call
+        self.waits = waits
+        #: exchanges run beside LIGGGHTS' next step, and inside the call
+        self.overlapped = self.inline = 0
+        #: joins that found LIGGGHTS' atoms re-sorted, inserted or deleted (rows by id)
+        self.joined_by_id = 0
+        self._worker = None
+        self._pending = None  # the exchange running beside LIGGGHTS (a Future)
+        self._deferred = None  # what it writes back at the join: (surface, {name: values})
+        self._deferring = False
+        self._join = None
+        self._builds = self._pending_builds = -1  # LIGGGHTS' neighbour builds at the call
+        #: the fluid model reads the box (ScriptReading.geometry)
+        self.reads_geometry = True
         self.script = script
         self.pushed, self.pulled = list(script.pushed), list(script.pulled)
         self.folder, self.screen, self.log, self.scratch = folder, screen, log, scratch
@@ -127,6 +151,8 @@ class LiggghtsScriptSide:
         self.timings = {"dem": 0.0, "exchange": 0.0, "contacts": 0.0}
         #: (DEM steps, wall seconds) of each run command; runs before the coupling fix first
         self.run_walls: list[tuple[int, float]] = []
+        #: wall seconds of each run command that LIGGGHTS' thread spent in the exchange
+        self.run_exchange: list[float] = []
         self.head_runs = 0
         #: (first step, steps, command, wall start) of the run LIGGGHTS is in (progress)
         self.run_target = None
@@ -180,6 +206,7 @@ class LiggghtsScriptSide:
             self._feed(self.tail, "tail")
             self._callback.raise_pending()
         finally:
+            self._settle()
             os.chdir(cwd)
             self.timings["dem"] += time.perf_counter() - started \
                 - (self.timings["exchange"] - spent)
@@ -200,13 +227,23 @@ class LiggghtsScriptSide:
                 self._told(line)
             if is_run:
                 step, started = self.engine.timestep_number, time.perf_counter()
+                held = self.timings["exchange"]
                 self.run_target = self._steps_of(line, step, started)
             self.engine.command(line)
+            if self.join_fix is not None and self._join is None \
+                    and line.split()[:2] == ["fix", self.join_fix]:
+                self._join = dem_callback.ExternalCallback(self.engine, self.join_fix,
+                                                           self._on_join, clear_force=False,
+                                                           gated=True)
             if is_run:  # (DEM steps, wall seconds) of each run command, for benchmarks
+                self._settle()
                 self.run_walls.append((self.engine.timestep_number - step,
                                        time.perf_counter() - started))
+                self.run_exchange.append(self.timings["exchange"] - held)
                 if self._callback is not None:
                     self._callback.raise_pending()
+                if self._join is not None:
+                    self._join.raise_pending()
 
     def _told(self, line: str | None) -> None:
         if self.on_command is not None:
@@ -274,8 +311,13 @@ class LiggghtsScriptSide:
             atoms = self._atoms
             temperature, flux = atoms.fix("Temp"), atoms.fix("heatFlux")
             population = None
+            reads, builds = dem_callback.step_reads(self.engine) if self.comm is None \
+                else (-1, -1)
+            # the local order can have changed only where LIGGGHTS built its neighbour lists
+            unmoved = builds == self._builds and builds >= 0
+            self._builds = builds
             if self._local_ids is None or self._local_ids.size != nlocal \
-                    or not kernels.same(self._local_ids, ids):
+                    or not (unmoved or kernels.same(self._local_ids, ids)):
                 population = self._remap(ids, temperature, step)
                 self._local_ids = np.array(ids, dtype=np.int64)
                 self._none_fresh = np.zeros(self.row_ids.size, dtype=bool)
@@ -284,16 +326,123 @@ class LiggghtsScriptSide:
                 self._contact = np.empty(self.row_ids.size)
             else:
                 self._fresh = self._none_fresh
-            interval, contact_sum = elapsed * dt, 0.0
+            interval = elapsed * dt
+            self._first = first
+            if not first and population is None and interval > 0 and reads == 0 \
+                    and self._join is not None \
+                    and (self.waits is None or not self.waits(interval)):
+                self._overlap(step, elapsed, interval, temperature, flux)
+                return
+            contact_sum = 0.0
             if interval > 0:
                 contact_sum = kernels.script_contact_heat(
                     temperature, flux, self._local_of_row, self._capacity_rows,
                     self._reference, self._fresh, dt, interval, self._contact)
-            self._first = first
+            self.inline += 1
             self._exchange(self._reading(step, elapsed, population, self._contact,
                                          contact_sum, interval))
         finally:
             self.timings["exchange"] += time.perf_counter() - started
+
+    # ------------------------------------------------------------------ 4-7 beside LIGGGHTS
+    # The exchange needs the step's heatFlux; LIGGGHTS needs its result only at the next
+    # step's contact conduction. Between the two it integrates, re-neighbours and computes the
+    # forces without reading Temp. So on a quiet step (nothing between reads Temp: no output,
+    # no end_of_step fix, not the run's last step, no time folder of the driver's) the
+    # exchange runs in a worker thread on copies of what it reads (the particle step
+    # releases the GIL), LIGGGHTS goes on with the next step on this thread, and the join
+    # fix, called just before the heat fix, waits for it and writes Temp = T_s. The numbers
+    # are the synchronous path's (LIGGGHTS conducts from the same T_s; tests/coupling/
+    # test_deck_overlap.py), what the script's dumps and fixes see is too.
+    def _overlap(self, step: int, elapsed: int, interval: float, temperature: np.ndarray,
+                 flux: np.ndarray) -> None:
+        """Hand the exchange to the worker with copies of what it reads: Temp and heatFlux
+        (its contact heat is computed there), the atom fields of ``copied``, the script's
+        per-atom properties, the box."""
+        local = self._local_of_row
+        temperature, flux = np.array(temperature), np.array(flux)
+        copies = {("atom", name): np.array(self._atoms.atom(name)[local])
+                  for name in self.copied}
+        for name in self.script.properties:
+            copies[("fix", name)] = np.array(self._atoms.fix(name)[local])
+        geometry = self._geometry() if self.reads_geometry else None
+
+        def exchange():
+            contact_sum = kernels.script_contact_heat(
+                temperature, flux, local, self._capacity_rows, self._reference, self._fresh,
+                self._timestep, interval, self._contact)
+            reading = self._reading(step, elapsed, None, self._contact, contact_sum, interval)
+            reading.rows = lambda kind, name: copies.get((kind, name))
+            reading.geometry = lambda: geometry
+            self._exchange(reading)
+
+        if self._worker is None:
+            self._worker = Beside()
+        self._deferred, self._deferring = None, True  # before the worker can call write()
+        self._pending = self._worker.submit(exchange)
+        self._pending_builds = self._builds
+        self._join.arm(True)  # the next step's join reaches Python
+        self.overlapped += 1
+
+    def _on_join(self, step: int, nlocal: int, ids: np.ndarray) -> None:
+        """The join fix's call (post_force, before the heat fix): the overlapped exchange's
+        surface temperatures into Temp before LIGGGHTS conducts from them."""
+        if self._pending is None:
+            return
+        started = time.perf_counter()
+        self._atoms.trust((self._join.atom_capacity(), nlocal))
+        try:
+            _, builds = dem_callback.step_reads(self.engine)
+            self._finish(ids[:nlocal] if nlocal else _NO_ROWS, builds == self._pending_builds)
+        finally:
+            self._atoms.trust(None)
+            self.timings["exchange"] += time.perf_counter() - started
+
+    def _finish(self, ids, unmoved: bool = False) -> None:
+        """Wait for the overlapped exchange and write its result back (its error goes to
+        the coupling callback's, raised after the run)."""
+        pending, self._pending = self._pending, None
+        self._join.arm(False)
+        try:
+            pending.result()
+        except BaseException as error:  # noqa: BLE001 - re-raised after the run
+            self._deferred, self._deferring = None, False
+            if self._callback.error is None:
+                self._callback.error = error
+            return
+        deferred, self._deferred, self._deferring = self._deferred, None, False
+        if deferred is None or not self.row_ids.size:
+            return
+        surface, pushed = deferred
+        if ids.size == self._local_ids.size and (unmoved or kernels.same(self._local_ids, ids)):
+            kernels.script_write_beside(surface, self._atoms.fix("Temp"), self._local_of_row,
+                                        self._reference)
+            for name, values in pushed.items():
+                self._atoms.fix(name)[self._local_of_row] = values
+            return
+        else:  # LIGGGHTS re-sorted, inserted or deleted atoms since the call: rows by id
+            self.joined_by_id += 1
+            order = np.argsort(ids, kind="stable")
+            at = np.minimum(np.searchsorted(ids[order], self.row_ids), ids.size - 1)
+            rows = np.flatnonzero(ids[order][at] == self.row_ids) if ids.size else _NO_ROWS
+            local = order[at[rows]]
+        self._reference[rows] = surface[rows]  # (rows gone: their reference is not read)
+        self._atoms.fix("Temp")[local] = surface[rows]
+        for name, values in pushed.items():
+            self._atoms.fix(name)[local] = values[rows]
+
+    def _settle(self) -> None:
+        """After a run (or on the way out): an exchange still running is waited for and its
+        T_s written (LIGGGHTS has added its last heatFlux: Temp = T_s)."""
+        if self._pending is not None:
+            engine = self.engine
+            ids = np.array(engine.atom("id"), dtype=np.int64) if engine is not None \
+                else None
+            if ids is None:
+                self._pending.result()
+                self._pending = None
+            else:
+                self._finish(ids)
 
     def _reading(self, step, elapsed, population, contact, contact_sum, interval=0.0):
         local = self._local_of_row
@@ -360,10 +509,10 @@ class LiggghtsScriptSide:
 
     def _geometry(self) -> dict:
         lib, handle = self.engine._lib, self.engine._handle
-        lo = [ctypes.c_double.from_address(lib.lammps_extract_global(handle, name)).value
-              for name in (b"boxxlo", b"boxylo", b"boxzlo")]
-        hi = [ctypes.c_double.from_address(lib.lammps_extract_global(handle, name)).value
-              for name in (b"boxxhi", b"boxyhi", b"boxzhi")]
+        # Domain's boxlo[3] and boxhi[3]: three doubles each from boxxlo and boxxhi
+        lo, hi = (np.ctypeslib.as_array(ctypes.cast(lib.lammps_extract_global(handle, name),
+                                                    ctypes.POINTER(ctypes.c_double)),
+                                        shape=(3,)).tolist() for name in (b"boxxlo", b"boxxhi"))
         return {"box_lengths": tuple(h - l for h, l in zip(hi, lo)),
                 "bed_limits": (lo[1], hi[1]), "region_b_bounds": (lo[1], hi[1])}
 
@@ -373,6 +522,11 @@ class LiggghtsScriptSide:
         which LIGGGHTS adds back; rows new in this call and the first call: Temp = T_s), and
         the properties the script pushes from ``solver`` (mean, centre temperature)."""
         if surface is None or not self.row_ids.size:
+            return
+        if self._deferring:  # overlapped (the worker's call): written back at the join
+            self._deferred = (np.array(surface), {
+                name: np.array(solver.mean_temperature if name == "heatAv"
+                               else solver.centre_temperature) for name in self.pushed})
             return
         atoms, local = self._atoms, self._local_of_row
         kernels.script_write(surface, atoms.fix("Temp"), atoms.fix("heatFlux"), local,
@@ -449,9 +603,64 @@ class LiggghtsScriptSide:
 
     # ------------------------------------------------------------------ 9. finish
     def close(self) -> None:
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
         if self.engine is not None:
             self.engine.close()
             self.engine = None
+
+
+class Beside:
+    """One worker thread that runs one task at a time beside the caller: :meth:`submit` hands
+    it over (one lock released: a thread pool's submit cost twice as much, 26 against 13 us
+    here), :meth:`result` waits for it and re-raises its exception."""
+
+    def __init__(self):
+        self._go, self._done = threading.Lock(), threading.Lock()
+        self._go.acquire()
+        self._done.acquire()
+        self._task, self._error, self._busy = None, None, False
+        self._thread = threading.Thread(target=self._loop, name="coupling-exchange",
+                                        daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while True:
+            self._go.acquire()
+            task, self._task = self._task, None
+            if task is None:  # close()
+                self._done.release()
+                return
+            try:
+                task()
+            except BaseException as error:  # noqa: BLE001 - re-raised by result()
+                self._error = error
+            finally:
+                self._done.release()
+
+    def submit(self, task: Callable[[], None]) -> "Beside":
+        if self._busy:
+            raise RuntimeError("Beside: a task is still running")
+        self._task, self._error, self._busy = task, None, True
+        self._go.release()
+        return self
+
+    def result(self) -> None:
+        if self._busy:
+            self._done.acquire()
+            self._busy = False
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+    def close(self) -> None:
+        self.result()
+        self._busy = True
+        self._go.release()  # no task: the thread ends
+        self._done.acquire()
+        self._busy = False
+        self._thread.join()
 
 
 class _LocalAtoms:

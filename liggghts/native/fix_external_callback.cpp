@@ -12,6 +12,9 @@
 #include "modify.h"
 #include "fix.h"
 #include "fix_external.h"
+#include "output.h"
+#include "update.h"
+#include "neighbor.h"
 
 using namespace LAMMPS_NS;
 
@@ -26,6 +29,28 @@ extern "C" int coupling_set_fix_external_callback(void *handle, const char *fix_
   if (!fix) return -3;  // the fix is not of style external
   fix->set_callback(callback, caller);
   return 0;
+}
+
+// A callback LIGGGHTS calls every step but that reaches its target only while armed: the
+// coupling's join (coupling.dem.script) is needed only on the step after an exchange that
+// runs beside LIGGGHTS, and a Python call on every other step (and on every step of the
+// script's uncoupled runs) would cost ~3 us each. ``gate`` is the caller's {target, armed}.
+struct CouplingGate {
+  FixExternal::FnPtr target;
+  int armed;
+};
+
+static void coupling_gate(void *caller, bigint step, int nlocal, int *ids, double **x,
+                          double **f)
+{
+  CouplingGate *gate = static_cast<CouplingGate *>(caller);
+  if (gate->armed) gate->target(caller, step, nlocal, ids, x, f);
+}
+
+extern "C" int coupling_set_gated_callback(void *handle, const char *fix_id,
+                                           CouplingGate *gate)
+{
+  return coupling_set_fix_external_callback(handle, fix_id, coupling_gate, gate);
 }
 
 // atom->nmax: it grows (and LIGGGHTS reallocates every per-atom array, the fixes' included)
@@ -50,4 +75,31 @@ extern "C" int coupling_line_buffered(void *handle)
   for (FILE *stream : streams)
     if (stream) setvbuf(stream, NULL, _IOLBF, 0);
   return 0;
+}
+
+// What could read Temp at the end of the current step, called from the coupling's callback
+// at post_force (coupling.dem.script: the particle step may run beside LIGGGHTS' next step
+// only where nothing before that step's contact conduction reads the surface temperatures),
+// as bits: 1, output at this step (thermo, a dump, a restart file: Output::next); 2, the last
+// step of this run (commands after the run may read Temp); 4, a fix's end_of_step is due at
+// this step (ave/time, print, ... which may read Temp). Above the three bits, the number of
+// neighbour list builds so far: LIGGGHTS moves, adds and deletes atoms in its arrays only on
+// a step that builds them (and in commands between runs, after which the run's set-up builds
+// them), so an unchanged count tells the coupling that the atoms' local order is unchanged.
+extern "C" long long coupling_step_reads(void *handle)
+{
+  LAMMPS *lmp = static_cast<LAMMPS *>(handle);
+  if (!lmp || !lmp->update || !lmp->modify || !lmp->output || !lmp->neighbor) return -1;
+  const bigint step = lmp->update->ntimestep;
+  long long reads = 0;
+  if (lmp->output->next == step) reads |= 1;
+  if (lmp->update->laststep == step) reads |= 2;
+  Modify *modify = lmp->modify;
+  for (int i = 0; i < modify->nfix; i++) {
+    Fix *fix = modify->fix[i];
+    if ((modify->fmask[i] & FixConst::END_OF_STEP) && fix->nevery > 0
+        && step % fix->nevery == 0)
+      reads |= 4;
+  }
+  return reads | (static_cast<long long>(lmp->neighbor->ncalls) << 3);
 }
