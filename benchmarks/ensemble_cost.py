@@ -60,12 +60,13 @@ def own_intervals(cases) -> tuple[int, list[int]]:
 
 
 def measure(cases, interval: int, steps: int, same_process: bool = False,
-            state_intervals=None) -> dict:
+            state_intervals=None, conducts: bool | None = None) -> dict:
     steps -= steps % interval
     with tempfile.TemporaryDirectory(prefix="ensemble-cost-") as folder:
         options = CouplingOptions(coupling_interval=interval)
         with LeesEdwardsCoupledBed(cases, folder, options=options, same_process=same_process,
-                                   state_intervals=state_intervals) as bed:
+                                   state_intervals=state_intervals,
+                                   lammps_conducts=conducts) as bed:
             warm = max(interval, 200 - 200 % interval)
             bed.advance(warm)
             before = dict(bed.timings)
@@ -90,6 +91,9 @@ def main() -> None:
                         default=["child", "here"],
                         help="LAMMPS in a child process, in this one, or both")
     parser.add_argument("--json", help="also write the figures here")
+    parser.add_argument("--conducts", choices=("auto", "no", "yes"), default="auto",
+                        help="one state coupled every step: LAMMPS conducts (yes), the "
+                             "contact list (no), or the bed's default (auto)")
     parser.add_argument("--own", action=argparse.BooleanOptionalAction, default=True,
                         help="also each state at its own scene interval (rows 'n own'; "
                              "K/K=1 against one state read as often)")
@@ -104,8 +108,10 @@ def main() -> None:
                                  for where in args.where]:
             reference = None
             for count in args.states:
+                conducts = {"auto": None, "no": False, "yes": True}[args.conducts] \
+                    if count == 1 and interval == 1 else None
                 figures = measure(states(shear_rate, count), interval, args.steps,
-                                  same_process=where == "here")
+                                  same_process=where == "here", conducts=conducts)
                 reference = reference or figures["wall"]
                 figures.update(shear_rate=shear_rate, interval=interval, states=count,
                                scene_interval=scene, over_one=figures["wall"] / reference,

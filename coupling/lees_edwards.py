@@ -53,11 +53,13 @@ class LeesEdwardsCoupledBed(CouplingLoop):
     ``energy_ledger(state)`` and ``snapshots()`` for the states. ``same_process``: LAMMPS in
     this process (:class:`coupling.dem.lammps.LammpsHereSide`; only where LIGGGHTS is not, and
     LIGGGHTS cannot open here afterwards), not in a child: the same numbers, no IPC.
-    ``lammps_conducts`` (default: where it can): one state coupled every DEM step with Eq. 10
-    as printed takes its contact heat from LAMMPS' own ``heat radius`` conduction between the
-    surface temperatures the loop writes back (:class:`coupling.dem.lammps.LammpsSide`
-    ``conducts``: the same numbers to round-off, no contact list here); False: the contact
-    list, as for K states.
+    ``lammps_conducts``: one state coupled every DEM step with Eq. 10 as printed takes its
+    contact heat from LAMMPS' own ``heat radius`` conduction between the surface
+    temperatures the loop writes back (:class:`coupling.dem.lammps.LammpsSide` ``conducts``:
+    the same numbers to round-off, no contact list here). Default (None, False): the contact
+    list, as for K states, with the exchange of each reading beside LAMMPS' next steps
+    (pipelined: 2.1x faster at K = 1 in a child, benchmarks/ensemble_cost.py ``--conducts``),
+    which a DEM side that must wait for the temperatures it conducts from cannot be.
 
     >>> case = ShearedBedCase(length_ratio=4, width_ratio=4, peclet=1.0, biot=2.0)
     >>> with LeesEdwardsCoupledBed(case, "run") as bed:            # doctest: +SKIP
@@ -86,7 +88,7 @@ class LeesEdwardsCoupledBed(CouplingLoop):
         alone = len(cases) == 1 and interval == 1 and (state_intervals is None or list(
             state_intervals) == [1]) and cases[0].contact_law == "sqrt_area"
         if lammps_conducts is None:
-            lammps_conducts = alone
+            lammps_conducts = False
         elif lammps_conducts and not alone:
             raise ValueError("lammps_conducts: LAMMPS conducts for one thermal state coupled "
                              "every DEM step with Eq. 10 as printed (contact_law "
@@ -138,11 +140,13 @@ def measure_lees_edwards_ensemble(cases, directory: str | Path, *, settle_strain
                                   bins: int = 13, progress: Callable[[str], None] | None = None,
                                   checkpoint_steps: int | None = None,
                                   same_process: bool = False,
-                                  state_intervals=None) -> list[dict]:
+                                  state_intervals=None,
+                                  lammps_conducts: bool | None = None) -> list[dict]:
     """:func:`measure_lees_edwards` for K thermal states on one trajectory (``cases`` of one
     mechanics; ``fluid``: None or one model per state): one result per state
     (:func:`coupling.measure.measure_ensemble`; ``state_intervals``: each state's own
-    coupling interval, there)."""
+    coupling interval, there; ``same_process``, ``lammps_conducts``: of
+    :class:`LeesEdwardsCoupledBed`)."""
     cases = case_list(cases)
     results = measure_ensemble(cases, directory, settle_strain=settle_strain,
                                average_strain=average_strain,
@@ -151,7 +155,8 @@ def measure_lees_edwards_ensemble(cases, directory: str | Path, *, settle_strain
                                bed_type=LeesEdwardsCoupledBed,
                                velocity_edges=np.linspace(*_box(cases[0]), 16),
                                checkpoint_steps=checkpoint_steps,
-                               bed_arguments={"same_process": True} if same_process else None,
+                               bed_arguments={"same_process": bool(same_process),
+                                              "lammps_conducts": lammps_conducts},
                                state_intervals=state_intervals)
     for result in results:
         result["engine"] = "LAMMPS Lees-Edwards (fix deform xy erate remap v) + parscale"

@@ -126,6 +126,19 @@ class LammpsBed:
         """The loop's turn after DEM step ``step`` (buffer written); False stops the run."""
         raise NotImplementedError
 
+    #: pipelined runs (:meth:`run`): a reading announced and not yet acknowledged
+    pipelined = False
+    outstanding = False
+
+    def announce(self, step: int) -> None:
+        """A pipelined run's reading of step ``step`` is in the buffer (no answer awaited)."""
+        raise NotImplementedError
+
+    def settle(self) -> bool:
+        """A pipelined run: wait until the parent has copied the last reading; False if it
+        said stop (True where none is outstanding)."""
+        return True
+
     def failed(self, error: BaseException) -> None:
         """An error during a run's callback (the run stops at the end of this step)."""
         raise NotImplementedError
@@ -239,6 +252,10 @@ class LammpsBed:
             if nlocal != self.count:
                 raise RuntimeError(f"LAMMPS holds {nlocal} of {self.count} atoms at step "
                                    f"{step}: atoms were lost")
+            if self.pipelined and not self.settle():  # the parent said stop
+                self._abort()
+                self.callback_time += time.perf_counter() - started
+                return
             rows, flat = self._rows(nlocal)
             buffer = self.buffer
             buffer.position.reshape(-1)[flat] = self.view("x")[:nlocal].reshape(-1)
@@ -249,6 +266,10 @@ class LammpsBed:
             if self.conducts:  # the step's contact heat (Eq. 10: LAMMPS' heat radius)
                 flow = self.view("heatflow")
                 buffer.heatflow[rows] = flow[:nlocal]
+            if self.pipelined:  # LAMMPS goes on; the parent acknowledges its copy
+                self.announce(step)
+                self.callback_time += time.perf_counter() - started
+                return
             waited = time.perf_counter()
             go = self.hand_over(step)
             self.wait_time += time.perf_counter() - waited
@@ -287,10 +308,15 @@ class LammpsBed:
         self.lmp.force_timeout()  # a soft stop at the end of this step
 
     # ------------------------------------------------------------------ commands
-    def run(self, steps: int, every: int, motion: bool, conducts: bool = False) -> str:
+    def run(self, steps: int, every: int, motion: bool, conducts: bool = False,
+            pipelined: bool = False) -> str:
         """``steps`` DEM steps, the loop's turn every ``every``: "done", "stopped" (the loop
         said stop) or "failed" (an error went to :meth:`failed`). ``conducts``: LAMMPS
-        conducts between the parent's surface temperatures (every step only)."""
+        conducts between the parent's surface temperatures (every step only).
+        ``pipelined`` (not with ``conducts``: the heat does not act on the mechanics):
+        LAMMPS goes on after it has written a reading, and waits only before it writes the
+        next, until the parent has copied this one (:meth:`settle`), so that the parent's
+        exchange of one reading runs while LAMMPS computes the next."""
         if conducts and every != 1:
             raise ValueError(f"LAMMPS conducts for a loop coupled every DEM step, not every "
                              f"{every}")
@@ -298,11 +324,14 @@ class LammpsBed:
             self._fix(every)
         self.motion, self.aborted, self.interrupted = motion, False, False
         self.conducts = bool(conducts)
+        self.pipelined = bool(pipelined) and not self.conducts
         self.callback_time = self.wait_time = 0.0
         self.last_coupled = self.step
         try:
             self.lmp.command(f"run {int(steps)}")
         finally:
+            if self.pipelined and not self.settle() and not self.aborted:
+                self.aborted = "stopped"  # the parent said stop to the last reading
             if self.aborted:
                 self.lmp.command("timer timeout off")  # force_timeout would stop later runs
         if self.aborted:
@@ -362,11 +391,25 @@ class _Child(LammpsBed):
         self.reply("exchange", step)
         return self.read() == "go"  # else "stop": the parent failed in its part of the step
 
+    def announce(self, step: int) -> None:
+        self.reply("exchange", step)
+        self.outstanding = True
+
+    def settle(self) -> bool:
+        if not self.outstanding:
+            return True
+        waited = time.perf_counter()
+        self.outstanding = False
+        answer = self.read()  # the parent answers every reading: "go" once it has copied it
+        self.wait_time += time.perf_counter() - waited
+        return answer == "go"
+
     def failed(self, error: BaseException) -> None:
         self.error(error)
 
-    def advance(self, steps: int, every: int, motion: bool, conducts: bool) -> None:
-        outcome = self.run(steps, every, motion, conducts)
+    def advance(self, steps: int, every: int, motion: bool, conducts: bool,
+                pipelined: bool = False) -> None:
+        outcome = self.run(steps, every, motion, conducts, pipelined)
         if outcome == "stopped":
             self.reply("stopped", self.step)
         elif outcome == "done":
@@ -378,8 +421,9 @@ class _Child(LammpsBed):
             verb, _, rest = line.partition(" ")
             try:
                 if verb == "advance":
-                    steps, every, motion, conducts = rest.split()
-                    self.advance(int(steps), int(every), motion == "1", conducts == "1")
+                    steps, every, motion, conducts, *pipelined = rest.split()
+                    self.advance(int(steps), int(every), motion == "1", conducts == "1",
+                                 pipelined == ["1"])
                 elif verb == "snapshot":
                     self.snapshot()
                     self.reply("ok", self.step)

@@ -259,22 +259,36 @@ class LammpsSide:
         return time.perf_counter() - started
 
     # ================================================================== the DEM advances
+    #: the child goes on after each reading while this process exchanges on a copy of it
+    #: (where LAMMPS does not conduct: nothing of the exchange goes back to LAMMPS)
+    pipelined = True
+
     def run(self, steps: int, every: int, exchange, motion: bool) -> None:
-        """``steps`` DEM steps in one LAMMPS run; ``exchange(Reading)`` every ``every``."""
+        """``steps`` DEM steps in one LAMMPS run; ``exchange(Reading)`` every ``every``.
+
+        Pipelined (not where LAMMPS conducts): at each reading this process copies the
+        buffer, answers ``go`` at once and exchanges on the copy while the child computes
+        the next DEM steps; the child waits only before it writes the next reading, until
+        the copy is made (coupling.lees_edwards_child). The numbers are the same: the
+        exchange reads nothing else from LAMMPS and writes nothing back."""
         started = time.perf_counter()
         self._check_every(every)
-        self._send(f"advance {int(steps)} {int(every)} {int(motion)} {int(self.conducts)}")
+        pipelined = self.pipelined and not self.conducts
+        self._send(f"advance {int(steps)} {int(every)} {int(motion)} {int(self.conducts)} "
+                   f"{int(pipelined)}")
         while True:
             verb, words = self._receive()
             if verb == "exchange":
                 self.steps = int(words[0]) - self._start_step
                 try:
-                    exchange(self._reading(motion))
+                    exchange(self._copied(motion) if pipelined else self._reading(motion))
                 except BaseException:
-                    self._send("stop")
+                    if not pipelined:
+                        self._send("stop")
                     self._drain()
                     raise
-                self._send("go")
+                if not pipelined:
+                    self._send("go")
             elif verb == "done":
                 self.steps = int(words[0]) - self._start_step
                 callback = float(words[1])
@@ -285,6 +299,20 @@ class LammpsSide:
                 return
             else:
                 raise LammpsChildError(f"LAMMPS child: unexpected {verb!r} {words}")
+
+    def _copied(self, motion: bool) -> Reading:
+        """A pipelined reading: the buffer copied, ``go`` answered (the child may write the
+        next reading), then the contact list found on the copy."""
+        buffer = self._buffer
+        positions, box = buffer.position.copy(), buffer.box.copy()
+        extra = ({"positions": positions, "velocities": buffer.velocity.copy(),
+                  "radii": buffer.radius.copy()} if motion else {})
+        self._send("go")
+        contacts, found = self.contacts, time.perf_counter()
+        pairs = contacts.find(positions, box)
+        self.timings["contacts"] += time.perf_counter() - found
+        return Reading(self.steps, positions[:, 1], contacts.first[:pairs],
+                       contacts.second[:pairs], contacts.distance[:pairs], extra)
 
     def _check_every(self, every: int) -> None:
         if self.conducts and every != 1:
@@ -313,10 +341,11 @@ class LammpsSide:
         self._buffer.temperature[:] = surface
 
     def _drain(self) -> None:
-        """After a failure here: wait until the child has stopped its run."""
+        """After a failure here: wait until the child has stopped its run (each reading it
+        still sends is answered ``stop``; a pipelined run may also have ended first)."""
         while True:
             verb, words = self._receive()
-            if verb == "stopped":
+            if verb in ("stopped", "done"):
                 self.steps = int(words[0]) - self._start_step
                 return
             if verb == "exchange":
@@ -368,6 +397,11 @@ class LammpsHereSide(LammpsSide):
     benchmarks/ensemble_cost.py). The same trajectory and numbers as the child, bit for bit
     (tests/coupling/test_ensemble.py)."""
 
+    #: where LAMMPS does not conduct, the exchange of one reading runs in a worker thread
+    #: (coupling.dem.script.Beside) on a copy of it while LAMMPS computes the next DEM steps
+    #: on this thread (its ctypes calls release the GIL; the particle step does too)
+    pipelined = True
+
     def _check(self) -> None:
         load_here()
 
@@ -380,7 +414,11 @@ class LammpsHereSide(LammpsSide):
         class Here(LammpsBed):
             def hand_over(self, step: int) -> bool:
                 side.steps = step - side._start_step
-                side._exchange(side._reading(side._motion))
+                if not side._pipelined:
+                    side._exchange(side._reading(side._motion))
+                    return True
+                side._beside.result()  # the last reading's exchange (its error: raised)
+                side._beside.submit(side._exchange_copy(side._motion))
                 return True
 
             def failed(self, error: BaseException) -> None:
@@ -391,9 +429,29 @@ class LammpsHereSide(LammpsSide):
                             None if restart is None else str(Path(restart).resolve()))
         self._start_step = self._engine.step
 
+    def _exchange_copy(self, motion: bool):
+        """The exchange of the reading in the buffer now, on a copy of it (for the worker)."""
+        buffer = self._buffer
+        positions, box = buffer.position.copy(), buffer.box.copy()
+        extra = ({"positions": positions, "velocities": buffer.velocity.copy(),
+                  "radii": buffer.radius.copy()} if motion else {})
+        steps, exchange = self.steps, self._exchange
+
+        def run() -> None:
+            contacts, found = self.contacts, time.perf_counter()
+            pairs = contacts.find(positions, box)
+            self.timings["contacts"] += time.perf_counter() - found
+            exchange(Reading(steps, positions[:, 1], contacts.first[:pairs],
+                             contacts.second[:pairs], contacts.distance[:pairs], extra))
+        return run
+
     def run(self, steps: int, every: int, exchange, motion: bool) -> None:
         self._check_every(every)
         self._exchange, self._motion, self._failure = exchange, motion, None
+        self._pipelined = self.pipelined and not self.conducts
+        if self._pipelined and getattr(self, "_beside", None) is None:
+            from coupling.dem.script import Beside
+            self._beside = Beside()
         started = time.perf_counter()
         engine = self._engine
         # Ctrl-C during the run: a flag for the callback (an exception raised in LAMMPS'
@@ -406,6 +464,12 @@ class LammpsHereSide(LammpsSide):
             handler = signal.signal(signal.SIGINT, note)
         try:
             outcome = engine.run(steps, every, motion, self.conducts)
+            if self._pipelined:  # the last reading's exchange
+                try:
+                    self._beside.result()
+                except BaseException as error:  # noqa: BLE001 - raised as the run's failure
+                    if outcome != "failed":
+                        outcome, self._failure = "failed", error
         finally:
             if handler is not None:
                 signal.signal(signal.SIGINT, handler)
@@ -443,6 +507,12 @@ class LammpsHereSide(LammpsSide):
         self._engine.reload(str(restart))
 
     def _close_dem(self) -> None:
+        beside, self._beside = getattr(self, "_beside", None), None
+        if beside is not None:
+            try:
+                beside.close()
+            except BaseException:  # noqa: BLE001 - its error was raised by the run already
+                pass
         engine, self._engine = getattr(self, "_engine", None), None
         if engine is not None:
             engine.close()

@@ -280,16 +280,16 @@ def test_states_at_their_own_intervals_equal_the_states_alone_on_the_real_bed(tm
 @needs_lammps
 def test_lammps_conducting_one_state_gives_the_contact_list_s_numbers(tmp_path):
     """One state coupled every DEM step: LAMMPS' own heat radius conduction between the
-    surface temperatures the loop writes back (the default there) gives the contact list's
+    surface temperatures the loop writes back (``lammps_conducts=True``) gives the contact list's
     profiles within 1e-12 and its ledger within 1e-12, across a checkpoint (LAMMPS reloaded),
     on the same trajectory, with no contact list kept; it is refused where the list is
     needed (K states, an interval). (LAMMPS in this process conducting: the test below.)"""
     case = ShearedBedCase(**SMALL, peclet=1.0, biot=2.0, initial_profile="fin")
     runs = []
-    for conducts in (False, None):
+    for conducts in (None, True):  # the default, the list, first
         with LeesEdwardsCoupledBed(case, tmp_path / str(conducts),
                                    lammps_conducts=conducts) as bed:
-            assert bed.side.conducts is (conducts is None)
+            assert bed.side.conducts is bool(conducts)
             bed.advance(300)
             bed.checkpoint_parts()
             bed.advance(300)
@@ -473,7 +473,10 @@ for same in (False, True):  # the child first: this process is LIGGGHTS-free unt
     results[same] = measure_lees_edwards_ensemble(cases, sys.argv[1] + str(same),
                                                   same_process=same, **plan)
     alone[same] = measure_lees_edwards_ensemble(cases[:1], sys.argv[1] + "alone" + str(same),
-                                                same_process=same, **plan)  # LAMMPS conducts
+                                                same_process=same, **plan)
+    alone[same] += measure_lees_edwards_ensemble(cases[:1], sys.argv[1] + "lammps" + str(same),
+                                                 same_process=same, lammps_conducts=True,
+                                                 **plan)
 try:
     Liggghts()
     refused = None
@@ -488,7 +491,8 @@ print(json.dumps({{"child": results[False] + alone[False], "here": results[True]
 def test_lammps_in_this_process_gives_the_child_s_numbers_bit_for_bit(tmp_path):
     """LAMMPS in the loop's own process (no messages, no second process) runs the child's
     trajectory and numbers bit for bit, checkpointed and reloaded after every chunk, for two
-    states and for one (where LAMMPS conducts); LIGGGHTS then refuses to open there (the two
+    states and for one (each reading's exchange beside LAMMPS' next steps: the child's
+    pipeline, here a worker thread), and for one where LAMMPS conducts; LIGGGHTS then refuses to open there (the two
     MPIs crash in one process). In a fresh process: this one may hold LIGGGHTS."""
     script = HERE.format(small=SMALL, states=STATES[:2])
     # as if started by a process that ran OpenMPI (mpi4py sets these): MPICH must not see them

@@ -49,8 +49,9 @@ def test_energy_is_conserved_with_the_real_lammps(coupled):
     assert ledger["from_fluid"] != 0.0
     assert bed.step_count == 600 and bed.coupling_count == 600
     assert set(bed.timings) == {"dem", "coupling", "contacts", "ipc"}
-    assert min(bed.timings[key] for key in ("dem", "coupling", "ipc")) > 0
-    assert bed.side.conducts and bed.timings["contacts"] == 0.0  # one state: LAMMPS conducts
+    assert min(bed.timings[key] for key in ("dem", "coupling", "contacts")) > 0
+    assert bed.timings["ipc"] >= 0  # (pipelined: the exchange runs beside the child's steps)
+    assert not bed.side.conducts  # the default: the contact list, pipelined
 
 
 @needs_lammps
@@ -173,7 +174,8 @@ def test_a_correlation_with_positions_and_a_longer_interval(tmp_path):
 @needs_lammps
 def test_errors_in_the_child_surface_here_and_the_bed_goes_on(tmp_path):
     """A LAMMPS error (a bad command, a failing run) raises LammpsChildError with LAMMPS'
-    message; a failing fluid model stops the child's run; the bed stays usable and exact."""
+    message; a failing fluid model stops the child's run; the bed stays usable and its ledger
+    exact."""
     class FailsOnce:
         fields = ()
         calls = 0
@@ -196,9 +198,11 @@ def test_errors_in_the_child_surface_here_and_the_bed_goes_on(tmp_path):
         bed.command("unfix broken")
         with pytest.raises(ValueError, match=r"heat_transfer_coefficient of shape \(3,\)"):
             bed.advance(10)
-        assert bed.step_count == 3 and bed.coupling_count == 2  # stopped at the failing step
+        # the exchange of step 3 failed; the child, one reading ahead (pipelined), heard of
+        # it at its next reading's answer and stopped at the end of step 5
+        assert bed.step_count == 5 and bed.coupling_count == 2
         bed.advance(20)
-        assert bed.step_count == 23
+        assert bed.step_count == 25
         ledger = bed.energy_ledger()
         assert abs(ledger["residual"]) < 1e-10 * abs(ledger["from_top"])
         os.kill(bed.child_pid, 9)
