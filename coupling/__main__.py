@@ -75,6 +75,9 @@ def _parser() -> argparse.ArgumentParser:
                           "script's box, two-way: it warms with what the particles give it; "
                           "coupling.fluid.read_fluid) or \"constant\"")
     run.add_argument("--no-vtk", action="store_true", help="no particles.vtu per output")
+    run.add_argument("--inside", action="store_true",
+                     help="every exchange inside LIGGGHTS' call (default, serial: a quiet "
+                          "step's exchange runs beside LIGGGHTS' next step, the same numbers)")
     run.add_argument("--ranks", type=_ranks, default=1, metavar="N",
                      help="MPI ranks of LIGGGHTS (mpirun -np N; default 1)")
     run.add_argument("--oversubscribe", action="store_true",
@@ -390,6 +393,7 @@ def _work(arguments) -> int:
                                fluid=fluid,
                                variables=dict(arguments.var), vtk=not arguments.no_vtk,
                                force=arguments.force, progress=say,
+                               overlap=not arguments.inside,
                                particles={"scheme": arguments.scheme, **(
                                    {"integrator": arguments.integrator}
                                    if arguments.integrator else {})}, comm=comm)

@@ -12,12 +12,17 @@ one ``run``) the child writes the positions and the tilted box into a memory-map
 atom id and tells this process ``exchange STEP``; here the contact list is found
 (:func:`coupling.kernels.box_contacts`: every overlapping pair, through periodic and sheared
 images, as LAMMPS' own ``heat radius`` conduction sees them, tested against LAMMPS' heatflow)
-and the loop steps every thermal state on it, then answers ``go``. LAMMPS' own temperature
-is uniform and unused (the heat does not act on the mechanics), except for one state coupled
-every step, where LAMMPS conducts (:class:`LammpsSide` ``conducts``).
+and the loop steps every thermal state on it. LAMMPS' own temperature is uniform and unused
+(the heat does not act on the mechanics), so the run is pipelined: this process copies the
+buffer and answers ``go`` at once, the child computes its next DEM steps while the exchange
+runs here on the copy, and waits only before it writes its next reading, until this one is
+copied. Where LAMMPS conducts (one state coupled every step, :class:`LammpsSide`
+``conducts``, on request) the child waits for the surface temperatures instead: ``go``
+comes after the exchange.
 
 IPC: the buffer, plus a one-line message each way per coupling step through the child's
-stdin/stdout. A failure in the child raises :class:`LammpsChildError` here with the child's
+stdin/stdout. A failure of the exchange here stops the child at its next reading's answer: a
+pipelined run's DEM is then two steps past the failed reading. A failure in the child raises :class:`LammpsChildError` here with the child's
 message; the child ends when this process closes the side or dies (end of stdin).
 """
 from __future__ import annotations
@@ -35,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coupling.dem.beside import Beside
 from coupling.dem.contacts import ContactList
 from coupling.dem.side import Motion, Reading
 from coupling.lees_edwards_child import ExchangeBuffer
@@ -450,7 +456,6 @@ class LammpsHereSide(LammpsSide):
         self._exchange, self._motion, self._failure = exchange, motion, None
         self._pipelined = self.pipelined and not self.conducts
         if self._pipelined and getattr(self, "_beside", None) is None:
-            from coupling.dem.script import Beside
             self._beside = Beside()
         started = time.perf_counter()
         engine = self._engine

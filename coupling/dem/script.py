@@ -23,6 +23,17 @@ Like the rough-wall bed this side *conducts*: the loop writes the surface temper
 LIGGGHTS' final_integrate adds back, so heatFlux keeps its value for the script's dumps) with
 the properties the script pushes (:data:`coupling.pascal_case.PUSHED`: heatAv, TempMin).
 
+Beside LIGGGHTS (serial, the default of :class:`coupling.deck.CoupledDeck`, ``overlap``):
+LIGGGHTS needs an exchange's T_s only at the next step's first fix that reads Temp. On a quiet
+step (no output, no end_of_step fix due, not the run's last step, no time folder of the
+driver's, the same atoms: :func:`liggghts.callback.step_reads`) the call copies Temp,
+heatFlux and what the fluid model reads and hands the exchange to a worker thread
+(:class:`Beside`); LIGGGHTS computes the next step meanwhile, and a ``join_fix``
+(``fix external``, defined before the script's first fix, its calls gated in C so that only
+the step after such an exchange reaches Python) waits for it and writes Temp = T_s before any
+fix reads it, re-mapped by id where LIGGGHTS re-sorted or inserted atoms. The numbers are the
+synchronous path's, dumps byte for byte (tests/coupling/test_deck_overlap.py).
+
 MPI (``comm``): LIGGGHTS runs on every rank and calls back on every rank at the same step; each
 rank sends its atoms' fields to rank 0, the loop's exchange runs there on the gathered atoms
 (rows by id, so re-sorting and migration only change the order in which they arrive), and each
@@ -34,7 +45,6 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import os
-import threading
 import time
 from pathlib import Path
 from typing import Callable
@@ -43,6 +53,7 @@ import numpy as np
 
 from coupling import kernels
 from coupling import pascal_case as pc
+from coupling.dem.beside import Beside
 from coupling.dem.liggghts import LiggghtsViews
 from coupling.dem.side import Reading
 from liggghts import callback as dem_callback
@@ -119,9 +130,9 @@ class LiggghtsScriptSide:
                  join_fix: str | None = None, copied: tuple[str, ...] = ("x", "v", "radius"),
                  waits: Callable[[float], bool] | None = None):
         self.head, self.tail, self.fix_id = head, tail, fix_id
-        #: overlap (serial): the id of a ``fix external`` defined before the heat fix, at
-        #: whose post_force (the next step's, before its contact conduction) an exchange run
-        #: beside LIGGGHTS is joined and written back; None: every exchange inside the call
+        #: overlap (serial): the id of a ``fix external`` defined before the script's first
+        #: fix, at whose post_force (the next step's, before any fix reads Temp) an exchange
+        #: run beside LIGGGHTS is joined and written back; None: every exchange in the call
         self.join_fix = join_fix if comm is None else None
         #: the atom fields an overlapped exchange may read (copied in the call)
         self.copied = tuple(copied)
@@ -133,7 +144,7 @@ class LiggghtsScriptSide:
         #: joins that found LIGGGHTS' atoms re-sorted, inserted or deleted (rows by id)
         self.joined_by_id = 0
         self._worker = None
-        self._pending = None  # the exchange running beside LIGGGHTS (a Future)
+        self._pending = None  # the exchange running beside LIGGGHTS (its Beside)
         self._deferred = None  # what it writes back at the join: (surface, {name: values})
         self._deferring = False
         self._join = None
@@ -346,14 +357,15 @@ class LiggghtsScriptSide:
 
     # ------------------------------------------------------------------ 4-7 beside LIGGGHTS
     # The exchange needs the step's heatFlux; LIGGGHTS needs its result only at the next
-    # step's contact conduction. Between the two it integrates, re-neighbours and computes the
-    # forces without reading Temp. So on a quiet step (nothing between reads Temp: no output,
-    # no end_of_step fix, not the run's last step, no time folder of the driver's) the
-    # exchange runs in a worker thread on copies of what it reads (the particle step
-    # releases the GIL), LIGGGHTS goes on with the next step on this thread, and the join
-    # fix, called just before the heat fix, waits for it and writes Temp = T_s. The numbers
-    # are the synchronous path's (LIGGGHTS conducts from the same T_s; tests/coupling/
-    # test_deck_overlap.py), what the script's dumps and fixes see is too.
+    # step's first fix that reads Temp (a wall with a temperature, the heat fix). Before it
+    # LIGGGHTS integrates, re-neighbours and computes the forces without reading Temp. So on
+    # a quiet step (nothing reads Temp before that: no output, no end_of_step fix, not the
+    # run's last step, no time folder of the driver's) the exchange runs in a worker thread
+    # on copies of what it reads (the particle step releases the GIL), LIGGGHTS goes on with
+    # the next step on this thread, and the join fix, LIGGGHTS' first, waits for it and
+    # writes Temp = T_s. The numbers are the synchronous path's (LIGGGHTS conducts from the
+    # same T_s; tests/coupling/test_deck_overlap.py), what the script's dumps and fixes see
+    # is too.
     def _overlap(self, step: int, elapsed: int, interval: float, temperature: np.ndarray,
                  flux: np.ndarray) -> None:
         """Hand the exchange to the worker with copies of what it reads: Temp and heatFlux
@@ -420,12 +432,12 @@ class LiggghtsScriptSide:
             for name, values in pushed.items():
                 self._atoms.fix(name)[self._local_of_row] = values
             return
-        else:  # LIGGGHTS re-sorted, inserted or deleted atoms since the call: rows by id
-            self.joined_by_id += 1
-            order = np.argsort(ids, kind="stable")
-            at = np.minimum(np.searchsorted(ids[order], self.row_ids), ids.size - 1)
-            rows = np.flatnonzero(ids[order][at] == self.row_ids) if ids.size else _NO_ROWS
-            local = order[at[rows]]
+        # LIGGGHTS re-sorted, inserted or deleted atoms since the call: rows by id
+        self.joined_by_id += 1
+        order = np.argsort(ids, kind="stable")
+        at = np.minimum(np.searchsorted(ids[order], self.row_ids), ids.size - 1)
+        rows = np.flatnonzero(ids[order][at] == self.row_ids) if ids.size else _NO_ROWS
+        local = order[at[rows]]
         self._reference[rows] = surface[rows]  # (rows gone: their reference is not read)
         self._atoms.fix("Temp")[local] = surface[rows]
         for name, values in pushed.items():
@@ -603,64 +615,14 @@ class LiggghtsScriptSide:
 
     # ------------------------------------------------------------------ 9. finish
     def close(self) -> None:
-        if self._worker is not None:
-            self._worker.close()
-            self._worker = None
-        if self.engine is not None:
-            self.engine.close()
-            self.engine = None
-
-
-class Beside:
-    """One worker thread that runs one task at a time beside the caller: :meth:`submit` hands
-    it over (one lock released: a thread pool's submit cost twice as much, 26 against 13 us
-    here), :meth:`result` waits for it and re-raises its exception."""
-
-    def __init__(self):
-        self._go, self._done = threading.Lock(), threading.Lock()
-        self._go.acquire()
-        self._done.acquire()
-        self._task, self._error, self._busy = None, None, False
-        self._thread = threading.Thread(target=self._loop, name="coupling-exchange",
-                                        daemon=True)
-        self._thread.start()
-
-    def _loop(self) -> None:
-        while True:
-            self._go.acquire()
-            task, self._task = self._task, None
-            if task is None:  # close()
-                self._done.release()
-                return
-            try:
-                task()
-            except BaseException as error:  # noqa: BLE001 - re-raised by result()
-                self._error = error
-            finally:
-                self._done.release()
-
-    def submit(self, task: Callable[[], None]) -> "Beside":
-        if self._busy:
-            raise RuntimeError("Beside: a task is still running")
-        self._task, self._error, self._busy = task, None, True
-        self._go.release()
-        return self
-
-    def result(self) -> None:
-        if self._busy:
-            self._done.acquire()
-            self._busy = False
-        error, self._error = self._error, None
-        if error is not None:
-            raise error
-
-    def close(self) -> None:
-        self.result()
-        self._busy = True
-        self._go.release()  # no task: the thread ends
-        self._done.acquire()
-        self._busy = False
-        self._thread.join()
+        worker, self._worker = self._worker, None
+        try:
+            if worker is not None:
+                worker.close()
+        finally:
+            if self.engine is not None:
+                self.engine.close()
+                self.engine = None
 
 
 class _LocalAtoms:

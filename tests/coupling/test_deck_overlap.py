@@ -102,3 +102,32 @@ def test_a_wall_defined_before_the_heat_fix_conducts_from_the_written_temperatur
     # 200 steps: inside the call only the first (it maps the atoms) and the two output steps
     assert counts == {False: 0, True: 198}
     assert np.array_equal(profiles[True], profiles[False])
+
+
+@needs_liggghts
+def test_an_error_in_an_exchange_beside_liggghts_fails_the_run(tmp_path):
+    """A fluid model that fails in its 500th exchange, which runs beside LIGGGHTS: the run
+    raises its error, as inside the call, and the result set is marked failed."""
+    from coupling.fluid_exchange import ConstantExchange
+
+    class FailsLater(ConstantExchange):
+        calls = 0
+
+        def heat_transfer(self, particles):
+            self.calls += 1
+            if self.calls == 500:
+                raise ValueError("the fluid model failed at its 500th call")
+            return super().heat_transfer(particles)
+
+    case = _case(tmp_path, "case", 1)
+    deck = CoupledDeck.from_case(case, "in.liggghts", variables=SIZES, vtk=False,
+                                 fluid=FailsLater(20.0, 300.0))
+    try:
+        with pytest.raises(ValueError, match="failed at its 500th call"):
+            deck.run()
+        assert deck.side.overlapped >= 490
+    finally:
+        deck.close()
+    status = json.loads((case / "pascal" / "coupling_status.json").read_text())
+    assert status["status"] == "failed" and "500th call" in status["message"]
+    assert not (case / "pascal" / "coupling_summary.json").exists()

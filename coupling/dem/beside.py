@@ -1,0 +1,72 @@
+"""One task at a time in a worker thread beside the caller: the coupling's exchange beside the DEM.
+
+The DEM sides that can go on before an exchange is done (a LIGGGHTS script's quiet steps,
+:mod:`coupling.dem.script`; LAMMPS in this process, :mod:`coupling.dem.lammps`) hand the
+exchange of one reading to :class:`Beside` and wait for it only where its result is needed.
+The DEM's own ctypes calls and the particle step's compiled kernel release the GIL, so on two
+cores the two run at once.
+
+Why not ``concurrent.futures.ThreadPoolExecutor(1)``: its submit costs 26 us here, against 13
+us for releasing one lock, and an exchange is handed over every DEM step.
+"""
+from __future__ import annotations
+
+import threading
+from typing import Callable
+
+
+class Beside:
+    """One worker thread that runs one task at a time beside the caller: :meth:`submit` hands
+    it over (one lock released: a thread pool's submit cost twice as much, 26 against 13 us
+    here), :meth:`result` waits for it and re-raises its exception."""
+
+    def __init__(self):
+        self._go, self._done = threading.Lock(), threading.Lock()
+        self._go.acquire()
+        self._done.acquire()
+        self._task, self._error, self._busy = None, None, False
+        self._thread = threading.Thread(target=self._loop, name="coupling-exchange",
+                                        daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while True:
+            self._go.acquire()
+            task, self._task = self._task, None
+            if task is None:  # close()
+                self._done.release()
+                return
+            try:
+                task()
+            except BaseException as error:  # noqa: BLE001 - re-raised by result()
+                self._error = error
+            finally:
+                self._done.release()
+
+    def submit(self, task: Callable[[], None]) -> "Beside":
+        """Start ``task`` in the thread (one at a time: wait with :meth:`result` first)."""
+        if self._busy:
+            raise RuntimeError("Beside: a task is still running")
+        self._task, self._error, self._busy = task, None, True
+        self._go.release()
+        return self
+
+    def result(self) -> None:
+        """Wait for the task; raise its exception, if it raised one."""
+        if self._busy:
+            self._done.acquire()
+            self._busy = False
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+    def close(self) -> None:
+        """Wait for the task (its error is raised) and end the thread."""
+        try:
+            self.result()
+        finally:
+            self._busy = True
+            self._go.release()  # no task: the thread ends
+            self._done.acquire()
+            self._busy = False
+            self._thread.join()

@@ -1,0 +1,38 @@
+"""coupling.dem.beside: one task at a time in a worker thread (pure logic, no solver)."""
+import threading
+import time
+
+import pytest
+
+from coupling.dem.beside import Beside
+
+
+def test_a_task_runs_in_the_worker_while_the_caller_goes_on():
+    beside, seen, release = Beside(), [], threading.Event()
+
+    def task():
+        release.wait(5)
+        seen.append(threading.current_thread().name)
+
+    beside.submit(task)
+    assert seen == []  # the caller goes on while the task waits
+    release.set()
+    beside.result()
+    assert seen == ["coupling-exchange"]
+    with pytest.raises(RuntimeError, match="still running"):
+        beside.submit(lambda: time.sleep(0.2))
+        beside.submit(lambda: None)
+    beside.close()
+    assert not beside._thread.is_alive()
+
+
+def test_the_task_s_error_is_raised_by_result_and_close_ends_the_thread():
+    beside = Beside()
+    beside.submit(lambda: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        beside.result()
+    beside.result()  # raised once
+    beside.submit(lambda: [][1])
+    with pytest.raises(IndexError):
+        beside.close()
+    assert not beside._thread.is_alive()
