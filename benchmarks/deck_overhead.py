@@ -126,6 +126,13 @@ def _coupled(folder: Path, variables: dict, integrator: str, overlap: bool):
     return seconds / steps, summary, beside
 
 
+def _paired(coupled: list, alone: list) -> float:
+    """Median over the repeats of coupled / alone - 1, each repeat's runs neighbours in time
+    (the machine's speed drifts by up to 1.6x between repeats here, so a best of each can
+    pair a fast alone with a slow coupled run)."""
+    return float(sorted(c / a for c, a in zip(coupled, alone))[len(alone) // 2]) - 1.0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(allow_abbrev=False)
     parser.add_argument("--side", type=int, default=22)
@@ -174,8 +181,10 @@ def main() -> None:
     print(f"  {fraction:.1%} of the exchanges beside LIGGGHTS' next step; LIGGGHTS' thread "
           f"held {held * 1e3:.3f} ms per step of the timed run (its reading, the hand-over, "
           f"the join, the write-back)")
-    print(f"overhead inside (coupled / alone - 1): {best_inside / best_alone - 1:+.1%}")
-    print(f"overhead beside (coupled / alone - 1): {best_beside / best_alone - 1:+.1%}")
+    print(f"overhead inside (coupled / alone - 1): best {best_inside / best_alone - 1:+.1%}, "
+          f"median of the repeats {_paired(inside, alone):+.1%}")
+    print(f"overhead beside (coupled / alone - 1): best {best_beside / best_alone - 1:+.1%}, "
+          f"median of the repeats {_paired(beside, alone):+.1%}")
     # the two shares of the inside overhead: the particles' own step inside the run (what the
     # exchange costs however thin its glue: benchmarks/parscale_kernel_floor.py for how far
     # that step is from the bare arithmetic) and everything else

@@ -14,10 +14,12 @@ for the paper's plan, 5 + 10 strain units, 2 samples a strain unit). After a war
   wall       the whole step;
   dem        LAMMPS' run less its callbacks (the child);
   contacts   finding the overlapping pairs here (a Verlet list in the box's shearing frame;
-             0 for one state coupled every step, where LAMMPS conducts: coupling.dem.lammps);
+             0 where LAMMPS conducts, ``--conducts yes``: coupling.dem.lammps);
   solve      steps 4-7 for all K states (fluid, parscale, A and C held);
   ipc        the rest of the exchange: the child's copies, two messages, waking up (LAMMPS
-             in a child) or LAMMPS calling Python (``--where here``: in this process);
+             in a child) or LAMMPS calling Python (``--where here``: in this process); 0
+             where the exchange runs beside the DEM (the default: contacts and solve are
+             then off the critical path, and "outside" is the child's callback);
   outside    everything but the DEM, over the DEM time (target: <= 0.2 at K = 1);
 and the wall time of K states over that of K = 1 (target: <= 2 at K = 18).
 

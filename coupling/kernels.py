@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def receive(temperature, heat_flux, flux_time_step, positions, local_of_row, written,
             heat_capacity_rows, interval, low, high, wall_top, wall_bottom, wall_capacity,
             temperature_top, temperature_bottom, contact_out, height_out, top_out, bottom_out):
@@ -59,7 +59,7 @@ def receive(temperature, heat_flux, flux_time_step, positions, local_of_row, wri
     return tops, bottoms, wall_heat[0], wall_heat[1], total
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def alpha_rows(alpha, region_top, tops, region_bottom, bottoms, out):
     """Step 3's bookkeeping: alpha per row (a one-element array broadcasts), 0 for the held
     rows of A and C (the paper cools region B only)."""
@@ -73,7 +73,7 @@ def alpha_rows(alpha, region_top, tops, region_bottom, bottoms, out):
         out[region_bottom[k]] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def hold(state, rows, count, held_temperature, weights, unit_state, unit_content,
          heat_per_content):
     """Step 5 for ``rows[:count]``: reset each held particle's profile to the uniform
@@ -93,7 +93,7 @@ def hold(state, rows, count, held_temperature, weights, unit_state, unit_content
     return needed
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def send(surface, local_of_row, temperature, written, wall_top, wall_bottom, temperature_top,
          temperature_bottom):
     """Step 7 for a rank holding every bed atom: the surface temperatures by row into
@@ -108,7 +108,7 @@ def send(surface, local_of_row, temperature, written, wall_top, wall_bottom, tem
         temperature[wall_bottom[k]] = temperature_bottom
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def same(first, second):
     """True if two equally long integer arrays are equal (the atom-order check of every
     coupling step; np.array_equal allocates a boolean temporary)."""
@@ -119,7 +119,7 @@ def same(first, second):
 
 
 # ---------------------------------------------------------------------- any LIGGGHTS script
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def script_contact_heat(temperature, heat_flux, local_of_row, heat_capacity_rows, reference,
                         fresh, time_step, interval, out):
     """coupling.deck's reading: per row (atom ``local_of_row[r]``) the heat rate LIGGGHTS put
@@ -140,7 +140,7 @@ def script_contact_heat(temperature, heat_flux, local_of_row, heat_capacity_rows
     return total
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def script_write(surface, temperature, heat_flux, local_of_row, heat_capacity_rows, fresh,
                  first, time_step, reference):
     """coupling.deck's write-back: Temp = T_s less this step's heatFlux dt / (m c_p), which
@@ -156,7 +156,7 @@ def script_write(surface, temperature, heat_flux, local_of_row, heat_capacity_ro
             temperature[atom] = value - heat_flux[atom] * time_step / heat_capacity_rows[row]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def script_write_beside(surface, temperature, local_of_row, reference):
     """The write-back of an exchange run beside LIGGGHTS (coupling.dem.script), before the
     next step's contact conduction: Temp = T_s (LIGGGHTS has added the last heatFlux
@@ -169,7 +169,7 @@ def script_write_beside(surface, temperature, local_of_row, reference):
 # ---------------------------------------------------------------------- thermal ensembles
 # (coupling.states: K thermal states of one trajectory, rows k * count + i of one batch)
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def contact_conductance(first, second, distance, pairs, radius, out):
     """Eq. 10's geometric part per contact, g = 2 sqrt(2 pi) sqrt(R_eff delta) [m]: the
     conductance is lambda_p g, as LAMMPS' ``heat radius lambda_p sqrt(2 pi)`` conducts
@@ -183,7 +183,7 @@ def contact_conductance(first, second, distance, pairs, radius, out):
         out[p] = scale * np.sqrt(ri * rj / (ri + rj) * overlap) if overlap > 0.0 else 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def area_law(first, second, distance, pairs, radius, reference_overlap, conductance, out):
     """The conductance of a law proportional to the contact area, equal to Eq. 10's at the
     overlap ``reference_overlap`` [m]: g sqrt(delta / delta_ref) (Eq. 10 goes as sqrt(A_co),
@@ -194,7 +194,7 @@ def area_law(first, second, distance, pairs, radius, reference_overlap, conducta
             else 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def contact_heat_states(first, second, conductances, law, pairs, surface, count,
                         conductivity, out, totals):
     """Contact heat rate Q [W] of every row of K = conductivity.size states on one contact
@@ -219,7 +219,7 @@ def contact_heat_states(first, second, conductances, law, pairs, surface, count,
         totals[k] = total
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def held_rows(heights, low, high, top_out, bottom_out):
     """The rows of region A (y >= high) and C (y <= low); returns their numbers."""
     tops = 0
@@ -235,14 +235,14 @@ def held_rows(heights, low, high, top_out, bottom_out):
     return tops, bottoms
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def offset_rows(rows, count, offset, out):
     """rows[:count] + offset into out (one state's rows of an ensemble batch)."""
     for k in range(count):
         out[k] = rows[k] + offset
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _inverse_box(tilt_box):
     """h^-1 of the upper-triangular h = [[L_x, xy, xz], [0, L_y, yz], [0, 0, L_z]]."""
     lx, ly, lz, xy, xz, yz = tilt_box[0], tilt_box[1], tilt_box[2], tilt_box[3], \
@@ -251,7 +251,7 @@ def _inverse_box(tilt_box):
             -yz / (ly * lz), 1.0 / lz)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _image(positions, a, b, origin, tilt_box, inverse):
     """The shortest vector from sphere a to b (min image in fractional coordinates)."""
     i00, i01, i02, i11, i12, i22 = inverse
@@ -268,7 +268,7 @@ def _image(positions, a, b, origin, tilt_box, inverse):
             tilt_box[1] * s1 + tilt_box[5] * s2, tilt_box[2] * s2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def box_pairs(positions, radius, origin, tilt_box, skin, first, second):
     """Every pair of spheres closer than R_a + R_b + ``skin`` in a periodic triclinic box
     (LAMMPS' ``prism``: edge vectors (L_x, 0, 0), (xy, L_y, 0), (xz, yz, L_z) in
@@ -341,7 +341,7 @@ def box_pairs(positions, radius, origin, tilt_box, skin, first, second):
     return pairs
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def overlapping_pairs(positions, radius, origin, tilt_box, candidates_first,
                       candidates_second, candidates, first, second, distance):
     """The overlapping pairs among the first ``candidates`` of :func:`box_pairs`' list, now:
@@ -363,7 +363,7 @@ def overlapping_pairs(positions, radius, origin, tilt_box, candidates_first,
     return pairs
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def fractional(positions, origin, tilt_box, out):
     """s = h^-1 (x - origin) of every sphere into ``out`` (n x 3): coordinates that move
     with the box, so the affine shear of the Lees-Edwards box leaves them unchanged."""
@@ -377,7 +377,7 @@ def fractional(positions, origin, tilt_box, out):
         out[a, 2] = i22 * dz
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _fractional_step(positions, reference, origin, inverse, a):
     """s - s_ref of sphere ``a``, shortest image."""
     i00, i01, i02, i11, i12, i22 = inverse
@@ -390,7 +390,7 @@ def _fractional_step(positions, reference, origin, inverse, a):
     return s0 - np.floor(s0 + 0.5), s1 - np.floor(s1 + 0.5), s2 - np.floor(s2 + 0.5)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def largest_displacement(positions, reference, origin, tilt_box):
     """The largest displacement [m] of a sphere relative to the box's affine motion and to
     the spheres' mean translation since their fractional coordinates were ``reference``
@@ -427,7 +427,7 @@ def largest_displacement(positions, reference, origin, tilt_box):
     return np.sqrt(largest)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def alpha_states(alpha_state, count, top, tops, bottom, bottoms, out):
     """Step 4's alpha for K states that share their regions: alpha_state[k] on state k's rows,
     0 on the held rows of A and C in every state (one pass for the batch)."""
@@ -442,7 +442,7 @@ def alpha_states(alpha_state, count, top, tops, bottom, bottoms, out):
             out[bottom[j] + offset] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def hold_states(state, top, tops, bottom, bottoms, count, temperature_top, temperature_bottom,
                 weights, unit_state, unit_content, heat_per_content, out):
     """Step 6 for K states that share their regions: :func:`hold` of A (to
