@@ -60,7 +60,7 @@ from liggghts.lammps_bed import deck, open_lammps  # lammps itself: inside open_
 
 #: the shared per-atom arrays, rows by atom id - 1: name -> columns (float64)
 FIELDS = (("position", 3), ("velocity", 3), ("radius", 1), ("mass", 1), ("temperature", 1),
-          ("heatflow", 1))
+          ("heatflow", 1), ("local_position", 3), ("order", 1))
 #: and the box: origin (xlo, ylo, zlo), then L_x, L_y, L_z, xy, xz, yz (the tilted prism)
 BOX_VALUES = 9
 
@@ -74,7 +74,9 @@ class ExchangeBuffer:
     """Per-atom float64 arrays by atom id in one memory-mapped file both processes map.
 
     ``position`` (n x 3), ``velocity`` (n x 3), ``radius``, ``mass``, ``heatflow`` and
-    ``box`` (origin, edge lengths, tilts: :data:`BOX_VALUES`): the child writes;
+    ``box`` (origin, edge lengths, tilts: :data:`BOX_VALUES`): the child writes; a
+    pipelined reading without motion writes ``local_position`` (n x 3, LAMMPS' local order)
+    and ``order`` (the atom id of each of those rows) instead of ``position``;
     ``temperature``: the parent writes (where LAMMPS conducts)."""
 
     def __init__(self, path: str | Path, count: int, *, create: bool = False):
@@ -165,6 +167,7 @@ class LammpsBed:
         self.motion = False
         self.conducts = False
         self._order = None  # (ids, rows, flat x/y/z indices) of LAMMPS' local order
+        self._order_key = None  # the ids last written to the buffer's ``order``
         self.callback_time = self.wait_time = 0.0
         self._views: dict = {}
         # our own prototype of lammps_extract_atom (the wrapper changes its restype per call)
@@ -256,6 +259,11 @@ class LammpsBed:
                 self._abort()
                 self.callback_time += time.perf_counter() - started
                 return
+            if self.pipelined and not self.motion:  # positions in LAMMPS' order, the order
+                self._local_reading(nlocal)         # written only when it changed
+                self.announce(step)
+                self.callback_time += time.perf_counter() - started
+                return
             rows, flat = self._rows(nlocal)
             buffer = self.buffer
             buffer.position.reshape(-1)[flat] = self.view("x")[:nlocal].reshape(-1)
@@ -283,6 +291,20 @@ class LammpsBed:
             self.failed(error)
             self._abort(reported=True)
         self.callback_time += time.perf_counter() - started
+
+    def _local_reading(self, nlocal: int) -> None:
+        """A pipelined reading without motion: ``local_position`` in LAMMPS' local order (one
+        contiguous copy) and ``order`` (the atom ids of those rows), which the parent
+        scatters by id on its own time; against a gather by id here, ~11 us less of the
+        child's step."""
+        buffer = self.buffer
+        ids = self.view("id")[:nlocal]
+        key = ids.tobytes()
+        if key != self._order_key:
+            buffer.order[:nlocal] = ids
+            self._order_key = key
+        buffer.local_position[:nlocal] = self.view("x")[:nlocal]
+        self.write_box()
 
     def _rows(self, nlocal: int) -> tuple[np.ndarray, np.ndarray]:
         """The buffer rows (atom id - 1) of LAMMPS' local atoms and the flat indices of their

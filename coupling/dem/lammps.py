@@ -310,7 +310,12 @@ class LammpsSide:
         """A pipelined reading: the buffer copied, ``go`` answered (the child may write the
         next reading), then the contact list found on the copy."""
         buffer = self._buffer
-        positions, box = buffer.position.copy(), buffer.box.copy()
+        if motion:
+            positions = buffer.position.copy()
+        else:  # the child's local order (coupling.lees_edwards_child: LammpsBed._local_reading)
+            positions = np.empty_like(buffer.position)
+            positions[buffer.order.astype(np.int64) - 1] = buffer.local_position
+        box = buffer.box.copy()
         extra = ({"positions": positions, "velocities": buffer.velocity.copy(),
                   "radii": buffer.radius.copy()} if motion else {})
         self._send("go")
