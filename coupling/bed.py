@@ -56,7 +56,9 @@ class CoupledBed(CouplingLoop):
     """The sheared bed of ``case`` with a radial temperature profile in every bed particle
     (one thermal state: LIGGGHTS conducts between one set of surfaces). ``comm``: an mpi4py
     communicator (every rank calls every method; ledgers and snapshots on rank 0); ``log``:
-    keep ``log.liggghts``; ``resume``: the parts of a checkpoint (serial).
+    keep ``log.liggghts``; ``resume``: the parts of a checkpoint (serial); ``overlap``
+    (serial, callback driver): a quiet step's exchange runs beside LIGGGHTS' next step,
+    bit for bit the numbers of the exchange inside the call (False).
 
     >>> import tempfile
     >>> from liggghts.case import ShearedBedCase
@@ -72,7 +74,8 @@ class CoupledBed(CouplingLoop):
 
     def __init__(self, case, directory: str | Path, *,
                  fluid: FluidExchange | None = None, options: CouplingOptions | None = None,
-                 comm=None, log: bool = False, resume: dict | None = None):
+                 comm=None, log: bool = False, resume: dict | None = None,
+                 overlap: bool = True):
         cases = case_list(case)
         if len(cases) != 1:
             raise ValueError(f"case: the rough-wall bed carries one thermal state (LIGGGHTS "
@@ -83,7 +86,8 @@ class CoupledBed(CouplingLoop):
         if not isinstance(options, CouplingOptions):
             raise ValueError("options must be a coupling.options.CouplingOptions")
         self.directory = Path(directory)
-        side = LiggghtsBedSide(cases[0], directory, options=options, comm=comm, log=log)
+        side = LiggghtsBedSide(cases[0], directory, options=options, comm=comm, log=log,
+                               overlap=overlap)
         super().__init__(cases, side, options=options, fluid=fluid, resume=resume)
         self.comm = comm
 

@@ -89,6 +89,8 @@ def shim() -> ctypes.CDLL:
         lib.coupling_set_gated_callback.argtypes = [ctypes.c_void_p, ctypes.c_char_p,
                                                     ctypes.c_void_p]
         lib.coupling_set_gated_callback.restype = ctypes.c_int
+        lib.coupling_forward_comm.argtypes = [ctypes.c_void_p, ctypes.c_char_p]
+        lib.coupling_forward_comm.restype = ctypes.c_int
         lib.coupling_step_reads.argtypes = [ctypes.c_void_p]
         lib.coupling_step_reads.restype = ctypes.c_longlong
         _shim = lib
@@ -118,6 +120,14 @@ def step_reads(engine) -> tuple[int, int]:
 
 def _step_reads(handle) -> int:
     return shim().coupling_step_reads(handle)
+
+
+def forward_comm(engine, fix_id: str = "Temp") -> None:
+    """Send the owned atoms' values of the per-atom property ``fix_id`` to their ghost atoms
+    (periodic images, other ranks): after a write at post_force, before a fix reads them."""
+    status = shim().coupling_forward_comm(engine._handle, fix_id.encode())
+    if status != 0:
+        raise RuntimeError(f"forward communication of {fix_id!r} failed ({status})")
 
 
 def available() -> bool:

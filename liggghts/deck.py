@@ -181,11 +181,13 @@ def data_file_text(case: ShearedBedCase, packing: Packing) -> str:
 
 
 def deck_text(case: ShearedBedCase, data_file: str = "atoms.data", *, heat: bool = True,
-              thermo_every: int = 1000) -> str:
-    """The LIGGGHTS input for ``case`` (no ``run``: the driver runs it)."""
+              thermo_every: int = 1000, before_heat: tuple[str, ...] = ()) -> str:
+    """The LIGGGHTS input for ``case`` (no ``run``: the driver runs it); ``before_heat``:
+    lines just before the heat fix (a coupling's fix that must come before it)."""
     template = Template((TEMPLATES / "sheared_bed.in").read_text())
     heat_fix = (f"fix heat all heat/gran/conduction initial_temperature "
                 f"{case.fluid_temperature!r}" if heat else "# heat transfer switched off")
+    heat_fix = "\n".join([*before_heat, heat_fix])
     summary = ", ".join(f"{key}={value}" for key, value in case.to_dict().items())
     return template.substitute(
         case_summary=summary, data_file=data_file, skin=repr(0.2 * case.particle_diameter),
@@ -198,7 +200,8 @@ def deck_text(case: ShearedBedCase, data_file: str = "atoms.data", *, heat: bool
 
 
 def render_deck(case: ShearedBedCase, directory: str | Path, *, heat: bool = True,
-                thermo_every: int = 1000) -> tuple[Path, Packing]:
+                thermo_every: int = 1000,
+                before_heat: tuple[str, ...] = ()) -> tuple[Path, Packing]:
     """Write ``in.sheared_bed`` and ``atoms.data`` into ``directory``; return the deck path
     and the initial packing (whose temperatures the driver writes after ``run 0``)."""
     directory = Path(directory)
@@ -206,5 +209,6 @@ def render_deck(case: ShearedBedCase, directory: str | Path, *, heat: bool = Tru
     packing = initial_packing(case)
     write_text_atomic(directory / "atoms.data", data_file_text(case, packing))
     deck = write_text_atomic(directory / "in.sheared_bed",
-                             deck_text(case, "atoms.data", heat=heat, thermo_every=thermo_every))
+                             deck_text(case, "atoms.data", heat=heat, thermo_every=thermo_every,
+                                       before_heat=before_heat))
     return deck, packing

@@ -253,8 +253,10 @@ class Liggghts:
                 self.command(line)
 
     def open_deck(self, deck: str | os.PathLike, *, preflight_timeout: float = 120.0,
-                  ranks: int | None = None) -> None:
-        """Pre-flight ``deck`` in a child process, then read it in-process from its folder.
+                  ranks: int | None = None,
+                  preflight_commands: Sequence[str] = ("run 0",)) -> None:
+        """Pre-flight ``deck`` in a child process (followed by ``preflight_commands``), then
+        read it in-process from its folder.
 
         Raises :class:`LiggghtsInputError` (this process survives) if LIGGGHTS rejects it.
         Under MPI only rank 0 pre-flights, and every rank raises the same error.
@@ -263,7 +265,8 @@ class Liggghts:
         error: LiggghtsInputError | None = None
         if self.rank == 0:
             try:
-                preflight(deck, timeout=preflight_timeout, ranks=1)
+                preflight(deck, timeout=preflight_timeout, ranks=1,
+                          extra_commands=preflight_commands)
             except LiggghtsInputError as caught:
                 error = caught
         if self.comm is not None:

@@ -32,6 +32,7 @@ import numpy as np
 
 from coupling import exchange as exchange_maths
 from coupling import kernels
+from coupling.dem.beside import Beside
 from coupling.dem.side import Motion, Reading
 from coupling.options import CouplingOptions
 from liggghts import callback as dem_callback
@@ -43,16 +44,20 @@ from pyutils.io import write_atomic, write_text_atomic
 from pyutils.validation import plain
 
 CALLBACK_FIX = "coupling_exchange"
+#: the fix just before the heat fix at which an exchange run beside LIGGGHTS is joined
+JOIN_FIX = "coupling_join"
 _NO_PAIRS = np.zeros(0, np.int64)
 _NO_DISTANCES = np.zeros(0)
 
 
-def restart_deck_text(case: ShearedBedCase, restart: str) -> str:
+def restart_deck_text(case: ShearedBedCase, restart: str,
+                      before_heat: tuple[str, ...] = ()) -> str:
     """The deck of :func:`liggghts.deck.deck_text` with ``read_restart`` in place of
     ``read_data`` (atom style, map, boundary and units come from the restart file; fixes keep
     their IDs, so contact history, Temp and the walls' fix move take their stored state)."""
     lines = []
-    for line in deck_text(case, "unused.data", heat=True).splitlines():
+    for line in deck_text(case, "unused.data", heat=True,
+                          before_heat=before_heat).splitlines():
         if line.startswith(("atom_style", "atom_modify", "boundary", "units")):
             continue
         lines.append(f"read_restart {input_path(restart)}" if line.startswith("read_data")
@@ -147,8 +152,16 @@ class LiggghtsBedSide:
     conducts = True
 
     def __init__(self, case: ShearedBedCase, directory: str | Path, *,
-                 options: CouplingOptions, comm=None, log: bool = False):
+                 options: CouplingOptions, comm=None, log: bool = False,
+                 overlap: bool = True):
         case.require_printed_contact_law("the rough-wall bed's LIGGGHTS")
+        #: serial, callback driver: the exchange of a quiet step runs beside LIGGGHTS' next
+        #: step (coupling.dem.beside), joined by a fix just before the heat fix, which
+        #: writes Temp before LIGGGHTS conducts from it: the same numbers, bit for bit
+        self.overlap = bool(overlap) and comm is None and options.driver == "callback"
+        self.overlapped = 0
+        self._join = self._beside = None
+        self._pending = False
         self.case = case
         self.directory = Path(directory)
         self.options = options
@@ -179,13 +192,16 @@ class LiggghtsBedSide:
         if restart is not None and self.comm is not None:
             raise ValueError("resume: a checkpoint resumes a serial bed only (comm=None)")
         if self.rank == 0:
+            join = (f"group {JOIN_FIX} subtract all all",
+                    f"fix {JOIN_FIX} {JOIN_FIX} external pf/callback 1 1") if self.overlap \
+                else ()
             if restart is not None:  # LIGGGHTS from the checkpoint's restart
                 written = write_atomic(self.directory / "resume.restart",
                                        lambda path: Path(path).write_bytes(restart))
                 deck = write_text_atomic(self.directory / "in.sheared_bed_resume",
-                                         restart_deck_text(case, written.name))
+                                         restart_deck_text(case, written.name, join))
             else:
-                deck, _ = render_deck(case, self.directory, heat=True)
+                deck, _ = render_deck(case, self.directory, heat=True, before_heat=join)
             lines = ["# coupled LIGGGHTS-parscale bed (coupling.dem.liggghts): the generated "
                      "deck, then", "# the coupling's own settings"]
             if options.processor_grid:
@@ -208,7 +224,13 @@ class LiggghtsBedSide:
 
     def _open(self, wrapper: Path) -> None:
         case, options, engine = self.case, self.options, self.engine
-        engine.open_deck(wrapper)
+        # (the child's binary has no callback for the join fix: the pre-flight drops it)
+        engine.open_deck(wrapper, preflight_commands=(f"unfix {JOIN_FIX}", "run 0")
+                         if self.overlap else ("run 0",))
+        if self.overlap:  # the deck's join fix (no run yet: its callback in time)
+            self._join = dem_callback.ExternalCallback(engine, JOIN_FIX, self._on_join,
+                                                       clear_force=False, pass_ids=False,
+                                                       gated=True)
         if options.driver == "callback":
             try:
                 dem_callback.shim()  # before the fix: without its callback a run would exit()
@@ -276,8 +298,13 @@ class LiggghtsBedSide:
         started, spent = time.perf_counter(), self.timings["exchange"]
         try:
             if self._callback is not None:  # LIGGGHTS calls _on_callback every n steps
-                self.engine.run(steps)
+                try:
+                    self.engine.run(steps)
+                finally:
+                    self._settle()
                 self._callback.raise_pending()
+                if self._join is not None:
+                    self._join.raise_pending()
             else:
                 for _ in range(steps // every):
                     self.engine.run(every)
@@ -302,7 +329,10 @@ class LiggghtsBedSide:
         self._nlocal = nlocal
         self._views.trust((self._callback.atom_capacity(), nlocal))
         try:
-            self._hand_over()
+            if self._join is not None and dem_callback.step_reads(self.engine)[0] == 0:
+                self._beside_step()  # nothing reads Temp before the next step's heat fix
+            else:
+                self._hand_over()
         finally:
             self._pending_flux_step = 0.0
             self._nlocal = None
@@ -320,6 +350,63 @@ class LiggghtsBedSide:
                 self.write(None)
         finally:
             self.timings["exchange"] += time.perf_counter() - started
+
+    # ------------------------------------------------------------------ 4-7 beside LIGGGHTS
+    def _beside_step(self) -> None:
+        """Step 3 here (it clears the step's heatFlux: LIGGGHTS' final_integrate then leaves
+        Temp at the last T_s), steps 4-7 in the worker; :meth:`_on_join` writes T_s."""
+        started = time.perf_counter()
+        try:
+            reading = self.read()
+            if self._beside is None:
+                self._beside = Beside()
+            self._deferred, self._pending = None, True  # before the worker calls write()
+            self._beside.submit(lambda: self._exchange(reading))
+            self._join.arm(True)
+            self.overlapped += 1
+        finally:
+            self.timings["exchange"] += time.perf_counter() - started
+
+    def _on_join(self, step: int, nlocal: int, ids) -> None:
+        """The join fix's call (post_force of the next step, before the heat fix)."""
+        if not self._pending:
+            return
+        started = time.perf_counter()
+        self._nlocal = nlocal
+        self._views.trust((self._join.atom_capacity(), nlocal))
+        try:
+            self._finish()
+        finally:
+            self._nlocal = None
+            self._map_current = False
+            self._views.trust(None)
+            self.timings["exchange"] += time.perf_counter() - started
+
+    def _finish(self) -> None:
+        """Wait for the exchange beside LIGGGHTS; write its surface temperatures (its error
+        goes to the coupling callback's, raised after the run)."""
+        self._join.arm(False)
+        try:
+            self._beside.result()  # (the worker's write() is deferred until it returns)
+        except BaseException as error:  # noqa: BLE001 - re-raised after the run
+            self._deferred, self._pending = None, False
+            if self._callback.error is None:
+                self._callback.error = error
+            return
+        surface, self._deferred, self._pending = self._deferred, None, False
+        if surface is not None:
+            self._write_now(surface)  # LIGGGHTS' local order looked up again (re-sorting)
+            # this step's ghosts (the periodic images in x and z) got Temp before the join
+            dem_callback.forward_comm(self.engine)
+
+    def _settle(self) -> None:
+        """After a run: an exchange still beside LIGGGHTS is waited for and written."""
+        if self._pending:
+            self._nlocal, self._map_current = self.engine.nlocal, False
+            try:
+                self._finish()
+            finally:
+                self._nlocal = None
 
     def _local_map(self) -> _LocalMap:
         """The id -> row map of this rank's atoms, rebuilt whenever LIGGGHTS re-sorted or
@@ -411,6 +498,12 @@ class LiggghtsBedSide:
         """The bed particles' surface temperatures [K] by row (rank 0; None elsewhere) into
         LIGGGHTS' Temp by atom id; the walls get their held temperatures (``solver``, the
         particles' batch, is not needed here)."""
+        if self._pending:  # the worker's call: written at the join
+            self._deferred = np.array(surface)
+            return
+        self._write_now(surface)
+
+    def _write_now(self, surface: np.ndarray | None) -> None:
         if self.comm is not None:
             surface = self.comm.bcast(surface if self.rank == 0 else None, root=0)
         local = self._local_map()
@@ -466,6 +559,14 @@ class LiggghtsBedSide:
 
     # ------------------------------------------------------------------ 9. finish
     def close(self) -> None:
+        beside, self._beside = self._beside, None
+        try:
+            if beside is not None:
+                beside.close()
+        finally:
+            self._close_engine()
+
+    def _close_engine(self) -> None:
         if self.engine is not None:
             self.engine.close()
             self.engine = None

@@ -431,6 +431,7 @@ class LiggghtsScriptSide:
                                         self._reference)
             for name, values in pushed.items():
                 self._atoms.fix(name)[self._local_of_row] = values
+            self._ghosts()
             return
         # LIGGGHTS re-sorted, inserted or deleted atoms since the call: rows by id
         self.joined_by_id += 1
@@ -442,6 +443,12 @@ class LiggghtsScriptSide:
         self._atoms.fix("Temp")[local] = surface[rows]
         for name, values in pushed.items():
             self._atoms.fix(name)[local] = values[rows]
+        self._ghosts()
+
+    def _ghosts(self) -> None:
+        """Ghost atoms (periodic images) got this step's Temp before the join: send them
+        the new values (in a box without periodic images a few microseconds of nothing)."""
+        dem_callback.forward_comm(self.engine)
 
     def _settle(self) -> None:
         """After a run (or on the way out): an exchange still running is waited for and its

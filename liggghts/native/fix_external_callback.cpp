@@ -15,6 +15,7 @@
 #include "output.h"
 #include "update.h"
 #include "neighbor.h"
+#include "fix_property_atom.h"
 
 using namespace LAMMPS_NS;
 
@@ -102,4 +103,19 @@ extern "C" long long coupling_step_reads(void *handle)
       reads |= 4;
   }
   return reads | (static_cast<long long>(lmp->neighbor->ncalls) << 3);
+}
+
+// Forward communication of a per-atom property (the coupling writes Temp into the owned atoms
+// at post_force, after LIGGGHTS has sent them to the ghost atoms of periodic images and
+// other ranks this step: the ghosts must get the new values before any fix conducts).
+extern "C" int coupling_forward_comm(void *handle, const char *fix_id)
+{
+  LAMMPS *lmp = static_cast<LAMMPS *>(handle);
+  if (!lmp || !lmp->modify) return -1;
+  const int index = lmp->modify->find_fix(fix_id);
+  if (index < 0) return -2;
+  FixPropertyAtom *fix = dynamic_cast<FixPropertyAtom *>(lmp->modify->fix[index]);
+  if (!fix) return -3;
+  fix->do_forward_comm();
+  return 0;
 }

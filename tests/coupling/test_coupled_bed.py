@@ -174,3 +174,29 @@ def test_a_registered_integrator_runs_the_coupled_bed_without_other_edits(tmp_pa
         REGISTRY.pop(PlainCrankNicolson.name)
     with pytest.raises(ValueError, match="integrator = 'test_plain_crank_nicolson' is not one"):
         CouplingOptions(integrator=PlainCrankNicolson.name)
+
+
+def test_the_exchange_beside_liggghts_is_bit_for_bit_the_exchange_inside(tmp_path):
+    """The default (serial): a quiet step's exchange runs beside LIGGGHTS' next step, joined
+    by a fix just before the heat fix. Against every exchange inside LIGGGHTS' call, with
+    atoms re-sorted every 7 steps and LIGGGHTS' thermo every 100 steps (those steps inside),
+    across a checkpoint: the same profiles, ledger and positions, bit for bit."""
+    case = ShearedBedCase(peclet=1.0, biot=2.0, initial_profile="fin", **SMALL)
+    results = []
+    for overlap in (False, True):
+        options = CouplingOptions(sort_every=7)
+        with CoupledBed(case, tmp_path / str(overlap), options=options,
+                        overlap=overlap) as bed:
+            bed.engine.command("thermo 100")
+            bed.advance(150)
+            bed.checkpoint_parts()
+            bed.advance(150)
+            results.append((bed.snapshot(), bed.energy_ledger(), bed.side.overlapped,
+                            bed.map_rebuilds))
+    (inside, inside_ledger, none, _), (beside, ledger, overlapped, rebuilds) = results
+    assert none == 0 and 290 <= overlapped < 300, overlapped  # thermo and last steps inside
+    assert rebuilds >= 30  # re-sorted under the join too
+    assert np.array_equal(beside.positions, inside.positions)
+    assert np.array_equal(beside.profiles, inside.profiles)
+    assert beside.profiles.std() > 1.0  # the profiles moved (hot A, cold C)
+    assert ledger == inside_ledger

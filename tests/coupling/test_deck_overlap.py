@@ -131,3 +131,36 @@ def test_an_error_in_an_exchange_beside_liggghts_fails_the_run(tmp_path):
     status = json.loads((case / "pascal" / "coupling_status.json").read_text())
     assert status["status"] == "failed" and "500th call" in status["message"]
     assert not (case / "pascal" / "coupling_summary.json").exists()
+
+
+@needs_liggghts
+def test_periodic_images_conduct_from_the_written_temperatures(tmp_path):
+    """The lattice bed periodic in x and y (touching across the boundaries): LIGGGHTS sends
+    Temp to the periodic images before the join writes it, so the join sends it again
+    (liggghts.callback.forward_comm); without that the images conducted from the last step's
+    Temp. Bit for bit the exchange inside the call."""
+    from tests.coupling.test_deck_mpi import _lattice_case
+    profiles = {}
+    for overlap in (False, True):
+        case = _lattice_case(tmp_path / str(overlap))
+        script = case / "in.liggghts"
+        script.write_text(script.read_text().replace("boundary f f f", "boundary p p f"))
+        data = case / "spheres.data"
+        side, pitch = round(len(data.read_text().split("Atoms")[1].split()) / 7) ** (1 / 3), \
+            0.00594
+        side = int(round(side))
+        lines = data.read_text().splitlines()
+        for axis in ("x", "y"):  # the box one pitch per sphere: touching images
+            at = next(i for i, line in enumerate(lines) if line.endswith(f"{axis}lo {axis}hi"))
+            lines[at] = f"0.0003 {side * pitch + 0.0003!r} {axis}lo {axis}hi"
+        data.write_text("\n".join(lines) + "\n")
+        deck = CoupledDeck.from_case(case, vtk=False, overlap=overlap)
+        try:
+            summary = deck.run()
+            profiles[overlap] = deck.solver.temperature.copy()
+            assert (deck.side.overlapped > 150) is overlap
+        finally:
+            deck.close()
+    assert summary["ledger"]["from_liggghts"] > 0.01
+    assert abs(summary["ledger"]["relative_residual"]) <= 1e-9
+    assert np.array_equal(profiles[True], profiles[False])
