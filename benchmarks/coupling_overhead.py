@@ -44,14 +44,16 @@ def _block(function, steps: int, cpu: list) -> float:
     return (time.perf_counter() - started) / steps
 
 
-def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 10) -> dict:
+def measure(lateral: int = 14, steps: int = 200, rounds: int = 5, nodes: int = 10,
+            overlap: bool = True) -> dict:
     case = ShearedBedCase(length_ratio=lateral, width_ratio=lateral, peclet=1.0, biot=2.0,
                           initial_profile="fin")
     modes = {"dem": [], "coupled": []}
     cpu = {"dem": [], "coupled": []}
     phases = {name: [] for name in PHASES}
     with tempfile.TemporaryDirectory(prefix="coupling-overhead-") as folder:
-        with CoupledBed(case, folder, options=CouplingOptions(nodes=nodes)) as bed:
+        with CoupledBed(case, folder, options=CouplingOptions(nodes=nodes),
+                        overlap=overlap) as bed:
             bed.advance(50)  # warm up: neighbour lists, caches, BLAS, the callback's views
 
             def dem_only():
@@ -124,8 +126,12 @@ def main(argv=None) -> dict:
     parser.add_argument("--rounds", type=int, default=5, help="DEM-only/coupled block pairs")
     parser.add_argument("--nodes", type=int, default=10, help="radial nodes")
     parser.add_argument("--json", default=None, help="also write the result here")
+    parser.add_argument("--inside", action="store_true",
+                        help="every exchange inside LIGGGHTS' call (default: a quiet step's "
+                             "beside LIGGGHTS' next step; CPU time then counts both threads)")
     args = parser.parse_args(argv)
-    result = measure(args.lateral, args.steps, args.rounds, args.nodes)
+    result = measure(args.lateral, args.steps, args.rounds, args.nodes,
+                     overlap=not args.inside)
     print(f"{result['atoms']} atoms ({result['bed_particles']} with {args.nodes}-node profiles), "
           f"coupled every step, {args.rounds} x {args.steps} steps per mode")
     print(f"DEM only   : {result['dem_only_median_us']:8.0f} us/step (median; blocks "
