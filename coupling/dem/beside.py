@@ -60,6 +60,18 @@ class Beside:
         if error is not None:
             raise error
 
+    def result_into(self, callback) -> bool:
+        """:meth:`result` inside a DEM's callback, where an exception cannot be raised:
+        the task's error goes to ``callback.error`` (a :class:`liggghts.callback.
+        ExternalCallback`'s: raised after the run) unless one is there; False then."""
+        try:
+            self.result()
+        except BaseException as error:  # noqa: BLE001 - raised after the run
+            if callback.error is None:
+                callback.error = error
+            return False
+        return True
+
     def close(self) -> None:
         """Wait for the task (its error is raised) and end the thread."""
         try:

@@ -386,14 +386,10 @@ class LiggghtsBedSide:
         """Wait for the exchange beside LIGGGHTS; write its surface temperatures (its error
         goes to the coupling callback's, raised after the run)."""
         self._join.arm(False)
-        try:
-            self._beside.result()  # (the worker's write() is deferred until it returns)
-        except BaseException as error:  # noqa: BLE001 - re-raised after the run
-            self._deferred, self._pending = None, False
-            if self._callback.error is None:
-                self._callback.error = error
+        done = self._beside.result_into(self._callback)  # (the worker's write() is deferred
+        surface, self._deferred, self._pending = self._deferred, None, False  # until here)
+        if not done:
             return
-        surface, self._deferred, self._pending = self._deferred, None, False
         if surface is not None:
             self._write_now(surface)  # LIGGGHTS' local order looked up again (re-sorting)
             # this step's ghosts (the periodic images in x and z) got Temp before the join

@@ -415,15 +415,9 @@ class LiggghtsScriptSide:
         the coupling callback's, raised after the run)."""
         pending, self._pending = self._pending, None
         self._join.arm(False)
-        try:
-            pending.result()
-        except BaseException as error:  # noqa: BLE001 - re-raised after the run
-            self._deferred, self._deferring = None, False
-            if self._callback.error is None:
-                self._callback.error = error
-            return
+        done = pending.result_into(self._callback)
         deferred, self._deferred, self._deferring = self._deferred, None, False
-        if deferred is None or not self.row_ids.size:
+        if not done or deferred is None or not self.row_ids.size:
             return
         surface, pushed = deferred
         if ids.size == self._local_ids.size and (unmoved or kernels.same(self._local_ids, ids)):

@@ -36,3 +36,19 @@ def test_the_task_s_error_is_raised_by_result_and_close_ends_the_thread():
     with pytest.raises(IndexError):
         beside.close()
     assert not beside._thread.is_alive()
+
+
+def test_result_into_hands_the_error_to_a_callback_that_has_none():
+    class Callback:
+        error = None
+
+    beside, callback = Beside(), Callback()
+    beside.submit(lambda: None)
+    assert beside.result_into(callback) and callback.error is None
+    beside.submit(lambda: 1 / 0)
+    assert not beside.result_into(callback)
+    assert isinstance(callback.error, ZeroDivisionError)
+    beside.submit(lambda: [][1])
+    assert not beside.result_into(callback)
+    assert isinstance(callback.error, ZeroDivisionError)  # the first error stays
+    beside.close()
