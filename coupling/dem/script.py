@@ -32,7 +32,10 @@ heatFlux and what the fluid model reads and hands the exchange to a worker threa
 (``fix external``, defined before the script's first fix, its calls gated in C so that only
 the step after such an exchange reaches Python) waits for it and writes Temp = T_s before any
 fix reads it, re-mapped by id where LIGGGHTS re-sorted or inserted atoms. The numbers are the
-synchronous path's, dumps byte for byte (tests/coupling/test_deck_overlap.py).
+synchronous path's, dumps byte for byte (tests/coupling/test_deck_overlap.py). What it cannot
+see: a fix of the script's that reads Temp before post_force (at initial_integrate or
+pre_force; none of LIGGGHTS' heat fixes does) would get the last step's values; such a
+script runs with ``python -m coupling run --inside``.
 
 MPI (``comm``): LIGGGHTS runs on every rank and calls back on every rank at the same step; each
 rank sends its atoms' fields to rank 0, the loop's exchange runs there on the gathered atoms
