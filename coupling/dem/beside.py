@@ -73,7 +73,9 @@ class Beside:
         return True
 
     def close(self) -> None:
-        """Wait for the task (its error is raised) and end the thread."""
+        """Wait for the task (its error is raised) and end the thread; once ended, nothing."""
+        if not self._thread.is_alive():
+            return
         try:
             self.result()
         finally:

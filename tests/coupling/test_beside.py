@@ -36,6 +36,10 @@ def test_the_task_s_error_is_raised_by_result_and_close_ends_the_thread():
     with pytest.raises(IndexError):
         beside.close()
     assert not beside._thread.is_alive()
+    again = threading.Thread(target=beside.close, daemon=True)  # a second close: nothing
+    again.start()
+    again.join(5.0)
+    assert not again.is_alive()
 
 
 def test_result_into_hands_the_error_to_a_callback_that_has_none():
