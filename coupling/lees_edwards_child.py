@@ -56,7 +56,7 @@ import numpy as np
 
 from liggghts.case import ShearedBedCase
 from liggghts.input_syntax import input_path
-from liggghts.lammps_bed import deck, open_lammps  # lammps itself: inside open_lammps
+from liggghts.lammps_bed import deck, finalize_mpi, open_lammps, opened  # lammps: in there
 
 #: the shared per-atom arrays, rows by atom id - 1: name -> columns (float64)
 FIELDS = (("position", 3), ("velocity", 3), ("radius", 1), ("mass", 1), ("temperature", 1),
@@ -406,6 +406,7 @@ class _Child(LammpsBed):
     def read(self) -> str:
         line = self.commands.readline()
         if not line:  # the parent closed our stdin or died: nothing left to do
+            finalize_mpi()  # MPICH's /dev/shm file (liggghts.lammps_bed)
             os._exit(0)
         return line.decode().strip()
 
@@ -482,7 +483,7 @@ def open_restart(case, restart: str):
             # history of pair granular, restored from the file, is read as newton on)
         lines.append(f"read_restart {input_path(restart)}" if line.startswith("create_box")
                      else line)
-    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    lmp = opened(lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"]))
     lmp.commands_string("\n".join(lines))
     lmp.commands_string(f"""
 fix integrate all nve/sphere

@@ -27,6 +27,7 @@ temperatures, made by the parent with :func:`liggghts.deck.initial_packing`).
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
 import importlib.util
 import json
@@ -35,11 +36,58 @@ import os
 import subprocess
 import sys
 import time
+import weakref
 from pathlib import Path
 
 import numpy as np
 
 from liggghts.case import ShearedBedCase
+
+# ---------------------------------------------------------------------- MPICH's shared memory
+# MPICH's MPI_Init (LAMMPS' first instance in a process) makes /dev/shm/mpich_shm_<pid hex>_<n>
+# (1 MB; libmpi's name "/mpich_shm_%x_%d") and only MPI_Finalize removes it, which PyPI's
+# LAMMPS calls only in lammps.finalize(). Without it every process that opened LAMMPS left
+# one behind (45 files after the test suite, measured): a week of sweeps, one child per point,
+# would fill /dev/shm, which is memory. So a process that opens LAMMPS finalises MPI at exit
+# (:func:`finalize_mpi`), and the parent removes the file of a child that was killed before
+# it could (:func:`remove_shared_memory`).
+SHARED_MEMORY = Path("/dev/shm")
+_open_instances: "weakref.WeakSet" = weakref.WeakSet()
+_library: list = []  # the LAMMPS library (ctypes) once an instance was opened here
+
+
+def opened(lmp):
+    """Note a new LAMMPS instance of this process: at exit it is closed and MPI finalised
+    (:func:`finalize_mpi`). Returns ``lmp``."""
+    if not _library:
+        _library.append(lmp.lib)
+        atexit.register(finalize_mpi)
+    _open_instances.add(lmp)
+    return lmp
+
+
+def finalize_mpi() -> None:
+    """Close this process's open LAMMPS instances, then finalise MPI (MPICH removes its
+    shared-memory file); nothing where LAMMPS never opened here. No LAMMPS can open after."""
+    for lmp in list(_open_instances):
+        lmp.close()
+    if _library:
+        _library.pop().lammps_mpi_finalize()
+
+
+def remove_shared_memory(pid: int) -> list[Path]:
+    """Remove what MPICH left in /dev/shm for the ended process ``pid`` (a LAMMPS child of
+    this one, killed before its MPI_Finalize): only files of MPICH's name for that pid and
+    owned by this user. Returns what was removed."""
+    removed = []
+    for path in SHARED_MEMORY.glob(f"mpich_shm_{pid:x}_*"):
+        try:
+            if path.is_file() and not path.is_symlink() and path.stat().st_uid == os.getuid():
+                path.unlink()
+                removed.append(path)
+        except OSError:
+            pass
+    return removed
 
 
 def _box(case: ShearedBedCase) -> tuple[float, float]:
@@ -77,7 +125,7 @@ def open_lammps(case: ShearedBedCase, positions, velocities):
     from lammps import lammps  # only in the child: MPICH must not meet LIGGGHTS' OpenMPI
 
     positions, velocities = np.asarray(positions, float), np.asarray(velocities, float)
-    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    lmp = opened(lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"]))
     lmp.commands_string(deck(case))
     n = len(positions)
     lmp.create_atoms(n, list(range(1, n + 1)), [1] * n, positions.ravel().tolist(),
@@ -233,9 +281,9 @@ def lammps_available() -> bool:
     python, environment = _interpreter()
     try:
         done = subprocess.run([python, "-c", "from lammps import lammps; "
-                               "print(lammps(cmdargs=['-log','none','-screen','none'])"
-                               ".has_package('GRANULAR'))"], capture_output=True, text=True,
-                              timeout=60, env=environment)
+                               "lmp = lammps(cmdargs=['-log','none','-screen','none']); "
+                               "print(lmp.has_package('GRANULAR')); lmp.finalize()"],
+                              capture_output=True, text=True, timeout=60, env=environment)
     except (OSError, subprocess.TimeoutExpired):
         return False
     return done.returncode == 0 and done.stdout.strip().endswith("True")
@@ -268,13 +316,21 @@ def run_lees_edwards(case: ShearedBedCase, directory: str | Path, *, settle_stra
              temperatures=packing.temperatures)
     python, environment = _interpreter()
     started = time.perf_counter()
-    done = subprocess.run([python, "-m", "liggghts.lammps_bed", str(case_file),
-                           str(start_file), str(output),
-                           str(settle_strain), str(average_strain), str(samples_per_strain)]
-                          + ([] if heat else ["mechanics"]),
-                          capture_output=True, text=True, timeout=timeout, env=environment)
-    if done.returncode != 0:
-        raise RuntimeError(f"LAMMPS child failed ({done.returncode}): {done.stderr[-3000:]}")
+    child = subprocess.Popen([python, "-m", "liggghts.lammps_bed", str(case_file),
+                              str(start_file), str(output), str(settle_strain),
+                              str(average_strain), str(samples_per_strain)]
+                             + ([] if heat else ["mechanics"]), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env=environment)
+    try:
+        _, stderr = child.communicate(timeout=timeout)
+    except BaseException:  # a timeout or a signal here: the child goes too
+        child.kill()
+        child.communicate()
+        raise
+    finally:
+        remove_shared_memory(child.pid)  # a killed child's MPICH file
+    if child.returncode != 0:
+        raise RuntimeError(f"LAMMPS child failed ({child.returncode}): {stderr[-3000:]}")
     wall = time.perf_counter() - started
     data = np.load(output)
     ledgers = json.loads(str(data["ledgers"]))

@@ -47,7 +47,7 @@ from coupling.lees_edwards_child import ExchangeBuffer
 from liggghts.case import ShearedBedCase
 from liggghts.deck import TYPE_BED, initial_packing
 from liggghts.input_syntax import input_path
-from liggghts.lammps_bed import _box, _interpreter, load_here
+from liggghts.lammps_bed import _box, _interpreter, load_here, remove_shared_memory
 from pyutils.io import write_atomic, write_text_atomic
 
 #: skin of the contact list's candidates in d_p (LAMMPS' ``neighbor 0.2 d_p bin``)
@@ -71,6 +71,7 @@ def _end_child(process: subprocess.Popen) -> None:
         except (OSError, subprocess.TimeoutExpired):
             process.kill()
             process.wait()
+    remove_shared_memory(process.pid)  # a killed child's MPICH file
 
 
 class LammpsSide:
@@ -203,6 +204,7 @@ class LammpsSide:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait()
+            remove_shared_memory(process.pid)  # a killed child's MPICH file
             process.stdout.close()
             self._finalizer.detach()
 
@@ -217,6 +219,7 @@ class LammpsSide:
 
     def _died(self) -> LammpsChildError:
         code = self._process.wait(timeout=10)
+        remove_shared_memory(self._process.pid)  # a killed child's MPICH file
         tail = self._log_path.read_text(errors="replace").strip().splitlines()[-15:]
         return LammpsChildError(f"the LAMMPS child (pid {self._process.pid}) ended with exit "
                                 f"code {code}; " + (f"last lines of {self._log_path}:\n"

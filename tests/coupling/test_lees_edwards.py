@@ -268,3 +268,30 @@ def _alive(pid: int) -> bool:
     except (FileNotFoundError, ProcessLookupError):
         return False
     return state not in ("Z", "X")
+
+
+def _shared_memory(pid: int) -> list:
+    """MPICH's /dev/shm files of process ``pid`` (liggghts.lammps_bed)."""
+    return sorted(Path("/dev/shm").glob(f"mpich_shm_{pid:x}_*"))
+
+
+@needs_lammps
+def test_a_child_leaves_no_mpich_shared_memory_behind(tmp_path):
+    """MPICH's 1 MB file in /dev/shm goes with the child: the child finalises MPI when it
+    quits, and the parent removes the file of a child that was killed before it could."""
+    case = ShearedBedCase(peclet=1.0, biot=2.0, **SMALL)
+    with LeesEdwardsCoupledBed(case, tmp_path / "quits") as bed:
+        bed.advance(4)
+        child = bed.child_pid
+        assert _shared_memory(child)  # MPICH made it (what the check below would miss)
+    assert not _alive(child) and not _shared_memory(child)
+    bed = LeesEdwardsCoupledBed(case, tmp_path / "killed").start()
+    try:
+        bed.advance(4)
+        child = bed.child_pid
+        os.kill(child, 9)
+        with pytest.raises(LammpsChildError):
+            bed.advance(4)
+    finally:
+        bed.close()
+    assert not _alive(child) and not _shared_memory(child)
