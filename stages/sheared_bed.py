@@ -318,6 +318,8 @@ def _report(context, results, study=None) -> str:
     lines.append("")
     for figure in FIGURES:
         chosen = {k: r for k, r in results.items() if k.startswith(figure)}
+        if not chosen:  # no run of this figure in the plan: no empty picture in the report
+            continue
         path = _plot_profiles(context.directory / f"{figure}_profile.png", figure, chosen)
         lines.append(f"![{figure}]({context.relative(path)})")
     path = _plot_velocity(context.directory / "velocity_profiles.png", results)

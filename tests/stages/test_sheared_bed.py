@@ -99,3 +99,5 @@ def test_full_mode_runs_the_rate_study_from_the_softer_profile(tmp_path, monkeyp
         "fig5_low_biot_liggghts_gd0.001.json", "fig5_low_biot_liggghts_gd0.01.json",
         "fig5_low_biot_liggghts_gd0.1.json"]
     assert "| fig5_low_biot | 0.01 vs 0.001 | 0.00 | +0.00 | 0.0 | 0.0 |" in section
+    assert not (context.directory / "fig6_high_biot_profile.png").exists()  # no run, no picture
+    assert "fig6_high_biot_profile" not in section
