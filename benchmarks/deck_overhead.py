@@ -21,6 +21,7 @@ import json
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
@@ -111,7 +112,6 @@ def _alone(folder: Path, variables: dict) -> float:
 
 def _coupled(folder: Path, variables: dict, integrator: str, overlap: bool):
     """(wall s per step of the last run, the summary, the exchanges run beside LIGGGHTS)."""
-    import warnings
     from coupling.deck import CoupledDeck
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -57,8 +57,8 @@ class CoupledBed(CouplingLoop):
     (one thermal state: LIGGGHTS conducts between one set of surfaces). ``comm``: an mpi4py
     communicator (every rank calls every method; ledgers and snapshots on rank 0); ``log``:
     keep ``log.liggghts``; ``resume``: the parts of a checkpoint (serial); ``overlap``
-    (serial, callback driver): a quiet step's exchange runs beside LIGGGHTS' next step,
-    bit for bit the numbers of the exchange inside the call (False).
+    (default; serial, callback driver): a quiet step's exchange runs beside LIGGGHTS' next
+    step, bit for bit the numbers of the exchange inside the call (``overlap=False``).
 
     >>> import tempfile
     >>> from liggghts.case import ShearedBedCase

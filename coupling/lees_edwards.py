@@ -87,14 +87,12 @@ class LeesEdwardsCoupledBed(CouplingLoop):
         interval = (options or CouplingOptions()).coupling_interval
         alone = len(cases) == 1 and interval == 1 and (state_intervals is None or list(
             state_intervals) == [1]) and cases[0].contact_law == "sqrt_area"
-        if lammps_conducts is None:
-            lammps_conducts = False
-        elif lammps_conducts and not alone:
+        if lammps_conducts and not alone:
             raise ValueError("lammps_conducts: LAMMPS conducts for one thermal state coupled "
                              "every DEM step with Eq. 10 as printed (contact_law "
                              "\"sqrt_area\"); here the contact list is needed")
-        side = (LammpsHereSide if same_process else LammpsSide)(cases[0], directory,
-                                                                 conducts=lammps_conducts)
+        side_type = LammpsHereSide if same_process else LammpsSide
+        side = side_type(cases[0], directory, conducts=bool(lammps_conducts))
         super().__init__(cases, side, options=options, fluid=fluid, resume=resume,
                          state_intervals=state_intervals)
 

@@ -22,8 +22,9 @@ comes after the exchange.
 
 IPC: the buffer, plus a one-line message each way per coupling step through the child's
 stdin/stdout. A failure of the exchange here stops the child at its next reading's answer: a
-pipelined run's DEM is then two steps past the failed reading. A failure in the child raises :class:`LammpsChildError` here with the child's
-message; the child ends when this process closes the side or dies (end of stdin).
+pipelined run's DEM is then two steps past the failed reading. A failure in the child raises
+:class:`LammpsChildError` here with the child's message; the child ends when this process
+closes the side or dies (end of stdin).
 """
 from __future__ import annotations
 
@@ -322,10 +323,16 @@ class LammpsSide:
         extra = ({"positions": positions, "velocities": buffer.velocity.copy(),
                   "radii": buffer.radius.copy()} if motion else {})
         self._send("go")
+        return self._contact_reading(self.steps, positions, box, extra)
+
+    def _contact_reading(self, steps: int, positions: np.ndarray, box: np.ndarray,
+                         extra: dict) -> Reading:
+        """Step 3 on the contact list: the overlapping pairs of ``positions`` in ``box``
+        found here (timed as "contacts"), the heights, and ``extra`` (motion, when asked)."""
         contacts, found = self.contacts, time.perf_counter()
         pairs = contacts.find(positions, box)
         self.timings["contacts"] += time.perf_counter() - found
-        return Reading(self.steps, positions[:, 1], contacts.first[:pairs],
+        return Reading(steps, positions[:, 1], contacts.first[:pairs],
                        contacts.second[:pairs], contacts.distance[:pairs], extra)
 
     def _check_every(self, every: int) -> None:
@@ -343,11 +350,7 @@ class LammpsSide:
         if self.conducts:
             return Reading(self.steps, buffer.position[:, 1], _NO_PAIRS, _NO_PAIRS,
                            _NO_DISTANCES, extra, contact_heat=buffer.heatflow)
-        contacts, found = self.contacts, time.perf_counter()
-        pairs = contacts.find(buffer.position, buffer.box)
-        self.timings["contacts"] += time.perf_counter() - found
-        return Reading(self.steps, buffer.position[:, 1], contacts.first[:pairs],
-                       contacts.second[:pairs], contacts.distance[:pairs], extra)
+        return self._contact_reading(self.steps, buffer.position, buffer.box, extra)
 
     def write(self, surface: np.ndarray, solver=None) -> None:
         """The surface temperatures [K] by row, which LAMMPS conducts between next (where it
@@ -412,7 +415,7 @@ class LammpsHereSide(LammpsSide):
     (tests/coupling/test_ensemble.py)."""
 
     #: where LAMMPS does not conduct, the exchange of one reading runs in a worker thread
-    #: (coupling.dem.script.Beside) on a copy of it while LAMMPS computes the next DEM steps
+    #: (coupling.dem.beside.Beside) on a copy of it while LAMMPS computes the next DEM steps
     #: on this thread (its ctypes calls release the GIL; the particle step does too)
     pipelined = True
 
@@ -450,14 +453,7 @@ class LammpsHereSide(LammpsSide):
         extra = ({"positions": positions, "velocities": buffer.velocity.copy(),
                   "radii": buffer.radius.copy()} if motion else {})
         steps, exchange = self.steps, self._exchange
-
-        def run() -> None:
-            contacts, found = self.contacts, time.perf_counter()
-            pairs = contacts.find(positions, box)
-            self.timings["contacts"] += time.perf_counter() - found
-            exchange(Reading(steps, positions[:, 1], contacts.first[:pairs],
-                             contacts.second[:pairs], contacts.distance[:pairs], extra))
-        return run
+        return lambda: exchange(self._contact_reading(steps, positions, box, extra))
 
     def run(self, steps: int, every: int, exchange, motion: bool) -> None:
         self._check_every(every)

@@ -540,20 +540,21 @@ class LiggghtsScriptSide:
         if surface is None or not self.row_ids.size:
             return
         if self._deferring:  # overlapped (the worker's call): written back at the join
-            self._deferred = (np.array(surface), {
-                name: np.array(solver.mean_temperature if name == "heatAv"
-                               else solver.centre_temperature) for name in self.pushed})
+            self._deferred = (np.array(surface), {name: np.array(values) for name, values
+                                                  in self._pushed(solver).items()})
             return
         atoms, local = self._atoms, self._local_of_row
         kernels.script_write(surface, atoms.fix("Temp"), atoms.fix("heatFlux"), local,
                              self._capacity_rows, self._fresh, self._first, self._timestep,
                              self._reference)
-        for name in self.pushed:
-            target = atoms.fix(name)
-            if name == "heatAv":
-                target[local] = solver.mean_temperature
-            elif name == "TempMin":
-                target[local] = solver.centre_temperature
+        for name, values in self._pushed(solver).items():
+            atoms.fix(name)[local] = values
+
+    def _pushed(self, solver) -> dict:
+        """The properties the script pushes, by row, from ``solver`` (pascal_case.PUSHED:
+        heatAv the mean temperature, TempMin the centre temperature)."""
+        fields = {"heatAv": "mean_temperature", "TempMin": "centre_temperature"}
+        return {name: getattr(solver, fields[name]) for name in self.pushed}
 
     # ------------------------------------------------------------------ MPI
     def _on_callback_mpi(self, step: int, nlocal: int, ids: np.ndarray) -> None:

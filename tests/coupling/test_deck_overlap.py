@@ -58,7 +58,6 @@ def test_the_exchange_beside_liggghts_gives_the_same_numbers(tmp_path, every):
         _case(tmp_path, "inside", every), overlap=False)
     beside, beside_ids, beside_profiles, counts = _run(_case(tmp_path, "beside", every),
                                                        overlap=True)
-    print(counts, inside_counts)
     assert inside_counts["overlapped"] == 0
     exchanges = beside["exchanges"]
     assert exchanges == inside["exchanges"] == (1500 + 1600) // every
@@ -146,9 +145,8 @@ def test_periodic_images_conduct_from_the_written_temperatures(tmp_path):
         script = case / "in.liggghts"
         script.write_text(script.read_text().replace("boundary f f f", "boundary p p f"))
         data = case / "spheres.data"
-        side, pitch = round(len(data.read_text().split("Atoms")[1].split()) / 7) ** (1 / 3), \
-            0.00594
-        side = int(round(side))
+        side = round(round(len(data.read_text().split("Atoms")[1].split()) / 7) ** (1 / 3))
+        pitch = 0.00594
         lines = data.read_text().splitlines()
         for axis in ("x", "y"):  # the box one pitch per sphere: touching images
             at = next(i for i, line in enumerate(lines) if line.endswith(f"{axis}lo {axis}hi"))

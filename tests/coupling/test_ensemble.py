@@ -492,8 +492,9 @@ def test_lammps_in_this_process_gives_the_child_s_numbers_bit_for_bit(tmp_path):
     """LAMMPS in the loop's own process (no messages, no second process) runs the child's
     trajectory and numbers bit for bit, checkpointed and reloaded after every chunk, for two
     states and for one (each reading's exchange beside LAMMPS' next steps: the child's
-    pipeline, here a worker thread), and for one where LAMMPS conducts; LIGGGHTS then refuses to open there (the two
-    MPIs crash in one process). In a fresh process: this one may hold LIGGGHTS."""
+    pipeline, here a worker thread), and for one where LAMMPS conducts; LIGGGHTS then refuses
+    to open there (the two MPIs crash in one process). In a fresh process: this one may hold
+    LIGGGHTS."""
     script = HERE.format(small=SMALL, states=STATES[:2])
     # as if started by a process that ran OpenMPI (mpi4py sets these): MPICH must not see them
     environment = dict(os.environ, PMIX_RANK="0", PMIX_NAMESPACE="openmpi-job")
