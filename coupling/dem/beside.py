@@ -2,7 +2,9 @@
 
 The DEM sides that can go on before an exchange is done (a LIGGGHTS script's quiet steps,
 :mod:`coupling.dem.script`; LAMMPS in this process, :mod:`coupling.dem.lammps`) hand the
-exchange of one reading to :class:`Beside` and wait for it only where its result is needed.
+exchange of one reading to :class:`Beside` and wait for it only where its result is needed;
+the two LIGGGHTS sides (the script's and the rough-wall bed's) through :class:`Overlap`,
+which joins it at a gated ``fix external`` and keeps its write-back until then.
 The DEM's own ctypes calls and the particle step's compiled kernel release the GIL, so on two
 cores the two run at once.
 
@@ -84,3 +86,52 @@ class Beside:
             self._done.acquire()
             self._busy = False
             self._thread.join()
+
+
+class Overlap:
+    """An exchange run beside LIGGGHTS' next step and joined at a gated ``fix external``
+    (both LIGGGHTS sides: :mod:`coupling.dem.liggghts`, :mod:`coupling.dem.script`).
+    :meth:`start` hands the exchange to a :class:`Beside` worker and arms the join; while it
+    is :attr:`pending`, the worker's write-back is kept (:meth:`keep`), and :meth:`finish`,
+    at the join, waits for the exchange and returns what it kept. ``join``: the side's gated
+    :class:`liggghts.callback.ExternalCallback`."""
+
+    def __init__(self):
+        self.join = None
+        self.pending = False
+        self._kept = None
+        self._worker: Beside | None = None
+
+    def start(self, task: Callable[[], None]) -> None:
+        """Run ``task`` (the exchange) beside LIGGGHTS; the next step's join reaches Python."""
+        if self._worker is None:
+            self._worker = Beside()
+        self._kept, self.pending = None, True  # before the worker can call keep()
+        self._worker.submit(task)
+        self.join.arm(True)
+
+    def keep(self, value) -> None:
+        """The worker's write-back, for :meth:`finish` to return at the join."""
+        self._kept = value
+
+    def finish(self, callback=None):
+        """Disarm the join and wait for the exchange; return what it kept (None if it kept
+        nothing or failed). Its error goes to ``callback.error`` (:meth:`Beside.
+        result_into`: inside LIGGGHTS' call), or is raised where ``callback`` is None."""
+        self.join.arm(False)
+        done = False
+        try:
+            if callback is None:
+                self._worker.result()
+                done = True
+            else:
+                done = self._worker.result_into(callback)
+        finally:
+            kept, self._kept, self.pending = self._kept, None, False
+        return kept if done else None
+
+    def close(self) -> None:
+        """End the worker (an exchange still running is waited for; its error is raised)."""
+        worker, self._worker = self._worker, None
+        if worker is not None:
+            worker.close()

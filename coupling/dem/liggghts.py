@@ -32,7 +32,7 @@ import numpy as np
 
 from coupling import exchange as exchange_maths
 from coupling import kernels
-from coupling.dem.beside import Beside
+from coupling.dem.beside import Overlap
 from coupling.dem.side import Motion, Reading
 from coupling.options import CouplingOptions
 from liggghts import callback as dem_callback
@@ -160,8 +160,7 @@ class LiggghtsBedSide:
         #: writes Temp before LIGGGHTS conducts from it: the same numbers, bit for bit
         self.overlap = bool(overlap) and comm is None and options.driver == "callback"
         self.overlapped = 0
-        self._join = self._beside = None
-        self._pending = False
+        self._overlap = Overlap()  # its join: the gated fix, once the deck is open
         self.case = case
         self.directory = Path(directory)
         self.options = options
@@ -228,9 +227,9 @@ class LiggghtsBedSide:
         engine.open_deck(wrapper, preflight_commands=(f"unfix {JOIN_FIX}", "run 0")
                          if self.overlap else ("run 0",))
         if self.overlap:  # the deck's join fix (no run yet: its callback in time)
-            self._join = dem_callback.ExternalCallback(engine, JOIN_FIX, self._on_join,
-                                                       clear_force=False, pass_ids=False,
-                                                       gated=True)
+            self._overlap.join = dem_callback.ExternalCallback(
+                engine, JOIN_FIX, self._on_join, clear_force=False, pass_ids=False,
+                gated=True)
         if options.driver == "callback":
             try:
                 dem_callback.shim()  # before the fix: without its callback a run would exit()
@@ -303,8 +302,8 @@ class LiggghtsBedSide:
                 finally:
                     self._settle()
                 self._callback.raise_pending()
-                if self._join is not None:
-                    self._join.raise_pending()
+                if self._overlap.join is not None:
+                    self._overlap.join.raise_pending()
             else:
                 for _ in range(steps // every):
                     self.engine.run(every)
@@ -329,7 +328,8 @@ class LiggghtsBedSide:
         self._nlocal = nlocal
         self._views.trust((self._callback.atom_capacity(), nlocal))
         try:
-            if self._join is not None and dem_callback.step_reads(self.engine)[0] == 0:
+            if self._overlap.join is not None \
+                    and dem_callback.step_reads(self.engine)[0] == 0:
                 self._beside_step()  # nothing reads Temp before the next step's heat fix
             else:
                 self._hand_over()
@@ -358,22 +358,18 @@ class LiggghtsBedSide:
         started = time.perf_counter()
         try:
             reading = self.read()
-            if self._beside is None:
-                self._beside = Beside()
-            self._deferred, self._pending = None, True  # before the worker calls write()
-            self._beside.submit(lambda: self._exchange(reading))
-            self._join.arm(True)
+            self._overlap.start(lambda: self._exchange(reading))
             self.overlapped += 1
         finally:
             self.timings["exchange"] += time.perf_counter() - started
 
     def _on_join(self, step: int, nlocal: int, ids) -> None:
         """The join fix's call (post_force of the next step, before the heat fix)."""
-        if not self._pending:
+        if not self._overlap.pending:
             return
         started = time.perf_counter()
         self._nlocal = nlocal
-        self._views.trust((self._join.atom_capacity(), nlocal))
+        self._views.trust((self._overlap.join.atom_capacity(), nlocal))
         try:
             self._finish()
         finally:
@@ -385,11 +381,7 @@ class LiggghtsBedSide:
     def _finish(self) -> None:
         """Wait for the exchange beside LIGGGHTS; write its surface temperatures (its error
         goes to the coupling callback's, raised after the run)."""
-        self._join.arm(False)
-        done = self._beside.result_into(self._callback)  # (the worker's write() is deferred
-        surface, self._deferred, self._pending = self._deferred, None, False  # until here)
-        if not done:
-            return
+        surface = self._overlap.finish(self._callback)  # (the worker's write(), kept)
         if surface is not None:
             self._write_now(surface)  # LIGGGHTS' local order looked up again (re-sorting)
             # this step's ghosts (the periodic images in x and z) got Temp before the join
@@ -397,7 +389,7 @@ class LiggghtsBedSide:
 
     def _settle(self) -> None:
         """After a run: an exchange still beside LIGGGHTS is waited for and written."""
-        if self._pending:
+        if self._overlap.pending:
             self._nlocal, self._map_current = self.engine.nlocal, False
             try:
                 self._finish()
@@ -494,8 +486,8 @@ class LiggghtsBedSide:
         """The bed particles' surface temperatures [K] by row (rank 0; None elsewhere) into
         LIGGGHTS' Temp by atom id; the walls get their held temperatures (``solver``, the
         particles' batch, is not needed here)."""
-        if self._pending:  # the worker's call: written at the join
-            self._deferred = np.array(surface)
+        if self._overlap.pending:  # the worker's call: written at the join
+            self._overlap.keep(np.array(surface))
             return
         self._write_now(surface)
 
@@ -555,10 +547,8 @@ class LiggghtsBedSide:
 
     # ------------------------------------------------------------------ 9. finish
     def close(self) -> None:
-        beside, self._beside = self._beside, None
         try:
-            if beside is not None:
-                beside.close()
+            self._overlap.close()
         finally:
             self._close_engine()
 

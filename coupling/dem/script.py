@@ -26,16 +26,16 @@ the properties the script pushes (:data:`coupling.pascal_case.PUSHED`: heatAv, T
 Beside LIGGGHTS (serial, the default of :class:`coupling.deck.CoupledDeck`, ``overlap``):
 LIGGGHTS needs an exchange's T_s only at the next step's first fix that reads Temp. On a quiet
 step (no output, no end_of_step fix due, not the run's last step, no time folder of the
-driver's, the same atoms: :func:`liggghts.callback.step_reads`) the call copies Temp,
-heatFlux and what the fluid model reads and hands the exchange to a worker thread
-(:class:`Beside`); LIGGGHTS computes the next step meanwhile, and a ``join_fix``
-(``fix external``, defined before the script's first fix, its calls gated in C so that only
-the step after such an exchange reaches Python) waits for it and writes Temp = T_s before any
-fix reads it, re-mapped by id where LIGGGHTS re-sorted or inserted atoms. The numbers are the
-synchronous path's, dumps byte for byte (tests/coupling/test_deck_overlap.py). What it cannot
-see: a fix of the script's that reads Temp before post_force (at initial_integrate or
-pre_force; none of LIGGGHTS' heat fixes does) would get the last step's values; such a
-script runs with ``python -m coupling run --inside``.
+driver's, the same atoms: :func:`liggghts.callback.step_reads`) the call copies Temp, heatFlux
+and what the fluid model reads and hands the exchange to a worker thread
+(:class:`coupling.dem.beside.Overlap`); LIGGGHTS computes the next step meanwhile, and a
+``join_fix`` (``fix external``, defined before the script's first fix, its calls gated in C so
+that only the step after such an exchange reaches Python) waits for it and writes Temp = T_s
+before any fix reads it, re-mapped by id where LIGGGHTS re-sorted or inserted atoms. The
+numbers are the synchronous path's, dumps byte for byte (tests/coupling/test_deck_overlap.py).
+What it cannot see: a fix of the script's that reads Temp before post_force (at
+initial_integrate or pre_force; none of LIGGGHTS' heat fixes does) would get the last step's
+values; such a script runs with ``python -m coupling run --inside``.
 
 MPI (``comm``): LIGGGHTS runs on every rank and calls back on every rank at the same step; each
 rank sends its atoms' fields to rank 0, the loop's exchange runs there on the gathered atoms
@@ -56,7 +56,7 @@ import numpy as np
 
 from coupling import kernels
 from coupling import pascal_case as pc
-from coupling.dem.beside import Beside
+from coupling.dem.beside import Overlap
 from coupling.dem.liggghts import LiggghtsViews
 from coupling.dem.side import Reading
 from liggghts import callback as dem_callback
@@ -146,11 +146,9 @@ class LiggghtsScriptSide:
         self.overlapped = self.inline = 0
         #: joins that found LIGGGHTS' atoms re-sorted, inserted or deleted (rows by id)
         self.joined_by_id = 0
-        self._worker = None
-        self._pending = None  # the exchange running beside LIGGGHTS (its Beside)
-        self._deferred = None  # what it writes back at the join: (surface, {name: values})
-        self._deferring = False
-        self._join = None
+        #: the exchange beside LIGGGHTS (its join: the gated fix, once the script made it);
+        #: what it keeps to write back at the join: (surface, {name: values})
+        self._overlap = Overlap()
         self._builds = self._pending_builds = -1  # LIGGGHTS' neighbour builds at the call
         #: the fluid model reads the box (ScriptReading.geometry)
         self.reads_geometry = True
@@ -244,11 +242,10 @@ class LiggghtsScriptSide:
                 held = self.timings["exchange"]
                 self.run_target = self._steps_of(line, step, started)
             self.engine.command(line)
-            if self.join_fix is not None and self._join is None \
+            if self.join_fix is not None and self._overlap.join is None \
                     and line.split()[:2] == ["fix", self.join_fix]:
-                self._join = dem_callback.ExternalCallback(self.engine, self.join_fix,
-                                                           self._on_join, clear_force=False,
-                                                           gated=True)
+                self._overlap.join = dem_callback.ExternalCallback(
+                    self.engine, self.join_fix, self._on_join, clear_force=False, gated=True)
             if is_run:  # (DEM steps, wall seconds) of each run command, for benchmarks
                 self._settle()
                 self.run_walls.append((self.engine.timestep_number - step,
@@ -256,8 +253,8 @@ class LiggghtsScriptSide:
                 self.run_exchange.append(self.timings["exchange"] - held)
                 if self._callback is not None:
                     self._callback.raise_pending()
-                if self._join is not None:
-                    self._join.raise_pending()
+                if self._overlap.join is not None:
+                    self._overlap.join.raise_pending()
 
     def _told(self, line: str | None) -> None:
         if self.on_command is not None:
@@ -343,9 +340,9 @@ class LiggghtsScriptSide:
             interval = elapsed * dt
             self._first = first
             if not first and population is None and interval > 0 and reads == 0 \
-                    and self._join is not None \
+                    and self._overlap.join is not None \
                     and (self.waits is None or not self.waits(interval)):
-                self._overlap(step, elapsed, interval, temperature, flux)
+                self._hand_beside(step, elapsed, interval, temperature, flux)
                 return
             contact_sum = 0.0
             if interval > 0:
@@ -369,8 +366,8 @@ class LiggghtsScriptSide:
     # writes Temp = T_s. The numbers are the synchronous path's (LIGGGHTS conducts from the
     # same T_s; tests/coupling/test_deck_overlap.py), what the script's dumps and fixes see
     # is too.
-    def _overlap(self, step: int, elapsed: int, interval: float, temperature: np.ndarray,
-                 flux: np.ndarray) -> None:
+    def _hand_beside(self, step: int, elapsed: int, interval: float, temperature: np.ndarray,
+                    flux: np.ndarray) -> None:
         """Hand the exchange to the worker with copies of what it reads: Temp and heatFlux
         (its contact heat is computed there), the atom fields of ``copied``, the script's
         per-atom properties, the box."""
@@ -391,21 +388,17 @@ class LiggghtsScriptSide:
             reading.geometry = lambda: geometry
             self._exchange(reading)
 
-        if self._worker is None:
-            self._worker = Beside()
-        self._deferred, self._deferring = None, True  # before the worker can call write()
-        self._pending = self._worker.submit(exchange)
+        self._overlap.start(exchange)
         self._pending_builds = self._builds
-        self._join.arm(True)  # the next step's join reaches Python
         self.overlapped += 1
 
     def _on_join(self, step: int, nlocal: int, ids: np.ndarray) -> None:
         """The join fix's call (post_force, before the heat fix): the overlapped exchange's
         surface temperatures into Temp before LIGGGHTS conducts from them."""
-        if self._pending is None:
+        if not self._overlap.pending:
             return
         started = time.perf_counter()
-        self._atoms.trust((self._join.atom_capacity(), nlocal))
+        self._atoms.trust((self._overlap.join.atom_capacity(), nlocal))
         try:
             _, builds = dem_callback.step_reads(self.engine)
             self._finish(ids[:nlocal] if nlocal else _NO_ROWS, builds == self._pending_builds)
@@ -416,11 +409,8 @@ class LiggghtsScriptSide:
     def _finish(self, ids, unmoved: bool = False) -> None:
         """Wait for the overlapped exchange and write its result back (its error goes to
         the coupling callback's, raised after the run)."""
-        pending, self._pending = self._pending, None
-        self._join.arm(False)
-        done = pending.result_into(self._callback)
-        deferred, self._deferred, self._deferring = self._deferred, None, False
-        if not done or deferred is None or not self.row_ids.size:
+        deferred = self._overlap.finish(self._callback)  # (the worker's write(), kept)
+        if deferred is None or not self.row_ids.size:
             return
         surface, pushed = deferred
         if ids.size == self._local_ids.size and (unmoved or kernels.same(self._local_ids, ids)):
@@ -450,15 +440,11 @@ class LiggghtsScriptSide:
     def _settle(self) -> None:
         """After a run (or on the way out): an exchange still running is waited for and its
         T_s written (LIGGGHTS has added its last heatFlux: Temp = T_s)."""
-        if self._pending is not None:
-            engine = self.engine
-            ids = np.array(engine.atom("id"), dtype=np.int64) if engine is not None \
-                else None
-            if ids is None:
-                self._pending.result()
-                self._pending = None
+        if self._overlap.pending:
+            if self.engine is None:  # nothing to write into: its error is raised
+                self._overlap.finish()
             else:
-                self._finish(ids)
+                self._finish(np.array(self.engine.atom("id"), dtype=np.int64))
 
     def _reading(self, step, elapsed, population, contact, contact_sum, interval=0.0):
         local = self._local_of_row
@@ -539,9 +525,9 @@ class LiggghtsScriptSide:
         the properties the script pushes from ``solver`` (mean, centre temperature)."""
         if surface is None or not self.row_ids.size:
             return
-        if self._deferring:  # overlapped (the worker's call): written back at the join
-            self._deferred = (np.array(surface), {name: np.array(values) for name, values
-                                                  in self._pushed(solver).items()})
+        if self._overlap.pending:  # overlapped (the worker's call): written at the join
+            self._overlap.keep((np.array(surface), {name: np.array(values) for name, values
+                                                    in self._pushed(solver).items()}))
             return
         atoms, local = self._atoms, self._local_of_row
         kernels.script_write(surface, atoms.fix("Temp"), atoms.fix("heatFlux"), local,
@@ -620,10 +606,8 @@ class LiggghtsScriptSide:
 
     # ------------------------------------------------------------------ 9. finish
     def close(self) -> None:
-        worker, self._worker = self._worker, None
         try:
-            if worker is not None:
-                worker.close()
+            self._overlap.close()
         finally:
             if self.engine is not None:
                 self.engine.close()

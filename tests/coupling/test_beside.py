@@ -4,7 +4,7 @@ import time
 
 import pytest
 
-from coupling.dem.beside import Beside
+from coupling.dem.beside import Beside, Overlap
 
 
 def test_a_task_runs_in_the_worker_while_the_caller_goes_on():
@@ -56,3 +56,30 @@ def test_result_into_hands_the_error_to_a_callback_that_has_none():
     assert not beside.result_into(callback)
     assert isinstance(callback.error, ZeroDivisionError)  # the first error stays
     beside.close()
+
+
+def test_an_overlap_arms_its_join_keeps_the_write_back_and_returns_it_at_the_join():
+    class Join:  # the gated fix's switch (liggghts.callback.ExternalCallback.arm)
+        armed = False
+
+        def arm(self, armed):
+            self.armed = armed
+
+    class Callback:
+        error = None
+
+    overlap, callback = Overlap(), Callback()
+    overlap.join = Join()
+    overlap.start(lambda: overlap.keep(overlap.pending and "T_s"))  # the worker's write()
+    assert overlap.join.armed and overlap.pending
+    assert overlap.finish(callback) == "T_s" and callback.error is None
+    assert not overlap.join.armed and not overlap.pending
+    overlap.start(lambda: (overlap.keep("half"), 1 / 0))
+    assert overlap.finish(callback) is None  # failed: nothing to write back
+    assert isinstance(callback.error, ZeroDivisionError) and not overlap.pending
+    overlap.start(lambda: [][1])
+    with pytest.raises(IndexError):  # no callback to hold it: raised
+        overlap.finish()
+    assert not overlap.join.armed and not overlap.pending
+    overlap.close()
+    overlap.close()  # a second close: nothing
